@@ -1,0 +1,37 @@
+# Two commands: `make demo` (the main job) and `make test` (the whole suite).
+# Both create .venv from the pinned requirements.txt when it is missing, and reuse it after.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+# ROS traffic never leaves this machine; each shell may pick its own domain.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+
+.PHONY: demo test test-slow bench venv clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt src/force_control/setup.py src/sim_stage/setup.py
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps \
+		--no-build-isolation --use-pep517 -e src/sim_stage -e src/force_control
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/force_experiment sweep --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -m slow
+
+bench: $(STAMP)
+	$(BIN)/python bench/offline_sweep.py
+
+clean:
+	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log

@@ -1,0 +1,42 @@
+# The JHU linear stage of Roy & Whitcomb (IEEE T-RA 2002), as sim_stage parameters.
+#
+# Calibrated to the paper's inner-loop and sensor figures only (DESIGN.md section 4); the
+# outer force-loop results are predictions of this model, not fits.
+# `force_experiment calibrate --params-file config/jhu_stage.yaml` re-derives every
+# calibrated value and prints the model's figures beside the paper's; test/test_calibration.py
+# asserts them.
+#
+# Usage: ros2 run sim_stage sim_stage --ros-args --params-file config/jhu_stage.yaml
+sim_stage:
+  ros__parameters:
+    rate_hz: 1000.0            # paper: servo rate 1 kHz
+    inner_loop: p              # paper: P velocity loop in the experiments
+    k_v_ns_per_m: 30000.0      # paper: P velocity gain k_v = 30 000 N s/m
+    # Calibrated: a P velocity loop is first order with bandwidth a = k_v / m; the paper's
+    # velocity error peaking near +-17 % at 2 Hz gives a = w / sqrt(1/0.17^2 - 1) = 72.8 rad/s,
+    # so m = k_v / a = 412 kg. Check: at 0.5 Hz this predicts 4.3 %, the paper says < 5 %.
+    # (The paper's ~20 Hz position bandwidth is not consistent with 17 % at 2 Hz under a
+    # first-order loop, which would need a ~11.6 Hz velocity bandwidth; we calibrate to the
+    # velocity errors because those are what the force loop sees.)
+    mass_kg: 412.0
+    # Assumed (the paper gives no figure): torque-speed line chosen so that the 0.5 N step
+    # saturates the motor at k_f = 0.5 (demand k_v k_f 0.5 N = 7500 N) but not at k_f = 0.2
+    # (3000 N), as the paper reports saturation at k_f = 0.5 only.
+    force_limit_n: 5000.0
+    no_load_speed_m_per_s: 1.0
+    command_limit_m_per_s: 1.0   # assumed: servo command clamp
+    # Friction: assumed magnitudes for a ball-screw stage. Bounded by the paper's steady step
+    # error below 0.3 % at k_f = 0.5: sticking leaves |df| <= (F_s + f) / (k_v k_f), so
+    # F_s < 0.003 * 0.5 N * k_v * k_f = 22.5 N.
+    coulomb_n: 8.0
+    stiction_n: 12.0
+    stribeck_velocity_m_per_s: 0.001
+    viscous_ns_per_m: 50.0
+    stiffness_n_per_m: 86.9    # paper: environment k = 86.9 N/m (gamma = 0.0115 m/N), linear
+    backdrivable: true
+    sensor.range_n: 2.0        # paper: +-2 N rating
+    sensor.bits: 16            # paper: 16-bit; 4 N / 2^16 = 61 uN (the paper quotes 64 uN)
+    sensor.noise_std_n: 0.0001 # paper: noise about 0.1 mN
+    sensor.latency_samples: 0  # paper: force measurement to actuator command < 1 ms
+    sensor.bias_n: 0.0
+    sensor.dropout_probability: 0.0

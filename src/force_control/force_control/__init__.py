@@ -1,0 +1,1 @@
+"""force_control: Roy & Whitcomb implicit force control (laws, references, tools, nodes)."""

@@ -1,0 +1,111 @@
+"""Re-derive the stage calibration and compare the model's inner-loop figures with the paper's.
+
+``derived_mass_kg`` inverts the paper's velocity-error figure for a first-order P velocity
+loop; ``calibration_figures`` runs the calibrated stage in closed loop (offline) and measures
+each inner-loop and sensor figure the calibration claims, so ``force_experiment calibrate``
+and the tests can check that config/jhu_stage.yaml still means what its comments say.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from force_control.analysis import steady_window, step_metrics
+from force_control.laws import LawParams
+from force_control.offline import Scenario, Trajectories, simulate
+from force_control.reference import ReferenceParams
+from sim_stage.params import StageConfig
+from sim_stage.plant import motor_force
+
+PAPER_VELOCITY_ERROR_2HZ = 0.17
+PAPER_VELOCITY_ERROR_0_5HZ_MAX = 0.05
+PAPER_VELOCITY_SWING_2HZ_M_PER_S = 0.035
+PAPER_RESOLUTION_N = 64e-6
+PAPER_STEP_ERROR_PCT_MAX = 0.3
+PAPER_POSITION_BANDWIDTH_HZ = 20.0
+
+
+def derived_mass_kg(k_v_ns_per_m: float, frequency_hz: float, relative_error: float) -> float:
+    """Mass (kg) for which a P velocity loop k_v/(m s + k_v) has |e/r| = relative_error at f.
+
+    |e/r| = w / sqrt(w^2 + a^2) with a = k_v / m, so a = w sqrt(1/e^2 - 1).
+    """
+    w = 2.0 * math.pi * frequency_hz
+    return k_v_ns_per_m / (w * math.sqrt(1.0 / relative_error**2 - 1.0))
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One calibration figure: the paper's claim, the model's value, and whether it holds."""
+
+    name: str
+    paper: str
+    model: float
+    unit: str
+    holds: bool | None  # None: reported for information, not a calibration target
+
+
+def _velocity_error(tr: Trajectories, row: int, ref: ReferenceParams) -> tuple[float, float]:
+    """(peak |v_n - u_{n-1}| / peak |u|, peak |u|) over the steady window of a sine run."""
+    mask = steady_window(tr.time_s, ref)[1:]
+    v = tr.velocity_m_per_s[row, 1:][mask]
+    u = tr.command_m_per_s[row, :-1][mask]
+    swing = float(np.max(np.abs(u)))
+    return float(np.max(np.abs(v - u)) / swing), swing
+
+
+def _saturated(tr: Trajectories, row: int, stage: StageConfig) -> bool:
+    p = stage.plant.to_array()
+    for v, u in zip(tr.velocity_m_per_s[row], tr.command_m_per_s[row], strict=True):
+        if motor_force(p, float(v), 0.0, float(u))[1] != 0.0:
+            return True
+    return False
+
+
+def calibration_figures(stage: StageConfig) -> list[Figure]:
+    """Simulate the paper's inner-loop checks on ``stage`` and report each figure."""
+    plant = stage.plant
+    sine_plant = replace(plant, initial_position_m=plant.surface_position_m + 0.3 / plant.stiffness_n_per_m)
+    ttc = LawParams(controller='ttc', k_f=0.5, gamma=1.0 / plant.stiffness_n_per_m,
+                    gamma_hat_initial=1.0 / plant.stiffness_n_per_m)
+    step_ref = ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.5)
+    sines = [ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=f)
+             for f in (0.5, 2.0)]
+    scenarios = [
+        Scenario(law=ttc, reference=sines[0], plant=sine_plant, sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
+        Scenario(law=ttc, reference=sines[1], plant=sine_plant, sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
+        Scenario(law=replace(ttc, controller='spr', k_f=0.5), reference=step_ref, plant=plant,
+                 sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
+        Scenario(law=replace(ttc, controller='spr', k_f=0.2), reference=step_ref, plant=plant,
+                 sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
+    ]
+    tr = simulate(scenarios)
+    error_05, _ = _velocity_error(tr, 0, sines[0])
+    error_2, swing_2 = _velocity_error(tr, 1, sines[1])
+    step = step_metrics(tr.time_s, tr.measured_n[2], step_ref)
+    bandwidth_hz = plant.k_v_ns_per_m / plant.mass_kg / (2.0 * math.pi)
+    mass = derived_mass_kg(plant.k_v_ns_per_m, 2.0, PAPER_VELOCITY_ERROR_2HZ)
+    return [
+        Figure('mass derived from the 2 Hz velocity error', f'm = k_v/a = {mass:.1f} kg',
+               plant.mass_kg, 'kg', abs(plant.mass_kg - mass) <= 0.01 * mass),
+        Figure('velocity error at 0.5 Hz (TTC, k_f 0.5)', 'below +-5 %', error_05 * 100, '%',
+               error_05 < PAPER_VELOCITY_ERROR_0_5HZ_MAX),
+        Figure('velocity error at 2 Hz (TTC, k_f 0.5)', 'peaks near +-17 %', error_2 * 100, '%',
+               abs(error_2 - PAPER_VELOCITY_ERROR_2HZ) <= 0.02),
+        Figure('velocity reference swing at 2 Hz', 'about +-0.035 m/s', swing_2, 'm/s',
+               abs(swing_2 - PAPER_VELOCITY_SWING_2HZ_M_PER_S) <= 0.2 * PAPER_VELOCITY_SWING_2HZ_M_PER_S),
+        Figure('sensor resolution', '64 uN (16 bit, +-2 N)', stage.sensor.resolution_n * 1e6, 'uN',
+               abs(stage.sensor.resolution_n - PAPER_RESOLUTION_N) <= 0.1 * PAPER_RESOLUTION_N),
+        Figure('steady error of the 0.5 N step at k_f 0.5', 'below 0.3 %', step.steady_error_pct,
+               '%', step.steady_error_pct < PAPER_STEP_ERROR_PCT_MAX),
+        Figure('motor saturates in the 0.5 N step at k_f 0.5', 'yes (torque-velocity limit)',
+               float(_saturated(tr, 2, stage)), 'bool', _saturated(tr, 2, stage)),
+        Figure('... but not at k_f 0.2', 'not reported (implied)', float(_saturated(tr, 3, stage)),
+               'bool', not _saturated(tr, 3, stage)),
+        Figure('velocity-loop bandwidth k_v/(2 pi m)', f'position bandwidth about '
+               f'{PAPER_POSITION_BANDWIDTH_HZ:g} Hz (not comparable; see jhu_stage.yaml)',
+               bandwidth_hz, 'Hz', None),
+    ]

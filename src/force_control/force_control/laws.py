@@ -1,0 +1,325 @@
+"""The implicit force control laws of Roy & Whitcomb (2002): SPR, TTC and TTCA (1-D).
+
+With contact force f, desired force f_d, force error df = f - f_d (N), the reference velocity
+to the inner servo (m/s) is::
+
+    SPR    xd_dot = -k_f df
+    TTC    xd_dot = w c fd_dot - k_f df,   c = gamma          (known compliance, m/N)
+    TTCA   xd_dot = w c fd_dot - k_f df,   c = gamma_hat,     gamma_hat' = -alpha fd_dot df
+
+Beyond the paper, as robust adaptive practice asks:
+
+* contact mode: ``in_contact`` turns on when f > contact_threshold and off when f falls below
+  contact_threshold - contact_hysteresis. TTC/TTCA feed forward only in contact; SPR is
+  mode-less (out of contact, xd_dot = k_f f_d drives the axis toward the surface).
+* bumpless changes: the feed-forward compliance actually used, c_eff, moves linearly from its
+  current value to the new target over ``blend_time_s`` whenever the target jumps (contact
+  made or lost, controller switched, gamma changed), so xd_dot has no step beyond the one the
+  new feedback gain itself implies.
+* adaptation runs only for TTCA, in contact, with |fd_dot| above ``excitation_threshold``
+  and the command not clamped (anti-windup); gamma_hat is projected onto
+  [gamma_min, gamma_max].
+* the command is clamped to +-velocity_limit.
+
+The per-sample maths is one numba kernel (``law_step``) over float64 vectors, called by the
+single-step ``ForceLaw`` and, unchanged, by the vectorised offline simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control.errors import ForceControlError
+from sim_stage.jit import kernel
+
+FloatArray = npt.NDArray[np.float64]
+
+CONTROLLERS = ('spr', 'ttc', 'ttca')
+SPR, TTC, TTCA = 0, 1, 2
+
+# Layout of the float64 parameter vector.
+P_CONTROLLER = 0
+P_KF = 1
+P_ALPHA = 2
+P_GAMMA = 3
+P_GAMMA_MIN = 4
+P_GAMMA_MAX = 5
+P_CONTACT_THRESHOLD = 6
+P_CONTACT_HYSTERESIS = 7
+P_EXCITATION = 8
+P_BLEND_TIME = 9
+P_VELOCITY_LIMIT = 10
+N_PARAMS = 11
+
+# Layout of the float64 state vector.
+S_GAMMA_HAT = 0
+S_IN_CONTACT = 1
+S_FF_COMPLIANCE = 2  # c_eff, the compliance the feed-forward used last
+S_FF_FROM = 3  # c_eff when the current blend began
+S_BLEND = 4  # blend progress in [0, 1]
+S_SATURATED = 5
+S_ADAPTING = 6
+S_CONTACT_EVENTS = 7
+N_STATE = 8
+
+# Bits of ``ForceLaw.flags`` (also published in the controller state message).
+FLAG_CONTACT = 1
+FLAG_SATURATED = 2
+FLAG_ADAPTING = 4
+FLAG_BLENDING = 8
+
+
+class LawError(ForceControlError, ValueError):
+    """Invalid law parameters or a non-finite input to ``step``."""
+
+
+@dataclass(frozen=True)
+class LawParams:
+    """Parameters of one force law (SI units: m/(N s), m/N, N, N/s, s, m/s)."""
+
+    controller: str = 'ttca'
+    k_f: float = 0.5
+    alpha: float = 1.0
+    gamma: float = 1.0 / 86.9
+    gamma_hat_initial: float = 1.0 / 86.9
+    gamma_min: float = 1e-4
+    gamma_max: float = 1.0
+    contact_threshold_n: float = 0.02
+    contact_hysteresis_n: float = 0.01
+    excitation_threshold_n_per_s: float = 1e-3
+    blend_time_s: float = 0.05
+    velocity_limit_m_per_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            msg = f'controller {self.controller!r} is not one of {", ".join(CONTROLLERS)}'
+            raise LawError(msg)
+        ranges = [
+            ('k_f', self.k_f, 0.0, False),
+            ('alpha', self.alpha, 0.0, True),
+            ('gamma', self.gamma, 0.0, True),
+            ('gamma_min', self.gamma_min, 0.0, True),
+            ('contact_threshold_n', self.contact_threshold_n, 0.0, True),
+            ('contact_hysteresis_n', self.contact_hysteresis_n, 0.0, True),
+            ('excitation_threshold_n_per_s', self.excitation_threshold_n_per_s, 0.0, True),
+            ('blend_time_s', self.blend_time_s, 0.0, True),
+            ('velocity_limit_m_per_s', self.velocity_limit_m_per_s, 0.0, False),
+        ]
+        for name, value, low, inclusive in ranges:
+            ok = value >= low if inclusive else value > low
+            if not (ok and math.isfinite(value)):
+                relation = '>=' if inclusive else '>'
+                msg = f'{name} = {value!r} must be a finite number {relation} {low:g}'
+                raise LawError(msg)
+        if not (math.isfinite(self.gamma_max) and self.gamma_max >= self.gamma_min):
+            msg = f'gamma_max = {self.gamma_max!r} must be finite and >= gamma_min = {self.gamma_min!r}'
+            raise LawError(msg)
+        if not (
+            math.isfinite(self.gamma_hat_initial)
+            and self.gamma_min <= self.gamma_hat_initial <= self.gamma_max
+        ):
+            msg = (
+                f'gamma_hat_initial = {self.gamma_hat_initial!r} must lie in '
+                f'[gamma_min, gamma_max] = [{self.gamma_min!r}, {self.gamma_max!r}]'
+            )
+            raise LawError(msg)
+        if self.contact_hysteresis_n > self.contact_threshold_n:
+            msg = (
+                f'contact_hysteresis_n = {self.contact_hysteresis_n!r} must not exceed '
+                f'contact_threshold_n = {self.contact_threshold_n!r}'
+            )
+            raise LawError(msg)
+
+    def to_array(self) -> FloatArray:
+        p = np.zeros(N_PARAMS)
+        p[P_CONTROLLER] = CONTROLLERS.index(self.controller)
+        p[P_KF] = self.k_f
+        p[P_ALPHA] = self.alpha
+        p[P_GAMMA] = self.gamma
+        p[P_GAMMA_MIN] = self.gamma_min
+        p[P_GAMMA_MAX] = self.gamma_max
+        p[P_CONTACT_THRESHOLD] = self.contact_threshold_n
+        p[P_CONTACT_HYSTERESIS] = self.contact_hysteresis_n
+        p[P_EXCITATION] = self.excitation_threshold_n_per_s
+        p[P_BLEND_TIME] = self.blend_time_s
+        p[P_VELOCITY_LIMIT] = self.velocity_limit_m_per_s
+        return p
+
+    def initial_state(self) -> FloatArray:
+        """State at reset: out of contact, no feed-forward, gamma_hat at its initial value."""
+        s = np.zeros(N_STATE)
+        s[S_GAMMA_HAT] = self.gamma_hat_initial
+        s[S_BLEND] = 1.0
+        return s
+
+
+@kernel
+def _target_compliance(p: FloatArray, s: FloatArray) -> float:
+    """The feed-forward compliance the law wants now (m/N): 0 for SPR or out of contact."""
+    if s[S_IN_CONTACT] < 0.5:
+        return 0.0
+    controller = p[P_CONTROLLER]
+    if controller == TTC:
+        return p[P_GAMMA]
+    if controller == TTCA:
+        return s[S_GAMMA_HAT]
+    return 0.0
+
+
+@kernel
+def begin_blend(s: FloatArray) -> None:
+    """Start moving the feed-forward compliance from where it is now to the new target."""
+    s[S_FF_FROM] = s[S_FF_COMPLIANCE]
+    s[S_BLEND] = 0.0
+
+
+@kernel
+def law_step(
+    p: FloatArray, s: FloatArray, force_n: float, desired_n: float, desired_rate_n_per_s: float,
+    dt_s: float,
+) -> float:
+    """One control cycle: update the state ``s`` in place and return xd_dot (m/s)."""
+    error = force_n - desired_n
+    if s[S_IN_CONTACT] > 0.5:
+        if force_n < p[P_CONTACT_THRESHOLD] - p[P_CONTACT_HYSTERESIS]:
+            s[S_IN_CONTACT] = 0.0
+            s[S_CONTACT_EVENTS] += 1.0
+            begin_blend(s)
+    elif force_n > p[P_CONTACT_THRESHOLD]:
+        s[S_IN_CONTACT] = 1.0
+        s[S_CONTACT_EVENTS] += 1.0
+        begin_blend(s)
+    target = _target_compliance(p, s)
+    if s[S_BLEND] < 1.0 and p[P_BLEND_TIME] > 0.0:
+        compliance = s[S_FF_FROM] + s[S_BLEND] * (target - s[S_FF_FROM])
+        s[S_BLEND] = min(1.0, s[S_BLEND] + dt_s / p[P_BLEND_TIME])
+    else:
+        s[S_BLEND] = 1.0
+        compliance = target
+    s[S_FF_COMPLIANCE] = compliance
+    command = compliance * desired_rate_n_per_s - p[P_KF] * error
+    limit = p[P_VELOCITY_LIMIT]
+    saturated = abs(command) > limit
+    if saturated:
+        command = limit if command > 0.0 else -limit
+    s[S_SATURATED] = 1.0 if saturated else 0.0
+    adapting = (
+        p[P_CONTROLLER] == TTCA
+        and s[S_IN_CONTACT] > 0.5
+        and abs(desired_rate_n_per_s) > p[P_EXCITATION]
+        and not saturated
+    )
+    s[S_ADAPTING] = 1.0 if adapting else 0.0
+    if adapting:
+        estimate = s[S_GAMMA_HAT] - p[P_ALPHA] * desired_rate_n_per_s * error * dt_s
+        s[S_GAMMA_HAT] = min(max(estimate, p[P_GAMMA_MIN]), p[P_GAMMA_MAX])
+    return command
+
+
+@kernel
+def law_flags(s: FloatArray) -> int:
+    """Bit set of FLAG_CONTACT, FLAG_SATURATED, FLAG_ADAPTING, FLAG_BLENDING for state ``s``."""
+    flags = 0
+    if s[S_IN_CONTACT] > 0.5:
+        flags |= FLAG_CONTACT
+    if s[S_SATURATED] > 0.5:
+        flags |= FLAG_SATURATED
+    if s[S_ADAPTING] > 0.5:
+        flags |= FLAG_ADAPTING
+    if s[S_BLEND] < 1.0:
+        flags |= FLAG_BLENDING
+    return flags
+
+
+class ForceLaw:
+    """One of SPR/TTC/TTCA with its state; ``step`` once per force sample.
+
+    >>> law = ForceLaw(LawParams(controller='spr', k_f=0.5))
+    >>> law.step(force_n=0.25, desired_n=0.5, desired_rate_n_per_s=0.0, dt_s=0.001)
+    0.125
+    """
+
+    def __init__(self, params: LawParams) -> None:
+        self.params = params
+        self._p = params.to_array()
+        self._s = params.initial_state()
+        self.command_m_per_s = 0.0
+
+    def reset(self) -> None:
+        """Back to the initial state (out of contact, gamma_hat = gamma_hat_initial)."""
+        self._s = self.params.initial_state()
+        self.command_m_per_s = 0.0
+
+    def set_params(self, params: LawParams) -> None:
+        """Swap in new parameters while running, bumplessly.
+
+        A change of controller or of gamma starts a feed-forward blend; switching into TTCA,
+        or changing gamma_hat_initial while in TTCA, restarts the estimate there; new
+        projection bounds re-project the estimate at once.
+        """
+        old = self.params
+        restart_estimate = params.controller == 'ttca' and (
+            old.controller != 'ttca' or params.gamma_hat_initial != old.gamma_hat_initial
+        )
+        self.params = params
+        self._p = params.to_array()
+        if restart_estimate:
+            self._s[S_GAMMA_HAT] = params.gamma_hat_initial
+        self._s[S_GAMMA_HAT] = min(max(self._s[S_GAMMA_HAT], params.gamma_min), params.gamma_max)
+        if params.controller != old.controller or params.gamma != old.gamma or restart_estimate:
+            begin_blend(self._s)
+
+    def with_changes(self, **changes: object) -> None:
+        """``set_params`` with some fields replaced, e.g. ``law.with_changes(controller='ttc')``."""
+        self.set_params(replace(self.params, **changes))  # type: ignore[arg-type]
+
+    def step(
+        self, force_n: float, desired_n: float, desired_rate_n_per_s: float, dt_s: float
+    ) -> float:
+        """Velocity reference xd_dot (m/s) for measured force ``force_n`` and the reference."""
+        inputs = {
+            'force_n': force_n,
+            'desired_n': desired_n,
+            'desired_rate_n_per_s': desired_rate_n_per_s,
+            'dt_s': dt_s,
+        }
+        for name, value in inputs.items():
+            if not math.isfinite(value):
+                msg = f'{name} = {value!r} is not finite; the law needs finite inputs'
+                raise LawError(msg)
+        if not dt_s > 0:
+            msg = f'dt_s = {dt_s!r} must be > 0'
+            raise LawError(msg)
+        self.command_m_per_s = float(
+            law_step(self._p, self._s, float(force_n), float(desired_n),
+                     float(desired_rate_n_per_s), float(dt_s))
+        )
+        return self.command_m_per_s
+
+    @property
+    def gamma_hat(self) -> float:
+        """Current compliance estimate (m/N); stays at gamma_hat_initial unless TTCA adapts."""
+        return float(self._s[S_GAMMA_HAT])
+
+    @property
+    def feedforward_compliance(self) -> float:
+        """Compliance the last feed-forward used (m/N), blends included."""
+        return float(self._s[S_FF_COMPLIANCE])
+
+    @property
+    def in_contact(self) -> bool:
+        return bool(self._s[S_IN_CONTACT] > 0.5)
+
+    @property
+    def contact_events(self) -> int:
+        """Number of contact made/lost transitions since reset."""
+        return int(self._s[S_CONTACT_EVENTS])
+
+    @property
+    def flags(self) -> int:
+        """Bit set of FLAG_CONTACT, FLAG_SATURATED, FLAG_ADAPTING, FLAG_BLENDING."""
+        return int(law_flags(self._s))

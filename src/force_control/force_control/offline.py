@@ -1,0 +1,209 @@
+"""The offline simulator: many closed-loop scenarios at once, with the real loop's timing.
+
+A scenario is a law, a reference, a plant and a sensor. Each sample n of each scenario runs
+exactly what the node graph runs::
+
+    f_n   = contact force of the plant state at t_n = n dt   (stiffness k(t_n))
+    m_n   = sensor reading of sample n (latency, noise, converter), NaN if dropped
+    u_n   = law step on m_n, f_d(t_n), rate(t_n)             (a dropped sample holds u_{n-1})
+    plant advances over [t_n, t_n+1] with u_n held
+
+The per-sample maths are the same compiled kernels the single-step classes call
+(``law_step``, ``sensor_measure``, ``plant_step``); ``simulate`` runs them in one compiled
+loop over scenarios and samples, ``simulate_stepwise`` drives the single-step classes from
+Python and exists to prove the two agree. References, stiffness schedules and random draws are
+computed up front, vectorised.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control import laws
+from force_control.errors import ForceControlError
+from force_control.laws import ForceLaw, LawParams, law_flags, law_step
+from force_control.reference import ReferenceParams, evaluate, feedforward_rate
+from sim_stage import plant as plant_model
+from sim_stage import sensor as sensor_model
+from sim_stage.jit import kernel
+from sim_stage.plant import Plant, PlantParams, contact_force, plant_step
+from sim_stage.sensor import Sensor, SensorParams, SensorStreams, sensor_measure
+
+FloatArray = npt.NDArray[np.float64]
+Progress = Callable[[int, int, float], None]
+
+
+class SimulationError(ForceControlError):
+    """A scenario set cannot be simulated (e.g. mixed time steps)."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run: what runs, for how long, at which step."""
+
+    law: LawParams
+    reference: ReferenceParams
+    plant: PlantParams = field(default_factory=PlantParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+    duration_s: float = 20.0
+    dt_s: float = 1e-3
+    feedforward: str = 'secant'
+    label: str = ''
+
+    @property
+    def steps(self) -> int:
+        """Number of samples: t_n = n dt for n = 0 .. steps - 1."""
+        return int(round(self.duration_s / self.dt_s))
+
+
+@dataclass(frozen=True)
+class Trajectories:
+    """Per-sample records of a set of scenarios; arrays are (scenario, sample)."""
+
+    scenarios: tuple[Scenario, ...]
+    time_s: FloatArray  # (sample,)
+    force_n: FloatArray  # true contact force at t_n
+    measured_n: FloatArray  # sensor reading of sample n (NaN: dropped)
+    desired_n: FloatArray
+    desired_rate_n_per_s: FloatArray  # the rate the feed-forward used
+    command_m_per_s: FloatArray  # u_n, held over [t_n, t_n+1]
+    gamma_hat: FloatArray  # estimate after sample n
+    position_m: FloatArray
+    velocity_m_per_s: FloatArray
+    flags: npt.NDArray[np.int64]
+
+    @property
+    def force_error_n(self) -> FloatArray:
+        """df = f - f_d with the true force (N)."""
+        return self.force_n - self.desired_n
+
+
+@kernel
+def _run(
+    law_p: FloatArray, law_s: FloatArray, plant_p: FloatArray, plant_s: FloatArray,
+    sensor_p: FloatArray, history: FloatArray, desired: FloatArray, rate: FloatArray,
+    stiffness: FloatArray, normals: FloatArray, uniforms: FloatArray, held: FloatArray,
+    dt_s: float, first: int, last: int,
+    out_force: FloatArray, out_measured: FloatArray, out_command: FloatArray,
+    out_gamma_hat: FloatArray, out_position: FloatArray, out_velocity: FloatArray,
+    out_flags: npt.NDArray[np.int64],
+) -> None:
+    """Samples first .. last - 1 of every scenario (rows), in place."""
+    for i in range(law_p.shape[0]):
+        lp, ls, pp, ps, sp, hist = law_p[i], law_s[i], plant_p[i], plant_s[i], sensor_p[i], history[i]
+        command = held[i]
+        for n in range(first, last):
+            k = stiffness[i, n]
+            force = contact_force(pp, ps[plant_model.S_POSITION], k)
+            reading = sensor_measure(sp, hist, n, force, normals[i, n], uniforms[i, n])
+            if not math.isnan(reading):
+                command = law_step(lp, ls, reading, desired[i, n], rate[i, n], dt_s)
+            out_force[i, n] = force
+            out_measured[i, n] = reading
+            out_command[i, n] = command
+            out_gamma_hat[i, n] = ls[laws.S_GAMMA_HAT]
+            out_position[i, n] = ps[plant_model.S_POSITION]
+            out_velocity[i, n] = ps[plant_model.S_VELOCITY]
+            out_flags[i, n] = law_flags(ls)
+            plant_step(pp, ps, command, k, dt_s)
+        held[i] = command
+
+
+def _common(scenarios: Sequence[Scenario]) -> tuple[float, int]:
+    if not scenarios:
+        msg = 'no scenarios to simulate'
+        raise SimulationError(msg)
+    dts = {s.dt_s for s in scenarios}
+    steps = {s.steps for s in scenarios}
+    if len(dts) != 1 or len(steps) != 1:
+        msg = f'scenarios must share dt_s and duration_s; got dt {sorted(dts)}, steps {sorted(steps)}'
+        raise SimulationError(msg)
+    return dts.pop(), steps.pop()
+
+
+def simulate(
+    scenarios: Sequence[Scenario], progress: Progress | None = None, chunk_s: float = 2.0
+) -> Trajectories:
+    """Run all ``scenarios`` (same dt and duration) in one compiled loop.
+
+    ``progress(done_samples, total_samples, elapsed_wall_s)`` is called after each chunk of
+    ``chunk_s`` simulated seconds.
+    """
+    dt, steps = _common(scenarios)
+    count = len(scenarios)
+    t = np.arange(steps) * dt
+    desired = np.empty((count, steps))
+    rate = np.empty((count, steps))
+    stiffness = np.empty((count, steps))
+    normals = np.empty((count, steps))
+    uniforms = np.empty((count, steps))
+    for i, sc in enumerate(scenarios):
+        desired[i] = evaluate(sc.reference, t)[0]
+        rate[i] = feedforward_rate(sc.reference, t, dt, sc.feedforward)
+        stiffness[i] = sc.plant.stiffness_at(t)
+        normals[i], uniforms[i] = SensorStreams(sc.sensor.seed).draw(steps)
+    law_p = np.stack([sc.law.to_array() for sc in scenarios])
+    law_s = np.stack([sc.law.initial_state() for sc in scenarios])
+    plant_p = np.stack([sc.plant.to_array() for sc in scenarios])
+    plant_s = np.stack([sc.plant.initial_state() for sc in scenarios])
+    sensor_p = np.stack([sc.sensor.to_array() for sc in scenarios])
+    history = np.zeros((count, sensor_model.MAX_LATENCY_SAMPLES + 1))
+    held = np.zeros(count)
+    out = {name: np.empty((count, steps)) for name in
+           ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
+    flags = np.empty((count, steps), dtype=np.int64)
+    chunk = max(1, int(round(chunk_s / dt)))
+    started = time.perf_counter()
+    for first in range(0, steps, chunk):
+        last = min(steps, first + chunk)
+        _run(law_p, law_s, plant_p, plant_s, sensor_p, history, desired, rate, stiffness,
+             normals, uniforms, held, dt, first, last, out['force'], out['measured'],
+             out['command'], out['gamma_hat'], out['position'], out['velocity'], flags)
+        if progress is not None:
+            progress(last, steps, time.perf_counter() - started)
+    return Trajectories(
+        scenarios=tuple(scenarios), time_s=t, force_n=out['force'], measured_n=out['measured'],
+        desired_n=desired, desired_rate_n_per_s=rate, command_m_per_s=out['command'],
+        gamma_hat=out['gamma_hat'], position_m=out['position'], velocity_m_per_s=out['velocity'],
+        flags=flags,
+    )
+
+
+def simulate_stepwise(scenario: Scenario) -> Trajectories:
+    """The same closed loop driven sample by sample through Plant, Sensor and ForceLaw."""
+    dt, steps = scenario.dt_s, scenario.steps
+    plant = Plant(scenario.plant, dt)
+    sensor = Sensor(scenario.sensor)
+    law = ForceLaw(scenario.law)
+    t = np.arange(steps) * dt
+    desired = evaluate(scenario.reference, t)[0]
+    rate = feedforward_rate(scenario.reference, t, dt, scenario.feedforward)
+    rows = {name: np.empty((1, steps)) for name in
+            ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
+    flags = np.empty((1, steps), dtype=np.int64)
+    command = 0.0
+    for n in range(steps):
+        force = plant.contact_force_n()
+        reading = sensor.measure(force)
+        if not math.isnan(reading):
+            command = law.step(reading, float(desired[n]), float(rate[n]), dt)
+        rows['force'][0, n] = force
+        rows['measured'][0, n] = reading
+        rows['command'][0, n] = command
+        rows['gamma_hat'][0, n] = law.gamma_hat
+        rows['position'][0, n] = plant.position_m
+        rows['velocity'][0, n] = plant.velocity_m_per_s
+        flags[0, n] = law.flags
+        plant.step(command)
+    return Trajectories(
+        scenarios=(scenario,), time_s=t, force_n=rows['force'], measured_n=rows['measured'],
+        desired_n=desired[None, :], desired_rate_n_per_s=rate[None, :],
+        command_m_per_s=rows['command'], gamma_hat=rows['gamma_hat'],
+        position_m=rows['position'], velocity_m_per_s=rows['velocity'], flags=flags,
+    )

@@ -1,0 +1,110 @@
+"""The outer_force_controller parameter table and its conversion to law and reference params.
+
+One row per ROS parameter of the ``outer_force_controller`` node; the offline simulator reads
+the same table, so a params file means the same thing to both.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from force_control.errors import ForceControlError
+from force_control.laws import CONTROLLERS, LawParams
+from force_control.reference import FEEDFORWARD_MODES, REFERENCE_TYPES, ReferenceParams
+from sim_stage.errors import ParamsError
+from sim_stage.paramspec import ParamSpec, Values, load, validate
+
+NODE_NAME = 'outer_force_controller'
+
+CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('controller', str, 'ttca', 'force law: integral set-point regulator, '
+              'trajectory tracking, or adaptive trajectory tracking', choices=CONTROLLERS),
+    ParamSpec('k_f', float, 0.5, 'force feedback gain', 'm/(N s)', 1e-9, 100.0),
+    ParamSpec('alpha', float, 1.0, 'adaptation gain of TTCA', 'm/N^2', 0.0, 1e6),
+    ParamSpec('gamma', float, 1.0 / 86.9, 'known environment compliance 1/k (TTC)', 'm/N',
+              0.0, 1e3),
+    ParamSpec('gamma_hat_initial', float, 1.0 / 86.9, 'initial compliance estimate (TTCA)',
+              'm/N', 0.0, 1e3),
+    ParamSpec('gamma_min', float, 1e-4, 'lower projection bound of the estimate', 'm/N',
+              0.0, 1e3),
+    ParamSpec('gamma_max', float, 1.0, 'upper projection bound of the estimate', 'm/N',
+              0.0, 1e3),
+    ParamSpec('contact_threshold_n', float, 0.02, 'contact is made above this force', 'N',
+              0.0, 1e3),
+    ParamSpec('contact_hysteresis_n', float, 0.01, 'contact is lost below threshold minus '
+              'this', 'N', 0.0, 1e3),
+    ParamSpec('excitation_threshold_n_per_s', float, 1e-3, 'adaptation freezes while '
+              '|fd_dot| is below this', 'N/s', 0.0, 1e6),
+    ParamSpec('blend_time_s', float, 0.05, 'time over which the feed-forward blends in or '
+              'out (contact, switches)', 's', 0.0, 10.0),
+    ParamSpec('velocity_limit_m_per_s', float, 0.5, 'velocity command clamp (freezes '
+              'adaptation while active)', 'm/s', 1e-9, 100.0),
+    ParamSpec('feedforward', str, 'secant', 'fd_dot fed forward: mean slope over the hold '
+              'interval, or the analytic derivative', choices=FEEDFORWARD_MODES),
+    ParamSpec('reference.type', str, 'sine', 'desired force trajectory', choices=REFERENCE_TYPES),
+    ParamSpec('reference.offset_n', float, 0.3, 'force before the start, and the mean', 'N',
+              -1e4, 1e4),
+    ParamSpec('reference.amplitude_n', float, 0.2, 'amplitude (sine/chirp) or size (step, '
+              'ramp, min_jerk)', 'N', -1e4, 1e4),
+    ParamSpec('reference.frequency_hz', float, 0.5, 'frequency (sine), start frequency '
+              '(chirp)', 'Hz', 0.0, 500.0),
+    ParamSpec('reference.frequency_end_hz', float, 3.0, 'end frequency (chirp)', 'Hz',
+              0.0, 500.0),
+    ParamSpec('reference.start_time_s', float, 0.0, 'time the trajectory starts', 's',
+              0.0, 1e7),
+    ParamSpec('reference.duration_s', float, 1.0, 'duration of ramp, min_jerk and chirp', 's',
+              1e-6, 1e7),
+)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The law, the reference and the feed-forward mode of one controller set-up."""
+
+    law: LawParams
+    reference: ReferenceParams
+    feedforward: str
+
+
+def controller_config(values: Mapping[str, object]) -> ControllerConfig:
+    """Build the law and reference from a parameter set (validated, cross-checked)."""
+    v = Values(validate(CONTROLLER_PARAMS, values, f'{NODE_NAME} parameters'))
+    try:
+        law = LawParams(
+            controller=v.text('controller'),
+            k_f=v.number('k_f'),
+            alpha=v.number('alpha'),
+            gamma=v.number('gamma'),
+            gamma_hat_initial=v.number('gamma_hat_initial'),
+            gamma_min=v.number('gamma_min'),
+            gamma_max=v.number('gamma_max'),
+            contact_threshold_n=v.number('contact_threshold_n'),
+            contact_hysteresis_n=v.number('contact_hysteresis_n'),
+            excitation_threshold_n_per_s=v.number('excitation_threshold_n_per_s'),
+            blend_time_s=v.number('blend_time_s'),
+            velocity_limit_m_per_s=v.number('velocity_limit_m_per_s'),
+        )
+        reference = ReferenceParams(
+            type=v.text('reference.type'),
+            offset_n=v.number('reference.offset_n'),
+            amplitude_n=v.number('reference.amplitude_n'),
+            frequency_hz=v.number('reference.frequency_hz'),
+            frequency_end_hz=v.number('reference.frequency_end_hz'),
+            start_time_s=v.number('reference.start_time_s'),
+            duration_s=v.number('reference.duration_s'),
+        )
+    except ForceControlError as exc:
+        msg = f'{NODE_NAME} parameters: {exc}'
+        raise ParamsError(msg) from None
+    return ControllerConfig(law=law, reference=reference, feedforward=v.text('feedforward'))
+
+
+def load_controller(
+    paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None
+) -> ControllerConfig:
+    """Controller config from defaults, params files (in order) and explicit overrides."""
+    values: dict[str, object] = dict(load(CONTROLLER_PARAMS, NODE_NAME, paths))
+    values.update(overrides or {})
+    return controller_config(values)

@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'force_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config',
+         [f for f in glob('config/*.yaml') if not f.endswith('jhu_stage.yaml')]),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='force_control maintainers',
+    maintainer_email='maintainers@force-control.invalid',
+    description='Implicit force control (SPR, TTC, TTCA), offline simulator and experiment tools.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'force_experiment = force_control.cli_experiment:main',
+        ],
+    },
+)

@@ -1,0 +1,136 @@
+"""The sim_stage parameter table and its conversion to the plant and sensor models.
+
+One row per ROS parameter of the ``sim_stage`` node. The defaults are the calibrated JHU
+stage (config/jhu_stage.yaml names the source of each value); physical properties may change
+while the stage runs, structural ones are read-only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from sim_stage.errors import ParamsError
+from sim_stage.paramspec import ParamSpec, Values, load, validate
+from sim_stage.plant import INNER_LOOPS, PlantParams, schedule_from_flat
+from sim_stage.sensor import MAX_LATENCY_SAMPLES, SensorParams
+
+NODE_NAME = 'sim_stage'
+
+STAGE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('rate_hz', float, 1000.0, 'servo and sample rate; dt = 1/rate_hz', 'Hz',
+              10.0, 10000.0, read_only=True),
+    ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5),
+    ParamSpec('inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking',
+              choices=INNER_LOOPS, read_only=True),
+    ParamSpec('k_v_ns_per_m', float, 30000.0, 'velocity loop gain', 'N s/m', 0.0, 1e8),
+    ParamSpec('k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI only)', 'N/m',
+              0.0, 1e12),
+    ParamSpec('force_limit_n', float, 5000.0, 'peak motor force (torque-speed line at rest)',
+              'N', 1e-3, 1e7),
+    ParamSpec('no_load_speed_m_per_s', float, 1.0,
+              'speed at which the available motor force falls to zero', 'm/s', 1e-4, 1e3),
+    ParamSpec('command_limit_m_per_s', float, 1.0, 'servo clips the velocity command to +-this',
+              'm/s', 1e-6, 1e3),
+    ParamSpec('coulomb_n', float, 8.0, 'Coulomb (sliding) friction', 'N', 0.0, 1e5),
+    ParamSpec('stiction_n', float, 12.0, 'break-away (static) friction, >= coulomb_n', 'N',
+              0.0, 1e5),
+    ParamSpec('stribeck_velocity_m_per_s', float, 1e-3,
+              'speed over which friction falls from stiction to Coulomb', 'm/s', 1e-9, 10.0),
+    ParamSpec('viscous_ns_per_m', float, 50.0, 'viscous friction', 'N s/m', 0.0, 1e6),
+    ParamSpec('stick_velocity_m_per_s', float, 1e-6,
+              'speed below which the axis may stick (Karnopp band)', 'm/s', 1e-12, 1e-2),
+    ParamSpec('surface_position_m', float, 0.0, 'position of the undeformed surface', 'm',
+              -10.0, 10.0, read_only=True),
+    ParamSpec('stiffness_n_per_m', float, 86.9, 'environment stiffness (live: change it to '
+              'emulate a compliance change)', 'N/m', 0.0, 1e9),
+    ParamSpec('stiffness_schedule', list, [], 'stiffness steps in time as flat pairs '
+              '[t0_s, k0_n_per_m, t1_s, k1_n_per_m, ...]', 's, N/m', read_only=True),
+    ParamSpec('backdrivable', bool, True, 'whether the contact force acts on the axis '
+              '(false: the paper\'s assumption B1)', read_only=True),
+    ParamSpec('substeps', int, 1, 'Runge-Kutta substeps per servo period', '', 1, 1000,
+              read_only=True),
+    ParamSpec('initial_force_n', float, 0.0, 'start at rest pressing with this force', 'N',
+              0.0, 1e4, read_only=True),
+    ParamSpec('initial_gap_m', float, 0.0, 'start at rest this far off the surface '
+              '(exclusive with initial_force_n)', 'm', 0.0, 10.0, read_only=True),
+    ParamSpec('sensor.noise_std_n', float, 1e-4, 'sensor noise standard deviation', 'N',
+              0.0, 10.0),
+    ParamSpec('sensor.bias_n', float, 0.0, 'sensor bias (tare it out)', 'N', -100.0, 100.0),
+    ParamSpec('sensor.range_n', float, 2.0, 'sensor full scale, +-', 'N', 1e-6, 1e5,
+              read_only=True),
+    ParamSpec('sensor.bits', int, 16, 'converter resolution over the range (0: none)', 'bit',
+              0, 32, read_only=True),
+    ParamSpec('sensor.latency_samples', int, 0, 'samples between force and its reading', '',
+              0, MAX_LATENCY_SAMPLES, read_only=True),
+    ParamSpec('sensor.dropout_probability', float, 0.0, 'chance that a sample is lost', '',
+              0.0, 1.0),
+    ParamSpec('sensor.seed', int, 0, 'seed of the noise and dropout streams', '', 0,
+              2**63 - 1, read_only=True),
+)
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """Everything the offline simulator or the stage node needs to build the stage."""
+
+    plant: PlantParams
+    sensor: SensorParams
+    dt_s: float
+
+
+def stage_config(values: Mapping[str, object]) -> StageConfig:
+    """Build the plant and sensor models from a parameter set (validated, cross-checked)."""
+    v = Values(validate(STAGE_PARAMS, values, 'sim_stage parameters'))
+    initial_force = v.number('initial_force_n')
+    initial_gap = v.number('initial_gap_m')
+    if initial_force > 0 and initial_gap > 0:
+        msg = (
+            f'initial_force_n = {initial_force!r} and initial_gap_m = {initial_gap!r}: '
+            'a stage cannot start both pressing and off the surface; set one to 0'
+        )
+        raise ParamsError(msg)
+    stiffness = v.number('stiffness_n_per_m')
+    surface = v.number('surface_position_m')
+    if initial_force > 0 and stiffness <= 0:
+        msg = f'initial_force_n = {initial_force!r} needs stiffness_n_per_m > 0'
+        raise ParamsError(msg)
+    start = surface + initial_force / stiffness if initial_force > 0 else surface - initial_gap
+    plant = PlantParams(
+        mass_kg=v.number('mass_kg'),
+        inner_loop=v.text('inner_loop'),
+        k_v_ns_per_m=v.number('k_v_ns_per_m'),
+        k_i_n_per_m=v.number('k_i_n_per_m'),
+        force_limit_n=v.number('force_limit_n'),
+        no_load_speed_m_per_s=v.number('no_load_speed_m_per_s'),
+        command_limit_m_per_s=v.number('command_limit_m_per_s'),
+        coulomb_n=v.number('coulomb_n'),
+        stiction_n=v.number('stiction_n'),
+        stribeck_velocity_m_per_s=v.number('stribeck_velocity_m_per_s'),
+        viscous_ns_per_m=v.number('viscous_ns_per_m'),
+        stick_velocity_m_per_s=v.number('stick_velocity_m_per_s'),
+        surface_position_m=surface,
+        stiffness_n_per_m=stiffness,
+        stiffness_schedule=schedule_from_flat(v.numbers('stiffness_schedule')),
+        backdrivable=v.flag('backdrivable'),
+        substeps=v.integer('substeps'),
+        initial_position_m=start,
+    )
+    sensor = SensorParams(
+        noise_std_n=v.number('sensor.noise_std_n'),
+        bias_n=v.number('sensor.bias_n'),
+        range_n=v.number('sensor.range_n'),
+        bits=v.integer('sensor.bits'),
+        latency_samples=v.integer('sensor.latency_samples'),
+        dropout_probability=v.number('sensor.dropout_probability'),
+        seed=v.integer('sensor.seed'),
+    )
+    return StageConfig(plant=plant, sensor=sensor, dt_s=1.0 / v.number('rate_hz'))
+
+
+def load_stage(paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> StageConfig:
+    """Stage config from defaults, params files (in order) and explicit overrides."""
+    values: dict[str, object] = dict(load(STAGE_PARAMS, NODE_NAME, paths))
+    values.update(overrides or {})
+    return stage_config(values)

@@ -1,0 +1,359 @@
+"""The simulated axis: a rigid mass behind a velocity servo, pressing on a linear spring.
+
+Model (SI units throughout; +x moves into the surface)::
+
+    m x'' = tau - f_contact - f_friction          (f_contact dropped if not backdrivable)
+    tau   = k_v (u - x')                 P loop   (the paper's experiment)
+          = k_v (u - x') + k_i z, z' = u - x'   PI loop (conditional-integration anti-windup)
+    x'    = u                            exact loop (a model-based servo that tracks exactly)
+    f_contact = k(t) max(0, x - x_e)     unilateral spring, k from a schedule in time
+
+The motor force is limited by a torque-speed line: up to ``force_limit_n`` at rest, falling
+linearly to zero at ``no_load_speed_m_per_s`` in the direction of motion. The servo clips the
+velocity command to ``command_limit_m_per_s``. Friction is Coulomb + viscous + Stribeck
+stiction with Karnopp stick-slip: the axis sticks while the non-friction force stays within
+the break-away force ``stiction_n``.
+
+Integration: each control period dt is split into ``substeps`` equal steps of classical
+fourth-order Runge-Kutta with the command held constant (zero-order hold, as the real servo
+sees it). Stick-slip is an event: a step that starts at rest, or during which the velocity
+crosses zero, is checked against the break-away force and, if it cannot break away, ends at
+rest. Without friction the method is fourth order (error ~ (dt/substeps)^4); with friction the
+events make it first order near velocity reversals. The tests measure both.
+
+The maths are numba kernels over float64 arrays (see sim_stage.jit), shared by the
+single-step ``Plant`` and the vectorised offline simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_stage.errors import ParamsError
+from sim_stage.jit import kernel
+
+FloatArray = npt.NDArray[np.float64]
+
+INNER_LOOPS = ('p', 'pi', 'exact')
+LOOP_P, LOOP_PI, LOOP_EXACT = 0, 1, 2
+
+# Layout of the float64 parameter vector handed to the kernels.
+P_MASS = 0
+P_LOOP = 1
+P_KV = 2
+P_KI = 3
+P_FORCE_LIMIT = 4
+P_NO_LOAD_SPEED = 5
+P_COMMAND_LIMIT = 6
+P_COULOMB = 7
+P_STICTION = 8
+P_STRIBECK_VELOCITY = 9
+P_VISCOUS = 10
+P_STICK_VELOCITY = 11
+P_SURFACE = 12
+P_BACKDRIVABLE = 13
+P_SUBSTEPS = 14
+N_PARAMS = 15
+
+# Layout of the float64 state vector: position, velocity, PI integral of velocity error.
+S_POSITION = 0
+S_VELOCITY = 1
+S_INTEGRAL = 2
+N_STATE = 3
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical and structural parameters of the axis (SI units)."""
+
+    mass_kg: float = 412.0
+    inner_loop: str = 'p'
+    k_v_ns_per_m: float = 30000.0
+    k_i_n_per_m: float = 0.0
+    force_limit_n: float = math.inf
+    no_load_speed_m_per_s: float = math.inf
+    command_limit_m_per_s: float = math.inf
+    coulomb_n: float = 0.0
+    stiction_n: float = 0.0
+    stribeck_velocity_m_per_s: float = 1e-3
+    viscous_ns_per_m: float = 0.0
+    stick_velocity_m_per_s: float = 1e-6
+    surface_position_m: float = 0.0
+    stiffness_n_per_m: float = 86.9
+    stiffness_schedule: tuple[tuple[float, float], ...] = field(default=())
+    backdrivable: bool = True
+    substeps: int = 1
+    initial_position_m: float = 0.0
+    initial_velocity_m_per_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.inner_loop not in INNER_LOOPS:
+            msg = f'inner_loop {self.inner_loop!r} is not one of {", ".join(INNER_LOOPS)}'
+            raise ParamsError(msg)
+        positive = {
+            'mass_kg': self.mass_kg,
+            'force_limit_n': self.force_limit_n,
+            'no_load_speed_m_per_s': self.no_load_speed_m_per_s,
+            'command_limit_m_per_s': self.command_limit_m_per_s,
+            'stribeck_velocity_m_per_s': self.stribeck_velocity_m_per_s,
+            'stick_velocity_m_per_s': self.stick_velocity_m_per_s,
+        }
+        for name, value in positive.items():
+            if not value > 0:
+                msg = f'{name} = {value!r} must be > 0'
+                raise ParamsError(msg)
+        non_negative = {
+            'k_v_ns_per_m': self.k_v_ns_per_m,
+            'k_i_n_per_m': self.k_i_n_per_m,
+            'coulomb_n': self.coulomb_n,
+            'stiction_n': self.stiction_n,
+            'viscous_ns_per_m': self.viscous_ns_per_m,
+            'stiffness_n_per_m': self.stiffness_n_per_m,
+        }
+        for name, value in non_negative.items():
+            if not (value >= 0 and math.isfinite(value)):
+                msg = f'{name} = {value!r} must be a finite number >= 0'
+                raise ParamsError(msg)
+        if self.stiction_n < self.coulomb_n:
+            msg = f'stiction_n = {self.stiction_n!r} must be >= coulomb_n = {self.coulomb_n!r}'
+            raise ParamsError(msg)
+        if not 1 <= self.substeps <= 1000:
+            msg = f'substeps = {self.substeps!r} must be an integer in [1, 1000]'
+            raise ParamsError(msg)
+        times = [t for t, _ in self.stiffness_schedule]
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            msg = f'stiffness_schedule times {times} must be strictly increasing'
+            raise ParamsError(msg)
+        if any(not (k >= 0 and math.isfinite(k)) for _, k in self.stiffness_schedule):
+            msg = f'stiffness_schedule {self.stiffness_schedule} has a stiffness that is not >= 0'
+            raise ParamsError(msg)
+
+    def to_array(self) -> FloatArray:
+        """The parameter vector in the kernels' layout."""
+        p = np.zeros(N_PARAMS)
+        p[P_MASS] = self.mass_kg
+        p[P_LOOP] = INNER_LOOPS.index(self.inner_loop)
+        p[P_KV] = self.k_v_ns_per_m
+        p[P_KI] = self.k_i_n_per_m
+        p[P_FORCE_LIMIT] = self.force_limit_n
+        p[P_NO_LOAD_SPEED] = self.no_load_speed_m_per_s
+        p[P_COMMAND_LIMIT] = self.command_limit_m_per_s
+        p[P_COULOMB] = self.coulomb_n
+        p[P_STICTION] = self.stiction_n
+        p[P_STRIBECK_VELOCITY] = self.stribeck_velocity_m_per_s
+        p[P_VISCOUS] = self.viscous_ns_per_m
+        p[P_STICK_VELOCITY] = self.stick_velocity_m_per_s
+        p[P_SURFACE] = self.surface_position_m
+        p[P_BACKDRIVABLE] = 1.0 if self.backdrivable else 0.0
+        p[P_SUBSTEPS] = self.substeps
+        return p
+
+    def initial_state(self) -> FloatArray:
+        """The state vector at t = 0."""
+        s = np.zeros(N_STATE)
+        s[S_POSITION] = self.initial_position_m
+        s[S_VELOCITY] = self.initial_velocity_m_per_s
+        return s
+
+    def stiffness_at(self, time_s: npt.ArrayLike) -> FloatArray:
+        """Environment stiffness (N/m) at ``time_s``: the schedule's last entry at or before t."""
+        t = np.asarray(time_s, dtype=np.float64)
+        k = np.full(t.shape, self.stiffness_n_per_m)
+        for start_s, stiffness in self.stiffness_schedule:
+            k = np.where(t >= start_s, stiffness, k)
+        return k
+
+
+def schedule_from_flat(flat: Sequence[float]) -> tuple[tuple[float, float], ...]:
+    """[t0, k0, t1, k1, ...] (the ROS parameter form) -> ((t0, k0), (t1, k1), ...)."""
+    if len(flat) % 2:
+        msg = f'stiffness_schedule {list(flat)} must hold pairs [time_s, stiffness_n_per_m, ...]'
+        raise ParamsError(msg)
+    return tuple((float(flat[i]), float(flat[i + 1])) for i in range(0, len(flat), 2))
+
+
+@kernel
+def contact_force(p: FloatArray, position_m: float, stiffness_n_per_m: float) -> float:
+    """Force of the unilateral spring (N, >= 0) at ``position_m``."""
+    penetration = position_m - p[P_SURFACE]
+    if penetration > 0.0:
+        return stiffness_n_per_m * penetration
+    return 0.0
+
+
+@kernel
+def motor_force(
+    p: FloatArray, velocity: float, integral: float, command: float
+) -> tuple[float, float]:
+    """Servo force (N) after the torque-speed limit, and +1/-1/0 for saturated high/low/not.
+
+    ``integral`` is the PI state z (m); it is ignored by the P loop.
+    """
+    error = command - velocity
+    tau = p[P_KV] * error
+    if p[P_LOOP] == LOOP_PI:
+        tau += p[P_KI] * integral
+    limit = p[P_FORCE_LIMIT]
+    derated = limit * max(0.0, 1.0 - abs(velocity) / p[P_NO_LOAD_SPEED])
+    high = derated if velocity >= 0.0 else limit
+    low = -limit if velocity >= 0.0 else -derated
+    if tau > high:
+        return high, 1.0
+    if tau < low:
+        return low, -1.0
+    return tau, 0.0
+
+
+@kernel
+def _external_force(p: FloatArray, position: float, stiffness: float) -> float:
+    """The contact force as the dynamics see it (zero if the drive is not backdrivable)."""
+    if p[P_BACKDRIVABLE] > 0.5:
+        return contact_force(p, position, stiffness)
+    return 0.0
+
+
+@kernel
+def _slip_friction(p: FloatArray, velocity: float, applied: float) -> float:
+    """Kinetic friction (N) opposing motion: Coulomb + Stribeck stiction + viscous."""
+    speed = abs(velocity)
+    if speed > p[P_STICK_VELOCITY]:
+        direction = 1.0 if velocity > 0.0 else -1.0
+    else:
+        direction = 1.0 if applied > 0.0 else -1.0 if applied < 0.0 else 0.0
+    ratio = velocity / p[P_STRIBECK_VELOCITY]
+    level = p[P_COULOMB] + (p[P_STICTION] - p[P_COULOMB]) * math.exp(-ratio * ratio)
+    return direction * level + p[P_VISCOUS] * velocity
+
+
+@kernel
+def _derivatives(
+    p: FloatArray, position: float, velocity: float, integral: float, command: float,
+    stiffness: float,
+) -> tuple[float, float, float]:
+    """(x', v', z') of the servoed mass under the held command."""
+    tau, saturated = motor_force(p, velocity, integral, command)
+    applied = tau - _external_force(p, position, stiffness)
+    acceleration = (applied - _slip_friction(p, velocity, applied)) / p[P_MASS]
+    error = command - velocity
+    # Conditional integration: stop winding up while the motor is saturated the same way.
+    integral_rate = 0.0 if saturated * error > 0.0 else error
+    return velocity, acceleration, integral_rate
+
+
+@kernel
+def _can_stick(p: FloatArray, s: FloatArray, command: float, stiffness: float) -> bool:
+    """True if the axis, at rest at its position, cannot break away under ``command``."""
+    tau, _ = motor_force(p, 0.0, s[S_INTEGRAL], command)
+    applied = tau - _external_force(p, s[S_POSITION], stiffness)
+    return abs(applied) <= p[P_STICTION]
+
+
+@kernel
+def plant_step(
+    p: FloatArray, s: FloatArray, command_m_per_s: float, stiffness_n_per_m: float, dt_s: float
+) -> None:
+    """Advance the state ``s`` in place by ``dt_s`` under a held velocity command (m/s)."""
+    limit = p[P_COMMAND_LIMIT]
+    u = min(max(command_m_per_s, -limit), limit)
+    substeps = int(p[P_SUBSTEPS])
+    h = dt_s / substeps
+    k = stiffness_n_per_m
+    for _ in range(substeps):
+        if p[P_LOOP] == LOOP_EXACT:
+            s[S_POSITION] += u * h
+            s[S_VELOCITY] = u
+            continue
+        x = s[S_POSITION]
+        v = s[S_VELOCITY]
+        z = s[S_INTEGRAL]
+        if abs(v) <= p[P_STICK_VELOCITY] and _can_stick(p, s, u, k):
+            s[S_VELOCITY] = 0.0
+            tau, saturated = motor_force(p, 0.0, z, u)
+            if not saturated * u > 0.0:
+                s[S_INTEGRAL] = z + h * u
+            continue
+        x1, v1, z1 = _derivatives(p, x, v, z, u, k)
+        x2, v2, z2 = _derivatives(p, x + 0.5 * h * x1, v + 0.5 * h * v1, z + 0.5 * h * z1, u, k)
+        x3, v3, z3 = _derivatives(p, x + 0.5 * h * x2, v + 0.5 * h * v2, z + 0.5 * h * z2, u, k)
+        x4, v4, z4 = _derivatives(p, x + h * x3, v + h * v3, z + h * z3, u, k)
+        s[S_POSITION] = x + h * (x1 + 2.0 * x2 + 2.0 * x3 + x4) / 6.0
+        v_new = v + h * (v1 + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+        s[S_INTEGRAL] = z + h * (z1 + 2.0 * z2 + 2.0 * z3 + z4) / 6.0
+        # A velocity reversal inside the step is a stick event if the axis cannot break away.
+        if v_new * v < 0.0 and _can_stick(p, s, u, k):
+            v_new = 0.0
+        s[S_VELOCITY] = v_new
+
+
+class Plant:
+    """One simulated axis advanced in fixed steps of ``dt_s`` (simulated time t = n dt)."""
+
+    def __init__(self, params: PlantParams, dt_s: float = 1e-3) -> None:
+        if not (dt_s > 0 and math.isfinite(dt_s)):
+            msg = f'dt_s = {dt_s!r} must be a finite number > 0'
+            raise ParamsError(msg)
+        self.dt_s = dt_s
+        self.params = params
+        self._p = params.to_array()
+        self._s = params.initial_state()
+        self.steps = 0
+
+    def reset(self) -> None:
+        """Back to the initial state at t = 0."""
+        self._s = self.params.initial_state()
+        self.steps = 0
+
+    def set_params(self, params: PlantParams) -> None:
+        """Swap in new parameters without touching the state (live changes, e.g. stiffness)."""
+        self.params = params
+        self._p = params.to_array()
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the current state (s)."""
+        return self.steps * self.dt_s
+
+    @property
+    def position_m(self) -> float:
+        return float(self._s[S_POSITION])
+
+    @property
+    def velocity_m_per_s(self) -> float:
+        return float(self._s[S_VELOCITY])
+
+    def stiffness_n_per_m(self) -> float:
+        """Environment stiffness now (N/m)."""
+        return float(self.params.stiffness_at(self.time_s))
+
+    def contact_force_n(self) -> float:
+        """True contact force now (N)."""
+        return float(contact_force(self._p, self._s[S_POSITION], self.stiffness_n_per_m()))
+
+    def step(self, command_m_per_s: float) -> None:
+        """Hold ``command_m_per_s`` for one period and advance to t + dt."""
+        plant_step(self._p, self._s, float(command_m_per_s), self.stiffness_n_per_m(), self.dt_s)
+        self.steps += 1
+
+
+def pi_force_gain_limit(
+    mass_kg: float, k_v_ns_per_m: float, k_i_n_per_m: float, stiffness_n_per_m: float,
+    backdrivable: bool = True,
+) -> float:
+    """Largest stable outer force gain k_f (m/(N s)) around a PI velocity loop (inf if none).
+
+    Contact plus the PI servo and the integral force loop give the characteristic polynomial
+    ``m s^3 + k_v s^2 + (k_v k k_f + k_i + k_b) s + k_i k k_f`` (k_b = k if backdrivable, else 0),
+    continuous time, friction and saturation neglected. Routh-Hurwitz: stable iff
+    ``k_v (k_v k k_f + k_i + k_b) > m k_i k k_f``, i.e. k_f below
+    ``k_v (k_i + k_b) / (k (m k_i - k_v^2))`` when m k_i > k_v^2; otherwise stable for all k_f.
+    """
+    k_b = stiffness_n_per_m if backdrivable else 0.0
+    excess = mass_kg * k_i_n_per_m - k_v_ns_per_m**2
+    if stiffness_n_per_m <= 0 or excess <= 0:
+        return math.inf
+    return k_v_ns_per_m * (k_i_n_per_m + k_b) / (stiffness_n_per_m * excess)

@@ -1,0 +1,154 @@
+"""The simulated force sensor: latency, bias, noise, a 16-bit converter, and dropouts.
+
+A measurement of sample n is the true contact force of sample ``n - latency_samples`` plus the
+bias and Gaussian noise, quantised to the converter's step ``2 range / 2**bits`` (code times
+step, two's complement, clipped at the rails, so an over-range force reads as the rail), or
+NaN when the sample drops out. Noise and dropouts come from two independent streams of one
+seeded generator, drawn in blocks: the n-th measurement is the same whatever the block size,
+so the single-step ``Sensor`` and the vectorised simulator see identical numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_stage.errors import ParamsError
+from sim_stage.jit import kernel
+
+FloatArray = npt.NDArray[np.float64]
+
+# Layout of the float64 parameter vector handed to the kernel.
+P_NOISE_STD = 0
+P_BIAS = 1
+P_RANGE = 2
+P_STEP = 3
+P_LATENCY = 4
+P_DROPOUT = 5
+N_PARAMS = 6
+
+MAX_LATENCY_SAMPLES = 100
+_BLOCK = 4096
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Force sensor model (SI units)."""
+
+    noise_std_n: float = 1e-4
+    bias_n: float = 0.0
+    range_n: float = 2.0
+    bits: int = 16
+    latency_samples: int = 0
+    dropout_probability: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = [
+            ('noise_std_n', self.noise_std_n, 0.0, math.inf),
+            ('bias_n', self.bias_n, -math.inf, math.inf),
+            ('range_n', self.range_n, 1e-9, math.inf),
+            ('bits', self.bits, 0, 32),
+            ('latency_samples', self.latency_samples, 0, MAX_LATENCY_SAMPLES),
+            ('dropout_probability', self.dropout_probability, 0.0, 1.0),
+            ('seed', self.seed, 0, 2**63 - 1),
+        ]
+        for name, value, lo, hi in checks:
+            if not (math.isfinite(value) and lo <= value <= hi):
+                msg = f'{name} = {value!r} is out of range: expected a finite number in [{lo}, {hi}]'
+                raise ParamsError(msg)
+
+    @property
+    def resolution_n(self) -> float:
+        """Converter step (N); 0 means no quantisation (bits = 0)."""
+        return 2.0 * self.range_n / 2**self.bits if self.bits else 0.0
+
+    def to_array(self) -> FloatArray:
+        p = np.zeros(N_PARAMS)
+        p[P_NOISE_STD] = self.noise_std_n
+        p[P_BIAS] = self.bias_n
+        p[P_RANGE] = self.range_n
+        p[P_STEP] = self.resolution_n
+        p[P_LATENCY] = self.latency_samples
+        p[P_DROPOUT] = self.dropout_probability
+        return p
+
+
+class SensorStreams:
+    """The seeded random numbers of one sensor: standard normals and uniforms, in blocks."""
+
+    def __init__(self, seed: int) -> None:
+        noise_seed, dropout_seed = np.random.SeedSequence(seed).spawn(2)
+        self._noise = np.random.Generator(np.random.PCG64(noise_seed))
+        self._dropout = np.random.Generator(np.random.PCG64(dropout_seed))
+
+    def draw(self, count: int) -> tuple[FloatArray, FloatArray]:
+        """The next ``count`` standard normals (noise) and uniforms in [0, 1) (dropouts)."""
+        return self._noise.standard_normal(count), self._dropout.random(count)
+
+
+@kernel
+def quantise(p: FloatArray, force_n: float) -> float:
+    """The converter reading for ``force_n`` (N): nearest code, clipped to the rails."""
+    step = p[P_STEP]
+    if step <= 0.0:
+        return min(max(force_n, -p[P_RANGE]), p[P_RANGE])
+    top = round(p[P_RANGE] / step)
+    code = min(max(round(force_n / step), -top), top - 1.0)
+    return code * step
+
+
+@kernel
+def sensor_measure(
+    p: FloatArray, history: FloatArray, n: int, true_force_n: float, normal: float, uniform: float
+) -> float:
+    """Measurement of sample ``n`` (N), or NaN for a dropout.
+
+    ``history`` is a ring buffer of true forces (length > latency) owned by the caller; this
+    stores ``true_force_n`` at slot n and reads slot ``n - latency`` (the first samples see
+    the oldest force available, i.e. sample 0).
+    """
+    size = history.shape[0]
+    history[n % size] = true_force_n
+    delayed = max(n - int(p[P_LATENCY]), 0)
+    value = history[delayed % size] + p[P_BIAS] + p[P_NOISE_STD] * normal
+    if uniform < p[P_DROPOUT]:
+        return math.nan
+    return quantise(p, value)
+
+
+class Sensor:
+    """The single-step sensor: ``measure(true force)`` once per sample."""
+
+    def __init__(self, params: SensorParams) -> None:
+        self.params = params
+        self._p = params.to_array()
+        self.reset()
+
+    def reset(self) -> None:
+        """Restart the sample counter, the latency line and the random streams."""
+        self._streams = SensorStreams(self.params.seed)
+        self._history = np.zeros(MAX_LATENCY_SAMPLES + 1)
+        self._normals = np.empty(0)
+        self._uniforms = np.empty(0)
+        self.samples = 0
+
+    def set_params(self, params: SensorParams) -> None:
+        """Swap in new noise/bias/range values; the random streams continue."""
+        self.params = params
+        self._p = params.to_array()
+
+    def measure(self, true_force_n: float) -> float:
+        """The reading (N) for this sample's true force, NaN if the sample dropped out."""
+        index = self.samples % _BLOCK
+        if index == 0:
+            self._normals, self._uniforms = self._streams.draw(_BLOCK)
+        value = sensor_measure(
+            self._p, self._history, self.samples, float(true_force_n),
+            self._normals[index], self._uniforms[index],
+        )
+        self.samples += 1
+        return float(value)

@@ -1,0 +1,15 @@
+"""Test-wide set-up: ROS traffic stays on this machine, on a domain private to this run."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+# Set before anything imports rclpy, and inherited by every process a test starts.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config'

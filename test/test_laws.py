@@ -1,0 +1,183 @@
+"""Unit tests of the force laws: formulas, contact modes, projection, freeze, bumpless switches."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from force_control.laws import (
+    FLAG_ADAPTING,
+    FLAG_BLENDING,
+    FLAG_CONTACT,
+    FLAG_SATURATED,
+    ForceLaw,
+    LawError,
+    LawParams,
+)
+
+DT = 1e-3
+GAMMA = 1.0 / 86.9
+
+
+def law(controller: str, **changes: object) -> ForceLaw:
+    params = replace(LawParams(controller=controller, blend_time_s=0.0), **changes)  # type: ignore[arg-type]
+    return ForceLaw(params)
+
+
+def in_contact(f: ForceLaw) -> ForceLaw:
+    """Make contact (a sample well above the threshold) and return the law."""
+    f.step(0.5, 0.5, 0.0, DT)
+    assert f.in_contact
+    return f
+
+
+def test_spr_is_integral_force_feedback_in_and_out_of_contact() -> None:
+    spr = law('spr', k_f=0.4)
+    # Out of contact, SPR drives toward the surface at k_f f_d: it is mode-less.
+    assert spr.step(0.0, 0.3, 5.0, DT) == pytest.approx(0.4 * 0.3)
+    assert spr.step(0.5, 0.3, 5.0, DT) == pytest.approx(-0.4 * 0.2)
+
+
+def test_ttc_feeds_forward_known_compliance_only_in_contact() -> None:
+    ttc = law('ttc', k_f=0.5, gamma=GAMMA)
+    assert ttc.step(0.0, 0.3, 2.0, DT) == pytest.approx(0.5 * 0.3)  # out of contact: no ff
+    assert not ttc.in_contact
+    assert ttc.step(0.25, 0.3, 2.0, DT) == pytest.approx(GAMMA * 2.0 + 0.5 * 0.05)
+    assert ttc.in_contact
+
+
+def test_ttca_adapts_gamma_hat_by_the_gradient_law() -> None:
+    ttca = in_contact(law('ttca', alpha=2.0, gamma_hat_initial=0.01))
+    before = ttca.gamma_hat
+    command = ttca.step(0.35, 0.3, 4.0, DT)
+    assert command == pytest.approx(before * 4.0 - 0.5 * 0.05)  # output uses the old estimate
+    assert ttca.gamma_hat == pytest.approx(before - 2.0 * 4.0 * 0.05 * DT)
+    assert ttca.flags & FLAG_ADAPTING
+
+
+def test_contact_mode_has_hysteresis() -> None:
+    ttc = law('ttc', contact_threshold_n=0.02, contact_hysteresis_n=0.01)
+    ttc.step(0.019, 0.3, 0.0, DT)
+    assert not ttc.in_contact
+    ttc.step(0.021, 0.3, 0.0, DT)
+    assert ttc.in_contact
+    ttc.step(0.0105, 0.3, 0.0, DT)  # below threshold, above threshold - hysteresis
+    assert ttc.in_contact
+    ttc.step(0.0095, 0.3, 0.0, DT)
+    assert not ttc.in_contact
+    assert ttc.contact_events == 2
+
+
+def test_adaptation_is_frozen_out_of_contact_without_excitation_and_for_other_laws() -> None:
+    ttca = law('ttca', excitation_threshold_n_per_s=0.01)
+    ttca.step(0.0, 0.3, 3.0, DT)  # out of contact
+    assert ttca.gamma_hat == LawParams().gamma_hat_initial
+    in_contact(ttca)
+    ttca.step(0.4, 0.3, 0.005, DT)  # |fd_dot| below the excitation threshold
+    assert ttca.gamma_hat == LawParams().gamma_hat_initial
+    assert not ttca.flags & FLAG_ADAPTING
+    ttc = in_contact(law('ttc'))
+    ttc.step(0.4, 0.3, 3.0, DT)
+    assert ttc.gamma_hat == LawParams().gamma_hat_initial
+
+
+def test_projection_keeps_gamma_hat_within_bounds() -> None:
+    ttca = in_contact(law('ttca', alpha=1e6, gamma_min=0.005, gamma_max=0.02, gamma_hat_initial=0.01))
+    for _ in range(50):
+        ttca.step(0.2, 0.3, 0.05, DT)  # df < 0, fd_dot > 0: the estimate grows
+    assert ttca.gamma_hat == 0.02
+    for _ in range(50):
+        ttca.step(0.4, 0.3, 0.05, DT)
+    assert ttca.gamma_hat == 0.005
+
+
+def test_velocity_clamp_sets_the_flag_and_freezes_adaptation() -> None:
+    ttca = in_contact(law('ttca', k_f=10.0, velocity_limit_m_per_s=0.1))
+    before = ttca.gamma_hat
+    assert ttca.step(1.5, 0.3, 3.0, DT) == -0.1
+    assert ttca.flags & FLAG_SATURATED
+    assert ttca.gamma_hat == before
+
+
+@pytest.mark.parametrize(('start', 'end'), [('spr', 'ttc'), ('ttc', 'spr'), ('ttc', 'ttca'),
+                                            ('spr', 'ttca'), ('ttca', 'spr')])
+def test_switching_law_while_running_has_no_jump_in_command(start: str, end: str) -> None:
+    params = LawParams(controller=start, blend_time_s=0.05, gamma_hat_initial=0.02)
+    f = ForceLaw(params)
+    f.step(0.3, 0.3, 0.0, DT)
+    for _ in range(100):
+        f.step(0.3, 0.3, 2.0, DT)  # steady, large fd_dot: the feed-forward matters
+    before = f.step(0.3, 0.3, 2.0, DT)
+    f.set_params(replace(params, controller=end))
+    after = f.step(0.3, 0.3, 2.0, DT)
+    assert abs(after - before) < 1e-12
+    assert f.flags & FLAG_BLENDING
+    for _ in range(60):
+        settled = f.step(0.3, 0.3, 2.0, DT)
+    expected = {'spr': 0.0, 'ttc': GAMMA, 'ttca': 0.02}[end]
+    assert settled == pytest.approx(expected * 2.0, rel=1e-6, abs=1e-12)
+    assert not f.flags & FLAG_BLENDING
+
+
+def test_blend_progress_limits_each_step_of_the_feedforward() -> None:
+    f = in_contact(law('spr', blend_time_s=0.1))
+    f.set_params(replace(f.params, controller='ttc'))
+    steps = [f.step(0.5, 0.5, 2.0, DT) for _ in range(120)]
+    jumps = [abs(b - a) for a, b in zip(steps, steps[1:], strict=False)]
+    assert max(jumps) <= GAMMA * 2.0 * DT / 0.1 * 1.0001
+
+
+def test_changing_only_the_gain_steps_only_the_feedback_term() -> None:
+    f = in_contact(law('ttc', blend_time_s=0.05))
+    for _ in range(100):
+        f.step(0.4, 0.3, 1.0, DT)
+    before = f.step(0.4, 0.3, 1.0, DT)
+    f.set_params(replace(f.params, k_f=1.0))
+    after = f.step(0.4, 0.3, 1.0, DT)
+    assert after - before == pytest.approx(-(1.0 - 0.5) * 0.1)
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize('position', [0, 1, 2, 3])
+def test_non_finite_inputs_raise_naming_the_input(bad: float, position: int) -> None:
+    args = [0.3, 0.3, 0.0, DT]
+    args[position] = bad
+    names = ['force_n', 'desired_n', 'desired_rate_n_per_s', 'dt_s']
+    with pytest.raises(LawError, match=names[position]):
+        law('ttca').step(*args)
+
+
+@pytest.mark.parametrize(
+    ('changes', 'named'),
+    [
+        ({'controller': 'pid'}, 'controller'),
+        ({'k_f': -0.1}, 'k_f'),
+        ({'k_f': 0.0}, 'k_f'),
+        ({'alpha': math.nan}, 'alpha'),
+        ({'gamma_min': 0.1, 'gamma_max': 0.01}, 'gamma_max'),
+        ({'gamma_hat_initial': 2.0}, 'gamma_hat_initial'),
+        ({'contact_hysteresis_n': 0.5}, 'contact_hysteresis_n'),
+        ({'velocity_limit_m_per_s': 0.0}, 'velocity_limit'),
+    ],
+)
+def test_invalid_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
+    with pytest.raises(LawError, match=named):
+        replace(LawParams(), **changes)  # type: ignore[arg-type]
+
+
+def test_reset_returns_to_the_initial_state() -> None:
+    ttca = in_contact(law('ttca'))
+    for _ in range(10):
+        ttca.step(0.4, 0.3, 3.0, DT)
+    ttca.reset()
+    assert not ttca.in_contact
+    assert ttca.gamma_hat == LawParams().gamma_hat_initial
+    assert ttca.flags == 0
+    assert ttca.step(0.0, 0.3, 3.0, DT) == pytest.approx(0.5 * 0.3)
+
+
+def test_flags_report_contact() -> None:
+    f = in_contact(law('ttc'))
+    assert f.flags & FLAG_CONTACT

@@ -1,0 +1,83 @@
+"""The vectorised simulator runs the same maths and timing as the single-step API."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from force_control.laws import LawParams
+from force_control.offline import Scenario, SimulationError, simulate, simulate_stepwise
+from force_control.reference import ReferenceParams
+from sim_stage.plant import PlantParams
+from sim_stage.sensor import SensorParams
+
+K = 86.9
+STAGE = PlantParams(coulomb_n=8.0, stiction_n=12.0, viscous_ns_per_m=50.0, force_limit_n=5000.0,
+                    no_load_speed_m_per_s=1.0, initial_position_m=0.3 / K)
+SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
+
+SCENARIOS = [
+    Scenario(law=LawParams(controller='ttca', gamma_hat_initial=0.02), reference=SINE, plant=STAGE,
+             duration_s=3.0, label='ttca, friction, noise'),
+    Scenario(law=LawParams(controller='spr'), reference=replace(SINE, frequency_hz=3.0),
+             plant=replace(STAGE, inner_loop='pi', k_i_n_per_m=2e5),
+             sensor=SensorParams(latency_samples=3, dropout_probability=0.05, seed=9),
+             duration_s=3.0, label='spr, PI loop, latency, dropouts'),
+    Scenario(law=LawParams(controller='ttc'), reference=ReferenceParams(type='step', offset_n=0.0,
+             amplitude_n=0.5, start_time_s=0.2), plant=replace(STAGE, initial_position_m=-0.001,
+             stiffness_schedule=((1.5, 300.0),)), sensor=SensorParams(bias_n=0.01, seed=4),
+             duration_s=3.0, label='ttc, off the surface, stiffness step, bias'),
+    Scenario(law=LawParams(controller='ttca'), reference=ReferenceParams(type='chirp', duration_s=2.0),
+             plant=replace(STAGE, inner_loop='exact'), duration_s=3.0, feedforward='analytic',
+             label='ttca, exact loop, chirp, analytic feed-forward'),
+]
+
+
+def test_batch_and_stepwise_trajectories_agree_to_1e_9() -> None:
+    batch = simulate(SCENARIOS)
+    for i, scenario in enumerate(SCENARIOS):
+        single = simulate_stepwise(scenario)
+        for name in ('force_n', 'command_m_per_s', 'gamma_hat', 'position_m', 'velocity_m_per_s'):
+            a = getattr(batch, name)[i]
+            b = getattr(single, name)[0]
+            assert np.max(np.abs(a - b)) <= 1e-9, (scenario.label, name)
+        np.testing.assert_array_equal(np.isnan(batch.measured_n[i]), np.isnan(single.measured_n[0]))
+        np.testing.assert_array_equal(batch.flags[i], single.flags[0])
+
+
+def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:
+    together = simulate(SCENARIOS)
+    alone = simulate([SCENARIOS[2]])
+    np.testing.assert_array_equal(together.force_n[2], alone.force_n[0])
+
+
+def test_command_computed_from_sample_n_is_applied_over_n_to_n_plus_1() -> None:
+    scenario = Scenario(law=LawParams(controller='spr', k_f=0.5), reference=SINE,
+                        plant=PlantParams(inner_loop='exact', initial_position_m=0.3 / K),
+                        sensor=SensorParams(noise_std_n=0.0, bits=0), duration_s=0.5)
+    tr = simulate([scenario])
+    dt = scenario.dt_s
+    np.testing.assert_allclose(np.diff(tr.position_m[0]), tr.command_m_per_s[0, :-1] * dt, atol=1e-15)
+    np.testing.assert_allclose(tr.command_m_per_s[0], -0.5 * (tr.measured_n[0] - tr.desired_n[0]), atol=1e-15)
+
+
+def test_a_dropped_sample_holds_the_previous_command() -> None:
+    scenario = replace(SCENARIOS[1])
+    tr = simulate([scenario])
+    dropped = np.nonzero(np.isnan(tr.measured_n[0]))[0]
+    dropped = dropped[dropped > 0]
+    assert dropped.size > 10
+    np.testing.assert_array_equal(tr.command_m_per_s[0, dropped], tr.command_m_per_s[0, dropped - 1])
+
+
+def test_progress_is_reported_per_chunk() -> None:
+    calls: list[tuple[int, int]] = []
+    simulate(SCENARIOS[:1], progress=lambda done, total, _: calls.append((done, total)), chunk_s=1.0)
+    assert calls == [(1000, 3000), (2000, 3000), (3000, 3000)]
+
+
+def test_mixed_time_steps_are_rejected() -> None:
+    with pytest.raises(SimulationError, match='share dt_s'):
+        simulate([SCENARIOS[0], replace(SCENARIOS[0], dt_s=2e-3)])
