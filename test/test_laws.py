@@ -48,12 +48,14 @@ def test_ttc_feeds_forward_known_compliance_only_in_contact() -> None:
     assert ttc.in_contact
 
 
-def test_ttca_adapts_gamma_hat_by_the_gradient_law() -> None:
+def test_ttca_adapts_gamma_hat_with_the_newest_error_before_using_it() -> None:
     ttca = in_contact(law('ttca', alpha=2.0, gamma_hat_initial=0.01))
+    ttca.step(0.3, 0.3, 4.0, DT)  # df = 0: nothing to learn yet; feeds forward 4 N/s
     before = ttca.gamma_hat
-    command = ttca.step(0.35, 0.3, 4.0, DT)
-    assert command == pytest.approx(before * 4.0 - 0.5 * 0.05)  # output uses the old estimate
-    assert ttca.gamma_hat == pytest.approx(before - 2.0 * 4.0 * 0.05 * DT)
+    command = ttca.step(0.35, 0.3, 1.0, DT)  # the error the previous command (4 N/s) produced
+    expected = before - 2.0 * 4.0 * 0.05 * DT
+    assert ttca.gamma_hat == pytest.approx(expected)
+    assert command == pytest.approx(expected * 1.0 - 0.5 * 0.05)
     assert ttca.flags & FLAG_ADAPTING
 
 
@@ -71,16 +73,20 @@ def test_contact_mode_has_hysteresis() -> None:
 
 
 def test_adaptation_is_frozen_out_of_contact_without_excitation_and_for_other_laws() -> None:
+    initial = LawParams().gamma_hat_initial
     ttca = law('ttca', excitation_threshold_n_per_s=0.01)
-    ttca.step(0.0, 0.3, 3.0, DT)  # out of contact
-    assert ttca.gamma_hat == LawParams().gamma_hat_initial
+    for _ in range(3):
+        ttca.step(0.0, 0.3, 3.0, DT)  # out of contact
+    assert ttca.gamma_hat == initial
     in_contact(ttca)
-    ttca.step(0.4, 0.3, 0.005, DT)  # |fd_dot| below the excitation threshold
-    assert ttca.gamma_hat == LawParams().gamma_hat_initial
+    for _ in range(3):
+        ttca.step(0.4, 0.3, 0.005, DT)  # |fd_dot| below the excitation threshold
+    assert ttca.gamma_hat == initial
     assert not ttca.flags & FLAG_ADAPTING
     ttc = in_contact(law('ttc'))
-    ttc.step(0.4, 0.3, 3.0, DT)
-    assert ttc.gamma_hat == LawParams().gamma_hat_initial
+    for _ in range(3):
+        ttc.step(0.4, 0.3, 3.0, DT)
+    assert ttc.gamma_hat == initial
 
 
 def test_projection_keeps_gamma_hat_within_bounds() -> None:
@@ -95,10 +101,14 @@ def test_projection_keeps_gamma_hat_within_bounds() -> None:
 
 def test_velocity_clamp_sets_the_flag_and_freezes_adaptation() -> None:
     ttca = in_contact(law('ttca', k_f=10.0, velocity_limit_m_per_s=0.1))
+    ttca.step(0.3, 0.3, 3.0, DT)
     before = ttca.gamma_hat
-    assert ttca.step(1.5, 0.3, 3.0, DT) == -0.1
+    assert ttca.step(1.5, 0.3, 3.0, DT) == -0.1  # learns from the unclamped command before
     assert ttca.flags & FLAG_SATURATED
-    assert ttca.gamma_hat == before
+    learned = ttca.gamma_hat
+    assert learned != before
+    ttca.step(0.31, 0.3, 3.0, DT)  # the clamped command's error teaches nothing
+    assert ttca.gamma_hat == learned
 
 
 @pytest.mark.parametrize(('start', 'end'), [('spr', 'ttc'), ('ttc', 'spr'), ('ttc', 'ttca'),

@@ -19,6 +19,11 @@ Beyond the paper, as robust adaptive practice asks:
 * adaptation runs only for TTCA, in contact, with |fd_dot| above ``excitation_threshold``
   and the command not clamped (anti-windup); gamma_hat is projected onto
   [gamma_min, gamma_max].
+* sampled adaptation: at sample n the estimate is first updated with the error df_n that the
+  previous command produced, gamma_hat_n = gamma_hat_n-1 - alpha fd_dot_n-1 df_n dt, and
+  then used in command n. With exact tracking this keeps the sampled Lyapunov function
+  V_n = df_n^2/2 + k (gamma_hat_n - gamma)^2 / (2 alpha) non-increasing whenever
+  2 k alpha (fd_dot dt)^2 <= 1 - (1 - k k_f dt)^2: the continuous theorem, sampled.
 * the command is clamped to +-velocity_limit.
 
 The per-sample maths is one numba kernel (``law_step``) over float64 vectors, called by the
@@ -64,7 +69,9 @@ S_BLEND = 4  # blend progress in [0, 1]
 S_SATURATED = 5
 S_ADAPTING = 6
 S_CONTACT_EVENTS = 7
-N_STATE = 8
+S_PREVIOUS_RATE = 8  # fd_dot the previous command fed forward (N/s)
+S_PREVIOUS_DT = 9
+N_STATE = 10
 
 # Bits of ``ForceLaw.flags`` (also published in the controller state message).
 FLAG_CONTACT = 1
@@ -193,6 +200,20 @@ def law_step(
         s[S_IN_CONTACT] = 1.0
         s[S_CONTACT_EVENTS] += 1.0
         begin_blend(s)
+    # Adapt first, with the error this sample reveals about the previous command: the
+    # estimate in force over [t_n-1, t_n] and its feed-forward rate produced this error.
+    # (Updating with the newest error makes the sampled V non-increasing; see the tests.)
+    previous_rate = s[S_PREVIOUS_RATE]
+    adapting = (
+        p[P_CONTROLLER] == TTCA
+        and s[S_IN_CONTACT] > 0.5
+        and abs(previous_rate) > p[P_EXCITATION]
+        and s[S_SATURATED] < 0.5
+    )
+    s[S_ADAPTING] = 1.0 if adapting else 0.0
+    if adapting:
+        estimate = s[S_GAMMA_HAT] - p[P_ALPHA] * previous_rate * error * s[S_PREVIOUS_DT]
+        s[S_GAMMA_HAT] = min(max(estimate, p[P_GAMMA_MIN]), p[P_GAMMA_MAX])
     target = _target_compliance(p, s)
     if s[S_BLEND] < 1.0 and p[P_BLEND_TIME] > 0.0:
         compliance = s[S_FF_FROM] + s[S_BLEND] * (target - s[S_FF_FROM])
@@ -207,16 +228,8 @@ def law_step(
     if saturated:
         command = limit if command > 0.0 else -limit
     s[S_SATURATED] = 1.0 if saturated else 0.0
-    adapting = (
-        p[P_CONTROLLER] == TTCA
-        and s[S_IN_CONTACT] > 0.5
-        and abs(desired_rate_n_per_s) > p[P_EXCITATION]
-        and not saturated
-    )
-    s[S_ADAPTING] = 1.0 if adapting else 0.0
-    if adapting:
-        estimate = s[S_GAMMA_HAT] - p[P_ALPHA] * desired_rate_n_per_s * error * dt_s
-        s[S_GAMMA_HAT] = min(max(estimate, p[P_GAMMA_MIN]), p[P_GAMMA_MAX])
+    s[S_PREVIOUS_RATE] = desired_rate_n_per_s
+    s[S_PREVIOUS_DT] = dt_s
     return command
 
 

@@ -4,15 +4,57 @@ The plant, sensor and control-law kernels are written once, as plain scalar Pyth
 float64 arrays, and compiled with ``numba.njit``: the single-step classes call them one step
 at a time, the offline simulator calls the very same compiled functions inside a loop over
 scenarios and steps. Set ``NUMBA_DISABLE_JIT=1`` to run them as plain Python (debugging,
-coverage). The compiled code is cached next to the sources.
+coverage).
+
+Compiled code is cached on disk. numba invalidates a cached function only when its own
+source file changes, not when a kernel it calls from another file does, so the cache lives in
+a directory named after a hash of every source file of the packages that hold kernels: any
+edit starts a fresh cache instead of reusing stale machine code.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import TypeVar
 
-import numba
+KERNEL_PACKAGES = ('sim_stage', 'force_control')
+
+
+def _source_digest() -> str:
+    digest = hashlib.sha256()
+    for name in KERNEL_PACKAGES:
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.submodule_search_locations:
+            continue
+        for root in spec.submodule_search_locations:
+            for path in sorted(Path(root).glob('*.py')):
+                digest.update(path.name.encode())
+                digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_dir() -> str:
+    digest = _source_digest()
+    chosen = os.environ.get('NUMBA_CACHE_DIR', '')
+    if os.path.basename(chosen) == digest:  # already keyed (inherited from a parent process)
+        return chosen
+    base = chosen or os.path.join(
+        os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache'),
+        'force_control', 'numba',
+    )
+    return os.path.join(base, digest)
+
+
+os.environ['NUMBA_CACHE_DIR'] = _cache_dir()
+
+import numba  # noqa: E402  (must see NUMBA_CACHE_DIR)
+from numba.core import config as _numba_config  # noqa: E402
+
+_numba_config.reload_config()
 
 F = TypeVar('F', bound=Callable[..., object])
 
