@@ -25,11 +25,13 @@ sim_stage:
     force_limit_n: 5000.0
     no_load_speed_m_per_s: 1.0
     command_limit_m_per_s: 1.0   # assumed: servo command clamp
-    # Friction: assumed magnitudes for a ball-screw stage. Bounded by the paper's steady step
-    # error below 0.3 % at k_f = 0.5: sticking leaves |df| <= (F_s + f) / (k_v k_f), so
-    # F_s < 0.003 * 0.5 N * k_v * k_f = 22.5 N.
-    coulomb_n: 8.0
-    stiction_n: 12.0
+    # Friction: bounded by the paper's servo velocity error below 5 % at 0.5 Hz. The loop's lag
+    # alone gives 4.3 % there; friction adds about F / k_v of error at the reversals, against a
+    # command of gamma A w = 7.2 mm/s, so F must stay below about 0.7 % * 7.2 mm/s * k_v = 1.5 N.
+    # We take about half of that budget (the paper gives no friction figure). The steady step
+    # error this leaves, (F_s + f) / (k_v k_f) = 0.02 % at k_f = 0.5, is below the paper's 0.3 %.
+    coulomb_n: 0.5
+    stiction_n: 0.8
     stribeck_velocity_m_per_s: 0.001
     viscous_ns_per_m: 50.0
     stiffness_n_per_m: 86.9    # paper: environment k = 86.9 N/m (gamma = 0.0115 m/N), linear

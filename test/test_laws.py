@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -135,7 +136,7 @@ def test_blend_progress_limits_each_step_of_the_feedforward() -> None:
     f = in_contact(law('spr', blend_time_s=0.1))
     f.set_params(replace(f.params, controller='ttc'))
     steps = [f.step(0.5, 0.5, 2.0, DT) for _ in range(120)]
-    jumps = [abs(b - a) for a, b in zip(steps, steps[1:], strict=False)]
+    jumps = [abs(b - a) for a, b in itertools.pairwise(steps)]
     assert max(jumps) <= GAMMA * 2.0 * DT / 0.1 * 1.0001
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -32,7 +33,7 @@ def exact_p_loop(command: float, time_s: float) -> tuple[float, float]:
 
 def run_constant(params: PlantParams, command: float, time_s: float, dt: float) -> Plant:
     plant = Plant(params, dt)
-    for _ in range(int(round(time_s / dt))):
+    for _ in range(round(time_s / dt)):
         plant.step(command)
     return plant
 
@@ -44,7 +45,7 @@ def test_rk4_is_fourth_order_and_exact_to_1e_12_at_1_ms_without_friction() -> No
     for dt in (8e-3, 4e-3, 2e-3):
         plant = run_constant(params, 0.01, 0.2, dt)
         errors.append(abs(plant.velocity_m_per_s - exact_v))
-    ratios = [a / b for a, b in zip(errors, errors[1:], strict=False)]
+    ratios = [a / b for a, b in itertools.pairwise(errors)]
     assert all(12 < r < 24 for r in ratios), ratios  # 2^4 = 16 per halving
     plant = run_constant(params, 0.01, 0.2, 1e-3)
     assert abs(plant.velocity_m_per_s - exact_v) < 1e-12

@@ -34,7 +34,7 @@ def test_analytic_derivatives_match_finite_differences(
     t = np.linspace(0, start + duration + 2, 2001)
     # Keep away from the kinks (start, start + duration), where one-sided derivatives differ.
     t = t[(np.abs(t - start) > 1e-3) & (np.abs(t - start - duration) > 1e-3)]
-    f, df, ddf = evaluate(ref, t)
+    _, df, ddf = evaluate(ref, t)
     f_plus, df_plus, _ = evaluate(ref, t + h)
     f_minus, df_minus, _ = evaluate(ref, t - h)
     scale = abs(amplitude) * (1 + 2 * math.pi * max(frequency, frequency_end)) ** 2 + 1e-12
@@ -53,7 +53,7 @@ def test_sine_is_offset_plus_amplitude_sine_from_the_start_time() -> None:
 def test_step_ramp_and_min_jerk_reach_offset_plus_amplitude() -> None:
     for kind in ('step', 'ramp', 'min_jerk'):
         ref = ReferenceParams(type=kind, offset_n=0.1, amplitude_n=0.5, start_time_s=1.0, duration_s=2.0)
-        f, df, ddf = evaluate(ref, np.array([0.0, 3.5]))
+        f, df, _ = evaluate(ref, np.array([0.0, 3.5]))
         np.testing.assert_allclose(f, [0.1, 0.6])
         np.testing.assert_allclose(df, [0.0, 0.0])
 

@@ -18,7 +18,7 @@ from force_control.laws import LawParams
 from force_control.offline import Scenario, Trajectories, simulate
 from force_control.reference import ReferenceParams
 from sim_stage.params import StageConfig
-from sim_stage.plant import motor_force
+from sim_stage.plant import Plant, PlantParams, motor_force
 
 PAPER_VELOCITY_ERROR_2HZ = 0.17
 PAPER_VELOCITY_ERROR_0_5HZ_MAX = 0.05
@@ -48,13 +48,30 @@ class Figure:
     holds: bool | None  # None: reported for information, not a calibration target
 
 
-def _velocity_error(tr: Trajectories, row: int, ref: ReferenceParams) -> tuple[float, float]:
-    """(peak |v_n - u_{n-1}| / peak |u|, peak |u|) over the steady window of a sine run."""
-    mask = steady_window(tr.time_s, ref)[1:]
-    v = tr.velocity_m_per_s[row, 1:][mask]
-    u = tr.command_m_per_s[row, :-1][mask]
-    swing = float(np.max(np.abs(u)))
-    return float(np.max(np.abs(v - u)) / swing), swing
+def inner_loop_velocity_error(stage: StageConfig, frequency_hz: float, amplitude_m_per_s: float) -> float:
+    """Peak |v_n - u_n-1| / amplitude of the servo tracking a sampled sinusoidal command.
+
+    The stage starts pressing with 0.3 N, as in the sine test; the error is taken over the
+    second half of 10 s, where the start-up transient has gone. v_n is compared with u_n-1,
+    the command the servo was holding while it reached v_n, so that the figure measures the
+    servo (what the first-order mass derivation assumes) and not the one-sample offset of a
+    log; against u_n the figures rise by about w dt (0.3 % at 0.5 Hz, 1.2 % at 2 Hz).
+    """
+    plant = Plant(replace(stage.plant, initial_position_m=stage.plant.surface_position_m
+                          + 0.3 / stage.plant.stiffness_n_per_m), stage.dt_s)
+    steps = round(10.0 / stage.dt_s)
+    command = amplitude_m_per_s * np.sin(2 * math.pi * frequency_hz * np.arange(steps) * stage.dt_s)
+    velocity = np.empty(steps)
+    for n in range(steps):
+        velocity[n] = plant.velocity_m_per_s
+        plant.step(float(command[n]))
+    half = steps // 2
+    return float(np.max(np.abs(velocity[half:] - command[half - 1:-1])) / amplitude_m_per_s)
+
+
+def _command_swing(tr: Trajectories, row: int, ref: ReferenceParams) -> float:
+    """Peak |xd_dot| over the steady window of a sine run (m/s)."""
+    return float(np.max(np.abs(tr.command_m_per_s[row][steady_window(tr.time_s, ref)])))
 
 
 def _saturated(tr: Trajectories, row: int, stage: StageConfig) -> bool:
@@ -68,43 +85,46 @@ def _saturated(tr: Trajectories, row: int, stage: StageConfig) -> bool:
 def calibration_figures(stage: StageConfig) -> list[Figure]:
     """Simulate the paper's inner-loop checks on ``stage`` and report each figure."""
     plant = stage.plant
-    sine_plant = replace(plant, initial_position_m=plant.surface_position_m + 0.3 / plant.stiffness_n_per_m)
-    ttc = LawParams(controller='ttc', k_f=0.5, gamma=1.0 / plant.stiffness_n_per_m,
-                    gamma_hat_initial=1.0 / plant.stiffness_n_per_m)
+    gamma = 1.0 / plant.stiffness_n_per_m
+    ttc = LawParams(controller='ttc', k_f=0.5, gamma=gamma, gamma_hat_initial=gamma)
+    sine_2hz = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=2.0)
     step_ref = ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.5)
-    sines = [ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=f)
-             for f in (0.5, 2.0)]
-    scenarios = [
-        Scenario(law=ttc, reference=sines[0], plant=sine_plant, sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
-        Scenario(law=ttc, reference=sines[1], plant=sine_plant, sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
-        Scenario(law=replace(ttc, controller='spr', k_f=0.5), reference=step_ref, plant=plant,
-                 sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
-        Scenario(law=replace(ttc, controller='spr', k_f=0.2), reference=step_ref, plant=plant,
-                 sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s),
-    ]
-    tr = simulate(scenarios)
-    error_05, _ = _velocity_error(tr, 0, sines[0])
-    error_2, swing_2 = _velocity_error(tr, 1, sines[1])
-    step = step_metrics(tr.time_s, tr.measured_n[2], step_ref)
+
+    def case(law: LawParams, reference: ReferenceParams, plant: PlantParams) -> Scenario:
+        return Scenario(law=law, reference=reference, plant=plant, sensor=stage.sensor,
+                        duration_s=10.0, dt_s=stage.dt_s)
+
+    preloaded = replace(plant, initial_position_m=plant.surface_position_m + 0.3 * gamma)
+    tr = simulate([
+        case(ttc, sine_2hz, preloaded),
+        case(replace(ttc, controller='spr', k_f=0.5), step_ref, plant),
+        case(replace(ttc, controller='spr', k_f=0.2), step_ref, plant),
+    ])
+    # The velocity the TTC feed-forward asks for on the sine test: gamma A w.
+    error_05 = inner_loop_velocity_error(stage, 0.5, gamma * 0.2 * 2 * math.pi * 0.5)
+    error_2 = inner_loop_velocity_error(stage, 2.0, gamma * 0.2 * 2 * math.pi * 2.0)
+    swing_2 = _command_swing(tr, 0, sine_2hz)
+    step = step_metrics(tr.time_s, tr.measured_n[1], step_ref)
+    saturated_05, saturated_02 = _saturated(tr, 1, stage), _saturated(tr, 2, stage)
     bandwidth_hz = plant.k_v_ns_per_m / plant.mass_kg / (2.0 * math.pi)
     mass = derived_mass_kg(plant.k_v_ns_per_m, 2.0, PAPER_VELOCITY_ERROR_2HZ)
     return [
         Figure('mass derived from the 2 Hz velocity error', f'm = k_v/a = {mass:.1f} kg',
                plant.mass_kg, 'kg', abs(plant.mass_kg - mass) <= 0.01 * mass),
-        Figure('velocity error at 0.5 Hz (TTC, k_f 0.5)', 'below +-5 %', error_05 * 100, '%',
+        Figure('servo velocity error at 0.5 Hz', 'below +-5 %', error_05 * 100, '%',
                error_05 < PAPER_VELOCITY_ERROR_0_5HZ_MAX),
-        Figure('velocity error at 2 Hz (TTC, k_f 0.5)', 'peaks near +-17 %', error_2 * 100, '%',
+        Figure('servo velocity error at 2 Hz', 'peaks near +-17 %', error_2 * 100, '%',
                abs(error_2 - PAPER_VELOCITY_ERROR_2HZ) <= 0.02),
-        Figure('velocity reference swing at 2 Hz', 'about +-0.035 m/s', swing_2, 'm/s',
+        Figure('velocity reference swing at 2 Hz (TTC, k_f 0.5)', 'about +-0.035 m/s', swing_2, 'm/s',
                abs(swing_2 - PAPER_VELOCITY_SWING_2HZ_M_PER_S) <= 0.2 * PAPER_VELOCITY_SWING_2HZ_M_PER_S),
         Figure('sensor resolution', '64 uN (16 bit, +-2 N)', stage.sensor.resolution_n * 1e6, 'uN',
                abs(stage.sensor.resolution_n - PAPER_RESOLUTION_N) <= 0.1 * PAPER_RESOLUTION_N),
         Figure('steady error of the 0.5 N step at k_f 0.5', 'below 0.3 %', step.steady_error_pct,
                '%', step.steady_error_pct < PAPER_STEP_ERROR_PCT_MAX),
         Figure('motor saturates in the 0.5 N step at k_f 0.5', 'yes (torque-velocity limit)',
-               float(_saturated(tr, 2, stage)), 'bool', _saturated(tr, 2, stage)),
-        Figure('... but not at k_f 0.2', 'not reported (implied)', float(_saturated(tr, 3, stage)),
-               'bool', not _saturated(tr, 3, stage)),
+               float(saturated_05), 'bool', saturated_05),
+        Figure('... but not at k_f 0.2', 'not reported (implied)', float(saturated_02), 'bool',
+               not saturated_02),
         Figure('velocity-loop bandwidth k_v/(2 pi m)', f'position bandwidth about '
                f'{PAPER_POSITION_BANDWIDTH_HZ:g} Hz (not comparable; see jhu_stage.yaml)',
                bandwidth_hz, 'Hz', None),

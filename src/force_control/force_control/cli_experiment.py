@@ -20,7 +20,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from force_control.analysis import tracking_errors
+import numpy as np
+
+from force_control.analysis import steady_window, tracking_errors
 from force_control.calibration import calibration_figures
 from force_control.errors import ForceControlError
 from force_control.laws import CONTROLLERS
@@ -86,6 +88,10 @@ def sweep_rows(
         for name in controllers
         for frequency in frequencies
     ]
+    grid = np.arange(scenarios[0].steps, dtype=np.float64) * stage.dt_s
+    for sc in scenarios:  # fail before simulating anything, not after
+        steady_window(grid, sc.reference)
+
     def progress(done: int, total: int, elapsed: float) -> None:
         if show_progress:
             _progress(done, total, elapsed, stage.dt_s, len(scenarios))

@@ -171,9 +171,9 @@ def _target_compliance(p: FloatArray, s: FloatArray) -> float:
         return 0.0
     controller = p[P_CONTROLLER]
     if controller == TTC:
-        return p[P_GAMMA]
+        return float(p[P_GAMMA])
     if controller == TTCA:
-        return s[S_GAMMA_HAT]
+        return float(s[S_GAMMA_HAT])
     return 0.0
 
 
@@ -230,7 +230,7 @@ def law_step(
     s[S_SATURATED] = 1.0 if saturated else 0.0
     s[S_PREVIOUS_RATE] = desired_rate_n_per_s
     s[S_PREVIOUS_DT] = dt_s
-    return command
+    return float(command)
 
 
 @kernel

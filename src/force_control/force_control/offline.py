@@ -59,7 +59,7 @@ class Scenario:
     @property
     def steps(self) -> int:
         """Number of samples: t_n = n dt for n = 0 .. steps - 1."""
-        return int(round(self.duration_s / self.dt_s))
+        return round(self.duration_s / self.dt_s)
 
 
 @dataclass(frozen=True)
@@ -137,7 +137,7 @@ def simulate(
     """
     dt, steps = _common(scenarios)
     count = len(scenarios)
-    t = np.arange(steps) * dt
+    t: FloatArray = np.arange(steps, dtype=np.float64) * dt
     desired = np.empty((count, steps))
     rate = np.empty((count, steps))
     stiffness = np.empty((count, steps))
@@ -158,7 +158,7 @@ def simulate(
     out = {name: np.empty((count, steps)) for name in
            ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
     flags = np.empty((count, steps), dtype=np.int64)
-    chunk = max(1, int(round(chunk_s / dt)))
+    chunk = max(1, round(chunk_s / dt))
     started = time.perf_counter()
     for first in range(0, steps, chunk):
         last = min(steps, first + chunk)
@@ -181,7 +181,7 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     plant = Plant(scenario.plant, dt)
     sensor = Sensor(scenario.sensor)
     law = ForceLaw(scenario.law)
-    t = np.arange(steps) * dt
+    t: FloatArray = np.arange(steps, dtype=np.float64) * dt
     desired = evaluate(scenario.reference, t)[0]
     rate = feedforward_rate(scenario.reference, t, dt, scenario.feedforward)
     rows = {name: np.empty((1, steps)) for name in

@@ -19,7 +19,7 @@ import importlib.util
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import TypeVar, cast
 
 KERNEL_PACKAGES = ('sim_stage', 'force_control')
 
@@ -54,12 +54,11 @@ os.environ['NUMBA_CACHE_DIR'] = _cache_dir()
 import numba  # noqa: E402  (must see NUMBA_CACHE_DIR)
 from numba.core import config as _numba_config  # noqa: E402
 
-_numba_config.reload_config()
+_numba_config.reload_config()  # type: ignore[no-untyped-call]
 
 F = TypeVar('F', bound=Callable[..., object])
 
 
 def kernel(func: F) -> F:
     """Compile ``func`` in nopython mode with IEEE semantics (no fastmath), cached on disk."""
-    compiled: F = numba.njit(cache=True, fastmath=False, error_model='numpy')(func)
-    return compiled
+    return cast(F, numba.njit(cache=True, fastmath=False, error_model='numpy')(func))

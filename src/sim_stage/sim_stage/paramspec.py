@@ -13,7 +13,7 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import yaml
 
@@ -82,7 +82,8 @@ class ParamSpec:
         if not _is_number(value) or (self.kind is int and not isinstance(value, int)):
             msg = f'{where} = {value!r} is not {self.accepted()}'
             raise ParamsError(msg)
-        number = int(value) if self.kind is int else float(value)  # type: ignore[arg-type]
+        numeric = cast(float, value)
+        number = int(numeric) if self.kind is int else float(numeric)
         if not math.isfinite(number):
             msg = f'{where} = {value!r} is not {self.accepted()}'
             raise ParamsError(msg)

@@ -27,6 +27,7 @@ single-step ``Plant`` and the vectorised offline simulator.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -126,7 +127,7 @@ class PlantParams:
             msg = f'substeps = {self.substeps!r} must be an integer in [1, 1000]'
             raise ParamsError(msg)
         times = [t for t, _ in self.stiffness_schedule]
-        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(times)):
             msg = f'stiffness_schedule times {times} must be strictly increasing'
             raise ParamsError(msg)
         if any(not (k >= 0 and math.isfinite(k)) for _, k in self.stiffness_schedule):
@@ -182,7 +183,7 @@ def contact_force(p: FloatArray, position_m: float, stiffness_n_per_m: float) ->
     """Force of the unilateral spring (N, >= 0) at ``position_m``."""
     penetration = position_m - p[P_SURFACE]
     if penetration > 0.0:
-        return stiffness_n_per_m * penetration
+        return float(stiffness_n_per_m * penetration)
     return 0.0
 
 
@@ -227,7 +228,7 @@ def _slip_friction(p: FloatArray, velocity: float, applied: float) -> float:
         direction = 1.0 if applied > 0.0 else -1.0 if applied < 0.0 else 0.0
     ratio = velocity / p[P_STRIBECK_VELOCITY]
     level = p[P_COULOMB] + (p[P_STICTION] - p[P_COULOMB]) * math.exp(-ratio * ratio)
-    return direction * level + p[P_VISCOUS] * velocity
+    return float(direction * level + p[P_VISCOUS] * velocity)
 
 
 @kernel
@@ -250,7 +251,7 @@ def _can_stick(p: FloatArray, s: FloatArray, command: float, stiffness: float) -
     """True if the axis, at rest at its position, cannot break away under ``command``."""
     tau, _ = motor_force(p, 0.0, s[S_INTEGRAL], command)
     applied = tau - _external_force(p, s[S_POSITION], stiffness)
-    return abs(applied) <= p[P_STICTION]
+    return bool(abs(applied) <= p[P_STICTION])
 
 
 @kernel
@@ -273,7 +274,7 @@ def plant_step(
         z = s[S_INTEGRAL]
         if abs(v) <= p[P_STICK_VELOCITY] and _can_stick(p, s, u, k):
             s[S_VELOCITY] = 0.0
-            tau, saturated = motor_force(p, 0.0, z, u)
+            saturated = motor_force(p, 0.0, z, u)[1]
             if not saturated * u > 0.0:
                 s[S_INTEGRAL] = z + h * u
             continue

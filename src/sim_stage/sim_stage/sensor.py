@@ -95,10 +95,10 @@ def quantise(p: FloatArray, force_n: float) -> float:
     """The converter reading for ``force_n`` (N): nearest code, clipped to the rails."""
     step = p[P_STEP]
     if step <= 0.0:
-        return min(max(force_n, -p[P_RANGE]), p[P_RANGE])
+        return float(min(max(force_n, -p[P_RANGE]), p[P_RANGE]))
     top = round(p[P_RANGE] / step)
     code = min(max(round(force_n / step), -top), top - 1.0)
-    return code * step
+    return float(code * step)
 
 
 @kernel

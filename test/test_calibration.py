@@ -1,0 +1,37 @@
+"""config/jhu_stage.yaml still means what its comments say: re-derive every calibrated figure."""
+
+from __future__ import annotations
+
+import pytest
+
+from conftest import CONFIG
+from force_control.calibration import calibration_figures, derived_mass_kg
+from sim_stage.params import load_stage
+
+
+def test_mass_is_the_one_the_2_hz_velocity_error_implies() -> None:
+    stage = load_stage([CONFIG / 'jhu_stage.yaml'])
+    assert stage.plant.mass_kg == pytest.approx(derived_mass_kg(30000.0, 2.0, 0.17), rel=0.01)
+    assert stage.plant.k_v_ns_per_m == 30000.0
+    assert stage.plant.stiffness_n_per_m == 86.9
+    assert stage.dt_s == 1e-3
+
+
+def test_every_calibration_figure_of_the_paper_holds_in_the_model() -> None:
+    figures = calibration_figures(load_stage([CONFIG / 'jhu_stage.yaml']))
+    failing = [f'{f.name}: model {f.model:.4g} {f.unit}, paper {f.paper}' for f in figures if f.holds is False]
+    assert not failing
+    names = {f.name for f in figures}
+    assert 'servo velocity error at 0.5 Hz' in names
+    assert 'servo velocity error at 2 Hz' in names
+
+
+def test_a_miscalibrated_stage_is_caught() -> None:
+    heavy = load_stage([CONFIG / 'jhu_stage.yaml'], overrides={'mass_kg': 800.0})
+    failing = {f.name for f in calibration_figures(heavy) if f.holds is False}
+    assert 'servo velocity error at 2 Hz' in failing
+    assert 'mass derived from the 2 Hz velocity error' in failing
+
+
+def test_the_defaults_of_the_stage_table_are_the_calibrated_stage() -> None:
+    assert load_stage() == load_stage([CONFIG / 'jhu_stage.yaml'])

@@ -1,0 +1,94 @@
+"""force_experiment end to end: the installed console script in a real process."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import CONFIG, REPO
+
+SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
+FILES = ['--params-file', str(CONFIG / 'jhu_stage.yaml'), '--params-file', str(CONFIG / 'sine_test.yaml')]
+
+
+def run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=timeout,
+                          cwd=REPO, check=False)
+
+
+def test_sweep_json_has_one_row_per_case_with_the_documented_keys() -> None:
+    result = run('sweep', '--backend', 'offline', '--controllers', 'spr,ttca',
+                 '--frequencies', '0.5,3', '--duration', '8', '--json', *FILES)
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)['rows']
+    assert [(r['controller'], r['frequency_hz']) for r in rows] == [
+        ('spr', 0.5), ('spr', 3.0), ('ttca', 0.5), ('ttca', 3.0)]
+    for row in rows:
+        assert {'controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final'} <= set(row)
+        assert 0 < row['rms_error_pct'] < row['peak_error_pct']
+    assert rows[1]['peak_error_pct'] > rows[3]['peak_error_pct']
+
+
+def test_sweep_table_shows_the_paper_beside_the_model() -> None:
+    result = run('sweep', '--frequencies', '0.5', '--duration', '6', *FILES)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].split() == ['controller', 'f', '(Hz)', 'peak', '%', 'rms', '%', 'gamma_hat', 'paper']
+    spr = next(line for line in lines if line.startswith('spr'))
+    assert spr.endswith('~10 %')
+    assert 'simulated 6.0/6.0 s of 3 cases' in result.stderr
+
+
+def test_sweep_defaults_to_all_controllers_and_the_paper_frequencies() -> None:
+    result = run('sweep', '--duration', '8', '--json')
+    rows = json.loads(result.stdout)['rows']
+    assert len(rows) == 21
+    assert sorted({r['frequency_hz'] for r in rows}) == [0.25, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+
+
+@pytest.mark.parametrize(
+    ('args', 'message'),
+    [
+        (['--controllers', 'spr,pid'], "--controllers 'spr,pid': expected a comma-separated list of spr, ttc, ttca"),
+        (['--frequencies', '0.5,-1'], "--frequencies '0.5,-1': expected comma-separated frequencies in (0, 500] Hz"),
+        (['--frequencies', 'fast'], "--frequencies 'fast'"),
+        (['--duration', '0'], '--duration 0.0: expected seconds in (0, 100000]'),
+        (['--duration', '0.5'], 'no whole 4 s period fits'),
+        (['--params-file', 'nope.yaml'], 'nope.yaml: cannot read params file'),
+    ],
+)
+def test_bad_input_is_one_line_on_stderr_exit_2_and_nothing_on_stdout(args: list[str], message: str) -> None:
+    result = run('sweep', '--frequencies', '0.25', *args) if '--frequencies' not in args else run('sweep', *args)
+    assert result.returncode == 2
+    assert result.stdout == ''
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert message in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_bad_params_file_names_the_key_and_range(tmp_path: Path) -> None:
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('outer_force_controller:\n  ros__parameters:\n    k_f: -1.0\n', encoding='utf-8')
+    result = run('sweep', '--params-file', str(bad))
+    assert result.returncode == 2
+    assert "'k_f' = -1.0 is out of range: expected a finite number in [1e-09, 100]" in result.stderr
+    assert result.stdout == ''
+
+
+def test_calibrate_prints_every_figure_and_exits_0_on_the_calibrated_stage() -> None:
+    result = run('calibrate', '--params-file', str(CONFIG / 'jhu_stage.yaml'))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'servo velocity error at 2 Hz' in result.stdout
+    assert ' NO ' not in result.stdout
+
+
+def test_help_explains_the_sub_commands() -> None:
+    result = run('--help')
+    assert result.returncode == 0
+    assert 'sweep' in result.stdout and 'calibrate' in result.stdout
+    sweep_help = run('sweep', '--help').stdout
+    assert '--params-file' in sweep_help and 'steady window' in sweep_help

@@ -1,0 +1,102 @@
+"""Parameter tables and params files: defaults, overlays, and every kind of bad value."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from conftest import CONFIG
+from force_control.params import CONTROLLER_PARAMS, load_controller
+from sim_stage.errors import ParamsError
+from sim_stage.params import STAGE_PARAMS, load_stage
+from sim_stage.paramspec import markdown_table, read_params_file
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / 'params.yaml'
+    path.write_text(text, encoding='utf-8')
+    return path
+
+
+def test_later_files_override_earlier_ones_and_wildcard_applies(tmp_path: Path) -> None:
+    a = write(tmp_path, '/**:\n  ros__parameters:\n    k_f: 0.1\nouter_force_controller:\n'
+              '  ros__parameters:\n    controller: spr\n    reference:\n      frequency_hz: 2.0\n')
+    b = tmp_path / 'b.yaml'
+    b.write_text('outer_force_controller:\n  ros__parameters:\n    controller: ttc\n', encoding='utf-8')
+    config = load_controller([a, b])
+    assert config.law.controller == 'ttc'
+    assert config.law.k_f == 0.1
+    assert config.reference.frequency_hz == 2.0  # nested keys flatten to reference.frequency_hz
+
+
+def test_shipped_config_files_are_valid() -> None:
+    for path in sorted(CONFIG.glob('*.yaml')):
+        load_stage([path])
+        load_controller([path])
+
+
+@pytest.mark.parametrize(
+    ('body', 'expected'),
+    [
+        ('outer_force_controller:\n  ros__parameters:\n    k_ff: 0.5\n', "unknown parameter 'k_ff'"),
+        ('outer_force_controller:\n  ros__parameters:\n    k_f: -0.5\n', r"'k_f' = -0.5 is out of range: expected a finite number in \[1e-09, 100\]"),
+        ('outer_force_controller:\n  ros__parameters:\n    alpha: .nan\n', r"'alpha' = nan is not a finite number in \[0, 1e\+06\]"),
+        ('outer_force_controller:\n  ros__parameters:\n    gamma:\n', "'gamma' has no value; expected a finite number"),
+        ('outer_force_controller:\n  ros__parameters:\n    controller: pid\n', "'controller' = 'pid' is not one of 'spr', 'ttc', 'ttca'"),
+        ('outer_force_controller:\n  ros__parameters:\n    k_f: fast\n', "'k_f' = 'fast' is not a finite number"),
+        ('outer_force_controller:\n  ros__parameters:\n    gamma_min: 0.5\n    gamma_max: 0.1\n', 'gamma_max = 0.1 must be finite and >= gamma_min = 0.5'),
+        ('outer_force_controller:\n  k_f: 0.5\n', 'must hold exactly one key, ros__parameters'),
+        ('- 1\n- 2\n', 'expected a mapping of node names'),
+        ('outer_force_controller: {ros__parameters: [1, 2}\n', 'not valid YAML'),
+    ],
+)
+def test_bad_controller_params_files_name_the_key_and_the_accepted_range(
+    tmp_path: Path, body: str, expected: str
+) -> None:
+    with pytest.raises(ParamsError, match=expected):
+        load_controller([write(tmp_path, body)])
+
+
+@pytest.mark.parametrize(
+    ('body', 'expected'),
+    [
+        ('sim_stage:\n  ros__parameters:\n    mass_kg: 0.0\n', "'mass_kg' = 0.0 is out of range"),
+        ('sim_stage:\n  ros__parameters:\n    inner_loop: pid\n', "'inner_loop' = 'pid' is not one of"),
+        ('sim_stage:\n  ros__parameters:\n    sensor.bits: 16.5\n', "'sensor.bits' = 16.5 is not an integer"),
+        ('sim_stage:\n  ros__parameters:\n    backdrivable: 1\n', "'backdrivable' = 1 is not true or false"),
+        ('sim_stage:\n  ros__parameters:\n    stiffness_schedule: [1.0]\n', 'must hold pairs'),
+        ('sim_stage:\n  ros__parameters:\n    coulomb_n: 2.0\n    stiction_n: 1.0\n', 'stiction_n = 1.0 must be >= coulomb_n'),
+        ('sim_stage:\n  ros__parameters:\n    initial_force_n: 0.3\n    initial_gap_m: 0.001\n', 'both pressing and off the surface'),
+    ],
+)
+def test_bad_stage_params_files_name_the_key(tmp_path: Path, body: str, expected: str) -> None:
+    with pytest.raises(ParamsError, match=expected):
+        load_stage([write(tmp_path, body)])
+
+
+def test_missing_file_is_reported_with_its_path(tmp_path: Path) -> None:
+    with pytest.raises(ParamsError, match='cannot read params file'):
+        read_params_file(tmp_path / 'nope.yaml', 'sim_stage')
+
+
+def test_every_parameter_default_passes_its_own_check() -> None:
+    for spec in (*STAGE_PARAMS, *CONTROLLER_PARAMS):
+        assert spec.check(spec.default) == spec.default
+        assert spec.doc
+
+
+def test_markdown_table_lists_every_parameter_with_its_range() -> None:
+    table = markdown_table(STAGE_PARAMS)
+    for spec in STAGE_PARAMS:
+        assert f'`{spec.name}`' in table
+    assert '[1e-09, 100]' in markdown_table(CONTROLLER_PARAMS)
+
+
+def test_initial_force_places_the_stage_in_contact_at_rest() -> None:
+    stage = load_stage(overrides={'initial_force_n': 0.3})
+    assert stage.plant.initial_position_m == pytest.approx(0.3 / 86.9)
+    off = load_stage(overrides={'initial_gap_m': 0.001})
+    assert off.plant.initial_position_m == -0.001
+    assert math.isclose(load_stage().plant.initial_position_m, 0.0)
