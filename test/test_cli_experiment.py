@@ -37,7 +37,9 @@ def test_sweep_table_shows_the_paper_beside_the_model() -> None:
     result = run('sweep', '--frequencies', '0.5', '--duration', '6', *FILES)
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
-    assert lines[0].split() == ['controller', 'f', '(Hz)', 'peak', '%', 'rms', '%', 'gamma_hat', 'paper']
+    header = next(i for i, line in enumerate(lines) if line.startswith('controller'))
+    assert lines[header].split() == ['controller', 'f', '(Hz)', 'peak', '%', 'rms', '%', 'gamma_hat', 'paper']
+    assert lines[0].startswith('Sine test, f_d(t) = 0.3 + 0.2 sin(2 pi f t) N, k_f = 0.5')
     spr = next(line for line in lines if line.startswith('spr'))
     assert spr.endswith('~10 %')
     assert 'simulated 6.0/6.0 s of 3 cases' in result.stderr

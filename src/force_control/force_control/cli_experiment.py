@@ -117,11 +117,11 @@ def format_sweep(rows: Sequence[dict[str, object]]) -> str:
              '-' * 56]
     for row in rows:
         reported = sine_peak_error(str(row['controller']), float(row['frequency_hz']))  # type: ignore[arg-type]
-        lines.append(
+        lines.append((
             f'{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
             f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  '
             f'{reported.describe() if reported else ""}'
-        )
+        ).rstrip())
     return '\n'.join(lines)
 
 
@@ -134,6 +134,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({'rows': rows}, indent=2))
     else:
+        config = load_controller(args.params_file)
+        ref, law = config.reference, config.law
+        print(f'Sine test, f_d(t) = {ref.offset_n:g} + {ref.amplitude_n:g} sin(2 pi f t) N, '
+              f'k_f = {law.k_f:g}, alpha = {law.alpha:g}, gamma = {law.gamma:.4g}, '
+              f'{args.duration:g} s per case (offline).')
+        print('Peak and RMS of f - f_d over the steady window, in % of the amplitude; '
+              'paper = Roy & Whitcomb 2002.\n')
         print(format_sweep(rows))
     return 0
 

@@ -28,7 +28,7 @@ import numpy.typing as npt
 from force_control import laws
 from force_control.errors import ForceControlError
 from force_control.laws import ForceLaw, LawParams, law_flags, law_step
-from force_control.reference import ReferenceParams, evaluate, feedforward_rate
+from force_control.reference import ReferenceParams, sampled
 from sim_stage import plant as plant_model
 from sim_stage import sensor as sensor_model
 from sim_stage.jit import kernel
@@ -144,8 +144,7 @@ def simulate(
     normals = np.empty((count, steps))
     uniforms = np.empty((count, steps))
     for i, sc in enumerate(scenarios):
-        desired[i] = evaluate(sc.reference, t)[0]
-        rate[i] = feedforward_rate(sc.reference, t, dt, sc.feedforward)
+        desired[i], rate[i] = sampled(sc.reference, t, dt, sc.feedforward)
         stiffness[i] = sc.plant.stiffness_at(t)
         normals[i], uniforms[i] = SensorStreams(sc.sensor.seed).draw(steps)
     law_p = np.stack([sc.law.to_array() for sc in scenarios])
@@ -182,8 +181,7 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     sensor = Sensor(scenario.sensor)
     law = ForceLaw(scenario.law)
     t: FloatArray = np.arange(steps, dtype=np.float64) * dt
-    desired = evaluate(scenario.reference, t)[0]
-    rate = feedforward_rate(scenario.reference, t, dt, scenario.feedforward)
+    desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
     rows = {name: np.empty((1, steps)) for name in
             ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
     flags = np.empty((1, steps), dtype=np.int64)

@@ -22,7 +22,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('controller', str, 'ttca', 'force law: integral set-point regulator, '
               'trajectory tracking, or adaptive trajectory tracking', choices=CONTROLLERS),
     ParamSpec('k_f', float, 0.5, 'force feedback gain', 'm/(N s)', 1e-9, 100.0),
-    ParamSpec('alpha', float, 1.0, 'adaptation gain of TTCA', 'm/N^2', 0.0, 1e6),
+    ParamSpec('alpha', float, 1.0, 'adaptation gain of TTCA', 'm/N^3', 0.0, 1e6),
     ParamSpec('gamma', float, 1.0 / 86.9, 'known environment compliance 1/k (TTC)', 'm/N',
               0.0, 1e3),
     ParamSpec('gamma_hat_initial', float, 1.0 / 86.9, 'initial compliance estimate (TTCA)',

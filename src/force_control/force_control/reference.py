@@ -100,11 +100,9 @@ def evaluate(ref: ReferenceParams, time_s: npt.ArrayLike) -> tuple[FloatArray, F
         return f, df, ddf
     if ref.type == 'sine':
         w = 2.0 * math.pi * ref.frequency_hz
-        phase = w * np.where(active, tau, 0.0)
-        f = ref.offset_n + np.where(active, a * np.sin(phase), 0.0)
-        return f, np.where(active, a * w * np.cos(phase), 0.0), np.where(
-            active, -a * w * w * np.sin(phase), 0.0
-        )
+        phase = w * np.maximum(tau, 0.0)  # sin(0) = 0: before the start f_d = offset
+        sine = np.sin(phase)
+        return ref.offset_n + a * sine, np.where(active, a * w * np.cos(phase), 0.0), -a * w * w * sine
     # chirp: instantaneous frequency f0 + (f1 - f0) tau / D up to D, then f1.
     f0, f1, d = ref.frequency_hz, ref.frequency_end_hz, ref.duration_s
     rate = (f1 - f0) / d
@@ -119,6 +117,20 @@ def evaluate(ref: ReferenceParams, time_s: npt.ArrayLike) -> tuple[FloatArray, F
     return f, df, ddf
 
 
+def sampled(
+    ref: ReferenceParams, time_s: npt.ArrayLike, dt_s: float, mode: str = 'secant'
+) -> tuple[FloatArray, FloatArray]:
+    """(f_d(t), feed-forward rate) for a loop sampled every ``dt_s``; see ``feedforward_rate``."""
+    if mode not in FEEDFORWARD_MODES:
+        msg = f'feedforward mode {mode!r} is not one of {", ".join(FEEDFORWARD_MODES)}'
+        raise ReferenceError(msg)
+    t = np.asarray(time_s, dtype=np.float64)
+    desired, rate, _ = evaluate(ref, t)
+    if mode == 'secant' and ref.type != 'step':
+        rate = (evaluate(ref, t + dt_s)[0] - desired) / dt_s
+    return desired, rate
+
+
 def feedforward_rate(
     ref: ReferenceParams, time_s: npt.ArrayLike, dt_s: float, mode: str = 'secant'
 ) -> FloatArray:
@@ -129,10 +141,4 @@ def feedforward_rate(
     ``analytic``: fd_dot(t). A step is never fed forward (its derivative is an impulse), so
     for steps both modes give 0.
     """
-    if mode not in FEEDFORWARD_MODES:
-        msg = f'feedforward mode {mode!r} is not one of {", ".join(FEEDFORWARD_MODES)}'
-        raise ReferenceError(msg)
-    t = np.asarray(time_s, dtype=np.float64)
-    if mode == 'analytic' or ref.type == 'step':
-        return evaluate(ref, t)[1]
-    return (evaluate(ref, t + dt_s)[0] - evaluate(ref, t)[0]) / dt_s
+    return sampled(ref, time_s, dt_s, mode)[1]
