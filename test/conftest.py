@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+from hypothesis import settings
+
 # Set before anything imports rclpy, and inherited by every process a test starts.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
@@ -13,3 +15,9 @@ os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config'
+
+# Property tests explore new examples on every local run; CI replays a fixed set so that a
+# submission's verdict does not depend on luck. `CI=true make test` shows what CI will see.
+settings.register_profile('ci', derandomize=True, print_blob=True)
+settings.register_profile('dev', print_blob=True)
+settings.load_profile('ci' if os.environ.get('CI') else 'dev')

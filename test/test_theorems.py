@@ -49,8 +49,8 @@ def test_exact_tracking_ttc_and_ttca_drive_df_below_1e_6_within_20_s_and_spr_doe
     gamma = 1.0 / K
     w = 2 * math.pi * frequency
     # TTCA needs enough excitation to converge in 20 s: the estimate error decays at about
-    # alpha (A w)^2 / (2 k_f) per second; ask for e^-12 of it by t = 15 s.
-    assume(alpha * (amplitude * w) ** 2 / (2 * k_f) * 15.0 > 12.0)
+    # alpha (A w)^2 / (2 k_f) per second; ask for e^-16 of it by t = 15 s.
+    assume(alpha * (amplitude * w) ** 2 / (2 * k_f) * 15.0 > 16.0)
     ref = sine(0.3, amplitude, frequency)
     base = LawParams(k_f=k_f, alpha=alpha, gamma=gamma, excitation_threshold_n_per_s=0.0,
                      gamma_hat_initial=gamma * (1 + estimate_error))

@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from force_control.errors import ForceControlError
 from sim_stage.jit import kernel
+from sim_stage.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -105,23 +106,11 @@ class LawParams:
         if self.controller not in CONTROLLERS:
             msg = f'controller {self.controller!r} is not one of {", ".join(CONTROLLERS)}'
             raise LawError(msg)
-        ranges = [
-            ('k_f', self.k_f, 0.0, False),
-            ('alpha', self.alpha, 0.0, True),
-            ('gamma', self.gamma, 0.0, True),
-            ('gamma_min', self.gamma_min, 0.0, True),
-            ('contact_threshold_n', self.contact_threshold_n, 0.0, True),
-            ('contact_hysteresis_n', self.contact_hysteresis_n, 0.0, True),
-            ('excitation_threshold_n_per_s', self.excitation_threshold_n_per_s, 0.0, True),
-            ('blend_time_s', self.blend_time_s, 0.0, True),
-            ('velocity_limit_m_per_s', self.velocity_limit_m_per_s, 0.0, False),
-        ]
-        for name, value, low, inclusive in ranges:
-            ok = value >= low if inclusive else value > low
-            if not (ok and math.isfinite(value)):
-                relation = '>=' if inclusive else '>'
-                msg = f'{name} = {value!r} must be a finite number {relation} {low:g}'
-                raise LawError(msg)
+        for name in ('k_f', 'velocity_limit_m_per_s'):
+            require_number(name, getattr(self, name), LawError, minimum=0.0, exclusive_minimum=True)
+        for name in ('alpha', 'gamma', 'gamma_min', 'contact_threshold_n', 'contact_hysteresis_n',
+                     'excitation_threshold_n_per_s', 'blend_time_s'):
+            require_number(name, getattr(self, name), LawError, minimum=0.0)
         if not (math.isfinite(self.gamma_max) and self.gamma_max >= self.gamma_min):
             msg = f'gamma_max = {self.gamma_max!r} must be finite and >= gamma_min = {self.gamma_min!r}'
             raise LawError(msg)

@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.errors import ForceControlError
+from sim_stage.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -54,18 +55,11 @@ class ReferenceParams:
             msg = f'reference.type {self.type!r} is not one of {", ".join(REFERENCE_TYPES)}'
             raise ReferenceError(msg)
         for name in ('offset_n', 'amplitude_n', 'start_time_s'):
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                msg = f'reference.{name} = {value!r} must be finite'
-                raise ReferenceError(msg)
+            require_number(f'reference.{name}', getattr(self, name), ReferenceError)
         for name in ('frequency_hz', 'frequency_end_hz'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                msg = f'reference.{name} = {value!r} must be a finite number >= 0'
-                raise ReferenceError(msg)
-        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            msg = f'reference.duration_s = {self.duration_s!r} must be a finite number > 0'
-            raise ReferenceError(msg)
+            require_number(f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0)
+        require_number('reference.duration_s', self.duration_s, ReferenceError, minimum=0.0,
+                       exclusive_minimum=True)
 
     @property
     def period_s(self) -> float:

@@ -95,6 +95,24 @@ class ParamSpec:
         return number
 
 
+def require_number(
+    name: str, value: float, error: type[Exception] = ParamsError, *, minimum: float = -math.inf,
+    maximum: float = math.inf, exclusive_minimum: bool = False, finite: bool = True,
+) -> None:
+    """Raise ``error`` naming ``name``, ``value`` and the accepted range unless value is in it.
+
+    The dataclasses of the pure core validate themselves with this, so a bad value is caught
+    with the same kind of message whether it came from a params file, a node or Python.
+    """
+    low_ok = value > minimum if exclusive_minimum else value >= minimum
+    if low_ok and value <= maximum and (math.isfinite(value) or not finite):
+        return
+    bracket = '(' if exclusive_minimum else '['
+    noun = 'a finite number' if finite else 'a number'
+    msg = f'{name} = {value!r} must be {noun} in {bracket}{minimum:g}, {maximum:g}]'
+    raise error(msg)
+
+
 def _is_number(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 

@@ -37,6 +37,7 @@ import numpy.typing as npt
 
 from sim_stage.errors import ParamsError
 from sim_stage.jit import kernel
+from sim_stage.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -96,36 +97,20 @@ class PlantParams:
         if self.inner_loop not in INNER_LOOPS:
             msg = f'inner_loop {self.inner_loop!r} is not one of {", ".join(INNER_LOOPS)}'
             raise ParamsError(msg)
-        positive = {
-            'mass_kg': self.mass_kg,
-            'force_limit_n': self.force_limit_n,
-            'no_load_speed_m_per_s': self.no_load_speed_m_per_s,
-            'command_limit_m_per_s': self.command_limit_m_per_s,
-            'stribeck_velocity_m_per_s': self.stribeck_velocity_m_per_s,
-            'stick_velocity_m_per_s': self.stick_velocity_m_per_s,
-        }
-        for name, value in positive.items():
-            if not value > 0:
-                msg = f'{name} = {value!r} must be > 0'
-                raise ParamsError(msg)
-        non_negative = {
-            'k_v_ns_per_m': self.k_v_ns_per_m,
-            'k_i_n_per_m': self.k_i_n_per_m,
-            'coulomb_n': self.coulomb_n,
-            'stiction_n': self.stiction_n,
-            'viscous_ns_per_m': self.viscous_ns_per_m,
-            'stiffness_n_per_m': self.stiffness_n_per_m,
-        }
-        for name, value in non_negative.items():
-            if not (value >= 0 and math.isfinite(value)):
-                msg = f'{name} = {value!r} must be a finite number >= 0'
-                raise ParamsError(msg)
+        require_number('mass_kg', self.mass_kg, minimum=0.0, exclusive_minimum=True)
+        for name in ('force_limit_n', 'no_load_speed_m_per_s', 'command_limit_m_per_s'):
+            require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True, finite=False)
+        for name in ('stribeck_velocity_m_per_s', 'stick_velocity_m_per_s'):
+            require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True)
+        for name in ('k_v_ns_per_m', 'k_i_n_per_m', 'coulomb_n', 'stiction_n', 'viscous_ns_per_m',
+                     'stiffness_n_per_m'):
+            require_number(name, getattr(self, name), minimum=0.0)
+        for name in ('surface_position_m', 'initial_position_m', 'initial_velocity_m_per_s'):
+            require_number(name, getattr(self, name))
         if self.stiction_n < self.coulomb_n:
             msg = f'stiction_n = {self.stiction_n!r} must be >= coulomb_n = {self.coulomb_n!r}'
             raise ParamsError(msg)
-        if not 1 <= self.substeps <= 1000:
-            msg = f'substeps = {self.substeps!r} must be an integer in [1, 1000]'
-            raise ParamsError(msg)
+        require_number('substeps', self.substeps, minimum=1, maximum=1000)
         times = [t for t, _ in self.stiffness_schedule]
         if any(b <= a for a, b in itertools.pairwise(times)):
             msg = f'stiffness_schedule times {times} must be strictly increasing'

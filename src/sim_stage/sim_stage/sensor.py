@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sim_stage.errors import ParamsError
 from sim_stage.jit import kernel
+from sim_stage.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -47,19 +47,13 @@ class SensorParams:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        checks = [
-            ('noise_std_n', self.noise_std_n, 0.0, math.inf),
-            ('bias_n', self.bias_n, -math.inf, math.inf),
-            ('range_n', self.range_n, 1e-9, math.inf),
-            ('bits', self.bits, 0, 32),
-            ('latency_samples', self.latency_samples, 0, MAX_LATENCY_SAMPLES),
-            ('dropout_probability', self.dropout_probability, 0.0, 1.0),
-            ('seed', self.seed, 0, 2**63 - 1),
-        ]
-        for name, value, lo, hi in checks:
-            if not (math.isfinite(value) and lo <= value <= hi):
-                msg = f'{name} = {value!r} is out of range: expected a finite number in [{lo}, {hi}]'
-                raise ParamsError(msg)
+        require_number('noise_std_n', self.noise_std_n, minimum=0.0)
+        require_number('bias_n', self.bias_n)
+        require_number('range_n', self.range_n, minimum=0.0, exclusive_minimum=True)
+        require_number('bits', self.bits, minimum=0, maximum=32)
+        require_number('latency_samples', self.latency_samples, minimum=0, maximum=MAX_LATENCY_SAMPLES)
+        require_number('dropout_probability', self.dropout_probability, minimum=0.0, maximum=1.0)
+        require_number('seed', self.seed, minimum=0, maximum=2**63 - 1)
 
     @property
     def resolution_n(self) -> float:
