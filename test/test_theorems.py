@@ -127,6 +127,11 @@ def test_ttca_lyapunov_function_never_increases_and_gamma_hat_stays_bounded(
     assert np.max(np.abs(gamma_tilde)) <= math.sqrt(2 * alpha * v0 / K) * (1 + 1e-9)
 
 
+def whole_ns(dt_s: float) -> float:
+    """A step the stage can stamp: a whole number of nanoseconds."""
+    return round(dt_s * 1e9) / 1e9
+
+
 def slowest_decay_rate(poly: list[float]) -> float:
     return float(-np.max(np.roots(poly).real))
 
@@ -143,7 +148,7 @@ def test_every_k_f_is_stable_under_a_p_velocity_loop(k_f: float, backdrivable: b
     kb = K if backdrivable else 0.0
     rate = slowest_decay_rate([m, kv + 0.0, kv * K * k_f + kb])
     assert rate > 0
-    dt = min(1e-3, 0.2 / (K * k_f), 0.2 * m / kv)
+    dt = whole_ns(min(1e-3, 0.2 / (K * k_f), 0.2 * m / kv))
     duration = min(60.0, 12.0 / rate)
     plant = preloaded(PlantParams(mass_kg=m, k_v_ns_per_m=kv, backdrivable=backdrivable), 0.3)
     law = LawParams(controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
@@ -183,7 +188,7 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
         oscillation = float(np.max(np.abs(roots.imag)))
         growth = float(np.max(roots.real))
         spans.append(min(20.0, 6.0 / abs(growth)))
-        dt = min(1e-4, 0.02 / oscillation)
+        dt = whole_ns(min(1e-4, 0.02 / oscillation))
         scenarios.append((k_f, dt))
     duration = min(spans)
     peaks = []

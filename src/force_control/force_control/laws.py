@@ -12,10 +12,10 @@ Beyond the paper, as robust adaptive practice asks:
 * contact mode: ``in_contact`` turns on when f > contact_threshold and off when f falls below
   contact_threshold - contact_hysteresis. TTC/TTCA feed forward only in contact; SPR is
   mode-less (out of contact, xd_dot = k_f f_d drives the axis toward the surface).
-* bumpless changes: the feed-forward compliance actually used, c_eff, moves linearly from its
-  current value to the new target over ``blend_time_s`` whenever the target jumps (contact
-  made or lost, controller switched, gamma changed), so xd_dot has no step beyond the one the
-  new feedback gain itself implies.
+* bumpless changes: whenever the feed-forward would jump (contact made or lost, controller
+  switched, gamma or the reference changed) the feed-forward term moves linearly from its
+  last value to the new law's over ``blend_time_s``, so xd_dot has no step beyond the one the
+  new feedback term itself implies.
 * adaptation runs only for TTCA, in contact, with |fd_dot| above ``excitation_threshold``
   and the command not clamped (anti-windup); gamma_hat is projected onto
   [gamma_min, gamma_max].
@@ -64,15 +64,14 @@ N_PARAMS = 11
 # Layout of the float64 state vector.
 S_GAMMA_HAT = 0
 S_IN_CONTACT = 1
-S_FF_COMPLIANCE = 2  # c_eff, the compliance the feed-forward used last
-S_FF_FROM = 3  # c_eff when the current blend began
+S_FEEDFORWARD = 2  # the feed-forward term of the last command (m/s)
+S_FF_FROM = 3  # the feed-forward term when the current blend began (m/s)
 S_BLEND = 4  # blend progress in [0, 1]
 S_SATURATED = 5
 S_ADAPTING = 6
 S_CONTACT_EVENTS = 7
 S_PREVIOUS_RATE = 8  # fd_dot the previous command fed forward (N/s)
-S_PREVIOUS_DT = 9
-N_STATE = 10
+N_STATE = 9
 
 # Bits of ``ForceLaw.flags`` (also published in the controller state message).
 FLAG_CONTACT = 1
@@ -168,8 +167,8 @@ def _target_compliance(p: FloatArray, s: FloatArray) -> float:
 
 @kernel
 def begin_blend(s: FloatArray) -> None:
-    """Start moving the feed-forward compliance from where it is now to the new target."""
-    s[S_FF_FROM] = s[S_FF_COMPLIANCE]
+    """Start moving the feed-forward term from its last value to the new law's, over blend_time."""
+    s[S_FF_FROM] = s[S_FEEDFORWARD]
     s[S_BLEND] = 0.0
 
 
@@ -178,7 +177,11 @@ def law_step(
     p: FloatArray, s: FloatArray, force_n: float, desired_n: float, desired_rate_n_per_s: float,
     dt_s: float,
 ) -> float:
-    """One control cycle: update the state ``s`` in place and return xd_dot (m/s)."""
+    """One control cycle: update the state ``s`` in place and return xd_dot (m/s).
+
+    ``dt_s`` is the time since the previous sample, i.e. how long the previous command was
+    held (the nominal period on the first call, or longer after a lost sample).
+    """
     error = force_n - desired_n
     if s[S_IN_CONTACT] > 0.5:
         if force_n < p[P_CONTACT_THRESHOLD] - p[P_CONTACT_HYSTERESIS]:
@@ -201,24 +204,23 @@ def law_step(
     )
     s[S_ADAPTING] = 1.0 if adapting else 0.0
     if adapting:
-        estimate = s[S_GAMMA_HAT] - p[P_ALPHA] * previous_rate * error * s[S_PREVIOUS_DT]
+        estimate = s[S_GAMMA_HAT] - p[P_ALPHA] * previous_rate * error * dt_s
         s[S_GAMMA_HAT] = min(max(estimate, p[P_GAMMA_MIN]), p[P_GAMMA_MAX])
-    target = _target_compliance(p, s)
+    target = _target_compliance(p, s) * desired_rate_n_per_s
     if s[S_BLEND] < 1.0 and p[P_BLEND_TIME] > 0.0:
-        compliance = s[S_FF_FROM] + s[S_BLEND] * (target - s[S_FF_FROM])
+        feedforward = s[S_FF_FROM] + s[S_BLEND] * (target - s[S_FF_FROM])
         s[S_BLEND] = min(1.0, s[S_BLEND] + dt_s / p[P_BLEND_TIME])
     else:
         s[S_BLEND] = 1.0
-        compliance = target
-    s[S_FF_COMPLIANCE] = compliance
-    command = compliance * desired_rate_n_per_s - p[P_KF] * error
+        feedforward = target
+    s[S_FEEDFORWARD] = feedforward
+    command = feedforward - p[P_KF] * error
     limit = p[P_VELOCITY_LIMIT]
     saturated = abs(command) > limit
     if saturated:
         command = limit if command > 0.0 else -limit
     s[S_SATURATED] = 1.0 if saturated else 0.0
     s[S_PREVIOUS_RATE] = desired_rate_n_per_s
-    s[S_PREVIOUS_DT] = dt_s
     return float(command)
 
 
@@ -259,7 +261,8 @@ class ForceLaw:
     def set_params(self, params: LawParams) -> None:
         """Swap in new parameters while running, bumplessly.
 
-        A change of controller or of gamma starts a feed-forward blend; switching into TTCA,
+        A change of controller or of gamma starts a feed-forward blend (``restart_blend``
+        does the same for a changed reference); switching into TTCA,
         or changing gamma_hat_initial while in TTCA, restarts the estimate there; new
         projection bounds re-project the estimate at once.
         """
@@ -275,6 +278,10 @@ class ForceLaw:
         if params.controller != old.controller or params.gamma != old.gamma or restart_estimate:
             begin_blend(self._s)
 
+    def restart_blend(self) -> None:
+        """Blend the feed-forward in afresh, e.g. because the reference trajectory changed."""
+        begin_blend(self._s)
+
     def with_changes(self, **changes: object) -> None:
         """``set_params`` with some fields replaced, e.g. ``law.with_changes(controller='ttc')``."""
         self.set_params(replace(self.params, **changes))  # type: ignore[arg-type]
@@ -282,7 +289,11 @@ class ForceLaw:
     def step(
         self, force_n: float, desired_n: float, desired_rate_n_per_s: float, dt_s: float
     ) -> float:
-        """Velocity reference xd_dot (m/s) for measured force ``force_n`` and the reference."""
+        """Velocity reference xd_dot (m/s) for measured force ``force_n`` and the reference.
+
+        ``desired_rate_n_per_s`` is the fd_dot to feed forward over the coming period;
+        ``dt_s`` the time since the previous sample (how long the last command was held).
+        """
         inputs = {
             'force_n': force_n,
             'desired_n': desired_n,
@@ -308,9 +319,9 @@ class ForceLaw:
         return float(self._s[S_GAMMA_HAT])
 
     @property
-    def feedforward_compliance(self) -> float:
-        """Compliance the last feed-forward used (m/N), blends included."""
-        return float(self._s[S_FF_COMPLIANCE])
+    def feedforward_m_per_s(self) -> float:
+        """The feed-forward term of the last command (m/s), blends included."""
+        return float(self._s[S_FEEDFORWARD])
 
     @property
     def in_contact(self) -> bool:

@@ -61,6 +61,17 @@ class Scenario:
         """Number of samples: t_n = n dt for n = 0 .. steps - 1."""
         return round(self.duration_s / self.dt_s)
 
+    @property
+    def dt_ns(self) -> int:
+        """The step in integer nanoseconds, as the stage stamps its samples."""
+        return round(self.dt_s * 1e9)
+
+
+def sample_times_s(steps: int, dt_ns: int) -> FloatArray:
+    """t_n = n dt (s), computed from integer nanoseconds exactly as a node does from stamps."""
+    times: FloatArray = np.arange(steps, dtype=np.int64) * dt_ns / 1e9
+    return times
+
 
 @dataclass(frozen=True)
 class Trajectories:
@@ -89,7 +100,7 @@ def _run(
     law_p: FloatArray, law_s: FloatArray, plant_p: FloatArray, plant_s: FloatArray,
     sensor_p: FloatArray, history: FloatArray, desired: FloatArray, rate: FloatArray,
     stiffness: FloatArray, normals: FloatArray, uniforms: FloatArray, held: FloatArray,
-    dt_s: float, first: int, last: int,
+    last_sample: npt.NDArray[np.int64], dt_s: float, first: int, last: int,
     out_force: FloatArray, out_measured: FloatArray, out_command: FloatArray,
     out_gamma_hat: FloatArray, out_position: FloatArray, out_velocity: FloatArray,
     out_flags: npt.NDArray[np.int64],
@@ -103,7 +114,10 @@ def _run(
             force = contact_force(pp, ps[plant_model.S_POSITION], k)
             reading = sensor_measure(sp, hist, n, force, normals[i, n], uniforms[i, n])
             if not math.isnan(reading):
-                command = law_step(lp, ls, reading, desired[i, n], rate[i, n], dt_s)
+                # The law is told how long its previous command was held: longer after a drop.
+                since = (n - last_sample[i]) * dt_s if last_sample[i] >= 0 else dt_s
+                command = law_step(lp, ls, reading, desired[i, n], rate[i, n], since)
+                last_sample[i] = n
             out_force[i, n] = force
             out_measured[i, n] = reading
             out_command[i, n] = command
@@ -120,6 +134,9 @@ def _common(scenarios: Sequence[Scenario]) -> tuple[float, int]:
         msg = 'no scenarios to simulate'
         raise SimulationError(msg)
     dts = {s.dt_s for s in scenarios}
+    if any(abs(s.dt_ns - s.dt_s * 1e9) > 1e-6 for s in scenarios):
+        msg = f'dt_s {sorted(dts)} must be a whole number of nanoseconds'
+        raise SimulationError(msg)
     steps = {s.steps for s in scenarios}
     if len(dts) != 1 or len(steps) != 1:
         msg = f'scenarios must share dt_s and duration_s; got dt {sorted(dts)}, steps {sorted(steps)}'
@@ -137,7 +154,7 @@ def simulate(
     """
     dt, steps = _common(scenarios)
     count = len(scenarios)
-    t: FloatArray = np.arange(steps, dtype=np.float64) * dt
+    t = sample_times_s(steps, scenarios[0].dt_ns)
     desired = np.empty((count, steps))
     rate = np.empty((count, steps))
     stiffness = np.empty((count, steps))
@@ -154,6 +171,7 @@ def simulate(
     sensor_p = np.stack([sc.sensor.to_array() for sc in scenarios])
     history = np.zeros((count, sensor_model.MAX_LATENCY_SAMPLES + 1))
     held = np.zeros(count)
+    last_sample = np.full(count, -1, dtype=np.int64)
     out = {name: np.empty((count, steps)) for name in
            ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
     flags = np.empty((count, steps), dtype=np.int64)
@@ -162,7 +180,7 @@ def simulate(
     for first in range(0, steps, chunk):
         last = min(steps, first + chunk)
         _run(law_p, law_s, plant_p, plant_s, sensor_p, history, desired, rate, stiffness,
-             normals, uniforms, held, dt, first, last, out['force'], out['measured'],
+             normals, uniforms, held, last_sample, dt, first, last, out['force'], out['measured'],
              out['command'], out['gamma_hat'], out['position'], out['velocity'], flags)
         if progress is not None:
             progress(last, steps, time.perf_counter() - started)
@@ -180,17 +198,20 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     plant = Plant(scenario.plant, dt)
     sensor = Sensor(scenario.sensor)
     law = ForceLaw(scenario.law)
-    t: FloatArray = np.arange(steps, dtype=np.float64) * dt
+    t = sample_times_s(steps, scenario.dt_ns)
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
     rows = {name: np.empty((1, steps)) for name in
             ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
     flags = np.empty((1, steps), dtype=np.int64)
     command = 0.0
+    last_sample = -1
     for n in range(steps):
         force = plant.contact_force_n()
         reading = sensor.measure(force)
         if not math.isnan(reading):
-            command = law.step(reading, float(desired[n]), float(rate[n]), dt)
+            since = (n - last_sample) * dt if last_sample >= 0 else dt
+            command = law.step(reading, float(desired[n]), float(rate[n]), since)
+            last_sample = n
         rows['force'][0, n] = force
         rows['measured'][0, n] = reading
         rows['command'][0, n] = command
