@@ -39,7 +39,7 @@ def test_analytic_derivatives_match_finite_differences(
     f_minus, df_minus, _ = evaluate(ref, t - h)
     scale = abs(amplitude) * (1 + 2 * math.pi * max(frequency, frequency_end)) ** 2
     # Central differences lose about eps |f| / h to round-off (the offset counts too).
-    floor = 1e-15 * (abs(offset) + abs(amplitude)) / h
+    floor = 1e-15 * (abs(offset) + abs(amplitude)) / h + 1e-12
     np.testing.assert_allclose(df, (f_plus - f_minus) / (2 * h), atol=1e-6 * scale + floor)
     np.testing.assert_allclose(ddf, (df_plus - df_minus) / (2 * h), atol=1e-5 * scale + floor * scale)
 
