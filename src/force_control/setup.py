@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'force_experiment = force_control.cli_experiment:main',
+            'outer_force_controller = force_control.controller_node:main',
         ],
     },
 )

@@ -19,5 +19,9 @@ setup(
     maintainer_email='maintainers@force-control.invalid',
     description='Simulated velocity-servoed axis with a force sensor (plant, sensor, stage node).',
     license='Apache-2.0',
-    entry_points={'console_scripts': []},
+    entry_points={
+        'console_scripts': [
+            'sim_stage = sim_stage.stage_node:main',
+        ],
+    },
 )

@@ -15,6 +15,7 @@ from force_control.laws import CONTROLLERS, LawParams
 from force_control.reference import FEEDFORWARD_MODES, REFERENCE_TYPES, ReferenceParams
 from sim_stage.errors import ParamsError
 from sim_stage.paramspec import ParamSpec, Values, load, validate
+from sim_stage.plant import pi_force_gain_limit
 
 NODE_NAME = 'outer_force_controller'
 
@@ -40,7 +41,29 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('blend_time_s', float, 0.05, 'time over which the feed-forward blends in or '
               'out (contact, switches)', 's', 0.0, 10.0),
     ParamSpec('velocity_limit_m_per_s', float, 0.5, 'velocity command clamp (freezes '
-              'adaptation while active)', 'm/s', 1e-9, 100.0),
+              'adaptation while active)', 'm/s', 1e-9, 100.0, read_only=True),
+    ParamSpec('force_limit_n', float, 1.5, 'over-force: a reading with |f| above this latches '
+              'the safe stop', 'N', 1e-6, 1e5, read_only=True),
+    ParamSpec('sensor_range_n', float, 2.0, 'the sensor\'s full scale: a reading at it is '
+              'over-range and latches the safe stop', 'N', 1e-6, 1e5, read_only=True),
+    ParamSpec('sensor_timeout_ms', float, 20.0, 'stale force: no sample for this long latches '
+              'the safe stop (node clock: sim time under use_sim_time)', 'ms', 0.1, 1e5,
+              read_only=True),
+    ParamSpec('sample_rate_hz', float, 1000.0, 'nominal force sample rate: the feed-forward '
+              'horizon and the first sample\'s period', 'Hz', 1.0, 1e5, read_only=True),
+    ParamSpec('tare_samples', int, 100, 'readings averaged by ~/tare', '', 1, 100000,
+              read_only=True),
+    ParamSpec('servo.inner_loop', str, 'p', 'the inner velocity loop this controller drives '
+              '(pi: k_f is limited for stability; unknown: no check)',
+              choices=('p', 'pi', 'exact', 'unknown'), read_only=True),
+    ParamSpec('servo.mass_kg', float, 412.0, 'moving mass of the servoed axis (PI check)', 'kg',
+              1e-6, 1e6, read_only=True),
+    ParamSpec('servo.k_v_ns_per_m', float, 30000.0, 'velocity loop gain (PI check)', 'N s/m',
+              0.0, 1e9, read_only=True),
+    ParamSpec('servo.k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI check)', 'N/m',
+              0.0, 1e12, read_only=True),
+    ParamSpec('servo.backdrivable', bool, True, 'whether the contact force acts on the axis '
+              '(PI check)', read_only=True),
     ParamSpec('feedforward', str, 'secant', 'fd_dot fed forward: mean slope over the hold '
               'interval, or the analytic derivative', choices=FEEDFORWARD_MODES),
     ParamSpec('reference.type', str, 'sine', 'desired force trajectory', choices=REFERENCE_TYPES),
@@ -98,7 +121,28 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
     except ForceControlError as exc:
         msg = f'{NODE_NAME} parameters: {exc}'
         raise ParamsError(msg) from None
+    check_force_gain(v, law)
     return ControllerConfig(law=law, reference=reference, feedforward=v.text('feedforward'))
+
+
+def check_force_gain(v: Values, law: LawParams) -> None:
+    """Refuse a k_f the configured PI servo cannot be stable with (Routh-Hurwitz).
+
+    The stiffness assumed is the known compliance's, k = 1/gamma; a stiffer environment
+    lowers the limit.
+    """
+    if v.text('servo.inner_loop') != 'pi' or law.gamma <= 0:
+        return
+    limit = pi_force_gain_limit(v.number('servo.mass_kg'), v.number('servo.k_v_ns_per_m'),
+                                v.number('servo.k_i_n_per_m'), 1.0 / law.gamma,
+                                v.flag('servo.backdrivable'))
+    if law.k_f >= limit:
+        msg = (
+            f'k_f = {law.k_f!r} is at or above {limit:.6g}, the stability limit of the PI servo '
+            f'(servo.* parameters) on an environment of k = 1/gamma = {1.0 / law.gamma:.6g} N/m; '
+            f'accepted: k_f in (0, {limit:.6g})'
+        )
+        raise ParamsError(msg)
 
 
 def load_controller(

@@ -15,6 +15,10 @@ min_jerk    offset -> offset + amplitude along the minimum-jerk quintic over dur
 ``feedforward_rate`` gives the rate the law's feed-forward should use in a sampled loop: the
 analytic fd_dot, or the mean slope over the coming hold interval (the "secant"), which is
 what a velocity command held for one period must supply for the force to follow f_d exactly.
+
+The maths is one numba kernel per sample (``reference_at``, ``sampled_at``): the offline
+simulator evaluates it over arrays, a node (``Reference.sample``) at each stamp, and both get
+bit-identical values, which array and scalar NumPy transcendentals would not guarantee.
 """
 
 from __future__ import annotations
@@ -26,11 +30,23 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.errors import ForceControlError
+from sim_stage.jit import kernel
 from sim_stage.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
 REFERENCE_TYPES = ('constant', 'step', 'ramp', 'sine', 'chirp', 'min_jerk')
+CONSTANT, STEP, RAMP, SINE, CHIRP, MIN_JERK = range(6)
+
+# Layout of the float64 parameter vector handed to the kernels.
+P_TYPE = 0
+P_OFFSET = 1
+P_AMPLITUDE = 2
+P_FREQUENCY = 3
+P_FREQUENCY_END = 4
+P_START = 5
+P_DURATION = 6
+N_PARAMS = 7
 FEEDFORWARD_MODES = ('secant', 'analytic')
 
 
@@ -69,60 +85,129 @@ class ReferenceParams:
         return math.inf
 
 
+    def to_array(self) -> FloatArray:
+        """The parameter vector in the kernels' layout."""
+        p = np.zeros(N_PARAMS)
+        p[P_TYPE] = REFERENCE_TYPES.index(self.type)
+        p[P_OFFSET] = self.offset_n
+        p[P_AMPLITUDE] = self.amplitude_n
+        p[P_FREQUENCY] = self.frequency_hz
+        p[P_FREQUENCY_END] = self.frequency_end_hz
+        p[P_START] = self.start_time_s
+        p[P_DURATION] = self.duration_s
+        return p
+
+
+@kernel
+def reference_at(p: FloatArray, time_s: float) -> tuple[float, float, float]:
+    """(f_d, fd_dot, fd_ddot) at one time (N, N/s, N/s^2)."""
+    kind = p[P_TYPE]
+    offset = p[P_OFFSET]
+    a = p[P_AMPLITUDE]
+    d = p[P_DURATION]
+    tau = time_s - p[P_START]
+    if tau < 0.0 or kind == CONSTANT:
+        return float(offset), 0.0, 0.0
+    if kind == STEP:
+        return float(offset + a), 0.0, 0.0
+    if kind == RAMP:
+        if tau > d:
+            return float(offset + a), 0.0, 0.0
+        return float(offset + a * tau / d), float(a / d), 0.0
+    if kind == MIN_JERK:
+        if tau > d:
+            return float(offset + a), 0.0, 0.0
+        x = tau / d
+        return (float(offset + a * (10.0 * x**3 - 15.0 * x**4 + 6.0 * x**5)),
+                float(a * (30.0 * x**2 - 60.0 * x**3 + 30.0 * x**4) / d),
+                float(a * (60.0 * x - 180.0 * x**2 + 120.0 * x**3) / (d * d)))
+    if kind == SINE:
+        w = 2.0 * math.pi * p[P_FREQUENCY]
+        phase = w * tau
+        sine = math.sin(phase)
+        return float(offset + a * sine), float(a * w * math.cos(phase)), float(-a * w * w * sine)
+    # Chirp: instantaneous frequency f0 + (f1 - f0) tau / D up to D, then f1.
+    f0 = p[P_FREQUENCY]
+    f1 = p[P_FREQUENCY_END]
+    sweep = (f1 - f0) / d
+    if tau <= d:
+        phase = 2.0 * math.pi * (f0 * tau + 0.5 * sweep * tau * tau)
+        rate = 2.0 * math.pi * (f0 + sweep * tau)
+        acceleration = 2.0 * math.pi * sweep
+    else:
+        phase = 2.0 * math.pi * (f0 * d + 0.5 * sweep * d * d + f1 * (tau - d))
+        rate = 2.0 * math.pi * f1
+        acceleration = 0.0
+    sine = math.sin(phase)
+    cosine = math.cos(phase)
+    return (float(offset + a * sine), float(a * cosine * rate),
+            float(a * (cosine * acceleration - sine * rate * rate)))
+
+
+@kernel
+def sampled_at(p: FloatArray, time_s: float, dt_s: float, secant: bool) -> tuple[float, float]:
+    """(f_d(t), the feed-forward rate over [t, t + dt]) at one sample time."""
+    desired, rate, _ = reference_at(p, time_s)
+    if secant and p[P_TYPE] != STEP:
+        rate = (reference_at(p, time_s + dt_s)[0] - desired) / dt_s
+    return desired, rate
+
+
+@kernel
+def _evaluate_many(p: FloatArray, times: FloatArray, f: FloatArray, df: FloatArray,
+                   ddf: FloatArray) -> None:
+    for i in range(times.shape[0]):
+        f[i], df[i], ddf[i] = reference_at(p, times[i])
+
+
+@kernel
+def _sampled_many(p: FloatArray, times: FloatArray, dt_s: float, secant: bool, f: FloatArray,
+                  rate: FloatArray) -> None:
+    for i in range(times.shape[0]):
+        f[i], rate[i] = sampled_at(p, times[i], dt_s, secant)
+
+
 def evaluate(ref: ReferenceParams, time_s: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(f_d (N), fd_dot (N/s), fd_ddot (N/s^2)) at ``time_s`` (any shape, vectorised)."""
+    """(f_d (N), fd_dot (N/s), fd_ddot (N/s^2)) at ``time_s`` (any shape)."""
     t = np.asarray(time_s, dtype=np.float64)
-    tau = t - ref.start_time_s
-    active = tau >= 0.0
-    zero = np.zeros_like(t)
-    a = ref.amplitude_n
-    if ref.type == 'constant':
-        return np.full_like(t, ref.offset_n), zero, zero.copy()
-    if ref.type == 'step':
-        return ref.offset_n + np.where(active, a, 0.0), zero, zero.copy()
-    if ref.type == 'ramp':
-        inside = active & (tau <= ref.duration_s)
-        s = np.clip(tau / ref.duration_s, 0.0, 1.0)
-        return ref.offset_n + a * s, np.where(inside, a / ref.duration_s, 0.0), zero
-    if ref.type == 'min_jerk':
-        d = ref.duration_s
-        s = np.clip(tau / d, 0.0, 1.0)
-        inside = active & (tau <= d)
-        f = ref.offset_n + a * (10 * s**3 - 15 * s**4 + 6 * s**5)
-        df = np.where(inside, a * (30 * s**2 - 60 * s**3 + 30 * s**4) / d, 0.0)
-        ddf = np.where(inside, a * (60 * s - 180 * s**2 + 120 * s**3) / d**2, 0.0)
-        return f, df, ddf
-    if ref.type == 'sine':
-        w = 2.0 * math.pi * ref.frequency_hz
-        phase = w * np.maximum(tau, 0.0)  # sin(0) = 0: before the start f_d = offset
-        sine = np.sin(phase)
-        return ref.offset_n + a * sine, np.where(active, a * w * np.cos(phase), 0.0), -a * w * w * sine
-    # chirp: instantaneous frequency f0 + (f1 - f0) tau / D up to D, then f1.
-    f0, f1, d = ref.frequency_hz, ref.frequency_end_hz, ref.duration_s
-    rate = (f1 - f0) / d
-    tc = np.clip(tau, 0.0, d)
-    beyond = np.maximum(tau - d, 0.0)
-    phase = 2.0 * math.pi * (f0 * tc + 0.5 * rate * tc * tc + f1 * beyond)
-    dphase = 2.0 * math.pi * np.where(tau <= d, f0 + rate * tc, f1)
-    ddphase = np.where(active & (tau <= d), 2.0 * math.pi * rate, 0.0)
-    f = ref.offset_n + np.where(active, a * np.sin(phase), 0.0)
-    df = np.where(active, a * np.cos(phase) * dphase, 0.0)
-    ddf = np.where(active, a * (np.cos(phase) * ddphase - np.sin(phase) * dphase**2), 0.0)
-    return f, df, ddf
+    flat = np.ascontiguousarray(t).reshape(-1)
+    f, df, ddf = np.empty_like(flat), np.empty_like(flat), np.empty_like(flat)
+    _evaluate_many(ref.to_array(), flat, f, df, ddf)
+    return f.reshape(t.shape), df.reshape(t.shape), ddf.reshape(t.shape)
+
+
+def _check_mode(mode: str) -> None:
+    if mode not in FEEDFORWARD_MODES:
+        msg = f'feedforward mode {mode!r} is not one of {", ".join(FEEDFORWARD_MODES)}'
+        raise ReferenceError(msg)
 
 
 def sampled(
     ref: ReferenceParams, time_s: npt.ArrayLike, dt_s: float, mode: str = 'secant'
 ) -> tuple[FloatArray, FloatArray]:
     """(f_d(t), feed-forward rate) for a loop sampled every ``dt_s``; see ``feedforward_rate``."""
-    if mode not in FEEDFORWARD_MODES:
-        msg = f'feedforward mode {mode!r} is not one of {", ".join(FEEDFORWARD_MODES)}'
-        raise ReferenceError(msg)
+    _check_mode(mode)
     t = np.asarray(time_s, dtype=np.float64)
-    desired, rate, _ = evaluate(ref, t)
-    if mode == 'secant' and ref.type != 'step':
-        rate = (evaluate(ref, t + dt_s)[0] - desired) / dt_s
-    return desired, rate
+    flat = np.ascontiguousarray(t).reshape(-1)
+    f, rate = np.empty_like(flat), np.empty_like(flat)
+    _sampled_many(ref.to_array(), flat, dt_s, mode == 'secant', f, rate)
+    return f.reshape(t.shape), rate.reshape(t.shape)
+
+
+class Reference:
+    """One reference for a node: ``sample(t)`` per control cycle, the same kernel as offline."""
+
+    def __init__(self, ref: ReferenceParams, dt_s: float, mode: str = 'secant') -> None:
+        _check_mode(mode)
+        self.params = ref
+        self._p = ref.to_array()
+        self._dt_s = dt_s
+        self._secant = mode == 'secant'
+
+    def sample(self, time_s: float) -> tuple[float, float]:
+        """(f_d (N), feed-forward rate (N/s)) at ``time_s``."""
+        desired, rate = sampled_at(self._p, float(time_s), self._dt_s, self._secant)
+        return float(desired), float(rate)
 
 
 def feedforward_rate(

@@ -18,9 +18,24 @@ from sim_stage.sensor import MAX_LATENCY_SAMPLES, SensorParams
 
 NODE_NAME = 'sim_stage'
 
+MODES = ('realtime', 'lockstep')
+
 STAGE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('mode', str, 'realtime', 'realtime: paced by the wall clock; lockstep: publishes '
+              '/clock and steps only when the command for the last sample has arrived',
+              choices=MODES, read_only=True),
     ParamSpec('rate_hz', float, 1000.0, 'servo and sample rate; dt = 1/rate_hz', 'Hz',
               10.0, 10000.0, read_only=True),
+    ParamSpec('frame_id', str, 'ft_sensor', 'frame_id of the published wrench', read_only=True),
+    ParamSpec('joint_name', str, 'axis', 'name of the joint in /joint_states', read_only=True),
+    ParamSpec('command_timeout_ms', float, 50.0, 'real time: with no command for this long the '
+              'servo is commanded to rest (a controller that died)', 'ms', 1.0, 1e5,
+              read_only=True),
+    ParamSpec('lockstep_timeout_s', float, 2.0, 'lockstep: report a stalled controller after '
+              'waiting this long for a command', 's', 0.01, 1e4, read_only=True),
+    ParamSpec('wait_for_controller_s', float, 0.0, 'lockstep: at start, wait this long for a '
+              'controller before free-running with zero commands', 's', 0.0, 1e4,
+              read_only=True),
     ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5),
     ParamSpec('inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking',
               choices=INNER_LOOPS, read_only=True),

@@ -320,6 +320,14 @@ class Plant:
         """True contact force now (N)."""
         return float(contact_force(self._p, self._s[S_POSITION], self.stiffness_n_per_m()))
 
+    def motor_force_n(self, command_m_per_s: float) -> float:
+        """The servo's force (N) now under ``command_m_per_s`` (0 for the exact loop)."""
+        if self.params.inner_loop == 'exact':
+            return 0.0
+        limit = self.params.command_limit_m_per_s
+        command = min(max(command_m_per_s, -limit), limit)
+        return float(motor_force(self._p, self._s[S_VELOCITY], self._s[S_INTEGRAL], command)[0])
+
     def step(self, command_m_per_s: float) -> None:
         """Hold ``command_m_per_s`` for one period and advance to t + dt."""
         plant_step(self._p, self._s, float(command_m_per_s), self.stiffness_n_per_m(), self.dt_s)

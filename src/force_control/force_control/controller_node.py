@@ -1,0 +1,239 @@
+"""The ``outer_force_controller`` node: SPR/TTC/TTCA around a velocity-controlled axis.
+
+Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (force along the axis in
+``wrench.force.z``) runs one law step and publishes the velocity command on
+``velocity_controller/commands`` (the ros2_control JointGroupVelocityController's topic),
+then one state message on ``~/state`` (fields in sim_stage.protocol.STATE_FIELDS). The
+reference runs on the samples' stamps: t = stamp - stamp of the first sample after start,
+reset or a reference change, so the node is as deterministic as its input.
+
+Every parameter of ``force_control.params.CONTROLLER_PARAMS`` is declared with its range;
+``controller``, the gains and ``reference.*`` may change while running (bumpless: the
+feed-forward blends over ``blend_time_s``); an invalid set is rejected with a reason and
+changes nothing.
+
+Safety: a stale force (none within ``sensor_timeout_ms``), a non-finite reading, a reading at
+the sensor range or above ``force_limit_n`` latches a safe stop: zero velocity from then on,
+the reason on /diagnostics and in the log, until ``~/reset`` (std_srvs/Trigger). ``~/tare``
+zeroes the sensor bias from the last ``tare_samples`` readings, out of contact only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from force_control.laws import CONTROLLERS, ForceLaw
+from force_control.params import CONTROLLER_PARAMS, NODE_NAME, ControllerConfig, controller_config
+from force_control.reference import Reference
+from sim_stage import protocol
+from sim_stage.diagnostics import make_diagnostics
+from sim_stage.errors import StageError
+from sim_stage.paramspec import Values
+from sim_stage.ros_main import run_node
+from sim_stage.ros_params import ParameterGuard, declare
+
+DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STOP_STALE, STOP_NON_FINITE, STOP_OVER_RANGE, STOP_OVER_FORCE = 1, 2, 3, 4
+
+
+def _stamp_ns(msg: WrenchStamped) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+class OuterForceController(Node):
+    """The controller node."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare(self, CONTROLLER_PARAMS)
+        self._config = controller_config(values)
+        v = Values(values)
+        self._period_s = 1.0 / v.number('sample_rate_hz')
+        self._force_limit = v.number('force_limit_n')
+        self._sensor_range = v.number('sensor_range_n')
+        self._timeout_ns = round(v.number('sensor_timeout_ms') * 1e6)
+        self._tare_window: deque[float] = deque(maxlen=v.integer('tare_samples'))
+        self._law = ForceLaw(self._config.law)
+        self._reference = Reference(self._config.reference, self._period_s, self._config.feedforward)
+        self._guard = ParameterGuard(self, CONTROLLER_PARAMS, values, controller_config, self._apply,
+                                     errors=(StageError,))
+
+        self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
+        self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
+        self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, DATA_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/tare', self._on_tare)
+        self.create_timer(max(self._timeout_ns / 4e9, 1e-3), self._watch_sensor)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+        self._origin_ns: int | None = None  # reference time origin (a sample stamp)
+        self._last_stamp_ns: int | None = None
+        self._last_sample_clock_ns: int | None = None  # node clock when the last sample came
+        self._bias_n = 0.0
+        self._stop = 0
+        self._stop_detail = ''
+        self._samples = 0
+        self._last_error_n = math.nan
+        self.get_logger().info(
+            f'{self._config.law.controller} k_f = {self._config.law.k_f:g}, reference '
+            f'{self._config.reference.type}; waiting for {protocol.WRENCH_TOPIC}')
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _apply(self, config: ControllerConfig, changed: set[str]) -> None:
+        self._law.set_params(config.law)
+        if config.reference != self._config.reference or config.feedforward != self._config.feedforward:
+            self._reference = Reference(config.reference, self._period_s, config.feedforward)
+            self._origin_ns = None  # the new trajectory starts at the next sample
+            self._law.restart_blend()
+        self._config = config
+        self.get_logger().info(f'parameters changed: {", ".join(sorted(changed))}')
+
+    # -- the control cycle --------------------------------------------------------------------
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        stamp = _stamp_ns(msg)
+        reading = float(msg.wrench.force.z)
+        self._samples += 1
+        self._last_sample_clock_ns = self.get_clock().now().nanoseconds
+        if self._last_stamp_ns is not None and stamp <= self._last_stamp_ns:
+            self.get_logger().warn(
+                f'ignored a wrench stamped {stamp} ns, not after the previous {self._last_stamp_ns} ns',
+                throttle_duration_sec=5.0)
+            return
+        since = self._period_s if self._last_stamp_ns is None else (stamp - self._last_stamp_ns) / 1e9
+        self._last_stamp_ns = stamp
+        if not self._stop:
+            self._check_reading(reading)
+        if math.isfinite(reading) and not self._law.in_contact:
+            self._tare_window.append(reading)
+        if self._origin_ns is None:
+            self._origin_ns = stamp
+        t = (stamp - self._origin_ns) / 1e9
+        desired, rate = self._reference.sample(t)
+        force = reading - self._bias_n
+        if self._stop:
+            command = 0.0
+        else:
+            command = self._law.step(force, desired, rate, since)
+            self._last_error_n = force - desired
+        self._publish(stamp, t, desired, rate, force, command)
+
+    def _check_reading(self, reading: float) -> None:
+        if not math.isfinite(reading):
+            self._latch(STOP_NON_FINITE, f'reading {reading}')
+        elif abs(reading) >= self._sensor_range * (1.0 - 1e-4):
+            self._latch(STOP_OVER_RANGE, f'reading {reading:.6g} N, range +-{self._sensor_range:g} N')
+        elif abs(reading - self._bias_n) > self._force_limit:
+            self._latch(STOP_OVER_FORCE, f'|f| = {abs(reading - self._bias_n):.6g} N > '
+                        f'force_limit_n = {self._force_limit:g} N')
+
+    def _publish(self, stamp: int, t: float, desired: float, rate: float, force: float,
+                 command: float) -> None:
+        out = Float64MultiArray()
+        out.layout.dim = [MultiArrayDimension(label=protocol.sample_echo(stamp), size=1, stride=1)]
+        out.data = [command]
+        self._command_pub.publish(out)
+        law = self._law
+        state = Float64MultiArray()
+        state.layout.dim = [MultiArrayDimension(label=protocol.STATE_LABEL, size=len(protocol.STATE_FIELDS),
+                                                stride=len(protocol.STATE_FIELDS))]
+        state.data = [stamp / 1e9, t, desired, rate, force, force - desired, command, law.gamma_hat,
+                      float(CONTROLLERS.index(law.params.controller)), float(law.flags), float(self._stop)]
+        self._state_pub.publish(state)
+
+    # -- safety -------------------------------------------------------------------------------
+
+    def _latch(self, reason: int, detail: str) -> None:
+        if self._stop:
+            return
+        self._stop = reason
+        self._stop_detail = detail
+        self.get_logger().error(f'safe stop: {protocol.STOP_REASONS[reason]} ({detail}); '
+                                'commanding zero velocity until ~/reset')
+        self._publish_zero()
+
+    def _publish_zero(self) -> None:
+        out = Float64MultiArray()
+        out.layout.dim = [MultiArrayDimension(label='safe_stop', size=1, stride=1)]
+        out.data = [0.0]
+        self._command_pub.publish(out)
+
+    def _watch_sensor(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        last = self._last_sample_clock_ns
+        if last is None or self._stop:
+            if self._stop:
+                self._publish_zero()
+            return
+        if now - last > self._timeout_ns:
+            self._latch(STOP_STALE, f'last sample {(now - last) / 1e6:.1f} ms ago')
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        now = self.get_clock().now().nanoseconds
+        if self._last_sample_clock_ns is not None and now - self._last_sample_clock_ns > self._timeout_ns:
+            response.success = False
+            response.message = 'not reset: the force is still stale (no recent sample)'
+            return response
+        was = protocol.STOP_REASONS.get(self._stop, 'running')
+        self._stop = 0
+        self._stop_detail = ''
+        self._law.reset()
+        self._origin_ns = None
+        response.success = True
+        response.message = f'reset (was: {was}); the law and the reference restart at the next sample'
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._law.in_contact:
+            response.success = False
+            response.message = 'not tared: in contact; tare only off the surface'
+        elif len(self._tare_window) < (self._tare_window.maxlen or 1):
+            response.success = False
+            response.message = (f'not tared: {len(self._tare_window)} readings out of contact so far, '
+                                f'need {self._tare_window.maxlen}')
+        else:
+            self._bias_n = sum(self._tare_window) / len(self._tare_window)
+            response.success = True
+            response.message = f'tared: bias {self._bias_n:.6g} N'
+            self.get_logger().info(response.message)
+        return response
+
+    # -- diagnostics --------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        law = self._law
+        if self._stop:
+            level = DiagnosticStatus.ERROR
+            message = f'safe stop: {protocol.STOP_REASONS[self._stop]} ({self._stop_detail})'
+        elif self._samples == 0:
+            level, message = DiagnosticStatus.WARN, 'no force samples yet'
+        else:
+            level = DiagnosticStatus.OK
+            message = f'{law.params.controller} {"in contact" if law.in_contact else "approaching"}'
+        values: Mapping[str, object] = {
+            'controller': law.params.controller, 'k_f': law.params.k_f, 'gamma_hat': law.gamma_hat,
+            'in_contact': law.in_contact, 'samples': self._samples, 'force_error_n': self._last_error_n,
+            'bias_n': self._bias_n, 'safe_stop': self._stop,
+        }
+        self._diag_pub.publish(make_diagnostics(self, 'outer_force_controller', level, message, values))
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(OuterForceController, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    main()

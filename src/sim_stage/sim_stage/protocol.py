@@ -1,0 +1,64 @@
+"""What travels between the nodes: topic names, the command's sample echo, the state layout.
+
+Topic names and types follow ros2_control, so the controller runs unchanged on an arm with
+``force_torque_sensor_broadcaster``, ``joint_state_broadcaster`` and a
+``JointGroupVelocityController``. Names are relative (remap them the usual ROS way).
+
+The one addition to the standard messages: the controller echoes the stamp of the wrench
+sample a velocity command answers in the command's ``layout.dim[0].label``
+(``"sample_ns=<stamp>"``). ros2_control ignores the layout, and the stage uses the echo to
+match command n to sample n exactly (lockstep) and to measure the loop's latency (real time).
+
+The controller's per-cycle state is a Float64MultiArray whose single layout dimension is
+labelled with the comma-separated field names in ``STATE_FIELDS``.
+"""
+
+from __future__ import annotations
+
+WRENCH_TOPIC = 'force_torque_sensor_broadcaster/wrench'
+JOINT_STATES_TOPIC = 'joint_states'
+COMMAND_TOPIC = 'velocity_controller/commands'
+CONTROLLER_STATE_TOPIC = '~/state'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+CLOCK_TOPIC = '/clock'
+
+SAMPLE_ECHO_PREFIX = 'sample_ns='
+
+STATE_FIELDS = (
+    'stamp_s',  # the wrench sample's stamp (s)
+    't_s',  # reference time: stamp minus the reference's time origin (s)
+    'f_d_n',
+    'fd_dot_n_per_s',  # the rate the feed-forward used
+    'f_n',  # the force the law saw (after tare)
+    'df_n',
+    'xd_dot_m_per_s',  # the command published
+    'gamma_hat_m_per_n',
+    'mode',  # 0 spr, 1 ttc, 2 ttca
+    'flags',  # force_control.laws FLAG_* bits
+    'stop',  # 0 running, else the latched safe-stop reason code
+)
+STATE_LABEL = ','.join(STATE_FIELDS)
+
+# Safe-stop reasons (the ``stop`` field); 0 means running.
+STOP_REASONS = {
+    1: 'stale force: no sample within sensor_timeout_ms',
+    2: 'non-finite force reading',
+    3: 'force reading at the sensor range (over-range)',
+    4: 'over-force: |f| above force_limit_n',
+    5: 'stopped by request',
+}
+
+
+def sample_echo(stamp_ns: int) -> str:
+    """The command label that says which sample (stamp, ns) a command answers."""
+    return f'{SAMPLE_ECHO_PREFIX}{stamp_ns}'
+
+
+def parse_sample_echo(label: str) -> int | None:
+    """The echoed sample stamp (ns) of a command label, or None if the label carries none."""
+    if not label.startswith(SAMPLE_ECHO_PREFIX):
+        return None
+    digits = label[len(SAMPLE_ECHO_PREFIX):]
+    if not digits.isdigit():
+        return None
+    return int(digits)

@@ -1,0 +1,129 @@
+"""ROS side of the parameter tables: declare them on a node and vet changes against them.
+
+``declare`` turns each ParamSpec row into a declared parameter with a ParameterDescriptor
+(description, FloatingPointRange/IntegerRange, read_only, the accepted choices), so rclpy
+itself enforces types, ranges and read-only-ness and ``ros2 param describe`` tells a user
+what is accepted. ``ParameterGuard`` adds what rclpy cannot check - NaN, choices and
+cross-field rules - in the on-set callback, rejecting with a reason and changing nothing, and
+hands the accepted full value set to the node after the set.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from sim_stage.errors import StageError
+from sim_stage.paramspec import ParamSpec, ParamValue
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+    list: ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of one table row."""
+    text = spec.doc + (f' [{spec.unit}]' if spec.unit else '') + f'; accepted: {spec.accepted()}'
+    result = ParameterDescriptor(
+        name=spec.name, type=_TYPES[spec.kind], description=text, read_only=spec.read_only,
+        additional_constraints=spec.accepted(),
+    )
+    if spec.kind is float:
+        low = -math.inf if spec.minimum is None else spec.minimum
+        high = math.inf if spec.maximum is None else spec.maximum
+        result.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    elif spec.kind is int and spec.minimum is not None and spec.maximum is not None:
+        result.integer_range = [
+            IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+    return result
+
+
+def plain(value: Any) -> ParamValue:
+    """A parameter value as a plain Python value (arrays become lists)."""
+    if isinstance(value, array.array | tuple):
+        return [float(v) for v in value]
+    return value  # type: ignore[no-any-return]
+
+
+def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
+    """Declare every row on ``node`` (overrides from --params-file/-p apply); return the values."""
+    values: dict[str, ParamValue] = {}
+    for spec in table:
+        default = spec.default
+        if spec.kind is list:
+            value = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, list(default)).value  # type: ignore[arg-type]
+            node.declare_parameter(spec.name, value, descriptor(spec))
+        else:
+            node.declare_parameter(spec.name, default, descriptor(spec))
+        values[spec.name] = plain(node.get_parameter(spec.name).value)
+    return values
+
+
+class ParameterGuard:
+    """Vets every parameter change against the table and a cross-field check, atomically.
+
+    ``build(values)`` must raise StageError (or a subclass) with a reason for an invalid set
+    and return the node's new configuration otherwise; ``apply(config, changed)`` receives it
+    after rclpy has committed the change.
+    """
+
+    def __init__(
+        self, node: Node, table: Iterable[ParamSpec], values: Mapping[str, ParamValue],
+        build: Callable[[Mapping[str, object]], Any], apply: Callable[[Any, set[str]], None],
+        errors: tuple[type[Exception], ...] = (StageError,),
+    ) -> None:
+        self._specs = {spec.name: spec for spec in table}
+        self._values = dict(values)
+        self._build = build
+        self._apply = apply
+        self._errors = errors
+        self._pending: tuple[Any, set[str], dict[str, ParamValue]] | None = None
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    @property
+    def values(self) -> dict[str, ParamValue]:
+        return dict(self._values)
+
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        candidate = dict(self._values)
+        changed: set[str] = set()
+        for parameter in parameters:
+            spec = self._specs.get(parameter.name)
+            if spec is None:
+                return SetParametersResult(successful=False, reason=f'unknown parameter {parameter.name!r}')
+            try:
+                candidate[parameter.name] = spec.check(plain(parameter.value))
+            except self._errors as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            changed.add(parameter.name)
+        try:
+            config = self._build(candidate)
+        except self._errors as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._pending = (config, changed, candidate)
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, parameters: list[Parameter]) -> None:
+        if self._pending is None:
+            return
+        config, changed, candidate = self._pending
+        self._pending = None
+        self._values = candidate
+        self._apply(config, changed)

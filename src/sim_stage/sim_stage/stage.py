@@ -1,0 +1,113 @@
+"""The stage as the node runs it, without ROS: plant + sensor sampled at t_n = n dt, and loop stats.
+
+``Stage.sample()`` measures the current state (sample n), ``Stage.advance(command)`` holds a
+velocity command over [t_n, t_n+1] - exactly the offline simulator's loop, one step at a
+time. ``LoopStats`` collects the per-second figures the node reports on /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim_stage.params import StageConfig
+from sim_stage.plant import Plant
+from sim_stage.sensor import Sensor
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One sample of the stage (SI units; ``reading_n`` is NaN when the sample dropped out)."""
+
+    index: int
+    stamp_ns: int
+    reading_n: float
+    force_n: float
+    position_m: float
+    velocity_m_per_s: float
+    effort_n: float
+
+    @property
+    def dropped(self) -> bool:
+        return math.isnan(self.reading_n)
+
+
+class Stage:
+    """Plant and sensor stepped at a fixed period; stamps are ``start_ns + n dt_ns``."""
+
+    def __init__(self, config: StageConfig, start_ns: int = 0) -> None:
+        self.config = config
+        self.dt_ns = round(config.dt_s * 1e9)
+        self.start_ns = start_ns
+        self.plant = Plant(config.plant, config.dt_s)
+        self.sensor = Sensor(config.sensor)
+        self.command_m_per_s = 0.0
+
+    @property
+    def index(self) -> int:
+        """n: the index of the current state (and of the next sample)."""
+        return self.plant.steps
+
+    def stamp_ns(self, index: int) -> int:
+        return self.start_ns + index * self.dt_ns
+
+    def index_of(self, stamp_ns: int) -> int | None:
+        """The sample index of a stamp, or None if the stamp is not one of this stage's ticks."""
+        offset = stamp_ns - self.start_ns
+        if offset < 0 or offset % self.dt_ns:
+            return None
+        return offset // self.dt_ns
+
+    def sample(self) -> Sample:
+        """Measure sample n (call once per n: it draws the sensor's random numbers)."""
+        force = self.plant.contact_force_n()
+        reading = self.sensor.measure(force)
+        return Sample(self.index, self.stamp_ns(self.index), reading, force, self.plant.position_m,
+                      self.plant.velocity_m_per_s, self.plant.motor_force_n(self.command_m_per_s))
+
+    def advance(self, command_m_per_s: float) -> None:
+        """Hold ``command_m_per_s`` over [t_n, t_n+1] and move to n + 1."""
+        self.command_m_per_s = float(command_m_per_s) if math.isfinite(command_m_per_s) else 0.0
+        self.plant.step(self.command_m_per_s)
+
+    def reconfigure(self, config: StageConfig) -> None:
+        """Take new physical parameters live; the state, time and random streams continue."""
+        self.config = config
+        self.plant.set_params(config.plant)
+        self.sensor.set_params(config.sensor)
+
+
+def _percentile_ms(values: list[int], q: float) -> float:
+    return float(np.percentile(values, q)) / 1e6 if values else math.nan
+
+
+@dataclass
+class LoopStats:
+    """Figures of one reporting window: ticks, late commands, latency and jitter (ns in)."""
+
+    ticks: int = 0
+    late: int = 0
+    missing: int = 0
+    stale: int = 0
+    latencies_ns: list[int] = field(default_factory=list)
+    jitters_ns: list[int] = field(default_factory=list)
+    worst_latency_ns: int = 0
+
+    def latency(self, ns: int) -> None:
+        self.latencies_ns.append(ns)
+        self.worst_latency_ns = max(self.worst_latency_ns, ns)
+
+    def summary(self) -> dict[str, float]:
+        """The window's figures (latencies and jitter in ms)."""
+        return {
+            'ticks': self.ticks,
+            'late_commands': self.late,
+            'missing_commands': self.missing,
+            'stale_commands': self.stale,
+            'latency_p50_ms': _percentile_ms(self.latencies_ns, 50),
+            'latency_p99_ms': _percentile_ms(self.latencies_ns, 99),
+            'latency_max_ms': self.worst_latency_ns / 1e6 if self.latencies_ns else math.nan,
+            'jitter_p99_ms': _percentile_ms([abs(j) for j in self.jitters_ns], 99),
+        }

@@ -1,0 +1,315 @@
+"""The ``sim_stage`` node: the simulated axis and its force sensor at 1 kHz.
+
+Publishes ``force_torque_sensor_broadcaster/wrench`` (WrenchStamped, force along the axis in
+``wrench.force.z``, stamped with the sample time) and ``joint_states`` every sample, and takes
+``velocity_controller/commands`` (Float64MultiArray, one element, m/s).
+
+``mode: realtime``: a pacing thread ticks at ``rate_hz`` on absolute deadlines; at each tick
+the plant advances exactly dt under the newest command, and a command that has not arrived
+for the previous sample by then is counted late (it is applied at the next tick). With no
+command for ``command_timeout_ms`` the servo is commanded to rest.
+
+``mode: lockstep``: publishes /clock and sample n, then advances only when the command that
+echoes sample n's stamp has arrived (see sim_stage.protocol), so runs are deterministic and
+as fast as the controller answers. A controller that stops answering is reported on
+/diagnostics after ``lockstep_timeout_s``; with no controller at all the stage free-runs at
+``rate_hz`` with zero commands.
+
+Per second on /diagnostics: ticks, late/missing commands, command latency p50/p99/max,
+tick jitter p99.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from sim_stage import protocol
+from sim_stage.diagnostics import make_diagnostics
+from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
+from sim_stage.paramspec import Values
+from sim_stage.ros_main import run_node
+from sim_stage.ros_params import ParameterGuard, declare
+from sim_stage.stage import LoopStats, Sample, Stage
+
+DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def to_time(stamp_ns: int) -> Time:
+    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+
+
+class StageNode(Node):
+    """The stage node; ``close()`` stops its pacing thread."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare(self, STAGE_PARAMS)
+        v = Values(values)
+        self._mode = v.text('mode')
+        self._frame_id = v.text('frame_id')
+        self._joint_name = v.text('joint_name')
+        self._command_timeout_ns = round(v.number('command_timeout_ms') * 1e6)
+        self._lockstep_timeout_s = v.number('lockstep_timeout_s')
+        self._wait_for_controller_s = v.number('wait_for_controller_s')
+        config = stage_config(values)
+        start_ns = 0 if self._mode == 'lockstep' else self.get_clock().now().nanoseconds
+        self._lock = threading.Lock()
+        self._stage = Stage(config, start_ns)
+        self._guard = ParameterGuard(self, STAGE_PARAMS, values, stage_config, self._reconfigure)
+
+        self._wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS)
+        self._joint_pub = self.create_publisher(JointState, protocol.JOINT_STATES_TOPIC, DATA_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
+        self._clock_pub = (self.create_publisher(Clock, protocol.CLOCK_TOPIC, 10)
+                           if self._mode == 'lockstep' else None)
+        self._command_sub = self.create_subscription(
+            Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS)
+
+        self._stats = LoopStats()
+        self._published_mono_ns: dict[int, int] = {}
+        self._latest_command = 0.0
+        self._latest_echo: int | None = None
+        self._latest_arrival_ns = 0
+        self._unlabelled_warned = False
+        self._current_published = False
+        # Lockstep state: the sample awaiting its command, and how the stage is being driven.
+        self._awaiting: Sample | None = None
+        self._awaiting_since = 0.0
+        self._stall_reported = False
+        self._free_running = False
+        self._started_mono = time.monotonic()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+        self.create_timer(1.0, self._publish_diagnostics)
+        if self._mode == 'realtime':
+            self._thread = threading.Thread(target=self._pace, name='sim_stage_pacing', daemon=True)
+            self._thread.start()
+        else:
+            self.create_timer(0.05, self._watch_lockstep)
+            self._free_timer = self.create_timer(config.dt_s, self._free_run_tick)
+            self._free_timer.cancel()
+        self.get_logger().info(
+            f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} servo, '
+            f'k = {config.plant.stiffness_n_per_m:g} N/m')
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _reconfigure(self, config: StageConfig, changed: set[str]) -> None:
+        with self._lock:
+            self._stage.reconfigure(config)
+        self.get_logger().info(f'parameters changed: {", ".join(sorted(changed))}')
+
+    # -- publishing ---------------------------------------------------------------------------
+
+    def _publish(self, sample: Sample) -> None:
+        stamp = to_time(sample.stamp_ns)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=stamp))
+        joints = JointState()
+        joints.header.stamp = stamp
+        joints.name = [self._joint_name]
+        joints.position = [sample.position_m]
+        joints.velocity = [sample.velocity_m_per_s]
+        joints.effort = [sample.effort_n]
+        if not sample.dropped:
+            wrench = WrenchStamped()
+            wrench.header.stamp = stamp
+            wrench.header.frame_id = self._frame_id
+            wrench.wrench.force.z = sample.reading_n
+            self._published_mono_ns[sample.index] = time.monotonic_ns()
+            if len(self._published_mono_ns) > 4096:
+                self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
+            self._wrench_pub.publish(wrench)
+        self._joint_pub.publish(joints)
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        arrival = time.monotonic_ns()
+        if len(msg.data) != 1 or not math.isfinite(msg.data[0]):
+            self.get_logger().warn(
+                f'ignored a velocity command with {len(msg.data)} elements {list(msg.data)[:3]}: '
+                'expected one finite value (m/s)', throttle_duration_sec=5.0)
+            return
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        echo = protocol.parse_sample_echo(label)
+        if echo is None and not self._unlabelled_warned:
+            self._unlabelled_warned = True
+            self.get_logger().warn(
+                'velocity commands carry no sample echo: lockstep takes each as the answer to the '
+                'current sample and real time cannot measure latency')
+        with self._lock:
+            index = None if echo is None else self._stage.index_of(echo)
+            if index is not None and index in self._published_mono_ns:
+                self._stats.latency(arrival - self._published_mono_ns[index])
+            if self._mode == 'realtime':
+                self._latest_command = float(msg.data[0])
+                self._latest_echo = index
+                self._latest_arrival_ns = arrival
+                return
+            awaiting = self._awaiting
+            if awaiting is None or (index is not None and index != awaiting.index):
+                self._stats.stale += 1
+                return
+            self._awaiting = None
+            self._latest_command = float(msg.data[0])
+            self._advance(self._latest_command)
+            self._emit_lockstep()
+
+    # -- stepping (callers hold the lock) -------------------------------------------------------
+
+    def _advance(self, command: float) -> None:
+        self._stage.advance(command)
+        self._current_published = False
+
+    def _publish_current(self) -> Sample:
+        """Sample and publish the current state, once per index."""
+        sample = self._stage.sample()
+        self._publish(sample)
+        self._current_published = True
+        self._stats.ticks += 1
+        return sample
+
+    # -- lockstep -----------------------------------------------------------------------------
+
+    def _controller_present(self) -> bool:
+        return (self._command_sub.get_publisher_count() > 0
+                and self._wrench_pub.get_subscription_count() > 0)
+
+    def _emit_lockstep(self) -> None:
+        """Publish the next sample; dropped samples advance at once under the held command."""
+        while True:
+            sample = self._publish_current()
+            if not sample.dropped:
+                break
+            self._advance(self._latest_command)
+        self._awaiting = sample
+        self._awaiting_since = time.monotonic()
+        self._stall_reported = False
+
+    def _watch_lockstep(self) -> None:
+        with self._lock:
+            present = self._controller_present()
+            if self._free_running:
+                if present:
+                    self._free_running = False
+                    self._free_timer.cancel()
+                    self.get_logger().info('controller found: stepping in lockstep')
+                    self._advance(0.0)
+                    self._emit_lockstep()
+                return
+            if self._awaiting is None and self._stage.index == 0:
+                if present:
+                    self.get_logger().info('controller found: stepping in lockstep')
+                    self._emit_lockstep()
+                elif time.monotonic() - self._started_mono >= self._wait_for_controller_s:
+                    self._start_free_run('no controller')
+                return
+            if self._awaiting is None:
+                return
+            waited = time.monotonic() - self._awaiting_since
+            if not present:
+                self._awaiting = None
+                self._start_free_run('the controller is gone')
+            elif waited >= self._lockstep_timeout_s and not self._stall_reported:
+                self._stall_reported = True
+                self.get_logger().warn(
+                    f'stalled: no command for sample {self._awaiting.index} '
+                    f'(t = {self._awaiting.stamp_ns / 1e9:.3f} s) after {waited:.1f} s')
+
+    def _start_free_run(self, why: str) -> None:
+        self._free_running = True
+        self._latest_command = 0.0
+        self.get_logger().info(f'{why}: free-running at rate with zero commands')
+        self._free_timer.reset()
+
+    def _free_run_tick(self) -> None:
+        with self._lock:
+            if not self._free_running:
+                return
+            if self._current_published:
+                self._advance(0.0)
+            self._publish_current()
+
+    # -- real time ----------------------------------------------------------------------------
+
+    def _pace(self) -> None:
+        """Tick on absolute deadlines: the plant always advances exactly dt per tick."""
+        try:
+            self._pace_until_stopped()
+        except Exception:  # a shutdown may race the last publish; anything else is a bug
+            if self.context.ok() and not self._stop.is_set():
+                raise
+
+    def _pace_until_stopped(self) -> None:
+        period = self._stage.dt_ns
+        with self._lock:
+            self._publish_current()
+        deadline = time.monotonic_ns() + period
+        while not self._stop.is_set():
+            delay = deadline - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+            now = time.monotonic_ns()
+            attached = self._command_sub.get_publisher_count() > 0
+            with self._lock:
+                self._stats.jitters_ns.append(now - deadline)
+                command = self._latest_command
+                if attached and self._latest_echo != self._stage.index:
+                    self._stats.late += 1  # the answer to the last sample has not arrived
+                if now - self._latest_arrival_ns > self._command_timeout_ns:
+                    command = 0.0  # no controller, or one that stopped: bring the servo to rest
+                    if attached:
+                        self._stats.missing += 1
+                self._advance(command)
+                self._publish_current()
+            deadline += period
+
+    # -- diagnostics --------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            stats, self._stats = self._stats, LoopStats()
+            index = self._stage.index
+            stalled = self._stall_reported
+            free = self._free_running
+        figures = stats.summary()
+        level = DiagnosticStatus.OK
+        message = f'{self._mode}: {figures["ticks"]} ticks'
+        if stalled:
+            level, message = DiagnosticStatus.WARN, 'stalled: waiting for the controller'
+        elif free:
+            message += ', free-running (no controller)'
+        elif figures['late_commands'] or figures['missing_commands']:
+            level = DiagnosticStatus.WARN
+            message += f', {figures["late_commands"]} late commands'
+        values = {**figures, 'sample': index, 'sim_time_s': self._stage.stamp_ns(index) / 1e9,
+                  'mode': self._mode}
+        self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(StageNode, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,172 @@
+"""Test helpers for ROS graphs: a private in-process context, node processes, a probe node.
+
+Every process a test starts runs in its own process group and is stopped (SIGINT, then
+SIGKILL) when the test ends, passed or failed. Nothing waits unboundedly: every spin has a
+deadline.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+import rclpy
+
+BIN = Path(sys.prefix) / 'bin'
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@contextmanager
+def private_context() -> Iterator[Context]:
+    """An rclpy context of the test's own, on the test run's domain."""
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+class Graph:
+    """Nodes of one context spun by one executor, with bounded waits."""
+
+    def __init__(self, context: Context) -> None:
+        self.context = context
+        self.executor = SingleThreadedExecutor(context=context)
+        self.nodes: list[Node] = []
+        self.probe = self.add(Node('probe', context=context))
+
+    def add(self, node: Node) -> Any:
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def collect(self, msg_type: Any, topic: str, qos: QoSProfile = RELIABLE) -> list[Any]:
+        """Every message that arrives on ``topic`` from now on."""
+        received: list[Any] = []
+        self.probe.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
+                       ) -> list[SetParametersResult]:
+        """Set parameters through the node's parameter services, as ``ros2 param set`` does."""
+        client = AsyncParameterClient(self.probe, node_name)
+        assert self.spin_until(lambda: client.services_are_ready(), timeout_s), f'{node_name} has no parameter services'
+        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        assert self.spin_until(future.done, timeout_s), 'set_parameters timed out'
+        return list(future.result().results)
+
+    def get_parameters(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
+        client = AsyncParameterClient(self.probe, node_name)
+        assert self.spin_until(lambda: client.services_are_ready(), timeout_s)
+        future = client.get_parameters(names)
+        assert self.spin_until(future.done, timeout_s)
+        return [parameter_value_to_python(value) for value in future.result().values]
+
+    def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
+        client = self.probe.create_client(Trigger, service)
+        assert self.spin_until(client.service_is_ready, timeout_s), f'{service} not available'
+        future = client.call_async(Trigger.Request())
+        assert self.spin_until(future.done, timeout_s), f'{service} timed out'
+        return future.result()
+
+    def close(self) -> None:
+        for node in self.nodes:
+            close = getattr(node, 'close', None)
+            if callable(close):
+                close()
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+
+
+@contextmanager
+def graph() -> Iterator[Graph]:
+    with private_context() as context:
+        g = Graph(context)
+        try:
+            yield g
+        finally:
+            g.close()
+
+
+def write_params(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
+    """A ROS 2 params file with one section per node."""
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)}
+                                    for node, values in sections.items()}), encoding='utf-8')
+    return path
+
+
+class Processes:
+    """Node processes started by a test; all stopped by ``stop_all`` (SIGINT, then SIGKILL)."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.started: list[subprocess.Popen[bytes]] = []
+
+    def start(self, executable: str, *ros_args: str, name: str | None = None,
+              bin_dir: Path = BIN, env: Mapping[str, str] | None = None) -> subprocess.Popen[bytes]:
+        log = open(self.log_dir / f'{name or executable}.log', 'wb')  # noqa: SIM115 - closed with the process
+        process = subprocess.Popen([str(bin_dir / executable), '--ros-args', *ros_args], stdout=log,
+                                   stderr=subprocess.STDOUT, start_new_session=True,
+                                   env={**os.environ, **(env or {})})
+        log.close()
+        self.started.append(process)
+        return process
+
+    def log(self, name: str) -> str:
+        return (self.log_dir / f'{name}.log').read_text(encoding='utf-8', errors='replace')
+
+    def stop(self, process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int:
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait(timeout=timeout_s)
+        return process.returncode
+
+    def stop_all(self) -> None:
+        for process in reversed(self.started):
+            self.stop(process)
+
+
+@contextmanager
+def processes(log_dir: Path) -> Iterator[Processes]:
+    group = Processes(log_dir)
+    try:
+        yield group
+    finally:
+        group.stop_all()

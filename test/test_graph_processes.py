@@ -1,0 +1,187 @@
+"""The node graph as real processes over Fast DDS: lockstep, live parameters, clean exits.
+
+Each test starts sim_stage and outer_force_controller from their console scripts with
+params files (as `ros2 run ... --ros-args --params-file` does), observes them with a probe
+node, and stops them by pid (process group) whatever happens.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from conftest import CONFIG
+from force_control.analysis import tracking_errors
+from force_control.offline import Scenario, simulate
+from force_control.params import load_controller
+from rosgraph import Graph, Processes, graph, processes, write_params
+from sim_stage.params import load_stage
+from sim_stage.protocol import STATE_FIELDS
+
+FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
+FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
+WRENCH = 'force_torque_sensor_broadcaster/wrench'
+STATE = 'outer_force_controller/state'
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    with processes(tmp_path) as group:
+        yield group
+
+
+def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, object],
+                controller: dict[str, object], tag: str = '') -> None:
+    """Stage first (waiting for a controller), then the probe's match, then the controller."""
+    extra = write_params(tmp_path / f'test{tag}.yaml', {'sim_stage': stage, 'outer_force_controller': controller})
+    files = [arg for f in (*FILES, extra) for arg in ('--params-file', str(f))]
+    procs.start('sim_stage', *files, name=f'sim_stage{tag}')
+    probe_sub = g.probe.get_publishers_info_by_topic
+    assert g.spin_until(lambda: len(probe_sub('/' + WRENCH)) > 0, 30.0), procs.log(f'sim_stage{tag}')
+    g.spin_for(0.3)
+    procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true', name=f'controller{tag}')
+
+
+LOCKSTEP = {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3}
+
+
+def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict[str, np.ndarray]:
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, WRENCH)
+        joints = g.collect(JointState, 'joint_states')
+        states = g.collect(Float64MultiArray, STATE)
+        start_graph(g, procs, tmp_path, LOCKSTEP, {'controller': 'ttca', 'reference.frequency_hz': 1.0}, tag)
+        assert g.spin_until(lambda: len(states) >= steps, 180.0), procs.log(f'controller{tag}')
+        for process in list(procs.started):
+            procs.stop(process)
+        return {
+            'reading': np.array([w.wrench.force.z for w in wrenches[:steps]]),
+            'stamp_ns': np.array([w.header.stamp.sec * 10**9 + w.header.stamp.nanosec for w in wrenches[:steps]]),
+            'position': np.array([j.position[0] for j in joints[:steps]]),
+            'state': np.array([s.data for s in states[:steps]]),
+        }
+
+
+def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under_load(
+    procs: Processes, tmp_path: Path
+) -> None:
+    steps = 3000
+    first = lockstep_run(procs, tmp_path, steps, 'a')
+    hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
+    try:
+        second = lockstep_run(procs, tmp_path, steps, 'b')
+    finally:
+        hog.kill()
+        hog.wait()
+    assert first['stamp_ns'].tolist() == [n * 1_000_000 for n in range(steps)]
+    for key in first:
+        assert np.array_equal(first[key], second[key]), f'{key} differs between two lockstep runs'
+
+    stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
+    config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
+    offline = simulate([Scenario(law=config.law, reference=config.reference, plant=stage.plant,
+                                 sensor=stage.sensor, duration_s=steps * stage.dt_s, dt_s=stage.dt_s)])
+    assert np.max(np.abs(first['reading'] - offline.measured_n[0])) <= 1e-9
+    true_force = 86.9 * np.maximum(first['position'], 0.0)
+    assert np.max(np.abs(true_force - offline.force_n[0])) <= 1e-9
+    state = first['state']
+    assert np.max(np.abs(state[:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9
+    graph_peak = tracking_errors(offline.time_s, state[:, FIELD['f_n']], state[:, FIELD['f_d_n']],
+                                 config.reference).peak_error_pct
+    offline_peak = tracking_errors(offline.time_s, offline.measured_n[0], offline.desired_n[0],
+                                   config.reference).peak_error_pct
+    assert graph_peak == pytest.approx(offline_peak, abs=1e-6)
+
+
+def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_follows_a_stiffness_change(
+    procs: Processes, tmp_path: Path
+) -> None:
+    stage = {**LOCKSTEP}
+    controller = {'controller': 'spr', 'alpha': 20.0, 'reference.frequency_hz': 1.0}
+    with graph() as g:
+        states = g.collect(Float64MultiArray, STATE)
+        start_graph(g, procs, tmp_path, stage, controller)
+
+        def sim_time() -> float:
+            return states[-1].data[FIELD['stamp_s']] if states else -1.0
+
+        switches = {}
+        for at, name in ((1.0, 'ttc'), (2.0, 'ttca')):
+            assert g.spin_until(lambda at=at: sim_time() >= at, 120.0), procs.log('controller')
+            results = g.set_parameters('outer_force_controller', {'controller': name})
+            assert results[0].successful, results[0].reason
+            switches[name] = sim_time()
+
+        rejected = {
+            'k_f': -0.5, 'alpha': float('nan'), 'controller': 'pid',
+            'gamma_max': 5e-5, 'velocity_limit_m_per_s': 1.0, 'reference.type': 'square',
+        }
+        for name, value in rejected.items():
+            result = g.set_parameters('outer_force_controller', {name: value})[0]
+            assert not result.successful, name
+            assert result.reason, f'no reason given for {name}'
+        reasons = {name: g.set_parameters('outer_force_controller', {name: value})[0].reason
+                   for name, value in (('k_f', -0.5), ('controller', 'pid'), ('gamma_max', 5e-5))}
+        assert 'k_f' in reasons['k_f'] or 'range' in reasons['k_f']
+        assert "'pid' is not one of 'spr', 'ttc', 'ttca'" in reasons['controller']
+        assert 'gamma_max = 5e-05 must be finite and >= gamma_min = 0.0001' in reasons['gamma_max']
+        now = g.get_parameters('outer_force_controller', ['k_f', 'controller', 'gamma_max', 'alpha'])
+        assert now == [0.5, 'ttca', 1.0, 20.0]
+
+        assert g.spin_until(lambda: sim_time() >= 3.0, 120.0)
+        result = g.set_parameters('sim_stage', {'stiffness_n_per_m': 200.0})[0]
+        assert result.successful, result.reason
+        changed_at = sim_time()
+        assert g.spin_until(lambda: sim_time() >= changed_at + 6.0, 180.0)
+
+    data = np.array([s.data for s in states])
+    t = data[:, FIELD['stamp_s']]
+    command = data[:, FIELD['xd_dot_m_per_s']]
+    steps = np.abs(np.diff(command))
+    calm = steps[(t[1:] > 0.3) & (t[1:] < 0.95)].max()  # the loop's own sample-to-sample change
+    for name, at in switches.items():
+        around = (t[1:] >= at - 0.01) & (t[1:] <= at + 0.2)
+        assert steps[around].max() <= 2.0 * calm, f'bump switching to {name}'
+        mode = data[(t > at + 0.1) & (t < at + 0.2), FIELD['mode']]
+        assert set(mode) == {float(('spr', 'ttc', 'ttca').index(name))}
+    gamma_hat = data[:, FIELD['gamma_hat_m_per_n']]
+    error = np.abs(data[:, FIELD['df_n']])
+    after = t >= changed_at
+    early = error[after & (t < changed_at + 1.0)].max()
+    late = error[t >= changed_at + 5.0].max()
+    assert late < 0.5 * early, f'TTCA did not re-converge: early {early:.4g} N, late {late:.4g} N'
+    assert abs(gamma_hat[-1] - 1 / 200) < 0.5 * abs(gamma_hat[after][0] - 1 / 200)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_nodes_exit_cleanly_on_sigint_and_sigterm(procs: Processes, tmp_path: Path, sig: int) -> None:
+    with graph() as g:
+        states = g.collect(Float64MultiArray, STATE)
+        start_graph(g, procs, tmp_path, {'mode': 'realtime', 'initial_force_n': 0.3},
+                    {'controller': 'ttca', 'sensor_timeout_ms': 1000.0})
+        assert g.spin_until(lambda: len(states) > 200, 60.0), procs.log('controller')
+    for process in list(procs.started):
+        assert procs.stop(process, sig) == 0
+    for name in ('sim_stage', 'controller'):
+        assert 'Traceback' not in procs.log(name), procs.log(name)
+
+
+def test_a_bad_params_file_stops_the_node_with_one_line_naming_the_key(procs: Processes, tmp_path: Path) -> None:
+    bad = write_params(tmp_path / 'bad.yaml', {'sim_stage': {'coulomb_n': 2.0, 'stiction_n': 1.0},
+                                               'outer_force_controller': {'gamma_max': 5e-5}})
+    for executable in ('sim_stage', 'outer_force_controller'):
+        process = procs.start(executable, '--params-file', str(bad), name=executable)
+        assert process.wait(timeout=60) == 2
+        log = procs.log(executable)
+        assert 'Traceback' not in log
+    assert 'stiction_n = 1.0 must be >= coulomb_n = 2.0' in procs.log('sim_stage')
+    assert 'gamma_max = 5e-05 must be finite and >= gamma_min = 0.0001' in procs.log('outer_force_controller')
