@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import rclpy
 import yaml
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
@@ -26,8 +27,6 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
-
-import rclpy
 
 BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -134,7 +133,7 @@ class Processes:
 
     def start(self, executable: str, *ros_args: str, name: str | None = None,
               bin_dir: Path = BIN, env: Mapping[str, str] | None = None) -> subprocess.Popen[bytes]:
-        log = open(self.log_dir / f'{name or executable}.log', 'wb')  # noqa: SIM115 - closed with the process
+        log = open(self.log_dir / f'{name or executable}.log', 'wb')
         process = subprocess.Popen([str(bin_dir / executable), '--ros-args', *ros_args], stdout=log,
                                    stderr=subprocess.STDOUT, start_new_session=True,
                                    env={**os.environ, **(env or {})})

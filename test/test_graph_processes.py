@@ -114,12 +114,11 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
         def sim_time() -> float:
             return states[-1].data[FIELD['stamp_s']] if states else -1.0
 
-        switches = {}
-        for at, name in ((1.0, 'ttc'), (2.0, 'ttca')):
+        switches = ('ttc', 'ttca')
+        for at, name in zip((1.0, 2.0), switches, strict=True):
             assert g.spin_until(lambda at=at: sim_time() >= at, 120.0), procs.log('controller')
             results = g.set_parameters('outer_force_controller', {'controller': name})
             assert results[0].successful, results[0].reason
-            switches[name] = sim_time()
 
         rejected = {
             'k_f': -0.5, 'alpha': float('nan'), 'controller': 'pid',
@@ -148,11 +147,13 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
     command = data[:, FIELD['xd_dot_m_per_s']]
     steps = np.abs(np.diff(command))
     calm = steps[(t[1:] > 0.3) & (t[1:] < 0.95)].max()  # the loop's own sample-to-sample change
-    for name, at in switches.items():
-        around = (t[1:] >= at - 0.01) & (t[1:] <= at + 0.2)
-        assert steps[around].max() <= 2.0 * calm, f'bump switching to {name}'
-        mode = data[(t > at + 0.1) & (t < at + 0.2), FIELD['mode']]
-        assert set(mode) == {float(('spr', 'ttc', 'ttca').index(name))}
+    mode = data[:, FIELD['mode']]
+    for name in switches:
+        code = float(('spr', 'ttc', 'ttca').index(name))
+        first = int(np.argmax(mode == code))  # the sample the controller switched at
+        assert mode[first] == code and mode[first - 1] != code
+        assert np.all(mode[first:first + 100] == code)
+        assert steps[first - 10:first + 200].max() <= 2.0 * calm, f'bump switching to {name}'
     gamma_hat = data[:, FIELD['gamma_hat_m_per_n']]
     error = np.abs(data[:, FIELD['df_n']])
     after = t >= changed_at
