@@ -8,29 +8,42 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+from std_msgs.msg import Float64MultiArray
+
 from conftest import REPO
+from rosgraph import graph, processes
 
 COLCON = Path(sys.prefix) / 'bin' / 'colcon'
+EXECUTABLES = {'sim_stage': ['sim_stage'], 'force_control': ['force_experiment', 'outer_force_controller']}
 
 
-def test_colcon_build_installs_the_packages_and_their_executables(tmp_path: Path) -> None:
+@pytest.fixture(scope='module')
+def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """`colcon build` of ros2_ws into a temporary build, install and log base."""
+    base = tmp_path_factory.mktemp('colcon')
     build = subprocess.run(
-        [str(COLCON), '--log-base', str(tmp_path / 'log'), 'build', '--build-base',
-         str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install')],
+        [str(COLCON), '--log-base', str(base / 'log'), 'build', '--build-base',
+         str(base / 'build'), '--install-base', str(base / 'install')],
         cwd=REPO / 'ros2_ws', capture_output=True, text=True, timeout=300, check=False,
     )
     assert build.returncode == 0, build.stdout + build.stderr
     assert 'Finished <<< sim_stage' in build.stdout
     assert 'Finished <<< force_control' in build.stdout
-    install = tmp_path / 'install'
+    return base / 'install'
+
+
+def test_colcon_build_installs_the_packages_and_their_executables(install: Path, tmp_path: Path) -> None:
     for package in ('sim_stage', 'force_control'):
         share = install / package / 'share'
         assert (share / 'ament_index' / 'resource_index' / 'packages' / package).is_file()
         assert (share / package / 'package.xml').is_file()
     assert (install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'jhu_stage.yaml').is_file()
     assert (install / 'force_control' / 'share' / 'force_control' / 'config' / 'sine_test.yaml').is_file()
+    for package, names in EXECUTABLES.items():
+        for name in names:
+            assert os.access(install / package / 'lib' / package / name, os.X_OK), name
     executable = install / 'force_control' / 'lib' / 'force_control' / 'force_experiment'
-    assert os.access(executable, os.X_OK)
 
     # What `ros2 run force_control force_experiment` does after sourcing the workspace.
     script = (f'. "{install}/setup.sh" && "{executable}" sweep --controllers ttc --frequencies 1 '
@@ -43,3 +56,18 @@ def test_colcon_build_installs_the_packages_and_their_executables(tmp_path: Path
     assert out[-1].startswith(str(install)), 'the installed copy, not the source tree, must run'
     rows = json.loads('\n'.join(out[:-1]))['rows']
     assert rows[0]['controller'] == 'ttc'
+
+
+def test_installed_nodes_start_and_answer_as_ros2_run_would_run_them(install: Path, tmp_path: Path) -> None:
+    site = [str(p) for p in sorted(install.glob('*/lib/python3*/site-packages'))]
+    env = {'PYTHONPATH': os.pathsep.join([*site, os.environ.get('PYTHONPATH', '')])}
+    share = install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'jhu_stage.yaml'
+    with processes(tmp_path) as procs, graph() as g:
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        procs.start('sim_stage', '--params-file', str(share), '-p', 'initial_force_n:=0.3',
+                    bin_dir=install / 'sim_stage' / 'lib' / 'sim_stage', env=env)
+        procs.start('outer_force_controller', '-p', 'sensor_timeout_ms:=1000.0',
+                    bin_dir=install / 'force_control' / 'lib' / 'force_control', env=env)
+        assert g.spin_until(lambda: len(states) > 100, 60.0), procs.log('sim_stage') + procs.log('outer_force_controller')
+        assert g.get_parameters('sim_stage', ['mass_kg']) == [412.0]
+        assert g.set_parameters('outer_force_controller', {'controller': 'ttc'})[0].successful

@@ -40,15 +40,18 @@ def procs(tmp_path: Path) -> Iterator[Processes]:
 
 
 def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, object],
-                controller: dict[str, object], tag: str = '') -> None:
+                controller: dict[str, object], tag: str = '', remaps: tuple[str, ...] = (),
+                wrench_topic: str = '/' + WRENCH) -> None:
     """Stage first (waiting for a controller), then the probe's match, then the controller."""
     extra = write_params(tmp_path / f'test{tag}.yaml', {'sim_stage': stage, 'outer_force_controller': controller})
     files = [arg for f in (*FILES, extra) for arg in ('--params-file', str(f))]
-    procs.start('sim_stage', *files, name=f'sim_stage{tag}')
+    remapping = [arg for rule in remaps for arg in ('-r', rule)]
+    procs.start('sim_stage', *files, *remapping, name=f'sim_stage{tag}')
     probe_sub = g.probe.get_publishers_info_by_topic
-    assert g.spin_until(lambda: len(probe_sub('/' + WRENCH)) > 0, 30.0), procs.log(f'sim_stage{tag}')
+    assert g.spin_until(lambda: len(probe_sub(wrench_topic)) > 0, 30.0), procs.log(f'sim_stage{tag}')
     g.spin_for(0.3)
-    procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true', name=f'controller{tag}')
+    procs.start('outer_force_controller', *files, *remapping, '-p', 'use_sim_time:=true',
+                name=f'controller{tag}')
 
 
 LOCKSTEP = {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3}
@@ -164,12 +167,19 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_nodes_exit_cleanly_on_sigint_and_sigterm(procs: Processes, tmp_path: Path, sig: int) -> None:
+def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
+    procs: Processes, tmp_path: Path, sig: int
+) -> None:
+    remaps = ('force_torque_sensor_broadcaster/wrench:=/arm/ft', 'velocity_controller/commands:=/arm/vel')
     with graph() as g:
         states = g.collect(Float64MultiArray, STATE)
         start_graph(g, procs, tmp_path, {'mode': 'realtime', 'initial_force_n': 0.3},
-                    {'controller': 'ttca', 'sensor_timeout_ms': 1000.0})
+                    {'controller': 'ttca', 'sensor_timeout_ms': 1000.0}, remaps=remaps,
+                    wrench_topic='/arm/ft')
         assert g.spin_until(lambda: len(states) > 200, 60.0), procs.log('controller')
+        readers = {info.node_name for info in g.probe.get_subscriptions_info_by_topic('/arm/vel')}
+        writers = {info.node_name for info in g.probe.get_publishers_info_by_topic('/arm/vel')}
+        assert 'sim_stage' in readers and 'outer_force_controller' in writers
     for process in list(procs.started):
         assert procs.stop(process, sig) == 0
     for name in ('sim_stage', 'controller'):
@@ -186,3 +196,28 @@ def test_a_bad_params_file_stops_the_node_with_one_line_naming_the_key(procs: Pr
         assert 'Traceback' not in log
     assert 'stiction_n = 1.0 must be >= coulomb_n = 2.0' in procs.log('sim_stage')
     assert 'gamma_max = 5e-05 must be finite and >= gamma_min = 0.0001' in procs.log('outer_force_controller')
+
+
+def test_force_param_sets_gets_and_reports_rejections_like_ros2_param(procs: Processes, tmp_path: Path) -> None:
+    with graph() as g:
+        states = g.collect(Float64MultiArray, STATE)
+        start_graph(g, procs, tmp_path, {'mode': 'realtime', 'initial_force_n': 0.3},
+                    {'controller': 'ttca', 'sensor_timeout_ms': 1000.0})
+        assert g.spin_until(lambda: len(states) > 10, 60.0), procs.log('controller')
+
+    def force_param(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([str(Path(sys.prefix) / 'bin' / 'force_param'), *args], capture_output=True,
+                              text=True, timeout=60, check=False)
+
+    assert force_param('set', '/outer_force_controller', 'controller', 'spr').returncode == 0
+    got = force_param('get', '/outer_force_controller', 'controller')
+    assert got.stdout.strip() == 'spr'
+    rejected = force_param('set', '/outer_force_controller', 'controller', 'pid')
+    assert rejected.returncode == 1
+    assert "'pid' is not one of 'spr', 'ttc', 'ttca'" in rejected.stderr
+    described = force_param('describe', '/sim_stage', 'mass_kg')
+    assert 'accepted: a finite number in [0.001, 100000]' in described.stdout
+    listed = force_param('list', '/sim_stage').stdout.split()
+    assert 'stiffness_n_per_m' in listed and 'sensor.noise_std_n' in listed
+    missing = force_param('get', '/no_such_node', 'k_f', '--timeout', '1')
+    assert missing.returncode == 2 and 'not found' in missing.stderr

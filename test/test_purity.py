@@ -8,7 +8,7 @@ import textwrap
 
 PURE_MODULES = [
     'sim_stage.errors', 'sim_stage.jit', 'sim_stage.paramspec', 'sim_stage.params',
-    'sim_stage.plant', 'sim_stage.sensor',
+    'sim_stage.plant', 'sim_stage.sensor', 'sim_stage.protocol', 'sim_stage.stage',
     'force_control.errors', 'force_control.laws', 'force_control.reference',
     'force_control.analysis', 'force_control.offline', 'force_control.params',
     'force_control.paper', 'force_control.calibration', 'force_control.cli_experiment',

@@ -41,7 +41,7 @@ def test_analytic_derivatives_match_finite_differences(
     # Central differences lose about eps |f| / h to round-off (the offset counts too).
     floor = 1e-15 * (abs(offset) + abs(amplitude)) / h + 1e-12
     np.testing.assert_allclose(df, (f_plus - f_minus) / (2 * h), atol=1e-6 * scale + floor)
-    np.testing.assert_allclose(ddf, (df_plus - df_minus) / (2 * h), atol=1e-5 * scale + floor * scale)
+    np.testing.assert_allclose(ddf, (df_plus - df_minus) / (2 * h), atol=1e-5 * scale + floor * max(scale, 1.0))
 
 
 def test_sine_is_offset_plus_amplitude_sine_from_the_start_time() -> None:

@@ -11,12 +11,13 @@ from conftest import REPO
 BIN = Path(sys.prefix) / 'bin'
 
 
-def pure_modules() -> list[str]:
-    """Every module of both packages that imports no ROS client library."""
+def modules(ros: bool) -> list[str]:
+    """The modules of both packages that import rclpy (ros=True) or do not (the pure core)."""
     names = []
     for package in ('sim_stage', 'force_control'):
         for path in sorted((REPO / 'src' / package / package).glob('*.py')):
-            if 'rclpy' not in path.read_text(encoding='utf-8') and path.stem != '__init__':
+            uses_ros = 'rclpy' in path.read_text(encoding='utf-8')
+            if uses_ros == ros and path.stem != '__init__':
                 names.append(f'{package}.{path.stem}')
     return names
 
@@ -31,7 +32,15 @@ def test_ruff_is_clean() -> None:
 
 
 def test_mypy_is_strict_clean_on_the_pure_core() -> None:
-    modules = [arg for name in pure_modules() for arg in ('-m', name)]
-    assert len(modules) >= 2 * 14
-    strict = run(str(BIN / 'mypy'), '--strict', '--no-error-summary', *modules)
+    pure = [arg for name in modules(ros=False) for arg in ('-m', name)]
+    assert len(pure) >= 2 * 14
+    strict = run(str(BIN / 'mypy'), '--strict', '--no-error-summary', *pure)
     assert strict.returncode == 0, strict.stdout + strict.stderr
+
+
+def test_mypy_is_strict_clean_on_the_nodes_but_for_rclpys_own_untyped_parts() -> None:
+    nodes = [arg for name in modules(ros=True) for arg in ('-m', name)]
+    assert len(nodes) >= 2 * 5
+    result = run(str(BIN / 'mypy'), '--strict', '--allow-untyped-calls', '--implicit-reexport',
+                 '--no-error-summary', *nodes)
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -24,6 +24,7 @@ setup(
         'console_scripts': [
             'force_experiment = force_control.cli_experiment:main',
             'outer_force_controller = force_control.controller_node:main',
+            'force_param = force_control.cli_param:main',
         ],
     },
 )

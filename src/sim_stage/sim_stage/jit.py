@@ -54,7 +54,7 @@ os.environ['NUMBA_CACHE_DIR'] = _cache_dir()
 import numba  # noqa: E402  (must see NUMBA_CACHE_DIR)
 from numba.core import config as _numba_config  # noqa: E402
 
-_numba_config.reload_config()  # type: ignore[no-untyped-call]
+_numba_config.reload_config()  # type: ignore[no-untyped-call, unused-ignore]
 
 F = TypeVar('F', bound=Callable[..., object])
 

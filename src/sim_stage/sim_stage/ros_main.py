@@ -19,7 +19,7 @@ from sim_stage.errors import StageError
 
 def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None) -> None:
     """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included)."""
-    rclpy.init(args=args)
+    rclpy.init(args=None if args is None else list(args))
     node: Node | None = None
     try:
         node = factory()

@@ -1,0 +1,97 @@
+"""``force_param``: ``ros2 param`` for a machine without the ros2 CLI (a pip venv).
+
+    force_param list NODE
+    force_param get NODE NAME
+    force_param set NODE NAME VALUE      # VALUE is YAML: 0.5, ttc, true, [1.0, 2.0]
+    force_param describe NODE NAME
+
+It goes through the node's standard parameter services, exactly as ``ros2 param`` does, so
+a rejected value prints the node's reason and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy
+import yaml
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+
+def _wait(node: Node, future: Any, timeout_s: float) -> Any:
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+    if not future.done():
+        msg = 'no answer from the node\'s parameter services'
+        raise TimeoutError(msg)
+    return future.result()
+
+
+def run(args: argparse.Namespace) -> int:
+    node = rclpy.create_node('force_param')
+    try:
+        target = args.node.lstrip('/')
+        client = AsyncParameterClient(node, target)
+        if not client.wait_for_services(timeout_sec=args.timeout):
+            print(f'force_param: error: node {args.node!r} not found within {args.timeout:g} s '
+                  '(no parameter services)', file=sys.stderr)
+            return 2
+        if args.command == 'list':
+            result = _wait(node, client.list_parameters(), args.timeout)
+            print('\n'.join(sorted(result.result.names)))
+        elif args.command == 'get':
+            result = _wait(node, client.get_parameters([args.name]), args.timeout)
+            print(parameter_value_to_python(result.values[0]))
+        elif args.command == 'describe':
+            result = _wait(node, client.describe_parameters([args.name]), args.timeout)
+            described = result.descriptors[0]
+            print(f'{described.name}: {described.description}')
+            if described.read_only:
+                print('read-only: set it at start-up (--params-file or -p)')
+        else:
+            value = yaml.safe_load(args.value)
+            result = _wait(node, client.set_parameters([Parameter(args.name, value=value)]), args.timeout)
+            outcome = result.results[0]
+            if not outcome.successful:
+                print(f'force_param: rejected: {outcome.reason}', file=sys.stderr)
+                return 1
+            print(f'set {args.name} = {value!r}')
+        return 0
+    finally:
+        node.destroy_node()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='force_param', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest='command', required=True)
+    for name, help_text in (('list', 'list the node\'s parameters'), ('get', 'print one value'),
+                            ('describe', 'print its description and accepted range'),
+                            ('set', 'set one value (YAML syntax)')):
+        command = sub.add_parser(name, help=help_text)
+        command.add_argument('node', help='node name, e.g. /outer_force_controller')
+        command.add_argument('--timeout', type=float, default=5.0,
+                             help='seconds to wait for the node (default 5)')
+        if name != 'list':
+            command.add_argument('name', help='parameter name, e.g. k_f')
+        if name == 'set':
+            command.add_argument('value', help='new value in YAML syntax, e.g. 0.5 or ttc')
+    args = parser.parse_args(argv)
+    rclpy.init()
+    try:
+        return run(args)
+    except TimeoutError as exc:
+        print(f'force_param: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
