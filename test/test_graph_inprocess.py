@@ -54,3 +54,66 @@ def test_lockstep_in_one_process_reproduces_the_offline_loop() -> None:
     assert np.max(np.abs(data[:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9
     assert np.max(np.abs(data[:, FIELD['gamma_hat_m_per_n']] - offline.gamma_hat[0])) <= 1e-9
     assert np.max(np.abs(position - offline.position_m[0])) <= 1e-12
+
+
+def test_lockstep_stage_free_runs_without_a_controller_and_reports_a_stalled_one() -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    with graph() as g:
+        clocks = g.collect(Clock, '/clock')
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
+        g.add(StageNode(context=g.context, parameter_overrides=overrides(
+            STAGE_PARAMS, 'sim_stage', {'mode': 'lockstep', 'lockstep_timeout_s': 0.2})))
+        assert g.spin_until(lambda: len(clocks) > 50, 20.0), 'no free-running clock'
+        times = [c.clock.sec * 10**9 + c.clock.nanosec for c in clocks]
+        assert times == sorted(times) and times[1] - times[0] == 1_000_000
+        # A "controller" that subscribes and publishes but never answers: the stage must wait
+        # for it and report the stall, not hang silently or run on.
+        g.probe.create_subscription(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', lambda _: None, 10)
+        g.probe.create_publisher(Float64MultiArray, 'velocity_controller/commands', 10)
+
+        def stalled() -> bool:
+            return any(s.name == 'sim_stage: loop' and 'stalled' in s.message
+                       for d in diagnostics for s in d.status)
+        assert g.spin_until(stalled, 20.0), 'no stall reported'
+        frozen = len(clocks)
+        g.spin_for(0.3)
+        assert len(clocks) == frozen, 'lockstep must not advance without the answer'
+
+
+def test_controller_refuses_a_k_f_above_the_pi_servo_limit() -> None:
+    servo = {'servo.inner_loop': 'pi', 'servo.k_i_n_per_m': 4e6, 'k_f': 1.0}
+    with graph() as g:
+        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
+            CONTROLLER_PARAMS, 'outer_force_controller', servo)))
+        result = g.set_parameters('outer_force_controller', {'k_f': 2.0})[0]
+        assert not result.successful
+        assert 'k_f = 2.0 is at or above 1.84616, the stability limit of the PI servo' in result.reason
+        assert g.set_parameters('outer_force_controller', {'k_f': 1.8})[0].successful
+        assert g.get_parameters('outer_force_controller', ['k_f']) == [1.8]
+
+
+def test_a_safe_stop_in_lockstep_keeps_one_step_per_sample() -> None:
+    """The stopped controller's watchdog zeros must not step the stage on their own."""
+    from rosgraph_msgs.msg import Clock
+
+    with graph() as g:
+        clocks = g.collect(Clock, '/clock')
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
+            CONTROLLER_PARAMS, 'outer_force_controller', {'force_limit_n': 0.35, 'use_sim_time': True})))
+        g.spin_for(0.2)
+        g.add(StageNode(context=g.context, parameter_overrides=overrides(
+            STAGE_PARAMS, 'sim_stage', {'mode': 'lockstep', 'initial_force_n': 0.3, 'wait_for_controller_s': 30.0})))
+        assert g.spin_until(lambda: len(states) >= 1500, 120.0)
+        g.spin_for(0.2)
+    data = np.array([s.data for s in states])
+    stop = data[:, FIELD['stop']]
+    assert 4.0 in stop, 'the over-force stop must have tripped'
+    assert np.all(data[stop == 4.0, FIELD['xd_dot_m_per_s']] == 0.0)
+    index = np.round(data[:, FIELD['stamp_s']] / 1e-3).astype(int)
+    assert index.tolist() == list(range(len(index)))
+    stamps = [c.clock.sec * 10**9 + c.clock.nanosec for c in clocks]
+    assert stamps == [n * 1_000_000 for n in range(len(stamps))]
+    assert len(stamps) - len(index) <= 1

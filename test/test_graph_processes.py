@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -173,6 +174,7 @@ def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
     remaps = ('force_torque_sensor_broadcaster/wrench:=/arm/ft', 'velocity_controller/commands:=/arm/vel')
     with graph() as g:
         states = g.collect(Float64MultiArray, STATE)
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
         start_graph(g, procs, tmp_path, {'mode': 'realtime', 'initial_force_n': 0.3},
                     {'controller': 'ttca', 'sensor_timeout_ms': 1000.0}, remaps=remaps,
                     wrench_topic='/arm/ft')
@@ -180,6 +182,21 @@ def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
         readers = {info.node_name for info in g.probe.get_subscriptions_info_by_topic('/arm/vel')}
         writers = {info.node_name for info in g.probe.get_publishers_info_by_topic('/arm/vel')}
         assert 'sim_stage' in readers and 'outer_force_controller' in writers
+
+        def loop_report() -> dict[str, str] | None:
+            for array in diagnostics:
+                for status in array.status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if status.name == 'sim_stage: loop' and values.get('latency_p50_ms', 'nan') != 'nan':
+                        return values
+            return None
+        assert g.spin_until(lambda: loop_report() is not None, 10.0), 'no loop report with latencies'
+        report = loop_report()
+        assert report is not None
+        for key in ('ticks', 'late_commands', 'missing_commands', 'latency_p99_ms', 'latency_max_ms',
+                    'jitter_p99_ms'):
+            assert key in report
+        assert int(report['ticks']) > 0 and float(report['latency_p50_ms']) > 0
     for process in list(procs.started):
         assert procs.stop(process, sig) == 0
     for name in ('sim_stage', 'controller'):

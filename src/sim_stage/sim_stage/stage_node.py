@@ -147,6 +147,14 @@ class StageNode(Node):
             return
         label = msg.layout.dim[0].label if msg.layout.dim else ''
         echo = protocol.parse_sample_echo(label)
+        if echo is None and label:
+            # A labelled command that answers no sample (the controller's safe-stop zero): it
+            # sets what the servo holds but is not the answer lockstep waits for.
+            with self._lock:
+                self._latest_command = float(msg.data[0])
+                if self._mode == 'realtime':
+                    self._latest_arrival_ns = arrival
+            return
         if echo is None and not self._unlabelled_warned:
             self._unlabelled_warned = True
             self.get_logger().warn(
