@@ -6,13 +6,9 @@ import subprocess
 import sys
 import textwrap
 
-PURE_MODULES = [
-    'sim_stage.errors', 'sim_stage.jit', 'sim_stage.paramspec', 'sim_stage.params',
-    'sim_stage.plant', 'sim_stage.sensor', 'sim_stage.protocol', 'sim_stage.stage',
-    'force_control.errors', 'force_control.laws', 'force_control.reference',
-    'force_control.analysis', 'force_control.offline', 'force_control.params',
-    'force_control.paper', 'force_control.calibration', 'force_control.cli_experiment',
-]
+from test_static_checks import modules
+
+PURE_MODULES = modules(ros=False)  # every module that uses no rclpy, directly or not
 BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
            'builtin_interfaces', 'rcl_interfaces', 'std_srvs']
 
@@ -34,6 +30,7 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         assert not leaked, leaked
         print('ok')
     """)
+    assert len(PURE_MODULES) >= 20
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == 'ok'

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -12,14 +13,25 @@ BIN = Path(sys.prefix) / 'bin'
 
 
 def modules(ros: bool) -> list[str]:
-    """The modules of both packages that import rclpy (ros=True) or do not (the pure core)."""
-    names = []
+    """The modules of both packages that use rclpy, directly or through another (ros=True), or not."""
+    imports: dict[str, set[str]] = {}
+    direct: set[str] = set()
     for package in ('sim_stage', 'force_control'):
         for path in sorted((REPO / 'src' / package / package).glob('*.py')):
-            uses_ros = 'rclpy' in path.read_text(encoding='utf-8')
-            if uses_ros == ros and path.stem != '__init__':
-                names.append(f'{package}.{path.stem}')
-    return names
+            if path.stem == '__init__':
+                continue
+            name = f'{package}.{path.stem}'
+            text = path.read_text(encoding='utf-8')
+            imports[name] = set(re.findall(r'^\s*from ((?:sim_stage|force_control)\.\w+) import', text, re.M))
+            if re.search(r'^\s*(?:import rclpy|from rclpy)', text, re.M):
+                direct.add(name)
+    uses = set(direct)
+    while True:
+        grown = uses | {name for name, deps in imports.items() if deps & uses}
+        if grown == uses:
+            break
+        uses = grown
+    return sorted(name for name in imports if (name in uses) == ros)
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:

@@ -25,6 +25,8 @@ setup(
             'force_experiment = force_control.cli_experiment:main',
             'outer_force_controller = force_control.controller_node:main',
             'force_param = force_control.cli_param:main',
+            'bag_recorder = force_control.recorder_node:main',
+            'force_bag = force_control.cli_bag:main',
         ],
     },
 )

@@ -65,13 +65,17 @@ class OuterForceController(Node):
         self._tare_window: deque[float] = deque(maxlen=v.integer('tare_samples'))
         self._law = ForceLaw(self._config.law)
         self._reference = Reference(self._config.reference, self._period_s, self._config.feedforward)
+        # Load the compiled kernels now, not on the first sample (a cold start takes ~1 s).
+        ForceLaw(self._config.law).step(0.0, 0.0, 0.0, self._period_s)
+        self._reference.sample(0.0)
         self._guard = ParameterGuard(self, CONTROLLER_PARAMS, values, controller_config, self._apply,
                                      errors=(StageError,))
 
+        # The subscription first: a lockstep stage starts once it sees the command publisher.
+        self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, DATA_QOS)
         self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
-        self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, DATA_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_timer(max(self._timeout_ns / 4e9, 1e-3), self._watch_sensor)

@@ -17,8 +17,12 @@ from rclpy.node import Node
 from sim_stage.errors import StageError
 
 
-def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None) -> None:
-    """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included)."""
+def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None,
+             errors: tuple[type[Exception], ...] = (StageError,)) -> None:
+    """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included).
+
+    ``errors`` are configuration errors: one line on stderr, exit status 2.
+    """
     rclpy.init(args=None if args is None else list(args))
     node: Node | None = None
     try:
@@ -28,7 +32,7 @@ def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None 
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except StageError as exc:
+    except errors as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
     except Exception:

@@ -68,6 +68,9 @@ class StageNode(Node):
         start_ns = 0 if self._mode == 'lockstep' else self.get_clock().now().nanoseconds
         self._lock = threading.Lock()
         self._stage = Stage(config, start_ns)
+        warm = Stage(config)  # load the compiled kernels now, not on the first tick
+        warm.sample()
+        warm.advance(0.0)
         self._guard = ParameterGuard(self, STAGE_PARAMS, values, stage_config, self._reconfigure)
 
         self._wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS)
@@ -195,8 +198,17 @@ class StageNode(Node):
     # -- lockstep -----------------------------------------------------------------------------
 
     def _controller_present(self) -> bool:
-        return (self._command_sub.get_publisher_count() > 0
-                and self._wrench_pub.get_subscription_count() > 0)
+        """A node that publishes commands and whose wrench subscription is matched.
+
+        Other wrench readers (a recorder, a probe) do not count: lockstep must not publish a
+        sample before the controller itself can receive it.
+        """
+        commanders = {(i.node_namespace, i.node_name) for i in
+                      self.get_publishers_info_by_topic(self._command_sub.topic_name)}
+        readers = self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name)
+        listening = {(i.node_namespace, i.node_name) for i in readers}
+        matched = self._wrench_pub.get_subscription_count() >= len(readers)
+        return bool(commanders & listening) and matched and self._command_sub.get_publisher_count() > 0
 
     def _emit_lockstep(self) -> None:
         """Publish the next sample; dropped samples advance at once under the held command."""

@@ -1,0 +1,150 @@
+"""Metrics of a recorded run, from its bag alone (no ROS): what ``force_bag analyse`` prints.
+
+The controller's state topic says what the controller saw each cycle (stamp, reference
+time, f_d, f, df, xd_dot, gamma_hat, mode, flags, stop); the bag's recorded parameters say
+which law, gains and reference produced it; the stage's /diagnostics carry the loop figures.
+Decoding is vectorised (force_control.cdr); the metrics are force_control.analysis's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control import cdr
+from force_control.analysis import AnalysisError, step_metrics, tracking_errors
+from force_control.bagio import Bag, BagError, read_topics
+from force_control.laws import CONTROLLERS, FLAG_CONTACT
+from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
+from force_control.reference import ReferenceParams
+from sim_stage.protocol import STATE_FIELDS, STOP_REASONS
+
+STATE_TOPIC = '/outer_force_controller/state'
+FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RunData:
+    """The controller's state, one row per cycle, with the run's reference."""
+
+    state: FloatArray  # (cycles, fields), columns named by STATE_FIELDS
+    reference: ReferenceParams
+    parameters: dict[str, dict[str, Any]]
+
+    def column(self, name: str) -> FloatArray:
+        values: FloatArray = self.state[:, FIELD[name]]
+        return values
+
+
+def load_run(bag: Bag) -> RunData:
+    """Decode the controller state of a bag and rebuild its reference from the parameters."""
+    if STATE_TOPIC not in bag.topics:
+        msg = f'{bag.directory}: no {STATE_TOPIC} in the bag, so nothing says what the controller saw'
+        raise BagError(msg)
+    payloads = read_topics(bag, [STATE_TOPIC])[STATE_TOPIC].payloads
+    if not payloads:
+        msg = f'{bag.directory}: {STATE_TOPIC} has no messages'
+        raise BagError(msg)
+    state = cdr.float64_multi_array(payloads)
+    if state.shape[1] != len(STATE_FIELDS):
+        msg = f'{bag.directory}: {STATE_TOPIC} rows have {state.shape[1]} fields, expected {len(STATE_FIELDS)}'
+        raise BagError(msg)
+    parameters = bag.run_parameters()
+    recorded = parameters.get(NODE_NAME, {})
+    names = {spec.name for spec in CONTROLLER_PARAMS}
+    known = {k: v for k, v in recorded.items() if k in names}  # rclpy adds use_sim_time etc.
+    try:
+        reference = controller_config(known).reference
+    except Exception as exc:  # a bag from another version or a hand-made one: say which
+        msg = f'{bag.directory}: its recorded controller parameters do not describe a reference ({exc})'
+        raise BagError(msg) from None
+    return RunData(state, reference, parameters)
+
+
+def _contact_events(flags: FloatArray) -> int:
+    contact = (flags.astype(np.int64) & FLAG_CONTACT) > 0
+    return int(np.count_nonzero(contact[1:] != contact[:-1]))
+
+
+def _safety_stops(stop: FloatArray) -> list[str]:
+    starts = np.nonzero((stop[1:] != 0) & (stop[:-1] == 0))[0] + 1
+    if stop.size and stop[0] != 0:
+        starts = np.concatenate(([0], starts))
+    return [STOP_REASONS.get(int(stop[i]), f'code {int(stop[i])}') for i in starts]
+
+
+def _convergence_time(t: FloatArray, gamma_hat: FloatArray, tolerance: float = 0.02) -> float:
+    """First time after which gamma_hat stays within ``tolerance`` of its final value."""
+    final = gamma_hat[-1]
+    outside = np.nonzero(np.abs(gamma_hat - final) > tolerance * abs(final))[0]
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] + 1 >= t.size:
+        return math.inf
+    return float(t[outside[-1] + 1])
+
+
+def loop_statistics(bag: Bag) -> dict[str, float]:
+    """The stage's per-second loop reports summed (counts) or worst-cased (latencies)."""
+    if '/diagnostics' not in bag.topics:
+        return {}
+    from rosbags.typesys import Stores, get_typestore  # only the ~1 Hz diagnostics need it
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    totals: dict[str, float] = {}
+    for payload in read_topics(bag, ['/diagnostics'])['/diagnostics'].payloads:
+        array: Any = store.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
+        for status in array.status:
+            if status.name != 'sim_stage: loop':
+                continue
+            for kv in status.values:
+                try:
+                    value = float(kv.value)
+                except ValueError:
+                    continue
+                if kv.key in ('ticks', 'late_commands', 'missing_commands', 'stale_commands'):
+                    totals[kv.key] = totals.get(kv.key, 0.0) + value
+                elif kv.key.endswith('_ms') and math.isfinite(value):
+                    totals[f'worst_{kv.key}'] = max(totals.get(f'worst_{kv.key}', 0.0), value)
+    return totals
+
+
+def analyse(bag: Bag) -> dict[str, Any]:
+    """Every metric of one bag as a JSON-ready dict."""
+    run = load_run(bag)
+    t = run.column('t_s')
+    force, desired = run.column('f_n'), run.column('f_d_n')
+    mode = run.column('mode')
+    controller = CONTROLLERS[int(mode[-1])] if 0 <= int(mode[-1]) < len(CONTROLLERS) else 'unknown'
+    ref = run.reference
+    result: dict[str, Any] = {
+        'bag': str(bag.directory),
+        'controller': controller,
+        'reference': ref.type,
+        'frequency_hz': ref.frequency_hz if ref.type in ('sine', 'chirp') else None,
+        'k_f': run.parameters.get(NODE_NAME, {}).get('k_f'),
+        'duration_s': float(run.column('stamp_s')[-1] - run.column('stamp_s')[0]),
+        'samples': int(t.size),
+        'gamma_hat_final': float(run.column('gamma_hat_m_per_n')[-1]),
+        'contact_events': _contact_events(run.column('flags')),
+        'safety_stops': _safety_stops(run.column('stop')),
+    }
+    try:
+        errors = tracking_errors(t, force, desired, ref)
+        result.update(peak_error_pct=errors.peak_error_pct, rms_error_pct=errors.rms_error_pct,
+                      window_start_s=errors.window_start_s)
+    except AnalysisError as exc:
+        result.update(peak_error_pct=None, rms_error_pct=None, error_metric_note=str(exc))
+    if ref.type == 'step':
+        step = step_metrics(t, force, ref)
+        result.update(time_constant_s=step.time_constant_s, settling_time_s=step.settling_time_s,
+                      overshoot_pct=step.overshoot_pct, steady_error_pct=step.steady_error_pct)
+    if controller == 'ttca':
+        result['gamma_hat_convergence_s'] = _convergence_time(t, run.column('gamma_hat_m_per_n'))
+    result['loop'] = loop_statistics(bag)
+    return result

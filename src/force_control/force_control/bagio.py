@@ -1,0 +1,394 @@
+"""rosbag2 (Jazzy) MCAP bags, written and read without ROS: the format ``ros2 bag record -s mcap`` uses.
+
+A bag is a directory ``NAME/`` with ``metadata.yaml`` (version 9) and ``NAME_0.mcap``:
+profile ``ros2``; one ``ros2msg`` schema per type (the .msg text plus its dependencies); one
+``cdr`` channel per topic with ``offered_qos_profiles`` and ``topic_type_hash`` metadata;
+messages with log time = receive time and publish time = source time, in chunks with message
+indexes and a summary; a ``rosbag2`` metadata record holding the bag's metadata. The
+payloads are stored exactly as they arrived (CDR bytes; nothing is deserialised).
+
+``reindex`` rebuilds a bag whose writer died (SIGKILL, power loss) from every record that
+reads back intact, as ``ros2 bag reindex`` does for its own storage.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from force_control.errors import ForceControlError
+from force_control.msgdefs import definition
+
+BAG_VERSION = 9
+ROS_DISTRO = 'jazzy'
+CHUNK_SIZE = 786432  # rosbag2_storage_mcap's default
+LIBRARY = 'force_control bag_recorder (mcap-python)'
+INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+NO_MESSAGES_START = 9223372036854775807
+
+
+class BagError(ForceControlError):
+    """Not a bag, a damaged bag, or a bag without what was asked of it."""
+
+
+def qos_profile(*, history: str = 'keep_last', depth: int = 10, reliability: str = 'reliable',
+                durability: str = 'volatile', deadline: Mapping[str, int] = INFINITE,
+                lifespan: Mapping[str, int] = INFINITE, liveliness: str = 'automatic',
+                liveliness_lease_duration: Mapping[str, int] = INFINITE,
+                avoid_ros_namespace_conventions: bool = False) -> dict[str, Any]:
+    """One offered QoS profile in rosbag2's version 9 form (string enums, {sec, nsec} times)."""
+    return {
+        'history': history, 'depth': depth, 'reliability': reliability, 'durability': durability,
+        'deadline': dict(deadline), 'lifespan': dict(lifespan), 'liveliness': liveliness,
+        'liveliness_lease_duration': dict(liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': avoid_ros_namespace_conventions,
+    }
+
+
+def _dump(data: Any) -> str:
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
+
+
+@dataclass
+class _Topic:
+    name: str
+    type_name: str
+    qos: list[dict[str, Any]]
+    type_hash: str
+    channel_id: int
+    count: int = 0
+
+
+@dataclass
+class _Times:
+    first: int = NO_MESSAGES_START
+    last: int = 0
+    count: int = 0
+
+    def add(self, log_time: int) -> None:
+        self.first = min(self.first, log_time)
+        self.last = max(self.last, log_time)
+        self.count += 1
+
+    @property
+    def duration(self) -> int:
+        return self.last - self.first if self.count else 0
+
+
+def metadata_dict(name: str, topics: Iterable[_Topic], times: _Times,
+                  custom_data: Mapping[str, str]) -> dict[str, Any]:
+    """The bag's metadata in rosbag2 version 9 layout (without the top-level key)."""
+    file_name = f'{name}_0.mcap'
+    start = {'nanoseconds_since_epoch': times.first}
+    duration = {'nanoseconds': times.duration}
+    return {
+        'version': BAG_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': duration,
+        'starting_time': start,
+        'message_count': times.count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': t.qos, 'type_description_hash': t.type_hash},
+             'message_count': t.count}
+            for t in topics
+        ],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [file_name],
+        'files': [{'path': file_name, 'starting_time': dict(start), 'duration': dict(duration),
+                   'message_count': times.count}],
+        'custom_data': dict(custom_data),
+        'ros_distro': ROS_DISTRO,
+    }
+
+
+class BagWriter:
+    """Writes one bag directory; ``close()`` finishes the MCAP and writes metadata.yaml."""
+
+    def __init__(self, directory: Path, chunk_size: int = CHUNK_SIZE, compression: str = 'none') -> None:
+        if directory.exists():
+            msg = f'{directory} exists already; bags are never overwritten'
+            raise BagError(msg)
+        directory.mkdir(parents=True)
+        self.directory = directory
+        self.name = directory.name
+        self.mcap_path = directory / f'{self.name}_0.mcap'
+        kinds = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
+        if compression not in kinds:
+            msg = f'compression {compression!r} is not one of {", ".join(kinds)}'
+            raise BagError(msg)
+        self._file: BinaryIO = open(self.mcap_path, 'wb')
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+        self._writer.start(profile='ros2', library=LIBRARY)
+        self._topics: dict[str, _Topic] = {}
+        self._schemas: dict[str, int] = {}
+        self._times = _Times()
+        self._custom: dict[str, str] = {}
+        self._closed = False
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(self._metadata())})
+
+    def _metadata(self) -> dict[str, Any]:
+        return metadata_dict(self.name, self._topics.values(), self._times, self._custom)
+
+    @property
+    def topics(self) -> list[str]:
+        return list(self._topics)
+
+    def counts(self) -> dict[str, int]:
+        return {name: topic.count for name, topic in self._topics.items()}
+
+    def add_topic(self, name: str, type_name: str, qos: Sequence[Mapping[str, Any]]) -> None:
+        """Register a topic (its schema comes from the installed message definition)."""
+        if name in self._topics:
+            return
+        message = definition(type_name)
+        schema_id = self._schemas.get(message.type_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(message.type_name, 'ros2msg',
+                                                     message.schema_text.encode('utf-8'))
+            self._schemas[message.type_name] = schema_id
+        profiles = [dict(p) for p in qos]
+        channel = self._writer.register_channel(name, 'cdr', schema_id, {
+            'offered_qos_profiles': _dump(profiles).rstrip('\n') if profiles else '[]',
+            'topic_type_hash': message.type_hash,
+        })
+        self._topics[name] = _Topic(name, message.type_name, profiles, message.type_hash, channel)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Append one serialised message (CDR bytes as received)."""
+        entry = self._topics[topic]
+        self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
+                                 publish_time=publish_time_ns, sequence=0)
+        entry.count += 1
+        self._times.add(log_time_ns)
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        self._custom[key] = value
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self._writer.add_metadata(name, dict(data))
+
+    def close(self) -> dict[str, Any]:
+        """Finish the MCAP (summary, indexes) and write metadata.yaml; returns the metadata."""
+        metadata = self._metadata()
+        if self._closed:
+            return metadata
+        self._closed = True
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(metadata)})
+        self._writer.finish()  # type: ignore[no-untyped-call, unused-ignore]
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        write_metadata_yaml(self.directory, metadata)
+        return metadata
+
+
+def write_metadata_yaml(directory: Path, metadata: Mapping[str, Any]) -> None:
+    text = _dump({'rosbag2_bagfile_information': dict(metadata)})
+    temporary = directory / 'metadata.yaml.tmp'
+    temporary.write_text(text, encoding='utf-8')
+    temporary.replace(directory / 'metadata.yaml')
+
+
+# -- reading -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    name: str
+    type_name: str
+    count: int
+    qos: list[dict[str, Any]]
+    type_hash: str
+
+
+@dataclass
+class Bag:
+    """An opened bag: its metadata and the path of its MCAP file."""
+
+    directory: Path
+    mcap_path: Path
+    metadata: dict[str, Any]
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+
+    @property
+    def start_ns(self) -> int:
+        return int(self.metadata['starting_time']['nanoseconds_since_epoch'])
+
+    @property
+    def duration_ns(self) -> int:
+        return int(self.metadata['duration']['nanoseconds'])
+
+    @property
+    def message_count(self) -> int:
+        return int(self.metadata['message_count'])
+
+    def run_parameters(self) -> dict[str, dict[str, Any]]:
+        """The recorded parameters of every node, from custom_data ``parameters/<node>``."""
+        out: dict[str, dict[str, Any]] = {}
+        for key, value in (self.metadata.get('custom_data') or {}).items():
+            if key.startswith('parameters/'):
+                out[key.split('/', 1)[1]] = yaml.safe_load(value) or {}
+        return out
+
+
+def open_bag(path: Path) -> Bag:
+    """Open a bag directory (or its .mcap file) and check that it is one."""
+    path = Path(path)
+    directory = path.parent if path.suffix == '.mcap' else path
+    if not directory.is_dir():
+        msg = f'{path}: no such bag directory'
+        raise BagError(msg)
+    metadata_path = directory / 'metadata.yaml'
+    if not metadata_path.is_file():
+        msg = f'{directory}: not a bag (no metadata.yaml; if its recorder died, run `force_bag reindex {directory}`)'
+        raise BagError(msg)
+    try:
+        tree = yaml.safe_load(metadata_path.read_text(encoding='utf-8'))
+        metadata = tree['rosbag2_bagfile_information']
+        files = metadata['relative_file_paths']
+    except (yaml.YAMLError, TypeError, KeyError, UnicodeDecodeError) as exc:
+        msg = f'{metadata_path}: not rosbag2 metadata ({type(exc).__name__})'
+        raise BagError(msg) from None
+    if metadata.get('storage_identifier') != 'mcap' or len(files) != 1:
+        msg = f'{directory}: only single-file MCAP bags are supported (storage {metadata.get("storage_identifier")!r})'
+        raise BagError(msg)
+    mcap_path = directory / Path(files[0]).name
+    if not mcap_path.is_file():
+        msg = f'{directory}: its data file {files[0]} is missing'
+        raise BagError(msg)
+    topics = {}
+    for entry in metadata.get('topics_with_message_count') or []:
+        meta = entry['topic_metadata']
+        qos = meta.get('offered_qos_profiles') or []
+        if isinstance(qos, str):  # version <= 8 stored the list as a YAML string
+            qos = yaml.safe_load(qos) or []
+        topics[meta['name']] = TopicInfo(meta['name'], meta['type'], int(entry['message_count']), qos,
+                                         meta.get('type_description_hash', ''))
+    return Bag(directory, mcap_path, metadata, topics)
+
+
+@dataclass
+class TopicData:
+    """Every message of one topic: receive times, source times, CDR payloads."""
+
+    log_time_ns: list[int] = field(default_factory=list)
+    publish_time_ns: list[int] = field(default_factory=list)
+    payloads: list[bytes] = field(default_factory=list)
+
+
+def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bool = True
+                ) -> dict[str, TopicData]:
+    """The raw messages of ``topics`` (all if None), in log-time order; CRCs are checked."""
+    wanted = None if topics is None else set(topics)
+    if wanted is not None:
+        unknown = sorted(wanted - set(bag.topics))
+        if unknown:
+            msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
+            raise BagError(msg)
+    out: dict[str, TopicData] = {name: TopicData() for name in (wanted or bag.topics)}
+    try:
+        with open(bag.mcap_path, 'rb') as stream:
+            reader = make_reader(stream, validate_crcs=validate_crcs)
+            for _, channel, message in reader.iter_messages(topics=None if wanted is None else sorted(wanted)):
+                data = out.get(channel.topic)
+                if data is None:
+                    continue
+                data.log_time_ns.append(message.log_time)
+                data.publish_time_ns.append(message.publish_time)
+                data.payloads.append(message.data)
+    except (McapError, ValueError, OSError, KeyError, EOFError) as exc:
+        msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
+        raise BagError(msg.splitlines()[0]) from None
+    return out
+
+
+def verify(bag: Bag) -> int:
+    """Read every record with CRC checks; return the message count or raise BagError."""
+    return sum(len(d.payloads) for d in read_topics(bag).values())
+
+
+def _records(path: Path) -> Iterator[Any]:
+    """Every record of an MCAP file that reads back intact, in file order (stops at damage)."""
+    with open(path, 'rb') as stream:
+        reader = StreamReader(stream, validate_crcs=True)
+        try:
+            yield from reader.records
+        except (McapError, ValueError, EOFError, KeyError) as exc:
+            _ = exc  # the rest of the file is damaged or missing: what came before is kept
+
+
+def reindex(directory: Path) -> dict[str, Any]:
+    """Rebuild ``directory``'s MCAP and metadata.yaml from its intact records.
+
+    Used after a recorder was killed: the last, unfinished chunk is lost, everything before it
+    is kept. The damaged file is kept as ``<name>_0.mcap.damaged``. Returns the new metadata.
+    """
+    directory = Path(directory)
+    candidates = sorted(directory.glob('*.mcap'))
+    if not candidates:
+        msg = f'{directory}: no .mcap file to reindex'
+        raise BagError(msg)
+    source = candidates[0]
+    name = directory.name
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[Message] = []
+    custom: dict[str, str] = {}
+    extra_metadata: list[Metadata] = []
+    for record in _records(source):
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Message):
+            messages.append(record)
+        elif isinstance(record, Metadata):
+            if record.name == 'rosbag2':
+                previous = yaml.safe_load(record.metadata.get('serialized_metadata', '')) or {}
+                custom.update(previous.get('custom_data') or {})
+            else:
+                extra_metadata.append(record)
+    damaged = source.with_name(source.name + '.damaged')
+    source.replace(damaged)
+    target = directory / f'{name}_0.mcap'
+    with open(target, 'wb') as stream:
+        writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE)
+        writer.start(profile='ros2', library=LIBRARY)
+        schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in schemas.items()}
+        topics: dict[int, _Topic] = {}
+        for cid, channel in channels.items():
+            if channel.schema_id not in schema_ids:
+                continue
+            new_id = writer.register_channel(channel.topic, channel.message_encoding,
+                                             schema_ids[channel.schema_id], dict(channel.metadata))
+            qos = yaml.safe_load(channel.metadata.get('offered_qos_profiles', '[]')) or []
+            topics[cid] = _Topic(channel.topic, schemas[channel.schema_id].name, qos,
+                                 channel.metadata.get('topic_type_hash', ''), new_id)
+        times = _Times()
+        for message in sorted(messages, key=lambda m: m.log_time):
+            topic = topics.get(message.channel_id)
+            if topic is None:
+                continue
+            writer.add_message(topic.channel_id, log_time=message.log_time, data=message.data,
+                               publish_time=message.publish_time, sequence=message.sequence)
+            topic.count += 1
+            times.add(message.log_time)
+        for record in extra_metadata:
+            writer.add_metadata(record.name, dict(record.metadata))
+        metadata = metadata_dict(name, topics.values(), times, custom)
+        writer.add_metadata('rosbag2', {'serialized_metadata': _dump(metadata)})
+        writer.finish()  # type: ignore[no-untyped-call, unused-ignore]
+    write_metadata_yaml(directory, metadata)
+    return metadata

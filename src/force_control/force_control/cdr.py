@@ -1,0 +1,143 @@
+"""Vectorised CDR decoding of the graph's fixed-layout topics, straight from the bag's bytes.
+
+All payloads of a topic are joined into one byte buffer and walked with a cursor whose
+position is an array (one entry per message), so each field is read for every message at
+once with NumPy gathers - strings and sequences may differ in length from message to
+message. Only what the analysis needs is decoded: stamps and values of WrenchStamped,
+JointState, Float64MultiArray and Clock. CDR here is XCDR1 little endian (the ROS 2
+default): a 4-byte encapsulation header, then fields aligned to their size relative to the
+end of that header.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control.errors import ForceControlError
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+CDR_LE = b'\x00\x01'
+
+
+class CdrError(ForceControlError):
+    """Bytes that are not the expected little-endian CDR message."""
+
+
+class Cursor:
+    """A read position per message into one joined buffer of CDR payloads."""
+
+    def __init__(self, payloads: Sequence[bytes]) -> None:
+        if not payloads:
+            msg = 'no messages to decode'
+            raise CdrError(msg)
+        lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
+        self.buffer = np.frombuffer(b''.join(payloads), dtype=np.uint8)
+        self.starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
+        self.ends = self.starts + lengths
+        if np.any(lengths < 4):
+            msg = 'a payload is shorter than its CDR header'
+            raise CdrError(msg)
+        kinds = self.buffer[self.starts + 1]
+        if np.any(self.buffer[self.starts] != 0) or np.any(kinds != 1):
+            msg = 'not little-endian CDR (encapsulation header other than 00 01)'
+            raise CdrError(msg)
+        self.body = self.starts + 4
+        self.pos = self.body.copy()
+
+    def _gather(self, size: int) -> npt.NDArray[np.uint8]:
+        if np.any(self.pos + size > self.ends):
+            msg = 'a message ends before its fields do (truncated or another type)'
+            raise CdrError(msg)
+        index = self.pos[:, None] + np.arange(size)
+        self.pos = self.pos + size
+        gathered: npt.NDArray[np.uint8] = self.buffer[index]
+        return gathered
+
+    def align(self, size: int) -> None:
+        self.pos = self.pos + (-(self.pos - self.body)) % size
+
+    def uint32(self) -> IntArray:
+        self.align(4)
+        return self._gather(4).copy().view('<u4')[:, 0].astype(np.int64)
+
+    def int32(self) -> IntArray:
+        self.align(4)
+        return self._gather(4).copy().view('<i4')[:, 0].astype(np.int64)
+
+    def float64(self) -> FloatArray:
+        self.align(8)
+        values: FloatArray = self._gather(8).copy().view('<f8')[:, 0]
+        return values
+
+    def skip_string(self) -> None:
+        length = self.uint32()
+        if np.any(length < 1) or np.any(self.pos + length > self.ends):
+            msg = 'a string overruns its message'
+            raise CdrError(msg)
+        self.pos = self.pos + length
+
+    def count(self) -> int:
+        """A sequence length that every message must share (our topics have one joint etc.)."""
+        counts = self.uint32()
+        if counts.size and np.any(counts != counts[0]):
+            msg = f'sequence lengths differ between messages ({counts.min()} .. {counts.max()})'
+            raise CdrError(msg)
+        return int(counts[0])
+
+    def float64_sequence(self) -> FloatArray:
+        """(messages, n) for a float64[] of one length n in every message."""
+        n = self.count()
+        if n == 0:
+            return np.zeros((self.pos.size, 0))
+        self.align(8)
+        values: FloatArray = self._gather(8 * n).copy().view('<f8').reshape(self.pos.size, n)
+        return values
+
+    def stamp_ns(self) -> IntArray:
+        """builtin_interfaces/Time as integer nanoseconds."""
+        seconds = self.int32()
+        nanoseconds = self.uint32()
+        stamps: IntArray = seconds * 1_000_000_000 + nanoseconds
+        return stamps
+
+
+def wrench_stamped(payloads: Sequence[bytes]) -> dict[str, npt.NDArray[np.generic]]:
+    """geometry_msgs/WrenchStamped -> stamp_ns, force_x/y/z, torque_x/y/z."""
+    c = Cursor(payloads)
+    out: dict[str, npt.NDArray[np.generic]] = {'stamp_ns': c.stamp_ns()}
+    c.skip_string()
+    for name in ('force_x', 'force_y', 'force_z', 'torque_x', 'torque_y', 'torque_z'):
+        out[name] = c.float64()
+    return out
+
+
+def joint_state(payloads: Sequence[bytes]) -> dict[str, npt.NDArray[np.generic]]:
+    """sensor_msgs/JointState -> stamp_ns, position/velocity/effort as (messages, joints)."""
+    c = Cursor(payloads)
+    out: dict[str, npt.NDArray[np.generic]] = {'stamp_ns': c.stamp_ns()}
+    c.skip_string()
+    for _ in range(c.count()):
+        c.skip_string()
+    for name in ('position', 'velocity', 'effort'):
+        out[name] = c.float64_sequence()
+    return out
+
+
+def float64_multi_array(payloads: Sequence[bytes]) -> FloatArray:
+    """std_msgs/Float64MultiArray -> data as (messages, n); the layout is skipped."""
+    c = Cursor(payloads)
+    for _ in range(c.count()):
+        c.skip_string()
+        c.uint32()
+        c.uint32()
+    c.uint32()  # data_offset
+    return c.float64_sequence()
+
+
+def clock(payloads: Sequence[bytes]) -> IntArray:
+    """rosgraph_msgs/Clock -> stamps (ns)."""
+    return Cursor(payloads).stamp_ns()

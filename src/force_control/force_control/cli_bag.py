@@ -1,0 +1,248 @@
+"""``force_bag``: inspect, replay, analyse, compare and repair the graph's bags.
+
+    force_bag info BAG
+    force_bag analyse BAG ... [--json] [--plot PNG]
+    force_bag compare BAG ... [--plot PNG]
+    force_bag play BAG [--rate R] [--loop] [--clock [HZ]] [--topics T ...] [--start-offset S]
+    force_bag reindex BAG
+
+Errors are one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from force_control.bag_analysis import STATE_TOPIC, analyse, load_run
+from force_control.bagio import Bag, open_bag, read_topics, reindex
+from force_control.errors import ForceControlError
+from sim_stage.errors import StageError
+
+
+def _when(ns: int) -> str:
+    stamp = datetime.fromtimestamp(ns / 1e9, tz=UTC)
+    return f'{stamp:%b %d %Y %H:%M:%S}.{stamp.microsecond // 1000:03d} ({ns / 1e9:.9f})'
+
+
+def _size(path: Path) -> str:
+    size = float(path.stat().st_size)
+    for unit in ('B', 'KiB', 'MiB', 'GiB'):
+        if size < 1024 or unit == 'GiB':
+            return f'{size:.1f} {unit}'
+        size /= 1024
+    return f'{size:.1f} GiB'
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    bag = open_bag(args.bag)
+    m = bag.metadata
+    lines = [
+        f'Files:             {bag.mcap_path.name}',
+        f'Bag size:          {_size(bag.mcap_path)}',
+        f'Storage id:        {m["storage_identifier"]}',
+        f'ROS Distro:        {m.get("ros_distro", "")}',
+        f'Duration:          {bag.duration_ns / 1e9:.9f}s',
+        f'Start:             {_when(bag.start_ns)}',
+        f'End:               {_when(bag.start_ns + bag.duration_ns)}',
+        f'Messages:          {bag.message_count}',
+    ]
+    width = max((len(t) for t in bag.topics), default=0)
+    for i, topic in enumerate(sorted(bag.topics)):
+        info = bag.topics[topic]
+        head = 'Topic information: ' if i == 0 else ' ' * 19
+        lines.append(f'{head}Topic: {topic:<{width}} | Type: {info.type_name} | Count: {info.count} | '
+                     f'Serialization Format: cdr')
+    parameters = bag.run_parameters()
+    if parameters:
+        lines.append('Run parameters:')
+        for node, values in sorted(parameters.items()):
+            shown = ', '.join(f'{k}={v}' for k, v in sorted(values.items())
+                              if not k.startswith('qos_overrides'))
+            lines.append(f'  {node}: {shown}')
+    print('\n'.join(lines))
+    return 0
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value:.4g}' if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def cmd_analyse(args: argparse.Namespace) -> int:
+    results = [analyse(open_bag(path)) for path in args.bags]
+    if args.plot:
+        plot_run(open_bag(args.bags[0]), args.plot)
+    if args.json:
+        for result in results:
+            print(json.dumps(result))
+        return 0
+    for result in results:
+        print(result['bag'])
+        for key, value in result.items():
+            if key in ('bag', 'loop'):
+                continue
+            print(f'  {key:<24} {_fmt(value)}')
+        for key, value in result['loop'].items():
+            print(f'  loop.{key:<19} {_fmt(value)}')
+    if args.plot:
+        print(f'plot: {args.plot}')
+    return 0
+
+
+COMPARE_COLUMNS = ('controller', 'frequency_hz', 'k_f', 'samples', 'peak_error_pct', 'rms_error_pct',
+                   'gamma_hat_final')
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    results = [analyse(open_bag(path)) for path in args.bags]
+    rows = [[Path(r['bag']).name] + [_fmt(r.get(c)) for c in COMPARE_COLUMNS] for r in results]
+    header = ['bag', *COMPARE_COLUMNS]
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+    print('  '.join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
+    for row in rows:
+        print('  '.join(v.ljust(w) for v, w in zip(row, widths, strict=True)))
+    if args.plot:
+        plot_comparison(results, args.plot)
+        print(f'plot: {args.plot}')
+    return 0
+
+
+def plot_run(bag: Bag, path: Path) -> None:
+    """The paper's Fig. 6 layout: f_d and f over time, and f - f_d over time."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    run = load_run(bag)
+    t = run.column('t_s')
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    top.plot(t, run.column('f_d_n'), label='reference $f_d$', color='black', linewidth=1.0)
+    top.plot(t, run.column('f_n'), label='actual $f$', color='tab:blue', linewidth=0.8)
+    top.set_ylabel('force (N)')
+    top.legend(loc='upper right')
+    controller = analyse(bag)['controller'].upper()
+    top.set_title(f'{controller}: {run.reference.type} reference ({bag.directory.name})')
+    bottom.plot(t, run.column('df_n') * 1000.0, color='tab:red', linewidth=0.8)
+    bottom.set_ylabel('force error (mN)')
+    bottom.set_xlabel('time (s)')
+    for axis in (top, bottom):
+        axis.grid(True, alpha=0.3)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_comparison(results: Sequence[dict[str, Any]], path: Path) -> None:
+    """The paper's Fig. 7: peak error vs reference frequency, one line per controller."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axis = plt.subplots(figsize=(7, 4.5))
+    for controller in sorted({r['controller'] for r in results}):
+        points = sorted((r['frequency_hz'], r['peak_error_pct']) for r in results
+                        if r['controller'] == controller and r.get('frequency_hz') is not None
+                        and r.get('peak_error_pct') is not None)
+        if points:
+            axis.plot([p[0] for p in points], [p[1] for p in points], marker='o', label=controller.upper())
+    axis.set_xlabel('reference frequency (Hz)')
+    axis.set_ylabel('peak force error (% of amplitude)')
+    axis.grid(True, alpha=0.3)
+    axis.legend()
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def cmd_reindex(args: argparse.Namespace) -> int:
+    metadata = reindex(Path(args.bag))
+    counts = {t['topic_metadata']['name']: t['message_count'] for t in metadata['topics_with_message_count']}
+    print(f'reindexed {args.bag}: {metadata["message_count"]} messages recovered')
+    for topic, count in sorted(counts.items()):
+        print(f'  {topic}: {count}')
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from force_control.player import play
+
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        msg = f'--rate {args.rate!r}: expected a positive number'
+        raise UsageError(msg)
+    bag = open_bag(args.bag)
+    topics = args.topics or sorted(bag.topics)
+    data = read_topics(bag, topics)
+    played = play(bag, data, rate=args.rate, loop=args.loop, clock_hz=args.clock,
+                  start_offset_s=args.start_offset)
+    print(f'played {played} messages from {args.bag}')
+    return 0
+
+
+class UsageError(ForceControlError, ValueError):
+    """A command-line value is invalid."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='force_bag', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest='command', required=True)
+    info = sub.add_parser('info', help='what is in a bag (like ros2 bag info), and its run parameters')
+    info.add_argument('bag', type=Path)
+    info.set_defaults(run=cmd_info)
+    an = sub.add_parser('analyse', aliases=['analyze'], help='force-control metrics of each bag',
+                        description=f'Metrics from {STATE_TOPIC}: peak and RMS force error over the '
+                        'steady window (%% of the amplitude), step figures, gamma_hat, contact events, '
+                        'safety stops and the stage\'s loop statistics.')
+    an.add_argument('bags', type=Path, nargs='+')
+    an.add_argument('--json', action='store_true', help='one JSON object per bag')
+    an.add_argument('--plot', type=Path, help='write the first bag\'s force and error plot (PNG)')
+    an.set_defaults(run=cmd_analyse)
+    cmp = sub.add_parser('compare', help='one table row per bag')
+    cmp.add_argument('bags', type=Path, nargs='+')
+    cmp.add_argument('--plot', type=Path, help='error vs frequency per controller (PNG)')
+    cmp.set_defaults(run=cmd_compare)
+    play = sub.add_parser('play', help='republish a bag with its recorded timing and QoS')
+    play.add_argument('bag', type=Path)
+    play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    play.add_argument('--loop', action='store_true', help='play again and again until Ctrl-C')
+    play.add_argument('--clock', type=float, nargs='?', const=100.0, default=None, metavar='HZ',
+                      help='publish /clock from the bag\'s time at HZ (default 100 when given)')
+    play.add_argument('--topics', nargs='+', help='only these topics')
+    play.add_argument('--start-offset', type=float, default=0.0, help='skip the first S seconds')
+    play.set_defaults(run=cmd_play)
+    rx = sub.add_parser('reindex', help='rebuild a bag whose recorder died (keeps every intact chunk)')
+    rx.add_argument('bag', type=Path)
+    rx.set_defaults(run=cmd_reindex)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        status: int = args.run(args)
+    except (ForceControlError, StageError) as exc:
+        print(f'force_bag: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('force_bag: interrupted', file=sys.stderr)
+        return 130
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
+

@@ -1,0 +1,167 @@
+"""The ``bag_recorder`` node: records the graph's topics into a rosbag2 (Jazzy) MCAP bag.
+
+Subscribes raw (the CDR bytes are written as they arrive, never deserialised) to every topic
+of the graph by default - the wrench, joint states, commands, the controller's state,
+/diagnostics, /clock and /parameter_events - or to the comma-separated ``topics``. The graph's
+own topics are subscribed at start-up so that nothing published after the recorder is up is
+missed; other topics are picked up when their publishers appear. Each channel carries the
+publishers' offered QoS and the type hash; each node's parameters are stored in the bag
+(custom_data ``parameters/<node>``), and /parameter_events records every later change.
+
+The bag is ``output_dir/bag_name/`` (``bag_name`` defaults to ``rosbag2_<date>-<time>``).
+Ctrl-C or SIGTERM finishes it completely; after a SIGKILL, ``force_bag reindex`` recovers every
+message up to the last completed chunk.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+
+from force_control.bagio import BagWriter, qos_profile
+from force_control.errors import ForceControlError
+from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
+from sim_stage import protocol
+from sim_stage.errors import StageError
+from sim_stage.paramspec import Values
+from sim_stage.ros_main import run_node
+from sim_stage.ros_params import declare, plain
+
+# The graph's topics and their types: subscribed from the start.
+GRAPH_TOPICS = {
+    '/' + protocol.WRENCH_TOPIC: 'geometry_msgs/msg/WrenchStamped',
+    '/' + protocol.JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    '/' + protocol.COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    '/outer_force_controller/state': 'std_msgs/msg/Float64MultiArray',
+    protocol.DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    protocol.CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
+    '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
+}
+
+
+def _duration(value: Any) -> dict[str, int]:
+    nanoseconds = int(value.nanoseconds)
+    return {'sec': nanoseconds // 1_000_000_000, 'nsec': nanoseconds % 1_000_000_000}
+
+
+def offered_qos(profile: QoSProfile) -> dict[str, Any]:
+    """A discovered publisher's QoS in rosbag2's metadata form."""
+    return qos_profile(
+        history=profile.history.name.lower(), depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
+        deadline=_duration(profile.deadline), lifespan=_duration(profile.lifespan),
+        liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_duration=_duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+class BagRecorder(Node):
+    """The recorder; ``close()`` finishes the bag (run_node calls it on every exit)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(RECORDER_NODE_NAME, **kwargs)
+        v = Values(declare(self, RECORDER_PARAMS))
+        name = v.text('bag_name') or datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        self.bag_path = Path(v.text('output_dir')).expanduser() / name
+        listed = [t.strip() for t in v.text('topics').split(',') if t.strip()]
+        self._wanted = {t if t.startswith('/') else '/' + t for t in listed} or set(GRAPH_TOPICS)
+        self._record_parameters = v.flag('record_parameters')
+        self._recording: dict[str, Any] = {}
+        self._parameter_nodes: set[str] = set()
+        self._pending: list[tuple[str, Future, list[str]]] = []
+        for topic, type_name in GRAPH_TOPICS.items():
+            if topic in self._wanted:
+                self._subscribe(topic, type_name, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_timer(v.number('discovery_period_s'), self._discover)
+        # Last, so that a configuration error above leaves no half-made bag behind.
+        self._writer = BagWriter(self.bag_path, chunk_size=v.integer('chunk_size'),
+                                 compression=v.text('compression'))
+        self.get_logger().info(f'recording {len(self._wanted)} topics into {self.bag_path}')
+
+    # -- topics -------------------------------------------------------------------------------
+
+    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        message_type = _import_type(type_name)
+
+        def on_message(data: bytes, info: dict[str, int], topic: str = topic, type_name: str = type_name) -> None:
+            if topic not in self._writer.topics:
+                offered = [offered_qos(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
+                self._writer.add_topic(topic, type_name, offered)
+            received = int(info.get('received_timestamp') or time.time_ns())
+            self._writer.write(topic, data, received, int(info.get('source_timestamp') or received))
+
+        # rclpy calls a two-argument callback with the MessageInfo; its type hint does not say so.
+        self._recording[topic] = self.create_subscription(
+            message_type, topic, on_message, qos, raw=True)  # type: ignore[arg-type]
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recording or topic not in self._wanted or not types:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+            latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+            qos = QoSProfile(depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            self._subscribe(topic, types[0], qos)
+        if self._record_parameters:
+            self._fetch_parameters()
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _fetch_parameters(self) -> None:
+        for node_name, namespace in self.get_node_names_and_namespaces():
+            full = (namespace.rstrip('/') + '/' + node_name)
+            if full in self._parameter_nodes or node_name in (self.get_name(), 'probe', 'force_param'):
+                continue
+            self._parameter_nodes.add(full)
+            client = AsyncParameterClient(self, full)
+            if not client.services_are_ready():
+                self._parameter_nodes.discard(full)
+                continue
+            future = client.list_parameters()
+            future.add_done_callback(lambda f, full=full, client=client: self._got_names(full, client, f))
+
+    def _got_names(self, full: str, client: AsyncParameterClient, future: Future) -> None:
+        names = sorted(future.result().result.names)
+        values = client.get_parameters(names)
+        values.add_done_callback(lambda f: self._got_values(full, names, f))
+
+    def _got_values(self, full: str, names: list[str], future: Future) -> None:
+        values = {name: plain(parameter_value_to_python(v))
+                  for name, v in zip(names, future.result().values, strict=True)}
+        text = yaml.safe_dump(values, sort_keys=True)
+        self._writer.set_custom_data(f'parameters/{full.lstrip("/")}', text)
+        self._writer.add_metadata(f'parameters/{full.lstrip("/")}', {'yaml': text})
+        self.get_logger().info(f'recorded the {len(values)} parameters of {full}')
+
+    def close(self) -> None:
+        metadata = self._writer.close()
+        # After a signal the context is gone and the logger cannot reach /rosout: say it plainly.
+        print(f'[bag_recorder] bag complete: {metadata["message_count"]} messages in {self.bag_path}',
+              file=sys.stderr, flush=True)
+
+
+def _import_type(type_name: str) -> Any:
+    package, kind, name = type_name.split('/')
+    module = __import__(f'{package}.{kind}', fromlist=[name])
+    return getattr(module, name)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(BagRecorder, RECORDER_NODE_NAME, args, errors=(StageError, ForceControlError))

@@ -1,0 +1,352 @@
+"""Bags: the recorder's output read back by other readers, its metadata, damage, recovery, replay."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import WrenchStamped
+from mcap.reader import make_reader
+from rclpy.serialization import serialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from conftest import CONFIG
+from force_control import cdr
+from force_control.bag_analysis import STATE_TOPIC, analyse
+from force_control.bagio import BagWriter, open_bag, qos_profile, read_topics
+from rosgraph import Processes, graph, processes, write_params
+from sim_stage.protocol import STATE_FIELDS, STATE_LABEL
+
+FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
+BIN = Path(sys.prefix) / 'bin'
+WRENCH = '/force_torque_sensor_broadcaster/wrench'
+SECTION_6_KEYS = ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
+                  'topics_with_message_count', 'compression_format', 'compression_mode',
+                  'relative_file_paths', 'files', 'custom_data', 'ros_distro']
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    with processes(tmp_path) as group:
+        yield group
+
+
+def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chunk_size: int = 786432,
+                 stop_recorder: int = signal.SIGINT) -> Path:
+    """Recorder, then the lockstep stage, then the controller; stop all after ``samples``."""
+    params = write_params(tmp_path / f'{name}.yaml', {
+        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3},
+        'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 2.0},
+        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': name, 'chunk_size': chunk_size},
+    })
+    files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, WRENCH)
+        recorder = procs.start('bag_recorder', *files, name=f'recorder_{name}')
+        assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0), \
+            procs.log(f'recorder_{name}')
+        stage = procs.start('sim_stage', *files, name=f'stage_{name}')
+        assert g.spin_until(lambda: len(g.probe.get_publishers_info_by_topic(WRENCH)) > 0, 30.0)
+        g.spin_for(0.5)
+        controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true',
+                                 name=f'controller_{name}')
+        assert g.spin_until(lambda: len(wrenches) >= samples, 120.0), procs.log(f'controller_{name}')
+        assert procs.stop(stage) == 0
+        assert procs.stop(controller) == 0
+        g.spin_for(0.5)
+    assert procs.stop(recorder, stop_recorder) == 0, procs.log(f'recorder_{name}')
+    return tmp_path / 'bags' / name
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    tmp_path = tmp_path_factory.mktemp('recorded')
+    with processes(tmp_path) as procs:
+        return record_graph(procs, tmp_path, 'graph', 2500)
+
+
+def test_a_recorded_bag_reads_back_with_rosbags_from_its_own_definitions(recorded: Path) -> None:
+    counts: dict[str, int] = {}
+    with AnyReader([recorded]) as reader:
+        assert all(c.msgdef.data for c in reader.connections), 'every connection needs its embedded definition'
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            if connection.topic == STATE_TOPIC:
+                assert len(message.data) == len(STATE_FIELDS)
+                assert message.layout.dim[0].label == STATE_LABEL
+    bag = open_bag(recorded)
+    assert counts == {t: info.count for t, info in bag.topics.items()}
+
+
+def test_a_recorded_bag_passes_the_mcap_readers_crc_checks_and_matches_its_metadata(recorded: Path) -> None:
+    tree = yaml.safe_load((recorded / 'metadata.yaml').read_text())
+    metadata = tree['rosbag2_bagfile_information']
+    assert list(metadata) == SECTION_6_KEYS
+    assert metadata['version'] == 9 and metadata['storage_identifier'] == 'mcap'
+    assert metadata['relative_file_paths'] == ['graph_0.mcap']
+    counts: dict[str, int] = {}
+    times: list[int] = []
+    with open(recorded / 'graph_0.mcap', 'rb') as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        assert header.profile == 'ros2'
+        assert summary is not None and summary.chunk_indexes, 'chunked, with a summary'
+        for schema in summary.schemas.values():
+            assert schema.encoding == 'ros2msg' and '/msg/' in schema.name
+        rosbag2_records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
+        assert rosbag2_records and 'serialized_metadata' in rosbag2_records[-1].metadata
+        for _, channel, message in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            times.append(message.log_time)
+            assert message.publish_time > 0
+        channels = {c.topic: c for c in summary.channels.values()}
+    assert metadata['message_count'] == sum(counts.values()) == len(times)
+    assert metadata['starting_time']['nanoseconds_since_epoch'] == min(times)
+    assert metadata['duration']['nanoseconds'] == max(times) - min(times)
+    assert metadata['files'][0]['message_count'] == len(times)
+    for entry in metadata['topics_with_message_count']:
+        topic = entry['topic_metadata']
+        assert entry['message_count'] == counts[topic['name']]
+        assert topic['serialization_format'] == 'cdr'
+        assert topic['type_description_hash'].startswith('RIHS01_')
+        assert channels[topic['name']].metadata['topic_type_hash'] == topic['type_description_hash']
+        assert channels[topic['name']].message_encoding == 'cdr'
+        assert yaml.safe_load(channels[topic['name']].metadata['offered_qos_profiles']) == topic['offered_qos_profiles']
+        for profile in topic['offered_qos_profiles']:
+            assert profile['reliability'] in ('reliable', 'best_effort') and 'sec' in profile['deadline']
+    assert 'parameters/outer_force_controller' in metadata['custom_data']
+    assert 'parameters/sim_stage' in metadata['custom_data']
+
+
+def test_every_sample_the_stage_published_is_in_the_bag(recorded: Path) -> None:
+    bag = open_bag(recorded)
+    data = read_topics(bag, [WRENCH, '/joint_states', '/clock', STATE_TOPIC])
+    stamps = cdr.wrench_stamped(data[WRENCH].payloads)['stamp_ns']
+    assert stamps.tolist() == [n * 1_000_000 for n in range(len(stamps))], 'no sample missing'
+    assert len(stamps) >= 2500
+    assert len(data['/joint_states'].payloads) == len(data['/clock'].payloads) == len(stamps)
+    assert len(stamps) - 1 <= len(data[STATE_TOPIC].payloads) <= len(stamps)
+
+
+def test_the_vectorised_decoder_agrees_with_rosbags_on_every_field() -> None:
+    store = get_typestore(Stores.ROS2_JAZZY)
+    rng = np.random.default_rng(3)
+    wrenches, joints, arrays = [], [], []
+    for i in range(200):
+        w = WrenchStamped()
+        w.header.stamp.sec, w.header.stamp.nanosec = int(i), int(rng.integers(0, 10**9))
+        w.header.frame_id = 'f' * int(rng.integers(0, 9))
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = (float(v) for v in rng.normal(size=3))
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = (float(v) for v in rng.normal(size=3))
+        wrenches.append(serialize_message(w))
+        j = JointState()
+        j.header.frame_id = 'x' * int(rng.integers(0, 5))
+        j.name = ['axis' + 'z' * int(rng.integers(0, 3))]
+        j.position, j.velocity, j.effort = [float(rng.normal())], [float(rng.normal())], [float(rng.normal())]
+        joints.append(serialize_message(j))
+        a = Float64MultiArray()
+        a.layout.dim = [MultiArrayDimension(label='sample_ns=' + '7' * int(rng.integers(1, 19)), size=1, stride=1)]
+        a.data = [float(v) for v in rng.normal(size=3)]
+        arrays.append(serialize_message(a))
+    ours = cdr.wrench_stamped(wrenches)
+    for i, raw in enumerate(wrenches):
+        ref = store.deserialize_cdr(raw, 'geometry_msgs/msg/WrenchStamped')
+        assert ours['stamp_ns'][i] == ref.header.stamp.sec * 10**9 + ref.header.stamp.nanosec
+        for axis in 'xyz':
+            assert ours[f'force_{axis}'][i] == getattr(ref.wrench.force, axis)
+            assert ours[f'torque_{axis}'][i] == getattr(ref.wrench.torque, axis)
+    decoded = cdr.joint_state(joints)
+    for i, raw in enumerate(joints):
+        ref = store.deserialize_cdr(raw, 'sensor_msgs/msg/JointState')
+        for field in ('position', 'velocity', 'effort'):
+            assert decoded[field][i].tolist() == list(getattr(ref, field))
+    data = cdr.float64_multi_array(arrays)
+    for i, raw in enumerate(arrays):
+        assert data[i].tolist() == list(store.deserialize_cdr(raw, 'std_msgs/msg/Float64MultiArray').data)
+
+
+def synthetic_bag(directory: Path, *, frequency: float = 1.0, error_amplitude: float = 0.01,
+                  stop_at: int | None = None, contact_from: int = 0) -> Path:
+    """A bag holding only the controller state of a known run, and its parameters."""
+    writer = BagWriter(directory)
+    writer.add_topic(STATE_TOPIC, 'std_msgs/msg/Float64MultiArray', [qos_profile()])
+    writer.set_custom_data('parameters/outer_force_controller', yaml.safe_dump(
+        {'controller': 'ttc', 'k_f': 0.5, 'reference.type': 'sine', 'reference.offset_n': 0.3,
+         'reference.amplitude_n': 0.2, 'reference.frequency_hz': frequency}))
+    for n in range(10000):
+        t = n * 1e-3
+        desired = 0.3 + 0.2 * math.sin(2 * math.pi * frequency * t)
+        force = desired + error_amplitude * math.sin(2 * math.pi * frequency * t)
+        stop = 4.0 if stop_at is not None and n >= stop_at else 0.0
+        flags = 1.0 if n >= contact_from else 0.0
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=STATE_LABEL, size=len(STATE_FIELDS), stride=len(STATE_FIELDS))]
+        msg.data = [100.0 + t, t, desired, 0.0, force, force - desired, 0.0, 0.0125, 1.0, flags, stop]
+        writer.write(STATE_TOPIC, serialize_message(msg), 10**18 + n * 10**6, 10**18 + n * 10**6)
+    writer.close()
+    return directory
+
+
+def test_analyse_on_known_data_gives_the_exact_metrics(tmp_path: Path) -> None:
+    result = analyse(open_bag(synthetic_bag(tmp_path / 'known', stop_at=9000, contact_from=10)))
+    # df = 0.01 sin(2 pi t) against an amplitude of 0.2 N: peak 5 %, RMS 5 / sqrt(2) %.
+    assert result['peak_error_pct'] == pytest.approx(5.0, rel=1e-6)
+    assert result['rms_error_pct'] == pytest.approx(5.0 / math.sqrt(2), rel=1e-3)
+    assert result['window_start_s'] == pytest.approx(5.0)
+    assert result['controller'] == 'ttc' and result['frequency_hz'] == 1.0 and result['k_f'] == 0.5
+    assert result['samples'] == 10000 and result['duration_s'] == pytest.approx(9.999)
+    assert result['gamma_hat_final'] == 0.0125
+    assert result['contact_events'] == 1
+    assert result['safety_stops'] == ['over-force: |f| above force_limit_n']
+
+
+def run_force_bag(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(BIN / 'force_bag'), *args], capture_output=True, text=True, timeout=120, check=False)
+
+
+def test_analyse_json_and_plot_and_compare_through_the_cli(tmp_path: Path) -> None:
+    a = synthetic_bag(tmp_path / 'a', frequency=1.0)
+    b = synthetic_bag(tmp_path / 'b', frequency=2.0, error_amplitude=0.02)
+    result = run_force_bag('analyse', str(a), str(b), '--json', '--plot', str(tmp_path / 'fig6.png'))
+    assert result.returncode == 0, result.stderr
+    objects = [__import__('json').loads(line) for line in result.stdout.splitlines()]
+    for obj in objects:
+        for key in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'controller', 'frequency_hz',
+                    'samples', 'duration_s'):
+            assert key in obj
+    assert [round(o['peak_error_pct'], 6) for o in objects] == [5.0, 10.0]
+    assert (tmp_path / 'fig6.png').stat().st_size > 10000
+    compared = run_force_bag('compare', str(a), str(b), '--plot', str(tmp_path / 'fig7.png'))
+    assert compared.returncode == 0, compared.stderr
+    lines = compared.stdout.splitlines()
+    assert lines[0].split()[:3] == ['bag', 'controller', 'frequency_hz']
+    assert lines[1].startswith('a ') and lines[2].startswith('b ')
+    assert (tmp_path / 'fig7.png').stat().st_size > 10000
+
+
+def test_info_lists_topics_counts_and_the_run_parameters(recorded: Path) -> None:
+    result = run_force_bag('info', str(recorded))
+    assert result.returncode == 0, result.stderr
+    assert 'Storage id:        mcap' in result.stdout
+    assert f'Topic: {WRENCH}' in result.stdout and 'Count: ' in result.stdout
+    assert 'outer_force_controller: ' in result.stdout and 'controller=ttca' in result.stdout
+
+
+def test_a_flipped_byte_is_detected(recorded: Path, tmp_path: Path) -> None:
+    damaged = tmp_path / 'graph'
+    shutil.copytree(recorded, damaged)
+    path = damaged / 'graph_0.mcap'
+    data = bytearray(path.read_bytes())
+    data[len(data) // 3] ^= 0xFF
+    path.write_bytes(bytes(data))
+    result = run_force_bag('analyse', str(damaged))
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and 'damaged MCAP' in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_leave_a_complete_bag(procs: Processes, tmp_path: Path, sig: int) -> None:
+    bag_dir = record_graph(procs, tmp_path, f'stopped{int(sig)}', 300, stop_recorder=sig)
+    bag = open_bag(bag_dir)
+    assert sum(len(d.payloads) for d in read_topics(bag).values()) == bag.message_count > 0
+
+
+def test_a_sigkilled_recorder_loses_at_most_the_last_chunk_and_reindex_recovers_the_rest(
+    procs: Processes, tmp_path: Path
+) -> None:
+    chunk = 64 * 1024
+    params = write_params(tmp_path / 'kill.yaml', {
+        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3},
+        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'killed', 'chunk_size': chunk},
+    })
+    files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, WRENCH)
+        recorder = procs.start('bag_recorder', *files, name='recorder')
+        assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0)
+        stage = procs.start('sim_stage', *files, name='stage')
+        assert g.spin_until(lambda: len(g.probe.get_publishers_info_by_topic(WRENCH)) > 0, 30.0)
+        g.spin_for(0.5)
+        controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true', name='controller')
+        assert g.spin_until(lambda: len(wrenches) >= 3000, 120.0)
+        procs.stop(stage)
+        procs.stop(controller)
+        g.spin_for(1.0)  # the recorder has every message by now; only its open chunk is unwritten
+        procs.stop(recorder, signal.SIGKILL)
+        published = len(wrenches)
+    bag_dir = tmp_path / 'bags' / 'killed'
+    assert not (bag_dir / 'metadata.yaml').exists()
+    refused = run_force_bag('info', str(bag_dir))
+    assert refused.returncode == 2 and 'force_bag reindex' in refused.stderr
+    fixed = run_force_bag('reindex', str(bag_dir))
+    assert fixed.returncode == 0, fixed.stderr
+    bag = open_bag(bag_dir)
+    data = read_topics(bag)  # CRC-checked
+    stamps = cdr.wrench_stamped(data[WRENCH].payloads)['stamp_ns']
+    assert stamps.tolist() == [n * 1_000_000 for n in range(len(stamps))], 'a prefix, without holes'
+    # One sample is a message on each of five topics; an MCAP message record adds 31 bytes.
+    per_sample = sum(len(d.payloads[0]) + 31 for d in data.values() if len(d.payloads) > 100)
+    lost = published - len(stamps)
+    assert 0 <= lost <= chunk / per_sample + 1, f'lost {lost} samples of {published}: more than one chunk'
+    assert len(stamps) > 2000
+
+
+def test_play_then_record_gives_the_same_payloads(recorded: Path, procs: Processes, tmp_path: Path) -> None:
+    topics = [WRENCH, STATE_TOPIC, '/joint_states']
+    params = write_params(tmp_path / 'again.yaml', {'bag_recorder': {
+        'output_dir': str(tmp_path / 'bags'), 'bag_name': 'again', 'topics': ','.join(topics)}})
+    with graph() as g:
+        recorder = procs.start('bag_recorder', '--params-file', str(params), name='recorder')
+        assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 1, 30.0)
+    played = run_force_bag('play', str(recorded), '--rate', '4', '--topics', *topics)
+    assert played.returncode == 0, played.stderr
+    assert procs.stop(recorder) == 0
+    original = read_topics(open_bag(recorded), topics)
+    again = read_topics(open_bag(tmp_path / 'bags' / 'again'), topics)
+    for topic in topics:
+        assert again[topic].payloads == original[topic].payloads, topic
+
+
+@pytest.mark.parametrize(
+    ('args', 'message'),
+    [
+        (['info', 'not-a-bag'], 'no such bag directory'),
+        (['analyse', '.'], 'not a bag (no metadata.yaml'),
+        (['play', '{recorded}', '--topics', '/nope'], "no topic '/nope' in the bag"),
+        (['play', '{recorded}', '--rate', '0'], '--rate 0.0: expected a positive number'),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(recorded: Path, args: list[str], message: str) -> None:
+    result = run_force_bag(*[a.format(recorded=recorded) for a in args])
+    assert result.returncode == 2
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert 'Traceback' not in result.stderr
+
+
+def test_a_truncated_bag_and_a_bag_without_the_state_topic_are_reported(recorded: Path, tmp_path: Path) -> None:
+    truncated = tmp_path / 'graph'
+    shutil.copytree(recorded, truncated)
+    path = truncated / 'graph_0.mcap'
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    result = run_force_bag('analyse', str(truncated))
+    assert result.returncode == 2 and 'damaged MCAP' in result.stderr
+    writer = BagWriter(tmp_path / 'stateless')
+    writer.add_topic(WRENCH, 'geometry_msgs/msg/WrenchStamped', [qos_profile()])
+    writer.write(WRENCH, serialize_message(WrenchStamped()), 10**18, 10**18)
+    writer.close()
+    result = run_force_bag('analyse', str(tmp_path / 'stateless'))
+    assert result.returncode == 2 and f'no {STATE_TOPIC} in the bag' in result.stderr
