@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from conftest import CONFIG
 from force_control import cdr
 from force_control.bag_analysis import STATE_TOPIC, analyse
-from force_control.bagio import BagWriter, open_bag, qos_profile, read_topics
+from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
 from rosgraph import Processes, graph, processes, write_params
 from sim_stage.protocol import STATE_FIELDS, STATE_LABEL
 
@@ -350,3 +350,15 @@ def test_a_truncated_bag_and_a_bag_without_the_state_topic_are_reported(recorded
     writer.close()
     result = run_force_bag('analyse', str(tmp_path / 'stateless'))
     assert result.returncode == 2 and f'no {STATE_TOPIC} in the bag' in result.stderr
+
+
+def test_the_fast_topic_reader_returns_exactly_the_mcap_readers_payloads(recorded: Path) -> None:
+    bag = open_bag(recorded)
+    topics = sorted(bag.topics)
+    slow = read_topics(bag, topics)
+    fast = read_topic_buffers(bag, topics)
+    for topic in topics:
+        buffer = fast[topic]
+        payloads = [buffer.buffer[s:e].tobytes() for s, e in zip(buffer.starts, buffer.ends, strict=True)]
+        assert payloads == slow[topic].payloads, topic
+        assert buffer.log_time_ns.tolist() == slow[topic].log_time_ns

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from force_control import cdr
 from force_control.analysis import AnalysisError, step_metrics, tracking_errors
-from force_control.bagio import Bag, BagError, read_topics
+from force_control.bagio import Bag, BagError, read_topic_buffers, read_topics
 from force_control.laws import CONTROLLERS, FLAG_CONTACT
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
 from force_control.reference import ReferenceParams
@@ -46,11 +46,11 @@ def load_run(bag: Bag) -> RunData:
     if STATE_TOPIC not in bag.topics:
         msg = f'{bag.directory}: no {STATE_TOPIC} in the bag, so nothing says what the controller saw'
         raise BagError(msg)
-    payloads = read_topics(bag, [STATE_TOPIC])[STATE_TOPIC].payloads
-    if not payloads:
+    messages = read_topic_buffers(bag, [STATE_TOPIC])[STATE_TOPIC]
+    if not len(messages):
         msg = f'{bag.directory}: {STATE_TOPIC} has no messages'
         raise BagError(msg)
-    state = cdr.float64_multi_array(payloads)
+    state = cdr.float64_multi_array(messages)
     if state.shape[1] != len(STATE_FIELDS):
         msg = f'{bag.directory}: {STATE_TOPIC} rows have {state.shape[1]} fields, expected {len(STATE_FIELDS)}'
         raise BagError(msg)

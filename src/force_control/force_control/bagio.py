@@ -14,11 +14,15 @@ reads back intact, as ``ros2 bag reindex`` does for its own storage.
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import numpy as np
+import numpy.typing as npt
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -392,3 +396,127 @@ def reindex(directory: Path) -> dict[str, Any]:
         writer.finish()  # type: ignore[no-untyped-call, unused-ignore]
     write_metadata_yaml(directory, metadata)
     return metadata
+
+
+# -- fast reading: one buffer per topic ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TopicBuffer:
+    """Every message of one topic as one byte buffer with per-message start/end offsets."""
+
+    buffer: npt.NDArray[np.uint8]
+    starts: npt.NDArray[np.int64]
+    ends: npt.NDArray[np.int64]
+    log_time_ns: npt.NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.starts.size)
+
+
+_MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log time, publish time
+
+
+class _Damage(Exception):
+    """Raised inside the fast reader; reported as a damaged MCAP."""
+
+
+def _decompress(kind: str, data: bytes, size: int) -> bytes:
+    if kind == '':
+        return data
+    if kind == 'zstd':
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if kind == 'lz4':
+        import lz4.frame
+
+        return bytes(lz4.frame.decompress(data))
+    msg = f'unsupported chunk compression {kind!r}'
+    raise BagError(msg)
+
+
+def read_topic_buffers(bag: Bag, topics: Iterable[str]) -> dict[str, TopicBuffer]:
+    """The messages of ``topics`` without a Python object per message (chunk CRCs checked).
+
+    Uses the summary's chunk indexes and each chunk's message index: the chunk's records are
+    read and CRC-checked once, and message offsets come from the index as arrays.
+    """
+    wanted = list(topics)
+    unknown = sorted(set(wanted) - set(bag.topics))
+    if unknown:
+        msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
+        raise BagError(msg)
+    try:
+        with open(bag.mcap_path, 'rb') as stream:
+            summary = make_reader(stream).get_summary()
+            if summary is None or not summary.chunk_indexes:
+                msg = f'{bag.mcap_path}: no chunk index (not finished?); try `force_bag reindex {bag.directory}`'
+                raise BagError(msg)
+            channels = {c.topic: c.id for c in summary.channels.values()}
+            parts: dict[str, list[tuple[bytes, npt.NDArray[np.int64], npt.NDArray[np.int64]]]] = {t: [] for t in wanted}
+            for index in summary.chunk_indexes:
+                present = [t for t in wanted if channels.get(t) in index.message_index_offsets]
+                if not present:
+                    continue
+                records = _chunk_records(stream, index)
+                for topic in present:
+                    offsets, times = _message_index(stream, index.message_index_offsets[channels[topic]])
+                    parts[topic].append((records, offsets, times))
+    except (_Damage, McapError, OSError, ValueError, struct.error, KeyError) as exc:
+        msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
+        raise BagError(msg.splitlines()[0]) from None
+    return {topic: _join(chunks) for topic, chunks in parts.items()}
+
+
+def _chunk_records(stream: BinaryIO, index: Any) -> bytes:
+    stream.seek(index.chunk_start_offset)
+    raw = stream.read(index.chunk_length)
+    if len(raw) != index.chunk_length or raw[0] != 0x06:
+        msg = f'chunk at byte {index.chunk_start_offset} is cut short or not a chunk'
+        raise _Damage(msg)
+    position = 1 + 8 + 8 + 8 + 8
+    crc = struct.unpack_from('<I', raw, position)[0]
+    position += 4
+    name_length = struct.unpack_from('<I', raw, position)[0]
+    position += 4
+    compression = raw[position:position + name_length].decode()
+    position += name_length
+    records_length = struct.unpack_from('<Q', raw, position)[0]
+    position += 8
+    records = _decompress(compression, raw[position:position + records_length], index.uncompressed_size)
+    if crc and zlib.crc32(records) != crc:
+        msg = f'chunk at byte {index.chunk_start_offset} fails its CRC check'
+        raise _Damage(msg)
+    return records
+
+
+def _message_index(stream: BinaryIO, offset: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    stream.seek(offset)
+    head = stream.read(1 + 8 + 2 + 4)
+    if len(head) != 15 or head[0] != 0x07:
+        msg = f'message index at byte {offset} is damaged'
+        raise _Damage(msg)
+    size = struct.unpack_from('<I', head, 11)[0]
+    pairs = np.frombuffer(stream.read(size), dtype='<u8').reshape(-1, 2)
+    return pairs[:, 1].astype(np.int64), pairs[:, 0].astype(np.int64)
+
+
+def _join(chunks: list[tuple[bytes, npt.NDArray[np.int64], npt.NDArray[np.int64]]]) -> TopicBuffer:
+    buffers, starts, ends, times = [], [], [], []
+    base = 0
+    for records, offsets, log_times in chunks:
+        data = np.frombuffer(records, dtype=np.uint8)
+        length_index = offsets[:, None] + 1 + np.arange(8)
+        lengths = data[length_index].copy().view('<u8')[:, 0].astype(np.int64)
+        starts.append(base + offsets + _MESSAGE_HEADER)
+        ends.append(base + offsets + 1 + 8 + lengths)
+        times.append(log_times)
+        buffers.append(data)
+        base += data.size
+    if not buffers:
+        empty = np.zeros(0, dtype=np.int64)
+        return TopicBuffer(np.zeros(0, dtype=np.uint8), empty, empty, empty)
+    order = np.argsort(np.concatenate(times), kind='stable')
+    return TopicBuffer(np.concatenate(buffers), np.concatenate(starts)[order], np.concatenate(ends)[order],
+                       np.concatenate(times)[order])

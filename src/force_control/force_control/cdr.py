@@ -16,11 +16,13 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from force_control.bagio import TopicBuffer
 from force_control.errors import ForceControlError
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 CDR_LE = b'\x00\x01'
+Messages = Sequence[bytes] | TopicBuffer  # payloads, or one topic's buffer from a bag
 
 
 class CdrError(ForceControlError):
@@ -30,14 +32,18 @@ class CdrError(ForceControlError):
 class Cursor:
     """A read position per message into one joined buffer of CDR payloads."""
 
-    def __init__(self, payloads: Sequence[bytes]) -> None:
-        if not payloads:
+    def __init__(self, payloads: Sequence[bytes] | TopicBuffer) -> None:
+        if not len(payloads):
             msg = 'no messages to decode'
             raise CdrError(msg)
-        lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
-        self.buffer = np.frombuffer(b''.join(payloads), dtype=np.uint8)
-        self.starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
-        self.ends = self.starts + lengths
+        if isinstance(payloads, TopicBuffer):
+            self.buffer, self.starts, self.ends = payloads.buffer, payloads.starts, payloads.ends
+        else:
+            lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
+            self.buffer = np.frombuffer(b''.join(payloads), dtype=np.uint8)
+            self.starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
+            self.ends = self.starts + lengths
+        lengths = self.ends - self.starts
         if np.any(lengths < 4):
             msg = 'a payload is shorter than its CDR header'
             raise CdrError(msg)
@@ -94,7 +100,9 @@ class Cursor:
         if n == 0:
             return np.zeros((self.pos.size, 0))
         self.align(8)
-        values: FloatArray = self._gather(8 * n).copy().view('<f8').reshape(self.pos.size, n)
+        # One element at a time keeps the gather's index array at messages x 8, not x 8n.
+        columns = [self._gather(8).copy().view('<f8')[:, 0] for _ in range(n)]
+        values: FloatArray = np.stack(columns, axis=1)
         return values
 
     def stamp_ns(self) -> IntArray:
@@ -105,7 +113,7 @@ class Cursor:
         return stamps
 
 
-def wrench_stamped(payloads: Sequence[bytes]) -> dict[str, npt.NDArray[np.generic]]:
+def wrench_stamped(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
     """geometry_msgs/WrenchStamped -> stamp_ns, force_x/y/z, torque_x/y/z."""
     c = Cursor(payloads)
     out: dict[str, npt.NDArray[np.generic]] = {'stamp_ns': c.stamp_ns()}
@@ -115,7 +123,7 @@ def wrench_stamped(payloads: Sequence[bytes]) -> dict[str, npt.NDArray[np.generi
     return out
 
 
-def joint_state(payloads: Sequence[bytes]) -> dict[str, npt.NDArray[np.generic]]:
+def joint_state(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
     """sensor_msgs/JointState -> stamp_ns, position/velocity/effort as (messages, joints)."""
     c = Cursor(payloads)
     out: dict[str, npt.NDArray[np.generic]] = {'stamp_ns': c.stamp_ns()}
@@ -127,7 +135,7 @@ def joint_state(payloads: Sequence[bytes]) -> dict[str, npt.NDArray[np.generic]]
     return out
 
 
-def float64_multi_array(payloads: Sequence[bytes]) -> FloatArray:
+def float64_multi_array(payloads: Messages) -> FloatArray:
     """std_msgs/Float64MultiArray -> data as (messages, n); the layout is skipped."""
     c = Cursor(payloads)
     for _ in range(c.count()):
@@ -138,6 +146,6 @@ def float64_multi_array(payloads: Sequence[bytes]) -> FloatArray:
     return c.float64_sequence()
 
 
-def clock(payloads: Sequence[bytes]) -> IntArray:
+def clock(payloads: Messages) -> IntArray:
     """rosgraph_msgs/Clock -> stamps (ns)."""
     return Cursor(payloads).stamp_ns()
