@@ -152,11 +152,17 @@ class BagWriter:
     def counts(self) -> dict[str, int]:
         return {name: topic.count for name, topic in self._topics.items()}
 
-    def add_topic(self, name: str, type_name: str, qos: Sequence[Mapping[str, Any]]) -> None:
-        """Register a topic (its schema comes from the installed message definition)."""
+    def add_topic(self, name: str, type_name: str, qos: Sequence[Mapping[str, Any]],
+                  type_hash: str = '') -> None:
+        """Register a topic (its schema comes from the installed message definition).
+
+        ``type_hash`` is the publishers' RIHS01 hash when discovery gave one; otherwise the
+        installed definition's.
+        """
         if name in self._topics:
             return
         message = definition(type_name)
+        topic_hash = type_hash or message.type_hash
         schema_id = self._schemas.get(message.type_name)
         if schema_id is None:
             schema_id = self._writer.register_schema(message.type_name, 'ros2msg',
@@ -165,9 +171,9 @@ class BagWriter:
         profiles = [dict(p) for p in qos]
         channel = self._writer.register_channel(name, 'cdr', schema_id, {
             'offered_qos_profiles': _dump(profiles).rstrip('\n') if profiles else '[]',
-            'topic_type_hash': message.type_hash,
+            'topic_type_hash': topic_hash,
         })
-        self._topics[name] = _Topic(name, message.type_name, profiles, message.type_hash, channel)
+        self._topics[name] = _Topic(name, message.type_name, profiles, topic_hash, channel)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one serialised message (CDR bytes as received)."""
@@ -417,7 +423,7 @@ class TopicBuffer:
 _MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log time, publish time
 
 
-class _Damage(Exception):
+class _DamageError(Exception):
     """Raised inside the fast reader; reported as a damaged MCAP."""
 
 
@@ -454,19 +460,23 @@ def read_topic_buffers(bag: Bag, topics: Iterable[str]) -> dict[str, TopicBuffer
                 msg = f'{bag.mcap_path}: no chunk index (not finished?); try `force_bag reindex {bag.directory}`'
                 raise BagError(msg)
             channels = {c.topic: c.id for c in summary.channels.values()}
-            parts: dict[str, list[tuple[bytes, npt.NDArray[np.int64], npt.NDArray[np.int64]]]] = {t: [] for t in wanted}
+            chunks: list[bytes] = []
+            parts: dict[str, list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]] = {t: [] for t in wanted}
             for index in summary.chunk_indexes:
                 present = [t for t in wanted if channels.get(t) in index.message_index_offsets]
                 if not present:
                     continue
-                records = _chunk_records(stream, index)
+                chunks.append(_chunk_records(stream, index))
                 for topic in present:
                     offsets, times = _message_index(stream, index.message_index_offsets[channels[topic]])
-                    parts[topic].append((records, offsets, times))
-    except (_Damage, McapError, OSError, ValueError, struct.error, KeyError) as exc:
+                    parts[topic].append((len(chunks) - 1, offsets, times))
+    except (_DamageError, McapError, OSError, ValueError, struct.error, KeyError) as exc:
         msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
         raise BagError(msg.splitlines()[0]) from None
-    return {topic: _join(chunks) for topic, chunks in parts.items()}
+    # One buffer for every chunk read, shared by all topics (each topic only keeps offsets).
+    bases = np.cumsum([0] + [len(c) for c in chunks])
+    buffer = np.frombuffer(b''.join(chunks), dtype=np.uint8)
+    return {topic: _offsets(buffer, bases, entries) for topic, entries in parts.items()}
 
 
 def _chunk_records(stream: BinaryIO, index: Any) -> bytes:
@@ -474,7 +484,7 @@ def _chunk_records(stream: BinaryIO, index: Any) -> bytes:
     raw = stream.read(index.chunk_length)
     if len(raw) != index.chunk_length or raw[0] != 0x06:
         msg = f'chunk at byte {index.chunk_start_offset} is cut short or not a chunk'
-        raise _Damage(msg)
+        raise _DamageError(msg)
     position = 1 + 8 + 8 + 8 + 8
     crc = struct.unpack_from('<I', raw, position)[0]
     position += 4
@@ -487,7 +497,7 @@ def _chunk_records(stream: BinaryIO, index: Any) -> bytes:
     records = _decompress(compression, raw[position:position + records_length], index.uncompressed_size)
     if crc and zlib.crc32(records) != crc:
         msg = f'chunk at byte {index.chunk_start_offset} fails its CRC check'
-        raise _Damage(msg)
+        raise _DamageError(msg)
     return records
 
 
@@ -496,27 +506,20 @@ def _message_index(stream: BinaryIO, offset: int) -> tuple[npt.NDArray[np.int64]
     head = stream.read(1 + 8 + 2 + 4)
     if len(head) != 15 or head[0] != 0x07:
         msg = f'message index at byte {offset} is damaged'
-        raise _Damage(msg)
+        raise _DamageError(msg)
     size = struct.unpack_from('<I', head, 11)[0]
     pairs = np.frombuffer(stream.read(size), dtype='<u8').reshape(-1, 2)
     return pairs[:, 1].astype(np.int64), pairs[:, 0].astype(np.int64)
 
 
-def _join(chunks: list[tuple[bytes, npt.NDArray[np.int64], npt.NDArray[np.int64]]]) -> TopicBuffer:
-    buffers, starts, ends, times = [], [], [], []
-    base = 0
-    for records, offsets, log_times in chunks:
-        data = np.frombuffer(records, dtype=np.uint8)
-        length_index = offsets[:, None] + 1 + np.arange(8)
-        lengths = data[length_index].copy().view('<u8')[:, 0].astype(np.int64)
-        starts.append(base + offsets + _MESSAGE_HEADER)
-        ends.append(base + offsets + 1 + 8 + lengths)
-        times.append(log_times)
-        buffers.append(data)
-        base += data.size
-    if not buffers:
+def _offsets(buffer: npt.NDArray[np.uint8], bases: npt.NDArray[np.int64],
+             entries: list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]) -> TopicBuffer:
+    """A topic's message data offsets in the shared buffer, in log-time order."""
+    if not entries:
         empty = np.zeros(0, dtype=np.int64)
-        return TopicBuffer(np.zeros(0, dtype=np.uint8), empty, empty, empty)
-    order = np.argsort(np.concatenate(times), kind='stable')
-    return TopicBuffer(np.concatenate(buffers), np.concatenate(starts)[order], np.concatenate(ends)[order],
-                       np.concatenate(times)[order])
+        return TopicBuffer(buffer, empty, empty, empty)
+    records = np.concatenate([bases[chunk] + offsets for chunk, offsets, _ in entries])
+    times = np.concatenate([log_times for _, _, log_times in entries])
+    lengths = buffer[records[:, None] + 1 + np.arange(8)].copy().view('<u8')[:, 0].astype(np.int64)
+    order = np.argsort(times, kind='stable')
+    return TopicBuffer(buffer, (records + _MESSAGE_HEADER)[order], (records + 1 + 8 + lengths)[order], times[order])

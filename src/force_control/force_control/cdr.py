@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
+from numpy.lib.stride_tricks import as_strided
 
 from force_control.bagio import TopicBuffer
 from force_control.errors import ForceControlError
@@ -54,29 +55,36 @@ class Cursor:
         self.body = self.starts + 4
         self.pos = self.body.copy()
 
-    def _gather(self, size: int) -> npt.NDArray[np.uint8]:
-        if np.any(self.pos + size > self.ends):
+    def _read(self, dtype: str, size: int, count: int = 1) -> npt.NDArray[np.generic]:
+        """``count`` consecutive ``dtype`` values per message at the cursor, then advance.
+
+        The buffer is viewed as overlapping ``size``-byte windows (no copy), and one row gather
+        picks each message's window, whatever its alignment in the joined buffer.
+        """
+        width = size * count
+        if np.any(self.pos + width > self.ends):
             msg = 'a message ends before its fields do (truncated or another type)'
             raise CdrError(msg)
-        index = self.pos[:, None] + np.arange(size)
-        self.pos = self.pos + size
-        gathered: npt.NDArray[np.uint8] = self.buffer[index]
-        return gathered
+        windows = as_strided(self.buffer, shape=(self.buffer.size - width + 1, width), strides=(1, 1),
+                             writeable=False)
+        values: npt.NDArray[np.generic] = windows[self.pos].view(dtype)
+        self.pos = self.pos + width
+        return values if count > 1 else values[:, 0]
 
     def align(self, size: int) -> None:
         self.pos = self.pos + (-(self.pos - self.body)) % size
 
     def uint32(self) -> IntArray:
         self.align(4)
-        return self._gather(4).copy().view('<u4')[:, 0].astype(np.int64)
+        return self._read('<u4', 4).astype(np.int64)
 
     def int32(self) -> IntArray:
         self.align(4)
-        return self._gather(4).copy().view('<i4')[:, 0].astype(np.int64)
+        return self._read('<i4', 4).astype(np.int64)
 
     def float64(self) -> FloatArray:
         self.align(8)
-        values: FloatArray = self._gather(8).copy().view('<f8')[:, 0]
+        values: FloatArray = self._read('<f8', 8).astype(np.float64, copy=False)
         return values
 
     def skip_string(self) -> None:
@@ -100,9 +108,7 @@ class Cursor:
         if n == 0:
             return np.zeros((self.pos.size, 0))
         self.align(8)
-        # One element at a time keeps the gather's index array at messages x 8, not x 8n.
-        columns = [self._gather(8).copy().view('<f8')[:, 0] for _ in range(n)]
-        values: FloatArray = np.stack(columns, axis=1)
+        values: FloatArray = self._read('<f8', 8, n).astype(np.float64, copy=False).reshape(-1, n)
         return values
 
     def stamp_ns(self) -> IntArray:

@@ -97,8 +97,10 @@ class BagRecorder(Node):
 
         def on_message(data: bytes, info: dict[str, int], topic: str = topic, type_name: str = type_name) -> None:
             if topic not in self._writer.topics:
-                offered = [offered_qos(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
-                self._writer.add_topic(topic, type_name, offered)
+                publishers = self.get_publishers_info_by_topic(topic)
+                hashes = {h for h in (str(i.topic_type_hash) for i in publishers) if h.startswith('RIHS01_')}
+                self._writer.add_topic(topic, type_name, [offered_qos(i.qos_profile) for i in publishers],
+                                       hashes.pop() if len(hashes) == 1 else '')
             received = int(info.get('received_timestamp') or time.time_ns())
             self._writer.write(topic, data, received, int(info.get('source_timestamp') or received))
 
