@@ -42,7 +42,7 @@ from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
 
-DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 STOP_STALE, STOP_NON_FINITE, STOP_OVER_RANGE, STOP_OVER_FORCE = 1, 2, 3, 4
 
 

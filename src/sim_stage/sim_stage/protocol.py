@@ -22,6 +22,11 @@ CONTROLLER_STATE_TOPIC = '~/state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
 
+# Reliable, and a writer history deep enough (about a second at 1 kHz) that a subscriber
+# which falls behind for a moment - a recorder on a loaded machine - catches up instead of
+# losing samples; latest-value readers are unaffected.
+DATA_HISTORY_DEPTH = 1000
+
 SAMPLE_ECHO_PREFIX = 'sample_ns='
 
 STATE_FIELDS = (

@@ -44,7 +44,7 @@ from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
 from sim_stage.stage import LoopStats, Sample, Stage
 
-DATA_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def to_time(stamp_ns: int) -> Time:
@@ -76,7 +76,7 @@ class StageNode(Node):
         self._wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS)
         self._joint_pub = self.create_publisher(JointState, protocol.JOINT_STATES_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
-        self._clock_pub = (self.create_publisher(Clock, protocol.CLOCK_TOPIC, 10)
+        self._clock_pub = (self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS)
                            if self._mode == 'lockstep' else None)
         self._command_sub = self.create_subscription(
             Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS)
