@@ -55,7 +55,11 @@ def load_run(bag: Bag) -> RunData:
         msg = f'{bag.directory}: {STATE_TOPIC} rows have {state.shape[1]} fields, expected {len(STATE_FIELDS)}'
         raise BagError(msg)
     parameters = bag.run_parameters()
-    recorded = parameters.get(NODE_NAME, {})
+    if NODE_NAME not in parameters:
+        msg = (f'{bag.directory}: the bag holds no parameters of {NODE_NAME}, so its reference is '
+               'unknown (record with bag_recorder, or reindex a killed recording to recover them)')
+        raise BagError(msg)
+    recorded = parameters[NODE_NAME]
     names = {spec.name for spec in CONTROLLER_PARAMS}
     known = {k: v for k, v in recorded.items() if k in names}  # rclpy adds use_sim_time etc.
     try:
@@ -141,9 +145,13 @@ def analyse(bag: Bag) -> dict[str, Any]:
     except AnalysisError as exc:
         result.update(peak_error_pct=None, rms_error_pct=None, error_metric_note=str(exc))
     if ref.type == 'step':
-        step = step_metrics(t, force, ref)
-        result.update(time_constant_s=step.time_constant_s, settling_time_s=step.settling_time_s,
-                      overshoot_pct=step.overshoot_pct, steady_error_pct=step.steady_error_pct)
+        try:
+            step = step_metrics(t, force, ref)
+            result.update(time_constant_s=step.time_constant_s, settling_time_s=step.settling_time_s,
+                          overshoot_pct=step.overshoot_pct, steady_error_pct=step.steady_error_pct)
+        except AnalysisError as exc:
+            result.update(time_constant_s=None, settling_time_s=None, overshoot_pct=None,
+                          steady_error_pct=None, step_metric_note=str(exc))
     if controller == 'ttca':
         result['gamma_hat_convergence_s'] = _convergence_time(t, run.column('gamma_hat_m_per_n'))
     result['loop'] = loop_statistics(bag)

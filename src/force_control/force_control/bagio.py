@@ -121,6 +121,10 @@ class BagWriter:
     """Writes one bag directory; ``close()`` finishes the MCAP and writes metadata.yaml."""
 
     def __init__(self, directory: Path, chunk_size: int = CHUNK_SIZE, compression: str = 'none') -> None:
+        kinds = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
+        if compression not in kinds:
+            msg = f'compression {compression!r} is not one of {", ".join(kinds)}'
+            raise BagError(msg)
         if directory.exists():
             msg = f'{directory} exists already; bags are never overwritten'
             raise BagError(msg)
@@ -128,10 +132,6 @@ class BagWriter:
         self.directory = directory
         self.name = directory.name
         self.mcap_path = directory / f'{self.name}_0.mcap'
-        kinds = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
-        if compression not in kinds:
-            msg = f'compression {compression!r} is not one of {", ".join(kinds)}'
-            raise BagError(msg)
         self._file: BinaryIO = open(self.mcap_path, 'wb')
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
         self._writer.start(profile='ros2', library=LIBRARY)
@@ -370,6 +370,8 @@ def reindex(directory: Path) -> dict[str, Any]:
                 custom.update(previous.get('custom_data') or {})
             else:
                 extra_metadata.append(record)
+                if record.name.startswith('parameters/') and 'yaml' in record.metadata:
+                    custom[record.name] = record.metadata['yaml']  # the recorder's run parameters
     damaged = source.with_name(source.name + '.damaged')
     source.replace(damaged)
     target = directory / f'{name}_0.mcap'

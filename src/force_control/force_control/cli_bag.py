@@ -183,6 +183,12 @@ def cmd_play(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.rate) and args.rate > 0):
         msg = f'--rate {args.rate!r}: expected a positive number'
         raise UsageError(msg)
+    if args.clock is not None and not (math.isfinite(args.clock) and args.clock > 0):
+        msg = f'--clock {args.clock!r}: expected a positive rate in Hz'
+        raise UsageError(msg)
+    if not (math.isfinite(args.start_offset) and args.start_offset >= 0):
+        msg = f'--start-offset {args.start_offset!r}: expected seconds >= 0'
+        raise UsageError(msg)
     bag = open_bag(args.bag)
     topics = args.topics or sorted(bag.topics)
     data = read_topics(bag, topics)

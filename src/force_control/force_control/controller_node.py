@@ -111,11 +111,16 @@ class OuterForceController(Node):
         reading = float(msg.wrench.force.z)
         self._samples += 1
         self._last_sample_clock_ns = self.get_clock().now().nanoseconds
-        if self._last_stamp_ns is not None and stamp <= self._last_stamp_ns:
-            self.get_logger().warn(
-                f'ignored a wrench stamped {stamp} ns, not after the previous {self._last_stamp_ns} ns',
-                throttle_duration_sec=5.0)
+        if self._last_stamp_ns is not None and stamp == self._last_stamp_ns:
+            self.get_logger().warn(f'ignored a repeated wrench stamped {stamp} ns', throttle_duration_sec=5.0)
             return
+        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
+            # Time went back (a restarted stage, a looped bag): start afresh rather than stall.
+            self.get_logger().warn(f'wrench stamps went back from {self._last_stamp_ns} to {stamp} ns: '
+                                   'restarting the law and the reference')
+            self._law.reset()
+            self._origin_ns = None
+            self._last_stamp_ns = None
         since = self._period_s if self._last_stamp_ns is None else (stamp - self._last_stamp_ns) / 1e9
         self._last_stamp_ns = stamp
         if not self._stop:

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -46,15 +47,33 @@ def play(bag: Bag, data: Mapping[str, TopicData], rate: float = 1.0, loop: bool 
         publishers = {t: node.create_publisher(_import_type(bag.topics[t].type_name), t,
                                                qos_from_metadata(bag.topics[t].qos)) for t in topics}
         clock_pub = node.create_publisher(Clock, '/clock', 10) if clock_hz else None
-        time.sleep(0.5)  # let subscribers match before the first message
+        _wait_for_matches(node, publishers)
         while True:
             published += _play_once(node, topics, publishers, rate, clock_pub, clock_hz, start_offset_s)
             if not loop:
                 break
+        # Reliable subscribers must have the last messages before the writers go away.
+        for publisher in publishers.values():
+            publisher.wait_for_all_acked(Duration(seconds=10))
         return published
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: float = 5.0) -> None:
+    """Wait (bounded) until each topic has a matched subscriber and every discovered one is matched.
+
+    Discovery of a new participant can take a second or more; publishing before it would send
+    the first messages to nobody. With no subscriber at all, playback starts after the timeout.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if all(pub.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(topic)))
+               for topic, pub in publishers.items()):
+            time.sleep(0.1)
+            return
+        time.sleep(0.05)
 
 
 def _play_once(node: Node, topics: Mapping[str, TopicData], publishers: Mapping[str, Any], rate: float,

@@ -15,28 +15,37 @@ message up to the last completed chunk.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import rclpy
 import yaml
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from force_control.bagio import BagWriter, qos_profile
+from force_control.bagio import BagError, BagWriter, qos_profile
 from force_control.errors import ForceControlError
 from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from sim_stage import protocol
 from sim_stage.errors import StageError
 from sim_stage.paramspec import Values
-from sim_stage.ros_main import run_node
 from sim_stage.ros_params import declare, plain
+
+# Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
+# histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
+# deeper queues (much deeper reader histories made matching with some writers unreliable).
+READER_DEPTH = 1000
 
 # The graph's topics and their types: subscribed from the start.
 GRAPH_TOPICS = {
@@ -79,11 +88,13 @@ class BagRecorder(Node):
         self._wanted = {t if t.startswith('/') else '/' + t for t in listed} or set(GRAPH_TOPICS)
         self._record_parameters = v.flag('record_parameters')
         self._recording: dict[str, Any] = {}
+        self._takers: list[tuple[Any, Any]] = []
         self._parameter_nodes: set[str] = set()
         self._pending: list[tuple[str, Future, list[str]]] = []
         for topic, type_name in GRAPH_TOPICS.items():
             if topic in self._wanted:
-                self._subscribe(topic, type_name, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+                self._subscribe(topic, type_name,
+                                QoSProfile(depth=READER_DEPTH, reliability=ReliabilityPolicy.RELIABLE))
         self.create_timer(v.number('discovery_period_s'), self._discover)
         # Last, so that a configuration error above leaves no half-made bag behind.
         self._writer = BagWriter(self.bag_path, chunk_size=v.integer('chunk_size'),
@@ -105,8 +116,10 @@ class BagRecorder(Node):
             self._writer.write(topic, data, received, int(info.get('source_timestamp') or received))
 
         # rclpy calls a two-argument callback with the MessageInfo; its type hint does not say so.
-        self._recording[topic] = self.create_subscription(
+        subscription = self.create_subscription(
             message_type, topic, on_message, qos, raw=True)  # type: ignore[arg-type]
+        self._recording[topic] = subscription
+        self._takers.append((subscription, on_message))
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -117,10 +130,14 @@ class BagRecorder(Node):
                 continue
             reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
             latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
-            qos = QoSProfile(depth=1000,
+            qos = QoSProfile(depth=READER_DEPTH,
                              reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-            self._subscribe(topic, types[0], qos)
+            try:
+                self._subscribe(topic, types[0], qos)
+            except BagError as exc:
+                self._recording[topic] = None  # do not try again every period
+                self.get_logger().warn(f'not recording {topic}: {exc}')
         if self._record_parameters:
             self._fetch_parameters()
 
@@ -152,6 +169,36 @@ class BagRecorder(Node):
         self._writer.add_metadata(f'parameters/{full.lstrip("/")}', {'yaml': text})
         self.get_logger().info(f'recorded the {len(values)} parameters of {full}')
 
+    def take_all(self, limit: int = 10_000) -> int:
+        """Take and write every message waiting on every subscription, queue by queue.
+
+        Much cheaper per message than an executor callback, and it empties each queue in turn,
+        so no topic starves while the graph runs faster than one callback per message allows.
+        """
+        taken = 0
+        for subscription, write in self._takers:
+            while taken < limit:
+                with subscription.handle:
+                    message = subscription.handle.take_message(subscription.msg_type, True)
+                if message is None:
+                    break
+                write(*message)
+                taken += 1
+        return taken
+
+    def drain(self, executor: SingleThreadedExecutor, quiet_s: float = 0.5, limit_s: float = 30.0) -> None:
+        """Write what has arrived but is not yet written, until nothing new comes for ``quiet_s``."""
+        deadline = time.monotonic() + limit_s
+        quiet_since = time.monotonic()
+        written = sum(self._writer.counts().values())
+        while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
+            self.take_all()
+            executor.spin_once(timeout_sec=0.01)
+            now_written = sum(self._writer.counts().values())
+            if now_written != written:
+                written = now_written
+                quiet_since = time.monotonic()
+
     def close(self) -> None:
         metadata = self._writer.close()
         # After a signal the context is gone and the logger cannot reach /rosout: say it plainly.
@@ -160,10 +207,40 @@ class BagRecorder(Node):
 
 
 def _import_type(type_name: str) -> Any:
-    package, kind, name = type_name.split('/')
-    module = __import__(f'{package}.{kind}', fromlist=[name])
-    return getattr(module, name)
+    """The Python message class of 'pkg/msg/Type'; BagError if that package is not installed."""
+    try:
+        package, kind, name = type_name.split('/')
+        module = __import__(f'{package}.{kind}', fromlist=[name])
+        return getattr(module, name)
+    except (ValueError, ImportError, AttributeError):
+        msg = f'message type {type_name!r} is not installed here'
+        raise BagError(msg) from None
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    run_node(BagRecorder, RECORDER_NODE_NAME, args, errors=(StageError, ForceControlError))
+    """Record until SIGINT/SIGTERM, then take every message DDS still holds, then finish the bag.
+
+    rclpy's own signal handling would shut the context down at once and drop what the
+    subscriptions had received but the node had not yet written; this main drains first.
+    """
+    rclpy.init(args=None if args is None else list(args), signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    node: BagRecorder | None = None
+    try:
+        node = BagRecorder()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            taken = node.take_all()
+            executor.spin_once(timeout_sec=0.0 if taken else 0.001)
+        node.drain(executor)
+    except (StageError, ForceControlError) as exc:
+        print(f'{RECORDER_NODE_NAME}: error: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -82,6 +82,10 @@ class ParamSpec:
         if not _is_number(value) or (self.kind is int and not isinstance(value, int)):
             msg = f'{where} = {value!r} is not {self.accepted()}'
             raise ParamsError(msg)
+        if self.kind is float and isinstance(value, int):
+            # ROS types a YAML 1 as an integer and refuses it for a double parameter: so do we.
+            msg = f'{where} = {value!r} is an integer; write {float(value)!r} ({self.accepted()})'
+            raise ParamsError(msg)
         numeric = cast(float, value)
         number = int(numeric) if self.kind is int else float(numeric)
         if not math.isfinite(number):

@@ -22,10 +22,15 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from sim_stage.errors import StageError
+from sim_stage.errors import ParamsError, StageError
 from sim_stage.paramspec import ParamSpec, ParamValue
 
 _TYPES = {
@@ -66,11 +71,16 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
     values: dict[str, ParamValue] = {}
     for spec in table:
         default = spec.default
-        if spec.kind is list:
-            value = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, list(default)).value  # type: ignore[arg-type]
-            node.declare_parameter(spec.name, value, descriptor(spec))
-        else:
-            node.declare_parameter(spec.name, default, descriptor(spec))
+        try:
+            if spec.kind is list:
+                value = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, list(default)).value  # type: ignore[arg-type]
+                node.declare_parameter(spec.name, value, descriptor(spec))
+            else:
+                node.declare_parameter(spec.name, default, descriptor(spec))
+        except (ParameterException, InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            hint = ' (write a float with a decimal point, e.g. 1.0)' if spec.kind is float else ''
+            msg = f'parameter {spec.name!r}: {str(exc).splitlines()[0]}; expected {spec.accepted()}{hint}'
+            raise ParamsError(msg) from None
         values[spec.name] = plain(node.get_parameter(spec.name).value)
     return values
 
@@ -107,7 +117,7 @@ class ParameterGuard:
         for parameter in parameters:
             spec = self._specs.get(parameter.name)
             if spec is None:
-                return SetParametersResult(successful=False, reason=f'unknown parameter {parameter.name!r}')
+                continue  # rclpy's own parameters (use_sim_time, qos overrides) are not ours to vet
             try:
                 candidate[parameter.name] = spec.check(plain(parameter.value))
             except self._errors as exc:

@@ -88,11 +88,13 @@ class StageNode(Node):
         self._latest_arrival_ns = 0
         self._unlabelled_warned = False
         self._current_published = False
+        self._current_answerable = False
         # Lockstep state: the sample awaiting its command, and how the stage is being driven.
         self._awaiting: Sample | None = None
         self._awaiting_since = 0.0
         self._stall_reported = False
         self._free_running = False
+        self._gone_since: float | None = None
         self._started_mono = time.monotonic()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -128,6 +130,8 @@ class StageNode(Node):
         joints.position = [sample.position_m]
         joints.velocity = [sample.velocity_m_per_s]
         joints.effort = [sample.effort_n]
+        # Joint state before wrench: once the controller can see sample n, all of it is out.
+        self._joint_pub.publish(joints)
         if not sample.dropped:
             wrench = WrenchStamped()
             wrench.header.stamp = stamp
@@ -137,7 +141,6 @@ class StageNode(Node):
             if len(self._published_mono_ns) > 4096:
                 self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
             self._wrench_pub.publish(wrench)
-        self._joint_pub.publish(joints)
 
     # -- commands -----------------------------------------------------------------------------
 
@@ -192,23 +195,29 @@ class StageNode(Node):
         sample = self._stage.sample()
         self._publish(sample)
         self._current_published = True
+        self._current_answerable = not sample.dropped and not self._unlabelled_warned
         self._stats.ticks += 1
         return sample
 
     # -- lockstep -----------------------------------------------------------------------------
 
-    def _controller_present(self) -> bool:
-        """A node that publishes commands and whose wrench subscription is matched.
-
-        Other wrench readers (a recorder, a probe) do not count: lockstep must not publish a
-        sample before the controller itself can receive it.
-        """
+    def _controller_in_graph(self) -> bool:
+        """Some node both publishes commands and reads the wrench (graph discovery only)."""
         commanders = {(i.node_namespace, i.node_name) for i in
                       self.get_publishers_info_by_topic(self._command_sub.topic_name)}
-        readers = self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name)
-        listening = {(i.node_namespace, i.node_name) for i in readers}
-        matched = self._wrench_pub.get_subscription_count() >= len(readers)
-        return bool(commanders & listening) and matched and self._command_sub.get_publisher_count() > 0
+        listening = {(i.node_namespace, i.node_name) for i in
+                     self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name)}
+        return bool(commanders & listening)
+
+    def _controller_ready(self) -> bool:
+        """The controller is in the graph and every wrench reader is matched: safe to publish.
+
+        Other wrench readers (a recorder, a probe) do not count as a controller: lockstep must
+        not publish a sample before the controller itself can receive it.
+        """
+        readers = len(self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name))
+        return (self._controller_in_graph() and self._command_sub.get_publisher_count() > 0
+                and self._wrench_pub.get_subscription_count() >= readers)
 
     def _emit_lockstep(self) -> None:
         """Publish the next sample; dropped samples advance at once under the held command."""
@@ -223,9 +232,8 @@ class StageNode(Node):
 
     def _watch_lockstep(self) -> None:
         with self._lock:
-            present = self._controller_present()
             if self._free_running:
-                if present:
+                if self._controller_ready():
                     self._free_running = False
                     self._free_timer.cancel()
                     self.get_logger().info('controller found: stepping in lockstep')
@@ -233,7 +241,7 @@ class StageNode(Node):
                     self._emit_lockstep()
                 return
             if self._awaiting is None and self._stage.index == 0:
-                if present:
+                if self._controller_ready():
                     self.get_logger().info('controller found: stepping in lockstep')
                     self._emit_lockstep()
                 elif time.monotonic() - self._started_mono >= self._wait_for_controller_s:
@@ -242,8 +250,15 @@ class StageNode(Node):
             if self._awaiting is None:
                 return
             waited = time.monotonic() - self._awaiting_since
-            if not present:
+            # Gone only if no commanding reader is left for a whole timeout: readers joining or
+            # leaving (a recorder, `ros2 topic echo`) must not break a deterministic run.
+            if self._controller_in_graph():
+                self._gone_since = None
+            elif self._gone_since is None:
+                self._gone_since = time.monotonic()
+            if self._gone_since is not None and time.monotonic() - self._gone_since >= self._lockstep_timeout_s:
                 self._awaiting = None
+                self._gone_since = None
                 self._start_free_run('the controller is gone')
             elif waited >= self._lockstep_timeout_s and not self._stall_reported:
                 self._stall_reported = True
@@ -289,7 +304,7 @@ class StageNode(Node):
             with self._lock:
                 self._stats.jitters_ns.append(now - deadline)
                 command = self._latest_command
-                if attached and self._latest_echo != self._stage.index:
+                if attached and self._current_answerable and self._latest_echo != self._stage.index:
                     self._stats.late += 1  # the answer to the last sample has not arrived
                 if now - self._latest_arrival_ns > self._command_timeout_ns:
                     command = 0.0  # no controller, or one that stopped: bring the servo to rest
