@@ -324,11 +324,6 @@ def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bo
     return out
 
 
-def verify(bag: Bag) -> int:
-    """Read every record with CRC checks; return the message count or raise BagError."""
-    return sum(len(d.payloads) for d in read_topics(bag).values())
-
-
 def _records(path: Path) -> Iterator[Any]:
     """Every record of an MCAP file that reads back intact, in file order (stops at damage)."""
     with open(path, 'rb') as stream:

@@ -22,7 +22,6 @@ from force_control.errors import ForceControlError
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-CDR_LE = b'\x00\x01'
 Messages = Sequence[bytes] | TopicBuffer  # payloads, or one topic's buffer from a bag
 
 

@@ -33,7 +33,7 @@ single-step ``ForceLaw`` and, unchanged, by the vectorised offline simulator.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -281,10 +281,6 @@ class ForceLaw:
     def restart_blend(self) -> None:
         """Blend the feed-forward in afresh, e.g. because the reference trajectory changed."""
         begin_blend(self._s)
-
-    def with_changes(self, **changes: object) -> None:
-        """``set_params`` with some fields replaced, e.g. ``law.with_changes(controller='ttc')``."""
-        self.set_params(replace(self.params, **changes))  # type: ignore[arg-type]
 
     def step(
         self, force_n: float, desired_n: float, desired_rate_n_per_s: float, dt_s: float

@@ -13,7 +13,7 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import cast
 
 import yaml
 
@@ -216,11 +216,6 @@ def markdown_table(table: Iterable[ParamSpec]) -> str:
             f'| `{spec.name}` | `{spec.default!r}` | {spec.unit} | {spec.accepted()} | {live} | {spec.doc} |'
         )
     return '\n'.join(lines)
-
-
-def as_plain(values: Mapping[str, Any]) -> dict[str, Any]:
-    """Copy of ``values`` with tuples turned into lists (YAML- and JSON-friendly)."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 
 class Values:
