@@ -22,8 +22,7 @@ from typing import Any
 
 from force_control.bag_analysis import STATE_TOPIC, analyse, load_run
 from force_control.bagio import Bag, open_bag, read_topics, reindex
-from force_control.errors import ForceControlError
-from sim_stage.errors import StageError
+from force_control.cli_common import UsageError, run_cli
 
 
 def _when(ns: int) -> str:
@@ -198,9 +197,6 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
-class UsageError(ForceControlError, ValueError):
-    """A command-line value is invalid."""
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='force_bag', description=__doc__,
@@ -237,16 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        status: int = args.run(args)
-    except (ForceControlError, StageError) as exc:
-        print(f'force_bag: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print('force_bag: interrupted', file=sys.stderr)
-        return 130
-    return status
+    return run_cli(build_parser(), argv)
 
 
 if __name__ == '__main__':

@@ -24,19 +24,15 @@ import numpy as np
 
 from force_control.analysis import steady_window, tracking_errors
 from force_control.calibration import calibration_figures
-from force_control.errors import ForceControlError
+from force_control.cli_common import UsageError, run_cli
 from force_control.laws import CONTROLLERS
 from force_control.offline import Scenario, simulate
 from force_control.paper import sine_peak_error
 from force_control.params import load_controller
-from sim_stage.errors import StageError
 from sim_stage.params import load_stage
 
 DEFAULT_FREQUENCIES = '0.25,0.5,1,1.5,2,2.5,3'
 
-
-class UsageError(ForceControlError, ValueError):
-    """A command-line value is invalid."""
 
 
 def _controllers(text: str) -> list[str]:
@@ -193,16 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        status: int = args.run(args)
-    except (ForceControlError, StageError) as exc:
-        print(f'force_experiment: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print('force_experiment: interrupted', file=sys.stderr)
-        return 130
-    return status
+    return run_cli(build_parser(), argv)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,32 @@
+"""What every force_control command-line tool shares: its usage error and its main loop.
+
+Errors of the packages become one line on stderr and exit status 2; Ctrl-C exits 130;
+nothing reaches the user as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from force_control.errors import ForceControlError
+from sim_stage.errors import StageError
+
+
+class UsageError(ForceControlError, ValueError):
+    """A command-line value is invalid."""
+
+
+def run_cli(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` and run the chosen sub-command's ``run(args) -> status``."""
+    args = parser.parse_args(argv)
+    try:
+        status: int = args.run(args)
+    except (ForceControlError, StageError) as exc:
+        print(f'{parser.prog}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'{parser.prog}: interrupted', file=sys.stderr)
+        return 130
+    return status
