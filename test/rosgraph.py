@@ -51,6 +51,7 @@ class Graph:
         self.executor = SingleThreadedExecutor(context=context)
         self.nodes: list[Node] = []
         self.probe = self.add(Node('probe', context=context))
+        self._collectors: list[tuple[Any, list[Any]]] = []
 
     def add(self, node: Node) -> Any:
         self.nodes.append(node)
@@ -60,10 +61,23 @@ class Graph:
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
+            self._take_all()
             if predicate():
                 return True
-            self.executor.spin_once(timeout_sec=0.01)
+            self.executor.spin_once(timeout_sec=0.001)
+        self._take_all()
         return predicate()
+
+    def _take_all(self) -> None:
+        """Empty every collecting subscription's queue: a probe slower than the graph must not
+        lose the oldest messages to its reader history (one callback per spin is too slow)."""
+        for subscription, received in self._collectors:
+            while True:
+                with subscription.handle:
+                    taken = subscription.handle.take_message(subscription.msg_type, False)
+                if taken is None:
+                    break
+                received.append(taken[0])
 
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
@@ -71,7 +85,8 @@ class Graph:
     def collect(self, msg_type: Any, topic: str, qos: QoSProfile = RELIABLE) -> list[Any]:
         """Every message that arrives on ``topic`` from now on."""
         received: list[Any] = []
-        self.probe.create_subscription(msg_type, topic, received.append, qos)
+        subscription = self.probe.create_subscription(msg_type, topic, received.append, qos)
+        self._collectors.append((subscription, received))
         return received
 
     def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0

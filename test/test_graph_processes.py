@@ -67,11 +67,19 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
         assert g.spin_until(lambda: len(states) >= steps, 180.0), procs.log(f'controller{tag}')
         for process in list(procs.started):
             procs.stop(process)
+        # The probe may match the controller's state writer a moment after the loop starts, so
+        # states are indexed by their stamps; the stage waited for the probe, so its topics are whole.
+        state = np.full((steps, len(STATE_FIELDS)), np.nan)
+        for message in states:
+            index = round(message.data[FIELD['stamp_s']] * 1000)
+            if index < steps:
+                state[index] = message.data
+        assert np.isfinite(state[steps // 2:]).all(), 'the probe must hear the controller by mid-run'
         return {
             'reading': np.array([w.wrench.force.z for w in wrenches[:steps]]),
             'stamp_ns': np.array([w.header.stamp.sec * 10**9 + w.header.stamp.nanosec for w in wrenches[:steps]]),
             'position': np.array([j.position[0] for j in joints[:steps]]),
-            'state': np.array([s.data for s in states[:steps]]),
+            'state': state,
         }
 
 
@@ -87,8 +95,10 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
         hog.kill()
         hog.wait()
     assert first['stamp_ns'].tolist() == [n * 1_000_000 for n in range(steps)]
-    for key in first:
+    heard = np.isfinite(first['state'][:, 0]) & np.isfinite(second['state'][:, 0])
+    for key in ('reading', 'stamp_ns', 'position'):
         assert np.array_equal(first[key], second[key]), f'{key} differs between two lockstep runs'
+    assert np.array_equal(first['state'][heard], second['state'][heard]), 'the controller states differ'
 
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
@@ -98,7 +108,9 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
     true_force = 86.9 * np.maximum(first['position'], 0.0)
     assert np.max(np.abs(true_force - offline.force_n[0])) <= 1e-9
     state = first['state']
-    assert np.max(np.abs(state[:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9
+    seen = np.isfinite(state[:, 0])
+    assert np.max(np.abs(state[seen, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0][seen])) <= 1e-9
+    # The steady window is the second half of the run, where the probe hears every state.
     graph_peak = tracking_errors(offline.time_s, state[:, FIELD['f_n']], state[:, FIELD['f_d_n']],
                                  config.reference).peak_error_pct
     offline_peak = tracking_errors(offline.time_s, offline.measured_n[0], offline.desired_n[0],
