@@ -89,6 +89,10 @@ class Graph:
         self._collectors.append((subscription, received))
         return received
 
+    def collectors_matched(self) -> bool:
+        """Every collecting subscription has matched at least one publisher."""
+        return all(subscription.get_publisher_count() > 0 for subscription, _ in self._collectors)
+
     def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
                        ) -> list[SetParametersResult]:
         """Set parameters through the node's parameter services, as ``ros2 param set`` does."""

@@ -25,7 +25,8 @@ from conftest import CONFIG
 from force_control import cdr
 from force_control.bag_analysis import STATE_TOPIC, analyse
 from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
-from rosgraph import Processes, graph, processes, write_params
+from force_control.recorder_node import unmatched_topics
+from rosgraph import Graph, Processes, graph, processes, write_params
 from sim_stage.protocol import STATE_FIELDS, STATE_LABEL
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
@@ -56,17 +57,32 @@ def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chun
         recorder = procs.start('bag_recorder', *files, name=f'recorder_{name}')
         assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0), \
             procs.log(f'recorder_{name}')
-        stage = procs.start('sim_stage', *files, name=f'stage_{name}')
-        assert g.spin_until(lambda: len(g.probe.get_publishers_info_by_topic(WRENCH)) > 0, 30.0)
-        g.spin_for(0.5)
+        stage = procs.start('sim_stage', *files, '-p', 'paused:=true', name=f'stage_{name}')
         controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true',
                                  name=f'controller_{name}')
+        release_when_recorder_matched(g, procs, f'recorder_{name}')
         assert g.spin_until(lambda: len(wrenches) >= samples, 120.0), procs.log(f'controller_{name}')
         assert procs.stop(stage) == 0
         assert procs.stop(controller) == 0
         g.spin_for(0.5)
     assert procs.stop(recorder, stop_recorder) == 0, procs.log(f'recorder_{name}')
     return tmp_path / 'bags' / name
+
+
+def release_when_recorder_matched(g: Graph, procs: Processes, recorder: str) -> None:
+    """Unpause the lockstep stage once the recorder has matched every publisher of the graph."""
+    topics = [WRENCH, '/joint_states', '/clock', '/velocity_controller/commands', STATE_TOPIC]
+    for _ in range(150):
+        publishers = {t: len(g.probe.get_publishers_info_by_topic(t)) for t in topics}
+        if min(publishers.values()) > 0 and not unmatched_topics(
+                g.trigger('/bag_recorder/status').message, publishers):
+            break
+        g.spin_for(0.2)
+    else:
+        pytest.fail(f'the recorder never matched every publisher: {procs.log(recorder)}')
+    # The recorder's readers have matched; the writers' side of each match follows within ms.
+    g.spin_for(0.5)
+    assert all(r.successful for r in g.set_parameters('/sim_stage', {'paused': False}))
 
 
 @pytest.fixture(scope='module')
@@ -139,12 +155,10 @@ def test_every_sample_the_stage_published_is_in_the_bag(recorded: Path) -> None:
     assert len(stamps) >= 2500
     # Stopping the stage may cut its last publish short after /clock: nothing else is missing.
     assert len(stamps) <= len(data['/joint_states'].payloads) <= len(data['/clock'].payloads) <= len(stamps) + 1
-    # Known limit (open in issue 4): the recorder may match the controller's state writer a moment
-    # after lockstep starts, so the state topic is whole from that point on, without holes.
+    # The controller listens only once its outputs reach the recorder: every state is there.
     state_stamps = np.round(cdr.float64_multi_array(data[STATE_TOPIC].payloads)[:, 0] * 1000).astype(int)
-    assert state_stamps.tolist() == list(range(state_stamps[0], state_stamps[0] + len(state_stamps)))
-    assert state_stamps[-1] >= len(stamps) - 2 and len(state_stamps) >= len(stamps) // 2
-
+    assert state_stamps.tolist() == list(range(len(state_stamps)))
+    assert len(stamps) - 1 <= len(state_stamps) <= len(stamps)
 
 def test_the_vectorised_decoder_agrees_with_rosbags_on_every_field() -> None:
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -283,10 +297,9 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_chunk_and_reindex_recovers_
         wrenches = g.collect(WrenchStamped, WRENCH)
         recorder = procs.start('bag_recorder', *files, name='recorder')
         assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0)
-        stage = procs.start('sim_stage', *files, name='stage')
-        assert g.spin_until(lambda: len(g.probe.get_publishers_info_by_topic(WRENCH)) > 0, 30.0)
-        g.spin_for(0.5)
+        stage = procs.start('sim_stage', *files, '-p', 'paused:=true', name='stage')
         controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true', name='controller')
+        release_when_recorder_matched(g, procs, 'recorder')
         assert g.spin_until(lambda: len(wrenches) >= 3000, 120.0)
         procs.stop(stage)
         procs.stop(controller)

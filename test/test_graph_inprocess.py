@@ -117,3 +117,40 @@ def test_a_safe_stop_in_lockstep_keeps_one_step_per_sample() -> None:
     stamps = [c.clock.sec * 10**9 + c.clock.nanosec for c in clocks]
     assert stamps == [n * 1_000_000 for n in range(len(stamps))]
     assert len(stamps) - len(index) <= 1
+
+
+def test_a_paused_lockstep_stage_holds_until_released_and_the_run_is_unchanged() -> None:
+    stage_values = {'mode': 'lockstep', 'initial_force_n': 0.3, 'wait_for_controller_s': 0.2, 'paused': True}
+    controller_values = {'controller': 'ttca', 'reference.frequency_hz': 1.0, 'use_sim_time': True}
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', stage_values)))
+        g.spin_for(0.5)  # longer than wait_for_controller_s: a paused stage does not free-run
+        assert wrenches == []
+        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
+            CONTROLLER_PARAMS, 'outer_force_controller', controller_values)))
+        g.spin_for(0.5)
+        assert wrenches == [], 'nothing is published while paused'
+        assert all(r.successful for r in g.set_parameters('sim_stage', {'paused': False}))
+        assert g.spin_until(lambda: len(states) >= 300, 60.0)
+        assert all(r.successful for r in g.set_parameters('sim_stage', {'paused': True}))
+        g.spin_for(0.3)
+        held = len(wrenches)
+        g.spin_for(0.5)
+        assert len(wrenches) == held, 'a stage paused mid-run publishes nothing more'
+        assert all(r.successful for r in g.set_parameters('sim_stage', {'paused': False}))
+        assert g.spin_until(lambda: len(states) >= held + 300, 60.0)
+    stamps = [w.header.stamp.sec * 10**9 + w.header.stamp.nanosec for w in wrenches]
+    assert stamps == [n * 1_000_000 for n in range(len(stamps))], 'no sample lost or repeated over the pause'
+    data = np.array([s.data for s in states])
+    assert np.round(data[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(len(states)))
+
+
+def test_a_realtime_stage_refuses_to_pause_and_says_why() -> None:
+    with graph() as g:
+        g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', {})))
+        result, = g.set_parameters('sim_stage', {'paused': True})
+        assert not result.successful
+        assert "paused = True needs mode 'lockstep'" in result.reason
+        assert g.get_parameters('sim_stage', ['paused']) == [False]

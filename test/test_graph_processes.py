@@ -43,16 +43,23 @@ def procs(tmp_path: Path) -> Iterator[Processes]:
 def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, object],
                 controller: dict[str, object], tag: str = '', remaps: tuple[str, ...] = (),
                 wrench_topic: str = '/' + WRENCH) -> None:
-    """Stage first (waiting for a controller), then the probe's match, then the controller."""
-    extra = write_params(tmp_path / f'test{tag}.yaml', {'sim_stage': stage, 'outer_force_controller': controller})
+    """Stage and controller; a lockstep stage starts paused and runs once the probe hears both."""
+    lockstep = stage.get('mode') == 'lockstep'
+    extra = write_params(tmp_path / f'test{tag}.yaml', {
+        'sim_stage': {**stage, 'paused': lockstep}, 'outer_force_controller': controller})
     files = [arg for f in (*FILES, extra) for arg in ('--params-file', str(f))]
     remapping = [arg for rule in remaps for arg in ('-r', rule)]
     procs.start('sim_stage', *files, *remapping, name=f'sim_stage{tag}')
     probe_sub = g.probe.get_publishers_info_by_topic
     assert g.spin_until(lambda: len(probe_sub(wrench_topic)) > 0, 30.0), procs.log(f'sim_stage{tag}')
-    g.spin_for(0.3)
+    if not lockstep:
+        g.spin_for(0.3)
     procs.start('outer_force_controller', *files, *remapping, '-p', 'use_sim_time:=true',
                 name=f'controller{tag}')
+    if lockstep:
+        assert g.spin_until(g.collectors_matched, 30.0), procs.log(f'controller{tag}')
+        g.spin_for(0.5)  # the probe's readers matched; the writers' side follows within ms
+        assert all(r.successful for r in g.set_parameters('/sim_stage', {'paused': False}))
 
 
 LOCKSTEP = {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3}
@@ -64,17 +71,14 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
         joints = g.collect(JointState, 'joint_states')
         states = g.collect(Float64MultiArray, STATE)
         start_graph(g, procs, tmp_path, LOCKSTEP, {'controller': 'ttca', 'reference.frequency_hz': 1.0}, tag)
-        assert g.spin_until(lambda: len(states) >= steps, 180.0), procs.log(f'controller{tag}')
+        assert g.spin_until(lambda: min(len(states), len(wrenches), len(joints)) >= steps, 180.0), \
+            procs.log(f'controller{tag}')
         for process in list(procs.started):
             procs.stop(process)
-        # The probe may match the controller's state writer a moment after the loop starts, so
-        # states are indexed by their stamps; the stage waited for the probe, so its topics are whole.
-        state = np.full((steps, len(STATE_FIELDS)), np.nan)
-        for message in states:
-            index = round(message.data[FIELD['stamp_s']] * 1000)
-            if index < steps:
-                state[index] = message.data
-        assert np.isfinite(state[steps // 2:]).all(), 'the probe must hear the controller by mid-run'
+        # The controller listens only once its outputs reach every reader in the graph (the
+        # probe's), so no state is missing: message n is the state of sample n.
+        state = np.array([message.data for message in states[:steps]])
+        assert np.round(state[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(steps))
         return {
             'reading': np.array([w.wrench.force.z for w in wrenches[:steps]]),
             'stamp_ns': np.array([w.header.stamp.sec * 10**9 + w.header.stamp.nanosec for w in wrenches[:steps]]),
@@ -95,10 +99,8 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
         hog.kill()
         hog.wait()
     assert first['stamp_ns'].tolist() == [n * 1_000_000 for n in range(steps)]
-    heard = np.isfinite(first['state'][:, 0]) & np.isfinite(second['state'][:, 0])
-    for key in ('reading', 'stamp_ns', 'position'):
+    for key in ('reading', 'stamp_ns', 'position', 'state'):
         assert np.array_equal(first[key], second[key]), f'{key} differs between two lockstep runs'
-    assert np.array_equal(first['state'][heard], second['state'][heard]), 'the controller states differ'
 
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
@@ -107,10 +109,8 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
     assert np.max(np.abs(first['reading'] - offline.measured_n[0])) <= 1e-9
     true_force = 86.9 * np.maximum(first['position'], 0.0)
     assert np.max(np.abs(true_force - offline.force_n[0])) <= 1e-9
+    assert np.max(np.abs(first['state'][:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9
     state = first['state']
-    seen = np.isfinite(state[:, 0])
-    assert np.max(np.abs(state[seen, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0][seen])) <= 1e-9
-    # The steady window is the second half of the run, where the probe hears every state.
     graph_peak = tracking_errors(offline.time_s, state[:, FIELD['f_n']], state[:, FIELD['f_d_n']],
                                  config.reference).peak_error_pct
     offline_peak = tracking_errors(offline.time_s, offline.measured_n[0], offline.desired_n[0],
@@ -250,3 +250,9 @@ def test_force_param_sets_gets_and_reports_rejections_like_ros2_param(procs: Pro
     assert 'stiffness_n_per_m' in listed and 'sensor.noise_std_n' in listed
     missing = force_param('get', '/no_such_node', 'k_f', '--timeout', '1')
     assert missing.returncode == 2 and 'not found' in missing.stderr
+    tare = force_param('call', '/outer_force_controller/tare')
+    assert tare.returncode == 1 and 'not tared' in tare.stderr, tare.stdout
+    reset = force_param('call', '/outer_force_controller/reset')
+    assert reset.returncode == 0 and reset.stdout.startswith('reset (was: '), reset.stderr
+    absent = force_param('call', '/no_such_node/reset', '--timeout', '1')
+    assert absent.returncode == 2 and "service '/no_such_node/reset' not found" in absent.stderr

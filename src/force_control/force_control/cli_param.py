@@ -4,9 +4,11 @@
     force_param get NODE NAME
     force_param set NODE NAME VALUE      # VALUE is YAML: 0.5, ttc, true, [1.0, 2.0]
     force_param describe NODE NAME
+    force_param call SERVICE             # a std_srvs/Trigger: ~/reset, ~/tare, /bag_recorder/status
 
 It goes through the node's standard parameter services, exactly as ``ros2 param`` does, so
-a rejected value prints the node's reason and exits 1.
+a rejected value prints the node's reason and exits 1; ``call`` is ``ros2 service call
+SERVICE std_srvs/srv/Trigger`` and exits 1 when the service answers success = false.
 """
 
 from __future__ import annotations
@@ -21,19 +23,32 @@ import yaml
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+from std_srvs.srv import Trigger
 
 
 def _wait(node: Node, future: Any, timeout_s: float) -> Any:
     rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
     if not future.done():
-        msg = 'no answer from the node\'s parameter services'
+        msg = f'no answer within {timeout_s:g} s'
         raise TimeoutError(msg)
     return future.result()
+
+
+def call(node: Node, service: str, timeout_s: float) -> int:
+    client = node.create_client(Trigger, service)
+    if not client.wait_for_service(timeout_sec=timeout_s):
+        print(f'force_param: error: service {service!r} not found within {timeout_s:g} s', file=sys.stderr)
+        return 2
+    response = _wait(node, client.call_async(Trigger.Request()), timeout_s)
+    print(response.message, file=sys.stdout if response.success else sys.stderr)
+    return 0 if response.success else 1
 
 
 def run(args: argparse.Namespace) -> int:
     node = rclpy.create_node('force_param')
     try:
+        if args.command == 'call':
+            return call(node, args.service, args.timeout)
         target = args.node.lstrip('/')
         client = AsyncParameterClient(node, target)
         if not client.wait_for_services(timeout_sec=args.timeout):
@@ -71,12 +86,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = parser.add_subparsers(dest='command', required=True)
     for name, help_text in (('list', 'list the node\'s parameters'), ('get', 'print one value'),
                             ('describe', 'print its description and accepted range'),
-                            ('set', 'set one value (YAML syntax)')):
+                            ('set', 'set one value (YAML syntax)'),
+                            ('call', 'call a std_srvs/Trigger service and print its answer')):
         command = sub.add_parser(name, help=help_text)
-        command.add_argument('node', help='node name, e.g. /outer_force_controller')
+        if name == 'call':
+            command.add_argument('service', help='service name, e.g. /outer_force_controller/reset')
+        else:
+            command.add_argument('node', help='node name, e.g. /outer_force_controller')
         command.add_argument('--timeout', type=float, default=5.0,
                              help='seconds to wait for the node (default 5)')
-        if name != 'list':
+        if name not in ('list', 'call'):
             command.add_argument('name', help='parameter name, e.g. k_f')
         if name == 'set':
             command.add_argument('value', help='new value in YAML syntax, e.g. 0.5 or ttc')

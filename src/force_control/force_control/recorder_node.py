@@ -9,8 +9,11 @@ publishers' offered QoS and the type hash; each node's parameters are stored in 
 (custom_data ``parameters/<node>``), and /parameter_events records every later change.
 
 The bag is ``output_dir/bag_name/`` (``bag_name`` defaults to ``rosbag2_<date>-<time>``).
-Ctrl-C or SIGTERM finishes it completely; after a SIGKILL, ``force_bag reindex`` recovers every
-message up to the last completed chunk.
+``~/status`` (std_srvs/Trigger) answers, as a YAML mapping, the bag's path, the messages
+written per topic and the publishers matched per topic: a supervisor starts a lockstep stage
+paused and releases it once the recorder has matched every publisher, so the bag holds the
+run from its first sample. Ctrl-C or SIGTERM finishes the bag completely; after a SIGKILL,
+``force_bag reindex`` recovers every message up to the last completed chunk.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from std_srvs.srv import Trigger
 
 from force_control.bagio import BagError, BagWriter, qos_profile
 from force_control.errors import ForceControlError
@@ -99,6 +103,7 @@ class BagRecorder(Node):
         # Last, so that a configuration error above leaves no half-made bag behind.
         self._writer = BagWriter(self.bag_path, chunk_size=v.integer('chunk_size'),
                                  compression=v.text('compression'))
+        self.create_service(Trigger, '~/status', self._on_status)
         self.get_logger().info(f'recording {len(self._wanted)} topics into {self.bag_path}')
 
     # -- topics -------------------------------------------------------------------------------
@@ -140,6 +145,18 @@ class BagRecorder(Node):
                 self.get_logger().warn(f'not recording {topic}: {exc}')
         if self._record_parameters:
             self._fetch_parameters()
+
+    def matched_publishers(self) -> dict[str, int]:
+        """Per recorded topic, the publishers this recorder's subscription has matched."""
+        return {topic: sub.get_publisher_count() for topic, sub in sorted(self._recording.items()) if sub is not None}
+
+    def _on_status(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = True
+        response.message = yaml.safe_dump({
+            'bag': str(self.bag_path), 'messages': self._writer.counts(),
+            'matched_publishers': self.matched_publishers(),
+        }, default_flow_style=True, width=1_000_000).strip()
+        return response
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -204,6 +221,13 @@ class BagRecorder(Node):
         # After a signal the context is gone and the logger cannot reach /rosout: say it plainly.
         print(f'[bag_recorder] bag complete: {metadata["message_count"]} messages in {self.bag_path}',
               file=sys.stderr, flush=True)
+
+
+def unmatched_topics(status_message: str, publishers: dict[str, int]) -> list[str]:
+    """The topics of ``publishers`` (topic -> publishers seen in the graph) that the recorder
+    whose ``~/status`` answered ``status_message`` has not matched every publisher of yet."""
+    matched = (yaml.safe_load(status_message) or {}).get('matched_publishers', {})
+    return [topic for topic, count in sorted(publishers.items()) if matched.get(topic, 0) < count]
 
 
 def _import_type(type_name: str) -> Any:

@@ -36,6 +36,8 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('wait_for_controller_s', float, 0.0, 'lockstep: at start, wait this long for a '
               'controller before free-running with zero commands', 's', 0.0, 1e4,
               read_only=True),
+    ParamSpec('paused', bool, False, 'lockstep: hold before publishing the next sample while true '
+              '(start paused to let every recorder match first, then set false)'),
     ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5),
     ParamSpec('inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking',
               choices=INNER_LOOPS, read_only=True),
@@ -105,6 +107,9 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
             f'initial_force_n = {initial_force!r} and initial_gap_m = {initial_gap!r}: '
             'a stage cannot start both pressing and off the surface; set one to 0'
         )
+        raise ParamsError(msg)
+    if v.flag('paused') and v.text('mode') != 'lockstep':
+        msg = f"paused = True needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
         raise ParamsError(msg)
     stiffness = v.number('stiffness_n_per_m')
     surface = v.number('surface_position_m')

@@ -13,7 +13,9 @@ command for ``command_timeout_ms`` the servo is commanded to rest.
 echoes sample n's stamp has arrived (see sim_stage.protocol), so runs are deterministic and
 as fast as the controller answers. A controller that stops answering is reported on
 /diagnostics after ``lockstep_timeout_s``; with no controller at all the stage free-runs at
-``rate_hz`` with zero commands.
+``rate_hz`` with zero commands. While ``paused`` is true the stage holds before publishing
+the next sample: start paused, let every observer (a recorder) match, then set it false, and
+the bag holds the run from sample 0.
 
 Per second on /diagnostics: ticks, late/missing commands, command latency p50/p99/max,
 tick jitter p99.
@@ -96,6 +98,8 @@ class StageNode(Node):
         self._free_running = False
         self._gone_since: float | None = None
         self._started_mono = time.monotonic()
+        self._paused = v.flag('paused')
+        self._held = False  # lockstep: the plant advanced while paused; its sample is not out yet
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -116,6 +120,13 @@ class StageNode(Node):
     def _reconfigure(self, config: StageConfig, changed: set[str]) -> None:
         with self._lock:
             self._stage.reconfigure(config)
+            paused = bool(self._guard.values['paused'])
+            if paused != self._paused:
+                self._paused = paused
+                self._started_mono = time.monotonic()  # wait_for_controller_s counts from here
+                if not paused and self._held:
+                    self._held = False
+                    self._emit_lockstep()
         self.get_logger().info(f'parameters changed: {", ".join(sorted(changed))}')
 
     # -- publishing ---------------------------------------------------------------------------
@@ -182,7 +193,10 @@ class StageNode(Node):
             self._awaiting = None
             self._latest_command = float(msg.data[0])
             self._advance(self._latest_command)
-            self._emit_lockstep()
+            if self._paused:
+                self._held = True
+            else:
+                self._emit_lockstep()
 
     # -- stepping (callers hold the lock) -------------------------------------------------------
 
@@ -232,6 +246,8 @@ class StageNode(Node):
 
     def _watch_lockstep(self) -> None:
         with self._lock:
+            if self._paused:
+                return
             if self._free_running:
                 if self._controller_ready():
                     self._free_running = False
@@ -274,7 +290,7 @@ class StageNode(Node):
 
     def _free_run_tick(self) -> None:
         with self._lock:
-            if not self._free_running:
+            if not self._free_running or self._paused:
                 return
             if self._current_published:
                 self._advance(0.0)
@@ -322,18 +338,21 @@ class StageNode(Node):
             index = self._stage.index
             stalled = self._stall_reported
             free = self._free_running
+            paused = self._paused
         figures = stats.summary()
         level = DiagnosticStatus.OK
         message = f'{self._mode}: {figures["ticks"]} ticks'
         if stalled:
             level, message = DiagnosticStatus.WARN, 'stalled: waiting for the controller'
+        elif paused:
+            message += ', paused'
         elif free:
             message += ', free-running (no controller)'
         elif figures['late_commands'] or figures['missing_commands']:
             level = DiagnosticStatus.WARN
             message += f', {figures["late_commands"]} late commands'
         values = {**figures, 'sample': index, 'sim_time_s': self._stage.stamp_ns(index) / 1e9,
-                  'mode': self._mode}
+                  'mode': self._mode, 'paused': paused}
         self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
 
     def close(self) -> None:
