@@ -21,8 +21,10 @@ $(STAMP): requirements.txt src/force_control/setup.py src/sim_stage/setup.py
 		--no-build-isolation --use-pep517 -e src/sim_stage -e src/force_control
 	@touch $(STAMP)
 
+# The three nodes as real processes in real time, TTCA on the paper's sine test for 15 s,
+# recorded into bags/, then analysed and plotted.
 demo: $(STAMP)
-	$(BIN)/force_experiment sweep --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
+	$(BIN)/force_experiment demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

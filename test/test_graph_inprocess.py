@@ -154,3 +154,21 @@ def test_a_realtime_stage_refuses_to_pause_and_says_why() -> None:
         assert not result.successful
         assert "paused = True needs mode 'lockstep'" in result.reason
         assert g.get_parameters('sim_stage', ['paused']) == [False]
+
+
+def test_hold_at_s_ends_a_lockstep_run_after_exactly_that_many_samples() -> None:
+    stage_values = {'mode': 'lockstep', 'initial_force_n': 0.3, 'wait_for_controller_s': 30.0, 'hold_at_s': 0.25}
+    controller_values = {'controller': 'ttc', 'use_sim_time': True}
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
+            CONTROLLER_PARAMS, 'outer_force_controller', controller_values)))
+        g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', stage_values)))
+        assert g.spin_until(lambda: len(states) >= 250, 60.0)
+        g.spin_for(0.5)
+        assert len(wrenches) == len(states) == 250
+        assert all(r.successful for r in g.set_parameters('sim_stage', {'hold_at_s': 0.3}))
+        assert g.spin_until(lambda: len(states) >= 300, 60.0)
+        g.spin_for(0.3)
+        assert len(wrenches) == len(states) == 300, 'raising hold_at_s releases the stage up to the new time'

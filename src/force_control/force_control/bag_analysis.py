@@ -120,14 +120,17 @@ def loop_statistics(bag: Bag) -> dict[str, float]:
 
 def analyse(bag: Bag) -> dict[str, Any]:
     """Every metric of one bag as a JSON-ready dict."""
-    run = load_run(bag)
+    return {'bag': str(bag.directory), **run_metrics(load_run(bag)), 'loop': loop_statistics(bag)}
+
+
+def run_metrics(run: RunData) -> dict[str, Any]:
+    """The metrics of one run (from a bag, or laid out the same way by the offline backend)."""
     t = run.column('t_s')
     force, desired = run.column('f_n'), run.column('f_d_n')
     mode = run.column('mode')
     controller = CONTROLLERS[int(mode[-1])] if 0 <= int(mode[-1]) < len(CONTROLLERS) else 'unknown'
     ref = run.reference
     result: dict[str, Any] = {
-        'bag': str(bag.directory),
         'controller': controller,
         'reference': ref.type,
         'frequency_hz': ref.frequency_hz if ref.type in ('sine', 'chirp') else None,
@@ -154,5 +157,4 @@ def analyse(bag: Bag) -> dict[str, Any]:
                           steady_error_pct=None, step_metric_note=str(exc))
     if controller == 'ttca':
         result['gamma_hat_convergence_s'] = _convergence_time(t, run.column('gamma_hat_m_per_n'))
-    result['loop'] = loop_statistics(bag)
     return result

@@ -20,9 +20,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from force_control.bag_analysis import STATE_TOPIC, analyse, load_run
+from force_control import plots
+from force_control.bag_analysis import STATE_TOPIC, analyse, load_run, run_metrics
 from force_control.bagio import Bag, open_bag, read_topics, reindex
-from force_control.cli_common import UsageError, run_cli
+from force_control.cli_common import UsageError, format_value, run_cli
 
 
 def _when(ns: int) -> str:
@@ -69,12 +70,12 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return '-'
-    if isinstance(value, float):
-        return f'{value:.4g}' if math.isfinite(value) else str(value)
-    return str(value)
+def format_analysis(result: dict[str, Any]) -> str:
+    """One bag's metrics as ``force_bag analyse`` prints them."""
+    lines = [str(result['bag'])]
+    lines += [f'  {key:<24} {format_value(value)}' for key, value in result.items() if key not in ('bag', 'loop')]
+    lines += [f'  loop.{key:<19} {format_value(value)}' for key, value in result['loop'].items()]
+    return '\n'.join(lines)
 
 
 def cmd_analyse(args: argparse.Namespace) -> int:
@@ -86,13 +87,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
             print(json.dumps(result))
         return 0
     for result in results:
-        print(result['bag'])
-        for key, value in result.items():
-            if key in ('bag', 'loop'):
-                continue
-            print(f'  {key:<24} {_fmt(value)}')
-        for key, value in result['loop'].items():
-            print(f'  loop.{key:<19} {_fmt(value)}')
+        print(format_analysis(result))
     if args.plot:
         print(f'plot: {args.plot}')
     return 0
@@ -104,7 +99,7 @@ COMPARE_COLUMNS = ('controller', 'frequency_hz', 'k_f', 'samples', 'peak_error_p
 
 def cmd_compare(args: argparse.Namespace) -> int:
     results = [analyse(open_bag(path)) for path in args.bags]
-    rows = [[Path(r['bag']).name] + [_fmt(r.get(c)) for c in COMPARE_COLUMNS] for r in results]
+    rows = [[Path(r['bag']).name] + [format_value(r.get(c)) for c in COMPARE_COLUMNS] for r in results]
     header = ['bag', *COMPARE_COLUMNS]
     widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
     print('  '.join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
@@ -117,54 +112,21 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def plot_run(bag: Bag, path: Path) -> None:
-    """The paper's Fig. 6 layout: f_d and f over time, and f - f_d over time."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    """The paper's Fig. 6 layout for one bag."""
     run = load_run(bag)
-    t = run.column('t_s')
-    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    top.plot(t, run.column('f_d_n'), label='reference $f_d$', color='black', linewidth=1.0)
-    top.plot(t, run.column('f_n'), label='actual $f$', color='tab:blue', linewidth=0.8)
-    top.set_ylabel('force (N)')
-    top.legend(loc='upper right')
-    controller = analyse(bag)['controller'].upper()
-    top.set_title(f'{controller}: {run.reference.type} reference ({bag.directory.name})')
-    bottom.plot(t, run.column('df_n') * 1000.0, color='tab:red', linewidth=0.8)
-    bottom.set_ylabel('force error (mN)')
-    bottom.set_xlabel('time (s)')
-    for axis in (top, bottom):
-        axis.grid(True, alpha=0.3)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    controller = str(run_metrics(run)['controller']).upper()
+    plots.force_and_error([(controller, run)], path, f'{controller}: {run.reference.type} reference '
+                          f'({bag.directory.name})')
 
 
 def plot_comparison(results: Sequence[dict[str, Any]], path: Path) -> None:
     """The paper's Fig. 7: peak error vs reference frequency, one line per controller."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axis = plt.subplots(figsize=(7, 4.5))
-    for controller in sorted({r['controller'] for r in results}):
-        points = sorted((r['frequency_hz'], r['peak_error_pct']) for r in results
-                        if r['controller'] == controller and r.get('frequency_hz') is not None
-                        and r.get('peak_error_pct') is not None)
-        if points:
-            axis.plot([p[0] for p in points], [p[1] for p in points], marker='o', label=controller.upper())
-    axis.set_xlabel('reference frequency (Hz)')
-    axis.set_ylabel('peak force error (% of amplitude)')
-    axis.grid(True, alpha=0.3)
-    axis.legend()
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    series = {str(c).upper(): [(r['frequency_hz'], r['peak_error_pct']) for r in results
+                               if r['controller'] == c and r.get('frequency_hz') is not None
+                               and r.get('peak_error_pct') is not None]
+              for c in sorted({r['controller'] for r in results})}
+    plots.metric_vs(series, 'reference frequency (Hz)', 'peak force error (% of amplitude)', path,
+                    'Peak force error vs reference frequency')
 
 
 def cmd_reindex(args: argparse.Namespace) -> int:

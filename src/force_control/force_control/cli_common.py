@@ -7,6 +7,7 @@ nothing reaches the user as a traceback.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
@@ -16,6 +17,15 @@ from sim_stage.errors import StageError
 
 class UsageError(ForceControlError, ValueError):
     """A command-line value is invalid."""
+
+
+def format_value(value: object) -> str:
+    """A metric for a table: 4 significant digits, '-' for none."""
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value:.4g}' if math.isfinite(value) else str(value)
+    return str(value)
 
 
 def run_cli(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> int:

@@ -3,7 +3,9 @@
 Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (force along the axis in
 ``wrench.force.z``) runs one law step and publishes the velocity command on
 ``velocity_controller/commands`` (the ros2_control JointGroupVelocityController's topic),
-then one state message on ``~/state`` (fields in sim_stage.protocol.STATE_FIELDS). The
+then one state message on ``~/state`` (fields in sim_stage.protocol.STATE_FIELDS). When it
+falls behind in real time, every waiting sample is safety-checked but only the newest runs the
+law (the others are counted as ``skipped_samples`` on /diagnostics). The
 reference runs on the samples' stamps: t = stamp - stamp of the first sample after start,
 reset or a reference change, so the node is as deterministic as its input.
 
@@ -72,7 +74,7 @@ class OuterForceController(Node):
                                      errors=(StageError,))
 
         # The subscription first: a lockstep stage starts once it sees the command publisher.
-        self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, DATA_QOS)
+        self._wrench_sub = self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, DATA_QOS)
         self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
@@ -88,6 +90,7 @@ class OuterForceController(Node):
         self._stop = 0
         self._stop_detail = ''
         self._samples = 0
+        self._skipped = 0  # samples taken behind a newer one (real time, after a stall)
         self._last_error_n = math.nan
         self.get_logger().info(
             f'{self._config.law.controller} k_f = {self._config.law.k_f:g}, reference '
@@ -106,7 +109,20 @@ class OuterForceController(Node):
 
     # -- the control cycle --------------------------------------------------------------------
 
+    def _take_wrench(self) -> WrenchStamped | None:
+        with self._wrench_sub.handle:
+            taken = self._wrench_sub.handle.take_message(WrenchStamped, False)
+        return None if taken is None else taken[0]
+
     def _on_wrench(self, msg: WrenchStamped) -> None:
+        # Behind (the process was descheduled): every waiting reading is safety-checked, but
+        # only the newest is controlled - a command for an old sample would only come later.
+        while (newer := self._take_wrench()) is not None:
+            self._samples += 1
+            self._skipped += 1
+            if not self._stop:
+                self._check_reading(float(msg.wrench.force.z))
+            msg = newer
         stamp = _stamp_ns(msg)
         reading = float(msg.wrench.force.z)
         self._samples += 1
@@ -180,6 +196,10 @@ class OuterForceController(Node):
         self._command_pub.publish(out)
 
     def _watch_sensor(self) -> None:
+        # Samples that arrived while this process was not running are not stale: serve them first.
+        waiting = self._take_wrench()
+        if waiting is not None:
+            self._on_wrench(waiting)
         now = self.get_clock().now().nanoseconds
         last = self._last_sample_clock_ns
         if last is None or self._stop:
@@ -234,7 +254,8 @@ class OuterForceController(Node):
             message = f'{law.params.controller} {"in contact" if law.in_contact else "approaching"}'
         values: Mapping[str, object] = {
             'controller': law.params.controller, 'k_f': law.params.k_f, 'gamma_hat': law.gamma_hat,
-            'in_contact': law.in_contact, 'samples': self._samples, 'force_error_n': self._last_error_n,
+            'in_contact': law.in_contact, 'samples': self._samples, 'skipped_samples': self._skipped,
+            'force_error_n': self._last_error_n,
             'bias_n': self._bias_n, 'safe_stop': self._stop,
         }
         self._diag_pub.publish(make_diagnostics(self, 'outer_force_controller', level, message, values))

@@ -50,6 +50,12 @@ from sim_stage.ros_params import declare, plain
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
 # deeper queues (much deeper reader histories made matching with some writers unreliable).
 READER_DEPTH = 1000
+# How long the recorder sleeps when its queues are empty (s): READER_DEPTH samples at 1 kHz
+# last a second, so a few milliseconds of batching lose nothing.
+BATCH_PERIOD_S = 0.005
+
+# Nodes that only watch the graph (tests, force_param, the supervisor): no parameters to record.
+OBSERVERS = ('probe', 'force_param', 'force_supervisor')
 
 # The graph's topics and their types: subscribed from the start.
 GRAPH_TOPICS = {
@@ -163,7 +169,7 @@ class BagRecorder(Node):
     def _fetch_parameters(self) -> None:
         for node_name, namespace in self.get_node_names_and_namespaces():
             full = (namespace.rstrip('/') + '/' + node_name)
-            if full in self._parameter_nodes or node_name in (self.get_name(), 'probe', 'force_param'):
+            if full in self._parameter_nodes or node_name in (self.get_name(), *OBSERVERS):
                 continue
             self._parameter_nodes.add(full)
             client = AsyncParameterClient(self, full)
@@ -257,8 +263,11 @@ def main(args: Sequence[str] | None = None) -> None:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            taken = node.take_all()
-            executor.spin_once(timeout_sec=0.0 if taken else 0.001)
+            if not node.take_all():
+                # Idle: wait a batch period instead of waking on every message - thousands of
+                # wake-ups a second would take the CPU the control loop needs.
+                stop.wait(BATCH_PERIOD_S)
+            executor.spin_once(timeout_sec=0.0)  # timers (discovery), services (status)
         node.drain(executor)
     except (StageError, ForceControlError) as exc:
         print(f'{RECORDER_NODE_NAME}: error: {exc}', file=sys.stderr)

@@ -38,6 +38,8 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec('paused', bool, False, 'lockstep: hold before publishing the next sample while true '
               '(start paused to let every recorder match first, then set false)'),
+    ParamSpec('hold_at_s', float, 0.0, 'lockstep: hold, as if paused, before publishing the '
+              'sample at this time: a run of exactly hold_at_s / dt samples (0: never)', 's', 0.0, 1e9),
     ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5),
     ParamSpec('inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking',
               choices=INNER_LOOPS, read_only=True),
@@ -108,9 +110,11 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
             'a stage cannot start both pressing and off the surface; set one to 0'
         )
         raise ParamsError(msg)
-    if v.flag('paused') and v.text('mode') != 'lockstep':
-        msg = f"paused = True needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
-        raise ParamsError(msg)
+    for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
+        if holds and v.text('mode') != 'lockstep':
+            msg = (f"{name} = {values[name]!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): "
+                   'real time cannot wait')
+            raise ParamsError(msg)
     stiffness = v.number('stiffness_n_per_m')
     surface = v.number('surface_position_m')
     if initial_force > 0 and stiffness <= 0:

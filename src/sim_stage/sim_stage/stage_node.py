@@ -15,7 +15,8 @@ as fast as the controller answers. A controller that stops answering is reported
 /diagnostics after ``lockstep_timeout_s``; with no controller at all the stage free-runs at
 ``rate_hz`` with zero commands. While ``paused`` is true the stage holds before publishing
 the next sample: start paused, let every observer (a recorder) match, then set it false, and
-the bag holds the run from sample 0.
+the bag holds the run from sample 0. ``hold_at_s`` holds the same way at a sample time: a run
+of exactly ``hold_at_s / dt`` samples.
 
 Per second on /diagnostics: ticks, late/missing commands, command latency p50/p99/max,
 tick jitter p99.
@@ -24,6 +25,7 @@ tick jitter p99.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -99,12 +101,16 @@ class StageNode(Node):
         self._gone_since: float | None = None
         self._started_mono = time.monotonic()
         self._paused = v.flag('paused')
-        self._held = False  # lockstep: the plant advanced while paused; its sample is not out yet
+        self._hold_at_ns = round(v.number('hold_at_s') * 1e9)
+        self._held = False  # lockstep: the next sample is due but held (paused or hold_at_s)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
         self.create_timer(1.0, self._publish_diagnostics)
         if self._mode == 'realtime':
+            # The pacing thread and the executor share the GIL: hand it over every 0.1 ms, not
+            # every 5 ms (Python's default), or a busy executor delays ticks by whole milliseconds.
+            sys.setswitchinterval(1e-4)
             self._thread = threading.Thread(target=self._pace, name='sim_stage_pacing', daemon=True)
             self._thread.start()
         else:
@@ -120,13 +126,15 @@ class StageNode(Node):
     def _reconfigure(self, config: StageConfig, changed: set[str]) -> None:
         with self._lock:
             self._stage.reconfigure(config)
-            paused = bool(self._guard.values['paused'])
+            values = self._guard.values
+            self._hold_at_ns = round(float(values['hold_at_s']) * 1e9)  # type: ignore[arg-type]
+            paused = bool(values['paused'])
             if paused != self._paused:
                 self._paused = paused
                 self._started_mono = time.monotonic()  # wait_for_controller_s counts from here
-                if not paused and self._held:
-                    self._held = False
-                    self._emit_lockstep()
+            if self._held and not self._paused:
+                self._held = False
+                self._emit_lockstep()
         self.get_logger().info(f'parameters changed: {", ".join(sorted(changed))}')
 
     # -- publishing ---------------------------------------------------------------------------
@@ -193,10 +201,7 @@ class StageNode(Node):
             self._awaiting = None
             self._latest_command = float(msg.data[0])
             self._advance(self._latest_command)
-            if self._paused:
-                self._held = True
-            else:
-                self._emit_lockstep()
+            self._emit_lockstep()
 
     # -- stepping (callers hold the lock) -------------------------------------------------------
 
@@ -234,8 +239,14 @@ class StageNode(Node):
                 and self._wrench_pub.get_subscription_count() >= readers)
 
     def _emit_lockstep(self) -> None:
-        """Publish the next sample; dropped samples advance at once under the held command."""
+        """Publish the next sample; dropped samples advance at once under the held command.
+
+        Paused, or at ``hold_at_s``, the sample is held instead until released.
+        """
         while True:
+            if self._paused or 0 < self._hold_at_ns <= self._stage.stamp_ns(self._stage.index):
+                self._held = True
+                return
             sample = self._publish_current()
             if not sample.dropped:
                 break
@@ -339,6 +350,7 @@ class StageNode(Node):
             stalled = self._stall_reported
             free = self._free_running
             paused = self._paused
+            held = self._held
         figures = stats.summary()
         level = DiagnosticStatus.OK
         message = f'{self._mode}: {figures["ticks"]} ticks'
@@ -346,13 +358,15 @@ class StageNode(Node):
             level, message = DiagnosticStatus.WARN, 'stalled: waiting for the controller'
         elif paused:
             message += ', paused'
+        elif held:
+            message += f', holding at t = {self._stage.stamp_ns(index) / 1e9:g} s (hold_at_s)'
         elif free:
             message += ', free-running (no controller)'
         elif figures['late_commands'] or figures['missing_commands']:
             level = DiagnosticStatus.WARN
             message += f', {figures["late_commands"]} late commands'
         values = {**figures, 'sample': index, 'sim_time_s': self._stage.stamp_ns(index) / 1e9,
-                  'mode': self._mode, 'paused': paused}
+                  'mode': self._mode, 'paused': paused, 'held': held}
         self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
 
     def close(self) -> None:

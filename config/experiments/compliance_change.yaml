@@ -1,0 +1,18 @@
+# The environment stiffens from 86.9 to 173.8 N/m at 5 s, mid-run: TTC keeps its now wrong
+# gamma, TTCA re-estimates it. The error window is the second half (10-20 s): after the transient.
+description: Stiffness doubles at 5 s on the 0.5 Hz sine, TTC vs TTCA
+duration_s: 20.0
+params_files: [jhu_stage.yaml, sine_test.yaml]
+sim_stage: {stiffness_schedule: [0.0, 86.9, 5.0, 173.8]}
+outer_force_controller: {alpha: 5.0}
+sweep:
+  - {param: outer_force_controller.controller, label: '', values: [ttc, ttca]}
+report:
+  figures:
+    - {kind: time_series, title: 'Stiffness doubles at 5 s'}
+    - {kind: overlay, signal: gamma_hat_m_per_n, series: controller, title: 'Compliance estimate'}
+claims:
+  - {kind: less, metric: peak_error_pct, lower: {controller: ttca}, higher: {controller: ttc},
+     text: After the change TTCA tracks better than TTC}
+  - {kind: near, metric: gamma_hat_final, where: {controller: ttca}, value: 0.00575375, tolerance: 0.0006,
+     text: "TTCA's estimate follows the new compliance (1/173.8 m/N, within 10 %)"}

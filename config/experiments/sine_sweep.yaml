@@ -1,0 +1,31 @@
+# The paper's sine test (Roy & Whitcomb 2002, Figs. 6-7): f_d(t) = 0.3 + 0.2 sin(2 pi f t) N,
+# k_f = 0.5, alpha = 1.0, exact gamma, SPR/TTC/TTCA at 0.25 ... 3 Hz.
+description: SPR, TTC and TTCA on the sine test from 0.25 to 3 Hz (paper Figs. 6 and 7)
+duration_s: 20.0
+params_files: [jhu_stage.yaml, sine_test.yaml]
+sweep:
+  - {param: outer_force_controller.controller, label: '', values: [spr, ttc, ttca]}
+  - {param: outer_force_controller.reference.frequency_hz, label: f, values: [0.25, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]}
+report:
+  paper: sine_peak_error
+  figures:
+    - {kind: time_series, where: {frequency_hz: 0.5}, title: 'Sine test at 0.5 Hz (paper Fig. 6)'}
+    - {kind: metric_vs, metric: peak_error_pct, x: frequency_hz, series: controller,
+       title: 'Peak force error vs reference frequency (paper Fig. 7)'}
+claims:
+  - {kind: less, metric: peak_error_pct, lower: {controller: [ttc, ttca]}, higher: {controller: spr},
+     across: frequency_hz, text: TTC and TTCA beat SPR at every frequency}
+  - {kind: increasing, metric: peak_error_pct, where: {controller: spr}, across: frequency_hz,
+     text: "SPR's error grows with frequency"}
+  - {kind: near, metric: peak_error_pct, where: {controller: spr, frequency_hz: 3.0}, value: 45.0, tolerance: 5.0,
+     text: SPR reaches about +-45 % at 3 Hz}
+  - {kind: near, metric: peak_error_pct, where: {controller: [ttc, ttca], frequency_hz: 3.0}, value: 10.0,
+     tolerance: 3.0, text: TTC and TTCA stay within about +-10 % at 3 Hz}
+  - {kind: ratio_at_least, metric: peak_error_pct, numerator: {controller: spr, frequency_hz: 0.5},
+     denominator: {controller: ttc, frequency_hz: 0.5}, value: 3.0, text: At 0.5 Hz SPR's error is at least 3x TTC's}
+  - {kind: near, metric: peak_error_pct, where: {controller: spr, frequency_hz: 0.5}, value: 10.0, tolerance: 3.0,
+     text: SPR is about +-10 % at 0.5 Hz}
+  - {kind: near, metric: peak_error_pct, where: {controller: ttc, frequency_hz: 0.5}, value: 2.5, tolerance: 1.0,
+     text: TTC is about +-2.5 % at 0.5 Hz}
+  - {kind: below, metric: peak_error_pct, where: {controller: ttca, frequency_hz: 0.5}, value: 2.0,
+     text: TTCA is below +-2 % at 0.5 Hz}

@@ -1,0 +1,140 @@
+"""The node-graph backend of ``force_experiment run``: every case through the real processes.
+
+Each case runs sim_stage in lockstep, outer_force_controller and bag_recorder (started by
+force_control.supervisor) for exactly ``duration_s`` of simulated time (the stage holds at
+``hold_at_s``), into the bag ``OUT/<experiment>/<case>/``; the metrics then come from that bag
+alone. A finished case leaves ``case.yaml`` beside its bag, written last: a rerun skips the
+cases that have one and redoes any other (an interrupted case's bag is complete, but short).
+With ``jobs`` > 1 cases run side by side, each graph on a ROS domain of its own.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from force_control.bag_analysis import STATE_TOPIC, analyse
+from force_control.bagio import open_bag
+from force_control.experiment import CASE_FILE, Case, Experiment, case_dir, finished
+from force_control.graph_spec import CONTROLLER, RECORDER, STAGE
+from force_control.supervisor import Supervisor, SupervisorError
+
+
+class CancelledError(SupervisorError):
+    """The run was interrupted; the case in progress was stopped and its bag closed."""
+
+
+@dataclass
+class Progress:
+    """Shared by the jobs: what is done, for the one-line report on stderr."""
+
+    total: int
+    done: int = 0
+    simulated_s: float = 0.0
+    started: float = 0.0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def line(self, note: str) -> None:
+        elapsed = time.monotonic() - self.started
+        rate = self.simulated_s / elapsed if elapsed > 0 else 0.0
+        end = '\r' if sys.stderr.isatty() else '\n'
+        print(f'  [{self.done}/{self.total} cases] {note} - {rate:.2f} simulated s per s'.ljust(100),
+              end=end, file=sys.stderr, flush=True)
+
+
+def run_case(experiment: Experiment, case: Case, out_dir: Path, domain_id: int,
+             on_samples: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Run one case through the graph and analyse its bag; returns the bag's metrics."""
+    stage_config, _ = experiment.configs(case)
+    steps = experiment.steps(stage_config.dt_s)
+    directory = case_dir(out_dir, experiment, case)
+    if directory.exists():
+        shutil.rmtree(directory)  # an interrupted attempt: start the case again
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    overlay = {
+        STAGE: {**case.stage, 'hold_at_s': steps * stage_config.dt_s},
+        CONTROLLER: dict(case.controller),
+        RECORDER: {'output_dir': str(directory.parent.resolve()), 'bag_name': case.name},
+    }
+    logs = out_dir / experiment.name / '.logs' / case.name
+    with Supervisor('lockstep', logs, params_files=experiment.params_files, overlay=overlay,
+                    domain_id=domain_id, config_dir=experiment.config_dir) as graph:
+        graph.start()
+        # Generous: even a loaded machine runs the lockstep graph at a good fraction of real time.
+        graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=120.0 + 20.0 * experiment.duration_s,
+                                progress=on_samples)
+        codes = graph.stop()
+    if any(code not in (0, None) for code in codes):
+        msg = f'{case.name}: a node exited with status {codes} (logs in {logs})'
+        raise SupervisorError(msg)
+    result = analyse(open_bag(directory))
+    record = {'experiment': experiment.name, 'case': case.name, 'coords': dict(case.coords),
+              'samples': steps, 'metrics': result}
+    temporary = directory / f'.{CASE_FILE}'
+    temporary.write_text(yaml.safe_dump(record, sort_keys=False))
+    temporary.replace(directory / CASE_FILE)
+    return result
+
+
+def run_ros(experiment: Experiment, out_dir: Path, jobs: int = 1, rerun: bool = False,
+            report: Callable[[str], None] | None = None) -> list[Case]:
+    """Every unfinished case of ``experiment`` through the graph; returns the cases run."""
+    cases = [c for c in experiment.cases() if rerun or not finished(out_dir, experiment, c)]
+    skipped = len(experiment.cases()) - len(cases)
+    if report and skipped:
+        report(f'{skipped} finished case(s) skipped (their bags are in {out_dir / experiment.name})')
+    if not cases:
+        return []
+    progress = Progress(total=len(cases), started=time.monotonic())
+    cancel = threading.Event()
+    base = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    free = list(range(jobs))
+
+    def one(case: Case) -> None:
+        with progress.lock:
+            slot = free.pop()
+        last = [0]
+
+        def on_samples(samples: int) -> None:
+            if cancel.is_set():
+                raise CancelledError('interrupted')
+            stage_config, _ = experiment.configs(case)
+            with progress.lock:
+                progress.simulated_s += (samples - last[0]) * stage_config.dt_s
+                last[0] = samples
+                progress.line(f'{case.name}: {samples * stage_config.dt_s:.1f}/{experiment.duration_s:g} s')
+
+        try:
+            # jobs > 1: a private domain per job, so that the graphs cannot hear each other
+            run_case(experiment, case, out_dir, base if jobs == 1 else (base + 1 + slot) % 233, on_samples)
+        finally:
+            with progress.lock:
+                free.append(slot)
+        with progress.lock:
+            progress.done += 1
+            progress.line(f'{case.name} done')
+
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    futures = [pool.submit(one, case) for case in cases]
+    try:
+        for future in futures:
+            future.result()
+    except BaseException:
+        cancel.set()
+        for future in futures:
+            future.cancel()
+        pool.shutdown(wait=True)
+        raise
+    pool.shutdown(wait=True)
+    print(file=sys.stderr)
+    return cases

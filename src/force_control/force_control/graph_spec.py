@@ -1,0 +1,123 @@
+"""The node graph as data: which nodes, from which packages, with which params files.
+
+``config/graph.yaml`` is the one description of the graph; the supervisor
+(force_control.supervisor) and the launch files (launch/*.launch.py) both build their node
+lists from it through :func:`launch_nodes`, so what ``make demo`` starts here is exactly what
+``ros2 launch force_control force_graph.launch.py`` starts on a full ROS install.
+No ROS imports: the launch files and the tests use it as plain Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from force_control.errors import ForceControlError
+from sim_stage.paramspec import ParamValue
+
+MODES = ('realtime', 'lockstep')
+RECORDER, CONTROLLER, STAGE = 'bag_recorder', 'outer_force_controller', 'sim_stage'
+
+
+class GraphSpecError(ForceControlError):
+    """config/graph.yaml is missing or malformed."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the graph as graph.yaml describes it."""
+
+    name: str
+    package: str
+    executable: str
+    params_files: tuple[str, ...]
+    lockstep_parameters: tuple[tuple[str, ParamValue], ...] = ()
+
+
+@dataclass(frozen=True)
+class LaunchNode:
+    """One node as it is to be started: the fields a launch_ros ``Node`` action takes."""
+
+    name: str
+    package: str
+    executable: str
+    params_files: tuple[Path, ...]  # in order; later files win
+    parameters: tuple[tuple[str, ParamValue], ...] = ()  # given on top of the files
+
+    def ros_arguments(self) -> list[str]:
+        """The node's command-line arguments (what ``ros2 run`` would pass after ``--ros-args``)."""
+        args = ['--ros-args']
+        for path in self.params_files:
+            args += ['--params-file', str(path)]
+        for name, value in self.parameters:
+            text = yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()
+            args += ['-p', f'{name}:={text}']
+        return args
+
+
+def default_config_dir() -> Path:
+    """config/ of the source tree, else the installed share/force_control/config."""
+    source = Path(__file__).resolve().parents[1] / 'config'
+    if (source / 'graph.yaml').is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+    except ImportError:
+        return source
+    return Path(get_package_share_directory('force_control')) / 'config'
+
+
+def load_graph(path: Path | None = None) -> tuple[NodeSpec, ...]:
+    """The nodes of ``graph.yaml`` (default: the package's), in start order."""
+    path = path or default_config_dir() / 'graph.yaml'
+    try:
+        document: Any = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        msg = f'{path}: cannot read the graph description ({exc})'
+        raise GraphSpecError(msg) from None
+    entries = document.get('nodes') if isinstance(document, dict) else None
+    if not isinstance(entries, list) or not entries:
+        msg = f'{path}: expected a top-level "nodes:" list'
+        raise GraphSpecError(msg)
+    nodes = []
+    for i, entry in enumerate(entries):
+        try:
+            nodes.append(NodeSpec(
+                name=str(entry['name']), package=str(entry['package']), executable=str(entry['executable']),
+                params_files=tuple(str(f) for f in entry.get('params_files') or ()),
+                lockstep_parameters=tuple(dict(entry.get('lockstep_parameters') or {}).items()),
+            ))
+        except (KeyError, TypeError, AttributeError, ValueError) as exc:
+            msg = f'{path}: node {i} needs name, package and executable ({exc!r} missing or wrong)'
+            raise GraphSpecError(msg) from None
+    names = [n.name for n in nodes]
+    if len(set(names)) != len(names):
+        msg = f'{path}: node names repeat: {names}'
+        raise GraphSpecError(msg)
+    return tuple(nodes)
+
+
+def launch_nodes(
+    mode: str, config_dir: Path, extra_params_files: Sequence[Path] = (),
+    nodes: Sequence[NodeSpec] | None = None, package_config: Callable[[str], Path] | None = None,
+) -> list[LaunchNode]:
+    """What to start for ``mode``: each node with its params files, then the run's own ones.
+
+    ``config_dir`` holds graph.yaml; each node's files are looked up in
+    ``package_config(package)`` (an installed package's share/<package>/config) or, without
+    it, in ``config_dir`` (the source tree's config/, which holds every package's files).
+    """
+    if mode not in MODES:
+        msg = f'mode {mode!r}: expected one of {", ".join(MODES)}'
+        raise GraphSpecError(msg)
+    nodes = load_graph(config_dir / 'graph.yaml') if nodes is None else nodes
+    return [LaunchNode(
+        name=node.name, package=node.package, executable=node.executable,
+        params_files=(*((package_config(node.package) if package_config else config_dir) / name
+                        for name in node.params_files), *extra_params_files),
+        parameters=node.lockstep_parameters if mode == 'lockstep' else (),
+    ) for node in nodes]

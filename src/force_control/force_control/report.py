@@ -1,0 +1,162 @@
+"""``force_experiment report``: a Markdown report with figures, built from the bags alone.
+
+For each experiment: every case's bag (``BAGS/<experiment>/<case>/``) is analysed afresh,
+the figures its file asks for are drawn from the bags' controller state, the table puts our
+numbers beside the paper's where the paper reports one, each claim of the file gets a
+sentence saying whether it holds in our model and by how much, and the offline backend is run
+for the same cases so that the report shows the largest disagreement between the two.
+No ROS imports.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from force_control import plots
+from force_control.bag_analysis import RunData, analyse, load_run
+from force_control.bagio import open_bag
+from force_control.cli_common import format_value
+from force_control.experiment import (
+    Case,
+    Experiment,
+    ExperimentError,
+    case_dir,
+    evaluate,
+    finished,
+    load_experiment,
+    offline_metrics,
+)
+from force_control.paper import sine_peak_error
+
+# Metrics compared between the backends, and shown in the table when a case has them.
+COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')
+TABLE = ('peak_error_pct', 'rms_error_pct', 'time_constant_s', 'overshoot_pct', 'steady_error_pct',
+         'gamma_hat_final', 'gamma_hat_convergence_s', 'contact_events')
+LABELS = {
+    'peak_error_pct': 'peak error (%)', 'rms_error_pct': 'RMS error (%)', 'time_constant_s': 'time constant (s)',
+    'overshoot_pct': 'overshoot (%)', 'steady_error_pct': 'steady error (%)',
+    'gamma_hat_final': 'final gamma_hat (m/N)',
+    'gamma_hat_convergence_s': 'gamma_hat settles (s)', 'contact_events': 'contact events',
+    'f_n': 'force (N)', 'gamma_hat_m_per_n': 'gamma_hat (m/N)', 'df_n': 'force error (N)',
+}
+
+
+def load_bags(bags_dir: Path, experiment: Experiment) -> tuple[list[Case], list[dict[str, Any]], list[RunData]]:
+    """Every case's metrics and state, analysed afresh from its bag (never from a cached result)."""
+    cases = experiment.cases()
+    missing = [c.name for c in cases if not finished(bags_dir, experiment, c)]
+    if missing:
+        msg = (f'{experiment.name}: no finished bag for case(s) {", ".join(missing)} in '
+               f'{bags_dir / experiment.name}; run: force_experiment run {experiment.name} --backend ros')
+        raise ExperimentError(msg)
+    bags = [open_bag(case_dir(bags_dir, experiment, c)) for c in cases]
+    return cases, [analyse(b) for b in bags], [load_run(b) for b in bags]
+
+
+def _select(cases: Sequence[Case], where: Mapping[str, Any]) -> list[int]:
+    chosen = []
+    for i, case in enumerate(cases):
+        if all(case.coords.get(k) in (v if isinstance(v, list) else [v]) for k, v in where.items()):
+            chosen.append(i)
+    return chosen
+
+
+def _label(case: Case, series: str | None) -> str:
+    if series and series in case.coords:
+        value = case.coords[series]
+        return str(value).upper() if series == 'controller' else f'{series} = {value:g}'
+    return case.name
+
+
+def largest_disagreement(cases: Sequence[Case], ros: Sequence[Mapping[str, Any]],
+                         offline: Sequence[Mapping[str, Any]]) -> tuple[float, str]:
+    """The largest |ros - offline| over the compared metrics, and where it is."""
+    worst, where = 0.0, 'none'
+    for case, a, b in zip(cases, ros, offline, strict=True):
+        for metric in COMPARED:
+            x, y = a.get(metric), b.get(metric)
+            if isinstance(x, float) and isinstance(y, float) and math.isfinite(x) and math.isfinite(y):
+                if abs(x - y) >= worst:
+                    worst, where = abs(x - y), f'{case.name} {metric}'
+    return worst, where
+
+
+def figures(experiment: Experiment, cases: Sequence[Case], results: Sequence[Mapping[str, Any]],
+            runs: Sequence[RunData], out_dir: Path) -> list[tuple[str, Path]]:
+    drawn = []
+    for n, spec in enumerate(experiment.report.get('figures') or []):
+        chosen = _select(cases, spec.get('where') or {})
+        title = str(spec.get('title', experiment.description))
+        path = out_dir / f'{experiment.name}_{n + 1}_{spec["kind"]}.png'
+        series = spec.get('series')
+        if spec['kind'] == 'time_series':
+            plots.force_and_error([(_label(cases[i], 'controller' if series is None else series), runs[i])
+                                   for i in chosen], path, title)
+        elif spec['kind'] == 'overlay':
+            signal = str(spec.get('signal', 'f_n'))
+            plots.overlay([(_label(cases[i], series), runs[i]) for i in chosen], signal,
+                          LABELS.get(signal, signal), path, title)
+        else:
+            metric, x = str(spec['metric']), str(spec['x'])
+            grouped: dict[str, list[tuple[float, float]]] = {}
+            for i in chosen:
+                value = results[i].get(metric)
+                if isinstance(value, int | float) and math.isfinite(value):
+                    key = str(cases[i].coords.get(series, '')).upper() if series else ''
+                    grouped.setdefault(key, []).append((float(cases[i].coords[x]), float(value)))
+            plots.metric_vs(grouped, x, LABELS.get(metric, metric), path, title,
+                            log_x=bool(spec.get('log_x', False)))
+        drawn.append((title, path))
+    return drawn
+
+
+def _paper(experiment: Experiment, case: Case) -> str:
+    if experiment.report.get('paper') == 'sine_peak_error' and 'frequency_hz' in case.coords:
+        reported = sine_peak_error(str(case.coords.get('controller', case.controller.get('controller'))),
+                                   float(case.coords['frequency_hz']))
+        return reported.describe() if reported else ''
+    return ''
+
+
+def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) -> list[str]:
+    cases, results, runs = load_bags(bags_dir, experiment)
+    offline = offline_metrics(experiment)
+    lines = [f'## {experiment.name}', '', experiment.description + '.', '',
+             f'{len(cases)} cases of {experiment.duration_s:g} s simulated, through the node graph '
+             f'(sim_stage in lockstep, outer_force_controller, bag_recorder); bags in '
+             f'`{bags_dir / experiment.name}`.', '']
+    verdicts = evaluate(experiment, cases, results)
+    if verdicts:
+        lines += [f'- {v.sentence()}' for v in verdicts] + ['']
+    for title, path in figures(experiment, cases, results, runs, out_dir):
+        lines += [f'![{title}]({path.name})', '']
+    shown = [m for m in TABLE if any(r.get(m) is not None for r in results)]
+    paper = any(_paper(experiment, c) for c in cases)
+    header = ['case', *(LABELS[m] for m in shown), 'offline peak (%)'] + (['paper'] if paper else [])
+    lines += ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for case, result, off in zip(cases, results, offline, strict=True):
+        row = [case.name, *(format_value(result.get(m)) for m in shown), format_value(off.get('peak_error_pct'))]
+        lines.append('| ' + ' | '.join(row + ([_paper(experiment, case)] if paper else [])) + ' |')
+    worst, where = largest_disagreement(cases, results, offline)
+    lines += ['', f'Largest disagreement between the node graph and the offline simulator: {worst:.3g} '
+              f'({where}).', '']
+    return lines
+
+
+def build_report(names: Sequence[str], bags_dir: Path, out_dir: Path, config_dir: Path | None = None) -> Path:
+    """Write ``out_dir/report.md`` and its figures for the experiments ``names``."""
+    experiments = [load_experiment(name, config_dir) for name in names]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = ['# Implicit force control: the experiments of Roy & Whitcomb (2002) on our model', '',
+             f'Generated {datetime.now(tz=UTC):%Y-%m-%d %H:%M} UTC from the bags in `{bags_dir}` '
+             '(every number below is computed from the recorded controller state). The paper\'s '
+             'figures are read off its plots; "holds" means our calibrated model reproduces the claim.', '']
+    for experiment in experiments:
+        lines += experiment_section(experiment, bags_dir, out_dir)
+    path = out_dir / 'report.md'
+    path.write_text('\n'.join(lines))
+    return path

@@ -1,0 +1,312 @@
+"""Start, watch and stop the node graph as real processes: a small ``ros2 launch`` of our own.
+
+The graph is config/graph.yaml (force_control.graph_spec), the same description the launch
+files read. A :class:`Supervisor` starts each node as its own process (its own session, so a
+terminal's Ctrl-C reaches the supervisor alone and the nodes are stopped in order), waits for
+the graph through the ROS graph API, and stops every process it started with SIGINT, then
+SIGTERM, then SIGKILL - also when the caller is interrupted.
+
+Complete bags: each node is started only once the recorder has matched the publishers of the
+nodes before it. In lockstep the stage starts paused and is released (``paused`` = false)
+once the recorder has matched every publisher, so a bag holds the run from sample 0.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
+
+from force_control.errors import ForceControlError
+from force_control.graph_spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
+from force_control.recorder_node import unmatched_topics
+
+SUPERVISOR_NODE_NAME = 'force_supervisor'
+# After the recorder's readers have matched, the writers' side of each match follows within
+# milliseconds: wait this long before the first sample is published (s).
+MATCH_SETTLE_S = 0.5
+RECORDER_NICENESS = 10
+
+
+class SupervisorError(ForceControlError):
+    """A node of the graph could not be started, or died, or the graph never became ready."""
+
+
+@dataclass
+class Started:
+    spec: LaunchNode
+    process: subprocess.Popen[bytes]
+    log_path: Path
+
+    def log_tail(self, lines: int = 15) -> str:
+        try:
+            text = self.log_path.read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            return ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+
+def executable_path(spec: LaunchNode, bin_dir: Path | None = None) -> Path:
+    """Where ``spec``'s executable is: beside this Python, on PATH, or under lib/<package>."""
+    prefix = Path(sys.prefix)
+    for candidate in ((bin_dir or Path(sys.executable).parent) / spec.executable,
+                      prefix / 'lib' / spec.package / spec.executable):
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    found = shutil.which(spec.executable)
+    if found:
+        return Path(found)
+    msg = f'executable {spec.executable!r} of package {spec.package!r} not found (is the package installed?)'
+    raise SupervisorError(msg)
+
+
+def write_overlay(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
+    """A ROS 2 params file with one ``ros__parameters`` section per node."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)} for node, values in sections.items()},
+                                   sort_keys=False))
+    return path
+
+
+class Supervisor:
+    """The graph of config/graph.yaml as processes; use as a context manager.
+
+    ``overlay`` (node -> parameters) is written to ``log_dir/overlay.yaml`` and passed after
+    every other params file. Logs go to ``log_dir/<node>.log``.
+    """
+
+    def __init__(
+        self, mode: str, log_dir: Path, *, params_files: Sequence[Path] = (),
+        overlay: Mapping[str, Mapping[str, Any]] | None = None, domain_id: int | None = None,
+        config_dir: Path | None = None, record: bool = True, bin_dir: Path | None = None,
+    ) -> None:
+        self.mode = mode
+        self.log_dir = Path(log_dir)
+        sections = {name: dict(values) for name, values in (overlay or {}).items()}
+        if mode == 'lockstep':
+            sections.setdefault(STAGE, {})['paused'] = True  # released by start()
+        files = list(params_files)
+        if sections:
+            files.append(write_overlay(self.log_dir / 'overlay.yaml', sections))
+        specs = launch_nodes(mode, config_dir or default_config_dir(), files)
+        self.specs = [s for s in specs if record or s.name != RECORDER]
+        self.domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0')) if domain_id is None else domain_id
+        self.env = {**os.environ, 'ROS_DOMAIN_ID': str(self.domain_id)}
+        self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        self._bin_dir = bin_dir
+        self.started: list[Started] = []
+        self._context: Context | None = None
+        self._executor: SingleThreadedExecutor | None = None
+        self._probe: Node | None = None
+        self._status_client: Any = None
+
+    # -- life cycle ---------------------------------------------------------------------------
+
+    def __enter__(self) -> Supervisor:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.stop()
+
+    def start(self, timeout_s: float = 60.0, progress: Callable[[str], None] | None = None) -> None:
+        """Start every node in order; in lockstep, release the stage once all are matched."""
+        self._open_probe()
+        recording = any(s.name == RECORDER for s in self.specs)
+        # Real time: one after the other, each once the recorder hears the ones before it. In
+        # lockstep the paused stage publishes nothing, so all start at once (seconds faster).
+        batches = [self.specs] if self.mode == 'lockstep' else [[spec] for spec in self.specs]
+        for batch in batches:
+            for spec in batch:
+                self._launch(spec)
+                if progress:
+                    progress(f'started {spec.name} (pid {self.started[-1].process.pid})')
+            for spec in batch:
+                self.wait_until(functools.partial(self._in_graph, spec.name), timeout_s, f'{spec.name} to appear')
+            if recording:
+                self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
+        if recording:
+            self.spin_for(MATCH_SETTLE_S)
+        if self.mode == 'lockstep':
+            self.set_parameters(STAGE, {'paused': False}, timeout_s)
+            if progress:
+                progress('graph ready: stage released')
+
+    def stop(self, timeout_s: float = 10.0) -> list[int | None]:
+        """Stop every started process, the data sources first and the recorder last."""
+        sources = [s for s in self.started if s.spec.name != RECORDER]
+        order = sources[::-1] + [s for s in self.started if s.spec.name == RECORDER]
+        codes = [self._stop_one(s, timeout_s) for s in order]
+        self.started = []
+        self._close_probe()
+        return codes
+
+    @staticmethod
+    def _stop_one(started: Started, timeout_s: float) -> int | None:
+        process = started.process
+        for sig, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            if process.poll() is not None:
+                break
+            try:
+                os.killpg(process.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                process.wait(timeout=wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+        return process.poll()
+
+    def _launch(self, spec: LaunchNode) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f'{spec.name}.log'
+        with open(log_path, 'wb') as log:
+            process = subprocess.Popen([str(executable_path(spec, self._bin_dir)), *spec.ros_arguments()],
+                                       stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                       start_new_session=True, env=self.env)
+        if spec.name == RECORDER:
+            # Recording is best effort next to the control loop: on a busy machine the loop wins
+            # the CPU, and the recorder catches up from its queues (deep enough for seconds).
+            os.setpriority(os.PRIO_PROCESS, process.pid, RECORDER_NICENESS)
+        self.started.append(Started(spec, process, log_path))
+
+    # -- the probe: the supervisor's own view of the graph ---------------------------------------
+
+    def _open_probe(self) -> None:
+        if self._context is not None:
+            return
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=self.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self._probe = Node(SUPERVISOR_NODE_NAME, context=self._context, start_parameter_services=False)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._probe)
+
+    def _close_probe(self) -> None:
+        if self._context is None:
+            return
+        assert self._executor is not None and self._probe is not None
+        self._executor.remove_node(self._probe)
+        self._probe.destroy_node()
+        self._executor.shutdown()
+        rclpy.try_shutdown(context=self._context)
+        self._context = self._executor = self._probe = None
+        self._status_client = None
+
+    @property
+    def probe(self) -> Node:
+        if self._probe is None:
+            self._open_probe()
+        assert self._probe is not None
+        return self._probe
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self._spin_once()
+
+    def _spin_once(self) -> None:
+        assert self._executor is not None
+        self._executor.spin_once(timeout_sec=0.01)
+
+    def check_alive(self) -> None:
+        """SupervisorError with the log's tail if a started process has exited."""
+        for started in self.started:
+            code = started.process.poll()
+            if code is not None:
+                msg = (f'{started.spec.name} exited with status {code}; the end of {started.log_path}:\n'
+                       f'{started.log_tail()}')
+                raise SupervisorError(msg)
+
+    def wait_until(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            self.check_alive()
+            if time.monotonic() > deadline:
+                msg = f'gave up after {timeout_s:g} s waiting for {what} (logs in {self.log_dir})'
+                raise SupervisorError(msg)
+            self._spin_once()
+
+    def _in_graph(self, name: str) -> bool:
+        return any(n == name for n, _ in self.probe.get_node_names_and_namespaces())
+
+    def _call(self, future: Any, timeout_s: float, what: str) -> Any:
+        self.wait_until(future.done, timeout_s, what)
+        return future.result()
+
+    def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
+        """The recorder's ``~/status``: bag path, messages per topic, matched publishers."""
+        if self._status_client is None:
+            self._status_client = self.probe.create_client(Trigger, f'/{RECORDER}/status')
+        self.wait_until(self._status_client.service_is_ready, timeout_s, f'/{RECORDER}/status')
+        response = self._call(self._status_client.call_async(Trigger.Request()), timeout_s, 'the recorder status')
+        status: dict[str, Any] = yaml.safe_load(response.message)
+        return status
+
+    def _recorder_matched(self) -> bool:
+        status = self.recorder_status()
+        publishers = {t: len(self.probe.get_publishers_info_by_topic(t)) for t in status['matched_publishers']}
+        if unmatched_topics(yaml.safe_dump(status), publishers):
+            self.spin_for(0.1)
+            return False
+        return True
+
+    def wait_for_messages(self, topic: str, count: int, timeout_s: float,
+                          progress: Callable[[int], None] | None = None, poll_s: float = 0.25) -> None:
+        """Wait until the recorder has written ``count`` messages of ``topic``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            written = int(self.recorder_status()['messages'].get(topic, 0))
+            if progress:
+                progress(written)
+            if written >= count:
+                return
+            if time.monotonic() > deadline:
+                msg = (f'gave up after {timeout_s:g} s: the recorder has {written} of {count} messages '
+                       f'on {topic} (logs in {self.log_dir})')
+                raise SupervisorError(msg)
+            self.check_alive()
+            self.spin_for(poll_s)
+
+    def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float = 10.0) -> None:
+        client = AsyncParameterClient(self.probe, node)
+        self.wait_until(client.services_are_ready, timeout_s, f'{node} parameter services')
+        result = self._call(client.set_parameters([Parameter(k, value=v) for k, v in values.items()]),
+                            timeout_s, f'{node} to set {", ".join(values)}')
+        refused = [r.reason for r in result.results if not r.successful]
+        if refused:
+            msg = f'{node} refused {dict(values)}: {"; ".join(refused)}'
+            raise SupervisorError(msg)
+
+
+@contextmanager
+def stop_on_sigterm() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt for the duration, so a terminated tool stops its graph."""
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,136 @@
+"""force_experiment through the real node graph: bags per case, agreement with offline, resume, report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import REPO
+from force_control.bagio import open_bag
+
+SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
+# The lockstep graph reproduces the offline simulator bit for bit (test_graph_processes), so the
+# two backends' metrics may differ only by float formatting: nothing at all, in practice.
+AGREEMENT_PCT_POINTS = 1e-9
+
+
+def short_sweep(directory: Path, frequencies: list[float], duration_s: float) -> Path:
+    """sine_sweep as config/experiments has it, shortened: fewer frequencies, shorter cases."""
+    document = yaml.safe_load((REPO / 'config' / 'experiments' / 'sine_sweep.yaml').read_text())
+    document['duration_s'] = duration_s
+    document['sweep'][1]['values'] = frequencies
+    path = directory / 'short_sweep.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def force_experiment(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO,
+                          check=False)
+
+
+def leftover_processes(marker: Path) -> list[str]:
+    """Processes still running whose command line mentions ``marker`` (an output directory)."""
+    found = []
+    for proc in Path('/proc').iterdir():
+        if proc.name.isdigit():
+            try:
+                command = (proc / 'cmdline').read_bytes().replace(b'\0', b' ').decode(errors='replace')
+            except OSError:
+                continue
+            if str(marker) in command:
+                found.append(command)
+    return found
+
+
+@pytest.fixture(scope='module')
+def swept(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, Path, dict[str, object]]]:
+    directory = tmp_path_factory.mktemp('swept')
+    experiment = short_sweep(directory, [1.0, 2.0, 3.0], 3.0)
+    out = directory / 'bags'
+    result = force_experiment('run', str(experiment), '--backend', 'ros', '--out', str(out), '--jobs', '2', '--json')
+    assert result.returncode == 0, result.stderr
+    assert not leftover_processes(out)
+    yield experiment, out, json.loads(result.stdout)
+
+
+def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controllers(
+    swept: tuple[Path, Path, dict[str, object]],
+) -> None:
+    experiment, out, ros = swept
+    offline = json.loads(force_experiment('run', str(experiment), '--backend', 'offline', '--json').stdout)
+    ros_cases = {c['case']: c for c in ros['cases']}  # type: ignore[attr-defined]
+    off_cases = {c['case']: c for c in offline['cases']}
+    assert set(ros_cases) == set(off_cases) and len(ros_cases) == 9
+    for name, case in ros_cases.items():
+        assert Path(case['bag']) == out / 'short_sweep' / name, 'analysed from its own bag'
+        assert case['samples'] == 3000
+        for metric in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final'):
+            assert case[metric] == pytest.approx(off_cases[name][metric], abs=AGREEMENT_PCT_POINTS), (name, metric)
+    for f in ('1', '2', '3'):
+        assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttc_f{f}']['peak_error_pct']
+        assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttca_f{f}']['peak_error_pct']
+    spr = [ros_cases[f'spr_f{f}']['peak_error_pct'] for f in ('1', '2', '3')]
+    assert spr == sorted(spr)
+
+
+def test_the_report_is_built_from_the_bags_alone(swept: tuple[Path, Path, dict[str, object]], tmp_path: Path) -> None:
+    experiment, out, _ = swept
+    # A tampered result beside a bag changes nothing: the report analyses the bags themselves.
+    case_file = out / 'short_sweep' / 'spr_f3' / 'case.yaml'
+    record = yaml.safe_load(case_file.read_text())
+    record['metrics']['peak_error_pct'] = 999.0
+    case_file.write_text(yaml.safe_dump(record))
+    result = force_experiment('report', str(experiment), '--bags', str(out), '--out', str(tmp_path / 'report'))
+    assert result.returncode == 0, result.stderr
+    text = (tmp_path / 'report' / 'report.md').read_text()
+    assert '999' not in text
+    assert 'TTC and TTCA beat SPR at every frequency: holds in our model' in text
+    assert 'Largest disagreement between the node graph and the offline simulator: 0 ' in text
+    figures = sorted((tmp_path / 'report').glob('*.png'))
+    assert [p.name for p in figures] == ['short_sweep_1_time_series.png', 'short_sweep_2_metric_vs.png']
+    for figure in figures:
+        assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and f'({figure.name})' in text
+
+
+def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path: Path) -> None:
+    experiment = short_sweep(tmp_path, [1.0], 3.0)  # spr_f1, ttc_f1, ttca_f1
+    out = tmp_path / 'bags'
+    first = out / 'short_sweep' / 'spr_f1'
+    process = subprocess.Popen([str(SCRIPT), 'run', str(experiment), '--backend', 'ros', '--out', str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+                               start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not (first / 'case.yaml').exists() and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.2)
+        assert (first / 'case.yaml').exists(), process.communicate(timeout=60)
+        time.sleep(2.0)  # into the second case
+        os.kill(process.pid, signal.SIGINT)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 130, stderr
+    assert not leftover_processes(out), 'every node it started is stopped'
+    assert open_bag(first).topics['/outer_force_controller/state'].count == 3000
+    second = out / 'short_sweep' / 'ttc_f1'
+    assert not (second / 'case.yaml').exists()
+    assert (second / 'metadata.yaml').exists(), 'the interrupted case still leaves a complete bag'
+    open_bag(second)
+    again = force_experiment('run', str(experiment), '--backend', 'ros', '--out', str(out))
+    assert again.returncode == 0, again.stderr
+    assert '1 finished case(s) skipped' in again.stderr
+    assert '2 case(s) run' in again.stderr
+    for case in ('spr_f1', 'ttc_f1', 'ttca_f1'):
+        assert open_bag(out / 'short_sweep' / case).topics['/outer_force_controller/state'].count == 3000
