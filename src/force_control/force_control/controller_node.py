@@ -29,6 +29,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import ROSClock
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -126,7 +127,12 @@ class OuterForceController(Node):
         stamp = _stamp_ns(msg)
         reading = float(msg.wrench.force.z)
         self._samples += 1
-        self._last_sample_clock_ns = self.get_clock().now().nanoseconds
+        clock = self.get_clock()
+        # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples:
+        # judge staleness against the newer of the two.
+        now_ns = clock.now().nanoseconds
+        sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
+        self._last_sample_clock_ns = max(now_ns, _stamp_ns(msg)) if sim_time else now_ns
         if self._last_stamp_ns is not None and stamp == self._last_stamp_ns:
             self.get_logger().warn(f'ignored a repeated wrench stamped {stamp} ns', throttle_duration_sec=5.0)
             return
