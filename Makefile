@@ -35,6 +35,8 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/offline_sweep.py
 	$(BIN)/python bench/bag_decode.py --minutes 1
+	$(BIN)/python bench/lockstep_throughput.py
+	$(BIN)/python bench/realtime_loop.py --duration 60
 
 clean:
 	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log

@@ -8,6 +8,7 @@ and shut down.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -24,6 +25,8 @@ from sim_stage.errors import StageError
 # Between two turns of the executor (timers, services, parameters) the hot loop waits at most
 # this long (s): parameter sets and service calls are answered within it.
 HOUSEKEEPING_S = 0.005
+# FORCE_CONTROL_SPIN=executor spins with rclpy's executor instead (the benchmarks' baseline).
+SPIN_ENV = 'FORCE_CONTROL_SPIN'
 
 
 def _next_timer_s(node: Node) -> float:
@@ -89,7 +92,10 @@ def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None 
         node = factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin_hot(node, executor)
+        if os.environ.get(SPIN_ENV, 'hot') == 'executor':
+            executor.spin()  # the plain rclpy way: the benchmarks' baseline
+        else:
+            spin_hot(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except errors as exc:

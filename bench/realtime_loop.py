@@ -1,0 +1,124 @@
+"""Benchmark: the real-time 1 kHz loop across three processes, engineered vs plain rclpy.
+
+Starts sim_stage (real time), outer_force_controller and bag_recorder through the
+supervisor, lets the loop run for --duration seconds, and reports from the stage's
+per-second /diagnostics: force-sample-to-command latency (measured in sim_stage, from the
+publish of sample n to the arrival of command n), tick jitter, commands late for their
+tick and missing; from /proc, the CPU of each node (percent of one core); and from the bag,
+samples the recorder lost. The baseline runs the same nodes spun by rclpy's executor
+(FORCE_CONTROL_SPIN=executor) in the same run. --load N adds N busy-looping processes.
+
+Percentiles: the stage computes them per second; p50 is the median of those, p99 and max the
+worst second's.
+
+    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--no-baseline] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+
+from force_control import cdr
+from force_control.bagio import open_bag, read_topic_buffers
+from force_control.supervisor import Supervisor
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+WRENCH = '/force_torque_sensor_broadcaster/wrench'
+TICKS_PER_S = os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICKS_PER_S
+
+
+def run(duration_s: float, load: int, spin: str, workdir: Path) -> dict[str, Any]:
+    os.environ['FORCE_CONTROL_SPIN'] = spin
+    reports: list[dict[str, float]] = []
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
+    name = f'{spin}_{time.time_ns()}'
+    try:
+        with Supervisor('realtime', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
+                        overlay={'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
+                                 'outer_force_controller': {'sensor_timeout_ms': 1000.0}}) as graph:
+            graph.start()
+
+            def on_diagnostics(msg: DiagnosticArray) -> None:
+                for status in msg.status:
+                    if status.name == 'sim_stage: loop':
+                        reports.append({kv.key: float(kv.value) for kv in status.values
+                                        if kv.key not in ('mode', 'paused', 'held')})
+
+            graph.probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+            graph.spin_for(2.0)  # settle: the first seconds include start-up
+            pids = {s.spec.name: s.process.pid for s in graph.started}
+            before = {n: cpu_seconds(p) for n, p in pids.items()}
+            reports.clear()
+            began = time.monotonic()
+            graph.spin_for(duration_s)
+            elapsed = time.monotonic() - began
+            cpu = {n: 100.0 * (cpu_seconds(p) - before[n]) / elapsed for n, p in pids.items()}
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    del os.environ['FORCE_CONTROL_SPIN']
+    stamps = cdr.wrench_stamped(read_topic_buffers(open_bag(workdir / name), [WRENCH])[WRENCH])['stamp_ns']
+    gaps = np.diff(stamps) // 1_000_000 - 1
+    ticks = sum(r['ticks'] for r in reports)
+    return {
+        'spin': spin, 'seconds': len(reports), 'ticks': int(ticks),
+        'latency_p50_ms': statistics.median(r['latency_p50_ms'] for r in reports),
+        'latency_p99_ms': max(r['latency_p99_ms'] for r in reports),
+        'latency_max_ms': max(r['latency_max_ms'] for r in reports),
+        'jitter_p99_ms': max(r['jitter_p99_ms'] for r in reports),
+        'late_pct': 100.0 * sum(r['late_commands'] for r in reports) / ticks,
+        'missing_pct': 100.0 * sum(r['missing_commands'] for r in reports) / ticks,
+        'recorder_lost': int(gaps[gaps > 0].sum()),
+        'cpu_pct': {k: round(v, 1) for k, v in cpu.items()},
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--duration', type=float, default=60.0, help='seconds measured per configuration (default 60)')
+    parser.add_argument('--load', type=int, default=0, help='busy-looping processes beside the graph (default 0)')
+    parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
+    parser.add_argument('--json', action='store_true', help='print only the JSON object')
+    args = parser.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+    with tempfile.TemporaryDirectory() as workdir:
+        results = [run(args.duration, args.load, 'hot', Path(workdir))]
+        if not args.no_baseline:
+            results.append(run(args.duration, args.load, 'executor', Path(workdir)))
+    out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'results': results}
+    if len(results) == 2:
+        out['latency_p50_ratio'] = results[1]['latency_p50_ms'] / results[0]['latency_p50_ms']
+        out['latency_p99_ratio'] = results[1]['latency_p99_ms'] / results[0]['latency_p99_ms']
+    print(json.dumps(out))
+    if not args.json:
+        keys = ['latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'jitter_p99_ms', 'late_pct', 'missing_pct',
+                'recorder_lost']
+        print(f'{"":<16}' + ''.join(f'{r["spin"]:>14}' for r in results))
+        for key in keys:
+            print(f'{key:<16}' + ''.join(f'{r[key]:>14.3f}' for r in results))
+        for node in results[0]['cpu_pct']:
+            print(f'{"cpu % " + node:<16}'[:16] + ''.join(f'{r["cpu_pct"][node]:>14.1f}' for r in results))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
