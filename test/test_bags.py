@@ -45,9 +45,10 @@ def procs(tmp_path: Path) -> Iterator[Processes]:
 
 def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chunk_size: int = 786432,
                  stop_recorder: int = signal.SIGINT) -> Path:
-    """Recorder, then the lockstep stage, then the controller; stop all after ``samples``."""
+    """Recorder, then the lockstep stage and the controller; the stage holds after ``samples``."""
     params = write_params(tmp_path / f'{name}.yaml', {
-        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3},
+        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3,
+                      'hold_at_s': samples / 1000},
         'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 2.0},
         'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': name, 'chunk_size': chunk_size},
     })
@@ -151,14 +152,12 @@ def test_every_sample_the_stage_published_is_in_the_bag(recorded: Path) -> None:
     bag = open_bag(recorded)
     data = read_topics(bag, [WRENCH, '/joint_states', '/clock', STATE_TOPIC])
     stamps = cdr.wrench_stamped(data[WRENCH].payloads)['stamp_ns']
-    assert stamps.tolist() == [n * 1_000_000 for n in range(len(stamps))], 'no sample missing'
-    assert len(stamps) >= 2500
-    # Stopping the stage may cut its last publish short after /clock: nothing else is missing.
-    assert len(stamps) <= len(data['/joint_states'].payloads) <= len(data['/clock'].payloads) <= len(stamps) + 1
-    # The controller listens only once its outputs reach the recorder: every state is there.
+    # The run holds at hold_at_s, so nothing is in flight when the nodes stop: every message
+    # of every sample is there, from sample 0 (the stage waited, paused, for the recorder).
+    assert stamps.tolist() == [n * 1_000_000 for n in range(2500)], 'no sample missing'
+    assert len(data['/joint_states'].payloads) == len(data['/clock'].payloads) == 2500
     state_stamps = np.round(cdr.float64_multi_array(data[STATE_TOPIC].payloads)[:, 0] * 1000).astype(int)
-    assert state_stamps.tolist() == list(range(len(state_stamps)))
-    assert len(stamps) - 1 <= len(state_stamps) <= len(stamps)
+    assert state_stamps.tolist() == list(range(2500))
 
 def test_the_vectorised_decoder_agrees_with_rosbags_on_every_field() -> None:
     store = get_typestore(Stores.ROS2_JAZZY)

@@ -36,6 +36,20 @@ def _next_timer_s(node: Node) -> float:
 
 
 def spin_hot(node: Node, executor: SingleThreadedExecutor) -> None:
+    """Spin ``node`` until its context shuts down (see :func:`_spin_hot`)."""
+    try:
+        _spin_hot(node, executor)
+    except Exception:
+        # SIGINT/SIGTERM shut the context down from a signal handler, which can land inside an
+        # rclpy call of this loop and surface as that call's error: that is the shutdown.
+        deadline = time.monotonic() + 1.0
+        while node.context.ok() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if node.context.ok():
+            raise
+
+
+def _spin_hot(node: Node, executor: SingleThreadedExecutor) -> None:
     """Spin ``node`` with its subscriptions served the moment data arrives.
 
     rclpy's executor rebuilds a wait set of every entity of the node (parameter services,
