@@ -47,6 +47,7 @@ from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
 from sim_stage.stage import LoopStats, Sample, Stage
+from sim_stage.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -77,6 +78,9 @@ class StageNode(Node):
         warm.advance(0.0)
         self._guard = ParameterGuard(self, STAGE_PARAMS, values, stage_config, self._reconfigure)
 
+        self._wrench_wire = WrenchEncoder(self._frame_id)
+        self._joint_wire = JointStateEncoder(self._joint_name)
+        self._clock_wire = ClockEncoder()
         self._wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS)
         self._joint_pub = self.create_publisher(JointState, protocol.JOINT_STATES_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
@@ -140,22 +144,15 @@ class StageNode(Node):
     # -- publishing ---------------------------------------------------------------------------
 
     def _publish(self, sample: Sample) -> None:
-        stamp = to_time(sample.stamp_ns)
+        # Pre-laid-out CDR published raw (sim_stage.wire): rclpy's per-message conversion was
+        # most of a tick's time.
         if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=stamp))
-        joints = JointState()
-        joints.header.stamp = stamp
-        joints.name = [self._joint_name]
-        joints.position = [sample.position_m]
-        joints.velocity = [sample.velocity_m_per_s]
-        joints.effort = [sample.effort_n]
+            self._clock_pub.publish(self._clock_wire.encode(sample.stamp_ns))
         # Joint state before wrench: once the controller can see sample n, all of it is out.
-        self._joint_pub.publish(joints)
+        self._joint_pub.publish(self._joint_wire.encode(
+            sample.stamp_ns, sample.position_m, sample.velocity_m_per_s, sample.effort_n))
         if not sample.dropped:
-            wrench = WrenchStamped()
-            wrench.header.stamp = stamp
-            wrench.header.frame_id = self._frame_id
-            wrench.wrench.force.z = sample.reading_n
+            wrench = self._wrench_wire.encode(sample.stamp_ns, sample.reading_n)
             self._published_mono_ns[sample.index] = time.monotonic_ns()
             if len(self._published_mono_ns) > 4096:
                 self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
