@@ -76,7 +76,7 @@ def release_when_recorder_matched(g: Graph, procs: Processes, recorder: str) -> 
     for _ in range(150):
         publishers = {t: len(g.probe.get_publishers_info_by_topic(t)) for t in topics}
         if min(publishers.values()) > 0 and not unmatched_topics(
-                g.trigger('/bag_recorder/status').message, publishers):
+                yaml.safe_load(g.trigger('/bag_recorder/status').message), publishers):
             break
         g.spin_for(0.2)
     else:

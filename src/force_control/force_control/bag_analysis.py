@@ -118,17 +118,22 @@ def loop_statistics(bag: Bag) -> dict[str, float]:
     return totals
 
 
-def analyse(bag: Bag) -> dict[str, Any]:
-    """Every metric of one bag as a JSON-ready dict."""
-    return {'bag': str(bag.directory), **run_metrics(load_run(bag)), 'loop': loop_statistics(bag)}
+def analyse(bag: Bag, run: RunData | None = None) -> dict[str, Any]:
+    """Every metric of one bag as a JSON-ready dict (``run``: its state, if loaded already)."""
+    return {'bag': str(bag.directory), **run_metrics(run or load_run(bag)), 'loop': loop_statistics(bag)}
+
+
+def controller_of(run: RunData) -> str:
+    """The law running at the end of the run (the state's ``mode``), or 'unknown'."""
+    mode = int(run.column('mode')[-1])
+    return CONTROLLERS[mode] if 0 <= mode < len(CONTROLLERS) else 'unknown'
 
 
 def run_metrics(run: RunData) -> dict[str, Any]:
     """The metrics of one run (from a bag, or laid out the same way by the offline backend)."""
     t = run.column('t_s')
     force, desired = run.column('f_n'), run.column('f_d_n')
-    mode = run.column('mode')
-    controller = CONTROLLERS[int(mode[-1])] if 0 <= int(mode[-1]) < len(CONTROLLERS) else 'unknown'
+    controller = controller_of(run)
     ref = run.reference
     result: dict[str, Any] = {
         'controller': controller,

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from force_control import plots
-from force_control.bag_analysis import STATE_TOPIC, analyse, load_run, run_metrics
+from force_control.bag_analysis import STATE_TOPIC, analyse, controller_of, load_run
 from force_control.bagio import Bag, open_bag, read_topics, reindex
 from force_control.cli_common import UsageError, format_value, run_cli
 
@@ -114,7 +114,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def plot_run(bag: Bag, path: Path) -> None:
     """The paper's Fig. 6 layout for one bag."""
     run = load_run(bag)
-    controller = str(run_metrics(run)['controller']).upper()
+    controller = controller_of(run).upper()
     plots.force_and_error([(controller, run)], path, f'{controller}: {run.reference.type} reference '
                           f'({bag.directory.name})')
 

@@ -204,8 +204,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(msg)
     started = time.monotonic()
     if args.backend == 'offline':
+        cases = experiment.cases()
+        dt_s = experiment.configs(cases[0])[0].dt_s
+
         def progress(done: int, total: int, elapsed: float) -> None:
-            _progress(done, total, elapsed, 1e-3, len(experiment.cases()))
+            _progress(done, total, elapsed, dt_s, len(cases))
 
         cases, runs = run_offline(experiment, progress=progress)
         results = [run_metrics(run) for run in runs]

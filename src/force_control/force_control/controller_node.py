@@ -132,7 +132,7 @@ class OuterForceController(Node):
         # judge staleness against the newer of the two.
         now_ns = clock.now().nanoseconds
         sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
-        self._last_sample_clock_ns = max(now_ns, _stamp_ns(msg)) if sim_time else now_ns
+        self._last_sample_clock_ns = max(now_ns, stamp) if sim_time else now_ns
         if self._last_stamp_ns is not None and stamp == self._last_stamp_ns:
             self.get_logger().warn(f'ignored a repeated wrench stamped {stamp} ns', throttle_duration_sec=5.0)
             return

@@ -104,15 +104,15 @@ def run_ros(experiment: Experiment, out_dir: Path, jobs: int = 1, rerun: bool = 
         with progress.lock:
             slot = free.pop()
         last = [0]
+        dt_s = experiment.configs(case)[0].dt_s
 
         def on_samples(samples: int) -> None:
             if cancel.is_set():
                 raise CancelledError('interrupted')
-            stage_config, _ = experiment.configs(case)
             with progress.lock:
-                progress.simulated_s += (samples - last[0]) * stage_config.dt_s
+                progress.simulated_s += (samples - last[0]) * dt_s
                 last[0] = samples
-                progress.line(f'{case.name}: {samples * stage_config.dt_s:.1f}/{experiment.duration_s:g} s')
+                progress.line(f'{case.name}: {samples * dt_s:.1f}/{experiment.duration_s:g} s')
 
         try:
             # jobs > 1: a private domain per job, so that the graphs cannot hear each other

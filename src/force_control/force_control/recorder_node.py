@@ -229,10 +229,10 @@ class BagRecorder(Node):
               file=sys.stderr, flush=True)
 
 
-def unmatched_topics(status_message: str, publishers: dict[str, int]) -> list[str]:
+def unmatched_topics(status: dict[str, Any], publishers: dict[str, int]) -> list[str]:
     """The topics of ``publishers`` (topic -> publishers seen in the graph) that the recorder
-    whose ``~/status`` answered ``status_message`` has not matched every publisher of yet."""
-    matched = (yaml.safe_load(status_message) or {}).get('matched_publishers', {})
+    whose ``~/status`` answered ``status`` (its parsed YAML) has not matched every publisher of yet."""
+    matched = status.get('matched_publishers', {})
     return [topic for topic, count in sorted(publishers.items()) if matched.get(topic, 0) < count]
 
 

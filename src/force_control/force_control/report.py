@@ -54,7 +54,8 @@ def load_bags(bags_dir: Path, experiment: Experiment) -> tuple[list[Case], list[
                f'{bags_dir / experiment.name}; run: force_experiment run {experiment.name} --backend ros')
         raise ExperimentError(msg)
     bags = [open_bag(case_dir(bags_dir, experiment, c)) for c in cases]
-    return cases, [analyse(b) for b in bags], [load_run(b) for b in bags]
+    runs = [load_run(b) for b in bags]
+    return cases, [analyse(b, run) for b, run in zip(bags, runs, strict=True)], runs
 
 
 def _select(cases: Sequence[Case], where: Mapping[str, Any]) -> list[int]:

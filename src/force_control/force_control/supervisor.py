@@ -266,7 +266,7 @@ class Supervisor:
     def _recorder_matched(self) -> bool:
         status = self.recorder_status()
         publishers = {t: len(self.probe.get_publishers_info_by_topic(t)) for t in status['matched_publishers']}
-        if unmatched_topics(yaml.safe_dump(status), publishers):
+        if unmatched_topics(status, publishers):
             self.spin_for(0.1)
             return False
         return True
