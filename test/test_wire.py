@@ -1,19 +1,35 @@
-"""The stage's fixed-layout encoders write what rclpy's serializer writes.
+"""The hot topics' CDR: our encoders write what rclpy's serializer writes, our decoders read
+what it wrote.
 
 Byte for byte but for the alignment padding, which rclpy leaves uninitialised: compared
-through rclpy's deserializer and by length.
+through rclpy's deserializer and by length. Bytes that are not the message are a WireError
+naming what is wrong, never a crash or a wrong value.
 """
 
 from __future__ import annotations
 
+import math
+import struct
+
+import pytest
 from geometry_msgs.msg import WrenchStamped
 from hypothesis import given
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from sim_stage.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
+from sim_stage.wire import (
+    ClockEncoder,
+    Float64ArrayEncoder,
+    JointStateEncoder,
+    WireError,
+    WrenchEncoder,
+    decode_float64_array,
+    decode_wrench,
+    encode_float64_array,
+)
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
 FLOATS = st.floats(allow_nan=False, width=64)
@@ -57,3 +73,72 @@ def test_one_encoder_serves_many_samples_without_leaking_the_last() -> None:
     first = encoder.encode(1_000_000, 0.25)
     encoder.encode(2_000_000, 0.5)
     assert first == WrenchEncoder('ft_sensor').encode(1_000_000, 0.25)
+
+
+ANY_FLOATS = st.floats(width=64)  # NaN and infinities too: the decoders must pass them on
+
+
+@given(frame=NAMES, stamp_ns=STAMPS, values=st.lists(ANY_FLOATS, min_size=6, max_size=6))
+def test_wrench_decodes_what_rclpy_serialized(frame: str, stamp_ns: int, values: list[float]) -> None:
+    msg = WrenchStamped()
+    _stamped(msg, stamp_ns)
+    msg.header.frame_id = frame
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = values[:3]
+    msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = values[3:]
+    wrench = decode_wrench(serialize_message(msg))
+    assert (wrench.stamp_ns, wrench.frame_id) == (stamp_ns, frame)
+    assert [struct.pack('<d', v) for v in (*wrench.force, *wrench.torque)] == [struct.pack('<d', v) for v in values]
+
+
+@given(labels=st.lists(NAMES, max_size=3), values=st.lists(ANY_FLOATS, max_size=12))
+def test_float64_array_decodes_what_rclpy_serialized(labels: list[str], values: list[float]) -> None:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=7, stride=9) for label in labels]
+    msg.data = values
+    decoded = decode_float64_array(serialize_message(msg))
+    assert decoded.labels == tuple(labels)
+    assert [struct.pack('<d', v) for v in decoded.values] == [struct.pack('<d', v) for v in values]
+
+
+@given(label=NAMES, values=st.lists(FLOATS, min_size=1, max_size=12))
+def test_float64_array_bytes_equal_rclpys(label: str, values: list[float]) -> None:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
+    msg.data = values
+    ours = encode_float64_array(label, values)
+    assert deserialize_message(ours, Float64MultiArray) == msg and len(ours) == len(serialize_message(msg))
+    assert Float64ArrayEncoder(label, len(values)).encode(values) == ours
+
+
+def test_big_endian_cdr_is_read_too() -> None:
+    body = struct.pack('>iI', 3, 5) + struct.pack('>I', 2) + b'f\x00' + b'\x00' * 2 + struct.pack('>6d', *range(6))
+    wrench = decode_wrench(b'\x00\x00\x00\x00' + body)
+    assert (wrench.stamp_ns, wrench.frame_id, wrench.force[2]) == (3_000_000_005, 'f', 2.0)
+
+
+@given(cut=st.integers(min_value=0, max_value=79))
+def test_a_truncated_message_is_a_wire_error(cut: int) -> None:
+    wrench = WrenchEncoder('ft_sensor').encode(1_000_000, 0.25)
+    command = encode_float64_array('sample_ns=1000000', [0.5])
+    with pytest.raises(WireError, match='malformed'):
+        decode_wrench(wrench[:cut % len(wrench)])
+    with pytest.raises(WireError, match='malformed'):
+        decode_float64_array(command[:cut % len(command)])
+
+
+@given(junk=st.binary(max_size=96))
+def test_foreign_bytes_decode_or_are_a_wire_error(junk: bytes) -> None:
+    for data in (junk, b'\x00\x01\x00\x00' + junk):  # nothing but WireError may escape
+        for decode in (decode_wrench, decode_float64_array):
+            try:
+                decode(data)
+            except WireError:
+                pass
+
+
+def test_a_wire_error_says_what_is_wrong() -> None:
+    with pytest.raises(WireError, match=r'WrenchStamped \(3 bytes\).*encapsulation'):
+        decode_wrench(b'\x00\x01\x00')
+    with pytest.raises(WireError, match=r'Float64MultiArray.*sequence of 1000000 items'):
+        decode_float64_array(b'\x00\x01\x00\x00' + struct.pack('<II', 0, 0) + struct.pack('<I', 1_000_000))
+    assert math.isnan(decode_float64_array(encode_float64_array('x', [math.nan])).values[0])

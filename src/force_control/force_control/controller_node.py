@@ -32,7 +32,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import ROSClock
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from force_control.laws import CONTROLLERS, ForceLaw
@@ -44,13 +44,11 @@ from sim_stage.errors import StageError
 from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
+from sim_stage.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 STOP_STALE, STOP_NON_FINITE, STOP_OVER_RANGE, STOP_OVER_FORCE = 1, 2, 3, 4
-
-
-def _stamp_ns(msg: WrenchStamped) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+SAFE_STOP_COMMAND = encode_float64_array('safe_stop', [0.0])
 
 
 class OuterForceController(Node):
@@ -75,13 +73,26 @@ class OuterForceController(Node):
                                      errors=(StageError,))
 
         # The subscription first: a lockstep stage starts once it sees the command publisher.
-        self._wrench_sub = self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, DATA_QOS)
+        # Raw: the wrench is read from its CDR bytes and commands and state are written as CDR
+        # (sim_stage.wire), a fifth of rclpy's conversion time.
+        # Under sim time (lockstep, a replayed bag) every sample must be answered: reliable. In
+        # real time only the newest matters, and a reliable reader that lost samples (its process
+        # stalled, its socket overflowed) would hold every newer one back until the repair.
+        sim_time = bool(self.get_parameter('use_sim_time').value)
+        wrench_qos = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=(
+            ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT))
+        self._wrench_sub = self.create_subscription(
+            WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True)
+        self._state_wire = Float64ArrayEncoder(protocol.STATE_LABEL, len(protocol.STATE_FIELDS))
         self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/tare', self._on_tare)
-        self.create_timer(max(self._timeout_ns / 4e9, 1e-3), self._watch_sensor)
+        self._watch_period_ns = max(self._timeout_ns // 4, 1_000_000)
+        self._last_watch_ns: int | None = None
+        self._graced = False  # the last check was let off (see _watch_sensor)
+        self.create_timer(self._watch_period_ns / 1e9, self._watch_sensor)
         self.create_timer(1.0, self._publish_diagnostics)
 
         self._origin_ns: int | None = None  # reference time origin (a sample stamp)
@@ -110,22 +121,34 @@ class OuterForceController(Node):
 
     # -- the control cycle --------------------------------------------------------------------
 
-    def _take_wrench(self) -> WrenchStamped | None:
+    def _take_wrench(self) -> bytes | None:
         with self._wrench_sub.handle:
-            taken = self._wrench_sub.handle.take_message(WrenchStamped, False)
-        return None if taken is None else taken[0]
+            taken = self._wrench_sub.handle.take_message(WrenchStamped, True)
+        return None if taken is None else bytes(taken[0])
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _decode(self, data: bytes) -> tuple[int, float] | None:
+        """A wrench sample's stamp and axial force, or None (logged) if it is not one."""
+        try:
+            wrench = decode_wrench(data)
+        except WireError as exc:
+            self.get_logger().warn(f'ignored a wrench: {exc}', throttle_duration_sec=5.0)
+            return None
+        return wrench.stamp_ns, wrench.force[2]
+
+    def _on_wrench(self, data: bytes) -> None:
         # Behind (the process was descheduled): every waiting reading is safety-checked, but
         # only the newest is controlled - a command for an old sample would only come later.
+        sample = self._decode(data)
         while (newer := self._take_wrench()) is not None:
-            self._samples += 1
-            self._skipped += 1
-            if not self._stop:
-                self._check_reading(float(msg.wrench.force.z))
-            msg = newer
-        stamp = _stamp_ns(msg)
-        reading = float(msg.wrench.force.z)
+            if sample is not None:
+                self._samples += 1
+                self._skipped += 1
+                if not self._stop:
+                    self._check_reading(sample[1])
+            sample = self._decode(newer)
+        if sample is None:
+            return
+        stamp, reading = sample
         self._samples += 1
         clock = self.get_clock()
         # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples:
@@ -172,17 +195,11 @@ class OuterForceController(Node):
 
     def _publish(self, stamp: int, t: float, desired: float, rate: float, force: float,
                  command: float) -> None:
-        out = Float64MultiArray()
-        out.layout.dim = [MultiArrayDimension(label=protocol.sample_echo(stamp), size=1, stride=1)]
-        out.data = [command]
-        self._command_pub.publish(out)
+        self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [command]))
         law = self._law
-        state = Float64MultiArray()
-        state.layout.dim = [MultiArrayDimension(label=protocol.STATE_LABEL, size=len(protocol.STATE_FIELDS),
-                                                stride=len(protocol.STATE_FIELDS))]
-        state.data = [stamp / 1e9, t, desired, rate, force, force - desired, command, law.gamma_hat,
-                      float(CONTROLLERS.index(law.params.controller)), float(law.flags), float(self._stop)]
-        self._state_pub.publish(state)
+        self._state_pub.publish(self._state_wire.encode((
+            stamp / 1e9, t, desired, rate, force, force - desired, command, law.gamma_hat,
+            float(CONTROLLERS.index(law.params.controller)), float(law.flags), float(self._stop))))
 
     # -- safety -------------------------------------------------------------------------------
 
@@ -196,10 +213,7 @@ class OuterForceController(Node):
         self._publish_zero()
 
     def _publish_zero(self) -> None:
-        out = Float64MultiArray()
-        out.layout.dim = [MultiArrayDimension(label='safe_stop', size=1, stride=1)]
-        out.data = [0.0]
-        self._command_pub.publish(out)
+        self._command_pub.publish(SAFE_STOP_COMMAND)
 
     def _watch_sensor(self) -> None:
         # Samples that arrived while this process was not running are not stale: serve them first.
@@ -208,11 +222,18 @@ class OuterForceController(Node):
             self._on_wrench(waiting)
         now = self.get_clock().now().nanoseconds
         last = self._last_sample_clock_ns
+        # This check itself late by whole periods: this process was not running (descheduled,
+        # stopped). Its own DDS threads were not either, so samples may still be on their way:
+        # judge at the next check, not now - once; a process that never runs on time still stops.
+        late = self._last_watch_ns is not None and now - self._last_watch_ns > 2 * self._watch_period_ns
+        stalled = late and not self._graced
+        self._graced = stalled
+        self._last_watch_ns = now
         if last is None or self._stop:
             if self._stop:
                 self._publish_zero()
             return
-        if now - last > self._timeout_ns:
+        if now - last > self._timeout_ns and not stalled:
             self._latch(STOP_STALE, f'last sample {(now - last) / 1e6:.1f} ms ago')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

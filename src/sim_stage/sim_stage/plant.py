@@ -314,6 +314,8 @@ class Plant:
 
     def stiffness_n_per_m(self) -> float:
         """Environment stiffness now (N/m)."""
+        if not self.params.stiffness_schedule:  # the usual case, twice per step: skip NumPy
+            return self.params.stiffness_n_per_m
         return float(self.params.stiffness_at(self.time_s))
 
     def contact_force_n(self) -> float:

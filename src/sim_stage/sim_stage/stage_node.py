@@ -47,7 +47,7 @@ from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
 from sim_stage.stage import LoopStats, Sample, Stage
-from sim_stage.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
+from sim_stage.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -86,8 +86,8 @@ class StageNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self._clock_pub = (self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS)
                            if self._mode == 'lockstep' else None)
-        self._command_sub = self.create_subscription(
-            Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS)
+        self._command_sub = self.create_subscription(  # raw: decoded by sim_stage.wire
+            Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS, raw=True)
 
         self._stats = LoopStats()
         self._published_mono_ns: dict[int, int] = {}
@@ -160,20 +160,25 @@ class StageNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
+    def _on_command(self, data: bytes) -> None:
         arrival = time.monotonic_ns()
-        if len(msg.data) != 1 or not math.isfinite(msg.data[0]):
+        try:
+            msg = decode_float64_array(data)
+        except WireError as exc:
+            self.get_logger().warn(f'ignored a velocity command: {exc}', throttle_duration_sec=5.0)
+            return
+        if len(msg.values) != 1 or not math.isfinite(msg.values[0]):
             self.get_logger().warn(
-                f'ignored a velocity command with {len(msg.data)} elements {list(msg.data)[:3]}: '
+                f'ignored a velocity command with {len(msg.values)} elements {list(msg.values)[:3]}: '
                 'expected one finite value (m/s)', throttle_duration_sec=5.0)
             return
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        label = msg.labels[0] if msg.labels else ''
         echo = protocol.parse_sample_echo(label)
         if echo is None and label:
             # A labelled command that answers no sample (the controller's safe-stop zero): it
             # sets what the servo holds but is not the answer lockstep waits for.
             with self._lock:
-                self._latest_command = float(msg.data[0])
+                self._latest_command = msg.values[0]
                 if self._mode == 'realtime':
                     self._latest_arrival_ns = arrival
             return
@@ -187,7 +192,7 @@ class StageNode(Node):
             if index is not None and index in self._published_mono_ns:
                 self._stats.latency(arrival - self._published_mono_ns[index])
             if self._mode == 'realtime':
-                self._latest_command = float(msg.data[0])
+                self._latest_command = msg.values[0]
                 self._latest_echo = index
                 self._latest_arrival_ns = arrival
                 return
@@ -196,7 +201,7 @@ class StageNode(Node):
                 self._stats.stale += 1
                 return
             self._awaiting = None
-            self._latest_command = float(msg.data[0])
+            self._latest_command = msg.values[0]
             self._advance(self._latest_command)
             self._emit_lockstep()
 
