@@ -15,7 +15,8 @@ import pytest
 import yaml
 
 from conftest import REPO
-from force_control.bagio import open_bag
+from force_control.bag_analysis import STATE_TOPIC
+from force_control.bagio import TopicBuffer, open_bag, read_topic_buffers
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 # The lockstep graph reproduces the offline simulator bit for bit (test_graph_processes), so the
@@ -31,6 +32,10 @@ def short_sweep(directory: Path, frequencies: list[float], duration_s: float) ->
     path = directory / 'short_sweep.yaml'
     path.write_text(yaml.safe_dump(document))
     return path
+
+
+def payloads(topic: TopicBuffer) -> list[bytes]:
+    return [topic.buffer[a:b].tobytes() for a, b in zip(topic.starts, topic.ends, strict=True)]
 
 
 def force_experiment(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
@@ -81,6 +86,26 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
         assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttca_f{f}']['peak_error_pct']
     spr = [ros_cases[f'spr_f{f}']['peak_error_pct'] for f in ('1', '2', '3')]
     assert spr == sorted(spr)
+
+
+def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(
+    swept: tuple[Path, Path, dict[str, object]], tmp_path: Path,
+) -> None:
+    _, out, _ = swept
+    composed = tmp_path / 'composed'
+    only_3hz = short_sweep(tmp_path, [3.0], 3.0)
+    result = force_experiment('run', str(only_3hz), '--backend', 'ros', '--composed', '--out', str(composed))
+    assert result.returncode == 0, result.stderr
+    assert not leftover_processes(composed)
+    for case in ('spr_f3', 'ttc_f3', 'ttca_f3'):
+        logs = sorted(p.name for p in (composed / 'short_sweep' / '.logs' / case).glob('*.log'))
+        assert logs == ['force_graph.log'], 'one process ran the whole graph'
+        ours, theirs = open_bag(composed / 'short_sweep' / case), open_bag(out / 'short_sweep' / case)
+        for topic in (STATE_TOPIC, '/force_torque_sensor_broadcaster/wrench', '/joint_states',
+                      '/velocity_controller/commands'):
+            mine, reference = (payloads(read_topic_buffers(bag, [topic])[topic]) for bag in (ours, theirs))
+            assert len(mine) == len(reference) >= 3000, (case, topic)
+            assert mine == reference, (case, topic)
 
 
 def test_the_report_is_built_from_the_bags_alone(swept: tuple[Path, Path, dict[str, object]], tmp_path: Path) -> None:

@@ -29,6 +29,7 @@ setup(
             'force_param = force_control.cli_param:main',
             'bag_recorder = force_control.recorder_node:main',
             'force_bag = force_control.cli_bag:main',
+            'force_graph = force_control.composed:main',
         ],
     },
 )

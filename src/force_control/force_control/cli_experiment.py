@@ -217,7 +217,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from force_control.supervisor import stop_on_sigterm
 
         with stop_on_sigterm():
-            ran = run_ros(experiment, args.out, jobs=args.jobs, rerun=args.rerun,
+            ran = run_ros(experiment, args.out, jobs=args.jobs, rerun=args.rerun, composed=args.composed,
                           report=lambda line: print(line, file=sys.stderr))
         cases, results, _ = load_bags(args.out, experiment)
         simulated = len(ran) * experiment.duration_s
@@ -317,6 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--duration', type=float, default=None, help='simulated seconds per case '
                      '(default: the experiment\'s)')
     run.add_argument('--rerun', action='store_true', help='ros: run finished cases again too')
+    run.add_argument('--composed', action='store_true', help='ros: the three nodes as one process (force_graph, '
+                     'one executor; several times faster), instead of one process per node')
     run.add_argument('--json', action='store_true', help='print the results as one JSON object')
     run.set_defaults(run=_cmd_run)
     report = sub.add_parser(

@@ -5,7 +5,8 @@ force_control.supervisor) for exactly ``duration_s`` of simulated time (the stag
 ``hold_at_s``), into the bag ``OUT/<experiment>/<case>/``; the metrics then come from that bag
 alone. A finished case leaves ``case.yaml`` beside its bag, written last: a rerun skips the
 cases that have one and redoes any other (an interrupted case's bag is complete, but short).
-With ``jobs`` > 1 cases run side by side, each graph on a ROS domain of its own.
+With ``jobs`` > 1 cases run side by side, each graph on a ROS domain of its own; ``composed``
+runs each graph as one process (force_control.composed).
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ class Progress:
 
 
 def run_case(experiment: Experiment, case: Case, out_dir: Path, domain_id: int,
-             on_samples: Callable[[int], None] | None = None) -> dict[str, Any]:
+             on_samples: Callable[[int], None] | None = None, composed: bool = False) -> dict[str, Any]:
     """Run one case through the graph and analyse its bag; returns the bag's metrics."""
     stage_config, _ = experiment.configs(case)
     steps = experiment.steps(stage_config.dt_s)
@@ -68,7 +69,7 @@ def run_case(experiment: Experiment, case: Case, out_dir: Path, domain_id: int,
     }
     logs = out_dir / experiment.name / '.logs' / case.name
     with Supervisor('lockstep', logs, params_files=experiment.params_files, overlay=overlay,
-                    domain_id=domain_id, config_dir=experiment.config_dir) as graph:
+                    domain_id=domain_id, config_dir=experiment.config_dir, composed=composed) as graph:
         graph.start()
         # Generous: even a loaded machine runs the lockstep graph at a good fraction of real time.
         graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=120.0 + 20.0 * experiment.duration_s,
@@ -87,7 +88,7 @@ def run_case(experiment: Experiment, case: Case, out_dir: Path, domain_id: int,
 
 
 def run_ros(experiment: Experiment, out_dir: Path, jobs: int = 1, rerun: bool = False,
-            report: Callable[[str], None] | None = None) -> list[Case]:
+            report: Callable[[str], None] | None = None, composed: bool = False) -> list[Case]:
     """Every unfinished case of ``experiment`` through the graph; returns the cases run."""
     cases = [c for c in experiment.cases() if rerun or not finished(out_dir, experiment, c)]
     skipped = len(experiment.cases()) - len(cases)
@@ -116,7 +117,8 @@ def run_ros(experiment: Experiment, out_dir: Path, jobs: int = 1, rerun: bool = 
 
         try:
             # jobs > 1: a private domain per job, so that the graphs cannot hear each other
-            run_case(experiment, case, out_dir, base if jobs == 1 else (base + 1 + slot) % 233, on_samples)
+            run_case(experiment, case, out_dir, base if jobs == 1 else (base + 1 + slot) % 233, on_samples,
+                     composed)
         finally:
             with progress.lock:
                 free.append(slot)

@@ -71,6 +71,15 @@ def default_config_dir() -> Path:
     return Path(get_package_share_directory('force_control')) / 'config'
 
 
+def installed_package_config(config_dir: Path) -> Callable[[str], Path] | None:
+    """For an installed ``config_dir`` (share/force_control/config), where each package's
+    params files are (share/<package>/config); None for the source tree's config/."""
+    if len(config_dir.parts) < 3 or config_dir.parts[-3] != 'share':
+        return None
+    share = config_dir.parents[1]
+    return lambda package: share / package / 'config'
+
+
 def load_graph(path: Path | None = None) -> tuple[NodeSpec, ...]:
     """The nodes of ``graph.yaml`` (default: the package's), in start order."""
     path = path or default_config_dir() / 'graph.yaml'

@@ -8,12 +8,20 @@ SIGTERM, then SIGKILL - also when the caller is interrupted.
 
 Complete bags: each node is started only once the recorder has matched the publishers of the
 nodes before it. In lockstep the stage starts paused and is released (``paused`` = false)
-once the recorder has matched every publisher, so a bag holds the run from sample 0.
+once the recorder has matched every publisher, so a bag holds the run from sample 0. A
+lockstep graph runs as fast as the CPU lets it and never waits for the recorder, which on a
+busy machine falls behind until its queues overflow; so while :meth:`wait_for_messages` runs,
+the stage is held (``hold_at_s``) at most RECORDER_WINDOW samples ahead of what the recorder
+has written, and nothing is lost however slow the recorder is.
+
+``composed=True`` starts the same nodes as one process instead (``force_graph``,
+force_control.composed: one executor, intra-process messages), watched and stopped the same way.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import os
 import shutil
 import signal
@@ -32,7 +40,7 @@ import yaml
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
@@ -46,6 +54,12 @@ SUPERVISOR_NODE_NAME = 'force_supervisor'
 # milliseconds: wait this long before the first sample is published (s).
 MATCH_SETTLE_S = 0.5
 RECORDER_NICENESS = 10
+COMPOSED_NAME = 'force_graph'  # the executable (and log name) of the composed graph
+# Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
+# well inside the recorder's queues (READER_DEPTH, DATA_HISTORY_DEPTH: 1000).
+RECORDER_WINDOW = 500
+PACED_TOPICS = ('/force_torque_sensor_broadcaster/wrench', '/joint_states', '/velocity_controller/commands',
+                '/outer_force_controller/state', '/clock')
 
 
 class SupervisorError(ForceControlError):
@@ -99,6 +113,7 @@ class Supervisor:
         self, mode: str, log_dir: Path, *, params_files: Sequence[Path] = (),
         overlay: Mapping[str, Mapping[str, Any]] | None = None, domain_id: int | None = None,
         config_dir: Path | None = None, record: bool = True, bin_dir: Path | None = None,
+        composed: bool = False,
     ) -> None:
         self.mode = mode
         self.log_dir = Path(log_dir)
@@ -110,6 +125,17 @@ class Supervisor:
             files.append(write_overlay(self.log_dir / 'overlay.yaml', sections))
         specs = launch_nodes(mode, config_dir or default_config_dir(), files)
         self.specs = [s for s in specs if record or s.name != RECORDER]
+        self.composed = composed
+        # One process serves the recorder in the same loop as the stage: it cannot fall behind.
+        self._paced = mode == 'lockstep' and record and not composed
+        self._final_hold_s = float(sections.get(STAGE, {}).get('hold_at_s', 0.0)) or math.inf
+        self._dt_s = 0.0
+        self._hold_s = 0.0
+        self._composition = LaunchNode(  # the one process that runs every node when composed
+            name=COMPOSED_NAME, package='force_control', executable=COMPOSED_NAME, params_files=tuple(files))
+        self._composition_args = ['--mode', mode, *(a for f in files for a in ('--params-file', str(f))),
+                                  *(['--config-dir', str(config_dir)] if config_dir else []),
+                                  *([] if record else ['--no-record'])]
         self.domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0')) if domain_id is None else domain_id
         self.env = {**os.environ, 'ROS_DOMAIN_ID': str(self.domain_id)}
         self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -118,7 +144,7 @@ class Supervisor:
         self._context: Context | None = None
         self._executor: SingleThreadedExecutor | None = None
         self._probe: Node | None = None
-        self._status_client: Any = None
+        self._triggers: dict[str, Any] = {}  # service -> client
 
     # -- life cycle ---------------------------------------------------------------------------
 
@@ -135,9 +161,9 @@ class Supervisor:
         recording = any(s.name == RECORDER for s in self.specs)
         # Real time: one after the other, each once the recorder hears the ones before it. In
         # lockstep the paused stage publishes nothing, so all start at once (seconds faster).
-        batches = [self.specs] if self.mode == 'lockstep' else [[spec] for spec in self.specs]
+        batches = [self.specs] if self.mode == 'lockstep' or self.composed else [[spec] for spec in self.specs]
         for batch in batches:
-            for spec in batch:
+            for spec in [self._composition] if self.composed else batch:
                 self._launch(spec)
                 if progress:
                     progress(f'started {spec.name} (pid {self.started[-1].process.pid})')
@@ -148,7 +174,11 @@ class Supervisor:
         if recording:
             self.spin_for(MATCH_SETTLE_S)
         if self.mode == 'lockstep':
-            self.set_parameters(STAGE, {'paused': False}, timeout_s)
+            release: dict[str, Any] = {'paused': False}
+            if self._paced:
+                self._dt_s = 1.0 / float(self.get_parameters(STAGE, ['rate_hz'], timeout_s)[0])
+                self._hold_s = release['hold_at_s'] = min(self._final_hold_s, RECORDER_WINDOW * self._dt_s)
+            self.set_parameters(STAGE, release, timeout_s)
             if progress:
                 progress('graph ready: stage released')
 
@@ -181,12 +211,14 @@ class Supervisor:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f'{spec.name}.log'
         with open(log_path, 'wb') as log:
-            process = subprocess.Popen([str(executable_path(spec, self._bin_dir)), *spec.ros_arguments()],
+            args = self._composition_args if spec is self._composition else spec.ros_arguments()
+            process = subprocess.Popen([str(executable_path(spec, self._bin_dir)), *args],
                                        stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                        start_new_session=True, env=self.env)
-        if spec.name == RECORDER:
-            # Recording is best effort next to the control loop: on a busy machine the loop wins
-            # the CPU, and the recorder catches up from its queues (deep enough for seconds).
+        if spec.name == RECORDER and self.mode == 'realtime':
+            # Real time: on a busy machine the loop wins the CPU, and the recorder catches up from
+            # its queues (deep enough for a second). Not in lockstep: there the loop is CPU-bound
+            # and never waits, so a niced recorder would starve and its queues overflow.
             os.setpriority(os.PRIO_PROCESS, process.pid, RECORDER_NICENESS)
         self.started.append(Started(spec, process, log_path))
 
@@ -211,7 +243,7 @@ class Supervisor:
         self._executor.shutdown()
         rclpy.try_shutdown(context=self._context)
         self._context = self._executor = self._probe = None
-        self._status_client = None
+        self._triggers = {}
 
     @property
     def probe(self) -> Node:
@@ -254,13 +286,18 @@ class Supervisor:
         self.wait_until(future.done, timeout_s, what)
         return future.result()
 
+    def trigger(self, service: str, timeout_s: float = 10.0) -> tuple[bool, str]:
+        """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...)."""
+        client = self._triggers.get(service)
+        if client is None:
+            client = self._triggers[service] = self.probe.create_client(Trigger, service)
+        self.wait_until(client.service_is_ready, timeout_s, service)
+        response = self._call(client.call_async(Trigger.Request()), timeout_s, f'{service} to answer')
+        return bool(response.success), str(response.message)
+
     def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
         """The recorder's ``~/status``: bag path, messages per topic, matched publishers."""
-        if self._status_client is None:
-            self._status_client = self.probe.create_client(Trigger, f'/{RECORDER}/status')
-        self.wait_until(self._status_client.service_is_ready, timeout_s, f'/{RECORDER}/status')
-        response = self._call(self._status_client.call_async(Trigger.Request()), timeout_s, 'the recorder status')
-        status: dict[str, Any] = yaml.safe_load(response.message)
+        status: dict[str, Any] = yaml.safe_load(self.trigger(f'/{RECORDER}/status', timeout_s)[1])
         return status
 
     def _recorder_matched(self) -> bool:
@@ -276,7 +313,11 @@ class Supervisor:
         """Wait until the recorder has written ``count`` messages of ``topic``."""
         deadline = time.monotonic() + timeout_s
         while True:
-            written = int(self.recorder_status()['messages'].get(topic, 0))
+            status = self.recorder_status()
+            written = int(status['messages'].get(topic, 0))
+            if self._paced:
+                self._pace(status)
+                poll_s = min(poll_s, 0.25 * RECORDER_WINDOW * self._dt_s)
             if progress:
                 progress(written)
             if written >= count:
@@ -287,6 +328,21 @@ class Supervisor:
                 raise SupervisorError(msg)
             self.check_alive()
             self.spin_for(poll_s)
+
+    def _pace(self, status: dict[str, Any]) -> None:
+        """Move the stage's hold to RECORDER_WINDOW samples past what the recorder has written."""
+        matched = status['matched_publishers']
+        written = min(int(status['messages'].get(t, 0)) for t in PACED_TOPICS if t in matched)
+        hold = min(self._final_hold_s, (written + RECORDER_WINDOW) * self._dt_s)
+        if hold >= self._hold_s + 0.25 * RECORDER_WINDOW * self._dt_s or (hold == self._final_hold_s > self._hold_s):
+            self.set_parameters(STAGE, {'hold_at_s': hold})
+            self._hold_s = hold
+
+    def get_parameters(self, node: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
+        client = AsyncParameterClient(self.probe, node)
+        self.wait_until(client.services_are_ready, timeout_s, f'{node} parameter services')
+        result = self._call(client.get_parameters(list(names)), timeout_s, f'{node} parameters {", ".join(names)}')
+        return [parameter_value_to_python(v) for v in result.values]
 
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float = 10.0) -> None:
         client = AsyncParameterClient(self.probe, node)

@@ -13,85 +13,138 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
+from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 from sim_stage.errors import StageError
 
-# Between two turns of the executor (timers, services, parameters) the hot loop waits at most
-# this long (s): parameter sets and service calls are answered within it.
-HOUSEKEEPING_S = 0.005
+# The hot loop looks for parameter and service requests (and client responses) this often (s),
+# and for due timers at least this often: each look costs a call per entity.
+SERVICE_POLL_S = 0.005
+TIMER_POLL_S = 0.001
+# ... and turns rclpy's executor for what it does not serve itself (guard conditions, futures'
+# done callbacks, waitables) at least this often (s).
+HOUSEKEEPING_S = 0.05
 # FORCE_CONTROL_SPIN=executor spins with rclpy's executor instead (the benchmarks' baseline).
 SPIN_ENV = 'FORCE_CONTROL_SPIN'
 
 
-def _next_timer_s(node: Node) -> float:
-    waits = [t.time_until_next_call() for t in node.timers if not t.is_canceled()]
-    due = [w for w in waits if w is not None]
-    return max(0.0, min(due) / 1e9) if due else math.inf
+class HotLoop:
+    """Spin ``nodes`` (one context) with their messages served the moment they arrive.
 
-
-def spin_hot(node: Node, executor: SingleThreadedExecutor) -> None:
-    """Spin ``node`` until its context shuts down (see :func:`_spin_hot`)."""
-    try:
-        _spin_hot(node, executor)
-    except Exception:
-        # SIGINT/SIGTERM shut the context down from a signal handler, which can land inside an
-        # rclpy call of this loop and surface as that call's error: that is the shutdown.
-        deadline = time.monotonic() + 1.0
-        while node.context.ok() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if node.context.ok():
-            raise
-
-
-def _spin_hot(node: Node, executor: SingleThreadedExecutor) -> None:
-    """Spin ``node`` with its subscriptions served the moment data arrives.
-
-    rclpy's executor rebuilds a wait set of every entity of the node (parameter services,
-    timers, ...) for each callback: about 0.15 ms of Python per message here. This loop waits
-    on the node's subscriptions alone (its data, and /clock under use_sim_time), takes every
-    waiting message and calls the callbacks directly, and turns the executor only when a timer
-    is due, or every HOUSEKEEPING_S for services and parameters.
+    rclpy's executor rebuilds a wait set of every entity of every node (a dozen parameter
+    services each, timers, ...) and wraps each callback in a task: about 0.15 ms of Python
+    per message here. This loop keeps the entities' handles open, waits on the nodes'
+    subscriptions alone, takes every waiting message and calls the subscription callbacks
+    directly; it calls due timers directly (looking every TIMER_POLL_S at most), looks for
+    service requests and client responses every SERVICE_POLL_S and turns the executor only
+    when there is one, or every HOUSEKEEPING_S. ``stop()`` true ends the loop, as does the
+    context shutting down.
     """
-    context = node.context
-    assert context.handle is not None
-    subscriptions: list[Subscription] = []
-    wait_set = None
-    housekeeping = time.monotonic() + HOUSEKEEPING_S
-    while context.ok():
-        if wait_set is None:  # at start, and after each executor turn (/clock may have come)
-            subscriptions = list(node.subscriptions)
-            wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle) if subscriptions else None
-        timeout_s = min(_next_timer_s(node), housekeeping - time.monotonic())
-        if timeout_s > 0 and wait_set is not None:
-            with ExitStack() as handles:
+
+    def __init__(self, nodes: Sequence[Node], executor: Executor, stop: Callable[[], bool] | None = None) -> None:
+        self._nodes = list(nodes)
+        self._executor = executor
+        self._stop = stop or (lambda: False)
+        self._context = self._nodes[0].context
+
+    def run(self) -> None:
+        try:
+            self._run()
+        except Exception:
+            # SIGINT/SIGTERM shut the context down from a signal handler, which can land inside
+            # an rclpy call of this loop and surface as that call's error: that is the shutdown.
+            deadline = time.monotonic() + 1.0
+            while self._context.ok() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if self._context.ok():
+                raise
+
+    def _entities(self) -> tuple[list[Subscription], list[Any], list[Any], list[Timer]]:
+        return ([s for n in self._nodes for s in n.subscriptions], [s for n in self._nodes for s in n.services],
+                [c for n in self._nodes for c in n.clients], [t for n in self._nodes for t in n.timers])
+
+    def _run(self) -> None:
+        context = self._context
+        assert context.handle is not None
+        while context.ok() and not self._stop():
+            entities = self._entities()
+            with ExitStack() as handles:  # open for as long as this set of entities lasts
                 handles.enter_context(context.handle)
-                for subscription in subscriptions:
-                    handles.enter_context(subscription.handle)
-                wait_set.clear_entities()
-                for subscription in subscriptions:
-                    wait_set.add_subscription(subscription.handle)
-                wait_set.wait(round(timeout_s * 1e9))
-            for subscription in subscriptions:
-                while True:
-                    with subscription.handle:
-                        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-                    if taken is None:
-                        break
-                    subscription.callback(taken[0])
-        elif timeout_s > 0:
-            time.sleep(timeout_s)  # no subscription: only timers and services
+                for entity in (*entities[0], *entities[1], *entities[2]):
+                    handles.enter_context(entity.handle)
+                self._serve(entities)
+
+    def _serve(self, entities: tuple[list[Subscription], list[Any], list[Any], list[Timer]]) -> None:
+        """Serve one set of entities until it changes, the stop or the shutdown."""
+        subscriptions, services, clients, timers = entities
+        counts = [len(e) for e in entities]
+        context = self._context
+        assert context.handle is not None
+        data = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+        requests = _rclpy.WaitSet(0, 0, 0, len(clients), len(services), 0, context.handle)
+        # The ready subscriptions, by the pointer the wait set reports them by.
+        takers = {s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback,
+                                     s._callback_type is Subscription.CallbackType.WithMessageInfo)
+                  for s in subscriptions}
+        handles = [s.handle for s in subscriptions]
         now = time.monotonic()
-        if now >= housekeeping or _next_timer_s(node) <= 0:
-            executor.spin_once(timeout_sec=0.0)
-            housekeeping = now + HOUSEKEEPING_S
-            if list(node.subscriptions) != subscriptions:
-                wait_set = None
+        poll = now + SERVICE_POLL_S
+        housekeeping = now + HOUSEKEEPING_S
+        timer_check = now
+        while context.ok() and not self._stop():
+            now = time.monotonic()
+            if now >= timer_check:
+                timer_check = now + min(TIMER_POLL_S, _serve_timers(timers))
+            data.clear_entities()
+            for handle in handles:
+                data.add_subscription(handle)
+            data.wait(round(max(0.0, min(timer_check, poll) - now) * 1e9))
+            for pointer in data.get_ready_entities('subscription'):
+                taker, msg_type, raw, callback, with_info = takers[pointer]
+                while (taken := taker.take_message(msg_type, raw)) is not None:
+                    if with_info:
+                        callback(*taken)
+                    else:
+                        callback(taken[0])
+            now = time.monotonic()
+            if now < poll:
+                continue
+            poll = now + SERVICE_POLL_S
+            requests.clear_entities()
+            for client in clients:
+                requests.add_client(client.handle)
+            for service in services:
+                requests.add_service(service.handle)
+            requests.wait(0)
+            if requests.get_ready_entities('service') or requests.get_ready_entities('client') or now >= housekeeping:
+                self._executor.spin_once(timeout_sec=0.0)
+                housekeeping = time.monotonic() + HOUSEKEEPING_S
+                if [len(e) for e in self._entities()] != counts:
+                    return  # a subscription, service, client or timer came or went
+
+
+def _serve_timers(timers: Sequence[Timer]) -> float:
+    """Call every due timer; the time until the next one is due (s, in its clock)."""
+    next_s = math.inf
+    for timer in timers:
+        if timer.is_canceled():
+            continue
+        wait = timer.time_until_next_call()
+        if wait is not None and wait <= 0:
+            with timer.handle:
+                timer.handle.call_timer()
+            timer.callback()
+            wait = timer.time_until_next_call()
+        if wait is not None:
+            next_s = min(next_s, wait / 1e9)
+    return next_s
 
 
 def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None,
@@ -109,7 +162,7 @@ def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None 
         if os.environ.get(SPIN_ENV, 'hot') == 'executor':
             executor.spin()  # the plain rclpy way: the benchmarks' baseline
         else:
-            spin_hot(node, executor)
+            HotLoop([node], executor).run()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except errors as exc:
