@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bag_decode.py --minutes 1
 	$(BIN)/python bench/lockstep_throughput.py
 	$(BIN)/python bench/realtime_loop.py --duration 60
+	$(BIN)/python bench/recorder_throughput.py
 
 clean:
 	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log

@@ -3,8 +3,11 @@
 Runs sim_stage (lockstep), outer_force_controller and bag_recorder through the supervisor
 for --simulated seconds of TTCA on the sine test and reports simulated seconds per wall
 second of the stepping alone (from the release of the paused stage to the last state in the
-bag), for the nodes' lean wait loop and, in the same run, for rclpy's executor
-(FORCE_CONTROL_SPIN=executor). Repeats give percentiles.
+bag), in three configurations measured in the same run: ``processes`` (one process per node,
+each spun by sim_stage.ros_main.HotLoop), ``composed`` (the three nodes in one process and one
+HotLoop: the supervisor's composed option) and the baseline ``executor`` (one process per node
+spun by rclpy's executor, FORCE_CONTROL_SPIN=executor). Repeats are interleaved, so that every
+configuration sees the same machine; they give the median, min and max.
 
     .venv/bin/python bench/lockstep_throughput.py [--simulated 10] [--repeats 3] [--no-baseline] [--json]
 """
@@ -27,13 +30,18 @@ from force_control.supervisor import Supervisor
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
 
-def once(simulated_s: float, spin: str, workdir: Path) -> float:
+CONFIGURATIONS = {'processes': ('hot', False), 'composed': ('hot', True), 'executor': ('executor', False)}
+
+
+def once(simulated_s: float, configuration: str, workdir: Path) -> float:
     """Simulated seconds per wall second of one lockstep run."""
+    spin, composed = CONFIGURATIONS[configuration]
     os.environ['FORCE_CONTROL_SPIN'] = spin
-    name = f'{spin}_{time.time_ns()}'
+    name = f'{configuration}_{time.time_ns()}'
     steps = round(simulated_s * 1000)
     try:
         with Supervisor('lockstep', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
+                        composed=composed,
                         overlay={'sim_stage': {'hold_at_s': simulated_s},
                                  'bag_recorder': {'output_dir': str(workdir), 'bag_name': name}}) as graph:
             graph.start()
@@ -53,22 +61,23 @@ def main() -> int:
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
-    spins = ['hot'] if args.no_baseline else ['hot', 'executor']
-    rates: dict[str, list[float]] = {spin: [] for spin in spins}
+    configurations = [c for c in CONFIGURATIONS if not (args.no_baseline and c == 'executor')]
+    rates: dict[str, list[float]] = {c: [] for c in configurations}
     with tempfile.TemporaryDirectory() as workdir:
         for _ in range(args.repeats):
-            for spin in spins:  # interleaved, so that both see the same machine
-                rates[spin].append(once(args.simulated, spin, Path(workdir)))
-    out: dict[str, Any] = {'simulated_s': args.simulated, 'repeats': args.repeats, 'x_real_time': {
-        spin: {'p50': statistics.median(r), 'min': min(r), 'max': max(r)} for spin, r in rates.items()}}
-    if len(spins) == 2:
-        out['speed_up_p50'] = out['x_real_time']['hot']['p50'] / out['x_real_time']['executor']['p50']
+            for configuration in configurations:  # interleaved: all see the same machine
+                rates[configuration].append(once(args.simulated, configuration, Path(workdir)))
+    x = {c: {'p50': statistics.median(r), 'min': min(r), 'max': max(r)} for c, r in rates.items()}
+    out: dict[str, Any] = {'simulated_s': args.simulated, 'repeats': args.repeats, 'x_real_time': x}
+    if 'executor' in x:
+        out['speed_up_p50_vs_executor'] = {c: x[c]['p50'] / x['executor']['p50'] for c in x if c != 'executor'}
     print(json.dumps(out))
     if not args.json:
-        for spin, figures in out['x_real_time'].items():
-            print(f'{spin:<10} {figures["p50"]:.2f}x real time (min {figures["min"]:.2f}, max {figures["max"]:.2f})')
-        if 'speed_up_p50' in out:
-            print(f'speed-up  {out["speed_up_p50"]:.2f}x')
+        for configuration, figures in x.items():
+            print(f'{configuration:<10} {figures["p50"]:.2f}x real time '
+                  f'(min {figures["min"]:.2f}, max {figures["max"]:.2f})')
+        for configuration, ratio in out.get('speed_up_p50_vs_executor', {}).items():
+            print(f'{configuration:<10} {ratio:.2f}x the executor baseline')
     return 0
 
 

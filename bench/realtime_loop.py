@@ -5,7 +5,9 @@ supervisor, lets the loop run for --duration seconds, and reports from the stage
 per-second /diagnostics: force-sample-to-command latency (measured in sim_stage, from the
 publish of sample n to the arrival of command n), tick jitter, commands late for their
 tick and missing; from /proc, the CPU of each node (percent of one core); and from the bag,
-samples the recorder lost. The baseline runs the same nodes spun by rclpy's executor
+samples the recorder lost, the samples the controller skipped behind newer ones, whether it
+latched a safe stop, and the largest force error |f - f_d| (under --load: the loop degrades
+visibly, and stays stable). The baseline runs the same nodes spun by rclpy's executor
 (FORCE_CONTROL_SPIN=executor) in the same run. --load N adds N busy-looping processes.
 
 Percentiles: the stage computes them per second; p50 is the median of those, p99 and max the
@@ -31,6 +33,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control import cdr
+from force_control.bag_analysis import load_run, loop_statistics
 from force_control.bagio import open_bag, read_topic_buffers
 from force_control.supervisor import Supervisor
 
@@ -75,8 +78,11 @@ def run(duration_s: float, load: int, spin: str, workdir: Path) -> dict[str, Any
             hog.kill()
             hog.wait()
     del os.environ['FORCE_CONTROL_SPIN']
-    stamps = cdr.wrench_stamped(read_topic_buffers(open_bag(workdir / name), [WRENCH])[WRENCH])['stamp_ns']
+    bag = open_bag(workdir / name)
+    stamps = cdr.wrench_stamped(read_topic_buffers(bag, [WRENCH])[WRENCH])['stamp_ns']
     gaps = np.diff(stamps) // 1_000_000 - 1
+    loop = loop_statistics(bag)
+    run = load_run(bag)
     ticks = sum(r['ticks'] for r in reports)
     return {
         'spin': spin, 'seconds': len(reports), 'ticks': int(ticks),
@@ -87,6 +93,9 @@ def run(duration_s: float, load: int, spin: str, workdir: Path) -> dict[str, Any
         'late_pct': 100.0 * sum(r['late_commands'] for r in reports) / ticks,
         'missing_pct': 100.0 * sum(r['missing_commands'] for r in reports) / ticks,
         'recorder_lost': int(gaps[gaps > 0].sum()),
+        'controller_skipped': int(loop.get('controller_skipped_samples', 0)),
+        'safe_stop': int(loop.get('controller_safe_stop', 0)),
+        'peak_force_error_n': float(np.abs(run.column('df_n')).max()),
         'cpu_pct': {k: round(v, 1) for k, v in cpu.items()},
     }
 
@@ -111,7 +120,7 @@ def main() -> int:
     print(json.dumps(out))
     if not args.json:
         keys = ['latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'jitter_p99_ms', 'late_pct', 'missing_pct',
-                'recorder_lost']
+                'recorder_lost', 'controller_skipped', 'safe_stop', 'peak_force_error_n']
         print(f'{"":<16}' + ''.join(f'{r["spin"]:>14}' for r in results))
         for key in keys:
             print(f'{key:<16}' + ''.join(f'{r[key]:>14.3f}' for r in results))

@@ -94,7 +94,8 @@ def _convergence_time(t: FloatArray, gamma_hat: FloatArray, tolerance: float = 0
 
 
 def loop_statistics(bag: Bag) -> dict[str, float]:
-    """The stage's per-second loop reports summed (counts) or worst-cased (latencies)."""
+    """The stage's per-second loop reports summed (counts) or worst-cased (latencies), and the
+    controller's own: samples it skipped behind newer ones, and the worst safe-stop code."""
     if '/diagnostics' not in bag.topics:
         return {}
     from rosbags.typesys import Stores, get_typestore  # only the ~1 Hz diagnostics need it
@@ -104,6 +105,11 @@ def loop_statistics(bag: Bag) -> dict[str, float]:
     for payload in read_topics(bag, ['/diagnostics'])['/diagnostics'].payloads:
         array: Any = store.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
         for status in array.status:
+            if status.name == 'outer_force_controller':
+                for kv in status.values:
+                    if kv.key in ('skipped_samples', 'safe_stop'):  # a running count, a code
+                        key = f'controller_{kv.key}'
+                        totals[key] = max(totals.get(key, 0.0), float(kv.value))
             if status.name != 'sim_stage: loop':
                 continue
             for kv in status.values:

@@ -18,6 +18,7 @@ run from its first sample. Ctrl-C or SIGTERM finishes the bag completely; after 
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -44,6 +45,7 @@ from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from sim_stage import protocol
 from sim_stage.errors import StageError
 from sim_stage.paramspec import Values
+from sim_stage.ros_main import SPIN_ENV
 from sim_stage.ros_params import declare, plain
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
@@ -262,8 +264,11 @@ def main(args: Sequence[str] | None = None) -> None:
         node = BagRecorder()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        baseline = os.environ.get(SPIN_ENV) == 'executor'  # one callback per message: the benchmarks'
         while not stop.is_set() and rclpy.ok():
-            if not node.take_all():
+            if baseline:
+                executor.spin_once(timeout_sec=0.1)
+            elif not node.take_all():
                 # Idle: wait a batch period instead of waking on every message - thousands of
                 # wake-ups a second would take the CPU the control loop needs.
                 stop.wait(BATCH_PERIOD_S)

@@ -1,0 +1,86 @@
+"""Real time degrades visibly, not silently: a stalled controller shows on /diagnostics and in
+the bag, the stage brings the servo to rest, nothing runs away, and the loop comes back.
+
+The stall is made, not hoped for: the controller's process is stopped (SIGSTOP) for 0.3 s,
+six times the stage's command_timeout_ms and three times the controller's sensor_timeout_ms,
+in a real-time graph of three processes recording everything. No wall-clock figure is
+asserted: a slower machine only lengthens the stall. (bench/realtime_loop.py --load N shows
+the same under CPU hogs, with numbers.)
+
+Two outcomes are both the design: the controller takes the newest sample of its backlog and
+goes on, or - when the stage itself was held up too (Fast DDS's shared-memory transport can
+block a writer while a stopped reader holds its port's lock) - it finds the force stale and
+latches the safe stop, zero velocity, until ~/reset.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+
+from conftest import CONFIG
+from force_control import cdr
+from force_control.bag_analysis import analyse, load_run
+from force_control.bagio import open_bag, read_topic_buffers
+from force_control.graph_spec import CONTROLLER, RECORDER
+from force_control.supervisor import Supervisor
+
+STALL_S = 0.3
+STALE = 1
+
+
+def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_recovers(tmp_path: Path) -> None:
+    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'],
+                    overlay={RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'stall'},
+                             # not 20 ms: this shared machine stalls a process that long now and then
+                             CONTROLLER: {'sensor_timeout_ms': 100.0}}) as graph:
+        graph.start()
+        graph.spin_for(2.0)
+        controller = next(s.process for s in graph.started if s.spec.name == CONTROLLER)
+        os.kill(controller.pid, signal.SIGSTOP)
+        try:
+            time.sleep(STALL_S)
+        finally:
+            os.kill(controller.pid, signal.SIGCONT)
+        graph.spin_for(1.0)
+        reset, why = graph.trigger(f'/{CONTROLLER}/reset')
+        assert reset, why
+        reset_at_ns = time.time_ns()
+        graph.spin_for(2.5)
+        codes = graph.stop()
+    assert codes == [0, 0, 0]
+    bag = open_bag(tmp_path / 'stall')
+    loop = analyse(bag)['loop']
+    # Visible: the stage counted the ticks whose command did not come, and the servo's timeout;
+    # the controller, the samples it skipped behind newer ones (each still safety-checked).
+    assert loop['late_commands'] >= 0.05 / 0.001 and loop['missing_commands'] >= 1
+    assert loop['controller_skipped_samples'] >= 1
+
+    # The stall, in the stage's time: the longest run of samples that no state answered; the
+    # servo came to rest within it (command_timeout_ms), not where the last command left it.
+    run = load_run(bag)
+    answered = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
+    gap = int(np.argmax(np.diff(answered)))
+    assert (answered[gap + 1] - answered[gap]) / 1e9 >= 0.25
+    joints = cdr.joint_state(read_topic_buffers(bag, ['/joint_states'])['/joint_states'])
+    unanswered = (joints['stamp_ns'] > answered[gap]) & (joints['stamp_ns'] < answered[gap + 1])
+    assert np.abs(joints['velocity'][unanswered][-10:]).max() < 1e-3, 'the servo is at rest by the end of the stall'
+
+    # Nothing ran away: every command finite and within the clamp, the force far inside the
+    # limit; a stop, if any, is the stale-force stop with zero velocity from then on.
+    stop, command = run.column('stop'), run.column('xd_dot_m_per_s')
+    assert set(np.unique(stop).tolist()) <= {0.0, STALE}
+    assert np.all(np.isfinite(command)) and np.abs(command).max() <= 0.5
+    assert np.all(command[stop == STALE] == 0.0)
+    assert np.abs(run.column('f_n')).max() < 1.5
+
+    # Back after ~/reset: running, and the force follows the reference again.
+    states = read_topic_buffers(bag, ['/outer_force_controller/state'])['/outer_force_controller/state']
+    after_reset = states.log_time_ns > reset_at_ns + 1_000_000_000
+    assert after_reset.sum() > 500
+    assert np.all(stop[after_reset] == 0)
+    assert np.abs(run.column('df_n')[after_reset]).max() < 0.05
