@@ -7,13 +7,15 @@ publish of sample n to the arrival of command n), tick jitter, commands late for
 tick and missing; from /proc, the CPU of each node (percent of one core); and from the bag,
 samples the recorder lost, the samples the controller skipped behind newer ones, whether it
 latched a safe stop, and the largest force error |f - f_d| (under --load: the loop degrades
-visibly, and stays stable). The baseline runs the same nodes spun by rclpy's executor
+visibly, and stays stable). --fifo P adds, in the same run, the engineered loop with the stage
+and the controller under SCHED_FIFO priority P (their sched_priority parameter; needs root or
+CAP_SYS_NICE). The baseline runs the same nodes spun by rclpy's executor
 (FORCE_CONTROL_SPIN=executor) in the same run. --load N adds N busy-looping processes.
 
 Percentiles: the stage computes them per second; p50 is the median of those, p99 and max the
 worst second's.
 
-    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--no-baseline] [--json]
+    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--no-baseline] [--json]
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICKS_PER_S
 
 
-def run(duration_s: float, load: int, spin: str, workdir: Path) -> dict[str, Any]:
+def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -> dict[str, Any]:
     os.environ['FORCE_CONTROL_SPIN'] = spin
     reports: list[dict[str, float]] = []
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
@@ -55,7 +57,8 @@ def run(duration_s: float, load: int, spin: str, workdir: Path) -> dict[str, Any
     try:
         with Supervisor('realtime', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
                         overlay={'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
-                                 'outer_force_controller': {'sensor_timeout_ms': 1000.0}}) as graph:
+                                 'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo},
+                                 'sim_stage': {'sched_priority': fifo}}) as graph:
             graph.start()
 
             def on_diagnostics(msg: DiagnosticArray) -> None:
@@ -85,7 +88,7 @@ def run(duration_s: float, load: int, spin: str, workdir: Path) -> dict[str, Any
     run = load_run(bag)
     ticks = sum(r['ticks'] for r in reports)
     return {
-        'spin': spin, 'seconds': len(reports), 'ticks': int(ticks),
+        'spin': spin + (f'+fifo{fifo}' if fifo else ''), 'seconds': len(reports), 'ticks': int(ticks),
         'latency_p50_ms': statistics.median(r['latency_p50_ms'] for r in reports),
         'latency_p99_ms': max(r['latency_p99_ms'] for r in reports),
         'latency_max_ms': max(r['latency_max_ms'] for r in reports),
@@ -104,6 +107,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--duration', type=float, default=60.0, help='seconds measured per configuration (default 60)')
     parser.add_argument('--load', type=int, default=0, help='busy-looping processes beside the graph (default 0)')
+    parser.add_argument('--fifo', type=int, default=0, help='also run the stage and controller under SCHED_FIFO '
+                        'with this priority (1-99; default 0: not)')
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
@@ -111,12 +116,16 @@ def main() -> int:
     os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
     with tempfile.TemporaryDirectory() as workdir:
         results = [run(args.duration, args.load, 'hot', Path(workdir))]
+        if args.fifo:
+            results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo))
         if not args.no_baseline:
             results.append(run(args.duration, args.load, 'executor', Path(workdir)))
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'results': results}
-    if len(results) == 2:
-        out['latency_p50_ratio'] = results[1]['latency_p50_ms'] / results[0]['latency_p50_ms']
-        out['latency_p99_ratio'] = results[1]['latency_p99_ms'] / results[0]['latency_p99_ms']
+    if not args.no_baseline:  # the baseline's figure over each engineered one
+        baseline = results[-1]
+        out['ratios_vs_executor'] = {r['spin']: {
+            'latency_p50': baseline['latency_p50_ms'] / r['latency_p50_ms'],
+            'latency_p99': baseline['latency_p99_ms'] / r['latency_p99_ms']} for r in results[:-1]}
     print(json.dumps(out))
     if not args.json:
         keys = ['latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'jitter_p99_ms', 'late_pct', 'missing_pct',

@@ -5,7 +5,8 @@ sensor_msgs/JointState on /joint_states from this process at a rate, in bursts e
 millisecond, for --duration seconds, stops the recorder with SIGINT (it takes what is queued
 and finishes the bag) and counts the messages in the bag against those published (each
 carries its sequence number in its stamp, so a lost message is a missing stamp). Rates double
-from --start until a run loses messages or the publisher cannot offer the rate; the answer is
+from --start until a run loses messages or the publisher cannot offer the rate, then the
+interval between the last good and the first bad rate is halved --refine times; the answer is
 the highest rate recorded completely. The baseline, in the same run, is the same recorder
 spun by rclpy's executor, one callback per message (FORCE_CONTROL_SPIN=executor). The graph
 itself needs about 5,000 messages/s (wrench, joint state, command, controller state and, in
@@ -93,21 +94,29 @@ def once(node: Node, rate: int, duration_s: float, spin: str, workdir: Path) -> 
 
 
 def search(node: Node, args: argparse.Namespace, spin: str, workdir: Path) -> dict[str, Any]:
-    """Double the rate until loss (or the publisher's own limit); the best lossless rate."""
+    """Double the rate until loss (or the publisher's own limit), then halve the interval
+    between the last good and the first bad rate --refine times; the best lossless rate."""
     runs = []
-    rate = args.start
-    while rate <= args.max:
+
+    def good(rate: int) -> bool:
         run = once(node, rate, args.duration, spin, workdir)
         runs.append(run)
         if not args.json:
             print(f'  {spin:<9} {rate:>7}/s offered {run["offered_per_s"]:>9.0f}/s, lost {run["lost"]:>6}, '
                   f'recorder {run["recorder_cpu_pct"]:.0f} % CPU', file=sys.stderr)
-        if run['lost'] or run['offered_per_s'] < 0.95 * rate:
-            break
-        rate *= 2
+        return not run['lost'] and run['offered_per_s'] >= 0.95 * rate
+
+    low, high = 0, args.start
+    while high <= args.max and good(high):
+        low, high = high, high * 2
+    if low and high <= args.max:
+        for _ in range(args.refine):
+            middle = (low + high) // 2
+            low, high = (middle, high) if good(middle) else (low, middle)
     lossless = [r for r in runs if not r['lost'] and r['offered_per_s'] >= 0.95 * r['rate']]
     return {'spin': spin, 'max_lossless_per_s': max((r['offered_per_s'] for r in lossless), default=0.0),
-            'limited_by': ('loss' if runs[-1]['lost'] else 'publisher' if runs[-1] not in lossless else '--max'),
+            'limited_by': ('loss' if any(r['lost'] for r in runs) else 'publisher'
+                           if len(lossless) < len(runs) else '--max'),
             'runs': runs}
 
 
@@ -116,6 +125,7 @@ def main() -> int:
     parser.add_argument('--duration', type=float, default=5.0, help='seconds per rate (default 5)')
     parser.add_argument('--start', type=int, default=2000, help='first rate, messages/s (default 2000)')
     parser.add_argument('--max', type=int, default=128_000, help='highest rate tried (default 128000)')
+    parser.add_argument('--refine', type=int, default=2, help='bisections after the first loss (default 2)')
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()

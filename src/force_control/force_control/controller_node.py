@@ -44,6 +44,7 @@ from sim_stage.errors import StageError
 from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
+from sim_stage.scheduling import apply_scheduling
 from sim_stage.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
@@ -59,6 +60,7 @@ class OuterForceController(Node):
         values = declare(self, CONTROLLER_PARAMS)
         self._config = controller_config(values)
         v = Values(values)
+        scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
         self._period_s = 1.0 / v.number('sample_rate_hz')
         self._force_limit = v.number('force_limit_n')
         self._sensor_range = v.number('sensor_range_n')
@@ -106,7 +108,8 @@ class OuterForceController(Node):
         self._last_error_n = math.nan
         self.get_logger().info(
             f'{self._config.law.controller} k_f = {self._config.law.k_f:g}, reference '
-            f'{self._config.reference.type}; waiting for {protocol.WRENCH_TOPIC}')
+            f'{self._config.reference.type}; waiting for {protocol.WRENCH_TOPIC}'
+            + (f'; {scheduling}' if scheduling else ''))
 
     # -- parameters ---------------------------------------------------------------------------
 

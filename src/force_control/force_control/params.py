@@ -16,6 +16,7 @@ from force_control.reference import FEEDFORWARD_MODES, REFERENCE_TYPES, Referenc
 from sim_stage.errors import ParamsError
 from sim_stage.paramspec import ParamSpec, Values, load, validate
 from sim_stage.plant import pi_force_gain_limit
+from sim_stage.scheduling import SCHEDULING_PARAMS
 
 NODE_NAME = 'outer_force_controller'
 
@@ -79,6 +80,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
               0.0, 1e7),
     ParamSpec('reference.duration_s', float, 1.0, 'duration of ramp, min_jerk and chirp', 's',
               1e-6, 1e7),
+    *SCHEDULING_PARAMS,
 )
 
 

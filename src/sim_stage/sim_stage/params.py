@@ -14,6 +14,7 @@ from pathlib import Path
 from sim_stage.errors import ParamsError
 from sim_stage.paramspec import ParamSpec, Values, load, validate
 from sim_stage.plant import INNER_LOOPS, PlantParams, schedule_from_flat
+from sim_stage.scheduling import SCHEDULING_PARAMS
 from sim_stage.sensor import MAX_LATENCY_SAMPLES, SensorParams
 
 NODE_NAME = 'sim_stage'
@@ -87,6 +88,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
               0.0, 1.0),
     ParamSpec('sensor.seed', int, 0, 'seed of the noise and dropout streams', '', 0,
               2**63 - 1, read_only=True),
+    *SCHEDULING_PARAMS,
 )
 
 

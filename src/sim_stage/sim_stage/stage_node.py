@@ -46,6 +46,7 @@ from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
 from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
 from sim_stage.ros_params import ParameterGuard, declare
+from sim_stage.scheduling import apply_scheduling
 from sim_stage.stage import LoopStats, Sample, Stage
 from sim_stage.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
 
@@ -70,6 +71,7 @@ class StageNode(Node):
         self._lockstep_timeout_s = v.number('lockstep_timeout_s')
         self._wait_for_controller_s = v.number('wait_for_controller_s')
         config = stage_config(values)
+        scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
         start_ns = 0 if self._mode == 'lockstep' else self.get_clock().now().nanoseconds
         self._lock = threading.Lock()
         self._stage = Stage(config, start_ns)
@@ -123,7 +125,7 @@ class StageNode(Node):
             self._free_timer.cancel()
         self.get_logger().info(
             f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} servo, '
-            f'k = {config.plant.stiffness_n_per_m:g} N/m')
+            f'k = {config.plant.stiffness_n_per_m:g} N/m' + (f'; {scheduling}' if scheduling else ''))
 
     # -- parameters ---------------------------------------------------------------------------
 
