@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from benchlib import private_ros_environment, spin_mode
 
 from force_control.bag_analysis import STATE_TOPIC
 from force_control.supervisor import Supervisor
@@ -36,20 +37,15 @@ CONFIGURATIONS = {'processes': ('hot', False), 'composed': ('hot', True), 'execu
 def once(simulated_s: float, configuration: str, workdir: Path) -> float:
     """Simulated seconds per wall second of one lockstep run."""
     spin, composed = CONFIGURATIONS[configuration]
-    os.environ['FORCE_CONTROL_SPIN'] = spin
     name = f'{configuration}_{time.time_ns()}'
     steps = round(simulated_s * 1000)
-    try:
-        with Supervisor('lockstep', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
-                        composed=composed,
-                        overlay={'sim_stage': {'hold_at_s': simulated_s},
-                                 'bag_recorder': {'output_dir': str(workdir), 'bag_name': name}}) as graph:
-            graph.start()
-            began = time.monotonic()
-            graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=60 + 10 * simulated_s, poll_s=0.05)
-            return simulated_s / (time.monotonic() - began)
-    finally:
-        del os.environ['FORCE_CONTROL_SPIN']
+    overlay = {'sim_stage': {'hold_at_s': simulated_s}, 'bag_recorder': {'output_dir': str(workdir), 'bag_name': name}}
+    with spin_mode(spin), Supervisor('lockstep', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
+                                     composed=composed, overlay=overlay) as graph:
+        graph.start()
+        began = time.monotonic()
+        graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=60 + 10 * simulated_s, poll_s=0.05)
+        return simulated_s / (time.monotonic() - began)
 
 
 def main() -> int:
@@ -59,8 +55,7 @@ def main() -> int:
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+    private_ros_environment()
     configurations = [c for c in CONFIGURATIONS if not (args.no_baseline and c == 'executor')]
     rates: dict[str, list[float]] = {c: [] for c in configurations}
     with tempfile.TemporaryDirectory() as workdir:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -32,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from benchlib import cpu_seconds, private_ros_environment, spin_mode
 from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control import cdr
@@ -41,24 +41,17 @@ from force_control.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
-TICKS_PER_S = os.sysconf('SC_CLK_TCK')
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICKS_PER_S
-
 
 def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -> dict[str, Any]:
-    os.environ['FORCE_CONTROL_SPIN'] = spin
     reports: list[dict[str, float]] = []
-    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
     name = f'{spin}_{time.time_ns()}'
+    overlay = {'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
+               'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo},
+               'sim_stage': {'sched_priority': fifo}}
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
     try:
-        with Supervisor('realtime', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
-                        overlay={'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
-                                 'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo},
-                                 'sim_stage': {'sched_priority': fifo}}) as graph:
+        with spin_mode(spin), Supervisor('realtime', workdir / 'logs' / name,
+                                         params_files=[CONFIG / 'sine_test.yaml'], overlay=overlay) as graph:
             graph.start()
 
             def on_diagnostics(msg: DiagnosticArray) -> None:
@@ -80,7 +73,6 @@ def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -
         for hog in hogs:
             hog.kill()
             hog.wait()
-    del os.environ['FORCE_CONTROL_SPIN']
     bag = open_bag(workdir / name)
     stamps = cdr.wrench_stamped(read_topic_buffers(bag, [WRENCH])[WRENCH])['stamp_ns']
     gaps = np.diff(stamps) // 1_000_000 - 1
@@ -112,8 +104,7 @@ def main() -> int:
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+    private_ros_environment()
     with tempfile.TemporaryDirectory() as workdir:
         results = [run(args.duration, args.load, 'hot', Path(workdir))]
         if args.fifo:

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from benchlib import cpu_seconds, private_ros_environment
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -36,21 +37,15 @@ from sensor_msgs.msg import JointState
 from force_control import cdr
 from force_control.bagio import open_bag, read_topic_buffers
 from sim_stage.protocol import DATA_HISTORY_DEPTH
+from sim_stage.ros_main import SPIN_ENV
 from sim_stage.wire import JointStateEncoder
 
 TOPIC = '/joint_states'
-TICKS_PER_S = os.sysconf('SC_CLK_TCK')
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICKS_PER_S
-
 
 def once(node: Node, rate: int, duration_s: float, spin: str, workdir: Path) -> dict[str, Any]:
     """Publish ``rate`` messages/s for ``duration_s`` to a fresh recorder; what reached the bag."""
     name = f'{spin}_{rate}_{time.time_ns()}'
-    env = {**os.environ, 'FORCE_CONTROL_SPIN': spin}
+    env = {**os.environ, SPIN_ENV: spin}
     recorder = subprocess.Popen(
         [str(Path(sys.executable).parent / 'bag_recorder'), '--ros-args', '-p', f'output_dir:={workdir}',
          '-p', f'bag_name:={name}', '-p', f'topics:={TOPIC}', '-p', 'record_parameters:=false'],
@@ -129,8 +124,7 @@ def main() -> int:
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+    private_ros_environment()
     rclpy.init()
     node = Node('recorder_throughput_bench')
     try:

@@ -63,11 +63,20 @@ def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chun
                                  name=f'controller_{name}')
         release_when_recorder_matched(g, procs, f'recorder_{name}')
         assert g.spin_until(lambda: len(wrenches) >= samples, 120.0), procs.log(f'controller_{name}')
+        # The stage holds; stop it only once the recorder has every message (a writer that exits
+        # takes with it what a slower reader has not received yet).
+        assert g.spin_until(lambda: recorded_samples(g) >= samples, 120.0), procs.log(f'recorder_{name}')
         assert procs.stop(stage) == 0
         assert procs.stop(controller) == 0
         g.spin_for(0.5)
     assert procs.stop(recorder, stop_recorder) == 0, procs.log(f'recorder_{name}')
     return tmp_path / 'bags' / name
+
+
+def recorded_samples(g: Graph) -> int:
+    """Samples the recorder has written every message of (wrench, joint state, clock, state)."""
+    messages = yaml.safe_load(g.trigger('/bag_recorder/status').message)['messages']
+    return min(int(messages.get(t, 0)) for t in (WRENCH, '/joint_states', '/clock', STATE_TOPIC))
 
 
 def release_when_recorder_matched(g: Graph, procs: Processes, recorder: str) -> None:

@@ -5,7 +5,8 @@ Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (force alo
 ``velocity_controller/commands`` (the ros2_control JointGroupVelocityController's topic),
 then one state message on ``~/state`` (fields in sim_stage.protocol.STATE_FIELDS). When it
 falls behind in real time, every waiting sample is safety-checked but only the newest runs the
-law (the others are counted as ``skipped_samples`` on /diagnostics). The
+law (the others are counted as ``skipped_samples`` on /diagnostics); in real time the wrench
+is read best effort, under sim time reliably. The
 reference runs on the samples' stamps: t = stamp - stamp of the first sample after start,
 reset or a reference change, so the node is as deterministic as its input.
 
@@ -76,10 +77,10 @@ class OuterForceController(Node):
 
         # The subscription first: a lockstep stage starts once it sees the command publisher.
         # Raw: the wrench is read from its CDR bytes and commands and state are written as CDR
-        # (sim_stage.wire), a fifth of rclpy's conversion time.
-        # Under sim time (lockstep, a replayed bag) every sample must be answered: reliable. In
-        # real time only the newest matters, and a reliable reader that lost samples (its process
-        # stalled, its socket overflowed) would hold every newer one back until the repair.
+        # (sim_stage.wire), a fifth of rclpy's conversion time. Under sim time (lockstep, a
+        # replayed bag) every sample must be answered: reliable. In real time only the newest
+        # matters, and a reliable reader that lost samples (its process stalled, its socket
+        # overflowed) would hold every newer one back until the repair: best effort.
         sim_time = bool(self.get_parameter('use_sim_time').value)
         wrench_qos = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=(
             ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT))

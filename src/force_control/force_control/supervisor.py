@@ -47,7 +47,7 @@ from std_srvs.srv import Trigger
 
 from force_control.errors import ForceControlError
 from force_control.graph_spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
-from force_control.recorder_node import unmatched_topics
+from force_control.recorder_node import GRAPH_TOPICS, unmatched_topics
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
 # After the recorder's readers have matched, the writers' side of each match follows within
@@ -58,8 +58,7 @@ COMPOSED_NAME = 'force_graph'  # the executable (and log name) of the composed g
 # Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
 # well inside the recorder's queues (READER_DEPTH, DATA_HISTORY_DEPTH: 1000).
 RECORDER_WINDOW = 500
-PACED_TOPICS = ('/force_torque_sensor_broadcaster/wrench', '/joint_states', '/velocity_controller/commands',
-                '/outer_force_controller/state', '/clock')
+PACED_TOPICS = tuple(t for t in GRAPH_TOPICS if t not in ('/diagnostics', '/parameter_events'))  # one per sample
 
 
 class SupervisorError(ForceControlError):
@@ -316,7 +315,8 @@ class Supervisor:
             status = self.recorder_status()
             written = int(status['messages'].get(topic, 0))
             if self._paced:
-                self._pace(status)
+                # ... and every message of those samples: the source may be stopped right after.
+                written = min(written, self._pace(status) or written)
                 poll_s = min(poll_s, 0.25 * RECORDER_WINDOW * self._dt_s)
             if progress:
                 progress(written)
@@ -329,14 +329,20 @@ class Supervisor:
             self.check_alive()
             self.spin_for(poll_s)
 
-    def _pace(self, status: dict[str, Any]) -> None:
-        """Move the stage's hold to RECORDER_WINDOW samples past what the recorder has written."""
+    def _pace(self, status: dict[str, Any]) -> int | None:
+        """Move the stage's hold to RECORDER_WINDOW samples past what the recorder has written;
+        the samples it has written every message of (None: it records none of PACED_TOPICS)."""
         matched = status['matched_publishers']
-        written = min(int(status['messages'].get(t, 0)) for t in PACED_TOPICS if t in matched)
-        hold = min(self._final_hold_s, (written + RECORDER_WINDOW) * self._dt_s)
-        if hold >= self._hold_s + 0.25 * RECORDER_WINDOW * self._dt_s or (hold == self._final_hold_s > self._hold_s):
+        written = min((int(status['messages'].get(t, 0)) for t in PACED_TOPICS if t in matched), default=None)
+        if written is None:  # a recorder of other topics: nothing of the run's to wait for
+            hold = self._final_hold_s if math.isfinite(self._final_hold_s) else 0.0
+        else:
+            hold = min(self._final_hold_s, (written + RECORDER_WINDOW) * self._dt_s)
+        step = 0.25 * RECORDER_WINDOW * self._dt_s  # not a parameter set per poll
+        if hold != self._hold_s and (written is None or hold >= self._hold_s + step or hold == self._final_hold_s):
             self.set_parameters(STAGE, {'hold_at_s': hold})
             self._hold_s = hold
+        return written
 
     def get_parameters(self, node: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
         client = AsyncParameterClient(self.probe, node)

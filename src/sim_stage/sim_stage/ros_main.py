@@ -102,28 +102,35 @@ class HotLoop:
             now = time.monotonic()
             if now >= timer_check:
                 timer_check = now + min(TIMER_POLL_S, _serve_timers(timers))
-            data.clear_entities()
-            for handle in handles:
-                data.add_subscription(handle)
-            data.wait(round(max(0.0, min(timer_check, poll) - now) * 1e9))
-            for pointer in data.get_ready_entities('subscription'):
-                taker, msg_type, raw, callback, with_info = takers[pointer]
-                while (taken := taker.take_message(msg_type, raw)) is not None:
-                    if with_info:
-                        callback(*taken)
-                    else:
-                        callback(taken[0])
+            timeout_s = max(0.0, min(timer_check, poll) - now)
+            if handles:
+                data.clear_entities()
+                for handle in handles:
+                    data.add_subscription(handle)
+                data.wait(round(timeout_s * 1e9))
+                for pointer in data.get_ready_entities('subscription'):
+                    taker, msg_type, raw, callback, with_info = takers[pointer]
+                    while (taken := taker.take_message(msg_type, raw)) is not None:
+                        if with_info:
+                            callback(*taken)
+                        else:
+                            callback(taken[0])
+            else:  # only timers and services (rcl refuses to wait on nothing)
+                time.sleep(timeout_s)
             now = time.monotonic()
             if now < poll:
                 continue
             poll = now + SERVICE_POLL_S
-            requests.clear_entities()
-            for client in clients:
-                requests.add_client(client.handle)
-            for service in services:
-                requests.add_service(service.handle)
-            requests.wait(0)
-            if requests.get_ready_entities('service') or requests.get_ready_entities('client') or now >= housekeeping:
+            asked = False
+            if services or clients:
+                requests.clear_entities()
+                for client in clients:
+                    requests.add_client(client.handle)
+                for service in services:
+                    requests.add_service(service.handle)
+                requests.wait(0)
+                asked = bool(requests.get_ready_entities('service') or requests.get_ready_entities('client'))
+            if asked or now >= housekeeping:
                 self._executor.spin_once(timeout_sec=0.0)
                 housekeeping = time.monotonic() + HOUSEKEEPING_S
                 if [len(e) for e in self._entities()] != counts:
