@@ -148,8 +148,6 @@ class StageNode(Node):
     def _publish(self, sample: Sample) -> None:
         # Pre-laid-out CDR published raw (sim_stage.wire): rclpy's per-message conversion was
         # most of a tick's time.
-        if self._clock_pub is not None:
-            self._clock_pub.publish(self._clock_wire.encode(sample.stamp_ns))
         # Joint state before wrench: once the controller can see sample n, all of it is out.
         self._joint_pub.publish(self._joint_wire.encode(
             sample.stamp_ns, sample.position_m, sample.velocity_m_per_s, sample.effort_n))
@@ -159,6 +157,11 @@ class StageNode(Node):
             if len(self._published_mono_ns) > 4096:
                 self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
             self._wrench_pub.publish(wrench)
+        # /clock last: the controller wakes for the wrench and answers while the clock follows
+        # (its stale check takes the newer of clock and stamp). Measured in lockstep: 1.55x real
+        # time against 1.43x with the clock first (3 runs each, interleaved).
+        if self._clock_pub is not None:
+            self._clock_pub.publish(self._clock_wire.encode(sample.stamp_ns))
 
     # -- commands -----------------------------------------------------------------------------
 
