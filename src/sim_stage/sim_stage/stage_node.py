@@ -158,8 +158,8 @@ class StageNode(Node):
                 self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
             self._wrench_pub.publish(wrench)
         # /clock last: the controller wakes for the wrench and answers while the clock follows
-        # (its stale check takes the newer of clock and stamp). Measured in lockstep: 1.55x real
-        # time against 1.43x with the clock first (3 runs each, interleaved).
+        # (its stale check takes the newer of clock and stamp). Measured in lockstep, 5 s runs
+        # interleaved: 1.55x real time against 1.43x with the clock first (median of 3 each).
         if self._clock_pub is not None:
             self._clock_pub.publish(self._clock_wire.encode(sample.stamp_ns))
 
