@@ -52,6 +52,7 @@ class Graph:
         self.nodes: list[Node] = []
         self.probe = self.add(Node('probe', context=context))
         self._collectors: list[tuple[Any, list[Any]]] = []
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}
 
     def add(self, node: Node) -> Any:
         self.nodes.append(node)
@@ -93,18 +94,23 @@ class Graph:
         """Every collecting subscription has matched at least one publisher."""
         return all(subscription.get_publisher_count() > 0 for subscription, _ in self._collectors)
 
+    def _parameter_client(self, node_name: str, timeout_s: float) -> AsyncParameterClient:
+        client = self._parameter_clients.get(node_name)
+        if client is None:
+            client = self._parameter_clients[node_name] = AsyncParameterClient(self.probe, node_name)
+        assert self.spin_until(lambda: client.services_are_ready(), timeout_s), f'{node_name} has no parameter services'
+        return client
+
     def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
                        ) -> list[SetParametersResult]:
         """Set parameters through the node's parameter services, as ``ros2 param set`` does."""
-        client = AsyncParameterClient(self.probe, node_name)
-        assert self.spin_until(lambda: client.services_are_ready(), timeout_s), f'{node_name} has no parameter services'
+        client = self._parameter_client(node_name, timeout_s)
         future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         assert self.spin_until(future.done, timeout_s), 'set_parameters timed out'
         return list(future.result().results)
 
     def get_parameters(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
-        client = AsyncParameterClient(self.probe, node_name)
-        assert self.spin_until(lambda: client.services_are_ready(), timeout_s)
+        client = self._parameter_client(node_name, timeout_s)
         future = client.get_parameters(names)
         assert self.spin_until(future.done, timeout_s)
         return [parameter_value_to_python(value) for value in future.result().values]

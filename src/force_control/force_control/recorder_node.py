@@ -18,7 +18,9 @@ run from its first sample. Ctrl-C or SIGTERM finishes the bag completely; after 
 
 from __future__ import annotations
 
+import importlib
 import os
+import re
 import signal
 import sys
 import threading
@@ -238,13 +240,22 @@ def unmatched_topics(status: dict[str, Any], publishers: dict[str, int]) -> list
     return [topic for topic, count in sorted(publishers.items()) if matched.get(topic, 0) < count]
 
 
+MESSAGE_TYPE = re.compile(r'([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)')
+
+
 def _import_type(type_name: str) -> Any:
-    """The Python message class of 'pkg/msg/Type'; BagError if that package is not installed."""
+    """The Python message class of 'pkg/msg/Type'; BagError if that package is not installed.
+
+    The name comes from the graph (another process's publisher): only a well-formed message
+    type is looked up, and only as ``<pkg>.msg`` - never an arbitrary module.
+    """
+    match = MESSAGE_TYPE.fullmatch(type_name)
+    if match is None:
+        msg = f'{type_name!r} is not a message type name (pkg/msg/Type)'
+        raise BagError(msg)
     try:
-        package, kind, name = type_name.split('/')
-        module = __import__(f'{package}.{kind}', fromlist=[name])
-        return getattr(module, name)
-    except (ValueError, ImportError, AttributeError):
+        return getattr(importlib.import_module(f'{match[1]}.msg'), match[2])
+    except (ImportError, AttributeError):
         msg = f'message type {type_name!r} is not installed here'
         raise BagError(msg) from None
 
