@@ -61,6 +61,10 @@ def play(bag: Bag, data: Mapping[str, TopicData], rate: float = 1.0, loop: bool 
         rclpy.try_shutdown()
 
 
+# After a writer has matched, the reader's side of the match follows within this (s).
+MATCH_SETTLE_S = 0.5
+
+
 def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: float = 5.0) -> None:
     """Wait (bounded) until each topic has a matched subscriber and every discovered one is matched.
 
@@ -71,7 +75,9 @@ def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: floa
     while time.monotonic() < deadline:
         if all(pub.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(topic)))
                for topic, pub in publishers.items()):
-            time.sleep(0.1)
+            # These writers have matched; each reader's side of the match follows, and a reader
+            # drops what comes before it (seen: a re-recorded bag without its first sample).
+            time.sleep(MATCH_SETTLE_S)
             return
         time.sleep(0.05)
 
