@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 
 from force_control.bagio import Bag, TopicData
 from force_control.recorder_node import _import_type
+from sim_stage.protocol import MATCH_SETTLE_S
 from sim_stage.stage_node import to_time
 
 
@@ -59,10 +60,6 @@ def play(bag: Bag, data: Mapping[str, TopicData], rate: float = 1.0, loop: bool 
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-
-
-# After a writer has matched, the reader's side of the match follows within this (s).
-MATCH_SETTLE_S = 0.5
 
 
 def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: float = 5.0) -> None:

@@ -48,11 +48,9 @@ from std_srvs.srv import Trigger
 from force_control.errors import ForceControlError
 from force_control.graph_spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
 from force_control.recorder_node import GRAPH_TOPICS, unmatched_topics
+from sim_stage.protocol import MATCH_SETTLE_S
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
-# After the recorder's readers have matched, the writers' side of each match follows within
-# milliseconds: wait this long before the first sample is published (s).
-MATCH_SETTLE_S = 0.5
 RECORDER_NICENESS = 10
 COMPOSED_NAME = 'force_graph'  # the executable (and log name) of the composed graph
 # Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
@@ -315,9 +313,10 @@ class Supervisor:
             status = self.recorder_status()
             written = int(status['messages'].get(topic, 0))
             if self._paced:
-                # ... and every message of those samples: the source may be stopped right after.
-                written = min(written, self._pace(status) or written)
                 poll_s = min(poll_s, 0.25 * RECORDER_WINDOW * self._dt_s)
+                paced = self._pace(status)
+                if paced is not None:  # ... and every message of those samples: the source may stop next
+                    written = min(written, paced)
             if progress:
                 progress(written)
             if written >= count:

@@ -27,6 +27,10 @@ CLOCK_TOPIC = '/clock'
 # losing samples; latest-value readers are unaffected.
 DATA_HISTORY_DEPTH = 1000
 
+# Once one side of a DDS match (a writer, or a reader) has matched, the other side follows
+# within this long (s); whoever starts publishing waits it out, or the first samples are lost.
+MATCH_SETTLE_S = 0.5
+
 SAMPLE_ECHO_PREFIX = 'sample_ns='
 
 STATE_FIELDS = (
