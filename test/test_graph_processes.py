@@ -63,6 +63,7 @@ def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, obj
 
 
 LOCKSTEP = {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3}
+WINDOW = 500  # samples
 
 
 def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict[str, np.ndarray]:
@@ -70,9 +71,21 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
         wrenches = g.collect(WrenchStamped, WRENCH)
         joints = g.collect(JointState, 'joint_states')
         states = g.collect(Float64MultiArray, STATE)
-        start_graph(g, procs, tmp_path, LOCKSTEP, {'controller': 'ttca', 'reference.frequency_hz': 1.0}, tag)
-        assert g.spin_until(lambda: min(len(states), len(wrenches), len(joints)) >= steps, 180.0), \
-            procs.log(f'controller{tag}')
+        # Lockstep never waits for this probe, which a CPU hog can starve until its queues overflow:
+        # the stage is held at most WINDOW samples ahead of what the probe has (as the supervisor
+        # does for the recorder).
+        start_graph(g, procs, tmp_path, {**LOCKSTEP, 'hold_at_s': WINDOW / 1000},
+                    {'controller': 'ttca', 'reference.frequency_hz': 1.0}, tag)
+        hold = WINDOW
+
+        def collected() -> int:
+            return min(len(states), len(wrenches), len(joints))
+
+        while (done := collected()) < steps:
+            if done > hold - WINDOW // 2 and hold < steps:
+                hold = min(steps, done + WINDOW)
+                assert all(r.successful for r in g.set_parameters('/sim_stage', {'hold_at_s': hold / 1000}))
+            assert g.spin_until(lambda done=done: collected() > done, 60.0), procs.log(f'controller{tag}')
         for process in list(procs.started):
             procs.stop(process)
         # The controller listens only once its outputs reach every reader in the graph (the
