@@ -1,5 +1,5 @@
 """Every parameter of every node, set badly through the parameter services, is refused with a
-one-line reason and changes nothing (issue 7, item 1: parameters).
+one-line reason and changes nothing.
 
 For each row of each node's parameter table: a value of the wrong type, NaN and infinities
 (numbers), values beyond the accepted range, an unknown choice, and - for read-only rows -

@@ -66,7 +66,7 @@ def test_a_user_experiment_needs_only_a_yaml_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(('document', 'message'), [
-    ({'duration_s': 5, 'sweeps': []}, 'unknown key(s) sweeps'),
+    ({'duration_s': 5, 'sweeps': []}, "unknown key(s) 'sweeps'"),
     ({'duration_s': -1}, 'duration_s = -1: expected seconds in (0, 100000]'),
     ({'params_files': ['nope.yaml']}, "params file 'nope.yaml' not found"),
     ({'sweep': [{'param': 'planner.k_f', 'values': [1]}]}, "sweep[0].param = 'planner.k_f'"),

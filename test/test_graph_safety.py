@@ -77,6 +77,7 @@ class FakeSensor:
         self.stamp_ns += 1_000_000
         msg = WrenchStamped()
         msg.header.stamp = to_time(self.stamp_ns)
+        msg.header.frame_id = 'ft_sensor'  # the controller's sensor_frame_id
         msg.wrench.force.z = force_n
         stamp = self.stamp_ns
         self.publisher.publish(msg)

@@ -1,5 +1,5 @@
 """Nothing read from disk or the network is unpickled, evaluated or loaded as unsafe YAML, and
-the recorder imports only well-formed message packages a peer names (issue 7, item 5)."""
+the recorder imports only well-formed message packages a peer names."""
 
 from __future__ import annotations
 

@@ -13,6 +13,7 @@ reads back intact, as ``ros2 bag reindex`` does for its own storage.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import zlib
@@ -118,7 +119,12 @@ def metadata_dict(name: str, topics: Iterable[_Topic], times: _Times,
 
 
 class BagWriter:
-    """Writes one bag directory; ``close()`` finishes the MCAP and writes metadata.yaml."""
+    """Writes one bag directory; ``close()`` finishes the MCAP and writes metadata.yaml.
+
+    A write that fails (the disk full, the file system gone) raises BagError and ends the
+    bag there: ``failure`` says why, later writes are refused, and ``close()`` closes the file
+    as it is - every chunk already on disk is recoverable with :func:`reindex`.
+    """
 
     def __init__(self, directory: Path, chunk_size: int = CHUNK_SIZE, compression: str = 'none') -> None:
         kinds = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
@@ -140,6 +146,7 @@ class BagWriter:
         self._times = _Times()
         self._custom: dict[str, str] = {}
         self._closed = False
+        self.failure: str | None = None
         self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(self._metadata())})
 
     def _metadata(self) -> dict[str, Any]:
@@ -161,25 +168,29 @@ class BagWriter:
         """
         if name in self._topics:
             return
+        self._check_writable()
         message = definition(type_name)
         topic_hash = type_hash or message.type_hash
-        schema_id = self._schemas.get(message.type_name)
-        if schema_id is None:
-            schema_id = self._writer.register_schema(message.type_name, 'ros2msg',
-                                                     message.schema_text.encode('utf-8'))
-            self._schemas[message.type_name] = schema_id
         profiles = [dict(p) for p in qos]
-        channel = self._writer.register_channel(name, 'cdr', schema_id, {
-            'offered_qos_profiles': _dump(profiles).rstrip('\n') if profiles else '[]',
-            'topic_type_hash': topic_hash,
-        })
+        with self._writing():
+            schema_id = self._schemas.get(message.type_name)
+            if schema_id is None:
+                schema_id = self._writer.register_schema(message.type_name, 'ros2msg',
+                                                         message.schema_text.encode('utf-8'))
+                self._schemas[message.type_name] = schema_id
+            channel = self._writer.register_channel(name, 'cdr', schema_id, {
+                'offered_qos_profiles': _dump(profiles).rstrip('\n') if profiles else '[]',
+                'topic_type_hash': topic_hash,
+            })
         self._topics[name] = _Topic(name, message.type_name, profiles, topic_hash, channel)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one serialised message (CDR bytes as received)."""
         entry = self._topics[topic]
-        self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
-                                 publish_time=publish_time_ns, sequence=0)
+        self._check_writable()
+        with self._writing():
+            self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
+                                     publish_time=publish_time_ns, sequence=0)
         entry.count += 1
         self._times.add(log_time_ns)
 
@@ -187,20 +198,40 @@ class BagWriter:
         self._custom[key] = value
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        self._writer.add_metadata(name, dict(data))
+        self._check_writable()
+        with self._writing():
+            self._writer.add_metadata(name, dict(data))
+
+    def _check_writable(self) -> None:
+        if self.failure is not None:
+            raise BagError(self.failure)
+
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Turn a failed write into BagError, once, and end the bag there."""
+        try:
+            yield
+        except OSError as exc:
+            self.failure = (f'{self.mcap_path}: cannot write ({exc.strerror or exc}); the bag ends at its last '
+                            f'chunk on disk: `force_bag reindex {self.directory}` recovers it')
+            with contextlib.suppress(OSError):  # the same error again, from what is still buffered
+                self._file.close()
+            raise BagError(self.failure) from None
 
     def close(self) -> dict[str, Any]:
         """Finish the MCAP (summary, indexes) and write metadata.yaml; returns the metadata."""
         metadata = self._metadata()
-        if self._closed:
+        if self._closed or self.failure is not None:
+            self._closed = True
             return metadata
         self._closed = True
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(metadata)})
-        self._writer.finish()  # type: ignore[no-untyped-call, unused-ignore]
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
-        write_metadata_yaml(self.directory, metadata)
+        with self._writing():
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(metadata)})
+            self._writer.finish()  # type: ignore[no-untyped-call, unused-ignore]
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+            write_metadata_yaml(self.directory, metadata)
         return metadata
 
 
@@ -248,8 +279,9 @@ class Bag:
         """The recorded parameters of every node, from custom_data ``parameters/<node>``."""
         out: dict[str, dict[str, Any]] = {}
         for key, value in (self.metadata.get('custom_data') or {}).items():
-            if key.startswith('parameters/'):
-                out[key.split('/', 1)[1]] = yaml.safe_load(value) or {}
+            if isinstance(key, str) and key.startswith('parameters/'):
+                values = yaml.safe_load(value) if isinstance(value, str) else None
+                out[key.split('/', 1)[1]] = values if isinstance(values, dict) else {}
         return out
 
 
@@ -268,25 +300,45 @@ def open_bag(path: Path) -> Bag:
         tree = yaml.safe_load(metadata_path.read_text(encoding='utf-8'))
         metadata = tree['rosbag2_bagfile_information']
         files = metadata['relative_file_paths']
-    except (yaml.YAMLError, TypeError, KeyError, UnicodeDecodeError) as exc:
+        storage = metadata.get('storage_identifier')
+    except (yaml.YAMLError, TypeError, KeyError, AttributeError, UnicodeDecodeError) as exc:
         msg = f'{metadata_path}: not rosbag2 metadata ({type(exc).__name__})'
         raise BagError(msg) from None
-    if metadata.get('storage_identifier') != 'mcap' or len(files) != 1:
-        msg = f'{directory}: only single-file MCAP bags are supported (storage {metadata.get("storage_identifier")!r})'
+    if storage != 'mcap' or not isinstance(files, list) or len(files) != 1 or not isinstance(files[0], str):
+        msg = f'{directory}: only single-file MCAP bags are supported (storage {storage!r}, files {files!r})'
         raise BagError(msg)
     mcap_path = directory / Path(files[0]).name
     if not mcap_path.is_file():
         msg = f'{directory}: its data file {files[0]} is missing'
         raise BagError(msg)
+    try:
+        topics = _topics(metadata)
+        bag = Bag(directory, mcap_path, metadata, topics)
+        _ = (bag.start_ns, bag.duration_ns, bag.message_count, bag.run_parameters())  # each must read
+    except (yaml.YAMLError, TypeError, KeyError, ValueError, AttributeError, OverflowError) as exc:
+        msg = f'{metadata_path}: not rosbag2 metadata ({type(exc).__name__}: {exc})'.replace('\n', ' ')
+        raise BagError(msg) from None
+    return bag
+
+
+def _topics(metadata: Mapping[str, Any]) -> dict[str, TopicInfo]:
+    """The topics_with_message_count of rosbag2 metadata; TypeError/KeyError/ValueError if malformed."""
     topics = {}
     for entry in metadata.get('topics_with_message_count') or []:
         meta = entry['topic_metadata']
         qos = meta.get('offered_qos_profiles') or []
         if isinstance(qos, str):  # version <= 8 stored the list as a YAML string
             qos = yaml.safe_load(qos) or []
-        topics[meta['name']] = TopicInfo(meta['name'], meta['type'], int(entry['message_count']), qos,
-                                         meta.get('type_description_hash', ''))
-    return Bag(directory, mcap_path, metadata, topics)
+        name, type_name, type_hash = meta['name'], meta['type'], meta.get('type_description_hash', '')
+        count = entry['message_count']
+        if not all(isinstance(v, str) for v in (name, type_name, type_hash)) or not isinstance(qos, list):
+            msg = f'topic {name!r}: name, type and hash must be text and the QoS a list'
+            raise TypeError(msg)
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            msg = f'topic {name!r}: message_count {count!r} is not a count'
+            raise ValueError(msg)
+        topics[name] = TopicInfo(name, type_name, count, qos, type_hash)
+    return topics
 
 
 @dataclass
@@ -296,6 +348,11 @@ class TopicData:
     log_time_ns: list[int] = field(default_factory=list)
     publish_time_ns: list[int] = field(default_factory=list)
     payloads: list[bytes] = field(default_factory=list)
+
+
+# What reading a damaged MCAP raises: the mcap library's own errors, and what a corrupt length
+# or offset makes of its parsing (a huge allocation, a short unpack, a bad index).
+READ_ERRORS = (McapError, ValueError, EOFError, KeyError, IndexError, struct.error, MemoryError, OverflowError)
 
 
 def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bool = True
@@ -308,20 +365,36 @@ def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bo
             msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
             raise BagError(msg)
     out: dict[str, TopicData] = {name: TopicData() for name in (wanted or bag.topics)}
+    checked: set[int] = set()
     try:
         with open(bag.mcap_path, 'rb') as stream:
             reader = make_reader(stream, validate_crcs=validate_crcs)
-            for _, channel, message in reader.iter_messages(topics=None if wanted is None else sorted(wanted)):
+            for schema, channel, message in reader.iter_messages(topics=None if wanted is None else sorted(wanted)):
                 data = out.get(channel.topic)
                 if data is None:
                     continue
+                if channel.id not in checked:
+                    _check_channel(bag, channel, schema)
+                    checked.add(channel.id)
                 data.log_time_ns.append(message.log_time)
                 data.publish_time_ns.append(message.publish_time)
                 data.payloads.append(message.data)
-    except (McapError, ValueError, OSError, KeyError, EOFError) as exc:
+    except (*READ_ERRORS, OSError) as exc:
         msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
         raise BagError(msg.splitlines()[0]) from None
     return out
+
+
+def _check_channel(bag: Bag, channel: Channel, schema: Schema | None) -> None:
+    """BagError unless ``channel`` carries CDR messages of the type the bag's metadata gives its topic:
+    a data file from elsewhere must not be read (or replayed) as this bag's messages."""
+    expected = bag.topics[channel.topic].type_name
+    if not (channel.message_encoding == 'cdr' and schema is not None and schema.name == expected
+            and schema.encoding in ('ros2msg', 'ros2idl')):
+        msg = (f'{bag.mcap_path}: topic {channel.topic} holds {channel.message_encoding!r} messages of schema '
+               f'{None if schema is None else (schema.name, schema.encoding)!r}, not CDR {expected}: '
+               'a data file that is not this bag\'s')
+        raise BagError(msg)
 
 
 def _records(path: Path) -> Iterator[Any]:
@@ -330,8 +403,18 @@ def _records(path: Path) -> Iterator[Any]:
         reader = StreamReader(stream, validate_crcs=True)
         try:
             yield from reader.records
-        except (McapError, ValueError, EOFError, KeyError) as exc:
+        except READ_ERRORS as exc:
             _ = exc  # the rest of the file is damaged or missing: what came before is kept
+
+
+def _yaml_or(text: object, default: Any) -> Any:
+    """``text`` parsed as YAML if it parses to the type of ``default``, else ``default``
+    (records outside the CRC-checked chunks of a damaged file can hold anything)."""
+    try:
+        value = yaml.safe_load(text) if isinstance(text, str) else None
+    except yaml.YAMLError:
+        return default
+    return value if isinstance(value, type(default)) else default
 
 
 def reindex(directory: Path) -> dict[str, Any]:
@@ -341,7 +424,7 @@ def reindex(directory: Path) -> dict[str, Any]:
     is kept. The damaged file is kept as ``<name>_0.mcap.damaged``. Returns the new metadata.
     """
     directory = Path(directory)
-    candidates = sorted(directory.glob('*.mcap'))
+    candidates = sorted(p for p in directory.glob('*.mcap') if p.is_file())
     if not candidates:
         msg = f'{directory}: no .mcap file to reindex'
         raise BagError(msg)
@@ -361,12 +444,15 @@ def reindex(directory: Path) -> dict[str, Any]:
             messages.append(record)
         elif isinstance(record, Metadata):
             if record.name == 'rosbag2':
-                previous = yaml.safe_load(record.metadata.get('serialized_metadata', '')) or {}
-                custom.update(previous.get('custom_data') or {})
+                previous = _yaml_or(record.metadata.get('serialized_metadata'), {})
+                custom.update({str(k): str(v) for k, v in _yaml_or(previous.get('custom_data'), {}).items()})
             else:
                 extra_metadata.append(record)
                 if record.name.startswith('parameters/') and 'yaml' in record.metadata:
                     custom[record.name] = record.metadata['yaml']  # the recorder's run parameters
+    if not channels:
+        msg = f'{source}: no intact MCAP records of any topic in it: nothing to recover'
+        raise BagError(msg)
     damaged = source.with_name(source.name + '.damaged')
     source.replace(damaged)
     target = directory / f'{name}_0.mcap'
@@ -380,7 +466,7 @@ def reindex(directory: Path) -> dict[str, Any]:
                 continue
             new_id = writer.register_channel(channel.topic, channel.message_encoding,
                                              schema_ids[channel.schema_id], dict(channel.metadata))
-            qos = yaml.safe_load(channel.metadata.get('offered_qos_profiles', '[]')) or []
+            qos = _yaml_or(channel.metadata.get('offered_qos_profiles', '[]'), [])
             topics[cid] = _Topic(channel.topic, schemas[channel.schema_id].name, qos,
                                  channel.metadata.get('topic_type_hash', ''), new_id)
         times = _Times()
@@ -445,11 +531,24 @@ def read_topic_buffers(bag: Bag, topics: Iterable[str]) -> dict[str, TopicBuffer
     Uses the summary's chunk indexes and each chunk's message index: the chunk's records are
     read and CRC-checked once, and message offsets come from the index as arrays.
     """
+    return next(iter_topic_buffers(bag, topics, chunks_per_piece=None))
+
+
+def iter_topic_buffers(bag: Bag, topics: Iterable[str], chunks_per_piece: int | None = 256
+                       ) -> Iterator[dict[str, TopicBuffer]]:
+    """``read_topic_buffers`` in pieces of at most ``chunks_per_piece`` chunks (None: one piece),
+    in file order, so that a bag larger than memory can be analysed piece by piece.
+
+    Each piece holds the messages of its chunks in log-time order; a recorder writes as
+    messages arrive, so the pieces follow one another in log time too. A bag whose chunks
+    hold none of ``topics`` yields one piece of empty topics.
+    """
     wanted = list(topics)
     unknown = sorted(set(wanted) - set(bag.topics))
     if unknown:
         msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
         raise BagError(msg)
+    yielded = False
     try:
         with open(bag.mcap_path, 'rb') as stream:
             summary = make_reader(stream).get_summary()
@@ -457,6 +556,9 @@ def read_topic_buffers(bag: Bag, topics: Iterable[str]) -> dict[str, TopicBuffer
                 msg = f'{bag.mcap_path}: no chunk index (not finished?); try `force_bag reindex {bag.directory}`'
                 raise BagError(msg)
             channels = {c.topic: c.id for c in summary.channels.values()}
+            for channel in summary.channels.values():
+                if channel.topic in wanted:
+                    _check_channel(bag, channel, summary.schemas.get(channel.schema_id))
             chunks: list[bytes] = []
             parts: dict[str, list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]] = {t: [] for t in wanted}
             for index in summary.chunk_indexes:
@@ -467,9 +569,19 @@ def read_topic_buffers(bag: Bag, topics: Iterable[str]) -> dict[str, TopicBuffer
                 for topic in present:
                     offsets, times = _message_index(stream, index.message_index_offsets[channels[topic]])
                     parts[topic].append((len(chunks) - 1, offsets, times))
-    except (_DamageError, McapError, OSError, ValueError, struct.error, KeyError) as exc:
+                if chunks_per_piece is not None and len(chunks) >= chunks_per_piece:
+                    yield _piece(chunks, parts)
+                    yielded = True
+                    chunks, parts = [], {t: [] for t in wanted}
+    except (_DamageError, *READ_ERRORS, OSError) as exc:
         msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
         raise BagError(msg.splitlines()[0]) from None
+    if chunks or not yielded:
+        yield _piece(chunks, parts)
+
+
+def _piece(chunks: list[bytes], parts: dict[str, list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]]
+           ) -> dict[str, TopicBuffer]:
     # One buffer for every chunk read, shared by all topics (each topic only keeps offsets).
     bases = np.cumsum([0] + [len(c) for c in chunks])
     buffer = np.frombuffer(b''.join(chunks), dtype=np.uint8)

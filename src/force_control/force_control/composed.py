@@ -40,7 +40,7 @@ from force_control.graph_spec import (
     launch_nodes,
 )
 from sim_stage.errors import StageError
-from sim_stage.ros_main import HotLoop
+from sim_stage.ros_main import HotLoop, RCLError, init, rcl_reason
 
 PROG = 'force_graph'
 # The class of each of graph.yaml's executables (what a ros2 component would register).
@@ -76,7 +76,7 @@ def parser() -> argparse.ArgumentParser:
 
 def run(specs: Sequence[LaunchNode], ros_args: Sequence[str]) -> None:
     """Build every node of ``specs``, serve them until SIGINT/SIGTERM, finish cleanly."""
-    rclpy.init(args=[PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    init(PROG, [PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
@@ -114,8 +114,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         specs = launch_nodes(args.mode, config_dir, args.params_file,
                              package_config=installed_package_config(config_dir))
         run([s for s in specs if not (args.no_record and s.name == RECORDER)], ros_args)
-    except (StageError, ForceControlError) as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
+    except (StageError, ForceControlError, RCLError) as exc:
+        print(f'{PROG}: error: {rcl_reason(exc) if isinstance(exc, RCLError) else exc}', file=sys.stderr)
         raise SystemExit(2) from None
 
 

@@ -10,6 +10,12 @@ is read best effort, under sim time reliably. The
 reference runs on the samples' stamps: t = stamp - stamp of the first sample after start,
 reset or a reference change, so the node is as deterministic as its input.
 
+Bad input changes nothing and says why in the log (throttled): bytes that are not a
+WrenchStamped, a wrench in a frame other than ``sensor_frame_id``, a repeated stamp. A sample
+stamped before the last one is not controlled but answered with the command already held; a
+second one that follows it is a new time base (a restarted stage, a looped bag) and restarts
+the law and the reference.
+
 Every parameter of ``force_control.params.CONTROLLER_PARAMS`` is declared with its range;
 ``controller``, the gains and ``reference.*`` may change while running (bumpless: the
 feed-forward blends over ``blend_time_s``); an invalid set is rejected with a reason and
@@ -40,7 +46,7 @@ from force_control.laws import CONTROLLERS, ForceLaw
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, ControllerConfig, controller_config
 from force_control.reference import Reference
 from sim_stage import protocol
-from sim_stage.diagnostics import make_diagnostics
+from sim_stage.diagnostics import IgnoredInput, make_diagnostics
 from sim_stage.errors import StageError
 from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
@@ -66,6 +72,8 @@ class OuterForceController(Node):
         self._force_limit = v.number('force_limit_n')
         self._sensor_range = v.number('sensor_range_n')
         self._timeout_ns = round(v.number('sensor_timeout_ms') * 1e6)
+        self._frame_id = v.text('sensor_frame_id')
+        self._ignored = IgnoredInput(self)
         self._tare_window: deque[float] = deque(maxlen=v.integer('tare_samples'))
         self._law = ForceLaw(self._config.law)
         self._reference = Reference(self._config.reference, self._period_s, self._config.feedforward)
@@ -100,6 +108,8 @@ class OuterForceController(Node):
 
         self._origin_ns: int | None = None  # reference time origin (a sample stamp)
         self._last_stamp_ns: int | None = None
+        self._back_stamp_ns: int | None = None  # an ignored sample stamped before the last one
+        self._last_command = 0.0
         self._last_sample_clock_ns: int | None = None  # node clock when the last sample came
         self._bias_n = 0.0
         self._stop = 0
@@ -135,24 +145,60 @@ class OuterForceController(Node):
         try:
             wrench = decode_wrench(data)
         except WireError as exc:
-            self.get_logger().warn(f'ignored a wrench: {exc}', throttle_duration_sec=5.0)
+            self._ignored.warn('malformed', f'ignored a wrench: {exc}')
+            return None
+        if self._frame_id and wrench.frame_id != self._frame_id:
+            self._ignored.warn('frame', f'ignored a wrench in frame {wrench.frame_id!r}: expected '
+                               f'{self._frame_id!r} (sensor_frame_id)')
             return None
         return wrench.stamp_ns, wrench.force[2]
 
     def _on_wrench(self, data: bytes) -> None:
         # Behind (the process was descheduled): every waiting reading is safety-checked, but
         # only the newest is controlled - a command for an old sample would only come later.
+        # A repeated or out-of-order sample behind a newer one is served after it, as bad input.
         sample = self._decode(data)
+        behind: list[tuple[int, float]] = []
         while (newer := self._take_wrench()) is not None:
+            following = self._decode(newer)
+            if following is None:
+                continue
+            if sample is not None and following[0] <= sample[0]:
+                behind.append(following)
+                continue
             if sample is not None:
                 self._samples += 1
                 self._skipped += 1
                 if not self._stop:
                     self._check_reading(sample[1])
-            sample = self._decode(newer)
-        if sample is None:
+            sample = following
+        if sample is not None:
+            self._serve(*sample)
+        for late in behind:
+            self._serve(*late)
+
+    def _serve(self, stamp: int, reading: float) -> None:
+        # A repeated or older stamp is no sign of a live sensor: it leaves the staleness watch as it is.
+        if self._last_stamp_ns is not None and stamp == self._last_stamp_ns:
+            self._ignored.warn('repeated', f'ignored a repeated wrench stamped {stamp} ns')
             return
-        stamp, reading = sample
+        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
+            back, self._back_stamp_ns = self._back_stamp_ns, stamp
+            if back is None or stamp <= back:
+                # One sample out of order: not controlled, and answered with the command the
+                # servo already holds (a lockstep stage waits for an answer to every sample).
+                self._ignored.warn('back', f'ignored a wrench stamped {stamp} ns, before the last one '
+                                   f'({self._last_stamp_ns} ns); holding the last command')
+                self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [self._last_command]))
+                return
+            # Two in a row that follow each other: a new time base (a restarted stage, a looped
+            # bag), so start afresh rather than stall.
+            self.get_logger().warn(f'wrench stamps went back from {self._last_stamp_ns} to {stamp} ns: '
+                                   'restarting the law and the reference')
+            self._law.reset()
+            self._origin_ns = None
+            self._last_stamp_ns = None
+        self._back_stamp_ns = None
         self._samples += 1
         clock = self.get_clock()
         # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples:
@@ -160,16 +206,6 @@ class OuterForceController(Node):
         now_ns = clock.now().nanoseconds
         sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
         self._last_sample_clock_ns = max(now_ns, stamp) if sim_time else now_ns
-        if self._last_stamp_ns is not None and stamp == self._last_stamp_ns:
-            self.get_logger().warn(f'ignored a repeated wrench stamped {stamp} ns', throttle_duration_sec=5.0)
-            return
-        if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
-            # Time went back (a restarted stage, a looped bag): start afresh rather than stall.
-            self.get_logger().warn(f'wrench stamps went back from {self._last_stamp_ns} to {stamp} ns: '
-                                   'restarting the law and the reference')
-            self._law.reset()
-            self._origin_ns = None
-            self._last_stamp_ns = None
         since = self._period_s if self._last_stamp_ns is None else (stamp - self._last_stamp_ns) / 1e9
         self._last_stamp_ns = stamp
         if not self._stop:
@@ -199,6 +235,7 @@ class OuterForceController(Node):
 
     def _publish(self, stamp: int, t: float, desired: float, rate: float, force: float,
                  command: float) -> None:
+        self._last_command = command
         self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [command]))
         law = self._law
         self._state_pub.publish(self._state_wire.encode((
@@ -217,6 +254,7 @@ class OuterForceController(Node):
         self._publish_zero()
 
     def _publish_zero(self) -> None:
+        self._last_command = 0.0
         self._command_pub.publish(SAFE_STOP_COMMAND)
 
     def _watch_sensor(self) -> None:
@@ -286,6 +324,7 @@ class OuterForceController(Node):
         values: Mapping[str, object] = {
             'controller': law.params.controller, 'k_f': law.params.k_f, 'gamma_hat': law.gamma_hat,
             'in_contact': law.in_contact, 'samples': self._samples, 'skipped_samples': self._skipped,
+            'ignored_messages': self._ignored.count,
             'force_error_n': self._last_error_n,
             'bias_n': self._bias_n, 'safe_stop': self._stop,
         }

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +48,7 @@ from sim_stage.protocol import STATE_FIELDS
 
 TOP_KEYS = {'description', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
 FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs')
+SAFE_CASE_NAME = re.compile(r'[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,200}')
 CASE_FILE = 'case.yaml'  # written beside a case's bag once the case has finished
 CLAIM_KINDS = ('less', 'increasing', 'decreasing', 'near', 'below', 'ratio_at_least', 'first_order')
 
@@ -150,6 +152,15 @@ def _mapping(value: object, where: str) -> dict[str, Any]:
     return dict(value)
 
 
+def _list(value: object, where: str) -> list[Any]:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        msg = f'{where}: expected a list, got {type(value).__name__}'
+        raise ExperimentError(msg)
+    return value
+
+
 def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
     """Experiment ``name`` (a file name in config/experiments, or a path to a YAML file)."""
     config_dir = config_dir or default_config_dir()
@@ -158,12 +169,15 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         msg = f'no experiment {name!r}: expected {path} (available: {", ".join(available(config_dir)) or "none"})'
         raise ExperimentError(msg)
     try:
-        document = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
+        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
         msg = f'{path}: not valid YAML ({exc})'.replace('\n', ' ')
         raise ExperimentError(msg) from None
+    except OSError as exc:
+        msg = f'{path}: cannot read: {exc.strerror}'
+        raise ExperimentError(msg) from None
     doc = _mapping(document, str(path))
-    unknown = sorted(set(doc) - TOP_KEYS)
+    unknown = sorted(repr(key) for key in doc if key not in TOP_KEYS)
     if unknown:
         msg = f'{path}: unknown key(s) {", ".join(unknown)}; expected {", ".join(sorted(TOP_KEYS))}'
         raise ExperimentError(msg)
@@ -172,14 +186,14 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         msg = f'{path}: duration_s = {duration!r}: expected seconds in (0, 100000]'
         raise ExperimentError(msg)
     files = []
-    for entry in doc.get('params_files') or []:
+    for entry in _list(doc.get('params_files'), f'{path}: params_files'):
         file = config_dir / str(entry)
         if not file.is_file():
             msg = f'{path}: params file {entry!r} not found in {config_dir}'
             raise ExperimentError(msg)
         files.append(file)
     axes = []
-    for i, entry in enumerate(doc.get('sweep') or []):
+    for i, entry in enumerate(_list(doc.get('sweep'), f'{path}: sweep')):
         axis = _mapping(entry, f'{path}: sweep[{i}]')
         param = str(axis.get('param', ''))
         node, _, short = param.partition('.')
@@ -192,13 +206,14 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
             raise ExperimentError(msg)
         axes.append(Axis(node, short, str(axis.get('label', short.split('.')[-1])), tuple(values)))
     report = _mapping(doc.get('report'), f'{path}: report')
-    for figure in report.get('figures') or []:
-        if _mapping(figure, f'{path}: report.figures').get('kind') not in FIGURE_KINDS:
-            msg = f'{path}: figure kind {figure.get("kind")!r}: expected one of {", ".join(FIGURE_KINDS)}'
+    for figure in _list(report.get('figures'), f'{path}: report.figures'):
+        kind = _mapping(figure, f'{path}: report.figures').get('kind')
+        if not isinstance(kind, str) or kind not in FIGURE_KINDS:
+            msg = f'{path}: figure kind {kind!r}: expected one of {", ".join(FIGURE_KINDS)}'
             raise ExperimentError(msg)
-    claims = tuple(_mapping(c, f'{path}: claims') for c in doc.get('claims') or [])
+    claims = tuple(_mapping(c, f'{path}: claims') for c in _list(doc.get('claims'), f'{path}: claims'))
     for claim in claims:
-        if claim.get('kind') not in CLAIM_KINDS:
+        if not isinstance(claim.get('kind'), str) or claim.get('kind') not in CLAIM_KINDS:
             msg = f'{path}: claim kind {claim.get("kind")!r}: expected one of {", ".join(CLAIM_KINDS)}'
             raise ExperimentError(msg)
     experiment = Experiment(
@@ -208,6 +223,11 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         report=report, claims=claims, config_dir=config_dir,
     )
     names = [case.name for case in experiment.cases()]
+    for case_name in names:  # each names a directory of the run's output
+        if not SAFE_CASE_NAME.fullmatch(case_name):
+            msg = (f'{path}: case name {case_name!r} is not a plain directory name: give the sweep labels and '
+                   "values of letters, digits, '_', '.', '+' and '-'")
+            raise ExperimentError(msg)
     if len(set(names)) != len(names):
         msg = f'{path}: case names repeat ({names}); give the axes distinct labels'
         raise ExperimentError(msg)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from force_control.errors import ForceControlError
 from force_control.laws import CONTROLLERS, LawParams
-from force_control.reference import FEEDFORWARD_MODES, REFERENCE_TYPES, ReferenceParams
+from force_control.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
 from sim_stage.errors import ParamsError
 from sim_stage.paramspec import ParamSpec, Values, load, validate
 from sim_stage.plant import pi_force_gain_limit
@@ -50,6 +50,9 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('sensor_timeout_ms', float, 20.0, 'stale force: no sample for this long latches '
               'the safe stop (node clock: sim time under use_sim_time)', 'ms', 0.1, 1e5,
               read_only=True),
+    ParamSpec('sensor_frame_id', str, 'ft_sensor', 'frame_id the wrench must carry (the force '
+              'sensor\'s frame); a wrench in another frame is ignored. Empty: any frame',
+              read_only=True),
     ParamSpec('sample_rate_hz', float, 1000.0, 'nominal force sample rate: the feed-forward '
               'horizon and the first sample\'s period', 'Hz', 1.0, 1e5, read_only=True),
     ParamSpec('tare_samples', int, 100, 'readings averaged by ~/tare', '', 1, 100000,
@@ -70,16 +73,21 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('reference.type', str, 'sine', 'desired force trajectory', choices=REFERENCE_TYPES),
     ParamSpec('reference.offset_n', float, 0.3, 'force before the start, and the mean', 'N',
               -1e4, 1e4),
-    ParamSpec('reference.amplitude_n', float, 0.2, 'amplitude (sine/chirp) or size (step, '
-              'ramp, min_jerk)', 'N', -1e4, 1e4),
+    ParamSpec('reference.amplitude_n', float, 0.2, 'amplitude (sine/chirp), bound of the sum '
+              '(multisine) or size (step, ramp, min_jerk)', 'N', -1e4, 1e4),
     ParamSpec('reference.frequency_hz', float, 0.5, 'frequency (sine), start frequency '
-              '(chirp)', 'Hz', 0.0, 500.0),
-    ParamSpec('reference.frequency_end_hz', float, 3.0, 'end frequency (chirp)', 'Hz',
-              0.0, 500.0),
+              '(chirp), lowest frequency (multisine)', 'Hz', 0.0, 500.0),
+    ParamSpec('reference.frequency_end_hz', float, 3.0, 'end frequency (chirp), highest '
+              'frequency (multisine)', 'Hz', 0.0, 500.0),
     ParamSpec('reference.start_time_s', float, 0.0, 'time the trajectory starts', 's',
               0.0, 1e7),
     ParamSpec('reference.duration_s', float, 1.0, 'duration of ramp, min_jerk and chirp', 's',
               1e-6, 1e7),
+    ParamSpec('reference.components', int, 5, 'number of sines (multisine): frequencies '
+              'log-spaced from frequency_hz to frequency_end_hz, each of amplitude_n / components',
+              '', 1, MAX_COMPONENTS),
+    ParamSpec('reference.seed', int, 0, 'seed of the multisine\'s phases (uniform in [0, 2 pi))',
+              '', 0, 2**63 - 1),
     *SCHEDULING_PARAMS,
 )
 
@@ -138,6 +146,8 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
             frequency_end_hz=v.number('reference.frequency_end_hz'),
             start_time_s=v.number('reference.start_time_s'),
             duration_s=v.number('reference.duration_s'),
+            components=v.integer('reference.components'),
+            seed=v.integer('reference.seed'),
         )
     except ForceControlError as exc:
         msg = f'{NODE_NAME} parameters: {exc}'

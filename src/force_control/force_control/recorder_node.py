@@ -13,7 +13,10 @@ The bag is ``output_dir/bag_name/`` (``bag_name`` defaults to ``rosbag2_<date>-<
 written per topic and the publishers matched per topic: a supervisor starts a lockstep stage
 paused and releases it once the recorder has matched every publisher, so the bag holds the
 run from its first sample. Ctrl-C or SIGTERM finishes the bag completely; after a SIGKILL,
-``force_bag reindex`` recovers every message up to the last completed chunk.
+``force_bag reindex`` recovers every message up to the last completed chunk. A write that
+fails (a full disk) ends the bag there: the error is logged and in ``~/status``, messages are
+still taken so the graph is never held up, the process exits with status 1 when stopped, and
+``force_bag reindex`` recovers every chunk on disk.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from sim_stage import protocol
 from sim_stage.errors import StageError
 from sim_stage.paramspec import Values
-from sim_stage.ros_main import SPIN_ENV
+from sim_stage.ros_main import SPIN_ENV, init
 from sim_stage.ros_params import declare, plain
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
@@ -122,13 +125,18 @@ class BagRecorder(Node):
         message_type = _import_type(type_name)
 
         def on_message(data: bytes, info: dict[str, int], topic: str = topic, type_name: str = type_name) -> None:
-            if topic not in self._writer.topics:
-                publishers = self.get_publishers_info_by_topic(topic)
-                hashes = {h for h in (str(i.topic_type_hash) for i in publishers) if h.startswith('RIHS01_')}
-                self._writer.add_topic(topic, type_name, [offered_qos(i.qos_profile) for i in publishers],
-                                       hashes.pop() if len(hashes) == 1 else '')
-            received = int(info.get('received_timestamp') or time.time_ns())
-            self._writer.write(topic, data, received, int(info.get('source_timestamp') or received))
+            if self._writer.failure is not None:
+                return  # the bag has ended (disk full): messages are still taken, so DDS never backs up
+            try:
+                if topic not in self._writer.topics:
+                    publishers = self.get_publishers_info_by_topic(topic)
+                    hashes = {h for h in (str(i.topic_type_hash) for i in publishers) if h.startswith('RIHS01_')}
+                    self._writer.add_topic(topic, type_name, [offered_qos(i.qos_profile) for i in publishers],
+                                           hashes.pop() if len(hashes) == 1 else '')
+                received = int(info.get('received_timestamp') or time.time_ns())
+                self._writer.write(topic, data, received, int(info.get('source_timestamp') or received))
+            except BagError as exc:
+                self._report_failure(exc)
 
         # rclpy calls a two-argument callback with the MessageInfo; its type hint does not say so.
         subscription = self.create_subscription(
@@ -156,6 +164,14 @@ class BagRecorder(Node):
         if self._record_parameters:
             self._fetch_parameters()
 
+    def _report_failure(self, exc: BagError) -> None:
+        self.get_logger().error(f'recording stopped after {sum(self._writer.counts().values())} messages: {exc}')
+
+    @property
+    def failure(self) -> str | None:
+        """Why the bag ended early (a write failed), or None."""
+        return self._writer.failure
+
     def matched_publishers(self) -> dict[str, int]:
         """Per recorded topic, the publishers this recorder's subscription has matched."""
         return {topic: sub.get_publisher_count() for topic, sub in sorted(self._recording.items()) if sub is not None}
@@ -165,6 +181,7 @@ class BagRecorder(Node):
         response.message = yaml.safe_dump({
             'bag': str(self.bag_path), 'messages': self._writer.counts(),
             'matched_publishers': self.matched_publishers(),
+            **({'error': self._writer.failure} if self._writer.failure else {}),
         }, default_flow_style=True, width=1_000_000).strip()
         return response
 
@@ -193,7 +210,13 @@ class BagRecorder(Node):
                   for name, v in zip(names, future.result().values, strict=True)}
         text = yaml.safe_dump(values, sort_keys=True)
         self._writer.set_custom_data(f'parameters/{full.lstrip("/")}', text)
-        self._writer.add_metadata(f'parameters/{full.lstrip("/")}', {'yaml': text})
+        if self._writer.failure is not None:
+            return
+        try:
+            self._writer.add_metadata(f'parameters/{full.lstrip("/")}', {'yaml': text})
+        except BagError as exc:
+            self._report_failure(exc)
+            return
         self.get_logger().info(f'recorded the {len(values)} parameters of {full}')
 
     def take_all(self, limit: int = 10_000) -> int:
@@ -227,10 +250,17 @@ class BagRecorder(Node):
                 quiet_since = time.monotonic()
 
     def close(self) -> None:
-        metadata = self._writer.close()
+        try:
+            metadata = self._writer.close()
+        except BagError:
+            metadata = {'message_count': sum(self._writer.counts().values())}
         # After a signal the context is gone and the logger cannot reach /rosout: say it plainly.
-        print(f'[bag_recorder] bag complete: {metadata["message_count"]} messages in {self.bag_path}',
-              file=sys.stderr, flush=True)
+        if self._writer.failure is None:
+            print(f'[bag_recorder] bag complete: {metadata["message_count"]} messages in {self.bag_path}',
+                  file=sys.stderr, flush=True)
+        else:
+            print(f'[bag_recorder] bag incomplete: {metadata["message_count"]} messages written before: '
+                  f'{self._writer.failure}', file=sys.stderr, flush=True)
 
 
 def unmatched_topics(status: dict[str, Any], publishers: dict[str, int]) -> list[str]:
@@ -266,7 +296,7 @@ def main(args: Sequence[str] | None = None) -> None:
     rclpy's own signal handling would shut the context down at once and drop what the
     subscriptions had received but the node had not yet written; this main drains first.
     """
-    rclpy.init(args=None if args is None else list(args), signal_handler_options=SignalHandlerOptions.NO)
+    init(RECORDER_NODE_NAME, args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
@@ -293,3 +323,5 @@ def main(args: Sequence[str] | None = None) -> None:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+    if node is not None and node.failure is not None:
+        raise SystemExit(1)

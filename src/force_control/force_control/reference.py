@@ -10,7 +10,14 @@ sine        offset + amplitude sin(2 pi frequency (t - start_time))
 chirp       sine whose frequency sweeps linearly frequency -> frequency_end over duration,
             then stays at frequency_end
 min_jerk    offset -> offset + amplitude along the minimum-jerk quintic over duration
+multisine   offset + the sum of ``components`` sines, frequencies log-spaced from frequency
+            to frequency_end, each of amplitude amplitude / components (so |f_d - offset|
+            <= |amplitude| always), phases uniform in [0, 2 pi) drawn from ``seed``
 ==========  ==============================================================================
+
+The multisine's frequencies and phases are computed once, in Python, and handed to the kernel
+in its parameter vector. Its random phases make f_d jump at the start time (from the offset to
+the sum's first value); like a step's, that jump is never fed forward.
 
 ``feedforward_rate`` gives the rate the law's feed-forward should use in a sampled loop: the
 analytic fd_dot, or the mean slope over the coming hold interval (the "secant"), which is
@@ -35,8 +42,9 @@ from sim_stage.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
-REFERENCE_TYPES = ('constant', 'step', 'ramp', 'sine', 'chirp', 'min_jerk')
-CONSTANT, STEP, RAMP, SINE, CHIRP, MIN_JERK = range(6)
+REFERENCE_TYPES = ('constant', 'step', 'ramp', 'sine', 'chirp', 'min_jerk', 'multisine')
+CONSTANT, STEP, RAMP, SINE, CHIRP, MIN_JERK, MULTISINE = range(7)
+MAX_COMPONENTS = 16  # sines of a multisine
 
 # Layout of the float64 parameter vector handed to the kernels.
 P_TYPE = 0
@@ -46,7 +54,10 @@ P_FREQUENCY = 3
 P_FREQUENCY_END = 4
 P_START = 5
 P_DURATION = 6
-N_PARAMS = 7
+P_COMPONENTS = 7
+P_MS_FREQUENCY = 8  # MAX_COMPONENTS slots: the multisine's frequencies (Hz)
+P_MS_PHASE = P_MS_FREQUENCY + MAX_COMPONENTS  # MAX_COMPONENTS slots: its phases (rad)
+N_PARAMS = P_MS_PHASE + MAX_COMPONENTS
 FEEDFORWARD_MODES = ('secant', 'analytic')
 
 
@@ -65,6 +76,8 @@ class ReferenceParams:
     frequency_end_hz: float = 3.0
     start_time_s: float = 0.0
     duration_s: float = 1.0
+    components: int = 5
+    seed: int = 0
 
     def __post_init__(self) -> None:
         if self.type not in REFERENCE_TYPES:
@@ -76,6 +89,15 @@ class ReferenceParams:
             require_number(f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0)
         require_number('reference.duration_s', self.duration_s, ReferenceError, minimum=0.0,
                        exclusive_minimum=True)
+        for name, minimum, maximum in (('components', 1, MAX_COMPONENTS), ('seed', 0, 2**63 - 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or not minimum <= value <= maximum:
+                msg = f'reference.{name} = {value!r} must be an integer in [{minimum}, {maximum}]'
+                raise ReferenceError(msg)
+        if self.type == 'multisine':
+            for name in ('frequency_hz', 'frequency_end_hz'):
+                require_number(f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0,
+                               exclusive_minimum=True)
 
     @property
     def period_s(self) -> float:
@@ -84,6 +106,11 @@ class ReferenceParams:
             return 1.0 / self.frequency_hz
         return math.inf
 
+    def multisine_components(self) -> tuple[FloatArray, FloatArray]:
+        """The multisine's frequencies (Hz, log-spaced) and phases (rad, seeded uniform in [0, 2 pi))."""
+        frequencies: FloatArray = np.geomspace(self.frequency_hz, self.frequency_end_hz, self.components)
+        phases: FloatArray = np.random.default_rng(self.seed).uniform(0.0, 2.0 * math.pi, self.components)
+        return frequencies, phases
 
     def to_array(self) -> FloatArray:
         """The parameter vector in the kernels' layout."""
@@ -95,6 +122,11 @@ class ReferenceParams:
         p[P_FREQUENCY_END] = self.frequency_end_hz
         p[P_START] = self.start_time_s
         p[P_DURATION] = self.duration_s
+        p[P_COMPONENTS] = self.components
+        if self.type == 'multisine':
+            frequencies, phases = self.multisine_components()
+            p[P_MS_FREQUENCY:P_MS_FREQUENCY + self.components] = frequencies
+            p[P_MS_PHASE:P_MS_PHASE + self.components] = phases
         return p
 
 
@@ -126,6 +158,18 @@ def reference_at(p: FloatArray, time_s: float) -> tuple[float, float, float]:
         phase = w * tau
         sine = math.sin(phase)
         return float(offset + a * sine), float(a * w * math.cos(phase)), float(-a * w * w * sine)
+    if kind == MULTISINE:
+        count = int(p[P_COMPONENTS])
+        total = total_rate = total_acceleration = 0.0
+        for i in range(count):
+            w = 2.0 * math.pi * p[P_MS_FREQUENCY + i]
+            phase = w * tau + p[P_MS_PHASE + i]
+            sine = math.sin(phase)
+            total += sine
+            total_rate += w * math.cos(phase)
+            total_acceleration -= w * w * sine
+        each = a / count
+        return float(offset + each * total), float(each * total_rate), float(each * total_acceleration)
     # Chirp: instantaneous frequency f0 + (f1 - f0) tau / D up to D, then f1.
     f0 = p[P_FREQUENCY]
     f1 = p[P_FREQUENCY_END]
@@ -148,7 +192,8 @@ def reference_at(p: FloatArray, time_s: float) -> tuple[float, float, float]:
 def sampled_at(p: FloatArray, time_s: float, dt_s: float, secant: bool) -> tuple[float, float]:
     """(f_d(t), the feed-forward rate over [t, t + dt]) at one sample time."""
     desired, rate, _ = reference_at(p, time_s)
-    if secant and p[P_TYPE] != STEP:
+    # A step, or a multisine's jump at its start, would be fed forward as an impulse.
+    if secant and p[P_TYPE] != STEP and not (p[P_TYPE] == MULTISINE and time_s < p[P_START]):
         rate = (reference_at(p, time_s + dt_s)[0] - desired) / dt_s
     return desired, rate
 
@@ -218,6 +263,7 @@ def feedforward_rate(
     ``secant``: (f_d(t + dt) - f_d(t)) / dt, so that an exactly tracked held command moves
     the force by exactly the reference's increment (the sampled form of TTC's theorem).
     ``analytic``: fd_dot(t). A step is never fed forward (its derivative is an impulse), so
-    for steps both modes give 0.
+    for steps both modes give 0; nor is a multisine's jump at its start (before the start
+    both modes give 0).
     """
     return sampled(ref, time_s, dt_s, mode)[1]

@@ -142,6 +142,7 @@ class Supervisor:
         self._executor: SingleThreadedExecutor | None = None
         self._probe: Node | None = None
         self._triggers: dict[str, Any] = {}  # service -> client
+        self._down: dict[str, Started] = {}  # killed on purpose (kill), not yet restarted
 
     # -- life cycle ---------------------------------------------------------------------------
 
@@ -187,6 +188,35 @@ class Supervisor:
         self.started = []
         self._close_probe()
         return codes
+
+    def _started(self, name: str) -> Started:
+        found = next((s for s in self.started if s.spec.name == name), None)
+        if found is None:
+            msg = f'no node {name!r} is running (started: {", ".join(s.spec.name for s in self.started)})'
+            raise SupervisorError(msg)
+        return found
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> int | None:
+        """Send node ``name`` the signal ``sig`` (a fault on purpose) and stop watching it: it is
+        expected down until :meth:`restart`. Its exit status."""
+        started = self._started(name)
+        self.started.remove(started)
+        self._down[name] = started
+        os.killpg(started.process.pid, sig)
+        try:
+            return started.process.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            return self._stop_one(started, 5.0)
+
+    def restart(self, name: str, timeout_s: float = 10.0) -> None:
+        """Start node ``name`` again with the same arguments: after :meth:`kill`, or stopping
+        the running one first."""
+        old = self._down.pop(name, None)
+        if old is None:
+            old = self._started(name)
+            self._stop_one(old, timeout_s)
+            self.started.remove(old)
+        self._launch(old.spec)
 
     @staticmethod
     def _stop_one(started: Started, timeout_s: float) -> int | None:
@@ -311,6 +341,9 @@ class Supervisor:
         deadline = time.monotonic() + timeout_s
         while True:
             status = self.recorder_status()
+            if status.get('error'):
+                msg = f'the recorder stopped recording: {status["error"]}'
+                raise SupervisorError(msg)
             written = int(status['messages'].get(topic, 0))
             if self._paced:
                 poll_s = min(poll_s, 0.25 * RECORDER_WINDOW * self._dt_s)

@@ -9,6 +9,7 @@ already depends on sim_stage.
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -121,6 +122,14 @@ def _is_number(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
+def unknown_parameter(source: str, name: str, known: Iterable[str]) -> str:
+    """The message for a parameter ``name`` that no row of the table has (a typo, mostly)."""
+    known = sorted(known)
+    close = difflib.get_close_matches(name, known, n=1)
+    return (f'{source}: unknown parameter {name!r}' + (f' (did you mean {close[0]!r}?)' if close else '')
+            + f'; known parameters: {", ".join(known)}')
+
+
 def validate(
     table: Iterable[ParamSpec], values: Mapping[str, object], source: str
 ) -> dict[str, ParamValue]:
@@ -132,11 +141,7 @@ def validate(
     specs = {spec.name: spec for spec in table}
     unknown = sorted(set(values) - set(specs))
     if unknown:
-        msg = (
-            f'{source}: unknown parameter {unknown[0]!r}; '
-            f'known parameters: {", ".join(sorted(specs))}'
-        )
-        raise ParamsError(msg)
+        raise ParamsError(unknown_parameter(source, unknown[0], specs))
     result: dict[str, ParamValue] = {name: spec.default for name, spec in specs.items()}
     for name, value in values.items():
         try:
@@ -171,7 +176,7 @@ def read_params_file(path: Path, node_name: str) -> dict[str, object]:
     except OSError as exc:
         msg = f'{path}: cannot read params file: {exc.strerror}'
         raise ParamsError(msg) from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
         msg = f'{path}: not valid YAML: {exc}'.splitlines()[0]
         raise ParamsError(msg) from None
     if tree is None:

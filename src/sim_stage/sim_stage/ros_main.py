@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -154,13 +155,34 @@ def _serve_timers(timers: Sequence[Timer]) -> float:
     return next_s
 
 
+# rcl's errors end in where they were raised in its C sources: ", at /path/file.c:123, at ...".
+_C_LOCATION = re.compile(r', at [^,]*\.c:\d+.*$')
+# What rcl raises for bad --ros-args (an unreadable or malformed params file, a bad remap).
+RCLError = _rclpy.RCLError
+
+
+def rcl_reason(exc: Exception) -> str:
+    """The one-line reason of an rcl error, without its C source locations."""
+    return _C_LOCATION.sub('', str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+
+
+def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
+    """``rclpy.init``; bad ROS arguments (a params file rcl cannot parse) are one line on
+    stderr and exit status 2, like every other configuration error."""
+    try:
+        rclpy.init(args=None if args is None else list(args), **kwargs)
+    except RCLError as exc:
+        print(f'{name}: error: {rcl_reason(exc)}', file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None,
              errors: tuple[type[Exception], ...] = (StageError,)) -> None:
     """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included).
 
     ``errors`` are configuration errors: one line on stderr, exit status 2.
     """
-    rclpy.init(args=None if args is None else list(args))
+    init(name, args)
     node: Node | None = None
     try:
         node = factory()

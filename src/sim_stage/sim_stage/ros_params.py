@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from sim_stage.errors import ParamsError, StageError
-from sim_stage.paramspec import ParamSpec, ParamValue
+from sim_stage.paramspec import ParamSpec, ParamValue, unknown_parameter
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -48,6 +48,9 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     result = ParameterDescriptor(
         name=spec.name, type=_TYPES[spec.kind], description=text, read_only=spec.read_only,
         additional_constraints=spec.accepted(),
+        # rclpy types a parameter by its default, and an empty list's as a byte array: a list
+        # of floats from a params file would then be refused. The table checks the values.
+        dynamic_typing=spec.kind is list,
     )
     if spec.kind is float:
         low = -math.inf if spec.minimum is None else spec.minimum
@@ -81,7 +84,14 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
             hint = ' (write a float with a decimal point, e.g. 1.0)' if spec.kind is float else ''
             msg = f'parameter {spec.name!r}: {str(exc).splitlines()[0]}; expected {spec.accepted()}{hint}'
             raise ParamsError(msg) from None
-        values[spec.name] = plain(node.get_parameter(spec.name).value)
+        value = plain(node.get_parameter(spec.name).value)
+        values[spec.name] = [] if value is None and spec.kind is list else value  # `name: []` is "not set"
+    # rclpy keeps an override (params file, -p) for a name nobody declares and says nothing: a
+    # typo would run on the default. rclpy's own parameters (use_sim_time, ...) are declared.
+    overrides = getattr(node, '_parameter_overrides', {})
+    for name in sorted(overrides):
+        if not node.has_parameter(name) and not name.startswith('qos_overrides.'):
+            raise ParamsError(unknown_parameter(f'{node.get_name()} (params file or -p)', name, values))
     return values
 
 

@@ -41,7 +41,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from sim_stage import protocol
-from sim_stage.diagnostics import make_diagnostics
+from sim_stage.diagnostics import IgnoredInput, make_diagnostics
 from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
 from sim_stage.paramspec import Values
 from sim_stage.ros_main import run_node
@@ -97,6 +97,7 @@ class StageNode(Node):
         self._latest_echo: int | None = None
         self._latest_arrival_ns = 0
         self._unlabelled_warned = False
+        self._ignored = IgnoredInput(self)
         self._current_published = False
         self._current_answerable = False
         # Lockstep state: the sample awaiting its command, and how the stage is being driven.
@@ -170,12 +171,15 @@ class StageNode(Node):
         try:
             msg = decode_float64_array(data)
         except WireError as exc:
-            self.get_logger().warn(f'ignored a velocity command: {exc}', throttle_duration_sec=5.0)
+            self._ignored.warn('malformed', f'ignored a velocity command: {exc}')
             return
-        if len(msg.values) != 1 or not math.isfinite(msg.values[0]):
-            self.get_logger().warn(
-                f'ignored a velocity command with {len(msg.values)} elements {list(msg.values)[:3]}: '
-                'expected one finite value (m/s)', throttle_duration_sec=5.0)
+        if len(msg.values) != 1:
+            self._ignored.warn('size', f'ignored a velocity command with {len(msg.values)} elements '
+                               f'{list(msg.values)[:3]}: expected one (m/s)')
+            return
+        if not math.isfinite(msg.values[0]):
+            self._ignored.warn('non-finite', f'ignored a velocity command of {msg.values[0]} m/s: '
+                               'expected a finite value')
             return
         label = msg.labels[0] if msg.labels else ''
         echo = protocol.parse_sample_echo(label)
@@ -204,6 +208,8 @@ class StageNode(Node):
             awaiting = self._awaiting
             if awaiting is None or (index is not None and index != awaiting.index):
                 self._stats.stale += 1
+                self._ignored.warn('stale', f'ignored a velocity command for sample {index}: '
+                                   + ('none is awaited' if awaiting is None else f'awaiting {awaiting.index}'))
                 return
             self._awaiting = None
             self._latest_command = msg.values[0]
@@ -373,7 +379,7 @@ class StageNode(Node):
             level = DiagnosticStatus.WARN
             message += f', {figures["late_commands"]} late commands'
         values = {**figures, 'sample': index, 'sim_time_s': self._stage.stamp_ns(index) / 1e9,
-                  'mode': self._mode, 'paused': paused, 'held': held}
+                  'mode': self._mode, 'paused': paused, 'held': held, 'ignored_messages': self._ignored.count}
         self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
 
     def close(self) -> None:

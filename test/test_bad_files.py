@@ -1,0 +1,169 @@
+"""Malformed params files and experiment files: one line naming what is wrong, nothing run.
+
+Every node executable is started on files rcl cannot parse, on a misspelt parameter name and
+on a value of the wrong type; the readers of params files and experiment files are fuzzed
+(hypothesis) with arbitrary YAML documents and with damaged copies of the shipped files: each
+either reads or raises the package's own error, never anything else.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import CONFIG
+from force_control.experiment import TOP_KEYS, ExperimentError, load_experiment
+from force_control.params import CONTROLLER_PARAMS, RECORDER_PARAMS
+from rosgraph import BIN
+from sim_stage.errors import ParamsError
+from sim_stage.params import STAGE_PARAMS
+from sim_stage.paramspec import load
+
+NODES = {'sim_stage': STAGE_PARAMS, 'outer_force_controller': CONTROLLER_PARAMS, 'bag_recorder': RECORDER_PARAMS}
+FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error says)
+    'syntax': (b'{node}: {{ros__parameters: [1, 2}}\n', "Couldn't parse params file"),
+    'list': (b'- 1\n- 2\n', 'Sequences cannot be key'),
+    'binary': (b'\x00\x01\xff\xfe\x80', "Couldn't parse params file"),
+    'no_section': (b'{node}:\n  {param}: 1.0\n', 'Cannot have a value before ros__parameters'),
+    'typo': (b'{node}:\n  ros__parameters:\n    {param}x: 1.0\n', "unknown parameter '{param}x' (did you mean '{param}'?)"),
+    'type': (b'{node}:\n  ros__parameters:\n    {param}: [true, false]\n', "parameter '{param}': Trying to set"),
+}
+A_PARAM = {'sim_stage': 'mass_kg', 'outer_force_controller': 'k_f', 'bag_recorder': 'discovery_period_s'}
+
+
+def test_every_node_refuses_a_malformed_params_file_in_one_line(tmp_path: Path) -> None:
+    runs: list[tuple[str, str, str, subprocess.Popen[str]]] = []
+    try:
+        for node in NODES:
+            for kind, (template, message) in FILES.items():
+                path = tmp_path / f'{node}_{kind}.yaml'
+                path.write_bytes(template.replace(b'{node}', node.encode()).replace(b'{param}', A_PARAM[node].encode())
+                                 .replace(b'{{', b'{').replace(b'}}', b'}'))
+                process = subprocess.Popen([str(BIN / node), '--ros-args', '--params-file', str(path)],
+                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                           start_new_session=True)
+                runs.append((node, kind, message.replace('{param}', A_PARAM[node]), process))
+        missing = tmp_path / 'missing.yaml'
+        process = subprocess.Popen([str(BIN / 'sim_stage'), '--ros-args', '--params-file', str(missing)],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        runs.append(('sim_stage', 'missing', 'Error opening YAML file', process))
+        for node, kind, message, process in runs:
+            out, err = process.communicate(timeout=120)
+            ours = [line for line in err.splitlines() if line.startswith(f'{node}: error: ')]
+            assert process.returncode == 2, f'{node} on {kind}: exit {process.returncode}\n{err}'
+            assert len(ours) == 1 and message in ours[0], f'{node} on {kind}: {err}'
+            assert 'Traceback' not in err + out and ', at /' not in ours[0], err
+    finally:
+        for *_, process in runs:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+
+
+# Arbitrary YAML documents: scalars of every kind, lists and mappings of them, a few levels deep.
+scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), st.floats(allow_nan=True),
+                    st.text(max_size=12))
+trees = st.recursive(scalars, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
+    st.text(max_size=8), inner, max_size=4), max_leaves=12)
+# ... and documents shaped like the real thing, so the fuzz gets past the first checks.
+param_names = st.sampled_from([s.name for s in STAGE_PARAMS + CONTROLLER_PARAMS]) | st.text(max_size=10)
+params_documents = st.dictionaries(
+    st.sampled_from(['sim_stage', 'outer_force_controller', '/**', 'other']) | st.text(max_size=6),
+    st.fixed_dictionaries({'ros__parameters': st.dictionaries(param_names, trees, max_size=4)}) | trees,
+    max_size=3) | trees
+experiment_documents = st.dictionaries(st.sampled_from(sorted(TOP_KEYS)) | st.text(max_size=6), trees, max_size=6)
+SHIPPED_PARAMS = sorted(CONFIG.glob('*.yaml'))
+SHIPPED_EXPERIMENTS = sorted((CONFIG / 'experiments').glob('*.yaml'))
+
+
+def damaged(data: st.DataObject, original: bytes) -> bytes:
+    """``original`` truncated, with bytes overwritten, or with a span deleted."""
+    how = data.draw(st.sampled_from(['truncate', 'overwrite', 'delete']))
+    at = data.draw(st.integers(0, max(len(original) - 1, 0)))
+    if how == 'truncate':
+        return original[:at]
+    if how == 'overwrite':
+        return original[:at] + data.draw(st.binary(min_size=1, max_size=16)) + original[at + 16:]
+    return original[:at] + original[at + data.draw(st.integers(1, 64)):]
+
+
+def dump(document: Any) -> str:
+    return yaml.safe_dump(document, allow_unicode=True)
+
+
+def assert_every_node_reads_or_refuses(path: Path) -> None:
+    """Each node's table reads ``path`` or raises ParamsError with a one-line reason."""
+    for node, table in NODES.items():
+        try:
+            load(table, node, [path])
+        except ParamsError as exc:
+            assert str(exc) and '\n' not in str(exc)
+
+
+def assert_loads_or_is_refused(path: Path) -> None:
+    """``path`` loads as an experiment or raises ExperimentError with a one-line reason."""
+    try:
+        load_experiment(str(path), CONFIG)
+    except ExperimentError as exc:
+        assert str(exc) and '\n' not in str(exc)
+
+
+FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                         HealthCheck.too_slow])
+
+
+@FUZZ
+@given(document=params_documents)
+def test_any_params_document_reads_or_is_refused_with_a_params_error(tmp_path: Path, document: Any) -> None:
+    path = tmp_path / 'fuzz.yaml'
+    path.write_text(dump(document), encoding='utf-8')
+    assert_every_node_reads_or_refuses(path)
+
+
+@FUZZ
+@given(data=st.data())
+def test_a_damaged_shipped_params_file_reads_or_is_refused_with_a_params_error(tmp_path: Path, data: st.DataObject
+                                                                               ) -> None:
+    original = data.draw(st.sampled_from(SHIPPED_PARAMS))
+    path = tmp_path / 'fuzz.yaml'
+    path.write_bytes(damaged(data, original.read_bytes()))
+    assert_every_node_reads_or_refuses(path)
+
+
+@FUZZ
+@given(document=experiment_documents)
+def test_any_experiment_document_loads_or_is_refused_with_an_experiment_error(tmp_path: Path, document: Any) -> None:
+    path = tmp_path / 'fuzz.yaml'
+    path.write_text(dump(document), encoding='utf-8')
+    assert_loads_or_is_refused(path)
+
+
+@FUZZ
+@given(data=st.data())
+def test_a_damaged_shipped_experiment_loads_or_is_refused_with_an_experiment_error(
+    tmp_path: Path, data: st.DataObject,
+) -> None:
+    original = data.draw(st.sampled_from(SHIPPED_EXPERIMENTS))
+    path = tmp_path / 'fuzz.yaml'
+    path.write_bytes(damaged(data, original.read_bytes()))
+    assert_loads_or_is_refused(path)
+
+
+@pytest.mark.parametrize(('body', 'message'), [
+    (b'\x00\xff\xfe', 'not valid YAML'),
+    (b'sweep: 5\n', 'sweep: expected a list, got int'),
+    (b'claims: {kind: less}\n', 'claims: expected a list, got dict'),
+    (b"sweep: [{param: sim_stage.frame_id, values: ['../../x']}]\n", 'is not a plain directory name'),
+])
+def test_experiment_files_found_broken_by_the_fuzz_are_refused(tmp_path: Path, body: bytes, message: str) -> None:
+    path = tmp_path / 'bad.yaml'
+    path.write_bytes(body)
+    with pytest.raises(ExperimentError, match=None) as error:
+        load_experiment(str(path), CONFIG)
+    assert message in str(error.value)

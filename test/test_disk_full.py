@@ -1,0 +1,78 @@
+"""A full disk while recording: the recorder says so and keeps what it wrote; the loop runs on.
+
+The bag is written to a 2 MiB tmpfs that the test mounts (root only; skipped otherwise) under
+a real-time graph of three processes: about three seconds of the graph fill it. The recorder
+must log the failure and report it on ``~/status``, keep taking messages (so the graph is not
+held up) and exit with status 1 when stopped, without a traceback; the stage and the
+controller must not notice; and ``force_bag reindex`` on a copy of the bag must recover an
+unbroken run of samples from its start.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray
+
+from conftest import CONFIG
+from force_control.bag_analysis import load_run
+from force_control.bagio import open_bag, reindex
+from force_control.graph_spec import CONTROLLER, RECORDER
+from force_control.supervisor import Supervisor
+from rosgraph import RELIABLE
+from sim_stage.protocol import STATE_FIELDS
+
+STOP = STATE_FIELDS.index('stop')
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    if os.geteuid() != 0:
+        pytest.skip('mounting a small tmpfs needs root')
+    mount = tmp_path / 'small_disk'
+    mount.mkdir()
+    result = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)], capture_output=True,
+                            text=True, check=False)
+    if result.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {result.stderr.strip()}')
+    try:
+        yield mount
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=False)
+
+
+def test_a_full_disk_ends_the_bag_not_the_loop(small_disk: Path, tmp_path: Path) -> None:
+    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay={
+            RECORDER: {'output_dir': str(small_disk), 'bag_name': 'full', 'chunk_size': 65536},
+            CONTROLLER: {'sensor_timeout_ms': 100.0}}) as g:  # not 20 ms: this machine stalls that long
+        g.start()
+        states: list[Float64MultiArray] = []
+        g.probe.create_subscription(Float64MultiArray, f'/{CONTROLLER}/state', states.append, RELIABLE)
+        g.wait_until(lambda: 'error' in g.recorder_status(), 120.0, 'the disk to fill')
+        error = g.recorder_status()['error']
+        assert 'No space left on device' in error and 'force_bag reindex' in error
+        count = len(states)
+        g.spin_for(2.0)
+        g.check_alive()  # every process, the recorder too, still runs
+        assert len(states) > count + 1000, 'the loop ran on'
+        assert all(s.data[STOP] == 0 for s in states), 'and never stopped'
+        codes = g.stop()
+    assert codes == [0, 0, 1], 'stage and controller clean; the recorder says its bag is incomplete'
+    log = (tmp_path / 'logs' / f'{RECORDER}.log').read_text()
+    assert 'Traceback' not in log, log
+    assert sum('recording stopped after' in line for line in log.splitlines()) == 1, log
+    assert 'bag incomplete' in log
+
+    recovered = tmp_path / 'recovered'
+    shutil.copytree(small_disk / 'full', recovered)
+    reindex(recovered)
+    run = load_run(open_bag(recovered))
+    stamps = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
+    assert len(stamps) > 500, 'most of what fitted on the disk is back'
+    assert np.all(np.diff(stamps) > 0)

@@ -1,0 +1,225 @@
+"""Faults during a run, through the real processes: each is survived the way the design says.
+
+- the controller killed: the stage brings the servo to rest (command_timeout_ms) and holds it
+  there until a controller is back, which then takes over;
+- the stage killed: the controller latches the stale-force stop, refuses ~/reset while the
+  force stays stale, and is reset once a stage is back;
+- sensor dropout bursts and spikes: shorter than sensor_timeout_ms and below force_limit_n
+  they are ridden through, longer or larger they latch the stop, as does a sensor stuck
+  repeating one sample (the test is the sensor);
+- the environment ten times stiffer mid-run: TTCA's estimate stays within its projection
+  bounds and the force error stays bounded and settles again.
+
+(The recorder killed with SIGKILL is in test_bags.py, the stalled controller in
+test_realtime_degradation.py, a full disk in test_disk_full.py.) No wall-clock figure is
+asserted: a slower machine only lengthens the faults.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from conftest import CONFIG
+from force_control import cdr
+from force_control.bag_analysis import analyse, load_run
+from force_control.bagio import open_bag, read_topic_buffers
+from force_control.graph_spec import CONTROLLER, RECORDER, STAGE
+from force_control.supervisor import Supervisor
+from rosgraph import RELIABLE, graph, processes
+from sim_stage.protocol import MATCH_SETTLE_S, STATE_FIELDS
+from sim_stage.stage_node import to_time
+
+FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
+STALE, OVER_FORCE = 1, 4  # protocol.STOP_REASONS
+# Not the default 20 ms: this shared machine stalls a process that long now and then.
+REALTIME = {CONTROLLER: {'sensor_timeout_ms': 100.0}}
+
+
+
+
+def diagnostics(graph: Supervisor) -> list[DiagnosticArray]:
+    """Every /diagnostics report from now on."""
+    reports: list[DiagnosticArray] = []
+    graph.probe.create_subscription(DiagnosticArray, '/diagnostics', reports.append, 10)
+    return reports
+
+
+def says(reports: list[DiagnosticArray], node: str, text: str) -> bool:
+    """One of ``node``'s last reports has ``text`` in its message."""
+    return any(s.name == node and text in s.message for r in reports[-3:] for s in r.status)
+
+
+def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over(tmp_path: Path) -> None:
+    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'],
+                    overlay={**REALTIME, RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'killed'}}) as g:
+        g.start()
+        reports = diagnostics(g)
+        g.spin_for(2.0)
+        kill_ns = time.time_ns()  # real time: the samples are stamped with this clock
+        assert g.kill(CONTROLLER) == -signal.SIGKILL
+        g.spin_for(1.0)
+        restart_ns = time.time_ns()
+        g.restart(CONTROLLER)
+        reports.clear()
+        g.wait_until(lambda: says(reports, CONTROLLER, 'in contact'), 60.0, 'the new controller in contact')
+        g.spin_for(2.5)
+        codes = g.stop()
+    assert codes == [0, 0, 0]
+    bag = open_bag(tmp_path / 'killed')
+    assert analyse(bag)['loop']['missing_commands'] >= 1, 'the stage saw the commands stop'
+
+    run = load_run(bag)
+    answered = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
+    assert not np.any((answered > kill_ns + 100_000_000) & (answered < restart_ns)), 'nothing answered while dead'
+    joints = cdr.joint_state(read_topic_buffers(bag, ['/joint_states'])['/joint_states'])
+    stamps = joints['stamp_ns']
+    # From command_timeout_ms (50 ms) plus the servo's settling on, the axis is at rest and stays.
+    resting = (stamps > kill_ns + 200_000_000) & (stamps < restart_ns)
+    assert resting.sum() > 300
+    assert np.abs(joints['velocity'][resting]).max() < 1e-4, np.abs(joints['velocity'][resting]).max()
+    assert np.ptp(joints['position'][resting]) < 1e-5, 'no motion without a controller'
+
+    # The new controller took over: running, no stop, the force on the reference again.
+    after = answered > answered[answered > restart_ns][0] + 500_000_000
+    assert after.sum() > 1000
+    assert np.all(run.column('stop')[after] == 0), np.unique(run.column('stop')[after])
+    assert np.abs(run.column('df_n')[after]).max() < 0.05, np.abs(run.column('df_n')[after]).max()
+
+
+def test_a_killed_stage_latches_the_stale_stop_until_a_stage_is_back_and_reset(tmp_path: Path) -> None:
+    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay=REALTIME,
+                    record=False) as g:
+        g.start()
+        commands: list[Float64MultiArray] = []
+        reports = diagnostics(g)
+        g.probe.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
+
+        def controller_says(text: str) -> bool:
+            return says(reports, CONTROLLER, text)
+
+        g.wait_until(lambda: controller_says('in contact'), 30.0, 'the controller in contact')
+        g.kill(STAGE)
+        g.wait_until(lambda: controller_says('safe stop: stale'), 30.0, 'the stale-force stop')
+        g.spin_for(0.5)
+        assert commands[-1].layout.dim[0].label == 'safe_stop' and list(commands[-1].data) == [0.0]
+        reset, why = g.trigger(f'/{CONTROLLER}/reset')
+        assert not reset and 'still stale' in why
+
+        g.restart(STAGE)
+        g.wait_until(lambda: g.trigger(f'/{CONTROLLER}/reset')[0], 30.0, 'a reset once samples flow again')
+        g.wait_until(lambda: controller_says('in contact'), 30.0, 'the controller back in contact')
+        codes = g.stop()
+    assert codes[1:] == [0], 'the controller survived the stage'
+
+
+def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_configured(tmp_path: Path) -> None:
+    """The defaults: sensor_timeout_ms 20, force_limit_n 1.5, velocity_limit_m_per_s 0.5."""
+    with processes(tmp_path) as procs, graph() as g:
+        procs.start('outer_force_controller', '-p', 'use_sim_time:=true', name='controller')
+        clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
+        sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        commands = g.collect(Float64MultiArray, 'velocity_controller/commands')
+        assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
+        g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
+        now = [1_000_000_000]
+
+        def tick(force: float | None) -> None:
+            """One millisecond of sensor time: a sample of ``force``, or none (a dropout)."""
+            now[0] += 1_000_000
+            clock.publish(Clock(clock=to_time(now[0])))
+            if force is None:
+                g.spin_for(0.01)  # the controller's 5 ms watchdog gets its turn
+                return
+            message = WrenchStamped()
+            message.header.stamp = to_time(now[0])
+            message.header.frame_id = 'ft_sensor'
+            message.wrench.force.z = force
+            count = len(states)
+            sensor.publish(message)
+            assert g.spin_until(lambda: len(states) > count, 10.0), f'no answer at {now[0]} ns'
+
+        def stops() -> list[float]:
+            return [s.data[FIELD['stop']] for s in states]
+
+        def safe_stop_commands() -> int:
+            return sum(1 for c in commands if c.layout.dim and c.layout.dim[0].label == 'safe_stop')
+
+        def run(samples: int) -> None:
+            for i in range(samples):
+                tick(0.3 + 0.05 * math.sin(i / 30))
+
+        run(300)
+        for _ in range(12):  # a 12 ms burst: under sensor_timeout_ms, ridden through
+            tick(None)
+        run(100)
+        tick(1.2)  # a spike under force_limit_n: ridden through, the command clamped
+        run(100)
+        assert max(stops()) == 0 and safe_stop_commands() == 0
+        assert max(abs(s.data[FIELD['xd_dot_m_per_s']]) for s in states) <= 0.5
+
+        for _ in range(40):  # a 40 ms burst: stale, the stop latches
+            tick(None)
+        assert safe_stop_commands() >= 1
+        run(10)
+        assert stops()[-1] == STALE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
+        assert g.trigger('outer_force_controller/reset').success
+        run(100)
+        assert stops()[-1] == 0
+
+        tick(1.6)  # a spike over force_limit_n: the over-force stop
+        run(10)
+        assert stops()[-1] == OVER_FORCE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
+
+        assert g.trigger('outer_force_controller/reset').success
+        run(100)
+        stuck, latched = now[0], safe_stop_commands()
+        for _ in range(40):  # a sensor stuck on one sample, repeating it: stale, not alive
+            now[0] += 1_000_000
+            clock.publish(Clock(clock=to_time(now[0])))
+            message = WrenchStamped()
+            message.header.stamp = to_time(stuck)
+            message.header.frame_id = 'ft_sensor'
+            message.wrench.force.z = 0.3
+            sensor.publish(message)
+            g.spin_for(0.01)
+        assert safe_stop_commands() > latched
+        run(10)
+        assert stops()[-1] == STALE
+    log = procs.log('controller')
+    assert "safe stop: stale force" in log and 'safe stop: over-force' in log, log
+
+
+def test_ttca_stays_bounded_through_a_tenfold_stiffness_jump(tmp_path: Path) -> None:
+    """The same deformation then pushes ten times harder: the jump comes at a trough of the
+    reference (f_d = 0.1 N), where it gives about 1 N - inside force_limit_n. At a crest (0.5 N
+    -> 5 N) it is the over-range stop's to catch, not the adaptation's."""
+    jump_s, end_s, k = 5.5, 14.0, 86.9
+    with Supervisor('lockstep', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay={
+            STAGE: {'stiffness_schedule': [0.0, k, jump_s, 10 * k], 'hold_at_s': end_s},
+            RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'stiff'}}) as g:
+        g.start()
+        g.wait_for_messages('/outer_force_controller/state', round(end_s * 1000), timeout_s=600.0)
+        codes = g.stop()
+    assert codes == [0, 0, 0]
+    run = load_run(open_bag(tmp_path / 'stiff'))
+    t, gamma_hat, df = run.column('t_s'), run.column('gamma_hat_m_per_n'), run.column('df_n')
+    assert len(t) == round(end_s * 1000) and np.all(np.isfinite(run.state))
+    assert np.all(run.column('stop') == 0)
+    params = run.parameters[CONTROLLER]
+    assert np.all((gamma_hat >= params['gamma_min']) & (gamma_hat <= params['gamma_max'])), 'projection holds'
+    before, after, settled = t < jump_s, t >= jump_s, t >= jump_s + 4.0
+    assert abs(df[after]).max() < params['force_limit_n'], 'bounded: never near the over-force limit'
+    # The estimate moves to the new compliance, and the error settles back to where it was.
+    assert abs(gamma_hat[-1] - 1 / (10 * k)) < 0.5 * abs(gamma_hat[before][-1] - 1 / (10 * k))
+    steady_before = abs(df[(t >= 2.0) & before]).max()
+    assert abs(df[settled]).max() < 2 * steady_before + 0.005
