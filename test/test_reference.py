@@ -28,6 +28,19 @@ from sim_stage.errors import ParamsError
 SMOOTH_TYPES = ('constant', 'ramp', 'sine', 'chirp', 'min_jerk')
 
 
+def assert_derivatives_match_differences(ref: ReferenceParams, t: np.ndarray, h: float, offset: float,
+                                         amplitude: float, top_frequency_hz: float) -> None:
+    """fd_dot and fd_ddot of ``ref`` at ``t`` against central differences with step ``h`` (s)."""
+    _, df, ddf = evaluate(ref, t)
+    f_plus, df_plus, _ = evaluate(ref, t + h)
+    f_minus, df_minus, _ = evaluate(ref, t - h)
+    scale = abs(amplitude) * (1 + 2 * math.pi * top_frequency_hz) ** 2
+    # Central differences lose about eps |f| / h to round-off (the offset counts too).
+    floor = 1e-15 * (abs(offset) + abs(amplitude)) / h + 1e-12
+    np.testing.assert_allclose(df, (f_plus - f_minus) / (2 * h), atol=1e-6 * scale + floor)
+    np.testing.assert_allclose(ddf, (df_plus - df_minus) / (2 * h), atol=1e-5 * scale + floor * max(scale, 1.0))
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     kind=st.sampled_from(SMOOTH_TYPES),
@@ -48,14 +61,7 @@ def test_analytic_derivatives_match_finite_differences(
     t = np.linspace(0, start + duration + 2, 2001)
     # Keep away from the kinks (start, start + duration), where one-sided derivatives differ.
     t = t[(np.abs(t - start) > 1e-3) & (np.abs(t - start - duration) > 1e-3)]
-    _, df, ddf = evaluate(ref, t)
-    f_plus, df_plus, _ = evaluate(ref, t + h)
-    f_minus, df_minus, _ = evaluate(ref, t - h)
-    scale = abs(amplitude) * (1 + 2 * math.pi * max(frequency, frequency_end)) ** 2
-    # Central differences lose about eps |f| / h to round-off (the offset counts too).
-    floor = 1e-15 * (abs(offset) + abs(amplitude)) / h + 1e-12
-    np.testing.assert_allclose(df, (f_plus - f_minus) / (2 * h), atol=1e-6 * scale + floor)
-    np.testing.assert_allclose(ddf, (df_plus - df_minus) / (2 * h), atol=1e-5 * scale + floor * max(scale, 1.0))
+    assert_derivatives_match_differences(ref, t, h, offset, amplitude, max(frequency, frequency_end))
 
 
 def test_sine_is_offset_plus_amplitude_sine_from_the_start_time() -> None:
@@ -135,13 +141,7 @@ def test_multisine_derivatives_match_finite_differences(
     h = 1e-6
     t = np.linspace(0, start + 10, 2001)
     t = t[np.abs(t - start) > 1e-3]  # f_d jumps at the start (random phases)
-    _, df, ddf = evaluate(ref, t)
-    f_plus, df_plus, _ = evaluate(ref, t + h)
-    f_minus, df_minus, _ = evaluate(ref, t - h)
-    scale = abs(amplitude) * (1 + 2 * math.pi * max(low, high)) ** 2
-    floor = 1e-15 * (abs(offset) + abs(amplitude)) / h + 1e-12
-    np.testing.assert_allclose(df, (f_plus - f_minus) / (2 * h), atol=1e-6 * scale + floor)
-    np.testing.assert_allclose(ddf, (df_plus - df_minus) / (2 * h), atol=1e-5 * scale + floor * max(scale, 1.0))
+    assert_derivatives_match_differences(ref, t, h, offset, amplitude, max(low, high))
 
 
 @settings(max_examples=40, deadline=None)
