@@ -168,7 +168,6 @@ class BagWriter:
         """
         if name in self._topics:
             return
-        self._check_writable()
         message = definition(type_name)
         topic_hash = type_hash or message.type_hash
         profiles = [dict(p) for p in qos]
@@ -187,7 +186,6 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one serialised message (CDR bytes as received)."""
         entry = self._topics[topic]
-        self._check_writable()
         with self._writing():
             self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
                                      publish_time=publish_time_ns, sequence=0)
@@ -198,17 +196,15 @@ class BagWriter:
         self._custom[key] = value
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        self._check_writable()
         with self._writing():
             self._writer.add_metadata(name, dict(data))
 
-    def _check_writable(self) -> None:
-        if self.failure is not None:
-            raise BagError(self.failure)
-
     @contextlib.contextmanager
     def _writing(self) -> Iterator[None]:
-        """Turn a failed write into BagError, once, and end the bag there."""
+        """Refuse to write to a bag that has ended; turn a failed write into BagError, once,
+        and end the bag there."""
+        if self.failure is not None:
+            raise BagError(self.failure)
         try:
             yield
         except OSError as exc:
