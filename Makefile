@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: demo test test-slow test-two-hosts bench venv clean
+.PHONY: demo test test-slow bench venv clean
 
 venv: $(STAMP)
 
@@ -33,11 +33,6 @@ test: $(STAMP)
 # with their progress lines.
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow -s
-
-# The graph split over two network namespaces joined by a veth pair (needs root); opt-in, see
-# test/test_two_hosts.py for why.
-test-two-hosts: $(STAMP)
-	$(BIN)/python -m pytest -m hosts
 
 bench: $(STAMP)
 	$(BIN)/python bench/offline_sweep.py

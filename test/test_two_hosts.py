@@ -13,13 +13,15 @@ bytes of all those samples crossed the link: Fast DDS's shared-memory transport 
 them, though both namespaces share /dev/shm (its locators name a host id hashed from the
 host's IPv4 addresses, which differ, so each side takes the other's for a remote host).
 
-Opt-in (``make test-two-hosts``, marker ``hosts``): alone it passed every run (over 25), but
-when other DDS participants start on the machine at the same moment - six started by another
-process, on this domain or another - the two hosts' participants exchange discovery traffic
-over the veth (its counters grow both ways) yet their endpoints do not match within two
-minutes, in about half the tries; the same with SUBNET discovery, with a /dev/shm of each
-host's own, and with a Fast DDS XML profile pinning the transport to the veth. Until that is
-understood it stays out of the default run.
+The nodes start only once both ends of the veth pair carry traffic. The kernel reports the
+second end running up to a second after ``ip link set up``, and Fast DDS lists a host's
+interfaces once, when a participant is made, leaving out those not running: a node started
+before that announces only 127.0.0.1, and the other host sends all its discovery there - its own
+loopback - so the endpoints never match. A race with a node's start-up (about a second), lost in
+about half the runs when other DDS processes started at the same time; a packet capture of a
+failing run showed the controller's host announcing 127.0.0.1 only. Real hosts are no different:
+start the nodes once the network is up. A node started before warns that its peers will never
+reach it (sim_stage.network), which the second test shows.
 
 A small helper (this file run as a script, inside the controller's namespace) releases the
 paused stage once the recorder has matched every publisher, and holds the stage at most
@@ -76,6 +78,7 @@ STAGE_ADDRESS, CONTROLLER_ADDRESS = '10.213.0.1', '10.213.0.2'  # a /30 inside t
 FOREIGN_DDS_SETTINGS = ('ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT', 'FASTRTPS_DEFAULT_PROFILES_FILE',
                         'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_IMPLEMENTATION')
 _names = itertools.count()
+UNREACHABLE = 'peers will never reach it'  # the warning of sim_stage.network
 
 
 @dataclass(frozen=True)
@@ -87,11 +90,13 @@ class Host:
     address: str
     peer: str  # the other host's address
 
+    def link(self, attribute: str) -> str:
+        """``attribute`` of this host's end of the veth pair, from its /sys/class/net entry."""
+        return ip('netns', 'exec', self.namespace, 'cat', f'/sys/class/net/{self.veth}/{attribute}').stdout.strip()
+
     def veth_bytes(self) -> tuple[int, int]:
         """(received, sent) bytes of this host's end of the veth pair so far."""
-        counters = [int(ip('netns', 'exec', self.namespace, 'cat',
-                           f'/sys/class/net/{self.veth}/statistics/{name}').stdout) for name in ('rx_bytes', 'tx_bytes')]
-        return counters[0], counters[1]
+        return int(self.link('statistics/rx_bytes')), int(self.link('statistics/tx_bytes'))
 
     def env(self) -> dict[str, str]:
         """The environment of a process on this host: discovery of this host and the peer only."""
@@ -146,10 +151,22 @@ def hosts() -> Iterator[tuple[Host, Host]]:
             ip('-n', host.namespace, 'addr', 'add', f'{host.address}/30', 'dev', host.veth)
             ip('-n', host.namespace, 'link', 'set', 'lo', 'up')
             ip('-n', host.namespace, 'link', 'set', host.veth, 'up')
+        wait_for_links((stage, controller))
         yield stage, controller
     finally:
         for namespace in made:
             delete_namespace(namespace)
+
+
+def wait_for_links(hosts: Sequence[Host], running: bool = True, timeout_s: float = 10.0) -> None:
+    """Wait until the veth is running at both ends (or at neither): a participant made before it
+    runs sees only ``lo``."""
+    deadline = time.monotonic() + timeout_s
+    while any((h.link('operstate') == 'up') != running for h in hosts):
+        if time.monotonic() > deadline:
+            states = {h.veth: h.link('operstate') for h in hosts}
+            pytest.fail(f'the veth pair is not {"running" if running else "down"} after {timeout_s:g} s: {states}')
+        time.sleep(0.05)
 
 
 def start_on(procs: Processes, host: Host, argv: Sequence[str], name: str) -> subprocess.Popen[bytes]:
@@ -167,7 +184,6 @@ def node(executable: str, *files: Path) -> list[str]:
     return [str(BIN / executable), '--ros-args', *(a for f in (*FILES, *files) for a in ('--params-file', str(f)))]
 
 
-@pytest.mark.hosts
 def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_whole(
     hosts: tuple[Host, Host], tmp_path: Path
 ) -> None:
@@ -233,6 +249,26 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     figures = f'veth: {received} B in, {sent} B out; payloads: samples {payload_bytes} B, commands {command_bytes} B'
     assert received >= payload_bytes, figures
     assert sent >= command_bytes, figures
+    for name in nodes:
+        assert UNREACHABLE not in procs.log(name), 'the link ran when it started: nothing to warn of'
+
+
+def test_a_node_started_before_its_link_runs_says_that_its_peers_will_never_reach_it(
+    hosts: tuple[Host, Host], tmp_path: Path
+) -> None:
+    stage_host, controller_host = hosts
+    ip('-n', controller_host.namespace, 'link', 'set', controller_host.veth, 'down')
+    wait_for_links(hosts, running=False)
+    with processes(tmp_path) as procs:
+        stage = start_on(procs, stage_host, node('sim_stage'), 'stage')
+        deadline = time.monotonic() + 60.0
+        while UNREACHABLE not in procs.log('stage'):
+            assert stage.poll() is None, procs.log('stage')
+            assert time.monotonic() < deadline, 'no warning: ' + procs.log('stage')
+            time.sleep(0.1)
+        assert procs.stop(stage) == 0, procs.log('stage')
+    [warning] = [line for line in procs.log('stage').splitlines() if UNREACHABLE in line]
+    assert 'WARN' in warning and '[sim_stage]' in warning and CONTROLLER_ADDRESS in warning, warning
 
 
 # -- the helper: runs inside the controller's namespace ------------------------------------------

@@ -17,6 +17,7 @@ from contextlib import ExitStack
 from typing import Any
 
 import rclpy
+import rclpy.logging
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -24,6 +25,7 @@ from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
 from sim_stage.errors import StageError
+from sim_stage.network import ipv4_addresses, unreachable_warning
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
 # and for due timers at least this often: each look costs a call per entity.
@@ -168,12 +170,16 @@ def rcl_reason(exc: Exception) -> str:
 
 def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
     """``rclpy.init``; bad ROS arguments (a params file rcl cannot parse) are one line on
-    stderr and exit status 2, like every other configuration error."""
+    stderr and exit status 2, like every other configuration error. Warns when the static
+    peers on other hosts will not be able to reach this process (sim_stage.network)."""
     try:
         rclpy.init(args=None if args is None else list(args), **kwargs)
     except RCLError as exc:
         print(f'{name}: error: {rcl_reason(exc)}', file=sys.stderr)
         raise SystemExit(2) from None
+    warning = unreachable_warning(os.environ.get('ROS_STATIC_PEERS', ''), ipv4_addresses())
+    if warning:
+        rclpy.logging.get_logger(name).warning(warning)
 
 
 def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None,
