@@ -28,6 +28,8 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from force_control.supervisor import stop_process
+
 BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -150,7 +152,7 @@ def write_params(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
 
 
 class Processes:
-    """Node processes started by a test; all stopped by ``stop_all`` (SIGINT, then SIGKILL)."""
+    """Node processes started by a test; all stopped by ``stop_all`` (SIGINT, then SIGTERM, SIGKILL)."""
 
     def __init__(self, log_dir: Path) -> None:
         self.log_dir = log_dir
@@ -169,18 +171,8 @@ class Processes:
     def log(self, name: str) -> str:
         return (self.log_dir / f'{name}.log').read_text(encoding='utf-8', errors='replace')
 
-    def stop(self, process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int:
-        if process.poll() is None:
-            try:
-                os.killpg(process.pid, sig)
-            except ProcessLookupError:
-                pass
-            try:
-                process.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait(timeout=timeout_s)
-        return process.returncode
+    def stop(self, process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int | None:
+        return stop_process(process, sig, timeout_s)
 
     def stop_all(self) -> None:
         for process in reversed(self.started):

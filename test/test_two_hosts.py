@@ -25,7 +25,7 @@ reach it (sim_stage.network), which the second test shows.
 
 A small helper (this file run as a script, inside the controller's namespace) releases the
 paused stage once the recorder has matched every publisher, and holds the stage at most
-WINDOW samples ahead of what the recorder has written, as force_control.supervisor does.
+RECORDER_WINDOW samples ahead of what the recorder has written, by force_control.supervisor's rule.
 Skipped where network namespaces or veth pairs cannot be made (not root, no netns support).
 """
 
@@ -57,6 +57,7 @@ from force_control.bagio import open_bag, read_topics
 from force_control.offline import Scenario, simulate
 from force_control.params import load_controller
 from force_control.recorder_node import unmatched_topics
+from force_control.supervisor import RECORDER_WINDOW, next_hold_s
 from rosgraph import BIN, Graph, Processes, graph, processes, write_params
 from sim_stage.params import load_stage
 from sim_stage.protocol import MATCH_SETTLE_S, STATE_FIELDS, sample_echo
@@ -66,7 +67,7 @@ from sim_stage.protocol import MATCH_SETTLE_S, STATE_FIELDS, sample_echo
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 SAMPLES = 3000  # 3 s of simulated time at 1 kHz
-WINDOW = 500  # the stage runs at most this many samples ahead of the recorder
+DT_S = 0.001  # the stage's rate, 1 kHz
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
 COMMANDS = '/velocity_controller/commands'
@@ -190,7 +191,7 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     stage_host, controller_host = hosts
     params = write_params(tmp_path / 'two_hosts.yaml', {
         'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3,
-                      'paused': True, 'hold_at_s': min(SAMPLES, WINDOW) / 1000},
+                      'paused': True, 'hold_at_s': min(SAMPLES, RECORDER_WINDOW) * DT_S},
         'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 1.0, 'use_sim_time': True},
         'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'two_hosts'},
     })
@@ -296,7 +297,7 @@ class Recorder:
 
 def pace(samples: int, timeout_s: float = 120.0) -> int:
     """Release the paused stage once the recorder has matched every publisher, keep it at most
-    WINDOW samples ahead of the recorder, and print what this host's graph held as JSON."""
+    RECORDER_WINDOW samples ahead of the recorder, and print what this host's graph held as JSON."""
     deadline = time.monotonic() + timeout_s
     with graph() as g:
         recorder = Recorder(g)
@@ -310,13 +311,12 @@ def pace(samples: int, timeout_s: float = 120.0) -> int:
         print(f'recorder matched: {status["matched_publishers"]}', flush=True)
         g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
         assert all(r.successful for r in g.set_parameters('/sim_stage', {'paused': False}))
-        hold = min(samples, WINDOW)
+        hold_s = min(samples, RECORDER_WINDOW) * DT_S
         while (written := recorder.samples()) < samples:
             assert time.monotonic() < deadline, f'the recorder has {written} of {samples} samples'
-            target = min(samples, written + WINDOW)
-            if target >= hold + WINDOW // 4 or (target == samples and hold != samples):
-                assert all(r.successful for r in g.set_parameters('/sim_stage', {'hold_at_s': target / 1000}))
-                hold = target
+            if (moved := next_hold_s(written, hold_s, samples * DT_S, DT_S)) is not None:
+                assert all(r.successful for r in g.set_parameters('/sim_stage', {'hold_at_s': moved}))
+                hold_s = moved
             g.spin_for(0.1)
         nodes = sorted(name for name, _ in g.probe.get_node_names_and_namespaces())
     print(json.dumps({'samples': written, 'nodes': nodes}), flush=True)

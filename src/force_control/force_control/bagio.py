@@ -356,10 +356,7 @@ def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bo
     """The raw messages of ``topics`` (all if None), in log-time order; CRCs are checked."""
     wanted = None if topics is None else set(topics)
     if wanted is not None:
-        unknown = sorted(wanted - set(bag.topics))
-        if unknown:
-            msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
-            raise BagError(msg)
+        _require_topics(bag, wanted)
     out: dict[str, TopicData] = {name: TopicData() for name in (wanted or bag.topics)}
     checked: set[int] = set()
     try:
@@ -376,9 +373,21 @@ def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bo
                 data.publish_time_ns.append(message.publish_time)
                 data.payloads.append(message.data)
     except (*READ_ERRORS, OSError) as exc:
-        msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
-        raise BagError(msg.splitlines()[0]) from None
+        raise _damaged(bag, exc) from None
     return out
+
+
+def _require_topics(bag: Bag, topics: Iterable[str]) -> None:
+    """BagError naming the first of ``topics`` the bag does not have, and those it has."""
+    unknown = sorted(set(topics) - set(bag.topics))
+    if unknown:
+        msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
+        raise BagError(msg)
+
+
+def _damaged(bag: Bag, exc: Exception) -> BagError:
+    """The one-line BagError for a bag that failed to read, with the way to recover it."""
+    return BagError(f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'.splitlines()[0])
 
 
 def _check_channel(bag: Bag, channel: Channel, schema: Schema | None) -> None:
@@ -540,10 +549,7 @@ def iter_topic_buffers(bag: Bag, topics: Iterable[str], chunks_per_piece: int | 
     hold none of ``topics`` yields one piece of empty topics.
     """
     wanted = list(topics)
-    unknown = sorted(set(wanted) - set(bag.topics))
-    if unknown:
-        msg = f'{bag.directory}: no topic {unknown[0]!r} in the bag (it has {", ".join(sorted(bag.topics))})'
-        raise BagError(msg)
+    _require_topics(bag, wanted)
     yielded = False
     try:
         with open(bag.mcap_path, 'rb') as stream:
@@ -570,8 +576,7 @@ def iter_topic_buffers(bag: Bag, topics: Iterable[str], chunks_per_piece: int | 
                     yielded = True
                     chunks, parts = [], {t: [] for t in wanted}
     except (_DamageError, *READ_ERRORS, OSError) as exc:
-        msg = f'{bag.mcap_path}: damaged MCAP ({exc}); try `force_bag reindex {bag.directory}`'
-        raise BagError(msg.splitlines()[0]) from None
+        raise _damaged(bag, exc) from None
     if chunks or not yielded:
         yield _piece(chunks, parts)
 

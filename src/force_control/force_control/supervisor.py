@@ -59,6 +59,39 @@ RECORDER_WINDOW = 500
 PACED_TOPICS = tuple(t for t in GRAPH_TOPICS if t not in ('/diagnostics', '/parameter_events'))  # one per sample
 
 
+def stop_process(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int | None:
+    """Stop ``process`` (its whole process group): ``sig``, then SIGTERM and SIGKILL, each once
+    the one before went unanswered for ``timeout_s`` (the first) or 5 s. Its exit status."""
+    escalation = [(sig, timeout_s)] + [(s, 5.0) for s in (signal.SIGTERM, signal.SIGKILL) if s != sig]
+    for signum, wait_s in escalation:
+        if process.poll() is not None:
+            break
+        try:
+            os.killpg(process.pid, signum)
+        except ProcessLookupError:
+            break
+        try:
+            process.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            continue
+    return process.poll()
+
+
+def next_hold_s(written: int | None, hold_s: float, final_hold_s: float, dt_s: float) -> float | None:
+    """Where to move the lockstep stage's ``hold_at_s`` from ``hold_s``, or None to leave it: to
+    RECORDER_WINDOW samples past the ``written`` ones the recorder has every message of, in steps
+    of a quarter window (not a parameter set per poll), never past ``final_hold_s`` (inf: none).
+    ``written`` None: the recorder records none of the run's topics, nothing to wait for."""
+    if written is None:
+        hold = final_hold_s if math.isfinite(final_hold_s) else 0.0
+    else:
+        hold = min(final_hold_s, (written + RECORDER_WINDOW) * dt_s)
+    step = 0.25 * RECORDER_WINDOW * dt_s
+    if hold != hold_s and (written is None or hold >= hold_s + step or hold == final_hold_s):
+        return hold
+    return None
+
+
 class SupervisorError(ForceControlError):
     """A node of the graph could not be started, or died, or the graph never became ready."""
 
@@ -220,19 +253,7 @@ class Supervisor:
 
     @staticmethod
     def _stop_one(started: Started, timeout_s: float) -> int | None:
-        process = started.process
-        for sig, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-            if process.poll() is not None:
-                break
-            try:
-                os.killpg(process.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                process.wait(timeout=wait_s)
-            except subprocess.TimeoutExpired:
-                continue
-        return process.poll()
+        return stop_process(started.process, timeout_s=timeout_s)
 
     def _launch(self, spec: LaunchNode) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -366,12 +387,8 @@ class Supervisor:
         the samples it has written every message of (None: it records none of PACED_TOPICS)."""
         matched = status['matched_publishers']
         written = min((int(status['messages'].get(t, 0)) for t in PACED_TOPICS if t in matched), default=None)
-        if written is None:  # a recorder of other topics: nothing of the run's to wait for
-            hold = self._final_hold_s if math.isfinite(self._final_hold_s) else 0.0
-        else:
-            hold = min(self._final_hold_s, (written + RECORDER_WINDOW) * self._dt_s)
-        step = 0.25 * RECORDER_WINDOW * self._dt_s  # not a parameter set per poll
-        if hold != self._hold_s and (written is None or hold >= self._hold_s + step or hold == self._final_hold_s):
+        hold = next_hold_s(written, self._hold_s, self._final_hold_s, self._dt_s)
+        if hold is not None:
             self.set_parameters(STAGE, {'hold_at_s': hold})
             self._hold_s = hold
         return written

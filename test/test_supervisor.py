@@ -1,0 +1,42 @@
+"""The supervisor's pacing rule: the lockstep stage holds at most RECORDER_WINDOW samples ahead
+of what the recorder has written. (Its processes are exercised in test_graph_processes and others.)"""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from force_control.supervisor import RECORDER_WINDOW, next_hold_s
+
+DT_S = 0.001
+
+
+@given(final=st.integers(1, 5000), advances=st.lists(st.integers(0, 400), min_size=1, max_size=60))
+def test_the_hold_follows_the_recorder_by_a_window_in_quarter_steps_and_ends_at_the_final_hold(
+    final: int, advances: list[int]
+) -> None:
+    hold_s = min(final, RECORDER_WINDOW) * DT_S  # where the supervisor releases the stage
+    written = 0
+    for advance in [*advances, final]:  # the recorder catches up with the stage, at the end all of it
+        written = min(round(hold_s / DT_S), written + advance)  # it cannot pass the stage's hold
+        moved = next_hold_s(written, hold_s, final * DT_S, DT_S)
+        if moved is not None:
+            assert moved <= min(final, written + RECORDER_WINDOW) * DT_S, 'never more than a window ahead'
+            assert moved > hold_s, 'only forward'
+            assert moved == final * DT_S or moved >= hold_s + RECORDER_WINDOW * DT_S / 4, 'not per poll'
+            hold_s = moved
+    for _ in range(math.ceil(final / RECORDER_WINDOW) * 4 + 1):  # the recorder keeps up from here on
+        written = round(hold_s / DT_S)
+        hold_s = next_hold_s(written, hold_s, final * DT_S, DT_S) or hold_s
+    assert hold_s == final * DT_S, 'the run ends at its final hold exactly'
+    assert next_hold_s(final, hold_s, final * DT_S, DT_S) is None, 'and stays there'
+
+
+def test_without_a_final_hold_or_the_runs_topics_the_stage_runs_free() -> None:
+    assert next_hold_s(0, RECORDER_WINDOW * DT_S, math.inf, DT_S) is None, 'nothing written yet: stays'
+    assert next_hold_s(1000, 0.5, math.inf, DT_S) == (1000 + RECORDER_WINDOW) * DT_S
+    assert next_hold_s(None, 0.5, math.inf, DT_S) == 0.0, 'hold_at_s 0: no hold'
+    assert next_hold_s(None, 0.5, 2.0, DT_S) == 2.0, 'nothing to wait for: straight to the final hold'
+    assert next_hold_s(None, 2.0, 2.0, DT_S) is None
