@@ -167,3 +167,20 @@ def test_experiment_files_found_broken_by_the_fuzz_are_refused(tmp_path: Path, b
     with pytest.raises(ExperimentError, match=None) as error:
         load_experiment(str(path), CONFIG)
     assert message in str(error.value)
+
+
+LONG = 'x' * 300  # longer than any file name the system takes
+
+
+@pytest.mark.parametrize('argv', [
+    ['force_bag', 'info', LONG], ['force_bag', 'analyse', LONG], ['force_bag', 'compare', LONG, LONG],
+    ['force_bag', 'reindex', LONG], ['force_bag', 'play', LONG], ['force_experiment', 'run', LONG],
+    ['force_bag', 'info', 'README.md/bag'],
+], ids=lambda argv: ' '.join(a if len(a) < 20 else 'LONG' for a in argv))
+def test_a_path_the_system_refuses_is_one_line_naming_why(argv: list[str]) -> None:
+    result = subprocess.run([str(BIN / argv[0]), *argv[1:]], capture_output=True, text=True, timeout=120,
+                            cwd=CONFIG.parent, check=False)
+    assert result.returncode == 2, result.stderr
+    [line] = result.stderr.strip().splitlines()
+    assert line.startswith(f'{argv[0]}: error: ')
+    assert ('File name too long' in line) if LONG in argv else ('not a bag' in line or 'README.md/bag' in line), line

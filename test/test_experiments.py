@@ -69,6 +69,8 @@ def test_a_user_experiment_needs_only_a_yaml_file(tmp_path: Path) -> None:
     ({'duration_s': 5, 'sweeps': []}, "unknown key(s) 'sweeps'"),
     ({'duration_s': -1}, 'duration_s = -1: expected seconds in (0, 100000]'),
     ({'params_files': ['nope.yaml']}, "params file 'nope.yaml' not found"),
+    ({'params_files': [{'jhu_stage.yaml': None}]}, "params_files entry {'jhu_stage.yaml': None}: expected the name"),
+    ({'params_files': ['x' * 300]}, f"params file '{'x' * 300}': File name too long"),
     ({'sweep': [{'param': 'planner.k_f', 'values': [1]}]}, "sweep[0].param = 'planner.k_f'"),
     ({'sweep': [{'param': 'outer_force_controller.k_f', 'values': []}]}, 'sweep[0].values: expected a non-empty list'),
     ({'sweep': [{'param': 'outer_force_controller.k_f', 'label': 'kf', 'values': [0.5, -1.0]}]},

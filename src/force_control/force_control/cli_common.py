@@ -36,6 +36,10 @@ def run_cli(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) 
     except (ForceControlError, StageError) as exc:
         print(f'{parser.prog}: error: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:  # a path the system refuses (too long, no permission, a full disk, ...)
+        reason = f'{exc.filename}: {exc.strerror}' if exc.filename is not None and exc.strerror else str(exc)
+        print(f'{parser.prog}: error: {reason}', file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f'{parser.prog}: interrupted', file=sys.stderr)
         return 130

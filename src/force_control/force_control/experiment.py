@@ -187,8 +187,16 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         raise ExperimentError(msg)
     files = []
     for entry in _list(doc.get('params_files'), f'{path}: params_files'):
-        file = config_dir / str(entry)
-        if not file.is_file():
+        if not isinstance(entry, str) or not entry:
+            msg = f'{path}: params_files entry {entry!r}: expected the name of a params file in {config_dir}'
+            raise ExperimentError(msg)
+        file = config_dir / entry
+        try:
+            found = file.is_file()
+        except OSError as exc:  # a name too long, a directory that cannot be searched
+            msg = f'{path}: params file {entry!r}: {exc.strerror}'
+            raise ExperimentError(msg) from None
+        if not found:
             msg = f'{path}: params file {entry!r} not found in {config_dir}'
             raise ExperimentError(msg)
         files.append(file)
