@@ -217,7 +217,7 @@ class Supervisor:
         """Stop every started process, the data sources first and the recorder last."""
         sources = [s for s in self.started if s.spec.name != RECORDER]
         order = sources[::-1] + [s for s in self.started if s.spec.name == RECORDER]
-        codes = [self._stop_one(s, timeout_s) for s in order]
+        codes = [stop_process(s.process, timeout_s=timeout_s) for s in order]
         self.started = []
         self._close_probe()
         return codes
@@ -239,7 +239,7 @@ class Supervisor:
         try:
             return started.process.wait(timeout=10.0)
         except subprocess.TimeoutExpired:
-            return self._stop_one(started, 5.0)
+            return stop_process(started.process, timeout_s=5.0)
 
     def restart(self, name: str, timeout_s: float = 10.0) -> None:
         """Start node ``name`` again with the same arguments: after :meth:`kill`, or stopping
@@ -247,13 +247,9 @@ class Supervisor:
         old = self._down.pop(name, None)
         if old is None:
             old = self._started(name)
-            self._stop_one(old, timeout_s)
+            stop_process(old.process, timeout_s=timeout_s)
             self.started.remove(old)
         self._launch(old.spec)
-
-    @staticmethod
-    def _stop_one(started: Started, timeout_s: float) -> int | None:
-        return stop_process(started.process, timeout_s=timeout_s)
 
     def _launch(self, spec: LaunchNode) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
