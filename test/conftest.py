@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
+import pytest
 from hypothesis import settings
 
 # Set before anything imports rclpy, and inherited by every process a test starts.
@@ -21,3 +24,12 @@ CONFIG = REPO / 'config'
 settings.register_profile('ci', derandomize=True, print_blob=True)
 settings.register_profile('dev', print_blob=True)
 settings.load_profile('ci' if os.environ.get('CI') else 'dev')
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Any]:
+    """rosgraph.Processes for the test's node processes, all stopped when it ends."""
+    from rosgraph import processes  # imported here: rclpy must load after the settings above
+
+    with processes(tmp_path) as group:
+        yield group

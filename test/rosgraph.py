@@ -1,18 +1,17 @@
 """Test helpers for ROS graphs: a private in-process context, node processes, a probe node.
 
 Every process a test starts runs in its own process group and is stopped (SIGINT, then
-SIGKILL) when the test ends, passed or failed. Nothing waits unboundedly: every spin has a
+SIGTERM, SIGKILL) when the test ends, passed or failed. Nothing waits unboundedly: every spin has a
 deadline.
 """
 
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,9 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from force_control.recorder_node import unmatched_topics
 from force_control.supervisor import stop_process
+from sim_stage.protocol import MATCH_SETTLE_S
 
 BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -55,6 +56,7 @@ class Graph:
         self.probe = self.add(Node('probe', context=context))
         self._collectors: list[tuple[Any, list[Any]]] = []
         self._parameter_clients: dict[str, AsyncParameterClient] = {}
+        self._triggers: dict[str, Any] = {}  # service -> client, kept for the graph's life
 
     def add(self, node: Node) -> Any:
         self.nodes.append(node)
@@ -118,11 +120,38 @@ class Graph:
         return [parameter_value_to_python(value) for value in future.result().values]
 
     def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
-        client = self.probe.create_client(Trigger, service)
+        client = self._triggers.get(service)
+        if client is None:
+            client = self._triggers[service] = self.probe.create_client(Trigger, service)
         assert self.spin_until(client.service_is_ready, timeout_s), f'{service} not available'
         future = client.call_async(Trigger.Request())
         assert self.spin_until(future.done, timeout_s), f'{service} timed out'
         return future.result()
+
+    def recorder_status(self) -> dict[str, Any]:
+        """The recorder's ``~/status``: bag, messages per topic, matched publishers."""
+        status: dict[str, Any] = yaml.safe_load(self.trigger('/bag_recorder/status').message)
+        return status
+
+    def recorded_samples(self, topics: Sequence[str]) -> int:
+        """Samples the recorder has written every message of, on ``topics`` (one message per sample each)."""
+        messages = self.recorder_status()['messages']
+        return min(int(messages.get(t, 0)) for t in topics)
+
+    def release_when_recorder_matched(self, topics: Sequence[str], timeout_s: float = 30.0,
+                                      context: Callable[[], str] = str) -> None:
+        """Unpause the lockstep stage once the recorder has matched every publisher of ``topics``;
+        ``context()`` is added to the failure."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            publishers = {t: len(self.probe.get_publishers_info_by_topic(t)) for t in topics}
+            status = self.recorder_status()
+            if min(publishers.values()) > 0 and not unmatched_topics(status, publishers):
+                break
+            assert time.monotonic() < deadline, f'the recorder never matched every publisher: {status} {context()}'
+            self.spin_for(0.2)
+        self.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
+        assert all(r.successful for r in self.set_parameters('/sim_stage', {'paused': False}))
 
     def close(self) -> None:
         for node in self.nodes:
@@ -160,19 +189,21 @@ class Processes:
 
     def start(self, executable: str, *ros_args: str, name: str | None = None,
               bin_dir: Path = BIN, env: Mapping[str, str] | None = None) -> subprocess.Popen[bytes]:
-        log = open(self.log_dir / f'{name or executable}.log', 'wb')
-        process = subprocess.Popen([str(bin_dir / executable), '--ros-args', *ros_args], stdout=log,
-                                   stderr=subprocess.STDOUT, start_new_session=True,
-                                   env={**os.environ, **(env or {})})
-        log.close()
+        return self.spawn([str(bin_dir / executable), '--ros-args', *ros_args], name or executable,
+                          {**os.environ, **(env or {})})
+
+    def spawn(self, argv: Sequence[str], name: str, env: Mapping[str, str]) -> subprocess.Popen[bytes]:
+        """``argv`` in its own process group with exactly ``env``, its output in ``<name>.log``."""
+        with open(self.log_dir / f'{name}.log', 'wb') as log:
+            process = subprocess.Popen(list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                       start_new_session=True, env=dict(env))
         self.started.append(process)
         return process
 
     def log(self, name: str) -> str:
         return (self.log_dir / f'{name}.log').read_text(encoding='utf-8', errors='replace')
 
-    def stop(self, process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int | None:
-        return stop_process(process, sig, timeout_s)
+    stop = staticmethod(stop_process)
 
     def stop_all(self) -> None:
         for process in reversed(self.started):

@@ -16,18 +16,18 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_bad_parameters import TABLES
 
 from conftest import CONFIG
 from force_control.experiment import TOP_KEYS, ExperimentError, load_experiment
-from force_control.params import CONTROLLER_PARAMS, RECORDER_PARAMS
-from rosgraph import BIN
+from force_control.params import CONTROLLER_PARAMS
+from rosgraph import BIN, Processes
 from sim_stage.errors import ParamsError
 from sim_stage.params import STAGE_PARAMS
 from sim_stage.paramspec import load
 
-NODES = {'sim_stage': STAGE_PARAMS, 'outer_force_controller': CONTROLLER_PARAMS, 'bag_recorder': RECORDER_PARAMS}
 FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error says)
-    'syntax': (b'{node}: {{ros__parameters: [1, 2}}\n', "Couldn't parse params file"),
+    'syntax': (b'{node}: {ros__parameters: [1, 2}\n', "Couldn't parse params file"),
     'list': (b'- 1\n- 2\n', 'Sequences cannot be key'),
     'binary': (b'\x00\x01\xff\xfe\x80', "Couldn't parse params file"),
     'no_section': (b'{node}:\n  {param}: 1.0\n', 'Cannot have a value before ros__parameters'),
@@ -37,33 +37,23 @@ FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error say
 A_PARAM = {'sim_stage': 'mass_kg', 'outer_force_controller': 'k_f', 'bag_recorder': 'discovery_period_s'}
 
 
-def test_every_node_refuses_a_malformed_params_file_in_one_line(tmp_path: Path) -> None:
-    runs: list[tuple[str, str, str, subprocess.Popen[str]]] = []
-    try:
-        for node in NODES:
-            for kind, (template, message) in FILES.items():
-                path = tmp_path / f'{node}_{kind}.yaml'
-                path.write_bytes(template.replace(b'{node}', node.encode()).replace(b'{param}', A_PARAM[node].encode())
-                                 .replace(b'{{', b'{').replace(b'}}', b'}'))
-                process = subprocess.Popen([str(BIN / node), '--ros-args', '--params-file', str(path)],
-                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                           start_new_session=True)
-                runs.append((node, kind, message.replace('{param}', A_PARAM[node]), process))
-        missing = tmp_path / 'missing.yaml'
-        process = subprocess.Popen([str(BIN / 'sim_stage'), '--ros-args', '--params-file', str(missing)],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        runs.append(('sim_stage', 'missing', 'Error opening YAML file', process))
-        for node, kind, message, process in runs:
-            out, err = process.communicate(timeout=120)
-            ours = [line for line in err.splitlines() if line.startswith(f'{node}: error: ')]
-            assert process.returncode == 2, f'{node} on {kind}: exit {process.returncode}\n{err}'
-            assert len(ours) == 1 and message in ours[0], f'{node} on {kind}: {err}'
-            assert 'Traceback' not in err + out and ', at /' not in ours[0], err
-    finally:
-        for *_, process in runs:
-            if process.poll() is None:
-                process.kill()
-                process.wait()
+def test_every_node_refuses_a_malformed_params_file_in_one_line(procs: Processes, tmp_path: Path) -> None:
+    runs: list[tuple[str, str, str, subprocess.Popen[bytes]]] = []
+    for node in TABLES:
+        for kind, (template, message) in FILES.items():
+            path = tmp_path / f'{node}_{kind}.yaml'
+            path.write_bytes(template.replace(b'{node}', node.encode()).replace(b'{param}', A_PARAM[node].encode()))
+            process = procs.start(node, '--params-file', str(path), name=f'{node}_{kind}')
+            runs.append((node, kind, message.replace('{param}', A_PARAM[node]), process))
+    missing = procs.start('sim_stage', '--params-file', str(tmp_path / 'missing.yaml'), name='sim_stage_missing')
+    runs.append(('sim_stage', 'missing', 'Error opening YAML file', missing))
+    for node, kind, message, process in runs:
+        process.wait(timeout=120)
+        log = procs.log(f'{node}_{kind}')
+        ours = [line for line in log.splitlines() if line.startswith(f'{node}: error: ')]
+        assert process.returncode == 2, f'{node} on {kind}: exit {process.returncode}\n{log}'
+        assert len(ours) == 1 and message in ours[0], f'{node} on {kind}: {log}'
+        assert 'Traceback' not in log and ', at /' not in ours[0], log
 
 
 # Arbitrary YAML documents: scalars of every kind, lists and mappings of them, a few levels deep.
@@ -99,7 +89,7 @@ def dump(document: Any) -> str:
 
 def assert_every_node_reads_or_refuses(path: Path) -> None:
     """Each node's table reads ``path`` or raises ParamsError with a one-line reason."""
-    for node, table in NODES.items():
+    for node, table in TABLES.items():
         try:
             load(table, node, [path])
         except ParamsError as exc:
@@ -164,7 +154,7 @@ def test_a_damaged_shipped_experiment_loads_or_is_refused_with_an_experiment_err
 def test_experiment_files_found_broken_by_the_fuzz_are_refused(tmp_path: Path, body: bytes, message: str) -> None:
     path = tmp_path / 'bad.yaml'
     path.write_bytes(body)
-    with pytest.raises(ExperimentError, match=None) as error:
+    with pytest.raises(ExperimentError) as error:
         load_experiment(str(path), CONFIG)
     assert message in str(error.value)
 

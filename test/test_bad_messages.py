@@ -12,30 +12,23 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterator
-from pathlib import Path
+from collections.abc import Callable
+from typing import Any
 
-import pytest
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from rosgraph import RELIABLE, Processes, graph, processes
-from sim_stage.protocol import MATCH_SETTLE_S, STATE_FIELDS, parse_sample_echo, sample_echo
+from force_control.bag_analysis import FIELD
+from force_control.controller_node import STOP_NON_FINITE as NON_FINITE
+from rosgraph import RELIABLE, Processes, graph
+from sim_stage.protocol import MATCH_SETTLE_S, parse_sample_echo, sample_echo
 from sim_stage.stage_node import to_time
 
 NAMESPACES = ('clean', 'dirty')
-FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 START_NS = 1_000_000_000
 SAMPLES = 300
-NON_FINITE = 2  # protocol.STOP_REASONS
-
-
-@pytest.fixture
-def procs(tmp_path: Path) -> Iterator[Processes]:
-    with processes(tmp_path) as group:
-        yield group
 
 
 def wrench(stamp_ns: int, force_n: float, frame_id: str = 'ft_sensor') -> WrenchStamped:
@@ -130,13 +123,14 @@ def test_bad_velocity_commands_change_nothing_in_the_stage(procs: Processes) -> 
         wrenches = {ns: g.collect(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench')
                     for ns in NAMESPACES}
         joints = {ns: g.collect(JointState, f'/{ns}/joint_states') for ns in NAMESPACES}
-        bad_at = {
-            20: [command([], None)],  # an empty Float64MultiArray
-            40: [command([], 'sample_ns=0')],
-            60: [command([math.nan], 'now')],  # labelled with this sample's echo below
-            80: [command([0.1, 0.2], 'now'), command([math.inf], 'now')],
-            100: [command([0.9], 'back')],  # the answer to an older sample: stamps going back
-            120: [b'\x00\x01\x00\x00\x05\x00\x00\x00ab'],  # truncated bytes
+        # Sample -> the bad messages sent before its answer, given its echo and an older sample's.
+        bad_at: dict[int, Callable[[str, str], list[Any]]] = {
+            20: lambda now, old: [command([], None)],  # an empty Float64MultiArray
+            40: lambda now, old: [command([], 'sample_ns=0')],
+            60: lambda now, old: [command([math.nan], now)],
+            80: lambda now, old: [command([0.1, 0.2], now), command([math.inf], now)],
+            100: lambda now, old: [command([0.9], old)],  # the answer to an older sample: stamps going back
+            120: lambda now, old: [b'\x00\x01\x00\x00\x05\x00\x00\x00ab'],  # truncated bytes
         }
         for i in range(SAMPLES):
             assert g.spin_until(lambda n=i + 1: all(len(wrenches[ns]) >= n for ns in NAMESPACES), 30.0), f'sample {i}'
@@ -144,10 +138,7 @@ def test_bad_velocity_commands_change_nothing_in_the_stage(procs: Processes) -> 
                       for ns in NAMESPACES}
             assert stamps['clean'] == stamps['dirty']
             now = sample_echo(stamps['clean'])
-            for bad in bad_at.get(i, []):
-                if isinstance(bad, Float64MultiArray) and bad.layout.dim and bad.layout.dim[0].label in ('now', 'back'):
-                    old = stamps['clean'] - 10 * 1_000_000
-                    bad.layout.dim[0].label = now if bad.layout.dim[0].label == 'now' else sample_echo(old)
+            for bad in bad_at.get(i, lambda *_: [])(now, sample_echo(stamps['clean'] - 10 * 1_000_000)):
                 to['dirty'].publish(bad)
             good = command([0.002 * math.sin(i / 30)], now)
             for ns in NAMESPACES:

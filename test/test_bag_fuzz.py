@@ -114,8 +114,7 @@ def assert_every_verb_answers(bag: Path, scratch: Path) -> None:
         assert status in (0, 2), f'{verb}: status {status}: {err}'
         if status == 2:
             assert len(err.strip().splitlines()) == 1 and err.startswith('force_bag: error: '), f'{verb}: {err!r}'
-    copy = scratch / f'reindex_{uuid.uuid4().hex}'
-    shutil.copytree(bag, copy)
+    copy = fresh_copy(bag, scratch)
     status, err = force_bag('reindex', str(copy))
     assert status in (0, 2), f'reindex: status {status}: {err}'
     if status == 0:  # a reindexed bag is a bag again

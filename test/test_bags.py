@@ -7,7 +7,6 @@ import shutil
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,7 @@ from conftest import CONFIG
 from force_control import cdr
 from force_control.bag_analysis import STATE_TOPIC, analyse
 from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
-from force_control.recorder_node import unmatched_topics
-from rosgraph import Graph, Processes, graph, processes, write_params
+from rosgraph import Processes, graph, processes, write_params
 from sim_stage.protocol import STATE_FIELDS, STATE_LABEL
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
@@ -35,12 +33,6 @@ WRENCH = '/force_torque_sensor_broadcaster/wrench'
 SECTION_6_KEYS = ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
                   'topics_with_message_count', 'compression_format', 'compression_mode',
                   'relative_file_paths', 'files', 'custom_data', 'ros_distro']
-
-
-@pytest.fixture
-def procs(tmp_path: Path) -> Iterator[Processes]:
-    with processes(tmp_path) as group:
-        yield group
 
 
 def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chunk_size: int = 786432,
@@ -61,11 +53,11 @@ def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chun
         stage = procs.start('sim_stage', *files, '-p', 'paused:=true', name=f'stage_{name}')
         controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true',
                                  name=f'controller_{name}')
-        release_when_recorder_matched(g, procs, f'recorder_{name}')
+        g.release_when_recorder_matched(PUBLISHED, context=lambda: procs.log(f'recorder_{name}'))
         assert g.spin_until(lambda: len(wrenches) >= samples, 120.0), procs.log(f'controller_{name}')
         # The stage holds; stop it only once the recorder has every message (a writer that exits
         # takes with it what a slower reader has not received yet).
-        assert g.spin_until(lambda: recorded_samples(g) >= samples, 120.0), procs.log(f'recorder_{name}')
+        assert g.spin_until(lambda: g.recorded_samples(RECORDED) >= samples, 120.0), procs.log(f'recorder_{name}')
         assert procs.stop(stage) == 0
         assert procs.stop(controller) == 0
         g.spin_for(0.5)
@@ -73,26 +65,8 @@ def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chun
     return tmp_path / 'bags' / name
 
 
-def recorded_samples(g: Graph) -> int:
-    """Samples the recorder has written every message of (wrench, joint state, clock, state)."""
-    messages = yaml.safe_load(g.trigger('/bag_recorder/status').message)['messages']
-    return min(int(messages.get(t, 0)) for t in (WRENCH, '/joint_states', '/clock', STATE_TOPIC))
-
-
-def release_when_recorder_matched(g: Graph, procs: Processes, recorder: str) -> None:
-    """Unpause the lockstep stage once the recorder has matched every publisher of the graph."""
-    topics = [WRENCH, '/joint_states', '/clock', '/velocity_controller/commands', STATE_TOPIC]
-    for _ in range(150):
-        publishers = {t: len(g.probe.get_publishers_info_by_topic(t)) for t in topics}
-        if min(publishers.values()) > 0 and not unmatched_topics(
-                yaml.safe_load(g.trigger('/bag_recorder/status').message), publishers):
-            break
-        g.spin_for(0.2)
-    else:
-        pytest.fail(f'the recorder never matched every publisher: {procs.log(recorder)}')
-    # The recorder's readers have matched; the writers' side of each match follows within ms.
-    g.spin_for(0.5)
-    assert all(r.successful for r in g.set_parameters('/sim_stage', {'paused': False}))
+RECORDED = (WRENCH, '/joint_states', '/clock', STATE_TOPIC)  # one message per sample each
+PUBLISHED = (*RECORDED, '/velocity_controller/commands')  # all the graph publishes per sample
 
 
 @pytest.fixture(scope='module')
@@ -307,7 +281,7 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_chunk_and_reindex_recovers_
         assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0)
         stage = procs.start('sim_stage', *files, '-p', 'paused:=true', name='stage')
         controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true', name='controller')
-        release_when_recorder_matched(g, procs, 'recorder')
+        g.release_when_recorder_matched(PUBLISHED, context=lambda: procs.log('recorder'))
         assert g.spin_until(lambda: len(wrenches) >= 3000, 120.0)
         procs.stop(stage)
         procs.stop(controller)

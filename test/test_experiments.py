@@ -82,7 +82,7 @@ def test_a_bad_experiment_file_says_what_is_wrong_before_anything_runs(
 ) -> None:
     path = tmp_path / 'bad.yaml'
     path.write_text(yaml.safe_dump(document))
-    with pytest.raises(ExperimentError, match=None) as error:
+    with pytest.raises(ExperimentError) as error:
         load_experiment(str(path), CONFIG)
     assert message in str(error.value)
     result = subprocess.run([str(SCRIPT), 'run', str(path)], capture_output=True, text=True, timeout=120,

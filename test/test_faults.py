@@ -30,20 +30,18 @@ from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
 from force_control import cdr
-from force_control.bag_analysis import analyse, load_run
+from force_control.bag_analysis import FIELD, analyse, load_run
 from force_control.bagio import open_bag, read_topic_buffers
+from force_control.controller_node import STOP_OVER_FORCE as OVER_FORCE
+from force_control.controller_node import STOP_STALE as STALE
 from force_control.graph_spec import CONTROLLER, RECORDER, STAGE
 from force_control.supervisor import Supervisor
 from rosgraph import RELIABLE, graph, processes
-from sim_stage.protocol import MATCH_SETTLE_S, STATE_FIELDS
+from sim_stage.protocol import MATCH_SETTLE_S
 from sim_stage.stage_node import to_time
 
-FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
-STALE, OVER_FORCE = 1, 4  # protocol.STOP_REASONS
 # Not the default 20 ms: this shared machine stalls a process that long now and then.
 REALTIME = {CONTROLLER: {'sensor_timeout_ms': 100.0}}
-
-
 
 
 def diagnostics(graph: Supervisor) -> list[DiagnosticArray]:
@@ -147,19 +145,26 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
         g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
         now = [1_000_000_000]
 
-        def tick(force: float | None) -> None:
-            """One millisecond of sensor time: a sample of ``force``, or none (a dropout)."""
+        def advance() -> None:
+            """One millisecond of sensor time."""
             now[0] += 1_000_000
             clock.publish(Clock(clock=to_time(now[0])))
+
+        def wrench(stamp_ns: int, force: float) -> WrenchStamped:
+            message = WrenchStamped()
+            message.header.stamp = to_time(stamp_ns)
+            message.header.frame_id = 'ft_sensor'
+            message.wrench.force.z = force
+            return message
+
+        def tick(force: float | None) -> None:
+            """One millisecond of sensor time: a sample of ``force``, or none (a dropout)."""
+            advance()
             if force is None:
                 g.spin_for(0.01)  # the controller's 5 ms watchdog gets its turn
                 return
-            message = WrenchStamped()
-            message.header.stamp = to_time(now[0])
-            message.header.frame_id = 'ft_sensor'
-            message.wrench.force.z = force
             count = len(states)
-            sensor.publish(message)
+            sensor.publish(wrench(now[0], force))
             assert g.spin_until(lambda: len(states) > count, 10.0), f'no answer at {now[0]} ns'
 
         def stops() -> list[float]:
@@ -198,13 +203,8 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
         run(100)
         stuck, latched = now[0], safe_stop_commands()
         for _ in range(40):  # a sensor stuck on one sample, repeating it: stale, not alive
-            now[0] += 1_000_000
-            clock.publish(Clock(clock=to_time(now[0])))
-            message = WrenchStamped()
-            message.header.stamp = to_time(stuck)
-            message.header.frame_id = 'ft_sensor'
-            message.wrench.force.z = 0.3
-            sensor.publish(message)
+            advance()
+            sensor.publish(wrench(stuck, 0.3))
             g.spin_for(0.01)
         assert safe_stop_commands() > latched
         run(10)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +23,7 @@ from conftest import CONFIG
 from force_control.analysis import tracking_errors
 from force_control.offline import Scenario, simulate
 from force_control.params import load_controller
-from rosgraph import Graph, Processes, graph, processes, write_params
+from rosgraph import Graph, Processes, graph, write_params
 from sim_stage.params import load_stage
 from sim_stage.protocol import STATE_FIELDS
 
@@ -32,12 +31,6 @@ FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 WRENCH = 'force_torque_sensor_broadcaster/wrench'
 STATE = 'outer_force_controller/state'
-
-
-@pytest.fixture
-def procs(tmp_path: Path) -> Iterator[Processes]:
-    with processes(tmp_path) as group:
-        yield group
 
 
 def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, object],

@@ -37,12 +37,12 @@ import pytest
 from conftest import CONFIG
 from force_control import cdr
 from force_control.bag_analysis import FIELD, STATE_TOPIC
-from force_control.bagio import iter_topic_buffers, open_bag
+from force_control.bagio import Bag, iter_topic_buffers, open_bag
 from force_control.graph_spec import CONTROLLER, RECORDER, STAGE
 from force_control.offline import Scenario, simulate
 from force_control.params import ControllerConfig, load_controller
 from force_control.reference import evaluate
-from force_control.supervisor import Supervisor
+from force_control.supervisor import PACED_TOPICS, Supervisor
 from sim_stage import protocol
 from sim_stage.params import StageConfig, load_stage
 
@@ -67,8 +67,8 @@ REFERENCE = {
 }
 CONTROLLER_FILES = [CONFIG / 'outer_force_controller.yaml']
 STAGE_FILES = [CONFIG / 'jhu_stage.yaml']
-PER_SAMPLE_TOPICS = ('/' + protocol.WRENCH_TOPIC, '/' + protocol.JOINT_STATES_TOPIC, '/' + protocol.COMMAND_TOPIC,
-                     STATE_TOPIC, protocol.CLOCK_TOPIC)
+WRENCH, JOINTS, COMMAND, CLOCK = ('/' + protocol.WRENCH_TOPIC, '/' + protocol.JOINT_STATES_TOPIC,
+                                  '/' + protocol.COMMAND_TOPIC, protocol.CLOCK_TOPIC)
 PIECE_CHUNKS = 64  # about 50 MB of the bag in memory at a time
 
 
@@ -116,20 +116,19 @@ class BagScan:
             self.square_error_sum += float(np.sum(error * error))
 
 
-def scan_bag(bag_dir: Path, dt_ns: int, steady_from_s: float) -> BagScan:
+def scan_bag(bag: Bag, dt_ns: int, steady_from_s: float) -> BagScan:
     scan = BagScan(dt_ns, steady_from_s)
-    for piece in iter_topic_buffers(open_bag(bag_dir), PER_SAMPLE_TOPICS, chunks_per_piece=PIECE_CHUNKS):
-        wrench, joints, command, state, clock = (piece[t] for t in PER_SAMPLE_TOPICS)
-        if len(wrench):
-            scan.stamps(PER_SAMPLE_TOPICS[0], cdr.wrench_stamped(wrench)['stamp_ns'])
-        if len(joints):
-            scan.stamps(PER_SAMPLE_TOPICS[1], cdr.joint_state(joints)['stamp_ns'])
-        if len(clock):
-            scan.stamps(PER_SAMPLE_TOPICS[4], cdr.clock(clock))
-        if len(command):  # its echo of the sample is a string label: counted, the state has the stamps
-            scan.counts[PER_SAMPLE_TOPICS[2]] = scan.counts.get(PER_SAMPLE_TOPICS[2], 0) + len(command)
-        if len(state):
-            rows = cdr.float64_multi_array(state)
+    for piece in iter_topic_buffers(bag, PACED_TOPICS, chunks_per_piece=PIECE_CHUNKS):
+        if len(piece[WRENCH]):
+            scan.stamps(WRENCH, cdr.wrench_stamped(piece[WRENCH])['stamp_ns'])
+        if len(piece[JOINTS]):
+            scan.stamps(JOINTS, cdr.joint_state(piece[JOINTS])['stamp_ns'])
+        if len(piece[CLOCK]):
+            scan.stamps(CLOCK, cdr.clock(piece[CLOCK]))
+        if len(piece[COMMAND]):  # its echo of the sample is a string label: counted, the state has the stamps
+            scan.counts[COMMAND] = scan.counts.get(COMMAND, 0) + len(piece[COMMAND])
+        if len(piece[STATE_TOPIC]):
+            rows = cdr.float64_multi_array(piece[STATE_TOPIC])
             scan.stamps(STATE_TOPIC, np.round(rows[:, FIELD['stamp_s']] * 1e9).astype(np.int64))
             scan.state(rows)
     return scan
@@ -158,8 +157,8 @@ def offline_error_bound(config: ControllerConfig, stage: StageConfig, steps: int
 
 
 @pytest.fixture
-def soak_graph(tmp_path: Path) -> Iterator[tuple[Supervisor, Path]]:
-    _, _, initial_force_n = soak_configs()
+def soak_graph(tmp_path: Path) -> Iterator[tuple[Supervisor, Path, ControllerConfig, StageConfig]]:
+    config, stage, initial_force_n = soak_configs()
     overlay: dict[str, dict[str, Any]] = {
         STAGE: {'initial_force_n': initial_force_n, 'hold_at_s': SOAK_S},
         CONTROLLER: {'controller': 'ttca', **REFERENCE},
@@ -168,17 +167,16 @@ def soak_graph(tmp_path: Path) -> Iterator[tuple[Supervisor, Path]]:
     bag_dir = tmp_path / 'soak'
     try:
         with Supervisor('lockstep', tmp_path / 'logs', overlay=overlay, composed=not PROCESSES) as graph:
-            yield graph, bag_dir
+            yield graph, bag_dir, config, stage
     finally:
         shutil.rmtree(bag_dir, ignore_errors=True)  # several GB for the hour: not left to pytest's retention
 
 
 @pytest.mark.slow
 def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_in_memory(
-    soak_graph: tuple[Supervisor, Path],
+    soak_graph: tuple[Supervisor, Path, ControllerConfig, StageConfig],
 ) -> None:
-    graph, bag_dir = soak_graph
-    config, stage, _ = soak_configs()
+    graph, bag_dir, config, stage = soak_graph
     dt_ns = round(stage.dt_s * 1e9)
     steps = round(SOAK_S / stage.dt_s)
     offline_peak_n, bound_n = offline_error_bound(config, stage, steps)
@@ -212,7 +210,7 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
 
     bag = open_bag(bag_dir)
     bag_bytes = sum(p.stat().st_size for p in bag_dir.iterdir())
-    scan = scan_bag(bag_dir, dt_ns, WARM_UP_S)
+    scan = scan_bag(bag, dt_ns, WARM_UP_S)
     rms_n = math.sqrt(scan.square_error_sum / max(scan.steady_samples, 1))
     print(f'soak: {wall_s:.0f} s wall for {SOAK_S:g} s simulated; bag {bag_bytes / 1e9:.3f} GB, '
           f'{bag.message_count} messages: '
@@ -224,7 +222,7 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
         print(f'soak: RSS {name}: {rss_start[name] / 1024:.1f} MB at {WARM_UP_S:g} s, {rss_end[name] / 1024:.1f} MB '
               f'at the end ({(rss_end[name] - rss_start[name]) / 1024:+.1f} MB), peak {rss_peak[name] / 1024:.1f} MB')
 
-    for topic in PER_SAMPLE_TOPICS:
+    for topic in PACED_TOPICS:
         assert bag.topics[topic].count == steps, f'{topic}: {bag.topics[topic].count} of {steps} samples in the bag'
         assert scan.counts[topic] == steps, f'{topic}: {scan.counts[topic]} of {steps} messages read back'
         assert scan.gaps.get(topic, 0) == 0, f'{topic}: {scan.gaps[topic]} stamps out of sequence'

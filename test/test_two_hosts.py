@@ -39,28 +39,24 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import Trigger
 
 from force_control import cdr
-from force_control.bag_analysis import STATE_TOPIC, analyse
+from force_control.bag_analysis import FIELD, STATE_TOPIC, analyse
 from force_control.bagio import open_bag, read_topics
 from force_control.offline import Scenario, simulate
 from force_control.params import load_controller
-from force_control.recorder_node import unmatched_topics
-from force_control.supervisor import RECORDER_WINDOW, next_hold_s
-from rosgraph import BIN, Graph, Processes, graph, processes, write_params
+from force_control.supervisor import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
+from rosgraph import BIN, Processes, graph, processes, write_params
 from sim_stage.params import load_stage
-from sim_stage.protocol import MATCH_SETTLE_S, STATE_FIELDS, sample_echo
+from sim_stage.protocol import sample_echo
 
 # Not conftest.CONFIG: the helper runs this file as a script, and importing conftest there
 # would replace the domain the test gave it with one of its own.
@@ -68,11 +64,9 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 SAMPLES = 3000  # 3 s of simulated time at 1 kHz
 DT_S = 0.001  # the stage's rate, 1 kHz
-FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
 COMMANDS = '/velocity_controller/commands'
 FROM_STAGE = (WRENCH, '/joint_states', '/clock')  # what crosses the link towards the controller's host
-PER_SAMPLE = (*FROM_STAGE, COMMANDS, STATE_TOPIC)  # one message per sample each
 NODES = {'sim_stage', 'outer_force_controller', 'bag_recorder', 'probe'}
 STAGE_ADDRESS, CONTROLLER_ADDRESS = '10.213.0.1', '10.213.0.2'  # a /30 inside the test's namespaces only
 # Environment that would point discovery elsewhere than the two hosts.
@@ -171,14 +165,9 @@ def wait_for_links(hosts: Sequence[Host], running: bool = True, timeout_s: float
 
 
 def start_on(procs: Processes, host: Host, argv: Sequence[str], name: str) -> subprocess.Popen[bytes]:
-    """``argv`` on ``host``, in its own process group, stopped by ``procs`` (by pid) at the end."""
-    with open(procs.log_dir / f'{name}.log', 'wb') as log:
-        # `ip netns exec` execs argv: the pid is the node's own.
-        process = subprocess.Popen(['ip', 'netns', 'exec', host.namespace, *argv], stdout=log,
-                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                   start_new_session=True, env=host.env())
-    procs.started.append(process)
-    return process
+    """``argv`` on ``host``, stopped by ``procs`` (by pid) at the end; `ip netns exec` execs it,
+    so the pid is the node's own."""
+    return procs.spawn(['ip', 'netns', 'exec', host.namespace, *argv], name, host.env())
 
 
 def node(executable: str, *files: Path) -> list[str]:
@@ -218,8 +207,8 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     assert set(report['nodes']) == NODES, 'the three nodes and the helper, and no one else'
 
     bag = open_bag(tmp_path / 'bags' / 'two_hosts')
-    assert {t: bag.topics[t].count for t in PER_SAMPLE} == dict.fromkeys(PER_SAMPLE, SAMPLES)
-    data = read_topics(bag, PER_SAMPLE)
+    assert {t: bag.topics[t].count for t in PACED_TOPICS} == dict.fromkeys(PACED_TOPICS, SAMPLES)
+    data = read_topics(bag, PACED_TOPICS)
     stamps = [n * 1_000_000 for n in range(SAMPLES)]
     wrench = cdr.wrench_stamped(data[WRENCH].payloads)
     assert wrench['stamp_ns'].tolist() == stamps, 'every sample, from sample 0, in order'
@@ -275,51 +264,21 @@ def test_a_node_started_before_its_link_runs_says_that_its_peers_will_never_reac
 # -- the helper: runs inside the controller's namespace ------------------------------------------
 
 
-class Recorder:
-    """The recorder's ``~/status``, through one client kept for the whole run."""
-
-    def __init__(self, g: Graph) -> None:
-        self.g = g
-        self.client = g.probe.create_client(Trigger, '/bag_recorder/status')
-
-    def status(self, timeout_s: float = 10.0) -> dict[str, Any]:
-        assert self.g.spin_until(self.client.service_is_ready, timeout_s), 'no /bag_recorder/status'
-        future = self.client.call_async(Trigger.Request())
-        assert self.g.spin_until(future.done, timeout_s), '/bag_recorder/status timed out'
-        status: dict[str, Any] = yaml.safe_load(future.result().message)
-        return status
-
-    def samples(self) -> int:
-        """Samples the recorder has written every message of."""
-        messages: Mapping[str, int] = self.status()['messages']
-        return min(int(messages.get(t, 0)) for t in PER_SAMPLE)
-
-
 def pace(samples: int, timeout_s: float = 120.0) -> int:
     """Release the paused stage once the recorder has matched every publisher, keep it at most
     RECORDER_WINDOW samples ahead of the recorder, and print what this host's graph held as JSON."""
     deadline = time.monotonic() + timeout_s
     with graph() as g:
-        recorder = Recorder(g)
-        while True:
-            publishers = {t: len(g.probe.get_publishers_info_by_topic(t)) for t in PER_SAMPLE}
-            status = recorder.status()
-            if min(publishers.values()) > 0 and not unmatched_topics(status, publishers):
-                break
-            assert time.monotonic() < deadline, f'the recorder never matched every publisher: {status}'
-            g.spin_for(0.2)
-        print(f'recorder matched: {status["matched_publishers"]}', flush=True)
-        g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
-        assert all(r.successful for r in g.set_parameters('/sim_stage', {'paused': False}))
+        g.release_when_recorder_matched(PACED_TOPICS, timeout_s)
         hold_s = min(samples, RECORDER_WINDOW) * DT_S
-        while (written := recorder.samples()) < samples:
+        while (written := g.recorded_samples(PACED_TOPICS)) < samples:
             assert time.monotonic() < deadline, f'the recorder has {written} of {samples} samples'
             if (moved := next_hold_s(written, hold_s, samples * DT_S, DT_S)) is not None:
                 assert all(r.successful for r in g.set_parameters('/sim_stage', {'hold_at_s': moved}))
                 hold_s = moved
             g.spin_for(0.1)
         nodes = sorted(name for name, _ in g.probe.get_node_names_and_namespaces())
-    print(json.dumps({'samples': written, 'nodes': nodes}), flush=True)
+    print(json.dumps({'nodes': nodes}), flush=True)
     return 0
 
 

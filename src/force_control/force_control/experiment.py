@@ -216,12 +216,12 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
     report = _mapping(doc.get('report'), f'{path}: report')
     for figure in _list(report.get('figures'), f'{path}: report.figures'):
         kind = _mapping(figure, f'{path}: report.figures').get('kind')
-        if not isinstance(kind, str) or kind not in FIGURE_KINDS:
+        if kind not in FIGURE_KINDS:
             msg = f'{path}: figure kind {kind!r}: expected one of {", ".join(FIGURE_KINDS)}'
             raise ExperimentError(msg)
     claims = tuple(_mapping(c, f'{path}: claims') for c in _list(doc.get('claims'), f'{path}: claims'))
     for claim in claims:
-        if not isinstance(claim.get('kind'), str) or claim.get('kind') not in CLAIM_KINDS:
+        if claim.get('kind') not in CLAIM_KINDS:
             msg = f'{path}: claim kind {claim.get("kind")!r}: expected one of {", ".join(CLAIM_KINDS)}'
             raise ExperimentError(msg)
     experiment = Experiment(
