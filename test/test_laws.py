@@ -60,6 +60,17 @@ def test_ttca_adapts_gamma_hat_with_the_newest_error_before_using_it() -> None:
     assert ttca.flags & FLAG_ADAPTING
 
 
+def test_ttca_does_not_adapt_over_an_interval_longer_than_its_limit() -> None:
+    ttca = in_contact(law('ttca', alpha=2.0, gamma_hat_initial=0.01, adapt_max_interval_s=0.02))
+    ttca.step(0.3, 0.3, 4.0, DT)
+    before = ttca.gamma_hat
+    ttca.step(0.35, 0.3, 4.0, 0.343)  # the loop stalled: no command was held over 343 ms
+    assert ttca.gamma_hat == before and not ttca.flags & FLAG_ADAPTING
+    ttca.step(0.35, 0.3, 4.0, 0.02)  # an interval at the limit still adapts
+    assert ttca.gamma_hat == pytest.approx(before - 2.0 * 4.0 * 0.05 * 0.02)
+    assert ttca.flags & FLAG_ADAPTING
+
+
 def test_contact_mode_has_hysteresis() -> None:
     ttc = law('ttc', contact_threshold_n=0.02, contact_hysteresis_n=0.01)
     ttc.step(0.019, 0.3, 0.0, DT)
@@ -171,6 +182,8 @@ def test_non_finite_inputs_raise_naming_the_input(bad: float, position: int) -> 
         ({'gamma_hat_initial': 2.0}, 'gamma_hat_initial'),
         ({'contact_hysteresis_n': 0.5}, 'contact_hysteresis_n'),
         ({'velocity_limit_m_per_s': 0.0}, 'velocity_limit'),
+        ({'adapt_max_interval_s': 0.0}, 'adapt_max_interval_s'),
+        ({'adapt_max_interval_s': math.nan}, 'adapt_max_interval_s'),
     ],
 )
 def test_invalid_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:

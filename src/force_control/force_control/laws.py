@@ -59,7 +59,8 @@ P_CONTACT_HYSTERESIS = 7
 P_EXCITATION = 8
 P_BLEND_TIME = 9
 P_VELOCITY_LIMIT = 10
-N_PARAMS = 11
+P_ADAPT_MAX_INTERVAL = 11
+N_PARAMS = 12
 
 # Layout of the float64 state vector.
 S_GAMMA_HAT = 0
@@ -100,6 +101,9 @@ class LawParams:
     excitation_threshold_n_per_s: float = 1e-3
     blend_time_s: float = 0.05
     velocity_limit_m_per_s: float = 0.5
+    # TTCA adapts over a sample interval no longer than this (s): a longer one is a stall of the
+    # loop, over which no command was held, not evidence of the compliance (the node: sensor_timeout_ms).
+    adapt_max_interval_s: float = math.inf
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -107,6 +111,9 @@ class LawParams:
             raise LawError(msg)
         for name in ('k_f', 'velocity_limit_m_per_s'):
             require_number(name, getattr(self, name), LawError, minimum=0.0, exclusive_minimum=True)
+        if not self.adapt_max_interval_s > 0:  # inf allowed: no limit
+            msg = f'adapt_max_interval_s = {self.adapt_max_interval_s!r} must be > 0'
+            raise LawError(msg)
         for name in ('alpha', 'gamma', 'gamma_min', 'contact_threshold_n', 'contact_hysteresis_n',
                      'excitation_threshold_n_per_s', 'blend_time_s'):
             require_number(name, getattr(self, name), LawError, minimum=0.0)
@@ -142,6 +149,7 @@ class LawParams:
         p[P_EXCITATION] = self.excitation_threshold_n_per_s
         p[P_BLEND_TIME] = self.blend_time_s
         p[P_VELOCITY_LIMIT] = self.velocity_limit_m_per_s
+        p[P_ADAPT_MAX_INTERVAL] = self.adapt_max_interval_s
         return p
 
     def initial_state(self) -> FloatArray:
@@ -201,6 +209,7 @@ def law_step(
         and s[S_IN_CONTACT] > 0.5
         and abs(previous_rate) > p[P_EXCITATION]
         and s[S_SATURATED] < 0.5
+        and dt_s <= p[P_ADAPT_MAX_INTERVAL]
     )
     s[S_ADAPTING] = 1.0 if adapting else 0.0
     if adapting:

@@ -137,6 +137,7 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
             excitation_threshold_n_per_s=v.number('excitation_threshold_n_per_s'),
             blend_time_s=v.number('blend_time_s'),
             velocity_limit_m_per_s=v.number('velocity_limit_m_per_s'),
+            adapt_max_interval_s=v.number('sensor_timeout_ms') / 1000.0,
         )
         reference = ReferenceParams(
             type=v.text('reference.type'),
