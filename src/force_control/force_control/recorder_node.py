@@ -29,16 +29,18 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import rclpy
 import yaml
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.client import Client
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.node import Node, NodeNameNonExistentError
 from rclpy.parameter import parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -60,6 +62,11 @@ READER_DEPTH = 1000
 # How long the recorder sleeps when its queues are empty (s): READER_DEPTH samples at 1 kHz
 # last a second, so a few milliseconds of batching lose nothing.
 BATCH_PERIOD_S = 0.005
+
+# A node asked for its parameters that has not answered within this long (s) is let go (its
+# clients destroyed) and asked again if it is still there; at most this many are asked at once.
+PARAMETER_FETCH_TIMEOUT_S = 5.0
+MAX_PARAMETER_FETCHES = 8
 
 # Nodes that only watch the graph (tests, force_param, the supervisor): no parameters to record.
 OBSERVERS = ('probe', 'force_param', 'force_supervisor')
@@ -93,6 +100,16 @@ def offered_qos(profile: QoSProfile) -> dict[str, Any]:
     )
 
 
+@dataclass
+class _ParameterFetch:
+    """One node being asked for its parameters: the two clients, destroyed when it ends."""
+
+    node: str
+    lister: Client
+    getter: Client
+    deadline: float  # time.monotonic()
+
+
 class BagRecorder(Node):
     """The recorder; ``close()`` finishes the bag (run_node calls it on every exit)."""
 
@@ -106,8 +123,8 @@ class BagRecorder(Node):
         self._record_parameters = v.flag('record_parameters')
         self._recording: dict[str, Any] = {}
         self._takers: list[tuple[Any, Any]] = []
-        self._parameter_nodes: set[str] = set()
-        self._pending: list[tuple[str, Future, list[str]]] = []
+        self._parameter_nodes: set[str] = set()  # asked, or being asked, for their parameters
+        self._fetches: dict[str, _ParameterFetch] = {}
         for topic, type_name in GRAPH_TOPICS.items():
             if topic in self._wanted:
                 self._subscribe(topic, type_name,
@@ -188,24 +205,59 @@ class BagRecorder(Node):
     # -- parameters ---------------------------------------------------------------------------
 
     def _fetch_parameters(self) -> None:
+        """Ask every node that offers parameter services, once, for its parameters.
+
+        Only nodes whose list/get parameter services are in the graph are asked, through two
+        clients made for the request and destroyed when it ends (answered, or after
+        PARAMETER_FETCH_TIMEOUT_S). Nodes without them - the ``ros2`` CLI's daemon and the
+        node every ``ros2`` command makes - cost a graph query per period, never a client.
+        Hidden nodes (a leading ``_``, as ``ros2 node list`` hides them) are not asked.
+        """
+        now = time.monotonic()
+        for fetch in [f for f in self._fetches.values() if f.deadline < now]:
+            self._end_fetch(fetch)
+            self._parameter_nodes.discard(fetch.node)  # gone or too slow: ask again if it is still there
+        if len(self._fetches) >= MAX_PARAMETER_FETCHES:
+            return
         for node_name, namespace in self.get_node_names_and_namespaces():
-            full = (namespace.rstrip('/') + '/' + node_name)
-            if full in self._parameter_nodes or node_name in (self.get_name(), *OBSERVERS):
+            full = namespace.rstrip('/') + '/' + node_name
+            if (full in self._parameter_nodes or node_name.startswith('_')
+                    or node_name in (self.get_name(), *OBSERVERS)):
                 continue
+            try:
+                services = {name for name, _ in self.get_service_names_and_types_by_node(node_name, namespace)}
+            except NodeNameNonExistentError:
+                continue  # gone since the node list was read
+            if not {f'{full}/list_parameters', f'{full}/get_parameters'} <= services:
+                continue  # no parameter services (yet): look again next period, with no client
             self._parameter_nodes.add(full)
-            client = AsyncParameterClient(self, full)
-            if not client.services_are_ready():
-                self._parameter_nodes.discard(full)
-                continue
-            future = client.list_parameters()
-            future.add_done_callback(lambda f, full=full, client=client: self._got_names(full, client, f))
+            fetch = _ParameterFetch(full, self.create_client(ListParameters, f'{full}/list_parameters'),
+                                    self.create_client(GetParameters, f'{full}/get_parameters'),
+                                    now + PARAMETER_FETCH_TIMEOUT_S)
+            self._fetches[full] = fetch
+            fetch.lister.call_async(ListParameters.Request()).add_done_callback(
+                lambda future, fetch=fetch: self._got_names(fetch, future))
+            if len(self._fetches) >= MAX_PARAMETER_FETCHES:
+                return
 
-    def _got_names(self, full: str, client: AsyncParameterClient, future: Future) -> None:
+    def _end_fetch(self, fetch: _ParameterFetch) -> None:
+        if self._fetches.get(fetch.node) is fetch:
+            del self._fetches[fetch.node]
+            self.destroy_client(fetch.lister)
+            self.destroy_client(fetch.getter)
+
+    def _got_names(self, fetch: _ParameterFetch, future: Future) -> None:
+        if self._fetches.get(fetch.node) is not fetch or future.result() is None:
+            return
         names = sorted(future.result().result.names)
-        values = client.get_parameters(names)
-        values.add_done_callback(lambda f: self._got_values(full, names, f))
+        fetch.getter.call_async(GetParameters.Request(names=names)).add_done_callback(
+            lambda values: self._got_values(fetch, names, values))
 
-    def _got_values(self, full: str, names: list[str], future: Future) -> None:
+    def _got_values(self, fetch: _ParameterFetch, names: list[str], future: Future) -> None:
+        if self._fetches.get(fetch.node) is not fetch or future.result() is None:
+            return
+        self._end_fetch(fetch)
+        full = fetch.node
         values = {name: plain(parameter_value_to_python(v))
                   for name, v in zip(names, future.result().values, strict=True)}
         text = yaml.safe_dump(values, sort_keys=True)

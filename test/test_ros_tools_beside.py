@@ -1,0 +1,81 @@
+"""The graph with the standard ROS tools beside it: what a user meets first.
+
+The ``ros2`` CLI is emulated by ``cli_like.py``: a daemon node without parameter services for
+the whole test, and short-lived processes, one after another, that each make one call and exit.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from conftest import CONFIG
+from force_control import cdr
+from force_control.bagio import open_bag, read_topics
+from rosgraph import Processes, graph, write_params
+
+CLI_LIKE = Path(__file__).with_name('cli_like.py')
+WRENCH = '/force_torque_sensor_broadcaster/wrench'
+STAGE_FILE = CONFIG / 'jhu_stage.yaml'
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def cli(procs: Processes, name: str, *args: str) -> subprocess.Popen[bytes]:
+    """A ``ros2``-like process (cli_like.py VERB ARGS) of the test's group."""
+    return procs.spawn([sys.executable, str(CLI_LIKE), *args], name, dict(os.environ))
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time a process has used so far (s), from /proc."""
+    fields = Path(f'/proc/{pid}/stat').read_text(encoding='ascii').rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: Processes, tmp_path: Path) -> None:
+    """Two minutes beside a CLI daemon and a stream of one-call processes: the recorder holds no
+    growing set of clients, its CPU stays flat, it loses no sample and exits promptly."""
+    params = write_params(tmp_path / 'p.yaml', {'bag_recorder': {
+        'output_dir': str(tmp_path / 'bags'), 'bag_name': 'beside', 'topics': f'{WRENCH},/joint_states'}})
+    with graph() as g:
+        cli(procs, 'daemon', 'daemon')
+        recorder = procs.start('bag_recorder', '--params-file', str(params), name='recorder')
+        stage = procs.start('sim_stage', '--params-file', str(STAGE_FILE), '-p', 'initial_force_n:=0.3', name='stage')
+        assert g.spin_until(lambda: g.recorder_status()['messages'].get(WRENCH, 0) > 0, 60.0), procs.log('recorder')
+        verbs = [('param-get', '/sim_stage', 'stiffness_n_per_m'), ('param-node', '/sim_stage', 'mode'),
+                 ('service-call', '/bag_recorder/status'), ('param-describe', '/bag_recorder', 'topics')]
+        windows: list[float] = []  # recorder CPU seconds per 30 s
+        started = time.monotonic()
+        window_start, window_cpu = started, cpu_seconds(recorder.pid)
+        count = 0
+        while time.monotonic() - started < 120.0:
+            caller = cli(procs, f'cli_{count}', *verbs[count % len(verbs)])
+            while caller.poll() is None:
+                g.spin_for(0.1)
+            assert caller.returncode == 0, procs.log(f'cli_{count}')
+            count += 1
+            if time.monotonic() - window_start >= 30.0:
+                now_cpu = cpu_seconds(recorder.pid)
+                windows.append((now_cpu - window_cpu) / (time.monotonic() - window_start) * 30.0)
+                window_start, window_cpu = time.monotonic(), now_cpu
+        # Each parameter request uses two clients, destroyed when it ends; a few may be in flight.
+        clients = g.probe.get_client_names_and_types_by_node('bag_recorder', '/')
+        assert len(clients) <= 16, f'{len(clients)} clients after {count} CLI-like processes'
+    assert count >= 10 and len(windows) >= 3
+    # CPU per window is set by the message rate, not by time or by how many nodes came and went
+    # (with the leak: 8 % of a core climbing to 96 % within 74 s).
+    assert windows[-1] <= 2.0 * windows[0] + 1.0, windows
+    assert procs.stop(stage) == 0
+    asked = time.monotonic()
+    recorder.send_signal(signal.SIGINT)
+    assert recorder.wait(timeout=60) == 0, procs.log('recorder')
+    # A healthy recorder drains for 0.5 s and closes; with the leak this took 11 to 96 s.
+    assert time.monotonic() - asked < 10.0, procs.log('recorder')
+    stamps = cdr.wrench_stamped(read_topics(open_bag(tmp_path / 'bags' / 'beside'), [WRENCH])[WRENCH].payloads)['stamp_ns']
+    steps = np.diff(stamps.astype(np.int64))
+    assert stamps.size > 100_000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
