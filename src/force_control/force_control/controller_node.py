@@ -72,6 +72,8 @@ class OuterForceController(Node):
         self._force_limit = v.number('force_limit_n')
         self._sensor_range = v.number('sensor_range_n')
         self._timeout_ns = round(v.number('sensor_timeout_ms') * 1e6)
+        self._retract_speed = v.number('retract_speed_m_per_s')
+        self._retract_timeout_ns = round(v.number('retract_timeout_s') * 1e9)
         self._frame_id = v.text('sensor_frame_id')
         self._ignored = IgnoredInput(self)
         self._tare_window: deque[float] = deque(maxlen=v.integer('tare_samples'))
@@ -114,6 +116,9 @@ class OuterForceController(Node):
         self._bias_n = 0.0
         self._stop = 0
         self._stop_detail = ''
+        # Recovery from an over-force/over-range stop: the stamp the retraction began at, or None.
+        self._retract_since_ns: int | None = None
+        self._last_reading_n = math.nan
         self._samples = 0
         self._skipped = 0  # samples taken behind a newer one (real time, after a stall)
         self._last_error_n = math.nan
@@ -131,7 +136,6 @@ class OuterForceController(Node):
             self._origin_ns = None  # the new trajectory starts at the next sample
             self._law.restart_blend()
         self._config = config
-        self.get_logger().info(f'parameters changed: {", ".join(sorted(changed))}')
 
     # -- the control cycle --------------------------------------------------------------------
 
@@ -169,8 +173,7 @@ class OuterForceController(Node):
             if sample is not None:
                 self._samples += 1
                 self._skipped += 1
-                if not self._stop:
-                    self._check_reading(sample[1])
+                self._check_reading(sample[1])
             sample = following
         if sample is not None:
             self._serve(*sample)
@@ -178,6 +181,10 @@ class OuterForceController(Node):
             self._serve(*late)
 
     def _serve(self, stamp: int, reading: float) -> None:
+        # Every reading is the sensor's, whatever its stamp says: a non-finite or over-limit one
+        # latches the stop even when its stamp keeps it from being controlled (a faulty driver
+        # beside the real one, a restarted sensor).
+        self._check_reading(reading)
         # A repeated or older stamp is no sign of a live sensor: it leaves the staleness watch as it is.
         if self._last_stamp_ns is not None and stamp == self._last_stamp_ns:
             self._ignored.warn('repeated', f'ignored a repeated wrench stamped {stamp} ns')
@@ -208,8 +215,7 @@ class OuterForceController(Node):
         self._last_sample_clock_ns = max(now_ns, stamp) if sim_time else now_ns
         since = self._period_s if self._last_stamp_ns is None else (stamp - self._last_stamp_ns) / 1e9
         self._last_stamp_ns = stamp
-        if not self._stop:
-            self._check_reading(reading)
+        self._last_reading_n = reading
         if math.isfinite(reading) and not self._law.in_contact:
             self._tare_window.append(reading)
         if self._origin_ns is None:
@@ -217,21 +223,59 @@ class OuterForceController(Node):
         t = (stamp - self._origin_ns) / 1e9
         desired, rate = self._reference.sample(t)
         force = reading - self._bias_n
-        if self._stop:
+        if self._retract_since_ns is not None:
+            command = self._retract(stamp, reading)
+        elif self._stop:
             command = 0.0
         else:
             command = self._law.step(force, desired, rate, since)
             self._last_error_n = force - desired
         self._publish(stamp, t, desired, rate, force, command)
 
+    def _over_limit(self, reading: float) -> tuple[int, str] | None:
+        """The stop a finite reading calls for (over-range, over-force), or None."""
+        if abs(reading) >= self._sensor_range * (1.0 - 1e-4):
+            return STOP_OVER_RANGE, f'reading {reading:.6g} N, range +-{self._sensor_range:g} N'
+        if abs(reading - self._bias_n) > self._force_limit:
+            force = abs(reading - self._bias_n)
+            return STOP_OVER_FORCE, f'|f| = {force:.6g} N > force_limit_n = {self._force_limit:g} N'
+        return None
+
     def _check_reading(self, reading: float) -> None:
+        if self._stop and self._retract_since_ns is None:
+            return  # latched already
         if not math.isfinite(reading):
             self._latch(STOP_NON_FINITE, f'reading {reading}')
-        elif abs(reading) >= self._sensor_range * (1.0 - 1e-4):
-            self._latch(STOP_OVER_RANGE, f'reading {reading:.6g} N, range +-{self._sensor_range:g} N')
-        elif abs(reading - self._bias_n) > self._force_limit:
-            self._latch(STOP_OVER_FORCE, f'|f| = {abs(reading - self._bias_n):.6g} N > '
-                        f'force_limit_n = {self._force_limit:g} N')
+            return
+        over = self._over_limit(reading)
+        if over is not None and self._retract_since_ns is None:
+            self._latch(*over)  # while retracting, an over-limit reading is what is being left
+
+    def _retract(self, stamp: int, reading: float) -> float:
+        """The command of one sample of the retraction after a reset from over-force/over-range.
+
+        Away from the surface (the law's own convention: a positive xd_dot presses harder) at
+        ``retract_speed_m_per_s`` until the reading is inside the limits; then zero for this
+        sample, and the law and the reference start afresh at the next. Still over the limit
+        after ``retract_timeout_s``: the stop latches again.
+        """
+        assert self._retract_since_ns is not None
+        over = self._over_limit(reading)
+        if over is None:
+            self._retract_since_ns = None
+            self._stop = 0
+            self._stop_detail = ''
+            self._law.reset()
+            self._origin_ns = None
+            self.get_logger().info(f'retracted: reading {reading:.6g} N is inside the limits; control resumes')
+            return 0.0
+        if stamp - self._retract_since_ns > self._retract_timeout_ns:
+            self._retract_since_ns = None
+            self._stop = 0
+            self._latch(over[0], f'{over[1]}, still after retracting for {self._retract_timeout_ns / 1e9:g} s '
+                        '(retract_timeout_s)')
+            return 0.0
+        return -self._retract_speed
 
     def _publish(self, stamp: int, t: float, desired: float, rate: float, force: float,
                  command: float) -> None:
@@ -240,13 +284,16 @@ class OuterForceController(Node):
         law = self._law
         self._state_pub.publish(self._state_wire.encode((
             stamp / 1e9, t, desired, rate, force, force - desired, command, law.gamma_hat,
-            float(CONTROLLERS.index(law.params.controller)), float(law.flags), float(self._stop))))
+            float(CONTROLLERS.index(law.params.controller)),
+            float(law.flags | (protocol.FLAG_RETRACTING if self._retract_since_ns is not None else 0)),
+            float(self._stop))))
 
     # -- safety -------------------------------------------------------------------------------
 
     def _latch(self, reason: int, detail: str) -> None:
-        if self._stop:
+        if self._stop and self._retract_since_ns is None:
             return
+        self._retract_since_ns = None  # a stale or non-finite force ends a retraction too
         self._stop = reason
         self._stop_detail = detail
         self.get_logger().error(f'safe stop: {protocol.STOP_REASONS[reason]} ({detail}); '
@@ -258,11 +305,18 @@ class OuterForceController(Node):
         self._command_pub.publish(SAFE_STOP_COMMAND)
 
     def _watch_sensor(self) -> None:
-        # Samples that arrived while this process was not running are not stale: serve them first.
+        now = self.get_clock().now().nanoseconds
+        # A sample waiting now is a live sensor, whatever serving it costs: the check is made
+        # at the time the sample was found, not after the serve (the first serve of a process
+        # can take a hundred milliseconds, which once latched a stale stop at every fifth start).
         waiting = self._take_wrench()
         if waiting is not None:
             self._on_wrench(waiting)
-        now = self.get_clock().now().nanoseconds
+            self._last_watch_ns = now
+            self._graced = False
+            if self._stop and self._retract_since_ns is None:
+                self._publish_zero()
+            return
         last = self._last_sample_clock_ns
         # This check itself late by whole periods: this process was not running (descheduled,
         # stopped). Its own DDS threads were not either, so samples may still be on their way:
@@ -271,9 +325,10 @@ class OuterForceController(Node):
         stalled = late and not self._graced
         self._graced = stalled
         self._last_watch_ns = now
-        if last is None or self._stop:
-            if self._stop:
-                self._publish_zero()
+        if self._stop and self._retract_since_ns is None:
+            self._publish_zero()
+            return
+        if last is None:
             return
         if now - last > self._timeout_ns and not stalled:
             self._latch(STOP_STALE, f'last sample {(now - last) / 1e6:.1f} ms ago')
@@ -283,6 +338,23 @@ class OuterForceController(Node):
         if self._last_sample_clock_ns is not None and now - self._last_sample_clock_ns > self._timeout_ns:
             response.success = False
             response.message = 'not reset: the force is still stale (no recent sample)'
+            return response
+        if self._retract_since_ns is not None:
+            response.success = True
+            response.message = 'retracting already; control resumes once the force is inside the limits'
+            return response
+        if self._stop and not math.isfinite(self._last_reading_n):
+            response.success = False
+            response.message = f'not reset: the last reading is {self._last_reading_n} (not finite)'
+            return response
+        over = self._over_limit(self._last_reading_n) if self._stop else None
+        if over is not None and self._last_stamp_ns is not None:
+            # Still pressing too hard: a plain reset would latch again at the next sample.
+            self._retract_since_ns = self._last_stamp_ns
+            response.success = True
+            response.message = (f'retracting at {self._retract_speed:g} m/s (retract_speed_m_per_s) until the '
+                                f'force is inside the limits ({over[1]}); control resumes then')
+            self.get_logger().info(response.message)
             return response
         was = protocol.STOP_REASONS.get(self._stop, 'running')
         self._stop = 0
@@ -313,7 +385,11 @@ class OuterForceController(Node):
 
     def _publish_diagnostics(self) -> None:
         law = self._law
-        if self._stop:
+        if self._retract_since_ns is not None:
+            level = DiagnosticStatus.WARN
+            message = (f'retracting at {self._retract_speed:g} m/s from a safe stop: '
+                       f'{protocol.STOP_REASONS[self._stop]} ({self._stop_detail})')
+        elif self._stop:
             level = DiagnosticStatus.ERROR
             message = f'safe stop: {protocol.STOP_REASONS[self._stop]} ({self._stop_detail})'
         elif self._samples == 0:

@@ -50,6 +50,12 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('sensor_timeout_ms', float, 20.0, 'stale force: no sample for this long latches '
               'the safe stop (node clock: sim time under use_sim_time)', 'ms', 0.1, 1e5,
               read_only=True),
+    ParamSpec('retract_speed_m_per_s', float, 0.005, 'recovery: after ~/reset from an over-force or '
+              'over-range stop with the force still over the limit, the axis moves away from the surface '
+              'at this speed until the force is inside the limits, then control resumes', 'm/s', 1e-9, 100.0,
+              read_only=True),
+    ParamSpec('retract_timeout_s', float, 10.0, 'recovery: still over the limit after retracting this '
+              'long, the stop latches again', 's', 1e-3, 1e4, read_only=True),
     ParamSpec('sensor_frame_id', str, 'ft_sensor', 'frame_id the wrench must carry (the force '
               'sensor\'s frame); a wrench in another frame is ignored. Empty: any frame',
               read_only=True),
@@ -154,6 +160,10 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
         msg = f'{NODE_NAME} parameters: {exc}'
         raise ParamsError(msg) from None
     check_force_gain(v, law)
+    if v.number('retract_speed_m_per_s') > law.velocity_limit_m_per_s:
+        msg = (f'retract_speed_m_per_s = {v.number("retract_speed_m_per_s")!r} is above velocity_limit_m_per_s = '
+               f'{law.velocity_limit_m_per_s!r}; accepted: retract_speed_m_per_s in (0, velocity_limit_m_per_s]')
+        raise ParamsError(msg)
     return ControllerConfig(law=law, reference=reference, feedforward=v.text('feedforward'))
 
 

@@ -10,7 +10,7 @@ sample a velocity command answers in the command's ``layout.dim[0].label``
 match command n to sample n exactly (lockstep) and to measure the loop's latency (real time).
 
 The controller's per-cycle state is a Float64MultiArray whose single layout dimension is
-labelled with the comma-separated field names in ``STATE_FIELDS``.
+labelled with the space-separated field names in ``STATE_FIELDS``.
 """
 
 from __future__ import annotations
@@ -46,7 +46,13 @@ STATE_FIELDS = (
     'flags',  # force_control.laws FLAG_* bits
     'stop',  # 0 running, else the latched safe-stop reason code
 )
-STATE_LABEL = ','.join(STATE_FIELDS)
+# Space-separated: `ros2 topic echo --csv` does not quote fields, so commas would split the label.
+STATE_LABEL = ' '.join(STATE_FIELDS)
+
+# A bit of the state's ``flags`` beside the law's FLAG_* bits: the axis is retracting from the
+# surface after ~/reset from an over-force or over-range stop (``stop`` keeps the reason until
+# the force is inside the limits and control resumes).
+FLAG_RETRACTING = 16
 
 # Safe-stop reasons (the ``stop`` field); 0 means running.
 STOP_REASONS = {

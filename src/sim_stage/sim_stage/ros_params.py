@@ -15,6 +15,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -48,9 +49,6 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     result = ParameterDescriptor(
         name=spec.name, type=_TYPES[spec.kind], description=text, read_only=spec.read_only,
         additional_constraints=spec.accepted(),
-        # rclpy types a parameter by its default, and an empty list's as a byte array: a list
-        # of floats from a params file would then be refused. The table checks the values.
-        dynamic_typing=spec.kind is list,
     )
     if spec.kind is float:
         low = -math.inf if spec.minimum is None else spec.minimum
@@ -76,8 +74,17 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
         default = spec.default
         try:
             if spec.kind is list:
-                value = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, list(default)).value  # type: ignore[arg-type]
-                node.declare_parameter(spec.name, value, descriptor(spec))
+                # rclpy types a parameter by its default, and an empty list's as a byte array
+                # (`ros2 param describe` said so): declare the type, writable, then the default
+                # if no params file or -p gave a value, then the row's descriptor (read-only).
+                final = descriptor(spec)
+                writable = descriptor(spec)
+                writable.read_only = False
+                node.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, writable)
+                if node.get_parameter_or(spec.name).type_ is Parameter.Type.NOT_SET:
+                    node.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
+                                                   [float(x) for x in default])])  # type: ignore[union-attr]
+                node.set_descriptor(spec.name, final)
             else:
                 node.declare_parameter(spec.name, default, descriptor(spec))
         except (ParameterException, InvalidParameterTypeException, InvalidParameterValueException) as exc:
@@ -95,12 +102,65 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
     return values
 
 
+def _number(value: object) -> float | None:
+    """``value`` as a float if it is a number or a string that reads as one, else None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def as_declared(spec: ParamSpec, parameter: Parameter) -> Parameter:
+    """``parameter`` in the type its row declares, where the CLI's typing got it wrong.
+
+    ``ros2 param set NODE x 1e-06`` and ``ros2 param load`` of a ``ros2 param dump`` type a value
+    by reading its text as YAML 1.1, where ``1e-06`` (no decimal point) is a string, ``1`` an
+    integer and ``[0, 86.9]`` a string: a float row takes an integer or a string that reads as
+    a number, a list row an integer array, an empty array of any type, or a string that reads
+    as a list of numbers. Anything else is left for rclpy to refuse by its type.
+    """
+    value = parameter.value
+    if spec.kind is float and parameter.type_ in (Parameter.Type.INTEGER, Parameter.Type.STRING):
+        number = _number(value)
+        if number is not None:
+            return Parameter(parameter.name, Parameter.Type.DOUBLE, number)
+    if spec.kind is list and parameter.type_ is not Parameter.Type.DOUBLE_ARRAY:
+        try:
+            items = yaml.safe_load(value) if isinstance(value, str) else value
+        except yaml.YAMLError:
+            return parameter
+        if isinstance(items, list | tuple | array.array) and not isinstance(items, str | bytes):
+            numbers = [_number(item) for item in items]
+            if all(n is not None for n in numbers):
+                return Parameter(parameter.name, Parameter.Type.DOUBLE_ARRAY, numbers)
+    return parameter
+
+
+def start_up_only(node: Node, parameter: Parameter) -> str:
+    """Why a live change of ``use_sim_time`` is refused ('' when it changes nothing).
+
+    The time base decides the safety watch (stale force in wall or sim time) and how the
+    samples are read; switching it under a running loop silently disabled the watch.
+    """
+    current = node.get_parameter('use_sim_time').value
+    if parameter.value == current:
+        return ''
+    return (f'use_sim_time is chosen at start-up, not while the node runs (it is {current!r}): '
+            f'restart {node.get_name()} with -p use_sim_time:={str(parameter.value).lower()}')
+
+
 class ParameterGuard:
     """Vets every parameter change against the table and a cross-field check, atomically.
 
     ``build(values)`` must raise StageError (or a subclass) with a reason for an invalid set
     and return the node's new configuration otherwise; ``apply(config, changed)`` receives it
-    after rclpy has committed the change.
+    after rclpy has committed a change of at least one value (logged with the new values).
     """
 
     def __init__(
@@ -114,6 +174,8 @@ class ParameterGuard:
         self._apply = apply
         self._errors = errors
         self._pending: tuple[Any, set[str], dict[str, ParamValue]] | None = None
+        self._node = node
+        node.add_pre_set_parameters_callback(self._as_declared)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
 
@@ -121,18 +183,26 @@ class ParameterGuard:
     def values(self) -> dict[str, ParamValue]:
         return dict(self._values)
 
+    def _as_declared(self, parameters: list[Parameter]) -> list[Parameter]:
+        return [as_declared(self._specs[p.name], p) if p.name in self._specs else p for p in parameters]
+
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
         candidate = dict(self._values)
         changed: set[str] = set()
         for parameter in parameters:
             spec = self._specs.get(parameter.name)
+            if parameter.name == 'use_sim_time':
+                reason = start_up_only(self._node, parameter)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
             if spec is None:
                 continue  # rclpy's own parameters (use_sim_time, qos overrides) are not ours to vet
             try:
                 candidate[parameter.name] = spec.check(plain(parameter.value))
             except self._errors as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-            changed.add(parameter.name)
+            if candidate[parameter.name] != self._values.get(parameter.name):
+                changed.add(parameter.name)
         try:
             config = self._build(candidate)
         except self._errors as exc:
@@ -146,4 +216,8 @@ class ParameterGuard:
         config, changed, candidate = self._pending
         self._pending = None
         self._values = candidate
+        if not changed:
+            return  # the values it already had: nothing to apply or to say
+        self._node.get_logger().info(
+            'parameters changed: ' + ', '.join(f'{name} = {candidate[name]!r}' for name in sorted(changed)))
         self._apply(config, changed)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim_stage.errors import StageError
 from sim_stage.params import StageConfig
 from sim_stage.plant import Plant
 from sim_stage.sensor import Sensor
@@ -52,6 +53,17 @@ class Stage:
 
     def stamp_ns(self, index: int) -> int:
         return self.start_ns + index * self.dt_ns
+
+    def restamp(self, start_ns: int) -> None:
+        """Stamp sample n ``start_ns + n dt`` from now on; before the first sample only.
+
+        Real time: the wall clock at the first tick, so that each sample carries the time it
+        was taken, not the time the node was built.
+        """
+        if self.index != 0:
+            msg = f'restamp at sample {self.index}: only before the first sample'
+            raise StageError(msg)
+        self.start_ns = start_ns
 
     def index_of(self, stamp_ns: int) -> int | None:
         """The sample index of a stamp, or None if the stamp is not one of this stage's ticks."""

@@ -4,7 +4,8 @@ Publishes ``force_torque_sensor_broadcaster/wrench`` (WrenchStamped, force along
 ``wrench.force.z``, stamped with the sample time) and ``joint_states`` every sample, and takes
 ``velocity_controller/commands`` (Float64MultiArray, one element, m/s).
 
-``mode: realtime``: a pacing thread ticks at ``rate_hz`` on absolute deadlines; at each tick
+``mode: realtime``: a pacing thread ticks at ``rate_hz`` on absolute deadlines, and sample n
+is stamped with the wall-clock time of tick 0 plus n dt: the time it is taken. At each tick
 the plant advances exactly dt under the newest command, and a command that has not arrived
 for the previous sample by then is counted late (it is applied at the next tick). With no
 command for ``command_timeout_ms`` the servo is commanded to rest.
@@ -72,9 +73,8 @@ class StageNode(Node):
         self._wait_for_controller_s = v.number('wait_for_controller_s')
         config = stage_config(values)
         scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
-        start_ns = 0 if self._mode == 'lockstep' else self.get_clock().now().nanoseconds
         self._lock = threading.Lock()
-        self._stage = Stage(config, start_ns)
+        self._stage = Stage(config)  # real time restamps it at the first tick
         warm = Stage(config)  # load the compiled kernels now, not on the first tick
         warm.sample()
         warm.advance(0.0)
@@ -142,7 +142,6 @@ class StageNode(Node):
             if self._held and not self._paused:
                 self._held = False
                 self._emit_lockstep()
-        self.get_logger().info(f'parameters changed: {", ".join(sorted(changed))}')
 
     # -- publishing ---------------------------------------------------------------------------
 
@@ -333,8 +332,11 @@ class StageNode(Node):
     def _pace_until_stopped(self) -> None:
         period = self._stage.dt_ns
         with self._lock:
+            # The ticks follow absolute deadlines from here: sample n is taken at the wall-clock
+            # time of tick 0 plus n dt, and stamped so.
+            self._stage.restamp(self.get_clock().now().nanoseconds)
+            deadline = time.monotonic_ns() + period
             self._publish_current()
-        deadline = time.monotonic_ns() + period
         while not self._stop.is_set():
             delay = deadline - time.monotonic_ns()
             if delay > 0:

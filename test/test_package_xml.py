@@ -1,0 +1,66 @@
+"""Each package.xml declares what its code imports, so that rosdep on a full ROS install
+(`rosdep install --from-paths src`) installs everything the nodes and tools need."""
+
+from __future__ import annotations
+
+import ast
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from conftest import REPO
+
+# The rosdep key of each third-party module the packages import (rosdistro's rosdep/*.yaml).
+ROSDEP_KEYS = {
+    'numpy': 'python3-numpy',
+    'numba': 'python3-numba',
+    'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib',
+    'rosbags': 'python3-rosbags-pip',
+    # rosdistro has no key for mcap alone; mcap-ros2-support (pip) installs it, and mcap
+    # brings the chunk codecs it reads with.
+    'mcap': 'mcap-ros2-support',
+    'lz4': 'mcap-ros2-support',
+    'zstandard': 'mcap-ros2-support',
+}
+# ROS packages: the module is the package, and the package is its own key.
+ROS_PACKAGES = {'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
+                'rosgraph_msgs', 'rcl_interfaces', 'builtin_interfaces', 'ament_index_python',
+                'launch', 'launch_ros'}
+PACKAGES = ('force_control', 'sim_stage')
+
+
+def imported_modules(package: str) -> set[str]:
+    """Top-level modules imported anywhere in a package's code and launch files."""
+    root = REPO / 'src' / package
+    names: set[str] = set()
+    for path in [*(root / package).rglob('*.py'), *(root / 'launch').glob('*.py')]:
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.Import):
+                names |= {alias.name.split('.')[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                names.add(node.module.split('.')[0])
+    return names
+
+
+def exec_depends(package: str) -> set[str]:
+    tree = ET.parse(REPO / 'src' / package / 'package.xml')
+    return {e.text.strip() for tag in ('exec_depend', 'depend') for e in tree.getroot().iter(tag) if e.text}
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_every_import_is_an_exec_depend(package: str) -> None:
+    modules = imported_modules(package) - set(sys.stdlib_module_names) - {'__future__', *PACKAGES}
+    unknown = modules - set(ROSDEP_KEYS) - ROS_PACKAGES
+    assert not unknown, f'{package} imports {sorted(unknown)}: give each its rosdep key here'
+    needed = {ROSDEP_KEYS.get(m, m) for m in modules}
+    assert 'rclpy' in needed or package == 'sim_stage'
+    missing = needed - exec_depends(package)
+    assert not missing, f'{package}/package.xml lacks exec_depend on {sorted(missing)}'
+
+
+def test_the_imports_are_found_at_all() -> None:
+    """The scan itself sees the imports it must (a scan that found nothing would pass above)."""
+    assert {'rclpy', 'numpy', 'mcap', 'launch_ros'} <= imported_modules('force_control')
+    assert {'rclpy', 'numpy', 'geometry_msgs'} <= imported_modules('sim_stage')
