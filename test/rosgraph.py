@@ -114,10 +114,25 @@ class Graph:
         return list(future.result().results)
 
     def get_parameters(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
-        client = self._parameter_client(node_name, timeout_s)
-        future = client.get_parameters(names)
+        return [parameter_value_to_python(value) for value in self.get_parameter_values(node_name, names, timeout_s)]
+
+    def list_parameters(self, node_name: str, timeout_s: float = 10.0) -> list[str]:
+        """Every parameter name of the node, sorted (as `ros2 param list` asks)."""
+        future = self._parameter_client(node_name, timeout_s).list_parameters()
+        assert self.spin_until(future.done, timeout_s), 'list_parameters timed out'
+        return sorted(future.result().result.names)
+
+    def get_parameter_values(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
+        """The ParameterValue messages of ``names``."""
+        future = self._parameter_client(node_name, timeout_s).get_parameters(names)
         assert self.spin_until(future.done, timeout_s)
-        return [parameter_value_to_python(value) for value in future.result().values]
+        return list(future.result().values)
+
+    def describe(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
+        """The ParameterDescriptors of ``names`` (as `ros2 param describe` asks)."""
+        future = self._parameter_client(node_name, timeout_s).describe_parameters(names)
+        assert self.spin_until(future.done, timeout_s)
+        return list(future.result().descriptors)
 
     def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
         client = self._triggers.get(service)

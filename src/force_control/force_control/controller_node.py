@@ -13,8 +13,9 @@ reset or a reference change, so the node is as deterministic as its input.
 Bad input changes nothing and says why in the log (throttled): bytes that are not a
 WrenchStamped, a wrench in a frame other than ``sensor_frame_id``, a repeated stamp. A sample
 stamped before the last one is not controlled but answered with the command already held; a
-second one that follows it is a new time base (a restarted stage, a looped bag) and restarts
-the law and the reference.
+second one that follows it, more than ``sensor_timeout_ms`` back, is a new time base (a
+restarted lockstep stage, a looped bag) and restarts the law and the reference. Every reading
+is safety-checked whatever its stamp.
 
 Every parameter of ``force_control.params.CONTROLLER_PARAMS`` is declared with its range;
 ``controller``, the gains and ``reference.*`` may change while running (bumpless: the
@@ -23,7 +24,10 @@ changes nothing.
 
 Safety: a stale force (none within ``sensor_timeout_ms``), a non-finite reading, a reading at
 the sensor range or above ``force_limit_n`` latches a safe stop: zero velocity from then on,
-the reason on /diagnostics and in the log, until ``~/reset`` (std_srvs/Trigger). ``~/tare``
+the reason on /diagnostics and in the log, until ``~/reset`` (std_srvs/Trigger). A reset while
+the force is still over the limit retracts the axis at ``retract_speed_m_per_s`` until the force
+is inside the limits, then control resumes (``stop`` holds the reason meanwhile, ``flags`` has
+FLAG_RETRACTING). The stale watch arms on the first sample. ``~/tare``
 zeroes the sensor bias from the last ``tare_samples`` readings, out of contact only.
 """
 
@@ -191,15 +195,17 @@ class OuterForceController(Node):
             return
         if self._last_stamp_ns is not None and stamp < self._last_stamp_ns:
             back, self._back_stamp_ns = self._back_stamp_ns, stamp
-            if back is None or stamp <= back:
+            # A new time base jumps back by far more than the sensor timeout; a few milliseconds
+            # back is one odd sample ahead of the rest (another publisher stamping with its clock).
+            if back is None or stamp <= back or self._last_stamp_ns - stamp <= self._timeout_ns:
                 # One sample out of order: not controlled, and answered with the command the
                 # servo already holds (a lockstep stage waits for an answer to every sample).
                 self._ignored.warn('back', f'ignored a wrench stamped {stamp} ns, before the last one '
                                    f'({self._last_stamp_ns} ns); holding the last command')
                 self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [self._last_command]))
                 return
-            # Two in a row that follow each other: a new time base (a restarted stage, a looped
-            # bag), so start afresh rather than stall.
+            # Two in a row that follow each other, far back: a new time base (a restarted
+            # lockstep stage, a looped bag), so start afresh rather than stall.
             self.get_logger().warn(f'wrench stamps went back from {self._last_stamp_ns} to {stamp} ns: '
                                    'restarting the law and the reference')
             self._law.reset()
