@@ -207,11 +207,12 @@ class Processes:
         return self.spawn([str(bin_dir / executable), '--ros-args', *ros_args], name or executable,
                           {**os.environ, **(env or {})})
 
-    def spawn(self, argv: Sequence[str], name: str, env: Mapping[str, str]) -> subprocess.Popen[bytes]:
+    def spawn(self, argv: Sequence[str], name: str, env: Mapping[str, str],
+              cwd: Path | None = None) -> subprocess.Popen[bytes]:
         """``argv`` in its own process group with exactly ``env``, its output in ``<name>.log``."""
         with open(self.log_dir / f'{name}.log', 'wb') as log:
             process = subprocess.Popen(list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                       start_new_session=True, env=dict(env))
+                                       start_new_session=True, env=dict(env), cwd=cwd)
         self.started.append(process)
         return process
 

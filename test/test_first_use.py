@@ -5,7 +5,10 @@ resetting it, the stamps `ros2 topic delay` reads, a second sensor publisher, li
 from __future__ import annotations
 
 import math
+import os
+import shlex
 import signal
+import subprocess
 import time
 from pathlib import Path
 from typing import Any
@@ -20,10 +23,10 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
-from conftest import CONFIG
+from conftest import CONFIG, REPO
 from force_control.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
-from rosgraph import Graph, Processes, graph, write_params
+from rosgraph import BIN, Graph, Processes, graph, write_params
 from sim_stage.paramspec import load
 from sim_stage.protocol import FLAG_RETRACTING, STATE_FIELDS
 from sim_stage.stage_node import to_time
@@ -271,3 +274,42 @@ def test_describe_types_the_stiffness_schedule_as_a_double_array(procs: Processe
         assert g.spin_until(future.done, 10.0)
         assert future.result().descriptors[0].type == ParameterType.PARAMETER_DOUBLE_ARRAY
         assert g.get_parameters('/sim_stage', ['stiffness_schedule']) == [[]]
+
+
+def readme_shell_workflow() -> list[tuple[str, list[str]]]:
+    """The README's three-shell workflow in the venv: (the shell's comment, the command's argv) per command."""
+    text = (REPO / 'README.md').read_text(encoding='utf-8')
+    block = text.split('In the venv', 1)[1].split('```sh\n', 1)[1].split('```', 1)[0]
+    commands: list[tuple[str, list[str]]] = []
+    shell = ''
+    for line in block.splitlines():
+        if line.startswith('#'):
+            shell = line
+        elif line.strip():
+            commands.append((shell, shlex.split(line)))
+    return commands
+
+
+def test_the_readme_three_shell_workflow_runs_as_written(procs: Processes) -> None:
+    """Shell 1 and shell 2 start the nodes; shell 3's commands each run once they are up."""
+    commands = readme_shell_workflow()
+    assert [shell[:9] for shell, _ in commands[:2]] == ['# shell 1', '# shell 2'], commands
+    assert len(commands) >= 4 and all(argv[0].startswith('.venv/bin/') for _, argv in commands)
+
+    def local(argv: list[str]) -> list[str]:
+        return [str(BIN / argv[0].removeprefix('.venv/bin/')), *argv[1:]]
+
+    for i, (_, argv) in enumerate(commands[:2]):
+        procs.spawn(local(argv), f'shell_{i + 1}', dict(os.environ), cwd=REPO)
+    with graph() as g:
+        states = g.collect(Float64MultiArray, STATE)
+        assert g.spin_until(lambda: len(states) >= 500, 60.0), procs.log('shell_2')
+        outputs = []
+        for shell, argv in commands[2:]:
+            done = subprocess.run(local(argv), cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
+            assert done.returncode == 0, (shell, argv, done.stdout, done.stderr)
+            outputs.append(done.stdout)
+        assert g.get_parameters('/outer_force_controller', ['controller']) == ['ttc']
+    assert outputs[0].strip() == "set controller = 'ttc'"
+    assert float(outputs[1]) == pytest.approx(1 / 86.9, rel=1e-3)
+    assert 'force feedback gain' in outputs[2] and 'accepted' in outputs[2]

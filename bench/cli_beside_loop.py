@@ -1,0 +1,175 @@
+"""Benchmark: spurious stale-force stops while `ros2`-like commands run beside the loop.
+
+The README's three-shell workflow with the default configuration: sim_stage in real time,
+outer_force_controller (sensor_timeout_ms 20), bag_recorder unless --no-record; and in a
+"third shell", one command after another, each a new Python process that makes one call and
+exits as a `ros2 param get/set/describe`, `ros2 service call` or `ros2 topic echo --once` does
+(test/cli_like.py; a real `ros2` command costs about a CPU-second of start-up on two cores,
+and so does this). Every latched stale-force stop is counted and reset, as an operator would.
+
+Beside it, in the same run, the machine's own floor for that timeout: how many wake-ups of a
+1 ms periodic C thread (cyclictest, Debian's rt-tests, when installed) or else of this
+script's own Python sleeper thread came more than sensor_timeout_ms late.
+
+    .venv/bin/python bench/cli_beside_loop.py [--duration 900] [--no-record] [--pause 0] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from benchlib import private_ros_environment
+from diagnostic_msgs.msg import DiagnosticArray
+
+from force_control.supervisor import Supervisor
+
+REPO = Path(__file__).resolve().parents[1]
+CLI_LIKE = REPO / 'test' / 'cli_like.py'
+CONTROLLER = 'outer_force_controller'
+TIMEOUT_MS = 20.0  # the controller's default sensor_timeout_ms
+# What a user types in the third shell, round robin.
+COMMANDS = [
+    ['param-get', '/outer_force_controller', 'k_f'],
+    ['param-set', '/outer_force_controller', 'controller', 'ttc'],
+    ['param-describe', '/outer_force_controller', 'k_f'],
+    ['param-set', '/outer_force_controller', 'controller', 'ttca'],
+    ['topic-echo-once', '/outer_force_controller/state'],
+    ['service-call', '/bag_recorder/status'],
+]
+
+
+class Sleeper(threading.Thread):
+    """A 1 ms periodic Python thread counting its wake-ups later than ``late_ms``."""
+
+    def __init__(self, late_ms: float) -> None:
+        super().__init__(daemon=True)
+        self.late_ns = round(late_ms * 1e6)
+        self.wakeups = 0
+        self.late = 0
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        deadline = time.monotonic_ns() + 1_000_000
+        while not self.stop.is_set():
+            time.sleep(max(0, deadline - time.monotonic_ns()) / 1e9)
+            now = time.monotonic_ns()
+            self.wakeups += 1
+            if now - deadline > self.late_ns:
+                self.late += 1
+            deadline = max(deadline + 1_000_000, now)
+
+
+def start_floor(duration_s: float) -> tuple[str, Any]:
+    """cyclictest for the run's length if installed, else the Python sleeper."""
+    cyclictest = shutil.which('cyclictest')
+    if cyclictest:
+        process = subprocess.Popen(
+            [cyclictest, '-q', '-m', '-i', '1000', '-D', f'{round(duration_s)}s', '-h', str(round(TIMEOUT_MS * 1000))],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        return 'cyclictest', process
+    sleeper = Sleeper(TIMEOUT_MS)
+    sleeper.start()
+    return 'python sleeper', sleeper
+
+
+def finish_floor(kind: str, floor: Any) -> dict[str, Any]:
+    if kind == 'cyclictest':
+        try:
+            out, _ = floor.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            floor.terminate()
+            out, _ = floor.communicate()
+        total = re.search(r'# Total:\s*(\d+)', out)
+        over = re.search(r'# Histogram Overflows:\s*(\d+)', out)
+        worst = re.search(r'# Max Latencies:\s*(\d+)', out)
+        return {'floor': kind, 'wakeups': int(total[1]) if total else 0, 'late': int(over[1]) if over else 0,
+                'max_late_ms': int(worst[1]) / 1000 if worst else float('nan')}
+    floor.stop.set()
+    floor.join(timeout=2)
+    return {'floor': kind, 'wakeups': floor.wakeups, 'late': floor.late}
+
+
+def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[str, Any]:
+    stops: list[dict[str, Any]] = []
+    commands = failures = 0
+    overlay = {'bag_recorder': {'output_dir': str(workdir), 'bag_name': 'cli'}} if record else {}
+    with Supervisor('realtime', workdir / 'logs', overlay=overlay, record=record) as graph:
+        graph.start()
+        latest: dict[str, Any] = {}
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if status.name == CONTROLLER:
+                    latest.update(message=status.message, stop=int(next(
+                        (kv.value for kv in status.values if kv.key == 'safe_stop'), '0')))
+
+        graph.probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+        graph.spin_for(2.0)
+        kind, floor = start_floor(duration_s)
+        began = time.monotonic()
+        caller: subprocess.Popen[bytes] | None = None
+        while time.monotonic() - began < duration_s:
+            if caller is None:
+                verb = COMMANDS[commands % len(COMMANDS)]
+                if verb[-1] == '/bag_recorder/status' and not record:
+                    verb = COMMANDS[0]
+                caller = subprocess.Popen([sys.executable, str(CLI_LIKE), *verb], env=graph.env,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            elif caller.poll() is not None:
+                commands += 1
+                failures += caller.returncode != 0
+                caller = None
+                graph.spin_for(pause_s)
+            graph.spin_for(0.05)
+            if latest.get('stop'):
+                at = time.monotonic() - began
+                stops.append({'at_s': round(at, 1), 'why': latest['message']})
+                print(f'[{at:7.1f} s] {latest["message"]}', file=sys.stderr, flush=True)
+                latest.clear()
+                graph.wait_until(lambda: graph.trigger(f'/{CONTROLLER}/reset')[0], 30.0, 'a reset')
+                graph.spin_for(1.5)  # the next report shows the reset
+                latest.clear()
+        if caller is not None:
+            caller.wait(timeout=30)
+        floor_figures = finish_floor(kind, floor)
+    stale = [s for s in stops if 'stale' in s['why']]
+    return {'duration_s': duration_s, 'record': record, 'cli_commands': commands, 'cli_failures': failures,
+            'stale_stops': len(stale), 'other_stops': len(stops) - len(stale),
+            'stale_stops_per_15_min': len(stale) * 900.0 / duration_s, 'stops': stops,
+            'sensor_timeout_ms': TIMEOUT_MS, **floor_figures,
+            'floor_late_pct': 100.0 * floor_figures['late'] / max(1, floor_figures['wakeups'])}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--duration', type=float, default=900.0, help='seconds (default 900: 15 minutes)')
+    parser.add_argument('--no-record', action='store_true', help='without the bag_recorder')
+    parser.add_argument('--pause', type=float, default=0.0,
+                        help='seconds between one command and the next (default 0: one after another)')
+    parser.add_argument('--json', action='store_true', help='print only the JSON object')
+    args = parser.parse_args()
+    private_ros_environment()
+    with tempfile.TemporaryDirectory() as workdir:
+        result = run(args.duration, not args.no_record, args.pause, Path(workdir))
+    print(json.dumps(result))
+    if not args.json:
+        print(f'{result["cli_commands"]} CLI-like commands in {args.duration:g} s ({result["cli_failures"]} failed); '
+              f'stale-force stops: {result["stale_stops"]} ({result["stale_stops_per_15_min"]:.1f} per 15 min), '
+              f'other stops: {result["other_stops"]}')
+        print(f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
+              f'{TIMEOUT_MS:g} ms late ({result["floor_late_pct"]:.4f} %)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
