@@ -286,7 +286,7 @@ def readme_shell_workflow() -> list[tuple[str, list[str]]]:
         if line.startswith('#'):
             shell = line
         elif line.strip():
-            commands.append((shell, shlex.split(line)))
+            commands.append((shell, shlex.split(line, comments=True)))  # as the shell reads it
     return commands
 
 

@@ -6,6 +6,8 @@ import math
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from conftest import CONFIG
 from force_control.params import CONTROLLER_PARAMS, load_controller
@@ -100,3 +102,46 @@ def test_initial_force_places_the_stage_in_contact_at_rest() -> None:
     off = load_stage(overrides={'initial_gap_m': 0.001})
     assert off.plant.initial_position_m == -0.001
     assert math.isclose(load_stage().plant.initial_position_m, 0.0)
+
+
+FLOAT_ROW = next(s for s in STAGE_PARAMS if s.name == 'stick_velocity_m_per_s')
+LIST_ROW = next(s for s in STAGE_PARAMS if s.name == 'stiffness_schedule')
+
+
+def cli_typed(name: str, value: object) -> object:
+    """The Parameter `ros2 param load` of a `ros2 param dump` sends: the value's str(), read as YAML."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rclpy.parameter import Parameter, get_parameter_value
+
+    return Parameter.from_parameter_msg(ParameterMsg(name=name, value=get_parameter_value(str(value))))
+
+
+@given(st.floats(allow_nan=False, allow_infinity=False))
+def test_every_dumped_float_loads_back_as_that_float(value: float) -> None:
+    from rclpy.parameter import Parameter
+
+    from sim_stage.ros_params import as_declared
+
+    loaded = as_declared(FLOAT_ROW, cli_typed(FLOAT_ROW.name, value))  # type: ignore[arg-type]
+    assert loaded.type_ is Parameter.Type.DOUBLE and loaded.value == value
+
+
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False) | st.integers(-10**6, 10**6), max_size=6))
+def test_every_dumped_list_of_numbers_loads_back_as_a_double_array(values: list[float]) -> None:
+    from rclpy.parameter import Parameter
+
+    from sim_stage.ros_params import as_declared
+
+    loaded = as_declared(LIST_ROW, cli_typed(LIST_ROW.name, values))  # type: ignore[arg-type]
+    assert loaded.type_ is Parameter.Type.DOUBLE_ARRAY and list(loaded.value) == [float(v) for v in values]
+
+
+def test_values_that_are_no_number_are_left_for_rclpy_to_refuse() -> None:
+
+    from sim_stage.ros_params import as_declared
+
+    for text in ('seven', 'true', '[1.0, x]'):
+        parameter = cli_typed(FLOAT_ROW.name, text)
+        assert as_declared(FLOAT_ROW, parameter) is parameter  # type: ignore[arg-type]
+    parameter = cli_typed(LIST_ROW.name, '[1.0, x]')
+    assert as_declared(LIST_ROW, parameter) is parameter  # type: ignore[arg-type]
