@@ -68,7 +68,11 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert (answered[gap + 1] - answered[gap]) / 1e9 >= 0.25
     joints = cdr.joint_state(read_topic_buffers(bag, ['/joint_states'])['/joint_states'])
     unanswered = (joints['stamp_ns'] > answered[gap]) & (joints['stamp_ns'] < answered[gap + 1])
-    assert np.abs(joints['velocity'][unanswered][-10:]).max() < 1e-3, 'the servo is at rest by the end of the stall'
+    # At rest for at least a third of the stall, not merely at its end: the command the
+    # controller published just before it was stopped can reach the stage only after SIGCONT
+    # (seen once: logged 301 ms late) and move the servo in the stall's last samples.
+    at_rest = np.abs(joints['velocity'][unanswered]) < 1e-3
+    assert at_rest.sum() >= STALL_S / 3 / 0.001, 'the servo came to rest during the stall'
 
     # Nothing ran away: every command finite and within the clamp, the force far inside the
     # limit; a stop, if any, is the stale-force stop with zero velocity from then on.
