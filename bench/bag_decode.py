@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from force_control import cdr
 from force_control.bag_analysis import STATE_TOPIC, analyse
 from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers
-from sim_stage.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
+from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
 
 TOPICS = {
     '/force_torque_sensor_broadcaster/wrench': 'geometry_msgs/msg/WrenchStamped',

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from force_control.offline import Scenario, simulate, simulate_stepwise
 from force_control.params import load_controller
+from sim_stage.offline import Scenario, simulate, simulate_stepwise
 from sim_stage.params import load_stage
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'

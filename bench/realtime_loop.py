@@ -37,7 +37,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from force_control import cdr
 from force_control.bag_analysis import load_run, loop_statistics
 from force_control.bagio import open_bag, read_topic_buffers
-from force_control.supervisor import Supervisor
+from sim_stage.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 WRENCH = '/force_torque_sensor_broadcaster/wrench'

@@ -36,9 +36,9 @@ from sensor_msgs.msg import JointState
 
 from force_control import cdr
 from force_control.bagio import open_bag, read_topic_buffers
-from sim_stage.protocol import DATA_HISTORY_DEPTH
-from sim_stage.ros_main import SPIN_ENV
-from sim_stage.wire import JointStateEncoder
+from force_control.protocol import DATA_HISTORY_DEPTH
+from force_control.ros_main import SPIN_ENV
+from force_control.wire import JointStateEncoder
 
 TOPIC = '/joint_states'
 

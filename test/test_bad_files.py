@@ -19,12 +19,12 @@ from hypothesis import strategies as st
 from test_bad_parameters import TABLES
 
 from conftest import CONFIG
-from force_control.experiment import TOP_KEYS, ExperimentError, load_experiment
+from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS
+from force_control.paramspec import load
 from rosgraph import BIN, Processes
-from sim_stage.errors import ParamsError
+from sim_stage.experiment import TOP_KEYS, ExperimentError, load_experiment
 from sim_stage.params import STAGE_PARAMS
-from sim_stage.paramspec import load
 
 FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error says)
     'syntax': (b'{node}: {ros__parameters: [1, 2}\n', "Couldn't parse params file"),

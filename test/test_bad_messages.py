@@ -22,9 +22,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from force_control.bag_analysis import FIELD
 from force_control.controller_node import STOP_NON_FINITE as NON_FINITE
+from force_control.protocol import MATCH_SETTLE_S, parse_sample_echo, sample_echo
+from force_control.stamps import to_time
 from rosgraph import RELIABLE, Processes, graph
-from sim_stage.protocol import MATCH_SETTLE_S, parse_sample_echo, sample_echo
-from sim_stage.stage_node import to_time
 
 NAMESPACES = ('clean', 'dirty')
 START_NS = 1_000_000_000

@@ -18,10 +18,10 @@ from rclpy.parameter import Parameter
 
 from force_control.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS, RECORDER_PARAMS
+from force_control.paramspec import ParamSpec
 from force_control.recorder_node import BagRecorder
 from rosgraph import Graph, graph
 from sim_stage.params import STAGE_PARAMS
-from sim_stage.paramspec import ParamSpec
 from sim_stage.stage_node import StageNode
 
 WRONG_TYPE: dict[type, Any] = {bool: 'yes', int: 'seven', float: 'seven', str: 7.5, list: 'seven'}

@@ -32,10 +32,10 @@ from mcap.writer import Writer
 from force_control import cli_bag
 from force_control.bagio import BagWriter, qos_profile
 from force_control.params import CONTROLLER_PARAMS
+from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
+from force_control.wire import Float64ArrayEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
 from rosgraph import BIN
 from sim_stage.params import STAGE_PARAMS
-from sim_stage.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
-from sim_stage.wire import Float64ArrayEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
 
 SAMPLES = 2000
 VERB_LIMIT_S = 30  # a verb on a 2000-sample bag takes well under a second

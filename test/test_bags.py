@@ -24,8 +24,8 @@ from conftest import CONFIG
 from force_control import cdr
 from force_control.bag_analysis import STATE_TOPIC, analyse
 from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
+from force_control.protocol import STATE_FIELDS, STATE_LABEL
 from rosgraph import Processes, graph, processes, write_params
-from sim_stage.protocol import STATE_FIELDS, STATE_LABEL
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 BIN = Path(sys.prefix) / 'bin'

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import CONFIG
-from force_control.calibration import calibration_figures, derived_mass_kg
+from sim_stage.calibration import calibration_figures, derived_mass_kg
 from sim_stage.params import load_stage
 
 

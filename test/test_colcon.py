@@ -15,7 +15,8 @@ from conftest import REPO
 from rosgraph import graph, processes
 
 COLCON = Path(sys.prefix) / 'bin' / 'colcon'
-EXECUTABLES = {'sim_stage': ['sim_stage'], 'force_control': ['force_experiment', 'outer_force_controller']}
+EXECUTABLES = {'sim_stage': ['sim_stage', 'force_experiment', 'force_graph'],
+               'force_control': ['outer_force_controller', 'bag_recorder', 'force_bag', 'force_param']}
 
 
 @pytest.fixture(scope='module')
@@ -39,13 +40,15 @@ def test_colcon_build_installs_the_packages_and_their_executables(install: Path,
         assert (share / 'ament_index' / 'resource_index' / 'packages' / package).is_file()
         assert (share / package / 'package.xml').is_file()
     assert (install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'jhu_stage.yaml').is_file()
-    assert (install / 'force_control' / 'share' / 'force_control' / 'config' / 'sine_test.yaml').is_file()
+    assert (install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'sine_test.yaml').is_file()
+    assert (install / 'sim_stage' / 'share' / 'sim_stage' / 'launch' / 'force_graph.launch.py').is_file()
+    assert (install / 'force_control' / 'share' / 'force_control' / 'config' / 'outer_force_controller.yaml').is_file()
     for package, names in EXECUTABLES.items():
         for name in names:
             assert os.access(install / package / 'lib' / package / name, os.X_OK), name
-    executable = install / 'force_control' / 'lib' / 'force_control' / 'force_experiment'
+    executable = install / 'sim_stage' / 'lib' / 'sim_stage' / 'force_experiment'
 
-    # What `ros2 run force_control force_experiment` does after sourcing the workspace.
+    # What `ros2 run sim_stage force_experiment` does after sourcing the workspace.
     script = (f'. "{install}/setup.sh" && "{executable}" sweep --controllers ttc --frequencies 1 '
               f'--duration 4 --json && python -c "import force_control; print(force_control.__file__)"')
     env = {**os.environ, 'PATH': f'{sys.prefix}/bin:{os.environ["PATH"]}'}
@@ -71,3 +74,34 @@ def test_installed_nodes_start_and_answer_as_ros2_run_would_run_them(install: Pa
         assert g.spin_until(lambda: len(states) > 100, 60.0), procs.log('sim_stage') + procs.log('outer_force_controller')
         assert g.get_parameters('sim_stage', ['mass_kg']) == [412.0]
         assert g.set_parameters('outer_force_controller', {'controller': 'ttc'})[0].successful
+
+
+def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simulator(tmp_path: Path) -> None:
+    """`colcon build` of a workspace holding force_control alone, then its two nodes with sim_stage unimportable
+    (a package of that name that refuses to import comes first on PYTHONPATH)."""
+    base = tmp_path / 'alone'
+    build = subprocess.run(
+        [str(COLCON), '--log-base', str(base / 'log'), 'build', '--base-paths', str(REPO / 'src' / 'force_control'),
+         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
+        cwd=REPO / 'ros2_ws', capture_output=True, text=True, timeout=300, check=False)
+    assert build.returncode == 0, build.stdout + build.stderr
+    install = base / 'install'
+    assert not (install / 'sim_stage').exists()
+    shadow = tmp_path / 'shadow' / 'sim_stage'
+    shadow.mkdir(parents=True)
+    (shadow / '__init__.py').write_text("raise ImportError('sim_stage is not installed here')\n", encoding='utf-8')
+    site = [str(p) for p in sorted(install.glob('*/lib/python3*/site-packages'))]
+    env = {'PYTHONPATH': os.pathsep.join([str(shadow.parent), *site])}
+    bin_dir = install / 'force_control' / 'lib' / 'force_control'
+    config = install / 'force_control' / 'share' / 'force_control' / 'config' / 'outer_force_controller.yaml'
+    with processes(tmp_path) as procs, graph() as g:
+        controller = procs.start('outer_force_controller', '--params-file', str(config), bin_dir=bin_dir, env=env)
+        recorder = procs.start('bag_recorder', '-p', f'output_dir:={tmp_path / "bags"}', bin_dir=bin_dir, env=env)
+        for node in ('outer_force_controller', 'bag_recorder'):
+            assert g.spin_until(lambda node=node: node in g.probe.get_node_names(), 60.0), \
+                procs.log('outer_force_controller') + procs.log('bag_recorder')
+        assert g.get_parameters('outer_force_controller', ['controller']) == ['ttca']
+        assert g.get_parameters('bag_recorder', ['record_parameters']) == [True]
+        assert procs.stop(controller) == 0 and procs.stop(recorder) == 0
+    for name in ('outer_force_controller', 'bag_recorder'):
+        assert 'sim_stage' not in procs.log(name), procs.log(name)

@@ -12,7 +12,7 @@ import yaml
 
 from conftest import CONFIG, REPO
 from force_control.bag_analysis import run_metrics
-from force_control.experiment import ExperimentError, available, evaluate, load_experiment, run_offline
+from sim_stage.experiment import ExperimentError, available, evaluate, load_experiment, run_offline
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 REQUIRED = {'step_gains', 'sine_sweep', 'force_gain', 'adaptive_gain', 'wrong_compliance',

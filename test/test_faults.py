@@ -34,11 +34,11 @@ from force_control.bag_analysis import FIELD, analyse, load_run
 from force_control.bagio import open_bag, read_topic_buffers
 from force_control.controller_node import STOP_OVER_FORCE as OVER_FORCE
 from force_control.controller_node import STOP_STALE as STALE
-from force_control.graph_spec import CONTROLLER, RECORDER, STAGE
-from force_control.supervisor import Supervisor
+from force_control.protocol import MATCH_SETTLE_S
+from force_control.stamps import to_time
 from rosgraph import RELIABLE, graph, processes
-from sim_stage.protocol import MATCH_SETTLE_S
-from sim_stage.stage_node import to_time
+from sim_stage.graph_spec import CONTROLLER, RECORDER, STAGE
+from sim_stage.supervisor import Supervisor
 
 # Not the default 20 ms: this shared machine stalls a process that long now and then.
 REALTIME = {CONTROLLER: {'sensor_timeout_ms': 100.0}}

@@ -26,10 +26,10 @@ from std_msgs.msg import Float64MultiArray
 from conftest import CONFIG, REPO
 from force_control.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
+from force_control.paramspec import load
+from force_control.protocol import FLAG_RETRACTING, STATE_FIELDS
+from force_control.stamps import to_time
 from rosgraph import BIN, Graph, Processes, graph, write_params
-from sim_stage.paramspec import load
-from sim_stage.protocol import FLAG_RETRACTING, STATE_FIELDS
-from sim_stage.stage_node import to_time
 
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 WRENCH = 'force_torque_sensor_broadcaster/wrench'

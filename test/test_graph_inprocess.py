@@ -10,12 +10,12 @@ from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
 from force_control.controller_node import OuterForceController
-from force_control.offline import Scenario, simulate
 from force_control.params import CONTROLLER_PARAMS, load_controller
+from force_control.paramspec import load
+from force_control.protocol import STATE_FIELDS
 from rosgraph import graph
+from sim_stage.offline import Scenario, simulate
 from sim_stage.params import STAGE_PARAMS, load_stage
-from sim_stage.paramspec import load
-from sim_stage.protocol import STATE_FIELDS
 from sim_stage.stage_node import StageNode
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']

@@ -21,11 +21,11 @@ from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
 from force_control.analysis import tracking_errors
-from force_control.offline import Scenario, simulate
 from force_control.params import load_controller
+from force_control.protocol import STATE_FIELDS
 from rosgraph import Graph, Processes, graph, write_params
+from sim_stage.offline import Scenario, simulate
 from sim_stage.params import load_stage
-from sim_stage.protocol import STATE_FIELDS
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}

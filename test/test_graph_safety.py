@@ -15,11 +15,12 @@ from conftest import CONFIG
 from force_control.controller_node import OuterForceController
 from force_control.laws import FLAG_CONTACT
 from force_control.params import CONTROLLER_PARAMS
+from force_control.paramspec import load
+from force_control.protocol import STATE_FIELDS, parse_sample_echo, sample_echo
+from force_control.stamps import to_time
 from rosgraph import Graph, graph
 from sim_stage.params import STAGE_PARAMS
-from sim_stage.paramspec import load
-from sim_stage.protocol import STATE_FIELDS, parse_sample_echo, sample_echo
-from sim_stage.stage_node import StageNode, to_time
+from sim_stage.stage_node import StageNode
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}

@@ -20,8 +20,8 @@ import pytest
 import yaml
 
 from conftest import CONFIG, REPO
-from force_control.graph_spec import RECORDER, STAGE, LaunchNode, launch_nodes, load_graph
-from force_control.supervisor import Supervisor
+from sim_stage.graph_spec import RECORDER, STAGE, LaunchNode, launch_nodes, load_graph
+from sim_stage.supervisor import Supervisor
 
 PACKAGE = REPO / 'src' / 'force_control'
 LAUNCH_FILES = sorted((PACKAGE / 'launch').glob('*.launch.py'))
@@ -168,7 +168,7 @@ def test_launch_file_builds_its_nodes_with_graph_spec_and_declares_the_arguments
     tree = ast.parse(path.read_text(encoding='utf-8'), filename=str(path))
     imported = {(node.module, alias.name) for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
                 for alias in node.names}
-    assert ('force_control.graph_spec', 'launch_nodes') in imported
+    assert ('sim_stage.graph_spec', 'launch_nodes') in imported
     calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call)]
     assert any(isinstance(c.func, ast.Name) and c.func.id == 'launch_nodes' for c in calls)
     assert any(isinstance(c.func, ast.Name) and c.func.id == 'OpaqueFunction' for c in calls)

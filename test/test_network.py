@@ -11,7 +11,7 @@ import subprocess
 
 import pytest
 
-from sim_stage.network import (
+from force_control.network import (
     IFF_LOOPBACK,
     IFF_RUNNING,
     IFF_UP,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from force_control.laws import LawParams
-from force_control.offline import Scenario, SimulationError, simulate, simulate_stepwise
 from force_control.reference import ReferenceParams
+from sim_stage.offline import Scenario, SimulationError, simulate, simulate_stepwise
 from sim_stage.plant import PlantParams
 from sim_stage.sensor import SensorParams
 

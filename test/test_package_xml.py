@@ -25,7 +25,7 @@ ROSDEP_KEYS = {
     'zstandard': 'mcap-ros2-support',
 }
 # ROS packages: the module is the package, and the package is its own key.
-ROS_PACKAGES = {'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
+ROS_PACKAGES = {'force_control', 'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
                 'rosgraph_msgs', 'rcl_interfaces', 'builtin_interfaces', 'ament_index_python',
                 'launch', 'launch_ros'}
 PACKAGES = ('force_control', 'sim_stage')
@@ -51,7 +51,7 @@ def exec_depends(package: str) -> set[str]:
 
 @pytest.mark.parametrize('package', PACKAGES)
 def test_every_import_is_an_exec_depend(package: str) -> None:
-    modules = imported_modules(package) - set(sys.stdlib_module_names) - {'__future__', *PACKAGES}
+    modules = imported_modules(package) - set(sys.stdlib_module_names) - {'__future__', package}
     unknown = modules - set(ROSDEP_KEYS) - ROS_PACKAGES
     assert not unknown, f'{package} imports {sorted(unknown)}: give each its rosdep key here'
     needed = {ROSDEP_KEYS.get(m, m) for m in modules}
@@ -62,5 +62,5 @@ def test_every_import_is_an_exec_depend(package: str) -> None:
 
 def test_the_imports_are_found_at_all() -> None:
     """The scan itself sees the imports it must (a scan that found nothing would pass above)."""
-    assert {'rclpy', 'numpy', 'mcap', 'launch_ros'} <= imported_modules('force_control')
-    assert {'rclpy', 'numpy', 'geometry_msgs'} <= imported_modules('sim_stage')
+    assert {'rclpy', 'numpy', 'mcap', 'geometry_msgs'} <= imported_modules('force_control')
+    assert {'rclpy', 'numpy', 'launch_ros', 'force_control'} <= imported_modules('sim_stage')

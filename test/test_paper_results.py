@@ -13,11 +13,11 @@ import pytest
 
 from conftest import CONFIG
 from force_control.analysis import StepMetrics, step_metrics
-from force_control.cli_experiment import sweep_rows
 from force_control.laws import LawParams
-from force_control.offline import Scenario, simulate
-from force_control.paper import STEP_GAINS
 from force_control.reference import ReferenceParams
+from sim_stage.cli_experiment import sweep_rows
+from sim_stage.offline import Scenario, simulate
+from sim_stage.paper import STEP_GAINS
 from sim_stage.params import load_stage
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']

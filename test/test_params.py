@@ -10,10 +10,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import CONFIG
+from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS, load_controller
-from sim_stage.errors import ParamsError
+from force_control.paramspec import markdown_table, read_params_file
 from sim_stage.params import STAGE_PARAMS, load_stage
-from sim_stage.paramspec import markdown_table, read_params_file
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -120,7 +120,7 @@ def cli_typed(name: str, value: object) -> object:
 def test_every_dumped_float_loads_back_as_that_float(value: float) -> None:
     from rclpy.parameter import Parameter
 
-    from sim_stage.ros_params import as_declared
+    from force_control.ros_params import as_declared
 
     loaded = as_declared(FLOAT_ROW, cli_typed(FLOAT_ROW.name, value))  # type: ignore[arg-type]
     assert loaded.type_ is Parameter.Type.DOUBLE and loaded.value == value
@@ -130,7 +130,7 @@ def test_every_dumped_float_loads_back_as_that_float(value: float) -> None:
 def test_every_dumped_list_of_numbers_loads_back_as_a_double_array(values: list[float]) -> None:
     from rclpy.parameter import Parameter
 
-    from sim_stage.ros_params import as_declared
+    from force_control.ros_params import as_declared
 
     loaded = as_declared(LIST_ROW, cli_typed(LIST_ROW.name, values))  # type: ignore[arg-type]
     assert loaded.type_ is Parameter.Type.DOUBLE_ARRAY and list(loaded.value) == [float(v) for v in values]
@@ -138,7 +138,7 @@ def test_every_dumped_list_of_numbers_loads_back_as_a_double_array(values: list[
 
 def test_values_that_are_no_number_are_left_for_rclpy_to_refuse() -> None:
 
-    from sim_stage.ros_params import as_declared
+    from force_control.ros_params import as_declared
 
     for text in ('seven', 'true', '[1.0, x]'):
         parameter = cli_typed(FLOAT_ROW.name, text)

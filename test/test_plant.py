@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim_stage.errors import ParamsError
+from force_control.errors import ParamsError
 from sim_stage.plant import Plant, PlantParams, schedule_from_flat
 from sim_stage.sensor import SensorParams
 

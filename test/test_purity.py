@@ -8,7 +8,17 @@ import textwrap
 
 from test_static_checks import modules
 
-PURE_MODULES = modules(ros=False)  # every module that uses no rclpy, directly or not
+# Written out, so that a module which starts importing ROS fails here instead of leaving the list.
+PURE_MODULES = [
+    'force_control.analysis', 'force_control.bag_analysis', 'force_control.bagio', 'force_control.cdr',
+    'force_control.cli_common', 'force_control.errors', 'force_control.jit', 'force_control.laws',
+    'force_control.msgdefs', 'force_control.network', 'force_control.params', 'force_control.paramspec',
+    'force_control.plots', 'force_control.protocol', 'force_control.reference', 'force_control.scheduling',
+    'force_control.servo', 'force_control.wire',
+    'sim_stage.calibration', 'sim_stage.errors', 'sim_stage.experiment', 'sim_stage.graph_spec',
+    'sim_stage.offline', 'sim_stage.paper', 'sim_stage.params', 'sim_stage.plant', 'sim_stage.report',
+    'sim_stage.sensor', 'sim_stage.stage',
+]
 BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
            'builtin_interfaces', 'rcl_interfaces', 'std_srvs']
 
@@ -22,7 +32,7 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         for module in {PURE_MODULES!r}:
             importlib.import_module(module)
         from force_control.laws import LawParams
-        from force_control.offline import Scenario, simulate
+        from sim_stage.offline import Scenario, simulate
         from force_control.reference import ReferenceParams
         tr = simulate([Scenario(law=LawParams(), reference=ReferenceParams(), duration_s=0.5)])
         assert tr.force_n.shape == (1, 500)
@@ -30,7 +40,11 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         assert not leaked, leaked
         print('ok')
     """)
-    assert len(PURE_MODULES) >= 20
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == 'ok'
+
+
+def test_the_list_of_pure_modules_is_every_module_without_ros_imports() -> None:
+    """A new pure module joins the list; one that gains a ROS import fails the test above first."""
+    assert sorted(PURE_MODULES) == modules(ros=False)

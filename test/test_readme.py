@@ -1,6 +1,7 @@
-"""The README's promises: the parameter tables match the specs, CI runs the README's test command.
+"""The README's and the manual's promises: the parameter tables in doc/parameters.md match the
+specs, CI runs the README's test command, the README stays short and every link resolves.
 
-Run this file directly to rewrite the README's parameter tables from the specs:
+Run this file directly to rewrite the parameter tables from the specs:
     .venv/bin/python test/test_readme.py
 """
 
@@ -10,10 +11,11 @@ import re
 
 from conftest import REPO
 from force_control.params import CONTROLLER_PARAMS
+from force_control.paramspec import markdown_table
 from sim_stage.params import STAGE_PARAMS
-from sim_stage.paramspec import markdown_table
 
 README = REPO / 'README.md'
+PARAMETERS = REPO / 'doc' / 'parameters.md'
 TABLES = {'outer_force_controller': CONTROLLER_PARAMS, 'sim_stage': STAGE_PARAMS}
 
 
@@ -22,13 +24,13 @@ def render(text: str) -> str:
         pattern = re.compile(rf'(<!-- params:{node} -->\n).*?(<!-- /params -->)', re.S)
         rendered = markdown_table(table)
         text, count = pattern.subn(lambda m, body=rendered: m.group(1) + body + '\n' + m.group(2), text)
-        assert count == 1, f'README has no params section for {node}'
+        assert count == 1, f'doc/parameters.md has no params section for {node}'
     return text
 
 
-def test_readme_parameter_tables_match_the_specs() -> None:
-    text = README.read_text(encoding='utf-8')
-    assert render(text) == text, 'README parameter tables are stale: run .venv/bin/python test/test_readme.py'
+def test_the_parameter_tables_match_the_specs() -> None:
+    text = PARAMETERS.read_text(encoding='utf-8')
+    assert render(text) == text, 'doc/parameters.md tables are stale: run .venv/bin/python test/test_readme.py'
 
 
 def quick_start_commands() -> list[str]:
@@ -54,6 +56,20 @@ def test_make_targets_bootstrap_the_venv_from_the_pinned_requirements() -> None:
             assert re.fullmatch(r'[A-Za-z0-9_.\-]+==[0-9][A-Za-z0-9.]*', line.strip()), f'unpinned: {line}'
 
 
+def test_the_readme_is_read_in_five_minutes_and_the_manual_is_in_doc() -> None:
+    lines = README.read_text(encoding='utf-8').splitlines()
+    assert len(lines) <= 200, f'README.md has {len(lines)} lines'
+    for page in ('design', 'running', 'real_arms', 'ros2_tools', 'parameters', 'bags', 'experiments',
+                 'performance', 'reliability', 'testing'):
+        assert (REPO / 'doc' / f'{page}.md').is_file(), page
+
+
+def test_every_relative_link_of_the_readme_and_the_manual_resolves() -> None:
+    for page in [README, *sorted((REPO / 'doc').glob('*.md'))]:
+        for target in re.findall(r'\]\(([^)#:]+)(?:#[^)]*)?\)', page.read_text(encoding='utf-8')):
+            assert (page.parent / target).exists(), f'{page.relative_to(REPO)}: {target}'
+
+
 if __name__ == '__main__':
-    README.write_text(render(README.read_text(encoding='utf-8')), encoding='utf-8')
-    print(f'updated {README}')
+    PARAMETERS.write_text(render(PARAMETERS.read_text(encoding='utf-8')), encoding='utf-8')
+    print(f'updated {PARAMETERS}')

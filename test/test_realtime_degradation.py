@@ -26,8 +26,8 @@ from conftest import CONFIG
 from force_control import cdr
 from force_control.bag_analysis import analyse, load_run
 from force_control.bagio import open_bag, read_topic_buffers
-from force_control.graph_spec import CONTROLLER, RECORDER
-from force_control.supervisor import Supervisor
+from sim_stage.graph_spec import CONTROLLER, RECORDER
+from sim_stage.supervisor import Supervisor
 
 STALL_S = 0.3
 STALE = 1

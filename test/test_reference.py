@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import CONFIG
-from force_control.offline import sample_times_s
+from force_control.errors import ParamsError
 from force_control.params import load_controller
 from force_control.reference import (
     MAX_COMPONENTS,
@@ -23,7 +23,7 @@ from force_control.reference import (
     feedforward_rate,
     sampled,
 )
-from sim_stage.errors import ParamsError
+from sim_stage.offline import sample_times_s
 
 SMOOTH_TYPES = ('constant', 'ramp', 'sine', 'chirp', 'min_jerk')
 

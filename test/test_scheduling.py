@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from force_control.errors import ParamsError
+from force_control.scheduling import apply_scheduling, check_cpu
 from rosgraph import Processes, processes
-from sim_stage.errors import ParamsError
-from sim_stage.scheduling import apply_scheduling, check_cpu
 
 SCHED_FIFO = 1  # the policy number in /proc/<pid>/task/<tid>/stat (field 41)
 

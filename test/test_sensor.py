@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim_stage.errors import ParamsError
+from force_control.errors import ParamsError
 from sim_stage.sensor import Sensor, SensorParams, SensorStreams
 
 QUIET = SensorParams(noise_std_n=0.0)

@@ -10,6 +10,9 @@ from pathlib import Path
 from conftest import REPO
 
 BIN = Path(sys.prefix) / 'bin'
+# rclpy or a ROS message/service package, imported at the start of a line
+ROS_IMPORT = (r'^\s*(?:import|from) (?:rclpy|std_msgs|geometry_msgs|sensor_msgs|diagnostic_msgs|rosgraph_msgs|'
+              r'builtin_interfaces|rcl_interfaces|std_srvs)\b')
 
 
 def modules(ros: bool) -> list[str]:
@@ -23,7 +26,7 @@ def modules(ros: bool) -> list[str]:
             name = f'{package}.{path.stem}'
             text = path.read_text(encoding='utf-8')
             imports[name] = set(re.findall(r'^\s*from ((?:sim_stage|force_control)\.\w+) import', text, re.M))
-            if re.search(r'^\s*(?:import rclpy|from rclpy)', text, re.M):
+            if re.search(ROS_IMPORT, text, re.M):
                 direct.add(name)
     uses = set(direct)
     while True:

@@ -1,14 +1,15 @@
-"""The supervisor's pacing rule: the lockstep stage holds at most RECORDER_WINDOW samples ahead
-of what the recorder has written. (Its processes are exercised in test_graph_processes and others.)"""
+"""The supervisor: its pacing rule (the lockstep stage holds at most RECORDER_WINDOW samples ahead
+of what the recorder has written) and its parameter clients. (Its processes are exercised in test_graph_processes and others.)"""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from hypothesis import given
 from hypothesis import strategies as st
 
-from force_control.supervisor import RECORDER_WINDOW, next_hold_s
+from sim_stage.supervisor import RECORDER_WINDOW, Supervisor, next_hold_s
 
 DT_S = 0.001
 
@@ -40,3 +41,14 @@ def test_without_a_final_hold_or_the_runs_topics_the_stage_runs_free() -> None:
     assert next_hold_s(None, 0.5, math.inf, DT_S) == 0.0, 'hold_at_s 0: no hold'
     assert next_hold_s(None, 0.5, 2.0, DT_S) == 2.0, 'nothing to wait for: straight to the final hold'
     assert next_hold_s(None, 2.0, 2.0, DT_S) is None
+
+
+def test_parameter_calls_reuse_one_client_per_node(tmp_path: Path) -> None:
+    """A lockstep case sets the stage's hold window hundreds of times: no client per call."""
+    with Supervisor('realtime', tmp_path / 'logs', record=False) as graph:
+        graph.start()
+        for _ in range(20):
+            assert graph.get_parameters('sim_stage', ['rate_hz']) == [1000.0]
+            graph.set_parameters('outer_force_controller', {'k_f': 0.5})
+        clients = graph.probe.clients
+        assert len(list(clients)) <= 2 * 6, f'{len(list(clients))} clients after 40 calls'

@@ -15,9 +15,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from force_control.laws import ForceLaw, LawParams
-from force_control.offline import Scenario, simulate
 from force_control.reference import ReferenceParams, evaluate, feedforward_rate
-from sim_stage.plant import Plant, PlantParams, pi_force_gain_limit
+from force_control.servo import pi_force_gain_limit
+from sim_stage.offline import Scenario, simulate
+from sim_stage.plant import Plant, PlantParams
 from sim_stage.sensor import SensorParams
 
 IDEAL_SENSOR = SensorParams(noise_std_n=0.0, bits=0)

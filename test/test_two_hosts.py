@@ -21,11 +21,11 @@ loopback - so the endpoints never match. A race with a node's start-up (about a 
 about half the runs when other DDS processes started at the same time; a packet capture of a
 failing run showed the controller's host announcing 127.0.0.1 only. Real hosts are no different:
 start the nodes once the network is up. A node started before warns that its peers will never
-reach it (sim_stage.network), which the second test shows.
+reach it (force_control.network), which the second test shows.
 
 A small helper (this file run as a script, inside the controller's namespace) releases the
 paused stage once the recorder has matched every publisher, and holds the stage at most
-RECORDER_WINDOW samples ahead of what the recorder has written, by force_control.supervisor's rule.
+RECORDER_WINDOW samples ahead of what the recorder has written, by sim_stage.supervisor's rule.
 Skipped where network namespaces or veth pairs cannot be made (not root, no netns support).
 """
 
@@ -51,12 +51,12 @@ from std_msgs.msg import Float64MultiArray
 from force_control import cdr
 from force_control.bag_analysis import FIELD, STATE_TOPIC, analyse
 from force_control.bagio import open_bag, read_topics
-from force_control.offline import Scenario, simulate
 from force_control.params import load_controller
-from force_control.supervisor import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
+from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params
+from sim_stage.offline import Scenario, simulate
 from sim_stage.params import load_stage
-from sim_stage.protocol import sample_echo
+from sim_stage.supervisor import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 
 # Not conftest.CONFIG: the helper runs this file as a script, and importing conftest there
 # would replace the domain the test gave it with one of its own.
@@ -73,7 +73,7 @@ STAGE_ADDRESS, CONTROLLER_ADDRESS = '10.213.0.1', '10.213.0.2'  # a /30 inside t
 FOREIGN_DDS_SETTINGS = ('ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT', 'FASTRTPS_DEFAULT_PROFILES_FILE',
                         'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_IMPLEMENTATION')
 _names = itertools.count()
-UNREACHABLE = 'peers will never reach it'  # the warning of sim_stage.network
+UNREACHABLE = 'peers will never reach it'  # the warning of force_control.network
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,10 @@
 <package format="3">
   <name>force_control</name>
   <version>0.1.0</version>
-  <description>Implicit force control for position/velocity-controlled robots (Roy and Whitcomb 2002): SPR, TTC and adaptive TTC laws, references, the offline simulator and the experiment tools.</description>
+  <description>Implicit force control for position/velocity-controlled robots (Roy and Whitcomb 2002): the SPR, TTC and adaptive TTC laws, the outer_force_controller and bag_recorder nodes, the MCAP bag format and its tools. Runs without the simulator.</description>
   <maintainer email="maintainers@force-control.invalid">force_control maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>sim_stage</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -18,9 +17,6 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <!-- the launch file -->
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

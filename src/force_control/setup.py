@@ -1,4 +1,3 @@
-from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -11,25 +10,20 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config',
-         [f for f in glob('config/*.yaml') if not f.endswith('jhu_stage.yaml')]),
-        ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
-        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        ('share/' + package_name + '/config', ['config/outer_force_controller.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='force_control maintainers',
     maintainer_email='maintainers@force-control.invalid',
-    description='Implicit force control (SPR, TTC, TTCA), offline simulator and experiment tools.',
+    description='Implicit force control (SPR, TTC, TTCA): the controller and recorder nodes, bags and their tools.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'force_experiment = force_control.cli_experiment:main',
             'outer_force_controller = force_control.controller_node:main',
             'force_param = force_control.cli_param:main',
             'bag_recorder = force_control.recorder_node:main',
             'force_bag = force_control.cli_bag:main',
-            'force_graph = force_control.composed:main',
         ],
     },
 )

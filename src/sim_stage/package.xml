@@ -3,10 +3,11 @@
 <package format="3">
   <name>sim_stage</name>
   <version>0.1.0</version>
-  <description>Simulated 1 kHz velocity-servoed axis with a force sensor: plant and sensor models calibrated to the JHU stage of Roy and Whitcomb (2002).</description>
+  <description>The bench for force_control: a simulated 1 kHz velocity-servoed axis with a force sensor calibrated to the JHU stage of Roy and Whitcomb (2002), the offline simulator, calibration, experiments, the supervisor and force_graph.</description>
   <maintainer email="maintainers@force-control.invalid">force_control maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>force_control</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
@@ -15,6 +16,11 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- the launch file -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

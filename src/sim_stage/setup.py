@@ -11,17 +11,24 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/jhu_stage.yaml')),
+        ('share/' + package_name + '/config',
+         glob('config/jhu_stage.yaml') + glob('config/sine_test.yaml') + glob('config/graph.yaml')),
+        ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='force_control maintainers',
     maintainer_email='maintainers@force-control.invalid',
-    description='Simulated velocity-servoed axis with a force sensor (plant, sensor, stage node).',
+    description='The bench: simulated servoed axis and force sensor, offline simulator, experiments, supervisor.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'sim_stage = sim_stage.stage_node:main',
+            'force_experiment = sim_stage.cli_experiment:main',
+            'force_graph = sim_stage.composed:main',
         ],
+        # The simulator's numba kernels call force_control's: one cache key over both.
+        'force_control.kernels': ['sim_stage = sim_stage'],
     },
 )

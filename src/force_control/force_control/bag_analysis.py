@@ -20,8 +20,8 @@ from force_control.analysis import AnalysisError, step_metrics, tracking_errors
 from force_control.bagio import Bag, BagError, read_topic_buffers, read_topics
 from force_control.laws import CONTROLLERS, FLAG_CONTACT
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
+from force_control.protocol import STATE_FIELDS, STOP_REASONS
 from force_control.reference import ReferenceParams
-from sim_stage.protocol import STATE_FIELDS, STOP_REASONS
 
 STATE_TOPIC = '/outer_force_controller/state'
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}

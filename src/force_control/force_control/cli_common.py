@@ -12,7 +12,6 @@ import sys
 from collections.abc import Sequence
 
 from force_control.errors import ForceControlError
-from sim_stage.errors import StageError
 
 
 class UsageError(ForceControlError, ValueError):
@@ -33,7 +32,7 @@ def run_cli(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) 
     args = parser.parse_args(argv)
     try:
         status: int = args.run(args)
-    except (ForceControlError, StageError) as exc:
+    except ForceControlError as exc:
         print(f'{parser.prog}: error: {exc}', file=sys.stderr)
         return 2
     except OSError as exc:  # a path the system refuses (too long, no permission, a full disk, ...)

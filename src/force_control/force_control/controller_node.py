@@ -3,7 +3,7 @@
 Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (force along the axis in
 ``wrench.force.z``) runs one law step and publishes the velocity command on
 ``velocity_controller/commands`` (the ros2_control JointGroupVelocityController's topic),
-then one state message on ``~/state`` (fields in sim_stage.protocol.STATE_FIELDS). When it
+then one state message on ``~/state`` (fields in force_control.protocol.STATE_FIELDS). When it
 falls behind in real time, every waiting sample is safety-checked but only the newest runs the
 law (the others are counted as ``skipped_samples`` on /diagnostics); in real time the wrench
 is read best effort, under sim time reliably. The
@@ -46,17 +46,17 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from force_control import protocol
+from force_control.diagnostics import IgnoredInput, make_diagnostics
+from force_control.errors import ForceControlError
 from force_control.laws import CONTROLLERS, ForceLaw
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, ControllerConfig, controller_config
+from force_control.paramspec import Values
 from force_control.reference import Reference
-from sim_stage import protocol
-from sim_stage.diagnostics import IgnoredInput, make_diagnostics
-from sim_stage.errors import StageError
-from sim_stage.paramspec import Values
-from sim_stage.ros_main import run_node
-from sim_stage.ros_params import ParameterGuard, declare
-from sim_stage.scheduling import apply_scheduling
-from sim_stage.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
+from force_control.ros_main import run_node
+from force_control.ros_params import ParameterGuard, declare
+from force_control.scheduling import apply_scheduling
+from force_control.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 STOP_STALE, STOP_NON_FINITE, STOP_OVER_RANGE, STOP_OVER_FORCE = 1, 2, 3, 4
@@ -87,11 +87,11 @@ class OuterForceController(Node):
         ForceLaw(self._config.law).step(0.0, 0.0, 0.0, self._period_s)
         self._reference.sample(0.0)
         self._guard = ParameterGuard(self, CONTROLLER_PARAMS, values, controller_config, self._apply,
-                                     errors=(StageError,))
+                                     errors=(ForceControlError,))
 
         # The subscription first: a lockstep stage starts once it sees the command publisher.
         # Raw: the wrench is read from its CDR bytes and commands and state are written as CDR
-        # (sim_stage.wire), a fifth of rclpy's conversion time. Under sim time (lockstep, a
+        # (force_control.wire), a fifth of rclpy's conversion time. Under sim time (lockstep, a
         # replayed bag) every sample must be answered: reliable. In real time only the newest
         # matters, and a reliable reader that lost samples (its process stalled, its socket
         # overflowed) would hold every newer one back until the repair: best effort.

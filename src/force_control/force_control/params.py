@@ -10,13 +10,12 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from force_control.errors import ForceControlError
+from force_control.errors import ForceControlError, ParamsError
 from force_control.laws import CONTROLLERS, LawParams
+from force_control.paramspec import ParamSpec, Values, load, validate
 from force_control.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
-from sim_stage.errors import ParamsError
-from sim_stage.paramspec import ParamSpec, Values, load, validate
-from sim_stage.plant import pi_force_gain_limit
-from sim_stage.scheduling import SCHEDULING_PARAMS
+from force_control.scheduling import SCHEDULING_PARAMS
+from force_control.servo import pi_force_gain_limit
 
 NODE_NAME = 'outer_force_controller'
 

@@ -19,9 +19,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from force_control.bagio import Bag, TopicData
+from force_control.protocol import MATCH_SETTLE_S
 from force_control.recorder_node import _import_type
-from sim_stage.protocol import MATCH_SETTLE_S
-from sim_stage.stage_node import to_time
+from force_control.stamps import to_time
 
 
 def qos_from_metadata(profiles: list[dict[str, Any]]) -> QoSProfile:

@@ -46,14 +46,13 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
+from force_control import protocol
 from force_control.bagio import BagError, BagWriter, qos_profile
 from force_control.errors import ForceControlError
 from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
-from sim_stage import protocol
-from sim_stage.errors import StageError
-from sim_stage.paramspec import Values
-from sim_stage.ros_main import SPIN_ENV, init
-from sim_stage.ros_params import declare, plain
+from force_control.paramspec import Values
+from force_control.ros_main import SPIN_ENV, init
+from force_control.ros_params import declare, plain
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
@@ -367,7 +366,7 @@ def main(args: Sequence[str] | None = None) -> None:
                 stop.wait(BATCH_PERIOD_S)
             executor.spin_once(timeout_sec=0.0)  # timers (discovery), services (status)
         node.drain(executor)
-    except (StageError, ForceControlError) as exc:
+    except ForceControlError as exc:
         print(f'{RECORDER_NODE_NAME}: error: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
     finally:

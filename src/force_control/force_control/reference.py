@@ -37,8 +37,8 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.errors import ForceControlError
-from sim_stage.jit import kernel
-from sim_stage.paramspec import require_number
+from force_control.jit import kernel
+from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 

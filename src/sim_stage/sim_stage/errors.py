@@ -1,11 +1,10 @@
-"""The sim_stage error hierarchy: every error this package raises is a StageError."""
+"""The sim_stage error hierarchy: every error this package raises is a StageError (or one of
+force_control's, whose tables and parameter machinery it uses)."""
 
 from __future__ import annotations
 
-
-class StageError(Exception):
-    """Base of every error raised by sim_stage (bad parameters, bad inputs)."""
+from force_control.errors import ForceControlError
 
 
-class ParamsError(StageError, ValueError):
-    """A parameter value or a params file was rejected; the message names key, value, range."""
+class StageError(ForceControlError):
+    """Base of every error raised by sim_stage itself (bad stage inputs, experiments)."""

@@ -11,10 +11,10 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim_stage.errors import ParamsError
-from sim_stage.paramspec import ParamSpec, Values, load, validate
+from force_control.errors import ParamsError
+from force_control.paramspec import ParamSpec, Values, load, validate
+from force_control.scheduling import SCHEDULING_PARAMS
 from sim_stage.plant import INNER_LOOPS, PlantParams, schedule_from_flat
-from sim_stage.scheduling import SCHEDULING_PARAMS
 from sim_stage.sensor import MAX_LATENCY_SAMPLES, SensorParams
 
 NODE_NAME = 'sim_stage'

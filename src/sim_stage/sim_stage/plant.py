@@ -21,7 +21,7 @@ crosses zero, is checked against the break-away force and, if it cannot break aw
 rest. Without friction the method is fourth order (error ~ (dt/substeps)^4); with friction the
 events make it first order near velocity reversals. The tests measure both.
 
-The maths are numba kernels over float64 arrays (see sim_stage.jit), shared by the
+The maths are numba kernels over float64 arrays (see force_control.jit), shared by the
 single-step ``Plant`` and the vectorised offline simulator.
 """
 
@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from sim_stage.errors import ParamsError
-from sim_stage.jit import kernel
-from sim_stage.paramspec import require_number
+from force_control.errors import ParamsError
+from force_control.jit import kernel
+from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -334,22 +334,3 @@ class Plant:
         """Hold ``command_m_per_s`` for one period and advance to t + dt."""
         plant_step(self._p, self._s, float(command_m_per_s), self.stiffness_n_per_m(), self.dt_s)
         self.steps += 1
-
-
-def pi_force_gain_limit(
-    mass_kg: float, k_v_ns_per_m: float, k_i_n_per_m: float, stiffness_n_per_m: float,
-    backdrivable: bool = True,
-) -> float:
-    """Largest stable outer force gain k_f (m/(N s)) around a PI velocity loop (inf if none).
-
-    Contact plus the PI servo and the integral force loop give the characteristic polynomial
-    ``m s^3 + k_v s^2 + (k_v k k_f + k_i + k_b) s + k_i k k_f`` (k_b = k if backdrivable, else 0),
-    continuous time, friction and saturation neglected. Routh-Hurwitz: stable iff
-    ``k_v (k_v k k_f + k_i + k_b) > m k_i k k_f``, i.e. k_f below
-    ``k_v (k_i + k_b) / (k (m k_i - k_v^2))`` when m k_i > k_v^2; otherwise stable for all k_f.
-    """
-    k_b = stiffness_n_per_m if backdrivable else 0.0
-    excess = mass_kg * k_i_n_per_m - k_v_ns_per_m**2
-    if stiffness_n_per_m <= 0 or excess <= 0:
-        return math.inf
-    return k_v_ns_per_m * (k_i_n_per_m + k_b) / (stiffness_n_per_m * excess)

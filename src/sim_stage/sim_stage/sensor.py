@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from sim_stage.jit import kernel
-from sim_stage.paramspec import require_number
+from force_control.jit import kernel
+from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -11,7 +11,7 @@ for the previous sample by then is counted late (it is applied at the next tick)
 command for ``command_timeout_ms`` the servo is commanded to rest.
 
 ``mode: lockstep``: publishes /clock and sample n, then advances only when the command that
-echoes sample n's stamp has arrived (see sim_stage.protocol), so runs are deterministic and
+echoes sample n's stamp has arrived (see force_control.protocol), so runs are deterministic and
 as fast as the controller answers. A controller that stops answering is reported on
 /diagnostics after ``lockstep_timeout_s``; with no controller at all the stage free-runs at
 ``rate_hz`` with zero commands. While ``paused`` is true the stage holds before publishing
@@ -32,7 +32,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -41,21 +40,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from sim_stage import protocol
-from sim_stage.diagnostics import IgnoredInput, make_diagnostics
+from force_control import protocol
+from force_control.diagnostics import IgnoredInput, make_diagnostics
+from force_control.paramspec import Values
+from force_control.ros_main import run_node
+from force_control.ros_params import ParameterGuard, declare
+from force_control.scheduling import apply_scheduling
+from force_control.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
 from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
-from sim_stage.paramspec import Values
-from sim_stage.ros_main import run_node
-from sim_stage.ros_params import ParameterGuard, declare
-from sim_stage.scheduling import apply_scheduling
 from sim_stage.stage import LoopStats, Sample, Stage
-from sim_stage.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def to_time(stamp_ns: int) -> Time:
-    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
 
 
 class StageNode(Node):
@@ -88,7 +83,7 @@ class StageNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self._clock_pub = (self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS)
                            if self._mode == 'lockstep' else None)
-        self._command_sub = self.create_subscription(  # raw: decoded by sim_stage.wire
+        self._command_sub = self.create_subscription(  # raw: decoded by force_control.wire
             Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS, raw=True)
 
         self._stats = LoopStats()
@@ -146,7 +141,7 @@ class StageNode(Node):
     # -- publishing ---------------------------------------------------------------------------
 
     def _publish(self, sample: Sample) -> None:
-        # Pre-laid-out CDR published raw (sim_stage.wire): rclpy's per-message conversion was
+        # Pre-laid-out CDR published raw (force_control.wire): rclpy's per-message conversion was
         # most of a tick's time.
         # Joint state before wrench: once the controller can see sample n, all of it is out.
         self._joint_pub.publish(self._joint_wire.encode(

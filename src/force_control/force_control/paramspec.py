@@ -3,8 +3,7 @@
 A node declares its ROS parameters from its table (type, default, range, read_only,
 description), and the offline tools validate a ``--params-file`` against the same table, so
 a value that a node would reject is rejected offline with the same reason. This module is
-pure (no rclpy); it lives in sim_stage because both packages need it and force_control
-already depends on sim_stage.
+pure (no rclpy); sim_stage builds its own tables with it.
 """
 
 from __future__ import annotations
@@ -18,7 +17,7 @@ from typing import cast
 
 import yaml
 
-from sim_stage.errors import ParamsError
+from force_control.errors import ParamsError
 
 ParamValue = bool | int | float | str | list[float]
 

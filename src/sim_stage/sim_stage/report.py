@@ -20,7 +20,7 @@ from force_control import plots
 from force_control.bag_analysis import RunData, analyse, load_run
 from force_control.bagio import open_bag
 from force_control.cli_common import format_value
-from force_control.experiment import (
+from sim_stage.experiment import (
     Case,
     Experiment,
     ExperimentError,
@@ -30,7 +30,7 @@ from force_control.experiment import (
     load_experiment,
     offline_metrics,
 )
-from force_control.paper import sine_peak_error
+from sim_stage.paper import sine_peak_error
 
 # Metrics compared between the backends, and shown in the table when a case has them.
 COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')

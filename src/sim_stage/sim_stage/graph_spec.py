@@ -1,9 +1,9 @@
 """The node graph as data: which nodes, from which packages, with which params files.
 
 ``config/graph.yaml`` is the one description of the graph; the supervisor
-(force_control.supervisor) and the launch files (launch/*.launch.py) both build their node
+(sim_stage.supervisor) and the launch files (launch/*.launch.py) both build their node
 lists from it through :func:`launch_nodes`, so what ``make demo`` starts here is exactly what
-``ros2 launch force_control force_graph.launch.py`` starts on a full ROS install.
+``ros2 launch sim_stage force_graph.launch.py`` starts on a full ROS install.
 No ROS imports: the launch files and the tests use it as plain Python.
 """
 
@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from force_control.errors import ForceControlError
-from sim_stage.paramspec import ParamValue
+from force_control.paramspec import ParamValue
 
 MODES = ('realtime', 'lockstep')
 RECORDER, CONTROLLER, STAGE = 'bag_recorder', 'outer_force_controller', 'sim_stage'
@@ -60,7 +60,7 @@ class LaunchNode:
 
 
 def default_config_dir() -> Path:
-    """config/ of the source tree, else the installed share/force_control/config."""
+    """config/ of the source tree, else the installed share/sim_stage/config."""
     source = Path(__file__).resolve().parents[1] / 'config'
     if (source / 'graph.yaml').is_file():
         return source
@@ -68,11 +68,11 @@ def default_config_dir() -> Path:
         from ament_index_python.packages import get_package_share_directory
     except ImportError:
         return source
-    return Path(get_package_share_directory('force_control')) / 'config'
+    return Path(get_package_share_directory('sim_stage')) / 'config'
 
 
 def installed_package_config(config_dir: Path) -> Callable[[str], Path] | None:
-    """For an installed ``config_dir`` (share/force_control/config), where each package's
+    """For an installed ``config_dir`` (share/sim_stage/config), where each package's
     params files are (share/<package>/config); None for the source tree's config/."""
     if len(config_dir.parts) < 3 or config_dir.parts[-3] != 'share':
         return None

@@ -20,7 +20,7 @@ of the ``sweep`` axes). A user adds an experiment by writing such a file::
 A case is named by its axis values (``label`` + value per axis, joined by ``_``: ``kf0.5``).
 Every case's stage and controller configuration is validated when the file is loaded, so a
 bad value is reported before anything runs. No ROS imports: the node-graph backend is
-force_control.experiment_ros.
+sim_stage.experiment_ros.
 """
 
 from __future__ import annotations
@@ -38,13 +38,13 @@ import yaml
 
 from force_control.bag_analysis import FIELD, RunData, run_metrics
 from force_control.errors import ForceControlError
-from force_control.graph_spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
 from force_control.laws import CONTROLLERS
-from force_control.offline import Scenario, Trajectories, simulate
 from force_control.params import ControllerConfig, load_controller
+from force_control.protocol import STATE_FIELDS
 from sim_stage.errors import StageError
+from sim_stage.graph_spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
+from sim_stage.offline import Scenario, Trajectories, simulate
 from sim_stage.params import StageConfig, load_stage
-from sim_stage.protocol import STATE_FIELDS
 
 TOP_KEYS = {'description', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
 FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs')

@@ -1,6 +1,6 @@
 """Start, watch and stop the node graph as real processes: a small ``ros2 launch`` of our own.
 
-The graph is config/graph.yaml (force_control.graph_spec), the same description the launch
+The graph is config/graph.yaml (sim_stage.graph_spec), the same description the launch
 files read. A :class:`Supervisor` starts each node as its own process (its own session, so a
 terminal's Ctrl-C reaches the supervisor alone and the nodes are stopped in order), waits for
 the graph through the ROS graph API, and stops every process it started with SIGINT, then
@@ -15,7 +15,7 @@ the stage is held (``hold_at_s``) at most RECORDER_WINDOW samples ahead of what 
 has written, and nothing is lost however slow the recorder is.
 
 ``composed=True`` starts the same nodes as one process instead (``force_graph``,
-force_control.composed: one executor, intra-process messages), watched and stopped the same way.
+sim_stage.composed: one executor, intra-process messages), watched and stopped the same way.
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from force_control.errors import ForceControlError
-from force_control.graph_spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
+from force_control.protocol import MATCH_SETTLE_S
 from force_control.recorder_node import GRAPH_TOPICS, unmatched_topics
-from sim_stage.protocol import MATCH_SETTLE_S
+from sim_stage.graph_spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
 RECORDER_NICENESS = 10
@@ -175,6 +175,7 @@ class Supervisor:
         self._executor: SingleThreadedExecutor | None = None
         self._probe: Node | None = None
         self._triggers: dict[str, Any] = {}  # service -> client
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}  # node -> client, for the probe's life
         self._down: dict[str, Started] = {}  # killed on purpose (kill), not yet restarted
 
     # -- life cycle ---------------------------------------------------------------------------
@@ -288,6 +289,7 @@ class Supervisor:
         rclpy.try_shutdown(context=self._context)
         self._context = self._executor = self._probe = None
         self._triggers = {}
+        self._parameter_clients = {}
 
     @property
     def probe(self) -> Node:
@@ -389,15 +391,21 @@ class Supervisor:
             self._hold_s = hold
         return written
 
-    def get_parameters(self, node: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
-        client = AsyncParameterClient(self.probe, node)
+    def _parameter_client(self, node: str, timeout_s: float) -> AsyncParameterClient:
+        """One client per node for the probe's life (a new one per call leaked six clients a call)."""
+        client = self._parameter_clients.get(node)
+        if client is None:
+            client = self._parameter_clients[node] = AsyncParameterClient(self.probe, node)
         self.wait_until(client.services_are_ready, timeout_s, f'{node} parameter services')
+        return client
+
+    def get_parameters(self, node: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
+        client = self._parameter_client(node, timeout_s)
         result = self._call(client.get_parameters(list(names)), timeout_s, f'{node} parameters {", ".join(names)}')
         return [parameter_value_to_python(v) for v in result.values]
 
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float = 10.0) -> None:
-        client = AsyncParameterClient(self.probe, node)
-        self.wait_until(client.services_are_ready, timeout_s, f'{node} parameter services')
+        client = self._parameter_client(node, timeout_s)
         result = self._call(client.set_parameters([Parameter(k, value=v) for k, v in values.items()]),
                             timeout_s, f'{node} to set {", ".join(values)}')
         refused = [r.reason for r in result.results if not r.successful]

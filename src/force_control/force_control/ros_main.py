@@ -24,8 +24,8 @@ from rclpy.node import Node
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
-from sim_stage.errors import StageError
-from sim_stage.network import ipv4_addresses, unreachable_warning
+from force_control.errors import ForceControlError
+from force_control.network import ipv4_addresses, unreachable_warning
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
 # and for due timers at least this often: each look costs a call per entity.
@@ -171,7 +171,7 @@ def rcl_reason(exc: Exception) -> str:
 def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
     """``rclpy.init``; bad ROS arguments (a params file rcl cannot parse) are one line on
     stderr and exit status 2, like every other configuration error. Warns when the static
-    peers on other hosts will not be able to reach this process (sim_stage.network)."""
+    peers on other hosts will not be able to reach this process (force_control.network)."""
     try:
         rclpy.init(args=None if args is None else list(args), **kwargs)
     except RCLError as exc:
@@ -183,7 +183,7 @@ def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
 
 
 def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None,
-             errors: tuple[type[Exception], ...] = (StageError,)) -> None:
+             errors: tuple[type[Exception], ...] = (ForceControlError,)) -> None:
     """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included).
 
     ``errors`` are configuration errors: one line on stderr, exit status 2.

@@ -19,13 +19,13 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sim_stage.errors import StageError
+from force_control.errors import ForceControlError
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
 _BYTE_ORDERS = {b'\x00\x00': '>', b'\x00\x01': '<'}  # CDR big-endian, little-endian
 
 
-class WireError(StageError):
+class WireError(ForceControlError):
     """Bytes that are not the expected CDR message."""
 
 

@@ -4,9 +4,9 @@
 
 Each node is built with exactly the arguments it gets as a process of its own (graph.yaml's
 params files, then the run's ``--params-file``s, then the mode's parameters; see
-force_control.graph_spec.launch_nodes), given to it alone. Messages between the nodes take
+sim_stage.graph_spec.launch_nodes), given to it alone. Messages between the nodes take
 Fast DDS's intra-process path (no transport, no other process to wake), and one
-sim_stage.ros_main.HotLoop serves every node: a lockstep run is as fast as three nodes' Python
+force_control.ros_main.HotLoop serves every node: a lockstep run is as fast as three nodes' Python
 allows. Parameters, services and topics are the same as with one process per node, so
 ``force_param``, ``ros2 param`` and the supervisor drive it unchanged.
 
@@ -30,7 +30,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from force_control.errors import ForceControlError
-from force_control.graph_spec import (
+from force_control.ros_main import HotLoop, RCLError, init, rcl_reason
+from sim_stage.errors import StageError
+from sim_stage.graph_spec import (
     MODES,
     RECORDER,
     STAGE,
@@ -39,8 +41,6 @@ from force_control.graph_spec import (
     installed_package_config,
     launch_nodes,
 )
-from sim_stage.errors import StageError
-from sim_stage.ros_main import HotLoop, RCLError, init, rcl_reason
 
 PROG = 'force_graph'
 # The class of each of graph.yaml's executables (what a ros2 component would register).

@@ -27,11 +27,11 @@ import numpy.typing as npt
 
 from force_control import laws
 from force_control.errors import ForceControlError
+from force_control.jit import kernel
 from force_control.laws import ForceLaw, LawParams, law_flags, law_step
 from force_control.reference import ReferenceParams, sampled
 from sim_stage import plant as plant_model
 from sim_stage import sensor as sensor_model
-from sim_stage.jit import kernel
 from sim_stage.plant import Plant, PlantParams, contact_force, plant_step
 from sim_stage.sensor import Sensor, SensorParams, SensorStreams, sensor_measure
 

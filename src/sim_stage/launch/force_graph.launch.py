@@ -2,9 +2,9 @@
 
 Usage (after sourcing a workspace that has force_control and sim_stage installed)::
 
-    ros2 launch force_control force_graph.launch.py
-    ros2 launch force_control force_graph.launch.py mode:=lockstep params_file:=/path/to/x.yaml
-    ros2 launch force_control force_graph.launch.py record:=false
+    ros2 launch sim_stage force_graph.launch.py
+    ros2 launch sim_stage force_graph.launch.py mode:=lockstep params_file:=/path/to/x.yaml
+    ros2 launch sim_stage force_graph.launch.py record:=false
 
 Arguments: ``mode`` (realtime | lockstep, default realtime): in lockstep each node also gets
 graph.yaml's ``lockstep_parameters`` (the stage's ``mode: lockstep``, the controller's
@@ -12,7 +12,7 @@ graph.yaml's ``lockstep_parameters`` (the stage's ``mode: lockstep``, the contro
 every node after the graph's own params files, so its values win; ``record`` (true | false,
 default true) starts the bag_recorder or leaves it out.
 
-The node list comes from force_control.graph_spec.launch_nodes, the same function the
+The node list comes from sim_stage.graph_spec.launch_nodes, the same function the
 supervisor (``force_experiment run --backend ros``) starts its processes from, so both start
 the same nodes with the same params files. One difference is deliberate: in lockstep the
 supervisor starts the stage paused and releases it once the recorder has matched every
@@ -33,7 +33,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from force_control.graph_spec import MODES, RECORDER, launch_nodes
+from sim_stage.graph_spec import MODES, RECORDER, launch_nodes
 
 
 def graph_nodes(context: LaunchContext, *args: Any, **kwargs: Any) -> list[Node]:
@@ -47,7 +47,7 @@ def graph_nodes(context: LaunchContext, *args: Any, **kwargs: Any) -> list[Node]
 
     extra = [Path(params_file)] if params_file else []
     actions = []
-    for node in launch_nodes(mode, package_config('force_control'), extra, package_config=package_config):
+    for node in launch_nodes(mode, package_config('sim_stage'), extra, package_config=package_config):
         if node.name == RECORDER and not record:
             continue
         parameters: list[str | dict[str, Any]] = [str(path) for path in node.params_files]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import array
 import math
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import Any, cast
 
 import yaml
 from rcl_interfaces.msg import (
@@ -31,8 +31,8 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from sim_stage.errors import ParamsError, StageError
-from sim_stage.paramspec import ParamSpec, ParamValue, unknown_parameter
+from force_control.errors import ForceControlError, ParamsError
+from force_control.paramspec import ParamSpec, ParamValue, unknown_parameter
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -64,7 +64,7 @@ def plain(value: Any) -> ParamValue:
     """A parameter value as a plain Python value (arrays become lists)."""
     if isinstance(value, array.array | tuple):
         return [float(v) for v in value]
-    return value  # type: ignore[no-any-return]
+    return cast(ParamValue, value)
 
 
 def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
@@ -158,7 +158,7 @@ def start_up_only(node: Node, parameter: Parameter) -> str:
 class ParameterGuard:
     """Vets every parameter change against the table and a cross-field check, atomically.
 
-    ``build(values)`` must raise StageError (or a subclass) with a reason for an invalid set
+    ``build(values)`` must raise ForceControlError (or a subclass) with a reason for an invalid set
     and return the node's new configuration otherwise; ``apply(config, changed)`` receives it
     after rclpy has committed a change of at least one value (logged with the new values).
     """
@@ -166,7 +166,7 @@ class ParameterGuard:
     def __init__(
         self, node: Node, table: Iterable[ParamSpec], values: Mapping[str, ParamValue],
         build: Callable[[Mapping[str, object]], Any], apply: Callable[[Any, set[str]], None],
-        errors: tuple[type[Exception], ...] = (StageError,),
+        errors: tuple[type[Exception], ...] = (ForceControlError,),
     ) -> None:
         self._specs = {spec.name: spec for spec in table}
         self._values = dict(values)

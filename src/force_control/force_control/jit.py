@@ -9,29 +9,42 @@ coverage).
 Compiled code is cached on disk. numba invalidates a cached function only when its own
 source file changes, not when a kernel it calls from another file does, so the cache lives in
 a directory named after a hash of every source file of the packages that hold kernels: any
-edit starts a fresh cache instead of reusing stale machine code.
+edit starts a fresh cache instead of reusing stale machine code. Those packages are this one
+and every installed package that registers itself under the entry-point group
+``force_control.kernels`` (the simulator's kernels call the laws'), so this module names none
+of the packages that depend on it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import importlib.util
 import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar, cast
 
-KERNEL_PACKAGES = ('sim_stage', 'force_control')
+KERNEL_GROUP = 'force_control.kernels'
+
+
+def kernel_packages() -> list[str]:
+    """This package and those registered in the ``force_control.kernels`` entry-point group."""
+    registered = {entry.value for entry in importlib.metadata.entry_points(group=KERNEL_GROUP)}
+    return sorted({__name__.split('.')[0], *registered})
 
 
 def _source_digest() -> str:
     digest = hashlib.sha256()
-    for name in KERNEL_PACKAGES:
-        spec = importlib.util.find_spec(name)
+    for name in kernel_packages():
+        try:
+            spec = importlib.util.find_spec(name)
+        except (ImportError, ValueError):  # registered, but not importable here
+            continue
         if spec is None or not spec.submodule_search_locations:
             continue
         for root in spec.submodule_search_locations:
-            for path in sorted(Path(root).glob('*.py')):
+            for path in sorted(Path(root).rglob('*.py')):
                 digest.update(path.name.encode())
                 digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

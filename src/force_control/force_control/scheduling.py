@@ -14,8 +14,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from sim_stage.errors import ParamsError
-from sim_stage.paramspec import ParamSpec
+from force_control.errors import ParamsError
+from force_control.paramspec import ParamSpec
 
 SCHEDULING_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('sched_priority', int, 0, 'SCHED_FIFO priority of every thread of this process '

@@ -15,8 +15,8 @@ import numpy as np
 
 from force_control.analysis import steady_window, step_metrics
 from force_control.laws import LawParams
-from force_control.offline import Scenario, Trajectories, simulate
 from force_control.reference import ReferenceParams
+from sim_stage.offline import Scenario, Trajectories, simulate
 from sim_stage.params import StageConfig
 from sim_stage.plant import Plant, PlantParams, motor_force
 

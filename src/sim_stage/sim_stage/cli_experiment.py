@@ -30,16 +30,16 @@ import numpy as np
 
 from force_control.analysis import steady_window, tracking_errors
 from force_control.bag_analysis import STATE_TOPIC, analyse, run_metrics
-from force_control.calibration import calibration_figures
 from force_control.cli_common import UsageError, format_value, run_cli
-from force_control.experiment import Case, Experiment, available, evaluate, load_experiment, run_offline
-from force_control.graph_spec import CONTROLLER, RECORDER, default_config_dir
 from force_control.laws import CONTROLLERS
-from force_control.offline import Scenario, simulate
-from force_control.paper import sine_peak_error
 from force_control.params import load_controller
-from force_control.report import build_report, load_bags
+from sim_stage.calibration import calibration_figures
+from sim_stage.experiment import Case, Experiment, available, evaluate, load_experiment, run_offline
+from sim_stage.graph_spec import CONTROLLER, RECORDER, default_config_dir
+from sim_stage.offline import Scenario, simulate
+from sim_stage.paper import sine_peak_error
 from sim_stage.params import load_stage
+from sim_stage.report import build_report, load_bags
 
 DEFAULT_FREQUENCIES = '0.25,0.5,1,1.5,2,2.5,3'
 RESULT_COLUMNS = ('peak_error_pct', 'rms_error_pct', 'time_constant_s', 'overshoot_pct', 'steady_error_pct',
@@ -213,8 +213,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cases, runs = run_offline(experiment, progress=progress)
         results = [run_metrics(run) for run in runs]
     else:
-        from force_control.experiment_ros import run_ros
-        from force_control.supervisor import stop_on_sigterm
+        from sim_stage.experiment_ros import run_ros
+        from sim_stage.supervisor import stop_on_sigterm
 
         with stop_on_sigterm():
             ran = run_ros(experiment, args.out, jobs=args.jobs, rerun=args.rerun, composed=args.composed,
@@ -241,7 +241,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from force_control.bagio import open_bag
     from force_control.cli_bag import format_analysis, plot_run
-    from force_control.supervisor import Supervisor, stop_on_sigterm
+    from sim_stage.supervisor import Supervisor, stop_on_sigterm
 
     if not (math.isfinite(args.duration) and 1 <= args.duration <= 3600):
         msg = f'--duration {args.duration!r}: expected seconds in [1, 3600]'
@@ -285,7 +285,7 @@ Run the nodes yourself (three shells; see README "Running the nodes"):
   .venv/bin/sim_stage --ros-args --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
   .venv/bin/outer_force_controller --ros-args --params-file config/outer_force_controller.yaml
   .venv/bin/force_param set /outer_force_controller controller ttc
-On a full ROS 2 install: ros2 launch force_control force_graph.launch.py""")
+On a full ROS 2 install: ros2 launch sim_stage force_graph.launch.py""")
     return 0
 
 
