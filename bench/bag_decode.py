@@ -48,8 +48,11 @@ def write_bag(directory: Path, samples: int) -> None:
     writer = BagWriter(directory)
     for topic, type_name in TOPICS.items():
         writer.add_topic(topic, type_name, [qos_profile()])
-    writer.set_custom_data('parameters/outer_force_controller', 'controller: ttca\nreference.type: sine\n'
-                           'reference.frequency_hz: 1.0\nreference.offset_n: 0.3\nreference.amplitude_n: 0.2\n')
+    writer.set_custom_data(
+        'parameters/outer_force_controller',
+        'controller: ttca\nreference.type: sine\n'
+        'reference.frequency_hz: 1.0\nreference.offset_n: 0.3\nreference.amplitude_n: 0.2\n',
+    )
     wrench, joints, clock = WrenchStamped(), JointState(), Clock()
     command, state = Float64MultiArray(), Float64MultiArray()
     wrench.header.frame_id = 'ft_sensor'
@@ -120,18 +123,26 @@ def main() -> int:
         analyse_s, _ = timed(lambda p: analyse(open_bag(p)), path, args.repeats)
         size = (path / 'bench_0.mcap').stat().st_size
     figures = {
-        'samples': samples, 'bag_mib': size / 2**20, 'write_s': written_s,
-        'vectorised_s': fast_s, 'vectorised_msgs_per_s': fast_n / fast_s,
-        'rosbags_s': slow_s, 'rosbags_msgs_per_s': slow_n / slow_s,
-        'speedup': (fast_n / fast_s) / (slow_n / slow_s), 'analyse_s': analyse_s,
+        'samples': samples,
+        'bag_mib': size / 2**20,
+        'write_s': written_s,
+        'vectorised_s': fast_s,
+        'vectorised_msgs_per_s': fast_n / fast_s,
+        'rosbags_s': slow_s,
+        'rosbags_msgs_per_s': slow_n / slow_s,
+        'speedup': (fast_n / fast_s) / (slow_n / slow_s),
+        'analyse_s': analyse_s,
     }
     if args.json:
         print(json.dumps(figures, indent=2))
         return 0
-    print(f'bag: {args.minutes:g} min at 1 kHz, {samples * len(TOPICS):,} messages, {figures["bag_mib"]:.0f} MiB '
-          f'(written in {written_s:.1f} s)')
-    print(f'  vectorised decode  {fast_s:.2f} s  {figures["vectorised_msgs_per_s"]:,.0f} msgs/s '
-          '(4 fixed-layout topics)')
+    print(
+        f'bag: {args.minutes:g} min at 1 kHz, {samples * len(TOPICS):,} messages, {figures["bag_mib"]:.0f} MiB '
+        f'(written in {written_s:.1f} s)'
+    )
+    print(
+        f'  vectorised decode  {fast_s:.2f} s  {figures["vectorised_msgs_per_s"]:,.0f} msgs/s (4 fixed-layout topics)'
+    )
     print(f'  rosbags per msg    {slow_s:.2f} s  {figures["rosbags_msgs_per_s"]:,.0f} msgs/s (same topics)')
     print(f'  speed-up           {figures["speedup"]:.1f}x')
     print(f'  force_bag analyse  {analyse_s:.2f} s for the whole bag')

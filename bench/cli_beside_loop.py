@@ -75,7 +75,10 @@ def start_floor(duration_s: float) -> tuple[str, Any]:
     if cyclictest:
         process = subprocess.Popen(
             [cyclictest, '-q', '-m', '-i', '1000', '-D', f'{round(duration_s)}s', '-h', str(round(TIMEOUT_MS * 1000))],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         return 'cyclictest', process
     sleeper = Sleeper(TIMEOUT_MS)
     sleeper.start()
@@ -92,8 +95,12 @@ def finish_floor(kind: str, floor: Any) -> dict[str, Any]:
         total = re.search(r'# Total:\s*(\d+)', out)
         over = re.search(r'# Histogram Overflows:\s*(\d+)', out)
         worst = re.search(r'# Max Latencies:\s*(\d+)', out)
-        return {'floor': kind, 'wakeups': int(total[1]) if total else 0, 'late': int(over[1]) if over else 0,
-                'max_late_ms': int(worst[1]) / 1000 if worst else float('nan')}
+        return {
+            'floor': kind,
+            'wakeups': int(total[1]) if total else 0,
+            'late': int(over[1]) if over else 0,
+            'max_late_ms': int(worst[1]) / 1000 if worst else float('nan'),
+        }
     floor.stop.set()
     floor.join(timeout=2)
     return {'floor': kind, 'wakeups': floor.wakeups, 'late': floor.late}
@@ -110,8 +117,10 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
                 if status.name == CONTROLLER:
-                    latest.update(message=status.message, stop=int(next(
-                        (kv.value for kv in status.values if kv.key == 'safe_stop'), '0')))
+                    latest.update(
+                        message=status.message,
+                        stop=int(next((kv.value for kv in status.values if kv.key == 'safe_stop'), '0')),
+                    )
 
         graph.probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
         graph.spin_for(2.0)
@@ -123,8 +132,12 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
                 verb = COMMANDS[commands % len(COMMANDS)]
                 if verb[-1] == '/bag_recorder/status' and not record:
                     verb = COMMANDS[0]
-                caller = subprocess.Popen([sys.executable, str(CLI_LIKE), *verb], env=graph.env,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                caller = subprocess.Popen(
+                    [sys.executable, str(CLI_LIKE), *verb],
+                    env=graph.env,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
             elif caller.poll() is not None:
                 commands += 1
                 failures += caller.returncode != 0
@@ -143,19 +156,31 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
             caller.wait(timeout=30)
         floor_figures = finish_floor(kind, floor)
     stale = [s for s in stops if 'stale' in s['why']]
-    return {'duration_s': duration_s, 'record': record, 'cli_commands': commands, 'cli_failures': failures,
-            'stale_stops': len(stale), 'other_stops': len(stops) - len(stale),
-            'stale_stops_per_15_min': len(stale) * 900.0 / duration_s, 'stops': stops,
-            'sensor_timeout_ms': TIMEOUT_MS, **floor_figures,
-            'floor_late_pct': 100.0 * floor_figures['late'] / max(1, floor_figures['wakeups'])}
+    return {
+        'duration_s': duration_s,
+        'record': record,
+        'cli_commands': commands,
+        'cli_failures': failures,
+        'stale_stops': len(stale),
+        'other_stops': len(stops) - len(stale),
+        'stale_stops_per_15_min': len(stale) * 900.0 / duration_s,
+        'stops': stops,
+        'sensor_timeout_ms': TIMEOUT_MS,
+        **floor_figures,
+        'floor_late_pct': 100.0 * floor_figures['late'] / max(1, floor_figures['wakeups']),
+    }
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--duration', type=float, default=900.0, help='seconds (default 900: 15 minutes)')
     parser.add_argument('--no-record', action='store_true', help='without the bag_recorder')
-    parser.add_argument('--pause', type=float, default=0.0,
-                        help='seconds between one command and the next (default 0: one after another)')
+    parser.add_argument(
+        '--pause',
+        type=float,
+        default=0.0,
+        help='seconds between one command and the next (default 0: one after another)',
+    )
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
     private_ros_environment()
@@ -163,11 +188,15 @@ def main() -> int:
         result = run(args.duration, not args.no_record, args.pause, Path(workdir))
     print(json.dumps(result))
     if not args.json:
-        print(f'{result["cli_commands"]} CLI-like commands in {args.duration:g} s ({result["cli_failures"]} failed); '
-              f'stale-force stops: {result["stale_stops"]} ({result["stale_stops_per_15_min"]:.1f} per 15 min), '
-              f'other stops: {result["other_stops"]}')
-        print(f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
-              f'{TIMEOUT_MS:g} ms late ({result["floor_late_pct"]:.4f} %)')
+        print(
+            f'{result["cli_commands"]} CLI-like commands in {args.duration:g} s ({result["cli_failures"]} failed); '
+            f'stale-force stops: {result["stale_stops"]} ({result["stale_stops_per_15_min"]:.1f} per 15 min), '
+            f'other stops: {result["other_stops"]}'
+        )
+        print(
+            f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
+            f'{TIMEOUT_MS:g} ms late ({result["floor_late_pct"]:.4f} %)'
+        )
     return 0
 
 

@@ -40,8 +40,16 @@ def once(simulated_s: float, configuration: str, workdir: Path) -> float:
     name = f'{configuration}_{time.time_ns()}'
     steps = round(simulated_s * 1000)
     overlay = {'sim_stage': {'hold_at_s': simulated_s}, 'bag_recorder': {'output_dir': str(workdir), 'bag_name': name}}
-    with spin_mode(spin), Supervisor('lockstep', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'],
-                                     composed=composed, overlay=overlay) as graph:
+    with (
+        spin_mode(spin),
+        Supervisor(
+            'lockstep',
+            workdir / 'logs' / name,
+            params_files=[CONFIG / 'sine_test.yaml'],
+            composed=composed,
+            overlay=overlay,
+        ) as graph,
+    ):
         graph.start()
         began = time.monotonic()
         graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=60 + 10 * simulated_s, poll_s=0.05)
@@ -69,8 +77,10 @@ def main() -> int:
     print(json.dumps(out))
     if not args.json:
         for configuration, figures in x.items():
-            print(f'{configuration:<10} {figures["p50"]:.2f}x real time '
-                  f'(min {figures["min"]:.2f}, max {figures["max"]:.2f})')
+            print(
+                f'{configuration:<10} {figures["p50"]:.2f}x real time '
+                f'(min {figures["min"]:.2f}, max {figures["max"]:.2f})'
+            )
         for configuration, ratio in out.get('speed_up_p50_vs_executor', {}).items():
             print(f'{configuration:<10} {ratio:.2f}x the executor baseline')
     return 0

@@ -34,10 +34,16 @@ def scenarios(duration_s: float) -> list[Scenario]:
     stage = load_stage(files)
     base = load_controller(files)
     return [
-        Scenario(law=replace(base.law, controller=c),
-                 reference=replace(base.reference, frequency_hz=f), plant=stage.plant,
-                 sensor=stage.sensor, duration_s=duration_s, dt_s=stage.dt_s)
-        for c in ('spr', 'ttc', 'ttca') for f in FREQUENCIES
+        Scenario(
+            law=replace(base.law, controller=c),
+            reference=replace(base.reference, frequency_hz=f),
+            plant=stage.plant,
+            sensor=stage.sensor,
+            duration_s=duration_s,
+            dt_s=stage.dt_s,
+        )
+        for c in ('spr', 'ttc', 'ttca')
+        for f in FREQUENCIES
     ]
 
 
@@ -46,8 +52,7 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--repeats', type=int, default=20, help='timed repeats of the vectorised sweep')
     parser.add_argument('--baseline-repeats', type=int, default=3, help='timed repeats of the stepwise loop')
     parser.add_argument('--duration', type=float, default=20.0, help='simulated seconds per case')
@@ -88,10 +93,14 @@ def main() -> int:
         return 0
     print(f'offline sine sweep: {len(cases)} cases x {args.duration:g} s at 1 kHz')
     print(f'  first call (compile or cache load): {first_call_s:.2f} s')
-    print(f'  vectorised   p50 {figures["vectorised_p50_s"]:.3f} s  p90 {figures["vectorised_p90_s"]:.3f} s'
-          f'  ({figures["vectorised_simulated_s_per_s"]:,.0f} simulated s/s)')
-    print(f'  single-step  p50 {figures["stepwise_p50_s"]:.3f} s'
-          f'  ({figures["stepwise_simulated_s_per_s"]:,.0f} simulated s/s)')
+    print(
+        f'  vectorised   p50 {figures["vectorised_p50_s"]:.3f} s  p90 {figures["vectorised_p90_s"]:.3f} s'
+        f'  ({figures["vectorised_simulated_s_per_s"]:,.0f} simulated s/s)'
+    )
+    print(
+        f'  single-step  p50 {figures["stepwise_p50_s"]:.3f} s'
+        f'  ({figures["stepwise_simulated_s_per_s"]:,.0f} simulated s/s)'
+    )
     print(f'  speed-up (p50 / p50): {figures["speedup_p50"]:.1f}x')
     return 0
 

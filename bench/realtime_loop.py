@@ -42,23 +42,35 @@ from sim_stage.supervisor import Supervisor
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
 
+
 def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -> dict[str, Any]:
     reports: list[dict[str, float]] = []
     name = f'{spin}_{time.time_ns()}'
-    overlay = {'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
-               'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo},
-               'sim_stage': {'sched_priority': fifo}}
+    overlay = {
+        'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
+        'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo},
+        'sim_stage': {'sched_priority': fifo},
+    }
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
     try:
-        with spin_mode(spin), Supervisor('realtime', workdir / 'logs' / name,
-                                         params_files=[CONFIG / 'sine_test.yaml'], overlay=overlay) as graph:
+        with (
+            spin_mode(spin),
+            Supervisor(
+                'realtime', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'], overlay=overlay
+            ) as graph,
+        ):
             graph.start()
 
             def on_diagnostics(msg: DiagnosticArray) -> None:
                 for status in msg.status:
                     if status.name == 'sim_stage: loop':
-                        reports.append({kv.key: float(kv.value) for kv in status.values
-                                        if kv.key not in ('mode', 'paused', 'held')})
+                        reports.append(
+                            {
+                                kv.key: float(kv.value)
+                                for kv in status.values
+                                if kv.key not in ('mode', 'paused', 'held')
+                            }
+                        )
 
             graph.probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
             graph.spin_for(2.0)  # settle: the first seconds include start-up
@@ -80,7 +92,9 @@ def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -
     run = load_run(bag)
     ticks = sum(r['ticks'] for r in reports)
     return {
-        'spin': spin + (f'+fifo{fifo}' if fifo else ''), 'seconds': len(reports), 'ticks': int(ticks),
+        'spin': spin + (f'+fifo{fifo}' if fifo else ''),
+        'seconds': len(reports),
+        'ticks': int(ticks),
         'latency_p50_ms': statistics.median(r['latency_p50_ms'] for r in reports),
         'latency_p99_ms': max(r['latency_p99_ms'] for r in reports),
         'latency_max_ms': max(r['latency_max_ms'] for r in reports),
@@ -99,8 +113,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--duration', type=float, default=60.0, help='seconds measured per configuration (default 60)')
     parser.add_argument('--load', type=int, default=0, help='busy-looping processes beside the graph (default 0)')
-    parser.add_argument('--fifo', type=int, default=0, help='also run the stage and controller under SCHED_FIFO '
-                        'with this priority (1-99; default 0: not)')
+    parser.add_argument(
+        '--fifo',
+        type=int,
+        default=0,
+        help='also run the stage and controller under SCHED_FIFO with this priority (1-99; default 0: not)',
+    )
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
@@ -114,13 +132,27 @@ def main() -> int:
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'results': results}
     if not args.no_baseline:  # the baseline's figure over each engineered one
         baseline = results[-1]
-        out['ratios_vs_executor'] = {r['spin']: {
-            'latency_p50': baseline['latency_p50_ms'] / r['latency_p50_ms'],
-            'latency_p99': baseline['latency_p99_ms'] / r['latency_p99_ms']} for r in results[:-1]}
+        out['ratios_vs_executor'] = {
+            r['spin']: {
+                'latency_p50': baseline['latency_p50_ms'] / r['latency_p50_ms'],
+                'latency_p99': baseline['latency_p99_ms'] / r['latency_p99_ms'],
+            }
+            for r in results[:-1]
+        }
     print(json.dumps(out))
     if not args.json:
-        keys = ['latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'jitter_p99_ms', 'late_pct', 'missing_pct',
-                'recorder_lost', 'controller_skipped', 'safe_stop', 'peak_force_error_n']
+        keys = [
+            'latency_p50_ms',
+            'latency_p99_ms',
+            'latency_max_ms',
+            'jitter_p99_ms',
+            'late_pct',
+            'missing_pct',
+            'recorder_lost',
+            'controller_skipped',
+            'safe_stop',
+            'peak_force_error_n',
+        ]
         print(f'{"":<16}' + ''.join(f'{r["spin"]:>14}' for r in results))
         for key in keys:
             print(f'{key:<16}' + ''.join(f'{r[key]:>14.3f}' for r in results))

@@ -42,16 +42,32 @@ from force_control.wire import JointStateEncoder
 
 TOPIC = '/joint_states'
 
+
 def once(node: Node, rate: int, duration_s: float, spin: str, workdir: Path) -> dict[str, Any]:
     """Publish ``rate`` messages/s for ``duration_s`` to a fresh recorder; what reached the bag."""
     name = f'{spin}_{rate}_{time.time_ns()}'
     env = {**os.environ, SPIN_ENV: spin}
     recorder = subprocess.Popen(
-        [str(Path(sys.executable).parent / 'bag_recorder'), '--ros-args', '-p', f'output_dir:={workdir}',
-         '-p', f'bag_name:={name}', '-p', f'topics:={TOPIC}', '-p', 'record_parameters:=false'],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
-    publisher = node.create_publisher(JointState, TOPIC, QoSProfile(
-        depth=DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE))  # as the stage's
+        [
+            str(Path(sys.executable).parent / 'bag_recorder'),
+            '--ros-args',
+            '-p',
+            f'output_dir:={workdir}',
+            '-p',
+            f'bag_name:={name}',
+            '-p',
+            f'topics:={TOPIC}',
+            '-p',
+            'record_parameters:=false',
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+        env=env,
+    )
+    publisher = node.create_publisher(
+        JointState, TOPIC, QoSProfile(depth=DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    )  # as the stage's
     try:
         deadline = time.monotonic() + 30.0
         while publisher.get_subscription_count() == 0:
@@ -84,8 +100,14 @@ def once(node: Node, rate: int, duration_s: float, spin: str, workdir: Path) -> 
     bag = open_bag(workdir / name)
     buffers = read_topic_buffers(bag, [TOPIC])
     recorded = len(set(cdr.joint_state(buffers[TOPIC])['stamp_ns'].tolist())) if TOPIC in buffers else 0
-    return {'rate': rate, 'offered_per_s': sent / elapsed, 'sent': sent, 'recorded': recorded,
-            'lost': sent - recorded, 'recorder_cpu_pct': round(cpu, 1)}
+    return {
+        'rate': rate,
+        'offered_per_s': sent / elapsed,
+        'sent': sent,
+        'recorded': recorded,
+        'lost': sent - recorded,
+        'recorder_cpu_pct': round(cpu, 1),
+    }
 
 
 def search(node: Node, args: argparse.Namespace, spin: str, workdir: Path) -> dict[str, Any]:
@@ -97,8 +119,11 @@ def search(node: Node, args: argparse.Namespace, spin: str, workdir: Path) -> di
         run = once(node, rate, args.duration, spin, workdir)
         runs.append(run)
         if not args.json:
-            print(f'  {spin:<9} {rate:>7}/s offered {run["offered_per_s"]:>9.0f}/s, lost {run["lost"]:>6}, '
-                  f'recorder {run["recorder_cpu_pct"]:.0f} % CPU', file=sys.stderr)
+            print(
+                f'  {spin:<9} {rate:>7}/s offered {run["offered_per_s"]:>9.0f}/s, lost {run["lost"]:>6}, '
+                f'recorder {run["recorder_cpu_pct"]:.0f} % CPU',
+                file=sys.stderr,
+            )
         return not run['lost'] and run['offered_per_s'] >= 0.95 * rate
 
     low, high = 0, args.start
@@ -109,10 +134,14 @@ def search(node: Node, args: argparse.Namespace, spin: str, workdir: Path) -> di
             middle = (low + high) // 2
             low, high = (middle, high) if good(middle) else (low, middle)
     lossless = [r for r in runs if not r['lost'] and r['offered_per_s'] >= 0.95 * r['rate']]
-    return {'spin': spin, 'max_lossless_per_s': max((r['offered_per_s'] for r in lossless), default=0.0),
-            'limited_by': ('loss' if any(r['lost'] for r in runs) else 'publisher'
-                           if len(lossless) < len(runs) else '--max'),
-            'runs': runs}
+    return {
+        'spin': spin,
+        'max_lossless_per_s': max((r['offered_per_s'] for r in lossless), default=0.0),
+        'limited_by': (
+            'loss' if any(r['lost'] for r in runs) else 'publisher' if len(lossless) < len(runs) else '--max'
+        ),
+        'runs': runs,
+    }
 
 
 def main() -> int:
@@ -141,8 +170,10 @@ def main() -> int:
     print(json.dumps(out))
     if not args.json:
         for result in results:
-            print(f'{result["spin"]:<9} {result["max_lossless_per_s"]:>9.0f} messages/s with zero loss '
-                  f'(limited by {result["limited_by"]})')
+            print(
+                f'{result["spin"]:<9} {result["max_lossless_per_s"]:>9.0f} messages/s with zero loss '
+                f'(limited by {result["limited_by"]})'
+            )
         if 'ratio_vs_executor' in out:
             print(f'ratio     {out["ratio_vs_executor"]:.2f}x the executor baseline')
     return 0

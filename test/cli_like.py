@@ -81,7 +81,9 @@ def main(argv: list[str]) -> int:
             target, name, text = args
             # ros2 param set types the value with rclpy's get_parameter_value, as here.
             parameter = ParameterMsg(name=name, value=get_parameter_value(text))
-            response = call(node, SetParameters, f'{target}/set_parameters', SetParameters.Request(parameters=[parameter]))
+            response = call(
+                node, SetParameters, f'{target}/set_parameters', SetParameters.Request(parameters=[parameter])
+            )
             if response is None:
                 print('timed out')
                 return 1
@@ -90,8 +92,9 @@ def main(argv: list[str]) -> int:
             return 0  # as ros2 param set: 0 even when the node refused the value
         if verb == 'param-describe':
             target, name = args
-            response = call(node, DescribeParameters, f'{target}/describe_parameters',
-                            DescribeParameters.Request(names=[name]))
+            response = call(
+                node, DescribeParameters, f'{target}/describe_parameters', DescribeParameters.Request(names=[name])
+            )
             if response is None:
                 print('timed out')
                 return 1

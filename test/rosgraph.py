@@ -105,8 +105,9 @@ class Graph:
         assert self.spin_until(lambda: client.services_are_ready(), timeout_s), f'{node_name} has no parameter services'
         return client
 
-    def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
-                       ) -> list[SetParametersResult]:
+    def set_parameters(
+        self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
+    ) -> list[SetParametersResult]:
         """Set parameters through the node's parameter services, as ``ros2 param set`` does."""
         client = self._parameter_client(node_name, timeout_s)
         future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
@@ -153,8 +154,9 @@ class Graph:
         messages = self.recorder_status()['messages']
         return min(int(messages.get(t, 0)) for t in topics)
 
-    def release_when_recorder_matched(self, topics: Sequence[str], timeout_s: float = 30.0,
-                                      context: Callable[[], str] = str) -> None:
+    def release_when_recorder_matched(
+        self, topics: Sequence[str], timeout_s: float = 30.0, context: Callable[[], str] = str
+    ) -> None:
         """Unpause the lockstep stage once the recorder has matched every publisher of ``topics``;
         ``context()`` is added to the failure."""
         deadline = time.monotonic() + timeout_s
@@ -190,8 +192,9 @@ def graph() -> Iterator[Graph]:
 
 def write_params(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
     """A ROS 2 params file with one section per node."""
-    path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)}
-                                    for node, values in sections.items()}), encoding='utf-8')
+    path.write_text(
+        yaml.safe_dump({node: {'ros__parameters': dict(values)} for node, values in sections.items()}), encoding='utf-8'
+    )
     return path
 
 
@@ -202,17 +205,32 @@ class Processes:
         self.log_dir = log_dir
         self.started: list[subprocess.Popen[bytes]] = []
 
-    def start(self, executable: str, *ros_args: str, name: str | None = None,
-              bin_dir: Path = BIN, env: Mapping[str, str] | None = None) -> subprocess.Popen[bytes]:
-        return self.spawn([str(bin_dir / executable), '--ros-args', *ros_args], name or executable,
-                          {**os.environ, **(env or {})})
+    def start(
+        self,
+        executable: str,
+        *ros_args: str,
+        name: str | None = None,
+        bin_dir: Path = BIN,
+        env: Mapping[str, str] | None = None,
+    ) -> subprocess.Popen[bytes]:
+        return self.spawn(
+            [str(bin_dir / executable), '--ros-args', *ros_args], name or executable, {**os.environ, **(env or {})}
+        )
 
-    def spawn(self, argv: Sequence[str], name: str, env: Mapping[str, str],
-              cwd: Path | None = None) -> subprocess.Popen[bytes]:
+    def spawn(
+        self, argv: Sequence[str], name: str, env: Mapping[str, str], cwd: Path | None = None
+    ) -> subprocess.Popen[bytes]:
         """``argv`` in its own process group with exactly ``env``, its output in ``<name>.log``."""
         with open(self.log_dir / f'{name}.log', 'wb') as log:
-            process = subprocess.Popen(list(argv), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                       start_new_session=True, env=dict(env), cwd=cwd)
+            process = subprocess.Popen(
+                list(argv),
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+                env=dict(env),
+                cwd=cwd,
+            )
         self.started.append(process)
         return process
 

@@ -31,7 +31,10 @@ FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error say
     'list': (b'- 1\n- 2\n', 'Sequences cannot be key'),
     'binary': (b'\x00\x01\xff\xfe\x80', "Couldn't parse params file"),
     'no_section': (b'{node}:\n  {param}: 1.0\n', 'Cannot have a value before ros__parameters'),
-    'typo': (b'{node}:\n  ros__parameters:\n    {param}x: 1.0\n', "unknown parameter '{param}x' (did you mean '{param}'?)"),
+    'typo': (
+        b'{node}:\n  ros__parameters:\n    {param}x: 1.0\n',
+        "unknown parameter '{param}x' (did you mean '{param}'?)",
+    ),
     'type': (b'{node}:\n  ros__parameters:\n    {param}: [true, false]\n', "parameter '{param}': Trying to set"),
 }
 A_PARAM = {'sim_stage': 'mass_kg', 'outer_force_controller': 'k_f', 'bag_recorder': 'discovery_period_s'}
@@ -57,16 +60,24 @@ def test_every_node_refuses_a_malformed_params_file_in_one_line(procs: Processes
 
 
 # Arbitrary YAML documents: scalars of every kind, lists and mappings of them, a few levels deep.
-scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), st.floats(allow_nan=True),
-                    st.text(max_size=12))
-trees = st.recursive(scalars, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
-    st.text(max_size=8), inner, max_size=4), max_leaves=12)
+scalars = st.one_of(
+    st.none(), st.booleans(), st.integers(-(10**20), 10**20), st.floats(allow_nan=True), st.text(max_size=12)
+)
+trees = st.recursive(
+    scalars,
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=12,
+)
 # ... and documents shaped like the real thing, so the fuzz gets past the first checks.
 param_names = st.sampled_from([s.name for s in STAGE_PARAMS + CONTROLLER_PARAMS]) | st.text(max_size=10)
-params_documents = st.dictionaries(
-    st.sampled_from(['sim_stage', 'outer_force_controller', '/**', 'other']) | st.text(max_size=6),
-    st.fixed_dictionaries({'ros__parameters': st.dictionaries(param_names, trees, max_size=4)}) | trees,
-    max_size=3) | trees
+params_documents = (
+    st.dictionaries(
+        st.sampled_from(['sim_stage', 'outer_force_controller', '/**', 'other']) | st.text(max_size=6),
+        st.fixed_dictionaries({'ros__parameters': st.dictionaries(param_names, trees, max_size=4)}) | trees,
+        max_size=3,
+    )
+    | trees
+)
 experiment_documents = st.dictionaries(st.sampled_from(sorted(TOP_KEYS)) | st.text(max_size=6), trees, max_size=6)
 SHIPPED_PARAMS = sorted(CONFIG.glob('*.yaml'))
 SHIPPED_EXPERIMENTS = sorted((CONFIG / 'experiments').glob('*.yaml'))
@@ -79,8 +90,8 @@ def damaged(data: st.DataObject, original: bytes) -> bytes:
     if how == 'truncate':
         return original[:at]
     if how == 'overwrite':
-        return original[:at] + data.draw(st.binary(min_size=1, max_size=16)) + original[at + 16:]
-    return original[:at] + original[at + data.draw(st.integers(1, 64)):]
+        return original[:at] + data.draw(st.binary(min_size=1, max_size=16)) + original[at + 16 :]
+    return original[:at] + original[at + data.draw(st.integers(1, 64)) :]
 
 
 def dump(document: Any) -> str:
@@ -104,8 +115,9 @@ def assert_loads_or_is_refused(path: Path) -> None:
         assert str(exc) and '\n' not in str(exc)
 
 
-FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                                                         HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 
 
 @FUZZ
@@ -118,8 +130,9 @@ def test_any_params_document_reads_or_is_refused_with_a_params_error(tmp_path: P
 
 @FUZZ
 @given(data=st.data())
-def test_a_damaged_shipped_params_file_reads_or_is_refused_with_a_params_error(tmp_path: Path, data: st.DataObject
-                                                                               ) -> None:
+def test_a_damaged_shipped_params_file_reads_or_is_refused_with_a_params_error(
+    tmp_path: Path, data: st.DataObject
+) -> None:
     original = data.draw(st.sampled_from(SHIPPED_PARAMS))
     path = tmp_path / 'fuzz.yaml'
     path.write_bytes(damaged(data, original.read_bytes()))
@@ -137,7 +150,8 @@ def test_any_experiment_document_loads_or_is_refused_with_an_experiment_error(tm
 @FUZZ
 @given(data=st.data())
 def test_a_damaged_shipped_experiment_loads_or_is_refused_with_an_experiment_error(
-    tmp_path: Path, data: st.DataObject,
+    tmp_path: Path,
+    data: st.DataObject,
 ) -> None:
     original = data.draw(st.sampled_from(SHIPPED_EXPERIMENTS))
     path = tmp_path / 'fuzz.yaml'
@@ -145,12 +159,15 @@ def test_a_damaged_shipped_experiment_loads_or_is_refused_with_an_experiment_err
     assert_loads_or_is_refused(path)
 
 
-@pytest.mark.parametrize(('body', 'message'), [
-    (b'\x00\xff\xfe', 'not valid YAML'),
-    (b'sweep: 5\n', 'sweep: expected a list, got int'),
-    (b'claims: {kind: less}\n', 'claims: expected a list, got dict'),
-    (b"sweep: [{param: sim_stage.frame_id, values: ['../../x']}]\n", 'is not a plain directory name'),
-])
+@pytest.mark.parametrize(
+    ('body', 'message'),
+    [
+        (b'\x00\xff\xfe', 'not valid YAML'),
+        (b'sweep: 5\n', 'sweep: expected a list, got int'),
+        (b'claims: {kind: less}\n', 'claims: expected a list, got dict'),
+        (b"sweep: [{param: sim_stage.frame_id, values: ['../../x']}]\n", 'is not a plain directory name'),
+    ],
+)
 def test_experiment_files_found_broken_by_the_fuzz_are_refused(tmp_path: Path, body: bytes, message: str) -> None:
     path = tmp_path / 'bad.yaml'
     path.write_bytes(body)
@@ -162,14 +179,23 @@ def test_experiment_files_found_broken_by_the_fuzz_are_refused(tmp_path: Path, b
 LONG = 'x' * 300  # longer than any file name the system takes
 
 
-@pytest.mark.parametrize('argv', [
-    ['force_bag', 'info', LONG], ['force_bag', 'analyse', LONG], ['force_bag', 'compare', LONG, LONG],
-    ['force_bag', 'reindex', LONG], ['force_bag', 'play', LONG], ['force_experiment', 'run', LONG],
-    ['force_bag', 'info', 'README.md/bag'],
-], ids=lambda argv: ' '.join(a if len(a) < 20 else 'LONG' for a in argv))
+@pytest.mark.parametrize(
+    'argv',
+    [
+        ['force_bag', 'info', LONG],
+        ['force_bag', 'analyse', LONG],
+        ['force_bag', 'compare', LONG, LONG],
+        ['force_bag', 'reindex', LONG],
+        ['force_bag', 'play', LONG],
+        ['force_experiment', 'run', LONG],
+        ['force_bag', 'info', 'README.md/bag'],
+    ],
+    ids=lambda argv: ' '.join(a if len(a) < 20 else 'LONG' for a in argv),
+)
 def test_a_path_the_system_refuses_is_one_line_naming_why(argv: list[str]) -> None:
-    result = subprocess.run([str(BIN / argv[0]), *argv[1:]], capture_output=True, text=True, timeout=120,
-                            cwd=CONFIG.parent, check=False)
+    result = subprocess.run(
+        [str(BIN / argv[0]), *argv[1:]], capture_output=True, text=True, timeout=120, cwd=CONFIG.parent, check=False
+    )
     assert result.returncode == 2, result.stderr
     [line] = result.stderr.strip().splitlines()
     assert line.startswith(f'{argv[0]}: error: ')

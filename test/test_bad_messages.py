@@ -58,12 +58,15 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
         procs.start('outer_force_controller', '-r', f'__ns:=/{ns}', '-p', 'use_sim_time:=true', name=f'controller_{ns}')
     with graph() as g:
         clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
-        to = {ns: g.probe.create_publisher(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench', RELIABLE)
-              for ns in NAMESPACES}
+        to = {
+            ns: g.probe.create_publisher(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench', RELIABLE)
+            for ns in NAMESPACES
+        }
         states = {ns: g.collect(Float64MultiArray, f'/{ns}/outer_force_controller/state') for ns in NAMESPACES}
         commands = {ns: g.collect(Float64MultiArray, f'/{ns}/velocity_controller/commands') for ns in NAMESPACES}
-        assert g.spin_until(lambda: g.collectors_matched() and all(p.get_subscription_count() for p in to.values()),
-                            30.0), 'the controllers did not come up'
+        assert g.spin_until(
+            lambda: g.collectors_matched() and all(p.get_subscription_count() for p in to.values()), 30.0
+        ), 'the controllers did not come up'
         g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
         stamps = [START_NS + i * 1_000_000 for i in range(SAMPLES)]
         bad_at = {50: 'garbage', 80: 'frame', 110: 'repeat', 140: 'back'}
@@ -107,21 +110,38 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
         assert g.spin_until(lambda: len(states['dirty']) >= SAMPLES + 2, 10.0)
         assert [s.data[FIELD['stop']] for s in states['dirty'][-2:]] == [NON_FINITE] * 2
         assert [s.data[FIELD['xd_dot_m_per_s']] for s in states['dirty'][-2:]] == [0.0, 0.0]
-    assert_one_line_each(procs.log('controller_dirty'), [
-        'ignored a wrench: malformed', "ignored a wrench in frame 'world': expected 'ft_sensor'",
-        'ignored a repeated wrench', f'ignored a wrench stamped {stamps[135]} ns, before the last one'])
+    assert_one_line_each(
+        procs.log('controller_dirty'),
+        [
+            'ignored a wrench: malformed',
+            "ignored a wrench in frame 'world': expected 'ft_sensor'",
+            'ignored a repeated wrench',
+            f'ignored a wrench stamped {stamps[135]} ns, before the last one',
+        ],
+    )
     assert 'ignored' not in procs.log('controller_clean')
 
 
 def test_bad_velocity_commands_change_nothing_in_the_stage(procs: Processes) -> None:
     for ns in NAMESPACES:
-        procs.start('sim_stage', '-r', f'__ns:=/{ns}', '-p', 'mode:=lockstep', '-p', 'wait_for_controller_s:=60.0',
-                    '-p', 'lockstep_timeout_s:=60.0', name=f'stage_{ns}')
+        procs.start(
+            'sim_stage',
+            '-r',
+            f'__ns:=/{ns}',
+            '-p',
+            'mode:=lockstep',
+            '-p',
+            'wait_for_controller_s:=60.0',
+            '-p',
+            'lockstep_timeout_s:=60.0',
+            name=f'stage_{ns}',
+        )
     with graph() as g:
-        to = {ns: g.probe.create_publisher(Float64MultiArray, f'/{ns}/velocity_controller/commands', RELIABLE)
-              for ns in NAMESPACES}
-        wrenches = {ns: g.collect(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench')
-                    for ns in NAMESPACES}
+        to = {
+            ns: g.probe.create_publisher(Float64MultiArray, f'/{ns}/velocity_controller/commands', RELIABLE)
+            for ns in NAMESPACES
+        }
+        wrenches = {ns: g.collect(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench') for ns in NAMESPACES}
         joints = {ns: g.collect(JointState, f'/{ns}/joint_states') for ns in NAMESPACES}
         # Sample -> the bad messages sent before its answer, given its echo and an older sample's.
         bad_at: dict[int, Callable[[str, str], list[Any]]] = {
@@ -134,8 +154,9 @@ def test_bad_velocity_commands_change_nothing_in_the_stage(procs: Processes) -> 
         }
         for i in range(SAMPLES):
             assert g.spin_until(lambda n=i + 1: all(len(wrenches[ns]) >= n for ns in NAMESPACES), 30.0), f'sample {i}'
-            stamps = {ns: wrenches[ns][i].header.stamp.sec * 10**9 + wrenches[ns][i].header.stamp.nanosec
-                      for ns in NAMESPACES}
+            stamps = {
+                ns: wrenches[ns][i].header.stamp.sec * 10**9 + wrenches[ns][i].header.stamp.nanosec for ns in NAMESPACES
+            }
             assert stamps['clean'] == stamps['dirty']
             now = sample_echo(stamps['clean'])
             for bad in bad_at.get(i, lambda *_: [])(now, sample_echo(stamps['clean'] - 10 * 1_000_000)):
@@ -152,8 +173,14 @@ def test_bad_velocity_commands_change_nothing_in_the_stage(procs: Processes) -> 
         assert len({p for p, _, _ in clean}) > SAMPLES // 2, 'the commands did move the axis'
         assert [w.wrench.force.z for w in wrenches['clean']] == [w.wrench.force.z for w in wrenches['dirty']]
     log = procs.log('stage_dirty')
-    assert_one_line_each(log, [
-        'ignored a velocity command: malformed', 'ignored a velocity command with 0 elements [', 'of nan m/s',
-        'ignored a velocity command for sample 90: awaiting 100'])
+    assert_one_line_each(
+        log,
+        [
+            'ignored a velocity command: malformed',
+            'ignored a velocity command with 0 elements [',
+            'of nan m/s',
+            'ignored a velocity command for sample 90: awaiting 100',
+        ],
+    )
     assert log.count('ignored a velocity command') == 4, 'throttled: one line per kind of fault'
     assert 'ignored' not in procs.log('stage_clean')

@@ -49,22 +49,37 @@ def bad_values(spec: ParamSpec) -> list[tuple[str, Any]]:
 def nodes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
     bags = tmp_path_factory.mktemp('bags')
     with graph() as g:
-        g.add(StageNode(context=g.context, parameter_overrides=[
-            Parameter('mode', value='lockstep'), Parameter('wait_for_controller_s', value=1e4)]))
+        g.add(
+            StageNode(
+                context=g.context,
+                parameter_overrides=[
+                    Parameter('mode', value='lockstep'),
+                    Parameter('wait_for_controller_s', value=1e4),
+                ],
+            )
+        )
         g.add(OuterForceController(context=g.context))
-        g.add(BagRecorder(context=g.context, parameter_overrides=[
-            Parameter('output_dir', value=str(bags)), Parameter('record_parameters', value=False)]))
+        g.add(
+            BagRecorder(
+                context=g.context,
+                parameter_overrides=[
+                    Parameter('output_dir', value=str(bags)),
+                    Parameter('record_parameters', value=False),
+                ],
+            )
+        )
         yield g
 
 
-CASES = [(node, spec, what, value) for node, table in TABLES.items() for spec in table
-         for what, value in bad_values(spec)]
+CASES = [
+    (node, spec, what, value) for node, table in TABLES.items() for spec in table for what, value in bad_values(spec)
+]
 
 
-@pytest.mark.parametrize(('node', 'spec', 'what', 'value'), CASES,
-                         ids=[f'{n}.{s.name}:{w}' for n, s, w, _ in CASES])
+@pytest.mark.parametrize(('node', 'spec', 'what', 'value'), CASES, ids=[f'{n}.{s.name}:{w}' for n, s, w, _ in CASES])
 def test_a_bad_value_is_refused_with_one_line_and_changes_nothing(
-        nodes: Graph, node: str, spec: ParamSpec, what: str, value: Any) -> None:
+    nodes: Graph, node: str, spec: ParamSpec, what: str, value: Any
+) -> None:
     before = nodes.get_parameters(node, [spec.name])
     result = nodes.set_parameters(node, {spec.name: value})[0]
     assert not result.successful, f'{node} took {spec.name} = {value!r} ({what})'

@@ -61,15 +61,31 @@ def write_valid_bag(directory: Path) -> Path:
         force = desired + 0.002 * math.sin(7 * t)
         command = 0.001 * math.cos(math.pi * t)
         fields = dict.fromkeys(STATE_FIELDS, 0.0) | {
-            'stamp_s': stamp / 1e9, 't_s': t, 'f_d_n': desired, 'fd_dot_n_per_s': 0.2 * math.pi * math.cos(math.pi * t),
-            'f_n': force, 'df_n': force - desired, 'xd_dot_m_per_s': command, 'gamma_hat_m_per_n': 1 / 86.9,
-            'mode': 2.0, 'flags': 1.0}
+            'stamp_s': stamp / 1e9,
+            't_s': t,
+            'f_d_n': desired,
+            'fd_dot_n_per_s': 0.2 * math.pi * math.cos(math.pi * t),
+            'f_n': force,
+            'df_n': force - desired,
+            'xd_dot_m_per_s': command,
+            'gamma_hat_m_per_n': 1 / 86.9,
+            'mode': 2.0,
+            'flags': 1.0,
+        }
         writer.write('/force_torque_sensor_broadcaster/wrench', wrench.encode(stamp, force), stamp, stamp)
         writer.write('/joint_states', joint.encode(stamp, 0.003 + force / 86.9, command, 0.0), stamp, stamp)
-        writer.write('/velocity_controller/commands', encode_float64_array(sample_echo(stamp), [command]),
-                     stamp + 300_000, stamp + 300_000)
-        writer.write('/outer_force_controller/state', state.encode([fields[f] for f in STATE_FIELDS]),
-                     stamp + 300_000, stamp + 300_000)
+        writer.write(
+            '/velocity_controller/commands',
+            encode_float64_array(sample_echo(stamp), [command]),
+            stamp + 300_000,
+            stamp + 300_000,
+        )
+        writer.write(
+            '/outer_force_controller/state',
+            state.encode([fields[f] for f in STATE_FIELDS]),
+            stamp + 300_000,
+            stamp + 300_000,
+        )
     for node, table in (('outer_force_controller', CONTROLLER_PARAMS), ('sim_stage', STAGE_PARAMS)):
         text = yaml.safe_dump({spec.name: spec.default for spec in table})  # the defaults: TTCA on this sine
         writer.set_custom_data(f'parameters/{node}', text)
@@ -91,6 +107,7 @@ class HungError(Exception):
 def time_limit(seconds: int) -> Iterator[None]:
     def expire(signum: int, frame: FrameType | None) -> None:
         raise HungError(f'ran over {seconds} s')
+
     previous = signal.signal(signal.SIGALRM, expire)
     signal.alarm(seconds)
     try:
@@ -128,17 +145,18 @@ def damage(data: st.DataObject, original: bytes) -> bytes:
     if how == 'truncate':
         return original[:at]
     if how == 'overwrite':
-        return original[:at] + data.draw(st.binary(min_size=1, max_size=64)) + original[at + 64:]
+        return original[:at] + data.draw(st.binary(min_size=1, max_size=64)) + original[at + 64 :]
     if how == 'delete':
-        return original[:at] + original[at + data.draw(st.integers(1, 4096)):]
+        return original[:at] + original[at + data.draw(st.integers(1, 4096)) :]
     flipped = bytearray(original)
     for position in data.draw(st.lists(st.integers(0, len(original) - 1), min_size=1, max_size=8)):
         flipped[position] ^= 0xFF
     return bytes(flipped)
 
 
-FUZZ = settings(max_examples=60, deadline=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 
 
 def fresh_copy(valid_bag: Path, scratch: Path) -> Path:
@@ -157,9 +175,12 @@ def test_a_damaged_mcap_gets_an_answer_from_every_verb(valid_bag: Path, tmp_path
     shutil.rmtree(bag)
 
 
-scalars = st.one_of(st.none(), st.booleans(), st.integers(-2**70, 2**70), st.floats(), st.text(max_size=10))
-trees = st.recursive(scalars, lambda inner: st.lists(inner, max_size=3) | st.dictionaries(
-    st.text(max_size=8), inner, max_size=3), max_leaves=10)
+scalars = st.one_of(st.none(), st.booleans(), st.integers(-(2**70), 2**70), st.floats(), st.text(max_size=10))
+trees = st.recursive(
+    scalars,
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3),
+    max_leaves=10,
+)
 
 
 def shuffled_metadata(data: st.DataObject, original: dict[str, Any]) -> Any:
@@ -236,7 +257,13 @@ def test_play_answers_a_damaged_bag_in_one_line(valid_bag: Path, tmp_path: Path,
         foreign_mcap(mcap)
     else:
         (bag / 'metadata.yaml').unlink()
-    result = subprocess.run([str(BIN / 'force_bag'), 'play', str(bag), '--rate', '100'], capture_output=True,
-                            text=True, timeout=120, check=False, start_new_session=True)
+    result = subprocess.run(
+        [str(BIN / 'force_bag'), 'play', str(bag), '--rate', '100'],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        start_new_session=True,
+    )
     assert result.returncode == 2, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith('force_bag: error: ')

@@ -30,29 +30,55 @@ from rosgraph import Processes, graph, processes, write_params
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 BIN = Path(sys.prefix) / 'bin'
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
-SECTION_6_KEYS = ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
-                  'topics_with_message_count', 'compression_format', 'compression_mode',
-                  'relative_file_paths', 'files', 'custom_data', 'ros_distro']
+SECTION_6_KEYS = [
+    'version',
+    'storage_identifier',
+    'duration',
+    'starting_time',
+    'message_count',
+    'topics_with_message_count',
+    'compression_format',
+    'compression_mode',
+    'relative_file_paths',
+    'files',
+    'custom_data',
+    'ros_distro',
+]
 
 
-def record_graph(procs: Processes, tmp_path: Path, name: str, samples: int, chunk_size: int = 786432,
-                 stop_recorder: int = signal.SIGINT) -> Path:
+def record_graph(
+    procs: Processes,
+    tmp_path: Path,
+    name: str,
+    samples: int,
+    chunk_size: int = 786432,
+    stop_recorder: int = signal.SIGINT,
+) -> Path:
     """Recorder, then the lockstep stage and the controller; the stage holds after ``samples``."""
-    params = write_params(tmp_path / f'{name}.yaml', {
-        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3,
-                      'hold_at_s': samples / 1000},
-        'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 2.0},
-        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': name, 'chunk_size': chunk_size},
-    })
+    params = write_params(
+        tmp_path / f'{name}.yaml',
+        {
+            'sim_stage': {
+                'mode': 'lockstep',
+                'wait_for_controller_s': 60.0,
+                'initial_force_n': 0.3,
+                'hold_at_s': samples / 1000,
+            },
+            'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 2.0},
+            'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': name, 'chunk_size': chunk_size},
+        },
+    )
     files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
     with graph() as g:
         wrenches = g.collect(WrenchStamped, WRENCH)
         recorder = procs.start('bag_recorder', *files, name=f'recorder_{name}')
-        assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0), \
-            procs.log(f'recorder_{name}')
+        assert g.spin_until(lambda: len(g.probe.get_subscriptions_info_by_topic(WRENCH)) >= 2, 30.0), procs.log(
+            f'recorder_{name}'
+        )
         stage = procs.start('sim_stage', *files, '-p', 'paused:=true', name=f'stage_{name}')
-        controller = procs.start('outer_force_controller', *files, '-p', 'use_sim_time:=true',
-                                 name=f'controller_{name}')
+        controller = procs.start(
+            'outer_force_controller', *files, '-p', 'use_sim_time:=true', name=f'controller_{name}'
+        )
         g.release_when_recorder_matched(PUBLISHED, context=lambda: procs.log(f'recorder_{name}'))
         assert g.spin_until(lambda: len(wrenches) >= samples, 120.0), procs.log(f'controller_{name}')
         # The stage holds; stop it only once the recorder has every message (a writer that exits
@@ -142,6 +168,7 @@ def test_every_sample_the_stage_published_is_in_the_bag(recorded: Path) -> None:
     state_stamps = np.round(cdr.float64_multi_array(data[STATE_TOPIC].payloads)[:, 0] * 1000).astype(int)
     assert state_stamps.tolist() == list(range(2500))
 
+
 def test_the_vectorised_decoder_agrees_with_rosbags_on_every_field() -> None:
     store = get_typestore(Stores.ROS2_JAZZY)
     rng = np.random.default_rng(3)
@@ -179,14 +206,30 @@ def test_the_vectorised_decoder_agrees_with_rosbags_on_every_field() -> None:
         assert data[i].tolist() == list(store.deserialize_cdr(raw, 'std_msgs/msg/Float64MultiArray').data)
 
 
-def synthetic_bag(directory: Path, *, frequency: float = 1.0, error_amplitude: float = 0.01,
-                  stop_at: int | None = None, contact_from: int = 0) -> Path:
+def synthetic_bag(
+    directory: Path,
+    *,
+    frequency: float = 1.0,
+    error_amplitude: float = 0.01,
+    stop_at: int | None = None,
+    contact_from: int = 0,
+) -> Path:
     """A bag holding only the controller state of a known run, and its parameters."""
     writer = BagWriter(directory)
     writer.add_topic(STATE_TOPIC, 'std_msgs/msg/Float64MultiArray', [qos_profile()])
-    writer.set_custom_data('parameters/outer_force_controller', yaml.safe_dump(
-        {'controller': 'ttc', 'k_f': 0.5, 'reference.type': 'sine', 'reference.offset_n': 0.3,
-         'reference.amplitude_n': 0.2, 'reference.frequency_hz': frequency}))
+    writer.set_custom_data(
+        'parameters/outer_force_controller',
+        yaml.safe_dump(
+            {
+                'controller': 'ttc',
+                'k_f': 0.5,
+                'reference.type': 'sine',
+                'reference.offset_n': 0.3,
+                'reference.amplitude_n': 0.2,
+                'reference.frequency_hz': frequency,
+            }
+        ),
+    )
     for n in range(10000):
         t = n * 1e-3
         desired = 0.3 + 0.2 * math.sin(2 * math.pi * frequency * t)
@@ -225,8 +268,15 @@ def test_analyse_json_and_plot_and_compare_through_the_cli(tmp_path: Path) -> No
     assert result.returncode == 0, result.stderr
     objects = [__import__('json').loads(line) for line in result.stdout.splitlines()]
     for obj in objects:
-        for key in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'controller', 'frequency_hz',
-                    'samples', 'duration_s'):
+        for key in (
+            'peak_error_pct',
+            'rms_error_pct',
+            'gamma_hat_final',
+            'controller',
+            'frequency_hz',
+            'samples',
+            'duration_s',
+        ):
             assert key in obj
     assert [round(o['peak_error_pct'], 6) for o in objects] == [5.0, 10.0]
     assert (tmp_path / 'fig6.png').stat().st_size > 10000
@@ -270,10 +320,13 @@ def test_a_sigkilled_recorder_loses_at_most_the_last_chunk_and_reindex_recovers_
     procs: Processes, tmp_path: Path
 ) -> None:
     chunk = 64 * 1024
-    params = write_params(tmp_path / 'kill.yaml', {
-        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3},
-        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'killed', 'chunk_size': chunk},
-    })
+    params = write_params(
+        tmp_path / 'kill.yaml',
+        {
+            'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3},
+            'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'killed', 'chunk_size': chunk},
+        },
+    )
     files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
     with graph() as g:
         wrenches = g.collect(WrenchStamped, WRENCH)
@@ -317,13 +370,26 @@ def test_play_then_record_gives_the_same_payloads(recorded: Path, procs: Process
     params = write_params(tmp_path / 'again.yaml', {'recorder_again': {'record_parameters': False}})
     with graph() as g:
         # A node name of its own: an earlier test's killed recorder may linger in discovery.
-        recorder = procs.start('bag_recorder', '--params-file', str(params),
-                               '-r', '__node:=recorder_again', '-p', f'output_dir:={tmp_path / "bags"}',
-                               '-p', 'bag_name:=again', '-p', f'topics:={",".join(topics)}', name='recorder')
+        recorder = procs.start(
+            'bag_recorder',
+            '--params-file',
+            str(params),
+            '-r',
+            '__node:=recorder_again',
+            '-p',
+            f'output_dir:={tmp_path / "bags"}',
+            '-p',
+            'bag_name:=again',
+            '-p',
+            f'topics:={",".join(topics)}',
+            name='recorder',
+        )
 
         def subscribed() -> bool:
-            return all(any(i.node_name == 'recorder_again' for i in g.probe.get_subscriptions_info_by_topic(t))
-                       for t in topics)
+            return all(
+                any(i.node_name == 'recorder_again' for i in g.probe.get_subscriptions_info_by_topic(t)) for t in topics
+            )
+
         assert g.spin_until(subscribed, 30.0), procs.log('recorder')
     played = run_force_bag('play', str(recorded), '--rate', '4', '--topics', *topics)
     assert played.returncode == 0, played.stderr

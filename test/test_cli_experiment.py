@@ -16,17 +16,31 @@ FILES = ['--params-file', str(CONFIG / 'jhu_stage.yaml'), '--params-file', str(C
 
 
 def run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=timeout,
-                          cwd=REPO, check=False)
+    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, check=False)
 
 
 def test_sweep_json_has_one_row_per_case_with_the_documented_keys() -> None:
-    result = run('sweep', '--backend', 'offline', '--controllers', 'spr,ttca',
-                 '--frequencies', '0.5,3', '--duration', '8', '--json', *FILES)
+    result = run(
+        'sweep',
+        '--backend',
+        'offline',
+        '--controllers',
+        'spr,ttca',
+        '--frequencies',
+        '0.5,3',
+        '--duration',
+        '8',
+        '--json',
+        *FILES,
+    )
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)['rows']
     assert [(r['controller'], r['frequency_hz']) for r in rows] == [
-        ('spr', 0.5), ('spr', 3.0), ('ttca', 0.5), ('ttca', 3.0)]
+        ('spr', 0.5),
+        ('spr', 3.0),
+        ('ttca', 0.5),
+        ('ttca', 3.0),
+    ]
     for row in rows:
         assert {'controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final'} <= set(row)
         assert 0 < row['rms_error_pct'] < row['peak_error_pct']

@@ -15,8 +15,10 @@ from conftest import REPO
 from rosgraph import graph, processes
 
 COLCON = Path(sys.prefix) / 'bin' / 'colcon'
-EXECUTABLES = {'sim_stage': ['sim_stage', 'force_experiment', 'force_graph'],
-               'force_control': ['outer_force_controller', 'bag_recorder', 'force_bag', 'force_param']}
+EXECUTABLES = {
+    'sim_stage': ['sim_stage', 'force_experiment', 'force_graph'],
+    'force_control': ['outer_force_controller', 'bag_recorder', 'force_bag', 'force_param'],
+}
 
 
 @pytest.fixture(scope='module')
@@ -24,9 +26,21 @@ def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """`colcon build` of ros2_ws into a temporary build, install and log base."""
     base = tmp_path_factory.mktemp('colcon')
     build = subprocess.run(
-        [str(COLCON), '--log-base', str(base / 'log'), 'build', '--build-base',
-         str(base / 'build'), '--install-base', str(base / 'install')],
-        cwd=REPO / 'ros2_ws', capture_output=True, text=True, timeout=300, check=False,
+        [
+            str(COLCON),
+            '--log-base',
+            str(base / 'log'),
+            'build',
+            '--build-base',
+            str(base / 'build'),
+            '--install-base',
+            str(base / 'install'),
+        ],
+        cwd=REPO / 'ros2_ws',
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert build.returncode == 0, build.stdout + build.stderr
     assert 'Finished <<< sim_stage' in build.stdout
@@ -49,11 +63,14 @@ def test_colcon_build_installs_the_packages_and_their_executables(install: Path,
     executable = install / 'sim_stage' / 'lib' / 'sim_stage' / 'force_experiment'
 
     # What `ros2 run sim_stage force_experiment` does after sourcing the workspace.
-    script = (f'. "{install}/setup.sh" && "{executable}" sweep --controllers ttc --frequencies 1 '
-              f'--duration 4 --json && python -c "import force_control; print(force_control.__file__)"')
+    script = (
+        f'. "{install}/setup.sh" && "{executable}" sweep --controllers ttc --frequencies 1 '
+        f'--duration 4 --json && python -c "import force_control; print(force_control.__file__)"'
+    )
     env = {**os.environ, 'PATH': f'{sys.prefix}/bin:{os.environ["PATH"]}'}
-    run = subprocess.run(['sh', '-c', script], capture_output=True, text=True, timeout=300,
-                         check=False, cwd=tmp_path, env=env)
+    run = subprocess.run(
+        ['sh', '-c', script], capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path, env=env
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     out = run.stdout.strip().splitlines()
     assert out[-1].startswith(str(install)), 'the installed copy, not the source tree, must run'
@@ -67,11 +84,25 @@ def test_installed_nodes_start_and_answer_as_ros2_run_would_run_them(install: Pa
     share = install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'jhu_stage.yaml'
     with processes(tmp_path) as procs, graph() as g:
         states = g.collect(Float64MultiArray, 'outer_force_controller/state')
-        procs.start('sim_stage', '--params-file', str(share), '-p', 'initial_force_n:=0.3',
-                    bin_dir=install / 'sim_stage' / 'lib' / 'sim_stage', env=env)
-        procs.start('outer_force_controller', '-p', 'sensor_timeout_ms:=1000.0',
-                    bin_dir=install / 'force_control' / 'lib' / 'force_control', env=env)
-        assert g.spin_until(lambda: len(states) > 100, 60.0), procs.log('sim_stage') + procs.log('outer_force_controller')
+        procs.start(
+            'sim_stage',
+            '--params-file',
+            str(share),
+            '-p',
+            'initial_force_n:=0.3',
+            bin_dir=install / 'sim_stage' / 'lib' / 'sim_stage',
+            env=env,
+        )
+        procs.start(
+            'outer_force_controller',
+            '-p',
+            'sensor_timeout_ms:=1000.0',
+            bin_dir=install / 'force_control' / 'lib' / 'force_control',
+            env=env,
+        )
+        assert g.spin_until(lambda: len(states) > 100, 60.0), procs.log('sim_stage') + procs.log(
+            'outer_force_controller'
+        )
         assert g.get_parameters('sim_stage', ['mass_kg']) == [412.0]
         assert g.set_parameters('outer_force_controller', {'controller': 'ttc'})[0].successful
 
@@ -81,9 +112,24 @@ def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simu
     (a package of that name that refuses to import comes first on PYTHONPATH)."""
     base = tmp_path / 'alone'
     build = subprocess.run(
-        [str(COLCON), '--log-base', str(base / 'log'), 'build', '--base-paths', str(REPO / 'src' / 'force_control'),
-         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
-        cwd=REPO / 'ros2_ws', capture_output=True, text=True, timeout=300, check=False)
+        [
+            str(COLCON),
+            '--log-base',
+            str(base / 'log'),
+            'build',
+            '--base-paths',
+            str(REPO / 'src' / 'force_control'),
+            '--build-base',
+            str(base / 'build'),
+            '--install-base',
+            str(base / 'install'),
+        ],
+        cwd=REPO / 'ros2_ws',
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert build.returncode == 0, build.stdout + build.stderr
     install = base / 'install'
     assert not (install / 'sim_stage').exists()
@@ -98,8 +144,9 @@ def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simu
         controller = procs.start('outer_force_controller', '--params-file', str(config), bin_dir=bin_dir, env=env)
         recorder = procs.start('bag_recorder', '-p', f'output_dir:={tmp_path / "bags"}', bin_dir=bin_dir, env=env)
         for node in ('outer_force_controller', 'bag_recorder'):
-            assert g.spin_until(lambda node=node: node in g.probe.get_node_names(), 60.0), \
-                procs.log('outer_force_controller') + procs.log('bag_recorder')
+            assert g.spin_until(lambda node=node: node in g.probe.get_node_names(), 60.0), procs.log(
+                'outer_force_controller'
+            ) + procs.log('bag_recorder')
         assert g.get_parameters('outer_force_controller', ['controller']) == ['ttca']
         assert g.get_parameters('bag_recorder', ['record_parameters']) == [True]
         assert procs.stop(controller) == 0 and procs.stop(recorder) == 0

@@ -15,8 +15,13 @@ from force_control.bagio import open_bag
 
 def fresh_clone(target: Path) -> Path:
     """What a clone of this tree would hold: tracked files plus new ones not ignored (no venv, no bags)."""
-    listed = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=REPO, capture_output=True,
-                            check=True).stdout.decode().split('\0')
+    listed = (
+        subprocess.run(
+            ['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=REPO, capture_output=True, check=True
+        )
+        .stdout.decode()
+        .split('\0')
+    )
     archive = target.parent / 'tree.tar'
     with tarfile.open(archive, 'w') as tar:
         for name in filter(None, listed):

@@ -16,8 +16,10 @@ IMPORT_OF_SIM_STAGE = re.compile(r'^\s*(?:import sim_stage\b|from sim_stage\b)',
 
 def force_control_modules() -> list[str]:
     package = FORCE_CONTROL / 'force_control'
-    return sorted('.'.join(('force_control', *path.relative_to(package).with_suffix('').parts))
-                  .removesuffix('.__init__') for path in package.rglob('*.py'))
+    return sorted(
+        '.'.join(('force_control', *path.relative_to(package).with_suffix('').parts)).removesuffix('.__init__')
+        for path in package.rglob('*.py')
+    )
 
 
 def test_no_force_control_source_imports_sim_stage() -> None:

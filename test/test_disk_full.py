@@ -37,8 +37,9 @@ def small_disk(tmp_path: Path) -> Iterator[Path]:
         pytest.skip('mounting a small tmpfs needs root')
     mount = tmp_path / 'small_disk'
     mount.mkdir()
-    result = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)], capture_output=True,
-                            text=True, check=False)
+    result = subprocess.run(
+        ['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)], capture_output=True, text=True, check=False
+    )
     if result.returncode != 0:
         pytest.skip(f'cannot mount a tmpfs here: {result.stderr.strip()}')
     try:
@@ -48,11 +49,17 @@ def small_disk(tmp_path: Path) -> Iterator[Path]:
 
 
 def test_a_full_disk_ends_the_bag_not_the_loop(small_disk: Path, tmp_path: Path) -> None:
-    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay={
+    with Supervisor(
+        'realtime',
+        tmp_path / 'logs',
+        params_files=[CONFIG / 'sine_test.yaml'],
+        overlay={
             RECORDER: {'output_dir': str(small_disk), 'bag_name': 'full', 'chunk_size': 65536},
             # Not 20 ms, nor 100: this shared machine stalls a process that long under load. A graph
             # held up by the failing recorder is caught by the loop's rate below, not by this stop.
-            CONTROLLER: {'sensor_timeout_ms': 1000.0}}) as g:
+            CONTROLLER: {'sensor_timeout_ms': 1000.0},
+        },
+    ) as g:
         g.start()
         states: list[Float64MultiArray] = []
         g.probe.create_subscription(Float64MultiArray, f'/{CONTROLLER}/state', states.append, RELIABLE)

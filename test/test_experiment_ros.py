@@ -39,8 +39,7 @@ def payloads(topic: TopicBuffer) -> list[bytes]:
 
 
 def force_experiment(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO,
-                          check=False)
+    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, check=False)
 
 
 def leftover_processes(marker: Path) -> list[str]:
@@ -89,7 +88,8 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
 
 
 def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(
-    swept: tuple[Path, Path, dict[str, object]], tmp_path: Path,
+    swept: tuple[Path, Path, dict[str, object]],
+    tmp_path: Path,
 ) -> None:
     _, out, _ = swept
     composed = tmp_path / 'composed'
@@ -101,8 +101,12 @@ def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(
         logs = sorted(p.name for p in (composed / 'short_sweep' / '.logs' / case).glob('*.log'))
         assert logs == ['force_graph.log'], 'one process ran the whole graph'
         ours, theirs = open_bag(composed / 'short_sweep' / case), open_bag(out / 'short_sweep' / case)
-        for topic in (STATE_TOPIC, '/force_torque_sensor_broadcaster/wrench', '/joint_states',
-                      '/velocity_controller/commands'):
+        for topic in (
+            STATE_TOPIC,
+            '/force_torque_sensor_broadcaster/wrench',
+            '/joint_states',
+            '/velocity_controller/commands',
+        ):
             mine, reference = (payloads(read_topic_buffers(bag, [topic])[topic]) for bag in (ours, theirs))
             assert len(mine) == len(reference) >= 3000, (case, topic)
             assert mine == reference, (case, topic)
@@ -131,9 +135,14 @@ def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path
     experiment = short_sweep(tmp_path, [1.0], 3.0)  # spr_f1, ttc_f1, ttca_f1
     out = tmp_path / 'bags'
     first = out / 'short_sweep' / 'spr_f1'
-    process = subprocess.Popen([str(SCRIPT), 'run', str(experiment), '--backend', 'ros', '--out', str(out)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
-                               start_new_session=True)
+    process = subprocess.Popen(
+        [str(SCRIPT), 'run', str(experiment), '--backend', 'ros', '--out', str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 300
         while not (first / 'case.yaml').exists() and time.monotonic() < deadline and process.poll() is None:

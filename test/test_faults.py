@@ -69,8 +69,12 @@ def back_in_contact(graph: Supervisor, reports: list[DiagnosticArray], timeout_s
 
 
 def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over(tmp_path: Path) -> None:
-    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'],
-                    overlay={**REALTIME, RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'killed'}}) as g:
+    with Supervisor(
+        'realtime',
+        tmp_path / 'logs',
+        params_files=[CONFIG / 'sine_test.yaml'],
+        overlay={**REALTIME, RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'killed'}},
+    ) as g:
         g.start()
         reports = diagnostics(g)
         g.spin_for(2.0)
@@ -107,8 +111,9 @@ def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over
 
 
 def test_a_killed_stage_latches_the_stale_stop_until_a_stage_is_back_and_reset(tmp_path: Path) -> None:
-    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay=REALTIME,
-                    record=False) as g:
+    with Supervisor(
+        'realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay=REALTIME, record=False
+    ) as g:
         g.start()
         commands: list[Float64MultiArray] = []
         reports = diagnostics(g)
@@ -210,7 +215,7 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
         run(10)
         assert stops()[-1] == STALE
     log = procs.log('controller')
-    assert "safe stop: stale force" in log and 'safe stop: over-force' in log, log
+    assert 'safe stop: stale force' in log and 'safe stop: over-force' in log, log
 
 
 def test_ttca_stays_bounded_through_a_tenfold_stiffness_jump(tmp_path: Path) -> None:
@@ -218,9 +223,15 @@ def test_ttca_stays_bounded_through_a_tenfold_stiffness_jump(tmp_path: Path) -> 
     reference (f_d = 0.1 N), where it gives about 1 N - inside force_limit_n. At a crest (0.5 N
     -> 5 N) it is the over-range stop's to catch, not the adaptation's."""
     jump_s, end_s, k = 5.5, 14.0, 86.9
-    with Supervisor('lockstep', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay={
+    with Supervisor(
+        'lockstep',
+        tmp_path / 'logs',
+        params_files=[CONFIG / 'sine_test.yaml'],
+        overlay={
             STAGE: {'stiffness_schedule': [0.0, k, jump_s, 10 * k], 'hold_at_s': end_s},
-            RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'stiff'}}) as g:
+            RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'stiff'},
+        },
+    ) as g:
         g.start()
         g.wait_for_messages('/outer_force_controller/state', round(end_s * 1000), timeout_s=600.0)
         codes = g.stop()

@@ -82,8 +82,11 @@ def test_a_slow_first_serve_found_by_the_watch_latches_no_stale_stop(monkeypatch
     monkeypatch.setattr(OuterForceController, '_serve', slow_serve)
     values = {**load(CONTROLLER_PARAMS, 'outer_force_controller', [CONTROLLER_FILE]), 'sensor_timeout_ms': 1000.0}
     with graph() as g:
-        node = g.add(OuterForceController(context=g.context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in values.items()]))
+        node = g.add(
+            OuterForceController(
+                context=g.context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]
+            )
+        )
         sensor = g.probe.create_publisher(WrenchStamped, WRENCH, RELIABLE)
         states = g.collect(Float64MultiArray, STATE)
         assert g.spin_until(lambda: sensor.get_subscription_count() > 0 and g.collectors_matched(), 10.0)
@@ -122,8 +125,9 @@ def test_use_sim_time_is_refused_live_and_a_frozen_stage_still_stops_the_axis(pr
             assert same.successful, same.reason  # the value it has: a params file loaded back
         stage.send_signal(signal.SIGSTOP)  # frozen for a second: no sample comes
         try:
-            assert g.spin_until(lambda: 'safe stop: stale force' in procs.log('controller'), 10.0), \
-                procs.log('controller')
+            assert g.spin_until(lambda: 'safe stop: stale force' in procs.log('controller'), 10.0), procs.log(
+                'controller'
+            )
         finally:
             stage.send_signal(signal.SIGCONT)
 
@@ -132,9 +136,13 @@ def test_reset_over_the_force_limit_retracts_then_resumes_control(procs: Process
     """A stiffer surface pushes the force over force_limit_n (1.5 N): the stop latches. A reset
     with the force still over the limit moves the axis off at retract_speed_m_per_s until the
     force is inside the limits, then the law takes over again at its reference."""
-    params = write_params(tmp_path / 'p.yaml', {
-        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0},
-        'outer_force_controller': {'controller': 'spr', 'reference.type': 'constant', 'use_sim_time': True}})
+    params = write_params(
+        tmp_path / 'p.yaml',
+        {
+            'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0},
+            'outer_force_controller': {'controller': 'spr', 'reference.type': 'constant', 'use_sim_time': True},
+        },
+    )
     start_stage(procs, '--params-file', str(params))
     start_controller(procs, '--params-file', str(params))
     with graph() as g:
@@ -146,6 +154,7 @@ def test_reset_over_the_force_limit_retracts_then_resumes_control(procs: Process
 
         def stopped() -> bool:
             return bool(states) and states[-1].data[FIELD['stop']] in (3, 4)
+
         assert g.spin_until(stopped, 30.0), procs.log('controller')
         g.spin_for(0.2)
         assert stopped(), 'the stop stays latched while nobody resets it'
@@ -157,10 +166,11 @@ def test_reset_over_the_force_limit_retracts_then_resumes_control(procs: Process
     after = [s.data for s in states[mark:]]
     retracting = [d for d in after if int(d[FIELD['flags']]) & FLAG_RETRACTING]
     assert retracting, 'no retraction'
-    assert all(d[FIELD['xd_dot_m_per_s']] == pytest.approx(-0.005) and d[FIELD['stop']] == reason
-               for d in retracting), 'retracting at retract_speed_m_per_s, the stop shown until it ends'
+    assert all(
+        d[FIELD['xd_dot_m_per_s']] == pytest.approx(-0.005) and d[FIELD['stop']] == reason for d in retracting
+    ), 'retracting at retract_speed_m_per_s, the stop shown until it ends'
     last = max(i for i, d in enumerate(after) if int(d[FIELD['flags']]) & FLAG_RETRACTING)
-    resumed = after[last + 2:]
+    resumed = after[last + 2 :]
     assert all(d[FIELD['stop']] == 0 for d in resumed), 'no stop again once retracted'
     assert abs(resumed[-1][FIELD['df_n']]) < 0.01, 'the law regulates the reference again'
     assert 'retracted: reading' in procs.log('controller')
@@ -172,8 +182,11 @@ def test_stage_stamps_are_the_wall_clock_and_a_wrench_stamped_now_restarts_nothi
     with graph() as g:
         received: list[tuple[int, int]] = []
         g.probe.create_subscription(
-            WrenchStamped, WRENCH, lambda m: received.append((time.time_ns(), m.header.stamp.sec * 10**9
-                                                             + m.header.stamp.nanosec)), RELIABLE)
+            WrenchStamped,
+            WRENCH,
+            lambda m: received.append((time.time_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
+            RELIABLE,
+        )
         states = g.collect(Float64MultiArray, STATE)
         assert g.spin_until(lambda: len(received) >= 2000 and len(states) > 0, 60.0), procs.log('stage')
         delays_ms = [(r - s) / 1e6 for r, s in received]
@@ -194,7 +207,8 @@ def test_stage_stamps_are_the_wall_clock_and_a_wrench_stamped_now_restarts_nothi
 
 @pytest.mark.parametrize('when', ['zero', 'now', 'future'])
 def test_a_nan_from_a_second_publisher_latches_the_non_finite_stop_whatever_its_stamp(
-        procs: Processes, when: str) -> None:
+    procs: Processes, when: str
+) -> None:
     start_stage(procs)
     start_controller(procs, '-p', 'sensor_timeout_ms:=1000.0')
     with graph() as g:

@@ -36,15 +36,29 @@ def test_lockstep_in_one_process_reproduces_the_offline_loop() -> None:
         wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
         joints = g.collect(JointState, 'joint_states')
         states = g.collect(Float64MultiArray, 'outer_force_controller/state')
-        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
-            CONTROLLER_PARAMS, 'outer_force_controller', controller_values)))
+        g.add(
+            OuterForceController(
+                context=g.context,
+                parameter_overrides=overrides(CONTROLLER_PARAMS, 'outer_force_controller', controller_values),
+            )
+        )
         g.spin_for(0.2)
         g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', stage_values)))
         assert g.spin_until(lambda: len(states) >= steps, 120.0), f'{len(states)} states'
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     law = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
-    offline = simulate([Scenario(law=law.law, reference=law.reference, plant=stage.plant,
-                                 sensor=stage.sensor, duration_s=steps * stage.dt_s, dt_s=stage.dt_s)])
+    offline = simulate(
+        [
+            Scenario(
+                law=law.law,
+                reference=law.reference,
+                plant=stage.plant,
+                sensor=stage.sensor,
+                duration_s=steps * stage.dt_s,
+                dt_s=stage.dt_s,
+            )
+        ]
+    )
     data = np.array([s.data for s in states[:steps]])
     index = np.round(data[:, FIELD['stamp_s']] / stage.dt_s).astype(int)
     assert index.tolist() == list(range(steps))
@@ -63,8 +77,14 @@ def test_lockstep_stage_free_runs_without_a_controller_and_reports_a_stalled_one
     with graph() as g:
         clocks = g.collect(Clock, '/clock')
         diagnostics = g.collect(DiagnosticArray, '/diagnostics')
-        g.add(StageNode(context=g.context, parameter_overrides=overrides(
-            STAGE_PARAMS, 'sim_stage', {'mode': 'lockstep', 'lockstep_timeout_s': 0.2})))
+        g.add(
+            StageNode(
+                context=g.context,
+                parameter_overrides=overrides(
+                    STAGE_PARAMS, 'sim_stage', {'mode': 'lockstep', 'lockstep_timeout_s': 0.2}
+                ),
+            )
+        )
         assert g.spin_until(lambda: len(clocks) > 50, 20.0), 'no free-running clock'
         times = [c.clock.sec * 10**9 + c.clock.nanosec for c in clocks]
         assert times == sorted(times) and times[1] - times[0] == 1_000_000
@@ -74,8 +94,8 @@ def test_lockstep_stage_free_runs_without_a_controller_and_reports_a_stalled_one
         g.probe.create_publisher(Float64MultiArray, 'velocity_controller/commands', 10)
 
         def stalled() -> bool:
-            return any(s.name == 'sim_stage: loop' and 'stalled' in s.message
-                       for d in diagnostics for s in d.status)
+            return any(s.name == 'sim_stage: loop' and 'stalled' in s.message for d in diagnostics for s in d.status)
+
         assert g.spin_until(stalled, 20.0), 'no stall reported'
         frozen = len(clocks)
         g.spin_for(0.3)
@@ -85,8 +105,11 @@ def test_lockstep_stage_free_runs_without_a_controller_and_reports_a_stalled_one
 def test_controller_refuses_a_k_f_above_the_pi_servo_limit() -> None:
     servo = {'servo.inner_loop': 'pi', 'servo.k_i_n_per_m': 4e6, 'k_f': 1.0}
     with graph() as g:
-        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
-            CONTROLLER_PARAMS, 'outer_force_controller', servo)))
+        g.add(
+            OuterForceController(
+                context=g.context, parameter_overrides=overrides(CONTROLLER_PARAMS, 'outer_force_controller', servo)
+            )
+        )
         result = g.set_parameters('outer_force_controller', {'k_f': 2.0})[0]
         assert not result.successful
         assert 'k_f = 2.0 is at or above 1.84616, the stability limit of the PI servo' in result.reason
@@ -101,11 +124,25 @@ def test_a_safe_stop_in_lockstep_keeps_one_step_per_sample() -> None:
     with graph() as g:
         clocks = g.collect(Clock, '/clock')
         states = g.collect(Float64MultiArray, 'outer_force_controller/state')
-        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
-            CONTROLLER_PARAMS, 'outer_force_controller', {'force_limit_n': 0.35, 'use_sim_time': True})))
+        g.add(
+            OuterForceController(
+                context=g.context,
+                parameter_overrides=overrides(
+                    CONTROLLER_PARAMS, 'outer_force_controller', {'force_limit_n': 0.35, 'use_sim_time': True}
+                ),
+            )
+        )
         g.spin_for(0.2)
-        g.add(StageNode(context=g.context, parameter_overrides=overrides(
-            STAGE_PARAMS, 'sim_stage', {'mode': 'lockstep', 'initial_force_n': 0.3, 'wait_for_controller_s': 30.0})))
+        g.add(
+            StageNode(
+                context=g.context,
+                parameter_overrides=overrides(
+                    STAGE_PARAMS,
+                    'sim_stage',
+                    {'mode': 'lockstep', 'initial_force_n': 0.3, 'wait_for_controller_s': 30.0},
+                ),
+            )
+        )
         assert g.spin_until(lambda: len(states) >= 1500, 120.0)
         g.spin_for(0.2)
     data = np.array([s.data for s in states])
@@ -128,8 +165,12 @@ def test_a_paused_lockstep_stage_holds_until_released_and_the_run_is_unchanged()
         g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', stage_values)))
         g.spin_for(0.5)  # longer than wait_for_controller_s: a paused stage does not free-run
         assert wrenches == []
-        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
-            CONTROLLER_PARAMS, 'outer_force_controller', controller_values)))
+        g.add(
+            OuterForceController(
+                context=g.context,
+                parameter_overrides=overrides(CONTROLLER_PARAMS, 'outer_force_controller', controller_values),
+            )
+        )
         g.spin_for(0.5)
         assert wrenches == [], 'nothing is published while paused'
         assert all(r.successful for r in g.set_parameters('sim_stage', {'paused': False}))
@@ -150,7 +191,7 @@ def test_a_paused_lockstep_stage_holds_until_released_and_the_run_is_unchanged()
 def test_a_realtime_stage_refuses_to_pause_and_says_why() -> None:
     with graph() as g:
         g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', {})))
-        result, = g.set_parameters('sim_stage', {'paused': True})
+        (result,) = g.set_parameters('sim_stage', {'paused': True})
         assert not result.successful
         assert "paused = True needs mode 'lockstep'" in result.reason
         assert g.get_parameters('sim_stage', ['paused']) == [False]
@@ -162,8 +203,12 @@ def test_hold_at_s_ends_a_lockstep_run_after_exactly_that_many_samples() -> None
     with graph() as g:
         wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
         states = g.collect(Float64MultiArray, 'outer_force_controller/state')
-        g.add(OuterForceController(context=g.context, parameter_overrides=overrides(
-            CONTROLLER_PARAMS, 'outer_force_controller', controller_values)))
+        g.add(
+            OuterForceController(
+                context=g.context,
+                parameter_overrides=overrides(CONTROLLER_PARAMS, 'outer_force_controller', controller_values),
+            )
+        )
         g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', stage_values)))
         assert g.spin_until(lambda: len(states) >= 250, 60.0)
         g.spin_for(0.5)

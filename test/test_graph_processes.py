@@ -33,13 +33,21 @@ WRENCH = 'force_torque_sensor_broadcaster/wrench'
 STATE = 'outer_force_controller/state'
 
 
-def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, object],
-                controller: dict[str, object], tag: str = '', remaps: tuple[str, ...] = (),
-                wrench_topic: str = '/' + WRENCH) -> None:
+def start_graph(
+    g: Graph,
+    procs: Processes,
+    tmp_path: Path,
+    stage: dict[str, object],
+    controller: dict[str, object],
+    tag: str = '',
+    remaps: tuple[str, ...] = (),
+    wrench_topic: str = '/' + WRENCH,
+) -> None:
     """Stage and controller; a lockstep stage starts paused and runs once the probe hears both."""
     lockstep = stage.get('mode') == 'lockstep'
-    extra = write_params(tmp_path / f'test{tag}.yaml', {
-        'sim_stage': {**stage, 'paused': lockstep}, 'outer_force_controller': controller})
+    extra = write_params(
+        tmp_path / f'test{tag}.yaml', {'sim_stage': {**stage, 'paused': lockstep}, 'outer_force_controller': controller}
+    )
     files = [arg for f in (*FILES, extra) for arg in ('--params-file', str(f))]
     remapping = [arg for rule in remaps for arg in ('-r', rule)]
     procs.start('sim_stage', *files, *remapping, name=f'sim_stage{tag}')
@@ -47,8 +55,7 @@ def start_graph(g: Graph, procs: Processes, tmp_path: Path, stage: dict[str, obj
     assert g.spin_until(lambda: len(probe_sub(wrench_topic)) > 0, 30.0), procs.log(f'sim_stage{tag}')
     if not lockstep:
         g.spin_for(0.3)
-    procs.start('outer_force_controller', *files, *remapping, '-p', 'use_sim_time:=true',
-                name=f'controller{tag}')
+    procs.start('outer_force_controller', *files, *remapping, '-p', 'use_sim_time:=true', name=f'controller{tag}')
     if lockstep:
         assert g.spin_until(g.collectors_matched, 30.0), procs.log(f'controller{tag}')
         g.spin_for(0.5)  # the probe's readers matched; the writers' side follows within ms
@@ -67,8 +74,14 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
         # Lockstep never waits for this probe, which a CPU hog can starve until its queues overflow:
         # the stage is held at most WINDOW samples ahead of what the probe has (as the supervisor
         # does for the recorder).
-        start_graph(g, procs, tmp_path, {**LOCKSTEP, 'hold_at_s': WINDOW / 1000},
-                    {'controller': 'ttca', 'reference.frequency_hz': 1.0}, tag)
+        start_graph(
+            g,
+            procs,
+            tmp_path,
+            {**LOCKSTEP, 'hold_at_s': WINDOW / 1000},
+            {'controller': 'ttca', 'reference.frequency_hz': 1.0},
+            tag,
+        )
         hold = WINDOW
 
         def collected() -> int:
@@ -110,17 +123,29 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
 
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
-    offline = simulate([Scenario(law=config.law, reference=config.reference, plant=stage.plant,
-                                 sensor=stage.sensor, duration_s=steps * stage.dt_s, dt_s=stage.dt_s)])
+    offline = simulate(
+        [
+            Scenario(
+                law=config.law,
+                reference=config.reference,
+                plant=stage.plant,
+                sensor=stage.sensor,
+                duration_s=steps * stage.dt_s,
+                dt_s=stage.dt_s,
+            )
+        ]
+    )
     assert np.max(np.abs(first['reading'] - offline.measured_n[0])) <= 1e-9
     true_force = 86.9 * np.maximum(first['position'], 0.0)
     assert np.max(np.abs(true_force - offline.force_n[0])) <= 1e-9
     assert np.max(np.abs(first['state'][:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9
     state = first['state']
-    graph_peak = tracking_errors(offline.time_s, state[:, FIELD['f_n']], state[:, FIELD['f_d_n']],
-                                 config.reference).peak_error_pct
-    offline_peak = tracking_errors(offline.time_s, offline.measured_n[0], offline.desired_n[0],
-                                   config.reference).peak_error_pct
+    graph_peak = tracking_errors(
+        offline.time_s, state[:, FIELD['f_n']], state[:, FIELD['f_d_n']], config.reference
+    ).peak_error_pct
+    offline_peak = tracking_errors(
+        offline.time_s, offline.measured_n[0], offline.desired_n[0], config.reference
+    ).peak_error_pct
     assert graph_peak == pytest.approx(offline_peak, abs=1e-6)
 
 
@@ -143,15 +168,21 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
             assert results[0].successful, results[0].reason
 
         rejected = {
-            'k_f': -0.5, 'alpha': float('nan'), 'controller': 'pid',
-            'gamma_max': 5e-5, 'velocity_limit_m_per_s': 1.0, 'reference.type': 'square',
+            'k_f': -0.5,
+            'alpha': float('nan'),
+            'controller': 'pid',
+            'gamma_max': 5e-5,
+            'velocity_limit_m_per_s': 1.0,
+            'reference.type': 'square',
         }
         for name, value in rejected.items():
             result = g.set_parameters('outer_force_controller', {name: value})[0]
             assert not result.successful, name
             assert result.reason, f'no reason given for {name}'
-        reasons = {name: g.set_parameters('outer_force_controller', {name: value})[0].reason
-                   for name, value in (('k_f', -0.5), ('controller', 'pid'), ('gamma_max', 5e-5))}
+        reasons = {
+            name: g.set_parameters('outer_force_controller', {name: value})[0].reason
+            for name, value in (('k_f', -0.5), ('controller', 'pid'), ('gamma_max', 5e-5))
+        }
         assert 'k_f' in reasons['k_f'] or 'range' in reasons['k_f']
         assert "'pid' is not one of 'spr', 'ttc', 'ttca'" in reasons['controller']
         assert 'gamma_max = 5e-05 must be finite and >= gamma_min = 0.0001' in reasons['gamma_max']
@@ -174,8 +205,8 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
         code = float(('spr', 'ttc', 'ttca').index(name))
         first = int(np.argmax(mode == code))  # the sample the controller switched at
         assert mode[first] == code and mode[first - 1] != code
-        assert np.all(mode[first:first + 100] == code)
-        assert steps[first - 10:first + 200].max() <= 2.0 * calm, f'bump switching to {name}'
+        assert np.all(mode[first : first + 100] == code)
+        assert steps[first - 10 : first + 200].max() <= 2.0 * calm, f'bump switching to {name}'
     gamma_hat = data[:, FIELD['gamma_hat_m_per_n']]
     error = np.abs(data[:, FIELD['df_n']])
     after = t >= changed_at
@@ -193,9 +224,15 @@ def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
     with graph() as g:
         states = g.collect(Float64MultiArray, STATE)
         diagnostics = g.collect(DiagnosticArray, '/diagnostics')
-        start_graph(g, procs, tmp_path, {'mode': 'realtime', 'initial_force_n': 0.3},
-                    {'controller': 'ttca', 'sensor_timeout_ms': 1000.0}, remaps=remaps,
-                    wrench_topic='/arm/ft')
+        start_graph(
+            g,
+            procs,
+            tmp_path,
+            {'mode': 'realtime', 'initial_force_n': 0.3},
+            {'controller': 'ttca', 'sensor_timeout_ms': 1000.0},
+            remaps=remaps,
+            wrench_topic='/arm/ft',
+        )
         assert g.spin_until(lambda: len(states) > 200, 60.0), procs.log('controller')
         readers = {info.node_name for info in g.probe.get_subscriptions_info_by_topic('/arm/vel')}
         writers = {info.node_name for info in g.probe.get_publishers_info_by_topic('/arm/vel')}
@@ -208,11 +245,11 @@ def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
                     if status.name == 'sim_stage: loop' and values.get('latency_p50_ms', 'nan') != 'nan':
                         return values
             return None
+
         assert g.spin_until(lambda: loop_report() is not None, 10.0), 'no loop report with latencies'
         report = loop_report()
         assert report is not None
-        for key in ('ticks', 'late_commands', 'missing_commands', 'latency_p99_ms', 'latency_max_ms',
-                    'jitter_p99_ms'):
+        for key in ('ticks', 'late_commands', 'missing_commands', 'latency_p99_ms', 'latency_max_ms', 'jitter_p99_ms'):
             assert key in report
         assert int(report['ticks']) > 0 and float(report['latency_p50_ms']) > 0
     for process in list(procs.started):
@@ -222,8 +259,10 @@ def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
 
 
 def test_a_bad_params_file_stops_the_node_with_one_line_naming_the_key(procs: Processes, tmp_path: Path) -> None:
-    bad = write_params(tmp_path / 'bad.yaml', {'sim_stage': {'coulomb_n': 2.0, 'stiction_n': 1.0},
-                                               'outer_force_controller': {'gamma_max': 5e-5}})
+    bad = write_params(
+        tmp_path / 'bad.yaml',
+        {'sim_stage': {'coulomb_n': 2.0, 'stiction_n': 1.0}, 'outer_force_controller': {'gamma_max': 5e-5}},
+    )
     for executable in ('sim_stage', 'outer_force_controller'):
         process = procs.start(executable, '--params-file', str(bad), name=executable)
         assert process.wait(timeout=60) == 2
@@ -236,13 +275,23 @@ def test_a_bad_params_file_stops_the_node_with_one_line_naming_the_key(procs: Pr
 def test_force_param_sets_gets_and_reports_rejections_like_ros2_param(procs: Processes, tmp_path: Path) -> None:
     with graph() as g:
         states = g.collect(Float64MultiArray, STATE)
-        start_graph(g, procs, tmp_path, {'mode': 'realtime', 'initial_force_n': 0.3},
-                    {'controller': 'ttca', 'sensor_timeout_ms': 1000.0})
+        start_graph(
+            g,
+            procs,
+            tmp_path,
+            {'mode': 'realtime', 'initial_force_n': 0.3},
+            {'controller': 'ttca', 'sensor_timeout_ms': 1000.0},
+        )
         assert g.spin_until(lambda: len(states) > 10, 60.0), procs.log('controller')
 
     def force_param(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([str(Path(sys.prefix) / 'bin' / 'force_param'), *args], capture_output=True,
-                              text=True, timeout=60, check=False)
+        return subprocess.run(
+            [str(Path(sys.prefix) / 'bin' / 'force_param'), *args],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
 
     assert force_param('set', '/outer_force_controller', 'controller', 'spr').returncode == 0
     got = force_param('get', '/outer_force_controller', 'controller')

@@ -41,12 +41,25 @@ def test_contact_from_1_mm_off_without_overshoot_and_feedforward_only_in_contact
     """
     with graph() as g:
         states = g.collect(Float64MultiArray, 'outer_force_controller/state')
-        g.add(OuterForceController(context=g.context, parameter_overrides=params(
-            CONTROLLER_PARAMS, 'outer_force_controller', {'controller': controller, 'use_sim_time': True})))
+        g.add(
+            OuterForceController(
+                context=g.context,
+                parameter_overrides=params(
+                    CONTROLLER_PARAMS, 'outer_force_controller', {'controller': controller, 'use_sim_time': True}
+                ),
+            )
+        )
         g.spin_for(0.2)
-        g.add(StageNode(context=g.context, parameter_overrides=params(
-            STAGE_PARAMS, 'sim_stage', {'mode': 'lockstep', 'initial_gap_m': 0.001, 'initial_force_n': 0.0,
-                                        'wait_for_controller_s': 30.0})))
+        g.add(
+            StageNode(
+                context=g.context,
+                parameter_overrides=params(
+                    STAGE_PARAMS,
+                    'sim_stage',
+                    {'mode': 'lockstep', 'initial_gap_m': 0.001, 'initial_force_n': 0.0, 'wait_for_controller_s': 30.0},
+                ),
+            )
+        )
         assert g.spin_until(lambda: len(states) >= 1500, 120.0)
     data = np.array([s.data for s in states[:1500]])
     force, desired = data[:, FIELD['f_n']], data[:, FIELD['f_d_n']]
@@ -84,8 +97,10 @@ class FakeSensor:
         self.publisher.publish(msg)
 
         def answered() -> bool:
-            return any(parse_sample_echo(c.layout.dim[0].label) == stamp for c in self.commands
-                       if c.layout.dim) and any(abs(s.data[0] - stamp / 1e9) < 1e-12 for s in self.states)
+            return any(
+                parse_sample_echo(c.layout.dim[0].label) == stamp for c in self.commands if c.layout.dim
+            ) and any(abs(s.data[0] - stamp / 1e9) < 1e-12 for s in self.states)
+
         assert self.g.spin_until(answered, 10.0), f'no answer to the sample at {stamp}'
         command = next(c.data[0] for c in self.commands if c.layout.dim and c.layout.dim[0].label == sample_echo(stamp))
         state = next(s for s in self.states if abs(s.data[0] - stamp / 1e9) < 1e-12)
@@ -95,9 +110,16 @@ class FakeSensor:
 @pytest.fixture
 def sensor() -> Iterator[FakeSensor]:
     with graph() as g:
-        g.add(OuterForceController(context=g.context, parameter_overrides=params(
-            CONTROLLER_PARAMS, 'outer_force_controller', {'controller': 'spr', 'sensor_timeout_ms': 200.0,
-                                                          'reference.type': 'constant'})))
+        g.add(
+            OuterForceController(
+                context=g.context,
+                parameter_overrides=params(
+                    CONTROLLER_PARAMS,
+                    'outer_force_controller',
+                    {'controller': 'spr', 'sensor_timeout_ms': 200.0, 'reference.type': 'constant'},
+                ),
+            )
+        )
         fake = FakeSensor(g)
         assert g.spin_until(lambda: fake.publisher.get_subscription_count() > 0, 10.0)
         yield fake
@@ -122,9 +144,11 @@ def test_a_bad_reading_latches_the_safe_stop_on_that_sample_and_reset_clears_it(
 
 def test_a_stale_sensor_latches_the_stop_and_reset_waits_for_fresh_samples(sensor: FakeSensor) -> None:
     sensor.send(0.25)
-    stopped = sensor.g.spin_until(lambda: any(s.data[FIELD['stop']] == 1 for s in sensor.states), 0.01) or \
-        sensor.g.spin_until(lambda: any(c.layout.dim and c.layout.dim[0].label == 'safe_stop'
-                                        for c in sensor.commands), 5.0)
+    stopped = sensor.g.spin_until(
+        lambda: any(s.data[FIELD['stop']] == 1 for s in sensor.states), 0.01
+    ) or sensor.g.spin_until(
+        lambda: any(c.layout.dim and c.layout.dim[0].label == 'safe_stop' for c in sensor.commands), 5.0
+    )
     assert stopped, 'no stale-sensor stop'
     refused = sensor.g.trigger('/outer_force_controller/reset')
     assert not refused.success and 'stale' in refused.message

@@ -23,7 +23,7 @@ from conftest import CONFIG, REPO
 from sim_stage.graph_spec import RECORDER, STAGE, LaunchNode, launch_nodes, load_graph
 from sim_stage.supervisor import Supervisor
 
-PACKAGE = REPO / 'src' / 'force_control'
+PACKAGE = REPO / 'src' / 'sim_stage'
 LAUNCH_FILES = sorted((PACKAGE / 'launch').glob('*.launch.py'))
 # What get_package_share_directory('force_control') + '/config' is in the stand-in: the source
 # tree's share layout, config/ being a symlink to the repository's.
@@ -99,10 +99,19 @@ def ros_launch(monkeypatch: pytest.MonkeyPatch) -> None:
     ros_actions = module('launch_ros.actions', Node=Node)
     packages = module('ament_index_python.packages', get_package_share_directory=get_package_share_directory)
     for stand_in in (
-        module('launch', LaunchDescription=LaunchDescription, LaunchContext=LaunchContext,
-               actions=actions, substitutions=substitutions),
-        actions, substitutions, module('launch_ros', actions=ros_actions), ros_actions,
-        module('ament_index_python', packages=packages), packages,
+        module(
+            'launch',
+            LaunchDescription=LaunchDescription,
+            LaunchContext=LaunchContext,
+            actions=actions,
+            substitutions=substitutions,
+        ),
+        actions,
+        substitutions,
+        module('launch_ros', actions=ros_actions),
+        ros_actions,
+        module('ament_index_python', packages=packages),
+        packages,
     ):
         monkeypatch.setitem(sys.modules, stand_in.__name__, stand_in)
 
@@ -136,11 +145,15 @@ def launched(path: Path, given: dict[str, str]) -> list[LaunchNode]:
             overrides = [p for p in parameters if not isinstance(p, str)]
             assert parameters == [*files, *overrides], 'params files first, so that overrides win'
             assert len(overrides) <= 1
-            started.append(LaunchNode(
-                name=action.kwargs['name'], package=action.kwargs['package'],
-                executable=action.kwargs['executable'], params_files=tuple(Path(f) for f in files),
-                parameters=tuple(overrides[0].items()) if overrides else (),
-            ))
+            started.append(
+                LaunchNode(
+                    name=action.kwargs['name'],
+                    package=action.kwargs['package'],
+                    executable=action.kwargs['executable'],
+                    params_files=tuple(Path(f) for f in files),
+                    parameters=tuple(overrides[0].items()) if overrides else (),
+                )
+            )
     return started
 
 
@@ -166,15 +179,21 @@ def test_there_is_a_launch_file() -> None:
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
 def test_launch_file_builds_its_nodes_with_graph_spec_and_declares_the_arguments(path: Path) -> None:
     tree = ast.parse(path.read_text(encoding='utf-8'), filename=str(path))
-    imported = {(node.module, alias.name) for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
-                for alias in node.names}
+    imported = {
+        (node.module, alias.name) for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) for alias in node.names
+    }
     assert ('sim_stage.graph_spec', 'launch_nodes') in imported
     calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call)]
     assert any(isinstance(c.func, ast.Name) and c.func.id == 'launch_nodes' for c in calls)
     assert any(isinstance(c.func, ast.Name) and c.func.id == 'OpaqueFunction' for c in calls)
-    declared = {c.args[0].value for c in calls
-                if isinstance(c.func, ast.Name) and c.func.id == 'DeclareLaunchArgument'
-                and c.args and isinstance(c.args[0], ast.Constant)}
+    declared = {
+        c.args[0].value
+        for c in calls
+        if isinstance(c.func, ast.Name)
+        and c.func.id == 'DeclareLaunchArgument'
+        and c.args
+        and isinstance(c.args[0], ast.Constant)
+    }
     assert declared >= ARGUMENTS
     assert ast.get_docstring(tree), 'a launch file says how to run it'
 
@@ -185,7 +204,11 @@ def test_launch_file_builds_its_nodes_with_graph_spec_and_declares_the_arguments
 @pytest.mark.parametrize('record', [True, False], ids=['record', 'no-record'])
 @pytest.mark.parametrize('params_file', [None, CONFIG / 'sine_test.yaml'], ids=['graph-only', 'params-file'])
 def test_launch_file_starts_what_the_supervisor_starts(
-    path: Path, mode: str, record: bool, params_file: Path | None, tmp_path: Path,
+    path: Path,
+    mode: str,
+    record: bool,
+    params_file: Path | None,
+    tmp_path: Path,
 ) -> None:
     given = {'mode': mode, 'record': str(record).lower()}
     if params_file is not None:
@@ -198,8 +221,9 @@ def test_launch_file_starts_what_the_supervisor_starts(
     overlay = [tmp_path / 'overlay.yaml'] if mode == 'lockstep' else []
     assert supervisor.specs == recorded_or_not(launch_nodes(mode, SHARE_CONFIG, [*extra, *overlay]), record)
     # Its overlay aside, the supervisor starts exactly what the launch file starts.
-    assert resolved([replace(s, params_files=s.params_files[:len(s.params_files) - len(overlay)])
-                     for s in supervisor.specs]) == resolved(expected)
+    assert resolved(
+        [replace(s, params_files=s.params_files[: len(s.params_files) - len(overlay)]) for s in supervisor.specs]
+    ) == resolved(expected)
     if overlay:
         # The one thing the launch file leaves out: a paused stage the supervisor releases.
         assert yaml.safe_load(overlay[0].read_text())[STAGE]['ros__parameters']['paused'] is True

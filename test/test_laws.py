@@ -123,8 +123,9 @@ def test_velocity_clamp_sets_the_flag_and_freezes_adaptation() -> None:
     assert ttca.gamma_hat == learned
 
 
-@pytest.mark.parametrize(('start', 'end'), [('spr', 'ttc'), ('ttc', 'spr'), ('ttc', 'ttca'),
-                                            ('spr', 'ttca'), ('ttca', 'spr')])
+@pytest.mark.parametrize(
+    ('start', 'end'), [('spr', 'ttc'), ('ttc', 'spr'), ('ttc', 'ttca'), ('spr', 'ttca'), ('ttca', 'spr')]
+)
 def test_switching_law_while_running_has_no_jump_in_command(start: str, end: str) -> None:
     params = LawParams(controller=start, blend_time_s=0.05, gamma_hat_initial=0.02)
     f = ForceLaw(params)

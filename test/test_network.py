@@ -39,18 +39,26 @@ def test_getifaddrs_lists_the_ipv4_addresses_ip_lists() -> None:
 
 
 def test_only_running_interfaces_other_than_loopback_are_announced() -> None:
-    addresses = [LOOPBACK, Address('eth0', UP_RUNNING, '10.0.0.1'), Address('veth1', IFF_UP, '10.0.1.1'),
-                 Address('eth1', IFF_RUNNING, '10.0.2.1'), Address('eth0', UP_RUNNING, '10.0.3.1')]
+    addresses = [
+        LOOPBACK,
+        Address('eth0', UP_RUNNING, '10.0.0.1'),
+        Address('veth1', IFF_UP, '10.0.1.1'),
+        Address('eth1', IFF_RUNNING, '10.0.2.1'),
+        Address('eth0', UP_RUNNING, '10.0.3.1'),
+    ]
     assert announced(addresses) == ['10.0.0.1', '10.0.3.1']
     assert announced([LOOPBACK]) == []
 
 
-@pytest.mark.parametrize(('peers', 'remote'), [
-    ('', []),
-    ('127.0.0.1;localhost;::1; ;LOCALHOST;127.0.1.1', []),
-    ('10.0.0.2', ['10.0.0.2']),
-    ('127.0.0.1;10.0.0.2; arm-pc.local ;fe80::1', ['10.0.0.2', 'arm-pc.local', 'fe80::1']),
-])
+@pytest.mark.parametrize(
+    ('peers', 'remote'),
+    [
+        ('', []),
+        ('127.0.0.1;localhost;::1; ;LOCALHOST;127.0.1.1', []),
+        ('10.0.0.2', ['10.0.0.2']),
+        ('127.0.0.1;10.0.0.2; arm-pc.local ;fe80::1', ['10.0.0.2', 'arm-pc.local', 'fe80::1']),
+    ],
+)
 def test_remote_peers_are_those_not_this_hosts_loopback(peers: str, remote: list[str]) -> None:
     assert remote_peers(peers) == remote
 

@@ -14,24 +14,48 @@ from sim_stage.plant import PlantParams
 from sim_stage.sensor import SensorParams
 
 K = 86.9
-STAGE = PlantParams(coulomb_n=8.0, stiction_n=12.0, viscous_ns_per_m=50.0, force_limit_n=5000.0,
-                    no_load_speed_m_per_s=1.0, initial_position_m=0.3 / K)
+STAGE = PlantParams(
+    coulomb_n=8.0,
+    stiction_n=12.0,
+    viscous_ns_per_m=50.0,
+    force_limit_n=5000.0,
+    no_load_speed_m_per_s=1.0,
+    initial_position_m=0.3 / K,
+)
 SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
 
 SCENARIOS = [
-    Scenario(law=LawParams(controller='ttca', gamma_hat_initial=0.02), reference=SINE, plant=STAGE,
-             duration_s=3.0, label='ttca, friction, noise'),
-    Scenario(law=LawParams(controller='spr'), reference=replace(SINE, frequency_hz=3.0),
-             plant=replace(STAGE, inner_loop='pi', k_i_n_per_m=2e5),
-             sensor=SensorParams(latency_samples=3, dropout_probability=0.05, seed=9),
-             duration_s=3.0, label='spr, PI loop, latency, dropouts'),
-    Scenario(law=LawParams(controller='ttc'), reference=ReferenceParams(type='step', offset_n=0.0,
-             amplitude_n=0.5, start_time_s=0.2), plant=replace(STAGE, initial_position_m=-0.001,
-             stiffness_schedule=((1.5, 300.0),)), sensor=SensorParams(bias_n=0.01, seed=4),
-             duration_s=3.0, label='ttc, off the surface, stiffness step, bias'),
-    Scenario(law=LawParams(controller='ttca'), reference=ReferenceParams(type='chirp', duration_s=2.0),
-             plant=replace(STAGE, inner_loop='exact'), duration_s=3.0, feedforward='analytic',
-             label='ttca, exact loop, chirp, analytic feed-forward'),
+    Scenario(
+        law=LawParams(controller='ttca', gamma_hat_initial=0.02),
+        reference=SINE,
+        plant=STAGE,
+        duration_s=3.0,
+        label='ttca, friction, noise',
+    ),
+    Scenario(
+        law=LawParams(controller='spr'),
+        reference=replace(SINE, frequency_hz=3.0),
+        plant=replace(STAGE, inner_loop='pi', k_i_n_per_m=2e5),
+        sensor=SensorParams(latency_samples=3, dropout_probability=0.05, seed=9),
+        duration_s=3.0,
+        label='spr, PI loop, latency, dropouts',
+    ),
+    Scenario(
+        law=LawParams(controller='ttc'),
+        reference=ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.2),
+        plant=replace(STAGE, initial_position_m=-0.001, stiffness_schedule=((1.5, 300.0),)),
+        sensor=SensorParams(bias_n=0.01, seed=4),
+        duration_s=3.0,
+        label='ttc, off the surface, stiffness step, bias',
+    ),
+    Scenario(
+        law=LawParams(controller='ttca'),
+        reference=ReferenceParams(type='chirp', duration_s=2.0),
+        plant=replace(STAGE, inner_loop='exact'),
+        duration_s=3.0,
+        feedforward='analytic',
+        label='ttca, exact loop, chirp, analytic feed-forward',
+    ),
 ]
 
 
@@ -54,9 +78,13 @@ def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:
 
 
 def test_command_computed_from_sample_n_is_applied_over_n_to_n_plus_1() -> None:
-    scenario = Scenario(law=LawParams(controller='spr', k_f=0.5), reference=SINE,
-                        plant=PlantParams(inner_loop='exact', initial_position_m=0.3 / K),
-                        sensor=SensorParams(noise_std_n=0.0, bits=0), duration_s=0.5)
+    scenario = Scenario(
+        law=LawParams(controller='spr', k_f=0.5),
+        reference=SINE,
+        plant=PlantParams(inner_loop='exact', initial_position_m=0.3 / K),
+        sensor=SensorParams(noise_std_n=0.0, bits=0),
+        duration_s=0.5,
+    )
     tr = simulate([scenario])
     dt = scenario.dt_s
     np.testing.assert_allclose(np.diff(tr.position_m[0]), tr.command_m_per_s[0, :-1] * dt, atol=1e-15)

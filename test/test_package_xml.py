@@ -25,9 +25,21 @@ ROSDEP_KEYS = {
     'zstandard': 'mcap-ros2-support',
 }
 # ROS packages: the module is the package, and the package is its own key.
-ROS_PACKAGES = {'force_control', 'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
-                'rosgraph_msgs', 'rcl_interfaces', 'builtin_interfaces', 'ament_index_python',
-                'launch', 'launch_ros'}
+ROS_PACKAGES = {
+    'force_control',
+    'rclpy',
+    'std_msgs',
+    'geometry_msgs',
+    'sensor_msgs',
+    'diagnostic_msgs',
+    'std_srvs',
+    'rosgraph_msgs',
+    'rcl_interfaces',
+    'builtin_interfaces',
+    'ament_index_python',
+    'launch',
+    'launch_ros',
+}
 PACKAGES = ('force_control', 'sim_stage')
 
 

@@ -59,9 +59,7 @@ def test_at_half_a_hertz_spr_is_about_10_percent_and_at_least_3x_ttc(
 
 
 @pytest.mark.parametrize('frequency', FREQUENCIES)
-def test_ttc_and_ttca_beat_spr_at_every_frequency(
-    sweep: dict[tuple[str, float], float], frequency: float
-) -> None:
+def test_ttc_and_ttca_beat_spr_at_every_frequency(sweep: dict[tuple[str, float], float], frequency: float) -> None:
     assert sweep[('ttc', frequency)] < sweep[('spr', frequency)]
     assert sweep[('ttca', frequency)] < sweep[('spr', frequency)]
 
@@ -75,8 +73,17 @@ def test_spr_error_grows_with_frequency(sweep: dict[tuple[str, float], float]) -
 def steps() -> dict[float, StepMetrics]:
     stage = load_stage([CONFIG / 'jhu_stage.yaml'])
     ref = ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.5)
-    scenarios = [Scenario(law=LawParams(controller='spr', k_f=k_f), reference=ref, plant=stage.plant,
-                          sensor=stage.sensor, duration_s=5.0, dt_s=stage.dt_s) for k_f in STEP_GAINS]
+    scenarios = [
+        Scenario(
+            law=LawParams(controller='spr', k_f=k_f),
+            reference=ref,
+            plant=stage.plant,
+            sensor=stage.sensor,
+            duration_s=5.0,
+            dt_s=stage.dt_s,
+        )
+        for k_f in STEP_GAINS
+    ]
     tr = simulate(scenarios)
     return {k_f: step_metrics(tr.time_s, tr.measured_n[i], ref) for i, k_f in enumerate(STEP_GAINS)}
 

@@ -23,8 +23,11 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_later_files_override_earlier_ones_and_wildcard_applies(tmp_path: Path) -> None:
-    a = write(tmp_path, '/**:\n  ros__parameters:\n    k_f: 0.1\nouter_force_controller:\n'
-              '  ros__parameters:\n    controller: spr\n    reference:\n      frequency_hz: 2.0\n')
+    a = write(
+        tmp_path,
+        '/**:\n  ros__parameters:\n    k_f: 0.1\nouter_force_controller:\n'
+        '  ros__parameters:\n    controller: spr\n    reference:\n      frequency_hz: 2.0\n',
+    )
     b = tmp_path / 'b.yaml'
     b.write_text('outer_force_controller:\n  ros__parameters:\n    controller: ttc\n', encoding='utf-8')
     config = load_controller([a, b])
@@ -43,12 +46,24 @@ def test_shipped_config_files_are_valid() -> None:
     ('body', 'expected'),
     [
         ('outer_force_controller:\n  ros__parameters:\n    k_ff: 0.5\n', "unknown parameter 'k_ff'"),
-        ('outer_force_controller:\n  ros__parameters:\n    k_f: -0.5\n', r"'k_f' = -0.5 is out of range: expected a finite number in \[1e-09, 100\]"),
-        ('outer_force_controller:\n  ros__parameters:\n    alpha: .nan\n', r"'alpha' = nan is not a finite number in \[0, 1e\+06\]"),
+        (
+            'outer_force_controller:\n  ros__parameters:\n    k_f: -0.5\n',
+            r"'k_f' = -0.5 is out of range: expected a finite number in \[1e-09, 100\]",
+        ),
+        (
+            'outer_force_controller:\n  ros__parameters:\n    alpha: .nan\n',
+            r"'alpha' = nan is not a finite number in \[0, 1e\+06\]",
+        ),
         ('outer_force_controller:\n  ros__parameters:\n    gamma:\n', "'gamma' has no value; expected a finite number"),
-        ('outer_force_controller:\n  ros__parameters:\n    controller: pid\n', "'controller' = 'pid' is not one of 'spr', 'ttc', 'ttca'"),
+        (
+            'outer_force_controller:\n  ros__parameters:\n    controller: pid\n',
+            "'controller' = 'pid' is not one of 'spr', 'ttc', 'ttca'",
+        ),
         ('outer_force_controller:\n  ros__parameters:\n    k_f: fast\n', "'k_f' = 'fast' is not a finite number"),
-        ('outer_force_controller:\n  ros__parameters:\n    gamma_min: 0.5\n    gamma_max: 0.1\n', 'gamma_max = 0.1 must be finite and >= gamma_min = 0.5'),
+        (
+            'outer_force_controller:\n  ros__parameters:\n    gamma_min: 0.5\n    gamma_max: 0.1\n',
+            'gamma_max = 0.1 must be finite and >= gamma_min = 0.5',
+        ),
         ('outer_force_controller:\n  k_f: 0.5\n', 'must hold exactly one key, ros__parameters'),
         ('- 1\n- 2\n', 'expected a mapping of node names'),
         ('outer_force_controller: {ros__parameters: [1, 2}\n', 'not valid YAML'),
@@ -69,8 +84,14 @@ def test_bad_controller_params_files_name_the_key_and_the_accepted_range(
         ('sim_stage:\n  ros__parameters:\n    sensor.bits: 16.5\n', "'sensor.bits' = 16.5 is not an integer"),
         ('sim_stage:\n  ros__parameters:\n    backdrivable: 1\n', "'backdrivable' = 1 is not true or false"),
         ('sim_stage:\n  ros__parameters:\n    stiffness_schedule: [1.0]\n', 'must hold pairs'),
-        ('sim_stage:\n  ros__parameters:\n    coulomb_n: 2.0\n    stiction_n: 1.0\n', 'stiction_n = 1.0 must be >= coulomb_n'),
-        ('sim_stage:\n  ros__parameters:\n    initial_force_n: 0.3\n    initial_gap_m: 0.001\n', 'both pressing and off the surface'),
+        (
+            'sim_stage:\n  ros__parameters:\n    coulomb_n: 2.0\n    stiction_n: 1.0\n',
+            'stiction_n = 1.0 must be >= coulomb_n',
+        ),
+        (
+            'sim_stage:\n  ros__parameters:\n    initial_force_n: 0.3\n    initial_gap_m: 0.001\n',
+            'both pressing and off the surface',
+        ),
     ],
 )
 def test_bad_stage_params_files_name_the_key(tmp_path: Path, body: str, expected: str) -> None:
@@ -126,7 +147,7 @@ def test_every_dumped_float_loads_back_as_that_float(value: float) -> None:
     assert loaded.type_ is Parameter.Type.DOUBLE and loaded.value == value
 
 
-@given(st.lists(st.floats(allow_nan=False, allow_infinity=False) | st.integers(-10**6, 10**6), max_size=6))
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False) | st.integers(-(10**6), 10**6), max_size=6))
 def test_every_dumped_list_of_numbers_loads_back_as_a_double_array(values: list[float]) -> None:
     from rclpy.parameter import Parameter
 

@@ -16,8 +16,14 @@ from sim_stage.sensor import SensorParams
 K = 86.9
 M = 412.0
 KV = 30000.0
-FRICTION = PlantParams(coulomb_n=8.0, stiction_n=12.0, viscous_ns_per_m=50.0, force_limit_n=5000.0,
-                       no_load_speed_m_per_s=1.0, initial_position_m=0.3 / K)
+FRICTION = PlantParams(
+    coulomb_n=8.0,
+    stiction_n=12.0,
+    viscous_ns_per_m=50.0,
+    force_limit_n=5000.0,
+    no_load_speed_m_per_s=1.0,
+    initial_position_m=0.3 / K,
+)
 
 
 def exact_p_loop(command: float, time_s: float) -> tuple[float, float]:
@@ -121,8 +127,7 @@ def test_non_backdrivable_axis_ignores_the_contact_force() -> None:
 
 def test_stiffness_schedule_steps_in_time() -> None:
     params = PlantParams(stiffness_n_per_m=100.0, stiffness_schedule=((1.0, 200.0), (2.0, 50.0)))
-    np.testing.assert_array_equal(params.stiffness_at([0.0, 0.999, 1.0, 1.5, 2.0, 9.0]),
-                                  [100, 100, 200, 200, 50, 50])
+    np.testing.assert_array_equal(params.stiffness_at([0.0, 0.999, 1.0, 1.5, 2.0, 9.0]), [100, 100, 200, 200, 50, 50])
     plant = Plant(replace(params, initial_position_m=0.001, inner_loop='exact'))
     for _ in range(1000):
         plant.step(0.0)
@@ -131,18 +136,21 @@ def test_stiffness_schedule_steps_in_time() -> None:
 
 
 def test_pi_loop_removes_the_coulomb_velocity_error() -> None:
-    params = replace(FRICTION, inner_loop='pi', k_i_n_per_m=3e5, stiffness_n_per_m=0.0,
-                     viscous_ns_per_m=0.0)
+    params = replace(FRICTION, inner_loop='pi', k_i_n_per_m=3e5, stiffness_n_per_m=0.0, viscous_ns_per_m=0.0)
     plant = run_constant(params, 0.05, 3.0, 1e-3)
     assert plant.velocity_m_per_s == pytest.approx(0.05, rel=1e-5)
 
 
 @pytest.mark.parametrize(
     ('changes', 'named'),
-    [({'inner_loop': 'pid'}, 'inner_loop'), ({'mass_kg': 0.0}, 'mass_kg'),
-     ({'coulomb_n': 5.0, 'stiction_n': 4.0}, 'stiction_n'), ({'substeps': 0}, 'substeps'),
-     ({'stiffness_schedule': ((2.0, 1.0), (1.0, 1.0))}, 'stiffness_schedule'),
-     ({'k_v_ns_per_m': math.nan}, 'k_v_ns_per_m')],
+    [
+        ({'inner_loop': 'pid'}, 'inner_loop'),
+        ({'mass_kg': 0.0}, 'mass_kg'),
+        ({'coulomb_n': 5.0, 'stiction_n': 4.0}, 'stiction_n'),
+        ({'substeps': 0}, 'substeps'),
+        ({'stiffness_schedule': ((2.0, 1.0), (1.0, 1.0))}, 'stiffness_schedule'),
+        ({'k_v_ns_per_m': math.nan}, 'k_v_ns_per_m'),
+    ],
 )
 def test_invalid_plant_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
     with pytest.raises(ParamsError, match=named):

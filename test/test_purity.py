@@ -10,17 +10,47 @@ from test_static_checks import modules
 
 # Written out, so that a module which starts importing ROS fails here instead of leaving the list.
 PURE_MODULES = [
-    'force_control.analysis', 'force_control.bag_analysis', 'force_control.bagio', 'force_control.cdr',
-    'force_control.cli_common', 'force_control.errors', 'force_control.jit', 'force_control.laws',
-    'force_control.msgdefs', 'force_control.network', 'force_control.params', 'force_control.paramspec',
-    'force_control.plots', 'force_control.protocol', 'force_control.reference', 'force_control.scheduling',
-    'force_control.servo', 'force_control.wire',
-    'sim_stage.calibration', 'sim_stage.errors', 'sim_stage.experiment', 'sim_stage.graph_spec',
-    'sim_stage.offline', 'sim_stage.paper', 'sim_stage.params', 'sim_stage.plant', 'sim_stage.report',
-    'sim_stage.sensor', 'sim_stage.stage',
+    'force_control.analysis',
+    'force_control.bag_analysis',
+    'force_control.bagio',
+    'force_control.cdr',
+    'force_control.cli_common',
+    'force_control.errors',
+    'force_control.jit',
+    'force_control.laws',
+    'force_control.msgdefs',
+    'force_control.network',
+    'force_control.params',
+    'force_control.paramspec',
+    'force_control.plots',
+    'force_control.protocol',
+    'force_control.reference',
+    'force_control.scheduling',
+    'force_control.servo',
+    'force_control.wire',
+    'sim_stage.calibration',
+    'sim_stage.errors',
+    'sim_stage.experiment',
+    'sim_stage.graph_spec',
+    'sim_stage.offline',
+    'sim_stage.paper',
+    'sim_stage.params',
+    'sim_stage.plant',
+    'sim_stage.report',
+    'sim_stage.sensor',
+    'sim_stage.stage',
 ]
-BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
-           'builtin_interfaces', 'rcl_interfaces', 'std_srvs']
+BLOCKED = [
+    'rclpy',
+    'std_msgs',
+    'geometry_msgs',
+    'sensor_msgs',
+    'diagnostic_msgs',
+    'rosgraph_msgs',
+    'builtin_interfaces',
+    'rcl_interfaces',
+    'std_srvs',
+]
 
 
 def test_pure_modules_import_and_simulate_without_rclpy() -> None:

@@ -41,8 +41,11 @@ def quick_start_commands() -> list[str]:
 def test_ci_runs_exactly_the_readme_test_command() -> None:
     commands = quick_start_commands()
     assert commands == ['make demo', 'make test']
-    ci = [line.strip() for line in (REPO / '.ci' / 'run').read_text(encoding='utf-8').splitlines()
-          if line.strip() and not line.startswith('#') and not line.startswith(('set ', 'cd '))]
+    ci = [
+        line.strip()
+        for line in (REPO / '.ci' / 'run').read_text(encoding='utf-8').splitlines()
+        if line.strip() and not line.startswith('#') and not line.startswith(('set ', 'cd '))
+    ]
     assert ci == ['make test']
 
 
@@ -59,8 +62,18 @@ def test_make_targets_bootstrap_the_venv_from_the_pinned_requirements() -> None:
 def test_the_readme_is_read_in_five_minutes_and_the_manual_is_in_doc() -> None:
     lines = README.read_text(encoding='utf-8').splitlines()
     assert len(lines) <= 200, f'README.md has {len(lines)} lines'
-    for page in ('design', 'running', 'real_arms', 'ros2_tools', 'parameters', 'bags', 'experiments',
-                 'performance', 'reliability', 'testing'):
+    for page in (
+        'design',
+        'running',
+        'real_arms',
+        'ros2_tools',
+        'parameters',
+        'bags',
+        'experiments',
+        'performance',
+        'reliability',
+        'testing',
+    ):
         assert (REPO / 'doc' / f'{page}.md').is_file(), page
 
 

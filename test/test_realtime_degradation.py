@@ -34,10 +34,16 @@ STALE = 1
 
 
 def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_recovers(tmp_path: Path) -> None:
-    with Supervisor('realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'],
-                    overlay={RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'stall'},
-                             # not 20 ms: this shared machine stalls a process that long now and then
-                             CONTROLLER: {'sensor_timeout_ms': 100.0}}) as graph:
+    with Supervisor(
+        'realtime',
+        tmp_path / 'logs',
+        params_files=[CONFIG / 'sine_test.yaml'],
+        overlay={
+            RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'stall'},
+            # not 20 ms: this shared machine stalls a process that long now and then
+            CONTROLLER: {'sensor_timeout_ms': 100.0},
+        },
+    ) as graph:
         graph.start()
         graph.spin_for(2.0)
         controller = next(s.process for s in graph.started if s.spec.name == CONTROLLER)

@@ -28,8 +28,9 @@ from sim_stage.offline import sample_times_s
 SMOOTH_TYPES = ('constant', 'ramp', 'sine', 'chirp', 'min_jerk')
 
 
-def assert_derivatives_match_differences(ref: ReferenceParams, t: np.ndarray, h: float, offset: float,
-                                         amplitude: float, top_frequency_hz: float) -> None:
+def assert_derivatives_match_differences(
+    ref: ReferenceParams, t: np.ndarray, h: float, offset: float, amplitude: float, top_frequency_hz: float
+) -> None:
     """fd_dot and fd_ddot of ``ref`` at ``t`` against central differences with step ``h`` (s)."""
     _, df, ddf = evaluate(ref, t)
     f_plus, df_plus, _ = evaluate(ref, t + h)
@@ -52,11 +53,23 @@ def assert_derivatives_match_differences(ref: ReferenceParams, t: np.ndarray, h:
     duration=st.floats(0.5, 5),
 )
 def test_analytic_derivatives_match_finite_differences(
-    kind: str, offset: float, amplitude: float, frequency: float, frequency_end: float,
-    start: float, duration: float,
+    kind: str,
+    offset: float,
+    amplitude: float,
+    frequency: float,
+    frequency_end: float,
+    start: float,
+    duration: float,
 ) -> None:
-    ref = ReferenceParams(type=kind, offset_n=offset, amplitude_n=amplitude, frequency_hz=frequency,
-                          frequency_end_hz=frequency_end, start_time_s=start, duration_s=duration)
+    ref = ReferenceParams(
+        type=kind,
+        offset_n=offset,
+        amplitude_n=amplitude,
+        frequency_hz=frequency,
+        frequency_end_hz=frequency_end,
+        start_time_s=start,
+        duration_s=duration,
+    )
     h = 1e-6
     t = np.linspace(0, start + duration + 2, 2001)
     # Keep away from the kinks (start, start + duration), where one-sided derivatives differ.
@@ -90,8 +103,9 @@ def test_min_jerk_starts_and_ends_at_rest_with_zero_acceleration() -> None:
 
 
 def test_chirp_frequency_sweeps_linearly_then_holds() -> None:
-    ref = ReferenceParams(type='chirp', offset_n=0.0, amplitude_n=1.0, frequency_hz=1.0,
-                          frequency_end_hz=3.0, duration_s=4.0)
+    ref = ReferenceParams(
+        type='chirp', offset_n=0.0, amplitude_n=1.0, frequency_hz=1.0, frequency_end_hz=3.0, duration_s=4.0
+    )
     t = np.linspace(0, 8, 800001)
     f, df, _ = evaluate(ref, t)
     # At an upward zero crossing cos(phase) = 1, so fd_dot = A 2 pi f_inst(t).
@@ -123,21 +137,47 @@ def test_a_step_is_never_fed_forward() -> None:
 
 
 def multisine(**changes: object) -> ReferenceParams:
-    values: dict[str, object] = {'type': 'multisine', 'offset_n': 0.3, 'amplitude_n': 0.2, 'frequency_hz': 0.1,
-                                 'frequency_end_hz': 2.0, 'components': 5, 'seed': 0, **changes}
+    values: dict[str, object] = {
+        'type': 'multisine',
+        'offset_n': 0.3,
+        'amplitude_n': 0.2,
+        'frequency_hz': 0.1,
+        'frequency_end_hz': 2.0,
+        'components': 5,
+        'seed': 0,
+        **changes,
+    }
     return ReferenceParams(**values)  # type: ignore[arg-type]
 
 
 @settings(max_examples=40, deadline=None)
 @given(
-    offset=st.floats(-1, 1), amplitude=st.floats(-1, 1), low=st.floats(0.05, 5), high=st.floats(0.05, 5),
-    components=st.integers(1, MAX_COMPONENTS), seed=st.integers(0, 2**63 - 1), start=st.floats(0, 2),
+    offset=st.floats(-1, 1),
+    amplitude=st.floats(-1, 1),
+    low=st.floats(0.05, 5),
+    high=st.floats(0.05, 5),
+    components=st.integers(1, MAX_COMPONENTS),
+    seed=st.integers(0, 2**63 - 1),
+    start=st.floats(0, 2),
 )
 def test_multisine_derivatives_match_finite_differences(
-    offset: float, amplitude: float, low: float, high: float, components: int, seed: int, start: float,
+    offset: float,
+    amplitude: float,
+    low: float,
+    high: float,
+    components: int,
+    seed: int,
+    start: float,
 ) -> None:
-    ref = multisine(offset_n=offset, amplitude_n=amplitude, frequency_hz=low, frequency_end_hz=high,
-                    components=components, seed=seed, start_time_s=start)
+    ref = multisine(
+        offset_n=offset,
+        amplitude_n=amplitude,
+        frequency_hz=low,
+        frequency_end_hz=high,
+        components=components,
+        seed=seed,
+        start_time_s=start,
+    )
     h = 1e-6
     t = np.linspace(0, start + 10, 2001)
     t = t[np.abs(t - start) > 1e-3]  # f_d jumps at the start (random phases)
@@ -145,10 +185,17 @@ def test_multisine_derivatives_match_finite_differences(
 
 
 @settings(max_examples=40, deadline=None)
-@given(offset=st.floats(-1, 1), amplitude=st.floats(-1, 1), components=st.integers(1, MAX_COMPONENTS),
-       seed=st.integers(0, 2**63 - 1))
+@given(
+    offset=st.floats(-1, 1),
+    amplitude=st.floats(-1, 1),
+    components=st.integers(1, MAX_COMPONENTS),
+    seed=st.integers(0, 2**63 - 1),
+)
 def test_multisine_stays_within_amplitude_of_the_offset(
-    offset: float, amplitude: float, components: int, seed: int,
+    offset: float,
+    amplitude: float,
+    components: int,
+    seed: int,
 ) -> None:
     ref = multisine(offset_n=offset, amplitude_n=amplitude, components=components, seed=seed)
     f, _, _ = evaluate(ref, np.arange(0.0, 200.0, 1e-3))
@@ -180,9 +227,16 @@ def test_multisine_same_seed_same_trajectory_other_seed_another() -> None:
 
 
 @pytest.mark.parametrize('mode', ['secant', 'analytic'])
-@pytest.mark.parametrize('ref', [multisine(seed=11), multisine(components=16, frequency_end_hz=5.0, start_time_s=0.25),
-                                 ReferenceParams(type='sine', frequency_hz=1.5), ReferenceParams(type='chirp', duration_s=3.0)],
-                         ids=['multisine', 'multisine16_delayed', 'sine', 'chirp'])
+@pytest.mark.parametrize(
+    'ref',
+    [
+        multisine(seed=11),
+        multisine(components=16, frequency_end_hz=5.0, start_time_s=0.25),
+        ReferenceParams(type='sine', frequency_hz=1.5),
+        ReferenceParams(type='chirp', duration_s=3.0),
+    ],
+    ids=['multisine', 'multisine16_delayed', 'sine', 'chirp'],
+)
 def test_the_node_path_and_the_offline_path_are_bit_identical(ref: ReferenceParams, mode: str) -> None:
     dt_ns = 1_000_000
     times = np.concatenate([sample_times_s(5000, dt_ns), sample_times_s(3_600_000, dt_ns)[-2000:]])
@@ -216,12 +270,18 @@ def test_a_multisine_jump_at_its_start_is_not_fed_forward() -> None:
 
 @pytest.mark.parametrize(
     ('changes', 'named'),
-    [({'type': 'square'}, 'type'), ({'frequency_hz': -1.0}, 'frequency_hz'),
-     ({'offset_n': math.nan}, 'offset_n'), ({'duration_s': 0.0}, 'duration_s'),
-     ({'components': 0}, 'components'), ({'components': MAX_COMPONENTS + 1}, 'components'),
-     ({'components': 2.5}, 'components'), ({'seed': -1}, 'seed'),
-     ({'type': 'multisine', 'frequency_hz': 0.0}, 'frequency_hz'),
-     ({'type': 'multisine', 'frequency_end_hz': 0.0}, 'frequency_end_hz')],
+    [
+        ({'type': 'square'}, 'type'),
+        ({'frequency_hz': -1.0}, 'frequency_hz'),
+        ({'offset_n': math.nan}, 'offset_n'),
+        ({'duration_s': 0.0}, 'duration_s'),
+        ({'components': 0}, 'components'),
+        ({'components': MAX_COMPONENTS + 1}, 'components'),
+        ({'components': 2.5}, 'components'),
+        ({'seed': -1}, 'seed'),
+        ({'type': 'multisine', 'frequency_hz': 0.0}, 'frequency_hz'),
+        ({'type': 'multisine', 'frequency_end_hz': 0.0}, 'frequency_end_hz'),
+    ],
 )
 def test_invalid_references_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
     with pytest.raises(ReferenceError, match=named):
@@ -230,8 +290,10 @@ def test_invalid_references_are_rejected_with_the_name(changes: dict[str, object
 
 def test_multisine_parameters_reach_the_reference_from_a_params_file_and_bad_ones_are_refused(tmp_path: Path) -> None:
     path = tmp_path / 'multisine.yaml'
-    path.write_text('outer_force_controller:\n  ros__parameters:\n    reference:\n      type: multisine\n'
-                    '      frequency_hz: 0.1\n      frequency_end_hz: 2.0\n      components: 7\n      seed: 42\n')
+    path.write_text(
+        'outer_force_controller:\n  ros__parameters:\n    reference:\n      type: multisine\n'
+        '      frequency_hz: 0.1\n      frequency_end_hz: 2.0\n      components: 7\n      seed: 42\n'
+    )
     config = load_controller([CONFIG / 'outer_force_controller.yaml', path])
     assert config.reference == multisine(components=7, seed=42)
     with pytest.raises(ParamsError, match=r'reference\.components'):

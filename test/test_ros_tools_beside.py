@@ -40,15 +40,27 @@ def cpu_seconds(pid: int) -> float:
 def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: Processes, tmp_path: Path) -> None:
     """Two minutes beside a CLI daemon and a stream of one-call processes: the recorder holds no
     growing set of clients, its CPU stays flat, it loses no sample and exits promptly."""
-    params = write_params(tmp_path / 'p.yaml', {'bag_recorder': {
-        'output_dir': str(tmp_path / 'bags'), 'bag_name': 'beside', 'topics': f'{WRENCH},/joint_states'}})
+    params = write_params(
+        tmp_path / 'p.yaml',
+        {
+            'bag_recorder': {
+                'output_dir': str(tmp_path / 'bags'),
+                'bag_name': 'beside',
+                'topics': f'{WRENCH},/joint_states',
+            }
+        },
+    )
     with graph() as g:
         cli(procs, 'daemon', 'daemon')
         recorder = procs.start('bag_recorder', '--params-file', str(params), name='recorder')
         stage = procs.start('sim_stage', '--params-file', str(STAGE_FILE), '-p', 'initial_force_n:=0.3', name='stage')
         assert g.spin_until(lambda: g.recorder_status()['messages'].get(WRENCH, 0) > 0, 60.0), procs.log('recorder')
-        verbs = [('param-get', '/sim_stage', 'stiffness_n_per_m'), ('param-node', '/sim_stage', 'mode'),
-                 ('service-call', '/bag_recorder/status'), ('param-describe', '/bag_recorder', 'topics')]
+        verbs = [
+            ('param-get', '/sim_stage', 'stiffness_n_per_m'),
+            ('param-node', '/sim_stage', 'mode'),
+            ('service-call', '/bag_recorder/status'),
+            ('param-describe', '/bag_recorder', 'topics'),
+        ]
         windows: list[float] = []  # recorder CPU seconds per 30 s
         started = time.monotonic()
         window_start, window_cpu = started, cpu_seconds(recorder.pid)
@@ -76,6 +88,8 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
     assert recorder.wait(timeout=60) == 0, procs.log('recorder')
     # A healthy recorder drains for 0.5 s and closes; with the leak this took 11 to 96 s.
     assert time.monotonic() - asked < 10.0, procs.log('recorder')
-    stamps = cdr.wrench_stamped(read_topics(open_bag(tmp_path / 'bags' / 'beside'), [WRENCH])[WRENCH].payloads)['stamp_ns']
+    stamps = cdr.wrench_stamped(read_topics(open_bag(tmp_path / 'bags' / 'beside'), [WRENCH])[WRENCH].payloads)[
+        'stamp_ns'
+    ]
     steps = np.diff(stamps.astype(np.int64))
     assert stamps.size > 100_000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])

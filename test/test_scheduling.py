@@ -32,7 +32,9 @@ def test_nothing_asked_changes_nothing() -> None:
 
 @pytest.mark.parametrize('cpu', [9999, -2])
 def test_a_cpu_that_is_not_there_names_the_value_and_the_cpus_there_are(cpu: int) -> None:
-    with pytest.raises(ParamsError, match=rf"cpu_affinity' = {cpu} is not a CPU of this machine: expected -1 or one of \[0"):
+    with pytest.raises(
+        ParamsError, match=rf"cpu_affinity' = {cpu} is not a CPU of this machine: expected -1 or one of \[0"
+    ):
         check_cpu(cpu)
 
 
@@ -60,8 +62,9 @@ def test_sched_fifo_refused_says_why_and_what_to_do() -> None:
 
 
 def thread_policies(pid: int) -> list[int]:
-    return [int((task / 'stat').read_text().rsplit(')', 1)[1].split()[38])
-            for task in Path(f'/proc/{pid}/task').iterdir()]
+    return [
+        int((task / 'stat').read_text().rsplit(')', 1)[1].split()[38]) for task in Path(f'/proc/{pid}/task').iterdir()
+    ]
 
 
 def test_the_stage_process_runs_every_thread_fifo_on_the_cpu_asked(tmp_path: Path) -> None:

@@ -80,8 +80,13 @@ def test_reset_replays_the_same_stream() -> None:
 
 @pytest.mark.parametrize(
     ('changes', 'named'),
-    [({'noise_std_n': -1.0}, 'noise_std_n'), ({'bits': 40}, 'bits'), ({'latency_samples': 1000}, 'latency'),
-     ({'dropout_probability': 1.5}, 'dropout'), ({'range_n': math.nan}, 'range_n')],
+    [
+        ({'noise_std_n': -1.0}, 'noise_std_n'),
+        ({'bits': 40}, 'bits'),
+        ({'latency_samples': 1000}, 'latency'),
+        ({'dropout_probability': 1.5}, 'dropout'),
+        ({'range_n': math.nan}, 'range_n'),
+    ],
 )
 def test_invalid_sensor_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
     with pytest.raises(ParamsError, match=named):

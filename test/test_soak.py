@@ -60,14 +60,22 @@ CHECK_EVERY_S = 60.0  # simulated: progress line, RSS sample
 STALL_TIMEOUT_S = 900.0  # wall time one CHECK_EVERY_S of simulated time may take: a hang guard
 
 REFERENCE = {
-    'reference.type': 'multisine', 'reference.offset_n': 0.3, 'reference.amplitude_n': 0.2,
-    'reference.frequency_hz': 0.1, 'reference.frequency_end_hz': 2.0, 'reference.components': 5,
+    'reference.type': 'multisine',
+    'reference.offset_n': 0.3,
+    'reference.amplitude_n': 0.2,
+    'reference.frequency_hz': 0.1,
+    'reference.frequency_end_hz': 2.0,
+    'reference.components': 5,
     'reference.seed': 20260107,
 }
 CONTROLLER_FILES = [CONFIG / 'outer_force_controller.yaml']
 STAGE_FILES = [CONFIG / 'jhu_stage.yaml']
-WRENCH, JOINTS, COMMAND, CLOCK = ('/' + protocol.WRENCH_TOPIC, '/' + protocol.JOINT_STATES_TOPIC,
-                                  '/' + protocol.COMMAND_TOPIC, protocol.CLOCK_TOPIC)
+WRENCH, JOINTS, COMMAND, CLOCK = (
+    '/' + protocol.WRENCH_TOPIC,
+    '/' + protocol.JOINT_STATES_TOPIC,
+    '/' + protocol.COMMAND_TOPIC,
+    protocol.CLOCK_TOPIC,
+)
 PIECE_CHUNKS = 64  # about 50 MB of the bag in memory at a time
 
 
@@ -144,8 +152,19 @@ def offline_error_bound(config: ControllerConfig, stage: StageConfig, steps: int
     """(the offline peak |df| after the warm-up over a short stretch, the bound for the soak) (N)."""
     dt_s = stage.dt_s
     duration_s = min(steps * dt_s, WARM_UP_S + OFFLINE_STEADY_S)
-    tr = simulate([Scenario(law=config.law, reference=config.reference, plant=stage.plant, sensor=stage.sensor,
-                            duration_s=duration_s, dt_s=dt_s, feedforward=config.feedforward)])
+    tr = simulate(
+        [
+            Scenario(
+                law=config.law,
+                reference=config.reference,
+                plant=stage.plant,
+                sensor=stage.sensor,
+                duration_s=duration_s,
+                dt_s=dt_s,
+                feedforward=config.feedforward,
+            )
+        ]
+    )
     steady = tr.time_s >= WARM_UP_S
     peak = float(np.max(np.abs(tr.measured_n[0, steady] - tr.desired_n[0, steady])))
     frequencies, _ = config.reference.multisine_components()
@@ -179,9 +198,11 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
     dt_ns = round(stage.dt_s * 1e9)
     steps = round(SOAK_S / stage.dt_s)
     offline_peak_n, bound_n = offline_error_bound(config, stage, steps)
-    print(f'\nsoak: {SOAK_S:g} s simulated ({steps} samples), {"processes" if PROCESSES else "composed"}; '
-          f'offline peak |df| after {WARM_UP_S:g} s: {offline_peak_n * 1e3:.4f} mN, bound {bound_n * 1e3:.4f} mN',
-          flush=True)
+    print(
+        f'\nsoak: {SOAK_S:g} s simulated ({steps} samples), {"processes" if PROCESSES else "composed"}; '
+        f'offline peak |df| after {WARM_UP_S:g} s: {offline_peak_n * 1e3:.4f} mN, bound {bound_n * 1e3:.4f} mN',
+        flush=True,
+    )
 
     wall_start = time.monotonic()
     graph.start()
@@ -200,9 +221,12 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
             rss_start = rss
         rss_end = rss
         elapsed = time.monotonic() - wall_start
-        print(f'  {target * stage.dt_s:7.0f} s simulated, {elapsed:7.0f} s wall '
-              f'({target * stage.dt_s / elapsed:.2f}x real time), RSS '
-              + ', '.join(f'{name} {kb / 1024:.1f} MB' for name, kb in rss.items()), flush=True)
+        print(
+            f'  {target * stage.dt_s:7.0f} s simulated, {elapsed:7.0f} s wall '
+            f'({target * stage.dt_s / elapsed:.2f}x real time), RSS '
+            + ', '.join(f'{name} {kb / 1024:.1f} MB' for name, kb in rss.items()),
+            flush=True,
+        )
     codes = graph.stop()
     wall_s = time.monotonic() - wall_start
     assert all(code == 0 for code in codes), f'exit codes {codes}'
@@ -211,15 +235,21 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
     bag_bytes = sum(p.stat().st_size for p in bag_dir.iterdir())
     scan = scan_bag(bag, dt_ns, WARM_UP_S)
     rms_n = math.sqrt(scan.square_error_sum / max(scan.steady_samples, 1))
-    print(f'soak: {wall_s:.0f} s wall for {SOAK_S:g} s simulated; bag {bag_bytes / 1e9:.3f} GB, '
-          f'{bag.message_count} messages: '
-          + ', '.join(f'{t} {c}' for t, c in sorted((t, i.count) for t, i in bag.topics.items())))
-    print(f'soak: peak |df| after {WARM_UP_S:g} s {scan.peak_error_n * 1e3:.4f} mN (bound {bound_n * 1e3:.4f}), '
-          f'RMS {rms_n * 1e3:.4f} mN; gamma_hat in [{scan.gamma_hat_min:.6g}, {scan.gamma_hat_max:.6g}] m/N '
-          f'(bounds [{config.law.gamma_min:g}, {config.law.gamma_max:g}], true {1 / stage.plant.stiffness_n_per_m:.6g})')
+    print(
+        f'soak: {wall_s:.0f} s wall for {SOAK_S:g} s simulated; bag {bag_bytes / 1e9:.3f} GB, '
+        f'{bag.message_count} messages: '
+        + ', '.join(f'{t} {c}' for t, c in sorted((t, i.count) for t, i in bag.topics.items()))
+    )
+    print(
+        f'soak: peak |df| after {WARM_UP_S:g} s {scan.peak_error_n * 1e3:.4f} mN (bound {bound_n * 1e3:.4f}), '
+        f'RMS {rms_n * 1e3:.4f} mN; gamma_hat in [{scan.gamma_hat_min:.6g}, {scan.gamma_hat_max:.6g}] m/N '
+        f'(bounds [{config.law.gamma_min:g}, {config.law.gamma_max:g}], true {1 / stage.plant.stiffness_n_per_m:.6g})'
+    )
     for name in pids:
-        print(f'soak: RSS {name}: {rss_start[name] / 1024:.1f} MB at {WARM_UP_S:g} s, {rss_end[name] / 1024:.1f} MB '
-              f'at the end ({(rss_end[name] - rss_start[name]) / 1024:+.1f} MB), peak {rss_peak[name] / 1024:.1f} MB')
+        print(
+            f'soak: RSS {name}: {rss_start[name] / 1024:.1f} MB at {WARM_UP_S:g} s, {rss_end[name] / 1024:.1f} MB '
+            f'at the end ({(rss_end[name] - rss_start[name]) / 1024:+.1f} MB), peak {rss_peak[name] / 1024:.1f} MB'
+        )
 
     for topic in PACED_TOPICS:
         assert bag.topics[topic].count == steps, f'{topic}: {bag.topics[topic].count} of {steps} samples in the bag'
@@ -232,4 +262,5 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
     for name in pids:
         growth = rss_end[name] - rss_start[name]
         assert growth <= max(RSS_GROWTH_LIMIT_KB, 0.1 * rss_start[name]), (
-            f'{name}: RSS grew {growth / 1024:.1f} MB from {rss_start[name] / 1024:.1f} MB')
+            f'{name}: RSS grew {growth / 1024:.1f} MB from {rss_start[name] / 1024:.1f} MB'
+        )

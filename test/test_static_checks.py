@@ -11,8 +11,10 @@ from conftest import REPO
 
 BIN = Path(sys.prefix) / 'bin'
 # rclpy or a ROS message/service package, imported at the start of a line
-ROS_IMPORT = (r'^\s*(?:import|from) (?:rclpy|std_msgs|geometry_msgs|sensor_msgs|diagnostic_msgs|rosgraph_msgs|'
-              r'builtin_interfaces|rcl_interfaces|std_srvs)\b')
+ROS_IMPORT = (
+    r'^\s*(?:import|from) (?:rclpy|std_msgs|geometry_msgs|sensor_msgs|diagnostic_msgs|rosgraph_msgs|'
+    r'builtin_interfaces|rcl_interfaces|std_srvs)\b'
+)
 
 
 def modules(ros: bool) -> list[str]:
@@ -46,6 +48,16 @@ def test_ruff_is_clean() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+def test_ruff_format_leaves_every_file_as_it_is() -> None:
+    result = run(str(BIN / 'ruff'), 'format', '--check', 'src', 'test', 'bench')
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_mypy_runs_as_configured_at_the_repository_root() -> None:
+    result = run(str(BIN / 'mypy'), '--no-error-summary')
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
 def test_mypy_is_strict_clean_on_the_pure_core() -> None:
     pure = [arg for name in modules(ros=False) for arg in ('-m', name)]
     assert len(pure) >= 2 * 14
@@ -56,6 +68,7 @@ def test_mypy_is_strict_clean_on_the_pure_core() -> None:
 def test_mypy_is_strict_clean_on_the_nodes_but_for_rclpys_own_untyped_parts() -> None:
     nodes = [arg for name in modules(ros=True) for arg in ('-m', name)]
     assert len(nodes) >= 2 * 5
-    result = run(str(BIN / 'mypy'), '--strict', '--allow-untyped-calls', '--implicit-reexport',
-                 '--no-error-summary', *nodes)
+    result = run(
+        str(BIN / 'mypy'), '--strict', '--allow-untyped-calls', '--implicit-reexport', '--no-error-summary', *nodes
+    )
     assert result.returncode == 0, result.stdout + result.stderr

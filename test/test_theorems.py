@@ -53,11 +53,18 @@ def test_exact_tracking_ttc_and_ttca_drive_df_below_1e_6_within_20_s_and_spr_doe
     # alpha (A w)^2 / (2 k_f) per second; ask for e^-16 of it by t = 15 s.
     assume(alpha * (amplitude * w) ** 2 / (2 * k_f) * 15.0 > 16.0)
     ref = sine(0.3, amplitude, frequency)
-    base = LawParams(k_f=k_f, alpha=alpha, gamma=gamma, excitation_threshold_n_per_s=0.0,
-                     gamma_hat_initial=gamma * (1 + estimate_error))
+    base = LawParams(
+        k_f=k_f,
+        alpha=alpha,
+        gamma=gamma,
+        excitation_threshold_n_per_s=0.0,
+        gamma_hat_initial=gamma * (1 + estimate_error),
+    )
     plant = preloaded(EXACT_LOOP, 0.3)
-    runs = [Scenario(law=replace(base, controller=c), reference=ref, plant=plant,
-                     sensor=IDEAL_SENSOR, duration_s=20.0) for c in ('spr', 'ttc', 'ttca')]
+    runs = [
+        Scenario(law=replace(base, controller=c), reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=20.0)
+        for c in ('spr', 'ttc', 'ttca')
+    ]
     tr = simulate(runs)
     last_second = tr.time_s >= 19.0
     peak = np.abs(tr.force_error_n[:, last_second]).max(axis=1)
@@ -114,11 +121,27 @@ def test_ttca_lyapunov_function_never_increases_and_gamma_hat_stays_bounded(
     amplitude = 0.2
     peak_rate = amplitude * 2 * math.pi * frequency
     assume(2 * K * alpha * (peak_rate * dt) ** 2 <= 1 - (1 - K * k_f * dt) ** 2)
-    law = LawParams(controller='ttca', k_f=k_f, alpha=alpha, gamma=gamma, blend_time_s=0.0,
-                    excitation_threshold_n_per_s=0.0, gamma_hat_initial=gamma * (1 + estimate_error))
-    tr = simulate([Scenario(law=law, reference=sine(0.3, amplitude, frequency),
-                            plant=preloaded(EXACT_LOOP, 0.3), sensor=IDEAL_SENSOR, duration_s=10.0,
-                            dt_s=dt)])
+    law = LawParams(
+        controller='ttca',
+        k_f=k_f,
+        alpha=alpha,
+        gamma=gamma,
+        blend_time_s=0.0,
+        excitation_threshold_n_per_s=0.0,
+        gamma_hat_initial=gamma * (1 + estimate_error),
+    )
+    tr = simulate(
+        [
+            Scenario(
+                law=law,
+                reference=sine(0.3, amplitude, frequency),
+                plant=preloaded(EXACT_LOOP, 0.3),
+                sensor=IDEAL_SENSOR,
+                duration_s=10.0,
+                dt_s=dt,
+            )
+        ]
+    )
     df = tr.force_error_n[0]
     gamma_tilde = tr.gamma_hat[0] - gamma  # the estimate in force over [t_n, t_n+1]
     v = df**2 / 2 + K * gamma_tilde**2 / (2 * alpha)
@@ -154,14 +177,13 @@ def test_every_k_f_is_stable_under_a_p_velocity_loop(k_f: float, backdrivable: b
     plant = preloaded(PlantParams(mass_kg=m, k_v_ns_per_m=kv, backdrivable=backdrivable), 0.3)
     law = LawParams(controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
     ref = ReferenceParams(type='constant', offset_n=0.35)
-    tr = simulate([Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR,
-                            duration_s=duration, dt_s=dt)])
+    tr = simulate([Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)])
     # A backdrivable P servo holds the contact force with a velocity error, so the loop settles
     # at df* = -f_d / (1 + k_v k_f) rather than 0: stability means converging to it.
     settled = -0.35 / (1 + kv * k_f) if backdrivable else 0.0
     deviation = np.abs(tr.force_error_n[0] - settled)
     assert np.all(np.isfinite(deviation))
-    assert deviation[-max(1, deviation.size // 10):].max() < 0.1 * deviation[0]
+    assert deviation[-max(1, deviation.size // 10) :].max() < 0.1 * deviation[0]
 
 
 @FAST
@@ -178,8 +200,9 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
     limit = pi_force_gain_limit(mass, kv, ki, K, backdrivable)
     assert math.isfinite(limit) and limit > 0
     kb = K if backdrivable else 0.0
-    plant = preloaded(PlantParams(mass_kg=mass, k_v_ns_per_m=kv, inner_loop='pi', k_i_n_per_m=ki,
-                                  backdrivable=backdrivable), 0.3)
+    plant = preloaded(
+        PlantParams(mass_kg=mass, k_v_ns_per_m=kv, inner_loop='pi', k_i_n_per_m=ki, backdrivable=backdrivable), 0.3
+    )
     ref = ReferenceParams(type='constant', offset_n=0.35)
     scenarios, spans = [], []
     for factor in (0.9, 1.1):
@@ -195,11 +218,12 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
     peaks = []
     for k_f, dt in scenarios:
         law = LawParams(controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
-        tr = simulate([Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR,
-                                duration_s=duration, dt_s=dt)])
+        tr = simulate(
+            [Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)]
+        )
         df = np.abs(tr.force_error_n[0])
         quarter = df.size // 4
-        peaks.append((df[quarter:2 * quarter].max(), df[-quarter:].max()))
+        peaks.append((df[quarter : 2 * quarter].max(), df[-quarter:].max()))
     (below_early, below_late), (above_early, above_late) = peaks
     assert below_late < below_early, 'just below the limit the oscillation must decay'
     assert above_late > above_early, 'just above the limit the oscillation must grow'

@@ -70,8 +70,13 @@ FROM_STAGE = (WRENCH, '/joint_states', '/clock')  # what crosses the link toward
 NODES = {'sim_stage', 'outer_force_controller', 'bag_recorder', 'probe'}
 STAGE_ADDRESS, CONTROLLER_ADDRESS = '10.213.0.1', '10.213.0.2'  # a /30 inside the test's namespaces only
 # Environment that would point discovery elsewhere than the two hosts.
-FOREIGN_DDS_SETTINGS = ('ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                        'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_IMPLEMENTATION')
+FOREIGN_DDS_SETTINGS = (
+    'ROS_DISCOVERY_SERVER',
+    'ROS_SUPER_CLIENT',
+    'FASTRTPS_DEFAULT_PROFILES_FILE',
+    'FASTDDS_DEFAULT_PROFILES_FILE',
+    'RMW_IMPLEMENTATION',
+)
 _names = itertools.count()
 UNREACHABLE = 'peers will never reach it'  # the warning of force_control.network
 
@@ -96,8 +101,11 @@ class Host:
     def env(self) -> dict[str, str]:
         """The environment of a process on this host: discovery of this host and the peer only."""
         env = {k: v for k, v in os.environ.items() if k not in FOREIGN_DDS_SETTINGS}
-        env.update(ROS_DOMAIN_ID=os.environ['ROS_DOMAIN_ID'], ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                   ROS_STATIC_PEERS=self.peer)
+        env.update(
+            ROS_DOMAIN_ID=os.environ['ROS_DOMAIN_ID'],
+            ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+            ROS_STATIC_PEERS=self.peer,
+        )
         return env
 
 
@@ -138,8 +146,21 @@ def hosts() -> Iterator[tuple[Host, Host]]:
                 pytest.skip(f'cannot make a network namespace: {result.stderr.strip()}')
             made.append(host.namespace)
         # Both ends are made inside the namespaces: nothing appears in the caller's.
-        result = ip('link', 'add', stage.veth, 'netns', stage.namespace, 'type', 'veth',
-                    'peer', 'name', controller.veth, 'netns', controller.namespace, check=False)
+        result = ip(
+            'link',
+            'add',
+            stage.veth,
+            'netns',
+            stage.namespace,
+            'type',
+            'veth',
+            'peer',
+            'name',
+            controller.veth,
+            'netns',
+            controller.namespace,
+            check=False,
+        )
         if result.returncode != 0:
             pytest.skip(f'cannot make a veth pair: {result.stderr.strip()}')
         for host in (stage, controller):
@@ -178,12 +199,20 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     hosts: tuple[Host, Host], tmp_path: Path
 ) -> None:
     stage_host, controller_host = hosts
-    params = write_params(tmp_path / 'two_hosts.yaml', {
-        'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'initial_force_n': 0.3,
-                      'paused': True, 'hold_at_s': min(SAMPLES, RECORDER_WINDOW) * DT_S},
-        'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 1.0, 'use_sim_time': True},
-        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'two_hosts'},
-    })
+    params = write_params(
+        tmp_path / 'two_hosts.yaml',
+        {
+            'sim_stage': {
+                'mode': 'lockstep',
+                'wait_for_controller_s': 60.0,
+                'initial_force_n': 0.3,
+                'paused': True,
+                'hold_at_s': min(SAMPLES, RECORDER_WINDOW) * DT_S,
+            },
+            'outer_force_controller': {'controller': 'ttca', 'reference.frequency_hz': 1.0, 'use_sim_time': True},
+            'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'two_hosts'},
+        },
+    )
     received_before, sent_before = controller_host.veth_bytes()
     with processes(tmp_path) as procs:
         nodes = {
@@ -224,8 +253,18 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     # The closed loop across the link is the one the offline simulator computes.
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
-    offline = simulate([Scenario(law=config.law, reference=config.reference, plant=stage.plant,
-                                 sensor=stage.sensor, duration_s=SAMPLES * stage.dt_s, dt_s=stage.dt_s)])
+    offline = simulate(
+        [
+            Scenario(
+                law=config.law,
+                reference=config.reference,
+                plant=stage.plant,
+                sensor=stage.sensor,
+                duration_s=SAMPLES * stage.dt_s,
+                dt_s=stage.dt_s,
+            )
+        ]
+    )
     assert np.max(np.abs(wrench['force_z'] - offline.measured_n[0])) <= 1e-9
     assert np.max(np.abs(joints['position'][:, 0] - offline.position_m[0])) <= 1e-9
     assert np.max(np.abs(state[:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9

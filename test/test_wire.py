@@ -121,9 +121,9 @@ def test_a_truncated_message_is_a_wire_error(cut: int) -> None:
     wrench = WrenchEncoder('ft_sensor').encode(1_000_000, 0.25)
     command = encode_float64_array('sample_ns=1000000', [0.5])
     with pytest.raises(WireError, match='malformed'):
-        decode_wrench(wrench[:cut % len(wrench)])
+        decode_wrench(wrench[: cut % len(wrench)])
     with pytest.raises(WireError, match='malformed'):
-        decode_float64_array(command[:cut % len(command)])
+        decode_float64_array(command[: cut % len(command)])
 
 
 @given(junk=st.binary(max_size=96))

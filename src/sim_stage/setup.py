@@ -11,8 +11,10 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config',
-         glob('config/jhu_stage.yaml') + glob('config/sine_test.yaml') + glob('config/graph.yaml')),
+        (
+            'share/' + package_name + '/config',
+            glob('config/jhu_stage.yaml') + glob('config/sine_test.yaml') + glob('config/graph.yaml'),
+        ),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],

@@ -52,10 +52,7 @@ def steady_window(time_s: FloatArray, ref: ReferenceParams, transient_s: float =
     if math.isfinite(period):
         periods = math.floor((end - begin) / period + 1e-9)
         if periods < 1:
-            msg = (
-                f'the run ends at {end:g} s: no whole {period:g} s period fits after '
-                f'{begin:g} s; run longer'
-            )
+            msg = f'the run ends at {end:g} s: no whole {period:g} s period fits after {begin:g} s; run longer'
             raise AnalysisError(msg)
         begin = end - periods * period
     mask: BoolArray = time_s >= begin - 1e-9 * dt
@@ -72,7 +69,10 @@ class TrackingErrors:
 
 
 def tracking_errors(
-    time_s: FloatArray, force_n: FloatArray, desired_n: FloatArray, ref: ReferenceParams,
+    time_s: FloatArray,
+    force_n: FloatArray,
+    desired_n: FloatArray,
+    ref: ReferenceParams,
     transient_s: float = 0.0,
 ) -> TrackingErrors:
     """Relative peak and RMS force error; samples with a NaN force (dropouts) are skipped."""
@@ -124,6 +124,6 @@ def step_metrics(time_s: FloatArray, force_n: FloatArray, ref: ReferenceParams) 
     else:
         settling = float(t[outside[-1] + 1])
     overshoot = float(max(0.0, np.max((f - target) * np.sign(size))) / scale * 100.0)
-    tail = f[int(0.8 * f.size):]
+    tail = f[int(0.8 * f.size) :]
     steady = float(abs(np.mean(tail) - target) / scale * 100.0)
     return StepMetrics(time_constant, settling, overshoot, steady)

@@ -56,8 +56,10 @@ def load_run(bag: Bag) -> RunData:
         raise BagError(msg)
     parameters = bag.run_parameters()
     if NODE_NAME not in parameters:
-        msg = (f'{bag.directory}: the bag holds no parameters of {NODE_NAME}, so its reference is '
-               'unknown (record with bag_recorder, or reindex a killed recording to recover them)')
+        msg = (
+            f'{bag.directory}: the bag holds no parameters of {NODE_NAME}, so its reference is '
+            'unknown (record with bag_recorder, or reindex a killed recording to recover them)'
+        )
         raise BagError(msg)
     recorded = parameters[NODE_NAME]
     names = {spec.name for spec in CONTROLLER_PARAMS}
@@ -154,18 +156,30 @@ def run_metrics(run: RunData) -> dict[str, Any]:
     }
     try:
         errors = tracking_errors(t, force, desired, ref)
-        result.update(peak_error_pct=errors.peak_error_pct, rms_error_pct=errors.rms_error_pct,
-                      window_start_s=errors.window_start_s)
+        result.update(
+            peak_error_pct=errors.peak_error_pct,
+            rms_error_pct=errors.rms_error_pct,
+            window_start_s=errors.window_start_s,
+        )
     except AnalysisError as exc:
         result.update(peak_error_pct=None, rms_error_pct=None, error_metric_note=str(exc))
     if ref.type == 'step':
         try:
             step = step_metrics(t, force, ref)
-            result.update(time_constant_s=step.time_constant_s, settling_time_s=step.settling_time_s,
-                          overshoot_pct=step.overshoot_pct, steady_error_pct=step.steady_error_pct)
+            result.update(
+                time_constant_s=step.time_constant_s,
+                settling_time_s=step.settling_time_s,
+                overshoot_pct=step.overshoot_pct,
+                steady_error_pct=step.steady_error_pct,
+            )
         except AnalysisError as exc:
-            result.update(time_constant_s=None, settling_time_s=None, overshoot_pct=None,
-                          steady_error_pct=None, step_metric_note=str(exc))
+            result.update(
+                time_constant_s=None,
+                settling_time_s=None,
+                overshoot_pct=None,
+                steady_error_pct=None,
+                step_metric_note=str(exc),
+            )
     if controller == 'ttca':
         result['gamma_hat_convergence_s'] = _convergence_time(t, run.column('gamma_hat_m_per_n'))
     return result

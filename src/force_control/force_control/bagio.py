@@ -46,15 +46,27 @@ class BagError(ForceControlError):
     """Not a bag, a damaged bag, or a bag without what was asked of it."""
 
 
-def qos_profile(*, history: str = 'keep_last', depth: int = 10, reliability: str = 'reliable',
-                durability: str = 'volatile', deadline: Mapping[str, int] = INFINITE,
-                lifespan: Mapping[str, int] = INFINITE, liveliness: str = 'automatic',
-                liveliness_lease_duration: Mapping[str, int] = INFINITE,
-                avoid_ros_namespace_conventions: bool = False) -> dict[str, Any]:
+def qos_profile(
+    *,
+    history: str = 'keep_last',
+    depth: int = 10,
+    reliability: str = 'reliable',
+    durability: str = 'volatile',
+    deadline: Mapping[str, int] = INFINITE,
+    lifespan: Mapping[str, int] = INFINITE,
+    liveliness: str = 'automatic',
+    liveliness_lease_duration: Mapping[str, int] = INFINITE,
+    avoid_ros_namespace_conventions: bool = False,
+) -> dict[str, Any]:
     """One offered QoS profile in rosbag2's version 9 form (string enums, {sec, nsec} times)."""
     return {
-        'history': history, 'depth': depth, 'reliability': reliability, 'durability': durability,
-        'deadline': dict(deadline), 'lifespan': dict(lifespan), 'liveliness': liveliness,
+        'history': history,
+        'depth': depth,
+        'reliability': reliability,
+        'durability': durability,
+        'deadline': dict(deadline),
+        'lifespan': dict(lifespan),
+        'liveliness': liveliness,
         'liveliness_lease_duration': dict(liveliness_lease_duration),
         'avoid_ros_namespace_conventions': avoid_ros_namespace_conventions,
     }
@@ -90,8 +102,7 @@ class _Times:
         return self.last - self.first if self.count else 0
 
 
-def metadata_dict(name: str, topics: Iterable[_Topic], times: _Times,
-                  custom_data: Mapping[str, str]) -> dict[str, Any]:
+def metadata_dict(name: str, topics: Iterable[_Topic], times: _Times, custom_data: Mapping[str, str]) -> dict[str, Any]:
     """The bag's metadata in rosbag2 version 9 layout (without the top-level key)."""
     file_name = f'{name}_0.mcap'
     start = {'nanoseconds_since_epoch': times.first}
@@ -103,16 +114,24 @@ def metadata_dict(name: str, topics: Iterable[_Topic], times: _Times,
         'starting_time': start,
         'message_count': times.count,
         'topics_with_message_count': [
-            {'topic_metadata': {'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
-                                'offered_qos_profiles': t.qos, 'type_description_hash': t.type_hash},
-             'message_count': t.count}
+            {
+                'topic_metadata': {
+                    'name': t.name,
+                    'type': t.type_name,
+                    'serialization_format': 'cdr',
+                    'offered_qos_profiles': t.qos,
+                    'type_description_hash': t.type_hash,
+                },
+                'message_count': t.count,
+            }
             for t in topics
         ],
         'compression_format': '',
         'compression_mode': '',
         'relative_file_paths': [file_name],
-        'files': [{'path': file_name, 'starting_time': dict(start), 'duration': dict(duration),
-                   'message_count': times.count}],
+        'files': [
+            {'path': file_name, 'starting_time': dict(start), 'duration': dict(duration), 'message_count': times.count}
+        ],
         'custom_data': dict(custom_data),
         'ros_distro': ROS_DISTRO,
     }
@@ -159,8 +178,7 @@ class BagWriter:
     def counts(self) -> dict[str, int]:
         return {name: topic.count for name, topic in self._topics.items()}
 
-    def add_topic(self, name: str, type_name: str, qos: Sequence[Mapping[str, Any]],
-                  type_hash: str = '') -> None:
+    def add_topic(self, name: str, type_name: str, qos: Sequence[Mapping[str, Any]], type_hash: str = '') -> None:
         """Register a topic (its schema comes from the installed message definition).
 
         ``type_hash`` is the publishers' RIHS01 hash when discovery gave one; otherwise the
@@ -174,21 +192,28 @@ class BagWriter:
         with self._writing():
             schema_id = self._schemas.get(message.type_name)
             if schema_id is None:
-                schema_id = self._writer.register_schema(message.type_name, 'ros2msg',
-                                                         message.schema_text.encode('utf-8'))
+                schema_id = self._writer.register_schema(
+                    message.type_name, 'ros2msg', message.schema_text.encode('utf-8')
+                )
                 self._schemas[message.type_name] = schema_id
-            channel = self._writer.register_channel(name, 'cdr', schema_id, {
-                'offered_qos_profiles': _dump(profiles).rstrip('\n') if profiles else '[]',
-                'topic_type_hash': topic_hash,
-            })
+            channel = self._writer.register_channel(
+                name,
+                'cdr',
+                schema_id,
+                {
+                    'offered_qos_profiles': _dump(profiles).rstrip('\n') if profiles else '[]',
+                    'topic_type_hash': topic_hash,
+                },
+            )
         self._topics[name] = _Topic(name, message.type_name, profiles, topic_hash, channel)
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one serialised message (CDR bytes as received)."""
         entry = self._topics[topic]
         with self._writing():
-            self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
-                                     publish_time=publish_time_ns, sequence=0)
+            self._writer.add_message(
+                entry.channel_id, log_time=log_time_ns, data=data, publish_time=publish_time_ns, sequence=0
+            )
         entry.count += 1
         self._times.add(log_time_ns)
 
@@ -208,8 +233,10 @@ class BagWriter:
         try:
             yield
         except OSError as exc:
-            self.failure = (f'{self.mcap_path}: cannot write ({exc.strerror or exc}); the bag ends at its last '
-                            f'chunk on disk: `force_bag reindex {self.directory}` recovers it')
+            self.failure = (
+                f'{self.mcap_path}: cannot write ({exc.strerror or exc}); the bag ends at its last '
+                f'chunk on disk: `force_bag reindex {self.directory}` recovers it'
+            )
             with contextlib.suppress(OSError):  # the same error again, from what is still buffered
                 self._file.close()
             raise BagError(self.failure) from None
@@ -351,8 +378,7 @@ class TopicData:
 READ_ERRORS = (McapError, ValueError, EOFError, KeyError, IndexError, struct.error, MemoryError, OverflowError)
 
 
-def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bool = True
-                ) -> dict[str, TopicData]:
+def read_topics(bag: Bag, topics: Iterable[str] | None = None, validate_crcs: bool = True) -> dict[str, TopicData]:
     """The raw messages of ``topics`` (all if None), in log-time order; CRCs are checked."""
     wanted = None if topics is None else set(topics)
     if wanted is not None:
@@ -394,11 +420,17 @@ def _check_channel(bag: Bag, channel: Channel, schema: Schema | None) -> None:
     """BagError unless ``channel`` carries CDR messages of the type the bag's metadata gives its topic:
     a data file from elsewhere must not be read (or replayed) as this bag's messages."""
     expected = bag.topics[channel.topic].type_name
-    if not (channel.message_encoding == 'cdr' and schema is not None and schema.name == expected
-            and schema.encoding in ('ros2msg', 'ros2idl')):
-        msg = (f'{bag.mcap_path}: topic {channel.topic} holds {channel.message_encoding!r} messages of schema '
-               f'{None if schema is None else (schema.name, schema.encoding)!r}, not CDR {expected}: '
-               'a data file that is not this bag\'s')
+    if not (
+        channel.message_encoding == 'cdr'
+        and schema is not None
+        and schema.name == expected
+        and schema.encoding in ('ros2msg', 'ros2idl')
+    ):
+        msg = (
+            f'{bag.mcap_path}: topic {channel.topic} holds {channel.message_encoding!r} messages of schema '
+            f'{None if schema is None else (schema.name, schema.encoding)!r}, not CDR {expected}: '
+            "a data file that is not this bag's"
+        )
         raise BagError(msg)
 
 
@@ -469,18 +501,25 @@ def reindex(directory: Path) -> dict[str, Any]:
         for cid, channel in channels.items():
             if channel.schema_id not in schema_ids:
                 continue
-            new_id = writer.register_channel(channel.topic, channel.message_encoding,
-                                             schema_ids[channel.schema_id], dict(channel.metadata))
+            new_id = writer.register_channel(
+                channel.topic, channel.message_encoding, schema_ids[channel.schema_id], dict(channel.metadata)
+            )
             qos = _yaml_or(channel.metadata.get('offered_qos_profiles', '[]'), [])
-            topics[cid] = _Topic(channel.topic, schemas[channel.schema_id].name, qos,
-                                 channel.metadata.get('topic_type_hash', ''), new_id)
+            topics[cid] = _Topic(
+                channel.topic, schemas[channel.schema_id].name, qos, channel.metadata.get('topic_type_hash', ''), new_id
+            )
         times = _Times()
         for message in sorted(messages, key=lambda m: m.log_time):
             topic = topics.get(message.channel_id)
             if topic is None:
                 continue
-            writer.add_message(topic.channel_id, log_time=message.log_time, data=message.data,
-                               publish_time=message.publish_time, sequence=message.sequence)
+            writer.add_message(
+                topic.channel_id,
+                log_time=message.log_time,
+                data=message.data,
+                publish_time=message.publish_time,
+                sequence=message.sequence,
+            )
             topic.count += 1
             times.add(message.log_time)
         for record in extra_metadata:
@@ -539,8 +578,9 @@ def read_topic_buffers(bag: Bag, topics: Iterable[str]) -> dict[str, TopicBuffer
     return next(iter_topic_buffers(bag, topics, chunks_per_piece=None))
 
 
-def iter_topic_buffers(bag: Bag, topics: Iterable[str], chunks_per_piece: int | None = 256
-                       ) -> Iterator[dict[str, TopicBuffer]]:
+def iter_topic_buffers(
+    bag: Bag, topics: Iterable[str], chunks_per_piece: int | None = 256
+) -> Iterator[dict[str, TopicBuffer]]:
     """``read_topic_buffers`` in pieces of at most ``chunks_per_piece`` chunks (None: one piece),
     in file order, so that a bag larger than memory can be analysed piece by piece.
 
@@ -578,11 +618,16 @@ def iter_topic_buffers(bag: Bag, topics: Iterable[str], chunks_per_piece: int | 
     except (_DamageError, *READ_ERRORS, OSError) as exc:
         raise _damaged(bag, exc) from None
     if chunks or not yielded:
-        yield _piece(chunks, parts)
+        try:
+            piece = _piece(chunks, parts)
+        except _DamageError as exc:
+            raise _damaged(bag, exc) from None
+        yield piece
 
 
-def _piece(chunks: list[bytes], parts: dict[str, list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]]
-           ) -> dict[str, TopicBuffer]:
+def _piece(
+    chunks: list[bytes], parts: dict[str, list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]]
+) -> dict[str, TopicBuffer]:
     # One buffer for every chunk read, shared by all topics (each topic only keeps offsets).
     bases = np.cumsum([0] + [len(c) for c in chunks])
     buffer = np.frombuffer(b''.join(chunks), dtype=np.uint8)
@@ -600,11 +645,11 @@ def _chunk_records(stream: BinaryIO, index: Any) -> bytes:
     position += 4
     name_length = struct.unpack_from('<I', raw, position)[0]
     position += 4
-    compression = raw[position:position + name_length].decode()
+    compression = raw[position : position + name_length].decode()
     position += name_length
     records_length = struct.unpack_from('<Q', raw, position)[0]
     position += 8
-    records = _decompress(compression, raw[position:position + records_length], index.uncompressed_size)
+    records = _decompress(compression, raw[position : position + records_length], index.uncompressed_size)
     if crc and zlib.crc32(records) != crc:
         msg = f'chunk at byte {index.chunk_start_offset} fails its CRC check'
         raise _DamageError(msg)
@@ -622,14 +667,23 @@ def _message_index(stream: BinaryIO, offset: int) -> tuple[npt.NDArray[np.int64]
     return pairs[:, 1].astype(np.int64), pairs[:, 0].astype(np.int64)
 
 
-def _offsets(buffer: npt.NDArray[np.uint8], bases: npt.NDArray[np.int64],
-             entries: list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]]) -> TopicBuffer:
+def _offsets(
+    buffer: npt.NDArray[np.uint8],
+    bases: npt.NDArray[np.int64],
+    entries: list[tuple[int, npt.NDArray[np.int64], npt.NDArray[np.int64]]],
+) -> TopicBuffer:
     """A topic's message data offsets in the shared buffer, in log-time order."""
     if not entries:
         empty = np.zeros(0, dtype=np.int64)
         return TopicBuffer(buffer, empty, empty, empty)
     records = np.concatenate([bases[chunk] + offsets for chunk, offsets, _ in entries])
     times = np.concatenate([log_times for _, _, log_times in entries])
+    if records.size and (records.min() < 0 or records.max() + _MESSAGE_HEADER > buffer.size):
+        msg = 'a message index points outside its chunk'
+        raise _DamageError(msg)
     lengths = buffer[records[:, None] + 1 + np.arange(8)].copy().view('<u8')[:, 0].astype(np.int64)
+    if np.any(records + 1 + 8 + lengths > buffer.size) or np.any(lengths < _MESSAGE_HEADER - 9):
+        msg = 'a message record runs past its chunk'
+        raise _DamageError(msg)
     order = np.argsort(times, kind='stable')
     return TopicBuffer(buffer, (records + _MESSAGE_HEADER)[order], (records + 1 + 8 + lengths)[order], times[order])

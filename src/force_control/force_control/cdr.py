@@ -64,8 +64,7 @@ class Cursor:
         if np.any(self.pos + width > self.ends):
             msg = 'a message ends before its fields do (truncated or another type)'
             raise CdrError(msg)
-        windows = as_strided(self.buffer, shape=(self.buffer.size - width + 1, width), strides=(1, 1),
-                             writeable=False)
+        windows = as_strided(self.buffer, shape=(self.buffer.size - width + 1, width), strides=(1, 1), writeable=False)
         values: npt.NDArray[np.generic] = windows[self.pos].view(dtype)
         self.pos = self.pos + width
         return values if count > 1 else values[:, 0]

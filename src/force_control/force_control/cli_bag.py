@@ -57,14 +57,14 @@ def cmd_info(args: argparse.Namespace) -> int:
     for i, topic in enumerate(sorted(bag.topics)):
         info = bag.topics[topic]
         head = 'Topic information: ' if i == 0 else ' ' * 19
-        lines.append(f'{head}Topic: {topic:<{width}} | Type: {info.type_name} | Count: {info.count} | '
-                     f'Serialization Format: cdr')
+        lines.append(
+            f'{head}Topic: {topic:<{width}} | Type: {info.type_name} | Count: {info.count} | Serialization Format: cdr'
+        )
     parameters = bag.run_parameters()
     if parameters:
         lines.append('Run parameters:')
         for node, values in sorted(parameters.items()):
-            shown = ', '.join(f'{k}={v}' for k, v in sorted(values.items())
-                              if not k.startswith('qos_overrides'))
+            shown = ', '.join(f'{k}={v}' for k, v in sorted(values.items()) if not k.startswith('qos_overrides'))
             lines.append(f'  {node}: {shown}')
     print('\n'.join(lines))
     return 0
@@ -93,8 +93,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     return 0
 
 
-COMPARE_COLUMNS = ('controller', 'frequency_hz', 'k_f', 'samples', 'peak_error_pct', 'rms_error_pct',
-                   'gamma_hat_final')
+COMPARE_COLUMNS = ('controller', 'frequency_hz', 'k_f', 'samples', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final')
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -115,18 +114,28 @@ def plot_run(bag: Bag, path: Path) -> None:
     """The paper's Fig. 6 layout for one bag."""
     run = load_run(bag)
     controller = controller_of(run).upper()
-    plots.force_and_error([(controller, run)], path, f'{controller}: {run.reference.type} reference '
-                          f'({bag.directory.name})')
+    plots.force_and_error(
+        [(controller, run)], path, f'{controller}: {run.reference.type} reference ({bag.directory.name})'
+    )
 
 
 def plot_comparison(results: Sequence[dict[str, Any]], path: Path) -> None:
     """The paper's Fig. 7: peak error vs reference frequency, one line per controller."""
-    series = {str(c).upper(): [(r['frequency_hz'], r['peak_error_pct']) for r in results
-                               if r['controller'] == c and r.get('frequency_hz') is not None
-                               and r.get('peak_error_pct') is not None]
-              for c in sorted({r['controller'] for r in results})}
-    plots.metric_vs(series, 'reference frequency (Hz)', 'peak force error (% of amplitude)', path,
-                    'Peak force error vs reference frequency')
+    series = {
+        str(c).upper(): [
+            (r['frequency_hz'], r['peak_error_pct'])
+            for r in results
+            if r['controller'] == c and r.get('frequency_hz') is not None and r.get('peak_error_pct') is not None
+        ]
+        for c in sorted({r['controller'] for r in results})
+    }
+    plots.metric_vs(
+        series,
+        'reference frequency (Hz)',
+        'peak force error (% of amplitude)',
+        path,
+        'Peak force error vs reference frequency',
+    )
 
 
 def cmd_reindex(args: argparse.Namespace) -> int:
@@ -153,27 +162,30 @@ def cmd_play(args: argparse.Namespace) -> int:
     bag = open_bag(args.bag)
     topics = args.topics or sorted(bag.topics)
     data = read_topics(bag, topics)
-    played = play(bag, data, rate=args.rate, loop=args.loop, clock_hz=args.clock,
-                  start_offset_s=args.start_offset)
+    played = play(bag, data, rate=args.rate, loop=args.loop, clock_hz=args.clock, start_offset_s=args.start_offset)
     print(f'played {played} messages from {args.bag}')
     return 0
 
 
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='force_bag', description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog='force_bag', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest='command', required=True)
     info = sub.add_parser('info', help='what is in a bag (like ros2 bag info), and its run parameters')
     info.add_argument('bag', type=Path)
     info.set_defaults(run=cmd_info)
-    an = sub.add_parser('analyse', aliases=['analyze'], help='force-control metrics of each bag',
-                        description=f'Metrics from {STATE_TOPIC}: peak and RMS force error over the '
-                        'steady window (%% of the amplitude), step figures, gamma_hat, contact events, '
-                        'safety stops and the stage\'s loop statistics.')
+    an = sub.add_parser(
+        'analyse',
+        aliases=['analyze'],
+        help='force-control metrics of each bag',
+        description=f'Metrics from {STATE_TOPIC}: peak and RMS force error over the '
+        'steady window (%% of the amplitude), step figures, gamma_hat, contact events, '
+        "safety stops and the stage's loop statistics.",
+    )
     an.add_argument('bags', type=Path, nargs='+')
     an.add_argument('--json', action='store_true', help='one JSON object per bag')
-    an.add_argument('--plot', type=Path, help='write the first bag\'s force and error plot (PNG)')
+    an.add_argument('--plot', type=Path, help="write the first bag's force and error plot (PNG)")
     an.set_defaults(run=cmd_analyse)
     cmp = sub.add_parser('compare', help='one table row per bag')
     cmp.add_argument('bags', type=Path, nargs='+')
@@ -183,8 +195,15 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument('bag', type=Path)
     play.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
     play.add_argument('--loop', action='store_true', help='play again and again until Ctrl-C')
-    play.add_argument('--clock', type=float, nargs='?', const=100.0, default=None, metavar='HZ',
-                      help='publish /clock from the bag\'s time at HZ (default 100 when given)')
+    play.add_argument(
+        '--clock',
+        type=float,
+        nargs='?',
+        const=100.0,
+        default=None,
+        metavar='HZ',
+        help="publish /clock from the bag's time at HZ (default 100 when given)",
+    )
     play.add_argument('--topics', nargs='+', help='only these topics')
     play.add_argument('--start-offset', type=float, default=0.0, help='skip the first S seconds')
     play.set_defaults(run=cmd_play)
@@ -200,4 +219,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == '__main__':
     sys.exit(main())
-

@@ -52,8 +52,10 @@ def run(args: argparse.Namespace) -> int:
         target = args.node.lstrip('/')
         client = AsyncParameterClient(node, target)
         if not client.wait_for_services(timeout_sec=args.timeout):
-            print(f'force_param: error: node {args.node!r} not found within {args.timeout:g} s '
-                  '(no parameter services)', file=sys.stderr)
+            print(
+                f'force_param: error: node {args.node!r} not found within {args.timeout:g} s (no parameter services)',
+                file=sys.stderr,
+            )
             return 2
         if args.command == 'list':
             result = _wait(node, client.list_parameters(), args.timeout)
@@ -81,20 +83,23 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='force_param', description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog='force_param', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest='command', required=True)
-    for name, help_text in (('list', 'list the node\'s parameters'), ('get', 'print one value'),
-                            ('describe', 'print its description and accepted range'),
-                            ('set', 'set one value (YAML syntax)'),
-                            ('call', 'call a std_srvs/Trigger service and print its answer')):
+    for name, help_text in (
+        ('list', "list the node's parameters"),
+        ('get', 'print one value'),
+        ('describe', 'print its description and accepted range'),
+        ('set', 'set one value (YAML syntax)'),
+        ('call', 'call a std_srvs/Trigger service and print its answer'),
+    ):
         command = sub.add_parser(name, help=help_text)
         if name == 'call':
             command.add_argument('service', help='service name, e.g. /outer_force_controller/reset')
         else:
             command.add_argument('node', help='node name, e.g. /outer_force_controller')
-        command.add_argument('--timeout', type=float, default=5.0,
-                             help='seconds to wait for the node (default 5)')
+        command.add_argument('--timeout', type=float, default=5.0, help='seconds to wait for the node (default 5)')
         if name not in ('list', 'call'):
             command.add_argument('name', help='parameter name, e.g. k_f')
         if name == 'set':

@@ -86,8 +86,9 @@ class OuterForceController(Node):
         # Load the compiled kernels now, not on the first sample (a cold start takes ~1 s).
         ForceLaw(self._config.law).step(0.0, 0.0, 0.0, self._period_s)
         self._reference.sample(0.0)
-        self._guard = ParameterGuard(self, CONTROLLER_PARAMS, values, controller_config, self._apply,
-                                     errors=(ForceControlError,))
+        self._guard = ParameterGuard(
+            self, CONTROLLER_PARAMS, values, controller_config, self._apply, errors=(ForceControlError,)
+        )
 
         # The subscription first: a lockstep stage starts once it sees the command publisher.
         # Raw: the wrench is read from its CDR bytes and commands and state are written as CDR
@@ -96,10 +97,13 @@ class OuterForceController(Node):
         # matters, and a reliable reader that lost samples (its process stalled, its socket
         # overflowed) would hold every newer one back until the repair: best effort.
         sim_time = bool(self.get_parameter('use_sim_time').value)
-        wrench_qos = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=(
-            ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT))
+        wrench_qos = QoSProfile(
+            depth=protocol.DATA_HISTORY_DEPTH,
+            reliability=(ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT),
+        )
         self._wrench_sub = self.create_subscription(
-            WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True)
+            WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
+        )
         self._state_wire = Float64ArrayEncoder(protocol.STATE_LABEL, len(protocol.STATE_FIELDS))
         self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
@@ -129,7 +133,8 @@ class OuterForceController(Node):
         self.get_logger().info(
             f'{self._config.law.controller} k_f = {self._config.law.k_f:g}, reference '
             f'{self._config.reference.type}; waiting for {protocol.WRENCH_TOPIC}'
-            + (f'; {scheduling}' if scheduling else ''))
+            + (f'; {scheduling}' if scheduling else '')
+        )
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -156,8 +161,9 @@ class OuterForceController(Node):
             self._ignored.warn('malformed', f'ignored a wrench: {exc}')
             return None
         if self._frame_id and wrench.frame_id != self._frame_id:
-            self._ignored.warn('frame', f'ignored a wrench in frame {wrench.frame_id!r}: expected '
-                               f'{self._frame_id!r} (sensor_frame_id)')
+            self._ignored.warn(
+                'frame', f'ignored a wrench in frame {wrench.frame_id!r}: expected {self._frame_id!r} (sensor_frame_id)'
+            )
             return None
         return wrench.stamp_ns, wrench.force[2]
 
@@ -200,14 +206,19 @@ class OuterForceController(Node):
             if back is None or stamp <= back or self._last_stamp_ns - stamp <= self._timeout_ns:
                 # One sample out of order: not controlled, and answered with the command the
                 # servo already holds (a lockstep stage waits for an answer to every sample).
-                self._ignored.warn('back', f'ignored a wrench stamped {stamp} ns, before the last one '
-                                   f'({self._last_stamp_ns} ns); holding the last command')
+                self._ignored.warn(
+                    'back',
+                    f'ignored a wrench stamped {stamp} ns, before the last one '
+                    f'({self._last_stamp_ns} ns); holding the last command',
+                )
                 self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [self._last_command]))
                 return
             # Two in a row that follow each other, far back: a new time base (a restarted
             # lockstep stage, a looped bag), so start afresh rather than stall.
-            self.get_logger().warn(f'wrench stamps went back from {self._last_stamp_ns} to {stamp} ns: '
-                                   'restarting the law and the reference')
+            self.get_logger().warn(
+                f'wrench stamps went back from {self._last_stamp_ns} to {stamp} ns: '
+                'restarting the law and the reference'
+            )
             self._law.reset()
             self._origin_ns = None
             self._last_stamp_ns = None
@@ -278,21 +289,34 @@ class OuterForceController(Node):
         if stamp - self._retract_since_ns > self._retract_timeout_ns:
             self._retract_since_ns = None
             self._stop = 0
-            self._latch(over[0], f'{over[1]}, still after retracting for {self._retract_timeout_ns / 1e9:g} s '
-                        '(retract_timeout_s)')
+            self._latch(
+                over[0],
+                f'{over[1]}, still after retracting for {self._retract_timeout_ns / 1e9:g} s (retract_timeout_s)',
+            )
             return 0.0
         return -self._retract_speed
 
-    def _publish(self, stamp: int, t: float, desired: float, rate: float, force: float,
-                 command: float) -> None:
+    def _publish(self, stamp: int, t: float, desired: float, rate: float, force: float, command: float) -> None:
         self._last_command = command
         self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [command]))
         law = self._law
-        self._state_pub.publish(self._state_wire.encode((
-            stamp / 1e9, t, desired, rate, force, force - desired, command, law.gamma_hat,
-            float(CONTROLLERS.index(law.params.controller)),
-            float(law.flags | (protocol.FLAG_RETRACTING if self._retract_since_ns is not None else 0)),
-            float(self._stop))))
+        self._state_pub.publish(
+            self._state_wire.encode(
+                (
+                    stamp / 1e9,
+                    t,
+                    desired,
+                    rate,
+                    force,
+                    force - desired,
+                    command,
+                    law.gamma_hat,
+                    float(CONTROLLERS.index(law.params.controller)),
+                    float(law.flags | (protocol.FLAG_RETRACTING if self._retract_since_ns is not None else 0)),
+                    float(self._stop),
+                )
+            )
+        )
 
     # -- safety -------------------------------------------------------------------------------
 
@@ -302,8 +326,9 @@ class OuterForceController(Node):
         self._retract_since_ns = None  # a stale or non-finite force ends a retraction too
         self._stop = reason
         self._stop_detail = detail
-        self.get_logger().error(f'safe stop: {protocol.STOP_REASONS[reason]} ({detail}); '
-                                'commanding zero velocity until ~/reset')
+        self.get_logger().error(
+            f'safe stop: {protocol.STOP_REASONS[reason]} ({detail}); commanding zero velocity until ~/reset'
+        )
         self._publish_zero()
 
     def _publish_zero(self) -> None:
@@ -358,8 +383,10 @@ class OuterForceController(Node):
             # Still pressing too hard: a plain reset would latch again at the next sample.
             self._retract_since_ns = self._last_stamp_ns
             response.success = True
-            response.message = (f'retracting at {self._retract_speed:g} m/s (retract_speed_m_per_s) until the '
-                                f'force is inside the limits ({over[1]}); control resumes then')
+            response.message = (
+                f'retracting at {self._retract_speed:g} m/s (retract_speed_m_per_s) until the '
+                f'force is inside the limits ({over[1]}); control resumes then'
+            )
             self.get_logger().info(response.message)
             return response
         was = protocol.STOP_REASONS.get(self._stop, 'running')
@@ -378,8 +405,9 @@ class OuterForceController(Node):
             response.message = 'not tared: in contact; tare only off the surface'
         elif len(self._tare_window) < (self._tare_window.maxlen or 1):
             response.success = False
-            response.message = (f'not tared: {len(self._tare_window)} readings out of contact so far, '
-                                f'need {self._tare_window.maxlen}')
+            response.message = (
+                f'not tared: {len(self._tare_window)} readings out of contact so far, need {self._tare_window.maxlen}'
+            )
         else:
             self._bias_n = sum(self._tare_window) / len(self._tare_window)
             response.success = True
@@ -393,8 +421,10 @@ class OuterForceController(Node):
         law = self._law
         if self._retract_since_ns is not None:
             level = DiagnosticStatus.WARN
-            message = (f'retracting at {self._retract_speed:g} m/s from a safe stop: '
-                       f'{protocol.STOP_REASONS[self._stop]} ({self._stop_detail})')
+            message = (
+                f'retracting at {self._retract_speed:g} m/s from a safe stop: '
+                f'{protocol.STOP_REASONS[self._stop]} ({self._stop_detail})'
+            )
         elif self._stop:
             level = DiagnosticStatus.ERROR
             message = f'safe stop: {protocol.STOP_REASONS[self._stop]} ({self._stop_detail})'
@@ -404,11 +434,16 @@ class OuterForceController(Node):
             level = DiagnosticStatus.OK
             message = f'{law.params.controller} {"in contact" if law.in_contact else "approaching"}'
         values: Mapping[str, object] = {
-            'controller': law.params.controller, 'k_f': law.params.k_f, 'gamma_hat': law.gamma_hat,
-            'in_contact': law.in_contact, 'samples': self._samples, 'skipped_samples': self._skipped,
+            'controller': law.params.controller,
+            'k_f': law.params.k_f,
+            'gamma_hat': law.gamma_hat,
+            'in_contact': law.in_contact,
+            'samples': self._samples,
+            'skipped_samples': self._skipped,
             'ignored_messages': self._ignored.count,
             'force_error_n': self._last_error_n,
-            'bias_n': self._bias_n, 'safe_stop': self._stop,
+            'bias_n': self._bias_n,
+            'safe_stop': self._stop,
         }
         self._diag_pub.publish(make_diagnostics(self, 'outer_force_controller', level, message, values))
 

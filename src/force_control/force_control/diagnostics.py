@@ -17,8 +17,7 @@ def make_diagnostics(
     array = DiagnosticArray()
     array.header.stamp = node.get_clock().now().to_msg()
     status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=node.get_name())
-    status.values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v))
-                     for k, v in values.items()]
+    status.values = [KeyValue(key=k, value=f'{v:.6g}' if isinstance(v, float) else str(v)) for k, v in values.items()]
     array.status = [status]
     return array
 

@@ -57,7 +57,8 @@ def _cache_dir() -> str:
         return chosen
     base = chosen or os.path.join(
         os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache'),
-        'force_control', 'numba',
+        'force_control',
+        'numba',
     )
     return os.path.join(base, digest)
 

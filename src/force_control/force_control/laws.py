@@ -114,16 +114,20 @@ class LawParams:
         if not self.adapt_max_interval_s > 0:  # inf allowed: no limit
             msg = f'adapt_max_interval_s = {self.adapt_max_interval_s!r} must be > 0'
             raise LawError(msg)
-        for name in ('alpha', 'gamma', 'gamma_min', 'contact_threshold_n', 'contact_hysteresis_n',
-                     'excitation_threshold_n_per_s', 'blend_time_s'):
+        for name in (
+            'alpha',
+            'gamma',
+            'gamma_min',
+            'contact_threshold_n',
+            'contact_hysteresis_n',
+            'excitation_threshold_n_per_s',
+            'blend_time_s',
+        ):
             require_number(name, getattr(self, name), LawError, minimum=0.0)
         if not (math.isfinite(self.gamma_max) and self.gamma_max >= self.gamma_min):
             msg = f'gamma_max = {self.gamma_max!r} must be finite and >= gamma_min = {self.gamma_min!r}'
             raise LawError(msg)
-        if not (
-            math.isfinite(self.gamma_hat_initial)
-            and self.gamma_min <= self.gamma_hat_initial <= self.gamma_max
-        ):
+        if not (math.isfinite(self.gamma_hat_initial) and self.gamma_min <= self.gamma_hat_initial <= self.gamma_max):
             msg = (
                 f'gamma_hat_initial = {self.gamma_hat_initial!r} must lie in '
                 f'[gamma_min, gamma_max] = [{self.gamma_min!r}, {self.gamma_max!r}]'
@@ -182,7 +186,11 @@ def begin_blend(s: FloatArray) -> None:
 
 @kernel
 def law_step(
-    p: FloatArray, s: FloatArray, force_n: float, desired_n: float, desired_rate_n_per_s: float,
+    p: FloatArray,
+    s: FloatArray,
+    force_n: float,
+    desired_n: float,
+    desired_rate_n_per_s: float,
     dt_s: float,
 ) -> float:
     """One control cycle: update the state ``s`` in place and return xd_dot (m/s).
@@ -291,9 +299,7 @@ class ForceLaw:
         """Blend the feed-forward in afresh, e.g. because the reference trajectory changed."""
         begin_blend(self._s)
 
-    def step(
-        self, force_n: float, desired_n: float, desired_rate_n_per_s: float, dt_s: float
-    ) -> float:
+    def step(self, force_n: float, desired_n: float, desired_rate_n_per_s: float, dt_s: float) -> float:
         """Velocity reference xd_dot (m/s) for measured force ``force_n`` and the reference.
 
         ``desired_rate_n_per_s`` is the fd_dot to feed forward over the coming period;
@@ -313,8 +319,7 @@ class ForceLaw:
             msg = f'dt_s = {dt_s!r} must be > 0'
             raise LawError(msg)
         self.command_m_per_s = float(
-            law_step(self._p, self._s, float(force_n), float(desired_n),
-                     float(desired_rate_n_per_s), float(dt_s))
+            law_step(self._p, self._s, float(force_n), float(desired_n), float(desired_rate_n_per_s), float(dt_s))
         )
         return self.command_m_per_s
 

@@ -36,10 +36,15 @@ class _IfAddrs(ctypes.Structure):
     pass
 
 
-_IfAddrs._fields_ = [('ifa_next', ctypes.POINTER(_IfAddrs)), ('ifa_name', ctypes.c_char_p),
-                     ('ifa_flags', ctypes.c_uint), ('ifa_addr', ctypes.POINTER(_SockAddr)),
-                     ('ifa_netmask', ctypes.POINTER(_SockAddr)), ('ifa_ifu', ctypes.POINTER(_SockAddr)),
-                     ('ifa_data', ctypes.c_void_p)]
+_IfAddrs._fields_ = [
+    ('ifa_next', ctypes.POINTER(_IfAddrs)),
+    ('ifa_name', ctypes.c_char_p),
+    ('ifa_flags', ctypes.c_uint),
+    ('ifa_addr', ctypes.POINTER(_SockAddr)),
+    ('ifa_netmask', ctypes.POINTER(_SockAddr)),
+    ('ifa_ifu', ctypes.POINTER(_SockAddr)),
+    ('ifa_data', ctypes.c_void_p),
+]
 
 
 def ipv4_addresses() -> list[Address] | None:
@@ -68,8 +73,11 @@ def ipv4_addresses() -> list[Address] | None:
 
 def announced(addresses: Iterable[Address]) -> list[str]:
     """The addresses another host can reach this one on: those of running interfaces other than loopback."""
-    return [a.address for a in addresses
-            if a.flags & (IFF_UP | IFF_RUNNING) == IFF_UP | IFF_RUNNING and not a.flags & IFF_LOOPBACK]
+    return [
+        a.address
+        for a in addresses
+        if a.flags & (IFF_UP | IFF_RUNNING) == IFF_UP | IFF_RUNNING and not a.flags & IFF_LOOPBACK
+    ]
 
 
 def remote_peers(static_peers: str) -> list[str]:
@@ -92,6 +100,8 @@ def unreachable_warning(static_peers: str, addresses: Sequence[Address] | None) 
     peers = remote_peers(static_peers)
     if not peers or addresses is None or announced(addresses):
         return None
-    return (f'ROS_STATIC_PEERS names {", ".join(peers)}, but no network interface other than loopback is '
-            'running with an IPv4 address: DDS reads the interfaces once, now, so this node announces '
-            '127.0.0.1 only and those peers will never reach it; start it once the network is up')
+    return (
+        f'ROS_STATIC_PEERS names {", ".join(peers)}, but no network interface other than loopback is '
+        'running with an IPv4 address: DDS reads the interfaces once, now, so this node announces '
+        '127.0.0.1 only and those peers will never reach it; start it once the network is up'
+    )

@@ -20,79 +20,181 @@ from force_control.servo import pi_force_gain_limit
 NODE_NAME = 'outer_force_controller'
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('controller', str, 'ttca', 'force law: integral set-point regulator, '
-              'trajectory tracking, or adaptive trajectory tracking', choices=CONTROLLERS),
+    ParamSpec(
+        'controller',
+        str,
+        'ttca',
+        'force law: integral set-point regulator, trajectory tracking, or adaptive trajectory tracking',
+        choices=CONTROLLERS,
+    ),
     ParamSpec('k_f', float, 0.5, 'force feedback gain', 'm/(N s)', 1e-9, 100.0),
     ParamSpec('alpha', float, 1.0, 'adaptation gain of TTCA', 'm/N^3', 0.0, 1e6),
-    ParamSpec('gamma', float, 1.0 / 86.9, 'known environment compliance 1/k (TTC)', 'm/N',
-              0.0, 1e3),
-    ParamSpec('gamma_hat_initial', float, 1.0 / 86.9, 'initial compliance estimate (TTCA)',
-              'm/N', 0.0, 1e3),
-    ParamSpec('gamma_min', float, 1e-4, 'lower projection bound of the estimate', 'm/N',
-              0.0, 1e3),
-    ParamSpec('gamma_max', float, 1.0, 'upper projection bound of the estimate', 'm/N',
-              0.0, 1e3),
-    ParamSpec('contact_threshold_n', float, 0.02, 'contact is made above this force', 'N',
-              0.0, 1e3),
-    ParamSpec('contact_hysteresis_n', float, 0.01, 'contact is lost below threshold minus '
-              'this', 'N', 0.0, 1e3),
-    ParamSpec('excitation_threshold_n_per_s', float, 1e-3, 'adaptation freezes while '
-              '|fd_dot| is below this', 'N/s', 0.0, 1e6),
-    ParamSpec('blend_time_s', float, 0.05, 'time over which the feed-forward blends in or '
-              'out (contact, switches)', 's', 0.0, 10.0),
-    ParamSpec('velocity_limit_m_per_s', float, 0.5, 'velocity command clamp (freezes '
-              'adaptation while active)', 'm/s', 1e-9, 100.0, read_only=True),
-    ParamSpec('force_limit_n', float, 1.5, 'over-force: a reading with |f| above this latches '
-              'the safe stop', 'N', 1e-6, 1e5, read_only=True),
-    ParamSpec('sensor_range_n', float, 2.0, 'the sensor\'s full scale: a reading at it is '
-              'over-range and latches the safe stop', 'N', 1e-6, 1e5, read_only=True),
-    ParamSpec('sensor_timeout_ms', float, 20.0, 'stale force: no sample for this long latches '
-              'the safe stop (node clock: sim time under use_sim_time)', 'ms', 0.1, 1e5,
-              read_only=True),
-    ParamSpec('retract_speed_m_per_s', float, 0.005, 'recovery: after ~/reset from an over-force or '
-              'over-range stop with the force still over the limit, the axis moves away from the surface '
-              'at this speed until the force is inside the limits, then control resumes', 'm/s', 1e-9, 100.0,
-              read_only=True),
-    ParamSpec('retract_timeout_s', float, 10.0, 'recovery: still over the limit after retracting this '
-              'long, the stop latches again', 's', 1e-3, 1e4, read_only=True),
-    ParamSpec('sensor_frame_id', str, 'ft_sensor', 'frame_id the wrench must carry (the force '
-              'sensor\'s frame); a wrench in another frame is ignored. Empty: any frame',
-              read_only=True),
-    ParamSpec('sample_rate_hz', float, 1000.0, 'nominal force sample rate: the feed-forward '
-              'horizon and the first sample\'s period', 'Hz', 1.0, 1e5, read_only=True),
-    ParamSpec('tare_samples', int, 100, 'readings averaged by ~/tare', '', 1, 100000,
-              read_only=True),
-    ParamSpec('servo.inner_loop', str, 'p', 'the inner velocity loop this controller drives '
-              '(pi: k_f is limited for stability; unknown: no check)',
-              choices=('p', 'pi', 'exact', 'unknown'), read_only=True),
-    ParamSpec('servo.mass_kg', float, 412.0, 'moving mass of the servoed axis (PI check)', 'kg',
-              1e-6, 1e6, read_only=True),
-    ParamSpec('servo.k_v_ns_per_m', float, 30000.0, 'velocity loop gain (PI check)', 'N s/m',
-              0.0, 1e9, read_only=True),
-    ParamSpec('servo.k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI check)', 'N/m',
-              0.0, 1e12, read_only=True),
-    ParamSpec('servo.backdrivable', bool, True, 'whether the contact force acts on the axis '
-              '(PI check)', read_only=True),
-    ParamSpec('feedforward', str, 'secant', 'fd_dot fed forward: mean slope over the hold '
-              'interval, or the analytic derivative', choices=FEEDFORWARD_MODES),
+    ParamSpec('gamma', float, 1.0 / 86.9, 'known environment compliance 1/k (TTC)', 'm/N', 0.0, 1e3),
+    ParamSpec('gamma_hat_initial', float, 1.0 / 86.9, 'initial compliance estimate (TTCA)', 'm/N', 0.0, 1e3),
+    ParamSpec('gamma_min', float, 1e-4, 'lower projection bound of the estimate', 'm/N', 0.0, 1e3),
+    ParamSpec('gamma_max', float, 1.0, 'upper projection bound of the estimate', 'm/N', 0.0, 1e3),
+    ParamSpec('contact_threshold_n', float, 0.02, 'contact is made above this force', 'N', 0.0, 1e3),
+    ParamSpec('contact_hysteresis_n', float, 0.01, 'contact is lost below threshold minus this', 'N', 0.0, 1e3),
+    ParamSpec(
+        'excitation_threshold_n_per_s', float, 1e-3, 'adaptation freezes while |fd_dot| is below this', 'N/s', 0.0, 1e6
+    ),
+    ParamSpec(
+        'blend_time_s',
+        float,
+        0.05,
+        'time over which the feed-forward blends in or out (contact, switches)',
+        's',
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
+        'velocity_limit_m_per_s',
+        float,
+        0.5,
+        'velocity command clamp (freezes adaptation while active)',
+        'm/s',
+        1e-9,
+        100.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'force_limit_n',
+        float,
+        1.5,
+        'over-force: a reading with |f| above this latches the safe stop',
+        'N',
+        1e-6,
+        1e5,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensor_range_n',
+        float,
+        2.0,
+        "the sensor's full scale: a reading at it is over-range and latches the safe stop",
+        'N',
+        1e-6,
+        1e5,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensor_timeout_ms',
+        float,
+        20.0,
+        'stale force: no sample for this long latches the safe stop (node clock: sim time under use_sim_time)',
+        'ms',
+        0.1,
+        1e5,
+        read_only=True,
+    ),
+    ParamSpec(
+        'retract_speed_m_per_s',
+        float,
+        0.005,
+        'recovery: after ~/reset from an over-force or '
+        'over-range stop with the force still over the limit, the axis moves away from the surface '
+        'at this speed until the force is inside the limits, then control resumes',
+        'm/s',
+        1e-9,
+        100.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'retract_timeout_s',
+        float,
+        10.0,
+        'recovery: still over the limit after retracting this long, the stop latches again',
+        's',
+        1e-3,
+        1e4,
+        read_only=True,
+    ),
+    ParamSpec(
+        'sensor_frame_id',
+        str,
+        'ft_sensor',
+        'frame_id the wrench must carry (the force '
+        "sensor's frame); a wrench in another frame is ignored. Empty: any frame",
+        read_only=True,
+    ),
+    ParamSpec(
+        'sample_rate_hz',
+        float,
+        1000.0,
+        "nominal force sample rate: the feed-forward horizon and the first sample's period",
+        'Hz',
+        1.0,
+        1e5,
+        read_only=True,
+    ),
+    ParamSpec('tare_samples', int, 100, 'readings averaged by ~/tare', '', 1, 100000, read_only=True),
+    ParamSpec(
+        'servo.inner_loop',
+        str,
+        'p',
+        'the inner velocity loop this controller drives (pi: k_f is limited for stability; unknown: no check)',
+        choices=('p', 'pi', 'exact', 'unknown'),
+        read_only=True,
+    ),
+    ParamSpec(
+        'servo.mass_kg', float, 412.0, 'moving mass of the servoed axis (PI check)', 'kg', 1e-6, 1e6, read_only=True
+    ),
+    ParamSpec('servo.k_v_ns_per_m', float, 30000.0, 'velocity loop gain (PI check)', 'N s/m', 0.0, 1e9, read_only=True),
+    ParamSpec(
+        'servo.k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI check)', 'N/m', 0.0, 1e12, read_only=True
+    ),
+    ParamSpec(
+        'servo.backdrivable', bool, True, 'whether the contact force acts on the axis (PI check)', read_only=True
+    ),
+    ParamSpec(
+        'feedforward',
+        str,
+        'secant',
+        'fd_dot fed forward: mean slope over the hold interval, or the analytic derivative',
+        choices=FEEDFORWARD_MODES,
+    ),
     ParamSpec('reference.type', str, 'sine', 'desired force trajectory', choices=REFERENCE_TYPES),
-    ParamSpec('reference.offset_n', float, 0.3, 'force before the start, and the mean', 'N',
-              -1e4, 1e4),
-    ParamSpec('reference.amplitude_n', float, 0.2, 'amplitude (sine/chirp), bound of the sum '
-              '(multisine) or size (step, ramp, min_jerk)', 'N', -1e4, 1e4),
-    ParamSpec('reference.frequency_hz', float, 0.5, 'frequency (sine), start frequency '
-              '(chirp), lowest frequency (multisine)', 'Hz', 0.0, 500.0),
-    ParamSpec('reference.frequency_end_hz', float, 3.0, 'end frequency (chirp), highest '
-              'frequency (multisine)', 'Hz', 0.0, 500.0),
-    ParamSpec('reference.start_time_s', float, 0.0, 'time the trajectory starts', 's',
-              0.0, 1e7),
-    ParamSpec('reference.duration_s', float, 1.0, 'duration of ramp, min_jerk and chirp', 's',
-              1e-6, 1e7),
-    ParamSpec('reference.components', int, 5, 'number of sines (multisine): frequencies '
-              'log-spaced from frequency_hz to frequency_end_hz, each of amplitude_n / components',
-              '', 1, MAX_COMPONENTS),
-    ParamSpec('reference.seed', int, 0, 'seed of the multisine\'s phases (uniform in [0, 2 pi))',
-              '', 0, 2**63 - 1),
+    ParamSpec('reference.offset_n', float, 0.3, 'force before the start, and the mean', 'N', -1e4, 1e4),
+    ParamSpec(
+        'reference.amplitude_n',
+        float,
+        0.2,
+        'amplitude (sine/chirp), bound of the sum (multisine) or size (step, ramp, min_jerk)',
+        'N',
+        -1e4,
+        1e4,
+    ),
+    ParamSpec(
+        'reference.frequency_hz',
+        float,
+        0.5,
+        'frequency (sine), start frequency (chirp), lowest frequency (multisine)',
+        'Hz',
+        0.0,
+        500.0,
+    ),
+    ParamSpec(
+        'reference.frequency_end_hz',
+        float,
+        3.0,
+        'end frequency (chirp), highest frequency (multisine)',
+        'Hz',
+        0.0,
+        500.0,
+    ),
+    ParamSpec('reference.start_time_s', float, 0.0, 'time the trajectory starts', 's', 0.0, 1e7),
+    ParamSpec('reference.duration_s', float, 1.0, 'duration of ramp, min_jerk and chirp', 's', 1e-6, 1e7),
+    ParamSpec(
+        'reference.components',
+        int,
+        5,
+        'number of sines (multisine): frequencies '
+        'log-spaced from frequency_hz to frequency_end_hz, each of amplitude_n / components',
+        '',
+        1,
+        MAX_COMPONENTS,
+    ),
+    ParamSpec('reference.seed', int, 0, "seed of the multisine's phases (uniform in [0, 2 pi))", '', 0, 2**63 - 1),
     *SCHEDULING_PARAMS,
 )
 
@@ -101,18 +203,37 @@ RECORDER_NODE_NAME = 'bag_recorder'
 
 RECORDER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('output_dir', str, 'bags', 'directory the bag directory is created in', read_only=True),
-    ParamSpec('bag_name', str, '', 'the bag directory\'s name (default rosbag2_<date>-<time>)',
-              read_only=True),
-    ParamSpec('topics', str, '', 'comma-separated topics to record (default: the whole graph, '
-              '/clock, /diagnostics and /parameter_events included)', read_only=True),
-    ParamSpec('compression', str, 'none', 'chunk compression', choices=('none', 'zstd', 'lz4'),
-              read_only=True),
-    ParamSpec('chunk_size', int, 786432, 'uncompressed chunk size (what a SIGKILL can lose)',
-              'byte', 1024, 1 << 30, read_only=True),
-    ParamSpec('discovery_period_s', float, 0.2, 'how often new topics and nodes are looked for',
-              's', 0.01, 60.0, read_only=True),
-    ParamSpec('record_parameters', bool, True, 'store every node\'s parameters in the bag',
-              read_only=True),
+    ParamSpec('bag_name', str, '', "the bag directory's name (default rosbag2_<date>-<time>)", read_only=True),
+    ParamSpec(
+        'topics',
+        str,
+        '',
+        'comma-separated topics to record (default: the whole graph, '
+        '/clock, /diagnostics and /parameter_events included)',
+        read_only=True,
+    ),
+    ParamSpec('compression', str, 'none', 'chunk compression', choices=('none', 'zstd', 'lz4'), read_only=True),
+    ParamSpec(
+        'chunk_size',
+        int,
+        786432,
+        'uncompressed chunk size (what a SIGKILL can lose)',
+        'byte',
+        1024,
+        1 << 30,
+        read_only=True,
+    ),
+    ParamSpec(
+        'discovery_period_s',
+        float,
+        0.2,
+        'how often new topics and nodes are looked for',
+        's',
+        0.01,
+        60.0,
+        read_only=True,
+    ),
+    ParamSpec('record_parameters', bool, True, "store every node's parameters in the bag", read_only=True),
 )
 
 
@@ -160,8 +281,10 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
         raise ParamsError(msg) from None
     check_force_gain(v, law)
     if v.number('retract_speed_m_per_s') > law.velocity_limit_m_per_s:
-        msg = (f'retract_speed_m_per_s = {v.number("retract_speed_m_per_s")!r} is above velocity_limit_m_per_s = '
-               f'{law.velocity_limit_m_per_s!r}; accepted: retract_speed_m_per_s in (0, velocity_limit_m_per_s]')
+        msg = (
+            f'retract_speed_m_per_s = {v.number("retract_speed_m_per_s")!r} is above velocity_limit_m_per_s = '
+            f'{law.velocity_limit_m_per_s!r}; accepted: retract_speed_m_per_s in (0, velocity_limit_m_per_s]'
+        )
         raise ParamsError(msg)
     return ControllerConfig(law=law, reference=reference, feedforward=v.text('feedforward'))
 
@@ -174,9 +297,13 @@ def check_force_gain(v: Values, law: LawParams) -> None:
     """
     if v.text('servo.inner_loop') != 'pi' or law.gamma <= 0:
         return
-    limit = pi_force_gain_limit(v.number('servo.mass_kg'), v.number('servo.k_v_ns_per_m'),
-                                v.number('servo.k_i_n_per_m'), 1.0 / law.gamma,
-                                v.flag('servo.backdrivable'))
+    limit = pi_force_gain_limit(
+        v.number('servo.mass_kg'),
+        v.number('servo.k_v_ns_per_m'),
+        v.number('servo.k_i_n_per_m'),
+        1.0 / law.gamma,
+        v.flag('servo.backdrivable'),
+    )
     if law.k_f >= limit:
         msg = (
             f'k_f = {law.k_f!r} is at or above {limit:.6g}, the stability limit of the PI servo '
@@ -186,9 +313,7 @@ def check_force_gain(v: Values, law: LawParams) -> None:
         raise ParamsError(msg)
 
 
-def load_controller(
-    paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None
-) -> ControllerConfig:
+def load_controller(paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> ControllerConfig:
     """Controller config from defaults, params files (in order) and explicit overrides."""
     values: dict[str, object] = dict(load(CONTROLLER_PARAMS, NODE_NAME, paths))
     values.update(overrides or {})

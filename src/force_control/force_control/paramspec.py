@@ -91,17 +91,21 @@ class ParamSpec:
         if not math.isfinite(number):
             msg = f'{where} = {value!r} is not {self.accepted()}'
             raise ParamsError(msg)
-        if (self.minimum is not None and number < self.minimum) or (
-            self.maximum is not None and number > self.maximum
-        ):
+        if (self.minimum is not None and number < self.minimum) or (self.maximum is not None and number > self.maximum):
             msg = f'{where} = {value!r} is out of range: expected {self.accepted()}'
             raise ParamsError(msg)
         return number
 
 
 def require_number(
-    name: str, value: float, error: type[Exception] = ParamsError, *, minimum: float = -math.inf,
-    maximum: float = math.inf, exclusive_minimum: bool = False, finite: bool = True,
+    name: str,
+    value: float,
+    error: type[Exception] = ParamsError,
+    *,
+    minimum: float = -math.inf,
+    maximum: float = math.inf,
+    exclusive_minimum: bool = False,
+    finite: bool = True,
 ) -> None:
     """Raise ``error`` naming ``name``, ``value`` and the accepted range unless value is in it.
 
@@ -124,14 +128,15 @@ def _is_number(value: object) -> bool:
 def unknown_parameter(source: str, name: str, known: Iterable[str]) -> str:
     """The message for a parameter ``name`` that no row of the table has (a typo, mostly)."""
     known = sorted(known)
-    close = difflib.get_close_matches(name, known, n=1)
-    return (f'{source}: unknown parameter {name!r}' + (f' (did you mean {close[0]!r}?)' if close else '')
-            + f'; known parameters: {", ".join(known)}')
+    close = difflib.get_close_matches(str(name), known, n=1)  # a damaged file can make a key a number
+    return (
+        f'{source}: unknown parameter {name!r}'
+        + (f' (did you mean {close[0]!r}?)' if close else '')
+        + f'; known parameters: {", ".join(known)}'
+    )
 
 
-def validate(
-    table: Iterable[ParamSpec], values: Mapping[str, object], source: str
-) -> dict[str, ParamValue]:
+def validate(table: Iterable[ParamSpec], values: Mapping[str, object], source: str) -> dict[str, ParamValue]:
     """Check ``values`` against ``table``; return the full set (defaults filled in).
 
     Unknown keys, wrong types, NaN/Inf and out-of-range values raise ParamsError naming the
@@ -199,9 +204,7 @@ def read_params_file(path: Path, node_name: str) -> dict[str, object]:
     return values
 
 
-def load(
-    table: Iterable[ParamSpec], node_name: str, paths: Iterable[Path] = ()
-) -> dict[str, ParamValue]:
+def load(table: Iterable[ParamSpec], node_name: str, paths: Iterable[Path] = ()) -> dict[str, ParamValue]:
     """Defaults, overlaid by each params file in order (later files win), validated."""
     merged: dict[str, object] = {}
     sources = []
@@ -216,9 +219,7 @@ def markdown_table(table: Iterable[ParamSpec]) -> str:
     lines = ['| parameter | default | unit | accepted | live | description |', '|---|---|---|---|---|---|']
     for spec in table:
         live = 'no' if spec.read_only else 'yes'
-        lines.append(
-            f'| `{spec.name}` | `{spec.default!r}` | {spec.unit} | {spec.accepted()} | {live} | {spec.doc} |'
-        )
+        lines.append(f'| `{spec.name}` | `{spec.default!r}` | {spec.unit} | {spec.accepted()} | {live} | {spec.doc} |')
     return '\n'.join(lines)
 
 

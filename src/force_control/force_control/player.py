@@ -30,23 +30,32 @@ def qos_from_metadata(profiles: list[dict[str, Any]]) -> QoSProfile:
         return QoSProfile(depth=1000)
     p = profiles[0]
     reliability = ReliabilityPolicy.BEST_EFFORT if p.get('reliability') == 'best_effort' else ReliabilityPolicy.RELIABLE
-    durability = (DurabilityPolicy.TRANSIENT_LOCAL if p.get('durability') == 'transient_local'
-                  else DurabilityPolicy.VOLATILE)
+    durability = (
+        DurabilityPolicy.TRANSIENT_LOCAL if p.get('durability') == 'transient_local' else DurabilityPolicy.VOLATILE
+    )
     history = HistoryPolicy.KEEP_ALL if p.get('history') == 'keep_all' else HistoryPolicy.KEEP_LAST
     depth = int(p.get('depth') or 0) or 1000
     return QoSProfile(history=history, depth=max(depth, 10), reliability=reliability, durability=durability)
 
 
-def play(bag: Bag, data: Mapping[str, TopicData], rate: float = 1.0, loop: bool = False,
-         clock_hz: float | None = None, start_offset_s: float = 0.0) -> int:
+def play(
+    bag: Bag,
+    data: Mapping[str, TopicData],
+    rate: float = 1.0,
+    loop: bool = False,
+    clock_hz: float | None = None,
+    start_offset_s: float = 0.0,
+) -> int:
     """Publish every message of ``data``; returns how many were published."""
     rclpy.init()
     node = Node('force_bag_player')
     published = 0
     try:
         topics = {t: d for t, d in data.items() if not (clock_hz and t == '/clock')}
-        publishers = {t: node.create_publisher(_import_type(bag.topics[t].type_name), t,
-                                               qos_from_metadata(bag.topics[t].qos)) for t in topics}
+        publishers = {
+            t: node.create_publisher(_import_type(bag.topics[t].type_name), t, qos_from_metadata(bag.topics[t].qos))
+            for t in topics
+        }
         clock_pub = node.create_publisher(Clock, '/clock', 10) if clock_hz else None
         _wait_for_matches(node, publishers)
         while True:
@@ -70,8 +79,10 @@ def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: floa
     """
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if all(pub.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(topic)))
-               for topic, pub in publishers.items()):
+        if all(
+            pub.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(topic)))
+            for topic, pub in publishers.items()
+        ):
             # These writers have matched; each reader's side of the match follows, and a reader
             # drops what comes before it (seen: a re-recorded bag without its first sample).
             time.sleep(MATCH_SETTLE_S)
@@ -79,8 +90,15 @@ def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: floa
         time.sleep(0.05)
 
 
-def _play_once(node: Node, topics: Mapping[str, TopicData], publishers: Mapping[str, Any], rate: float,
-               clock_pub: Any, clock_hz: float | None, start_offset_s: float) -> int:
+def _play_once(
+    node: Node,
+    topics: Mapping[str, TopicData],
+    publishers: Mapping[str, Any],
+    rate: float,
+    clock_pub: Any,
+    clock_hz: float | None,
+    start_offset_s: float,
+) -> int:
     streams = [[(t, topic, i) for i, t in enumerate(d.log_time_ns)] for topic, d in topics.items()]
     merged = list(heapq.merge(*streams))
     if not merged:
@@ -105,6 +123,3 @@ def _play_once(node: Node, topics: Mapping[str, TopicData], publishers: Mapping[
         publishers[topic].publish(topics[topic].payloads[index])
         count += 1
     return count
-
-
-

@@ -43,8 +43,9 @@ def force_and_error(runs: Sequence[tuple[str, RunData]], path: Path, title: str)
         if not drawn_reference:
             top.plot(t, run.column('f_d_n'), label='reference $f_d$', color='black', linewidth=1.0)
             drawn_reference = True
-        top.plot(t, run.column('f_n'), label=f'{label} $f$' if len(runs) > 1 else 'actual $f$',
-                 color=colour, linewidth=0.8)
+        top.plot(
+            t, run.column('f_n'), label=f'{label} $f$' if len(runs) > 1 else 'actual $f$', color=colour, linewidth=0.8
+        )
         bottom.plot(t, run.column('df_n') * 1000.0, label=label, color=colour, linewidth=0.8)
     top.set_ylabel('force (N)')
     top.legend(loc='upper right', fontsize='small')
@@ -65,8 +66,14 @@ def overlay(runs: Sequence[tuple[str, RunData]], signal: str, ylabel: str, path:
     for i, (label, run) in enumerate(runs):
         axis.plot(run.column('t_s'), run.column(signal), label=label, color=COLOURS[i % len(COLOURS)], linewidth=0.9)
     if signal == 'f_n' and runs:
-        axis.plot(runs[0][1].column('t_s'), runs[0][1].column('f_d_n'), label='reference', color='black',
-                  linewidth=0.8, linestyle='--')
+        axis.plot(
+            runs[0][1].column('t_s'),
+            runs[0][1].column('f_d_n'),
+            label='reference',
+            color='black',
+            linewidth=0.8,
+            linestyle='--',
+        )
     axis.set_xlabel('time (s)')
     axis.set_ylabel(ylabel)
     axis.set_title(title)
@@ -75,15 +82,26 @@ def overlay(runs: Sequence[tuple[str, RunData]], signal: str, ylabel: str, path:
     return _save(fig, path)
 
 
-def metric_vs(series: Mapping[str, Sequence[tuple[float, float]]], xlabel: str, ylabel: str, path: Path,
-              title: str, log_x: bool = False) -> Path:
+def metric_vs(
+    series: Mapping[str, Sequence[tuple[float, float]]],
+    xlabel: str,
+    ylabel: str,
+    path: Path,
+    title: str,
+    log_x: bool = False,
+) -> Path:
     """A metric against a swept value, one line per series (the paper's Fig. 7 for frequencies)."""
     plt = _pyplot()
     fig, axis = plt.subplots(figsize=(7, 4.5))
     for i, (label, points) in enumerate(series.items()):
         ordered = sorted(points)
-        axis.plot([p[0] for p in ordered], [p[1] for p in ordered], marker='o', label=label or None,
-                  color=COLOURS[i % len(COLOURS)])
+        axis.plot(
+            [p[0] for p in ordered],
+            [p[1] for p in ordered],
+            marker='o',
+            label=label or None,
+            color=COLOURS[i % len(COLOURS)],
+        )
     if log_x:
         axis.set_xscale('log')
     axis.set_xlabel(xlabel)

@@ -73,7 +73,7 @@ def parse_sample_echo(label: str) -> int | None:
     """The echoed sample stamp (ns) of a command label, or None if the label carries none."""
     if not label.startswith(SAMPLE_ECHO_PREFIX):
         return None
-    digits = label[len(SAMPLE_ECHO_PREFIX):]
+    digits = label[len(SAMPLE_ECHO_PREFIX) :]
     if not digits.isdigit():
         return None
     return int(digits)

@@ -90,9 +90,12 @@ def _duration(value: Any) -> dict[str, int]:
 def offered_qos(profile: QoSProfile) -> dict[str, Any]:
     """A discovered publisher's QoS in rosbag2's metadata form."""
     return qos_profile(
-        history=profile.history.name.lower(), depth=int(profile.depth),
-        reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
-        deadline=_duration(profile.deadline), lifespan=_duration(profile.lifespan),
+        history=profile.history.name.lower(),
+        depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(),
+        deadline=_duration(profile.deadline),
+        lifespan=_duration(profile.lifespan),
         liveliness=profile.liveliness.name.lower(),
         liveliness_lease_duration=_duration(profile.liveliness_lease_duration),
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
@@ -126,12 +129,12 @@ class BagRecorder(Node):
         self._fetches: dict[str, _ParameterFetch] = {}
         for topic, type_name in GRAPH_TOPICS.items():
             if topic in self._wanted:
-                self._subscribe(topic, type_name,
-                                QoSProfile(depth=READER_DEPTH, reliability=ReliabilityPolicy.RELIABLE))
+                self._subscribe(
+                    topic, type_name, QoSProfile(depth=READER_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+                )
         self.create_timer(v.number('discovery_period_s'), self._discover)
         # Last, so that a configuration error above leaves no half-made bag behind.
-        self._writer = BagWriter(self.bag_path, chunk_size=v.integer('chunk_size'),
-                                 compression=v.text('compression'))
+        self._writer = BagWriter(self.bag_path, chunk_size=v.integer('chunk_size'), compression=v.text('compression'))
         self.create_service(Trigger, '~/status', self._on_status)
         self.get_logger().info(f'recording {len(self._wanted)} topics into {self.bag_path}')
 
@@ -147,16 +150,19 @@ class BagRecorder(Node):
                 if topic not in self._writer.topics:
                     publishers = self.get_publishers_info_by_topic(topic)
                     hashes = {h for h in (str(i.topic_type_hash) for i in publishers) if h.startswith('RIHS01_')}
-                    self._writer.add_topic(topic, type_name, [offered_qos(i.qos_profile) for i in publishers],
-                                           hashes.pop() if len(hashes) == 1 else '')
+                    self._writer.add_topic(
+                        topic,
+                        type_name,
+                        [offered_qos(i.qos_profile) for i in publishers],
+                        hashes.pop() if len(hashes) == 1 else '',
+                    )
                 received = int(info.get('received_timestamp') or time.time_ns())
                 self._writer.write(topic, data, received, int(info.get('source_timestamp') or received))
             except BagError as exc:
                 self._report_failure(exc)
 
         # rclpy calls a two-argument callback with the MessageInfo; its type hint does not say so.
-        subscription = self.create_subscription(
-            message_type, topic, on_message, qos, raw=True)  # type: ignore[arg-type]
+        subscription = self.create_subscription(message_type, topic, on_message, qos, raw=True)  # type: ignore[arg-type]
         self._recording[topic] = subscription
         self._takers.append((subscription, on_message))
 
@@ -169,9 +175,11 @@ class BagRecorder(Node):
                 continue
             reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
             latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
-            qos = QoSProfile(depth=READER_DEPTH,
-                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            qos = QoSProfile(
+                depth=READER_DEPTH,
+                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+            )
             try:
                 self._subscribe(topic, types[0], qos)
             except BagError as exc:
@@ -194,11 +202,16 @@ class BagRecorder(Node):
 
     def _on_status(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True
-        response.message = yaml.safe_dump({
-            'bag': str(self.bag_path), 'messages': self._writer.counts(),
-            'matched_publishers': self.matched_publishers(),
-            **({'error': self._writer.failure} if self._writer.failure else {}),
-        }, default_flow_style=True, width=1_000_000).strip()
+        response.message = yaml.safe_dump(
+            {
+                'bag': str(self.bag_path),
+                'messages': self._writer.counts(),
+                'matched_publishers': self.matched_publishers(),
+                **({'error': self._writer.failure} if self._writer.failure else {}),
+            },
+            default_flow_style=True,
+            width=1_000_000,
+        ).strip()
         return response
 
     # -- parameters ---------------------------------------------------------------------------
@@ -220,8 +233,7 @@ class BagRecorder(Node):
             return
         for node_name, namespace in self.get_node_names_and_namespaces():
             full = namespace.rstrip('/') + '/' + node_name
-            if (full in self._parameter_nodes or node_name.startswith('_')
-                    or node_name in (self.get_name(), *OBSERVERS)):
+            if full in self._parameter_nodes or node_name.startswith('_') or node_name in (self.get_name(), *OBSERVERS):
                 continue
             try:
                 services = {name for name, _ in self.get_service_names_and_types_by_node(node_name, namespace)}
@@ -230,12 +242,16 @@ class BagRecorder(Node):
             if not {f'{full}/list_parameters', f'{full}/get_parameters'} <= services:
                 continue  # no parameter services (yet): look again next period, with no client
             self._parameter_nodes.add(full)
-            fetch = _ParameterFetch(full, self.create_client(ListParameters, f'{full}/list_parameters'),
-                                    self.create_client(GetParameters, f'{full}/get_parameters'),
-                                    now + PARAMETER_FETCH_TIMEOUT_S)
+            fetch = _ParameterFetch(
+                full,
+                self.create_client(ListParameters, f'{full}/list_parameters'),
+                self.create_client(GetParameters, f'{full}/get_parameters'),
+                now + PARAMETER_FETCH_TIMEOUT_S,
+            )
             self._fetches[full] = fetch
             fetch.lister.call_async(ListParameters.Request()).add_done_callback(
-                lambda future, fetch=fetch: self._got_names(fetch, future))
+                lambda future, fetch=fetch: self._got_names(fetch, future)
+            )
             if len(self._fetches) >= MAX_PARAMETER_FETCHES:
                 return
 
@@ -250,15 +266,17 @@ class BagRecorder(Node):
             return
         names = sorted(future.result().result.names)
         fetch.getter.call_async(GetParameters.Request(names=names)).add_done_callback(
-            lambda values: self._got_values(fetch, names, values))
+            lambda values: self._got_values(fetch, names, values)
+        )
 
     def _got_values(self, fetch: _ParameterFetch, names: list[str], future: Future) -> None:
         if self._fetches.get(fetch.node) is not fetch or future.result() is None:
             return
         self._end_fetch(fetch)
         full = fetch.node
-        values = {name: plain(parameter_value_to_python(v))
-                  for name, v in zip(names, future.result().values, strict=True)}
+        values = {
+            name: plain(parameter_value_to_python(v)) for name, v in zip(names, future.result().values, strict=True)
+        }
         text = yaml.safe_dump(values, sort_keys=True)
         self._writer.set_custom_data(f'parameters/{full.lstrip("/")}', text)
         if self._writer.failure is not None:
@@ -307,11 +325,18 @@ class BagRecorder(Node):
             metadata = {'message_count': sum(self._writer.counts().values())}
         # After a signal the context is gone and the logger cannot reach /rosout: say it plainly.
         if self._writer.failure is None:
-            print(f'[bag_recorder] bag complete: {metadata["message_count"]} messages in {self.bag_path}',
-                  file=sys.stderr, flush=True)
+            print(
+                f'[bag_recorder] bag complete: {metadata["message_count"]} messages in {self.bag_path}',
+                file=sys.stderr,
+                flush=True,
+            )
         else:
-            print(f'[bag_recorder] bag incomplete: {metadata["message_count"]} messages written before: '
-                  f'{self._writer.failure}', file=sys.stderr, flush=True)
+            print(
+                f'[bag_recorder] bag incomplete: {metadata["message_count"]} messages written before: '
+                f'{self._writer.failure}',
+                file=sys.stderr,
+                flush=True,
+            )
 
 
 def unmatched_topics(status: dict[str, Any], publishers: dict[str, int]) -> list[str]:

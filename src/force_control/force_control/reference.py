@@ -87,8 +87,7 @@ class ReferenceParams:
             require_number(f'reference.{name}', getattr(self, name), ReferenceError)
         for name in ('frequency_hz', 'frequency_end_hz'):
             require_number(f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0)
-        require_number('reference.duration_s', self.duration_s, ReferenceError, minimum=0.0,
-                       exclusive_minimum=True)
+        require_number('reference.duration_s', self.duration_s, ReferenceError, minimum=0.0, exclusive_minimum=True)
         for name, minimum, maximum in (('components', 1, MAX_COMPONENTS), ('seed', 0, 2**63 - 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or not minimum <= value <= maximum:
@@ -96,8 +95,9 @@ class ReferenceParams:
                 raise ReferenceError(msg)
         if self.type == 'multisine':
             for name in ('frequency_hz', 'frequency_end_hz'):
-                require_number(f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0,
-                               exclusive_minimum=True)
+                require_number(
+                    f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0, exclusive_minimum=True
+                )
 
     @property
     def period_s(self) -> float:
@@ -125,8 +125,8 @@ class ReferenceParams:
         p[P_COMPONENTS] = self.components
         if self.type == 'multisine':
             frequencies, phases = self.multisine_components()
-            p[P_MS_FREQUENCY:P_MS_FREQUENCY + self.components] = frequencies
-            p[P_MS_PHASE:P_MS_PHASE + self.components] = phases
+            p[P_MS_FREQUENCY : P_MS_FREQUENCY + self.components] = frequencies
+            p[P_MS_PHASE : P_MS_PHASE + self.components] = phases
         return p
 
 
@@ -150,9 +150,11 @@ def reference_at(p: FloatArray, time_s: float) -> tuple[float, float, float]:
         if tau > d:
             return float(offset + a), 0.0, 0.0
         x = tau / d
-        return (float(offset + a * (10.0 * x**3 - 15.0 * x**4 + 6.0 * x**5)),
-                float(a * (30.0 * x**2 - 60.0 * x**3 + 30.0 * x**4) / d),
-                float(a * (60.0 * x - 180.0 * x**2 + 120.0 * x**3) / (d * d)))
+        return (
+            float(offset + a * (10.0 * x**3 - 15.0 * x**4 + 6.0 * x**5)),
+            float(a * (30.0 * x**2 - 60.0 * x**3 + 30.0 * x**4) / d),
+            float(a * (60.0 * x - 180.0 * x**2 + 120.0 * x**3) / (d * d)),
+        )
     if kind == SINE:
         w = 2.0 * math.pi * p[P_FREQUENCY]
         phase = w * tau
@@ -184,8 +186,7 @@ def reference_at(p: FloatArray, time_s: float) -> tuple[float, float, float]:
         acceleration = 0.0
     sine = math.sin(phase)
     cosine = math.cos(phase)
-    return (float(offset + a * sine), float(a * cosine * rate),
-            float(a * (cosine * acceleration - sine * rate * rate)))
+    return (float(offset + a * sine), float(a * cosine * rate), float(a * (cosine * acceleration - sine * rate * rate)))
 
 
 @kernel
@@ -199,15 +200,13 @@ def sampled_at(p: FloatArray, time_s: float, dt_s: float, secant: bool) -> tuple
 
 
 @kernel
-def _evaluate_many(p: FloatArray, times: FloatArray, f: FloatArray, df: FloatArray,
-                   ddf: FloatArray) -> None:
+def _evaluate_many(p: FloatArray, times: FloatArray, f: FloatArray, df: FloatArray, ddf: FloatArray) -> None:
     for i in range(times.shape[0]):
         f[i], df[i], ddf[i] = reference_at(p, times[i])
 
 
 @kernel
-def _sampled_many(p: FloatArray, times: FloatArray, dt_s: float, secant: bool, f: FloatArray,
-                  rate: FloatArray) -> None:
+def _sampled_many(p: FloatArray, times: FloatArray, dt_s: float, secant: bool, f: FloatArray, rate: FloatArray) -> None:
     for i in range(times.shape[0]):
         f[i], rate[i] = sampled_at(p, times[i], dt_s, secant)
 
@@ -255,9 +254,7 @@ class Reference:
         return float(desired), float(rate)
 
 
-def feedforward_rate(
-    ref: ReferenceParams, time_s: npt.ArrayLike, dt_s: float, mode: str = 'secant'
-) -> FloatArray:
+def feedforward_rate(ref: ReferenceParams, time_s: npt.ArrayLike, dt_s: float, mode: str = 'secant') -> FloatArray:
     """Rate of change of f_d (N/s) for the feed-forward of a command held over [t, t + dt].
 
     ``secant``: (f_d(t + dt) - f_d(t)) / dt, so that an exactly tracked held command moves

@@ -70,8 +70,12 @@ class HotLoop:
                 raise
 
     def _entities(self) -> tuple[list[Subscription], list[Any], list[Any], list[Timer]]:
-        return ([s for n in self._nodes for s in n.subscriptions], [s for n in self._nodes for s in n.services],
-                [c for n in self._nodes for c in n.clients], [t for n in self._nodes for t in n.timers])
+        return (
+            [s for n in self._nodes for s in n.subscriptions],
+            [s for n in self._nodes for s in n.services],
+            [c for n in self._nodes for c in n.clients],
+            [t for n in self._nodes for t in n.timers],
+        )
 
     def _run(self) -> None:
         context = self._context
@@ -93,9 +97,16 @@ class HotLoop:
         data = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
         requests = _rclpy.WaitSet(0, 0, 0, len(clients), len(services), 0, context.handle)
         # The ready subscriptions, by the pointer the wait set reports them by.
-        takers = {s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback,
-                                     s._callback_type is Subscription.CallbackType.WithMessageInfo)
-                  for s in subscriptions}
+        takers = {
+            s.handle.pointer: (
+                s.handle,
+                s.msg_type,
+                s.raw,
+                s.callback,
+                s._callback_type is Subscription.CallbackType.WithMessageInfo,
+            )
+            for s in subscriptions
+        }
         handles = [s.handle for s in subscriptions]
         now = time.monotonic()
         poll = now + SERVICE_POLL_S
@@ -182,8 +193,12 @@ def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
         rclpy.logging.get_logger(name).warning(warning)
 
 
-def run_node(factory: Callable[[], Node], name: str, args: Sequence[str] | None = None,
-             errors: tuple[type[Exception], ...] = (ForceControlError,)) -> None:
+def run_node(
+    factory: Callable[[], Node],
+    name: str,
+    args: Sequence[str] | None = None,
+    errors: tuple[type[Exception], ...] = (ForceControlError,),
+) -> None:
     """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included).
 
     ``errors`` are configuration errors: one line on stderr, exit status 2.

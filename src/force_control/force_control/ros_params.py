@@ -47,7 +47,10 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ParameterDescriptor of one table row."""
     text = spec.doc + (f' [{spec.unit}]' if spec.unit else '') + f'; accepted: {spec.accepted()}'
     result = ParameterDescriptor(
-        name=spec.name, type=_TYPES[spec.kind], description=text, read_only=spec.read_only,
+        name=spec.name,
+        type=_TYPES[spec.kind],
+        description=text,
+        read_only=spec.read_only,
         additional_constraints=spec.accepted(),
     )
     if spec.kind is float:
@@ -55,8 +58,7 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         high = math.inf if spec.maximum is None else spec.maximum
         result.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
     elif spec.kind is int and spec.minimum is not None and spec.maximum is not None:
-        result.integer_range = [
-            IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+        result.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
     return result
 
 
@@ -82,8 +84,8 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
                 writable.read_only = False
                 node.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, writable)
                 if node.get_parameter_or(spec.name).type_ is Parameter.Type.NOT_SET:
-                    node.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                                   [float(x) for x in default])])  # type: ignore[union-attr]
+                    numbers = [float(x) for x in default]  # type: ignore[union-attr]
+                    node.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, numbers)])
                 node.set_descriptor(spec.name, final)
             else:
                 node.declare_parameter(spec.name, default, descriptor(spec))
@@ -151,8 +153,10 @@ def start_up_only(node: Node, parameter: Parameter) -> str:
     current = node.get_parameter('use_sim_time').value
     if parameter.value == current:
         return ''
-    return (f'use_sim_time is chosen at start-up, not while the node runs (it is {current!r}): '
-            f'restart {node.get_name()} with -p use_sim_time:={str(parameter.value).lower()}')
+    return (
+        f'use_sim_time is chosen at start-up, not while the node runs (it is {current!r}): '
+        f'restart {node.get_name()} with -p use_sim_time:={str(parameter.value).lower()}'
+    )
 
 
 class ParameterGuard:
@@ -164,8 +168,12 @@ class ParameterGuard:
     """
 
     def __init__(
-        self, node: Node, table: Iterable[ParamSpec], values: Mapping[str, ParamValue],
-        build: Callable[[Mapping[str, object]], Any], apply: Callable[[Any, set[str]], None],
+        self,
+        node: Node,
+        table: Iterable[ParamSpec],
+        values: Mapping[str, ParamValue],
+        build: Callable[[Mapping[str, object]], Any],
+        apply: Callable[[Any, set[str]], None],
         errors: tuple[type[Exception], ...] = (ForceControlError,),
     ) -> None:
         self._specs = {spec.name: spec for spec in table}
@@ -219,5 +227,6 @@ class ParameterGuard:
         if not changed:
             return  # the values it already had: nothing to apply or to say
         self._node.get_logger().info(
-            'parameters changed: ' + ', '.join(f'{name} = {candidate[name]!r}' for name in sorted(changed)))
+            'parameters changed: ' + ', '.join(f'{name} = {candidate[name]!r}' for name in sorted(changed))
+        )
         self._apply(config, changed)

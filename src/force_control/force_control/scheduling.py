@@ -18,10 +18,17 @@ from force_control.errors import ParamsError
 from force_control.paramspec import ParamSpec
 
 SCHEDULING_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('sched_priority', int, 0, 'SCHED_FIFO priority of every thread of this process '
-              '(0: the normal scheduler); needs root or CAP_SYS_NICE', '', 0, 99, read_only=True),
-    ParamSpec('cpu_affinity', int, -1, 'the CPU this process runs on (-1: any)', '', -1, 4095,
-              read_only=True),
+    ParamSpec(
+        'sched_priority',
+        int,
+        0,
+        'SCHED_FIFO priority of every thread of this process (0: the normal scheduler); needs root or CAP_SYS_NICE',
+        '',
+        0,
+        99,
+        read_only=True,
+    ),
+    ParamSpec('cpu_affinity', int, -1, 'the CPU this process runs on (-1: any)', '', -1, 4095, read_only=True),
 )
 
 
@@ -29,7 +36,7 @@ def check_cpu(cpu: int) -> None:
     """ParamsError naming the CPU and the CPUs there are, if ``cpu`` is not one of them."""
     available = sorted(os.sched_getaffinity(0))
     if cpu not in available:
-        msg = f'parameter \'cpu_affinity\' = {cpu} is not a CPU of this machine: expected -1 or one of {available}'
+        msg = f"parameter 'cpu_affinity' = {cpu} is not a CPU of this machine: expected -1 or one of {available}"
         raise ParamsError(msg)
 
 
@@ -54,9 +61,11 @@ def apply_scheduling(priority: int, cpu_affinity: int) -> str:
             for thread in _threads():
                 os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(priority))
         except PermissionError:
-            msg = (f'parameter \'sched_priority\' = {priority}: SCHED_FIFO is not permitted for this '
-                   'process; run it as root or with CAP_SYS_NICE (or a RLIMIT_RTPRIO of at least '
-                   'the priority), or set sched_priority to 0')
+            msg = (
+                f"parameter 'sched_priority' = {priority}: SCHED_FIFO is not permitted for this "
+                'process; run it as root or with CAP_SYS_NICE (or a RLIMIT_RTPRIO of at least '
+                'the priority), or set sched_priority to 0'
+            )
             raise ParamsError(msg) from None
         done.append(f'SCHED_FIFO priority {priority}')
     return ', '.join(done)

@@ -11,7 +11,10 @@ import math
 
 
 def pi_force_gain_limit(
-    mass_kg: float, k_v_ns_per_m: float, k_i_n_per_m: float, stiffness_n_per_m: float,
+    mass_kg: float,
+    k_v_ns_per_m: float,
+    k_i_n_per_m: float,
+    stiffness_n_per_m: float,
     backdrivable: bool = True,
 ) -> float:
     """Largest stable outer force gain k_f (m/(N s)) around a PI velocity loop (inf if none).

@@ -173,7 +173,7 @@ class _Reader:
         if length == 0 or end > len(self.data) or self.data[end - 1] != 0:
             self.fail(f'a string of {length} bytes that does not fit or is not terminated')
         try:
-            text = bytes(self.data[self.pos:end - 1]).decode()
+            text = bytes(self.data[self.pos : end - 1]).decode()
         except UnicodeDecodeError:
             self.fail('a string that is not UTF-8')
         self.pos = end

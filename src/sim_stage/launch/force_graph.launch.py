@@ -42,6 +42,7 @@ def graph_nodes(context: LaunchContext, *args: Any, **kwargs: Any) -> list[Node]
     mode = LaunchConfiguration('mode').perform(context)
     params_file = LaunchConfiguration('params_file').perform(context)
     record = LaunchConfiguration('record').perform(context) == 'true'
+
     def package_config(package: str) -> Path:
         return Path(get_package_share_directory(package)) / 'config'
 
@@ -53,20 +54,32 @@ def graph_nodes(context: LaunchContext, *args: Any, **kwargs: Any) -> list[Node]
         parameters: list[str | dict[str, Any]] = [str(path) for path in node.params_files]
         if node.parameters:
             parameters.append(dict(node.parameters))
-        actions.append(Node(package=node.package, executable=node.executable, name=node.name,
-                            parameters=parameters, output='screen'))
+        actions.append(
+            Node(
+                package=node.package, executable=node.executable, name=node.name, parameters=parameters, output='screen'
+            )
+        )
     return actions
 
 
 def generate_launch_description() -> LaunchDescription:
-    return LaunchDescription([
-        DeclareLaunchArgument('mode', default_value='realtime', choices=list(MODES),
-                              description="lockstep: the stage steps on the controller's commands and "
-                                          'publishes /clock, which the controller follows'),
-        DeclareLaunchArgument('params_file', default_value='',
-                              description='extra ROS 2 params file for every node, after the '
-                                          "graph's own (empty: none)"),
-        DeclareLaunchArgument('record', default_value='true', choices=['true', 'false'],
-                              description='start the bag_recorder'),
-        OpaqueFunction(function=graph_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'mode',
+                default_value='realtime',
+                choices=list(MODES),
+                description="lockstep: the stage steps on the controller's commands and "
+                'publishes /clock, which the controller follows',
+            ),
+            DeclareLaunchArgument(
+                'params_file',
+                default_value='',
+                description="extra ROS 2 params file for every node, after the graph's own (empty: none)",
+            ),
+            DeclareLaunchArgument(
+                'record', default_value='true', choices=['true', 'false'], description='start the bag_recorder'
+            ),
+            OpaqueFunction(function=graph_nodes),
+        ]
+    )

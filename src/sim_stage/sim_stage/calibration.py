@@ -57,8 +57,10 @@ def inner_loop_velocity_error(stage: StageConfig, frequency_hz: float, amplitude
     servo (what the first-order mass derivation assumes) and not the one-sample offset of a
     log; against u_n the figures rise by about w dt (0.3 % at 0.5 Hz, 1.2 % at 2 Hz).
     """
-    plant = Plant(replace(stage.plant, initial_position_m=stage.plant.surface_position_m
-                          + 0.3 / stage.plant.stiffness_n_per_m), stage.dt_s)
+    plant = Plant(
+        replace(stage.plant, initial_position_m=stage.plant.surface_position_m + 0.3 / stage.plant.stiffness_n_per_m),
+        stage.dt_s,
+    )
     steps = round(10.0 / stage.dt_s)
     command = amplitude_m_per_s * np.sin(2 * math.pi * frequency_hz * np.arange(steps) * stage.dt_s)
     velocity = np.empty(steps)
@@ -66,7 +68,7 @@ def inner_loop_velocity_error(stage: StageConfig, frequency_hz: float, amplitude
         velocity[n] = plant.velocity_m_per_s
         plant.step(float(command[n]))
     half = steps // 2
-    return float(np.max(np.abs(velocity[half:] - command[half - 1:-1])) / amplitude_m_per_s)
+    return float(np.max(np.abs(velocity[half:] - command[half - 1 : -1])) / amplitude_m_per_s)
 
 
 def _command_swing(tr: Trajectories, row: int, ref: ReferenceParams) -> float:
@@ -91,15 +93,18 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
     step_ref = ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.5)
 
     def case(law: LawParams, reference: ReferenceParams, plant: PlantParams) -> Scenario:
-        return Scenario(law=law, reference=reference, plant=plant, sensor=stage.sensor,
-                        duration_s=10.0, dt_s=stage.dt_s)
+        return Scenario(
+            law=law, reference=reference, plant=plant, sensor=stage.sensor, duration_s=10.0, dt_s=stage.dt_s
+        )
 
     preloaded = replace(plant, initial_position_m=plant.surface_position_m + 0.3 * gamma)
-    tr = simulate([
-        case(ttc, sine_2hz, preloaded),
-        case(replace(ttc, controller='spr', k_f=0.5), step_ref, plant),
-        case(replace(ttc, controller='spr', k_f=0.2), step_ref, plant),
-    ])
+    tr = simulate(
+        [
+            case(ttc, sine_2hz, preloaded),
+            case(replace(ttc, controller='spr', k_f=0.5), step_ref, plant),
+            case(replace(ttc, controller='spr', k_f=0.2), step_ref, plant),
+        ]
+    )
     # The velocity the TTC feed-forward asks for on the sine test: gamma A w.
     error_05 = inner_loop_velocity_error(stage, 0.5, gamma * 0.2 * 2 * math.pi * 0.5)
     error_2 = inner_loop_velocity_error(stage, 2.0, gamma * 0.2 * 2 * math.pi * 2.0)
@@ -109,23 +114,61 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
     bandwidth_hz = plant.k_v_ns_per_m / plant.mass_kg / (2.0 * math.pi)
     mass = derived_mass_kg(plant.k_v_ns_per_m, 2.0, PAPER_VELOCITY_ERROR_2HZ)
     return [
-        Figure('mass derived from the 2 Hz velocity error', f'm = k_v/a = {mass:.1f} kg',
-               plant.mass_kg, 'kg', abs(plant.mass_kg - mass) <= 0.01 * mass),
-        Figure('servo velocity error at 0.5 Hz', 'below +-5 %', error_05 * 100, '%',
-               error_05 < PAPER_VELOCITY_ERROR_0_5HZ_MAX),
-        Figure('servo velocity error at 2 Hz', 'peaks near +-17 %', error_2 * 100, '%',
-               abs(error_2 - PAPER_VELOCITY_ERROR_2HZ) <= 0.02),
-        Figure('velocity reference swing at 2 Hz (TTC, k_f 0.5)', 'about +-0.035 m/s', swing_2, 'm/s',
-               abs(swing_2 - PAPER_VELOCITY_SWING_2HZ_M_PER_S) <= 0.2 * PAPER_VELOCITY_SWING_2HZ_M_PER_S),
-        Figure('sensor resolution', '64 uN (16 bit, +-2 N)', stage.sensor.resolution_n * 1e6, 'uN',
-               abs(stage.sensor.resolution_n - PAPER_RESOLUTION_N) <= 0.1 * PAPER_RESOLUTION_N),
-        Figure('steady error of the 0.5 N step at k_f 0.5', 'below 0.3 %', step.steady_error_pct,
-               '%', step.steady_error_pct < PAPER_STEP_ERROR_PCT_MAX),
-        Figure('motor saturates in the 0.5 N step at k_f 0.5', 'yes (torque-velocity limit)',
-               float(saturated_05), 'bool', saturated_05),
-        Figure('... but not at k_f 0.2', 'not reported (implied)', float(saturated_02), 'bool',
-               not saturated_02),
-        Figure('velocity-loop bandwidth k_v/(2 pi m)', f'position bandwidth about '
-               f'{PAPER_POSITION_BANDWIDTH_HZ:g} Hz (not comparable; see jhu_stage.yaml)',
-               bandwidth_hz, 'Hz', None),
+        Figure(
+            'mass derived from the 2 Hz velocity error',
+            f'm = k_v/a = {mass:.1f} kg',
+            plant.mass_kg,
+            'kg',
+            abs(plant.mass_kg - mass) <= 0.01 * mass,
+        ),
+        Figure(
+            'servo velocity error at 0.5 Hz',
+            'below +-5 %',
+            error_05 * 100,
+            '%',
+            error_05 < PAPER_VELOCITY_ERROR_0_5HZ_MAX,
+        ),
+        Figure(
+            'servo velocity error at 2 Hz',
+            'peaks near +-17 %',
+            error_2 * 100,
+            '%',
+            abs(error_2 - PAPER_VELOCITY_ERROR_2HZ) <= 0.02,
+        ),
+        Figure(
+            'velocity reference swing at 2 Hz (TTC, k_f 0.5)',
+            'about +-0.035 m/s',
+            swing_2,
+            'm/s',
+            abs(swing_2 - PAPER_VELOCITY_SWING_2HZ_M_PER_S) <= 0.2 * PAPER_VELOCITY_SWING_2HZ_M_PER_S,
+        ),
+        Figure(
+            'sensor resolution',
+            '64 uN (16 bit, +-2 N)',
+            stage.sensor.resolution_n * 1e6,
+            'uN',
+            abs(stage.sensor.resolution_n - PAPER_RESOLUTION_N) <= 0.1 * PAPER_RESOLUTION_N,
+        ),
+        Figure(
+            'steady error of the 0.5 N step at k_f 0.5',
+            'below 0.3 %',
+            step.steady_error_pct,
+            '%',
+            step.steady_error_pct < PAPER_STEP_ERROR_PCT_MAX,
+        ),
+        Figure(
+            'motor saturates in the 0.5 N step at k_f 0.5',
+            'yes (torque-velocity limit)',
+            float(saturated_05),
+            'bool',
+            saturated_05,
+        ),
+        Figure('... but not at k_f 0.2', 'not reported (implied)', float(saturated_02), 'bool', not saturated_02),
+        Figure(
+            'velocity-loop bandwidth k_v/(2 pi m)',
+            f'position bandwidth about {PAPER_POSITION_BANDWIDTH_HZ:g} Hz (not comparable; see jhu_stage.yaml)',
+            bandwidth_hz,
+            'Hz',
+            None,
+        ),
     ]

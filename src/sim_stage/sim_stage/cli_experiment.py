@@ -42,9 +42,16 @@ from sim_stage.params import load_stage
 from sim_stage.report import build_report, load_bags
 
 DEFAULT_FREQUENCIES = '0.25,0.5,1,1.5,2,2.5,3'
-RESULT_COLUMNS = ('peak_error_pct', 'rms_error_pct', 'time_constant_s', 'overshoot_pct', 'steady_error_pct',
-                  'gamma_hat_final', 'gamma_hat_convergence_s', 'contact_events')
-
+RESULT_COLUMNS = (
+    'peak_error_pct',
+    'rms_error_pct',
+    'time_constant_s',
+    'overshoot_pct',
+    'steady_error_pct',
+    'gamma_hat_final',
+    'gamma_hat_convergence_s',
+    'contact_events',
+)
 
 
 def _controllers(text: str) -> list[str]:
@@ -74,13 +81,20 @@ def _progress(done: int, total: int, elapsed_s: float, dt_s: float, cases: int) 
     simulated = done * dt_s
     rate = simulated * cases / elapsed_s if elapsed_s > 0 else math.inf
     end = '\n' if done == total or not sys.stderr.isatty() else '\r'
-    print(f'  simulated {simulated:.1f}/{total * dt_s:.1f} s of {cases} cases '
-          f'({rate:,.0f} simulated s per s)', end=end, file=sys.stderr, flush=True)
+    print(
+        f'  simulated {simulated:.1f}/{total * dt_s:.1f} s of {cases} cases ({rate:,.0f} simulated s per s)',
+        end=end,
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def sweep_rows(
-    params_files: Sequence[Path], controllers: Sequence[str], frequencies: Sequence[float],
-    duration_s: float, show_progress: bool = False,
+    params_files: Sequence[Path],
+    controllers: Sequence[str],
+    frequencies: Sequence[float],
+    duration_s: float,
+    show_progress: bool = False,
 ) -> list[dict[str, object]]:
     """One row per (controller, frequency) of the sine test, offline."""
     stage = load_stage(params_files)
@@ -90,8 +104,12 @@ def sweep_rows(
         Scenario(
             law=replace(base.law, controller=name),
             reference=replace(reference, frequency_hz=frequency),
-            plant=stage.plant, sensor=stage.sensor, duration_s=duration_s, dt_s=stage.dt_s,
-            feedforward=base.feedforward, label=f'{name}@{frequency:g}Hz',
+            plant=stage.plant,
+            sensor=stage.sensor,
+            duration_s=duration_s,
+            dt_s=stage.dt_s,
+            feedforward=base.feedforward,
+            label=f'{name}@{frequency:g}Hz',
         )
         for name in controllers
         for frequency in frequencies
@@ -108,28 +126,31 @@ def sweep_rows(
     rows: list[dict[str, object]] = []
     for i, sc in enumerate(scenarios):
         errors = tracking_errors(tr.time_s, tr.measured_n[i], tr.desired_n[i], sc.reference)
-        rows.append({
-            'controller': sc.law.controller,
-            'frequency_hz': sc.reference.frequency_hz,
-            'peak_error_pct': errors.peak_error_pct,
-            'rms_error_pct': errors.rms_error_pct,
-            'gamma_hat_final': float(tr.gamma_hat[i, -1]),
-            'window_start_s': errors.window_start_s,
-        })
+        rows.append(
+            {
+                'controller': sc.law.controller,
+                'frequency_hz': sc.reference.frequency_hz,
+                'peak_error_pct': errors.peak_error_pct,
+                'rms_error_pct': errors.rms_error_pct,
+                'gamma_hat_final': float(tr.gamma_hat[i, -1]),
+                'window_start_s': errors.window_start_s,
+            }
+        )
     return rows
 
 
 def format_sweep(rows: Sequence[dict[str, object]]) -> str:
     """The sweep as an aligned text table with the paper's figure where it reports one."""
-    lines = [f'{"controller":<10} {"f (Hz)":>7} {"peak %":>8} {"rms %":>8} {"gamma_hat":>10}  paper',
-             '-' * 56]
+    lines = [f'{"controller":<10} {"f (Hz)":>7} {"peak %":>8} {"rms %":>8} {"gamma_hat":>10}  paper', '-' * 56]
     for row in rows:
         reported = sine_peak_error(str(row['controller']), float(row['frequency_hz']))  # type: ignore[arg-type]
-        lines.append((
-            f'{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
-            f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  '
-            f'{reported.describe() if reported else ""}'
-        ).rstrip())
+        lines.append(
+            (
+                f'{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
+                f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  '
+                f'{reported.describe() if reported else ""}'
+            ).rstrip()
+        )
     return '\n'.join(lines)
 
 
@@ -137,18 +158,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and 0 < args.duration <= 1e5):
         msg = f'--duration {args.duration!r}: expected seconds in (0, 100000]'
         raise UsageError(msg)
-    rows = sweep_rows(args.params_file, _controllers(args.controllers),
-                      _frequencies(args.frequencies), args.duration, show_progress=True)
+    rows = sweep_rows(
+        args.params_file,
+        _controllers(args.controllers),
+        _frequencies(args.frequencies),
+        args.duration,
+        show_progress=True,
+    )
     if args.json:
         print(json.dumps({'rows': rows}, indent=2))
     else:
         config = load_controller(args.params_file)
         ref, law = config.reference, config.law
-        print(f'Sine test, f_d(t) = {ref.offset_n:g} + {ref.amplitude_n:g} sin(2 pi f t) N, '
-              f'k_f = {law.k_f:g}, alpha = {law.alpha:g}, gamma = {law.gamma:.4g}, '
-              f'{args.duration:g} s per case (offline).')
-        print('Peak and RMS of f - f_d over the steady window, in % of the amplitude; '
-              'paper = Roy & Whitcomb 2002.\n')
+        print(
+            f'Sine test, f_d(t) = {ref.offset_n:g} + {ref.amplitude_n:g} sin(2 pi f t) N, '
+            f'k_f = {law.k_f:g}, alpha = {law.alpha:g}, gamma = {law.gamma:.4g}, '
+            f'{args.duration:g} s per case (offline).'
+        )
+        print('Peak and RMS of f - f_d over the steady window, in % of the amplitude; paper = Roy & Whitcomb 2002.\n')
         print(format_sweep(rows))
     return 0
 
@@ -163,8 +190,9 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0 if all(fig.holds is not False for fig in figures) else 1
 
 
-def _print_results(experiment: Experiment, cases: Sequence[Case], results: Sequence[dict[str, object]],
-                   backend: str) -> None:
+def _print_results(
+    experiment: Experiment, cases: Sequence[Case], results: Sequence[dict[str, object]], backend: str
+) -> None:
     metrics = [m for m in RESULT_COLUMNS if any(r.get(m) is not None for r in results)]
     rows = [[case.name, *(format_value(r.get(m)) for m in metrics)] for case, r in zip(cases, results, strict=True)]
     header = ['case', *metrics]
@@ -217,16 +245,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from sim_stage.supervisor import stop_on_sigterm
 
         with stop_on_sigterm():
-            ran = run_ros(experiment, args.out, jobs=args.jobs, rerun=args.rerun, composed=args.composed,
-                          report=lambda line: print(line, file=sys.stderr))
+            ran = run_ros(
+                experiment,
+                args.out,
+                jobs=args.jobs,
+                rerun=args.rerun,
+                composed=args.composed,
+                report=lambda line: print(line, file=sys.stderr),
+            )
         cases, results, _ = load_bags(args.out, experiment)
         simulated = len(ran) * experiment.duration_s
         wall = time.monotonic() - started
-        print(f'{len(ran)} case(s) run in {wall:.0f} s ({simulated / wall:.2f}x real time overall, start-up '
-              f'included); bags in {args.out / experiment.name}', file=sys.stderr)
+        print(
+            f'{len(ran)} case(s) run in {wall:.0f} s ({simulated / wall:.2f}x real time overall, start-up '
+            f'included); bags in {args.out / experiment.name}',
+            file=sys.stderr,
+        )
     if args.json:
-        print(json.dumps({'experiment': experiment.name, 'backend': args.backend,
-                          'cases': [{'case': c.name, **c.coords, **r} for c, r in zip(cases, results, strict=True)]}))
+        print(
+            json.dumps(
+                {
+                    'experiment': experiment.name,
+                    'backend': args.backend,
+                    'cases': [{'case': c.name, **c.coords, **r} for c, r in zip(cases, results, strict=True)],
+                }
+            )
+        )
     else:
         _print_results(experiment, cases, results, args.backend)
     return 0
@@ -254,18 +298,27 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         raise UsageError(msg)
     config = default_config_dir()
     overlay = {RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name}, CONTROLLER: {'controller': 'ttca'}}
-    print(f'Starting bag_recorder, outer_force_controller (TTCA, sine test) and sim_stage in real time '
-          f'(logs in {out / ".logs" / name}):')
-    with stop_on_sigterm(), Supervisor('realtime', out / '.logs' / name, params_files=[config / 'sine_test.yaml'],
-                                       overlay=overlay) as graph:
+    print(
+        f'Starting bag_recorder, outer_force_controller (TTCA, sine test) and sim_stage in real time '
+        f'(logs in {out / ".logs" / name}):'
+    )
+    with (
+        stop_on_sigterm(),
+        Supervisor(
+            'realtime', out / '.logs' / name, params_files=[config / 'sine_test.yaml'], overlay=overlay
+        ) as graph,
+    ):
         graph.start(progress=lambda line: print(f'  {line}', flush=True))
         began = time.monotonic()
         while (elapsed := time.monotonic() - began) < args.duration:
             graph.check_alive()
             graph.spin_for(min(1.0, args.duration - elapsed))
             written = graph.recorder_status()['messages']
-            print(f'  {time.monotonic() - began:4.0f}/{args.duration:g} s: '
-                  f'{written.get(STATE_TOPIC, 0)} controller cycles recorded', flush=True)
+            print(
+                f'  {time.monotonic() - began:4.0f}/{args.duration:g} s: '
+                f'{written.get(STATE_TOPIC, 0)} controller cycles recorded',
+                flush=True,
+            )
         codes = graph.stop()
     if any(code not in (0, None) for code in codes):
         msg = f'a node exited with status {codes} (logs in {out / ".logs" / name})'
@@ -296,35 +349,50 @@ def build_parser() -> argparse.ArgumentParser:
         'on the simulated stage, and check the stage calibration.',
     )
     sub = parser.add_subparsers(dest='command', required=True)
-    listing = sub.add_parser('list', help='the named experiments', description='The experiments of '
-                             'config/experiments/*.yaml: cases, duration per case, what each shows.')
+    listing = sub.add_parser(
+        'list',
+        help='the named experiments',
+        description='The experiments of config/experiments/*.yaml: cases, duration per case, what each shows.',
+    )
     listing.set_defaults(run=_cmd_list)
     run = sub.add_parser(
-        'run', help='run an experiment through the node graph or offline',
+        'run',
+        help='run an experiment through the node graph or offline',
         description='Run every case of a named experiment (config/experiments/NAME.yaml, or a path to '
         'a YAML file). --backend ros: each case through the real processes (sim_stage in lockstep, '
         'outer_force_controller, bag_recorder), one bag per case under OUT/NAME/CASE/, analysed from '
         'the bags; a rerun skips finished cases, and Ctrl-C leaves every finished case complete. '
         '--backend offline: the vectorised simulator. Prints one row per case and whether each of '
-        'the experiment\'s claims holds.',
+        "the experiment's claims holds.",
     )
     run.add_argument('name', help='experiment name (see: force_experiment list) or a YAML file')
-    run.add_argument('--backend', choices=('ros', 'offline'), default='offline',
-                     help='ros: the real node graph, with bags; offline: the vectorised simulator (default)')
+    run.add_argument(
+        '--backend',
+        choices=('ros', 'offline'),
+        default='offline',
+        help='ros: the real node graph, with bags; offline: the vectorised simulator (default)',
+    )
     run.add_argument('--out', type=Path, default=Path('bags'), help='where the bags go (default bags/)')
-    run.add_argument('--jobs', type=int, default=1, help='ros: cases run side by side, each on its own '
-                     'ROS domain (default 1)')
-    run.add_argument('--duration', type=float, default=None, help='simulated seconds per case '
-                     '(default: the experiment\'s)')
+    run.add_argument(
+        '--jobs', type=int, default=1, help='ros: cases run side by side, each on its own ROS domain (default 1)'
+    )
+    run.add_argument(
+        '--duration', type=float, default=None, help="simulated seconds per case (default: the experiment's)"
+    )
     run.add_argument('--rerun', action='store_true', help='ros: run finished cases again too')
-    run.add_argument('--composed', action='store_true', help='ros: the three nodes as one process (force_graph, '
-                     'one executor; several times faster), instead of one process per node')
+    run.add_argument(
+        '--composed',
+        action='store_true',
+        help='ros: the three nodes as one process (force_graph, '
+        'one executor; several times faster), instead of one process per node',
+    )
     run.add_argument('--json', action='store_true', help='print the results as one JSON object')
     run.set_defaults(run=_cmd_run)
     report = sub.add_parser(
-        'report', help='a Markdown report with figures from the bags',
+        'report',
+        help='a Markdown report with figures from the bags',
         description='Analyse the bags of `run --backend ros` afresh and write OUT/report.md with PNG '
-        'figures in the paper\'s style, our numbers beside the paper\'s, a verdict per claim, and '
+        "figures in the paper's style, our numbers beside the paper's, a verdict per claim, and "
         'the largest disagreement with the offline simulator.',
     )
     report.add_argument('names', nargs='+', help='experiment names')
@@ -332,8 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument('--bags', type=Path, default=Path('bags'), help='where the bags are (default bags/)')
     report.set_defaults(run=_cmd_report)
     demo = sub.add_parser(
-        'demo', help='the graph in real time: TTCA on the sine test, a bag, its analysis and plot',
-        description='Start bag_recorder, outer_force_controller (TTCA on the paper\'s sine test) and '
+        'demo',
+        help='the graph in real time: TTCA on the sine test, a bag, its analysis and plot',
+        description="Start bag_recorder, outer_force_controller (TTCA on the paper's sine test) and "
         'sim_stage as real processes in real time, record for --duration seconds, stop them all, '
         'then print force_bag analyse for the bag and write its plot.',
     )
@@ -341,30 +410,39 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--out', type=Path, default=Path('bags'), help='where the bag goes (default bags/)')
     demo.add_argument('--name', default='', help='bag name (default demo_<date>-<time>)')
     demo.set_defaults(run=_cmd_demo)
-    params_help = ('ROS 2 params file (sim_stage and outer_force_controller sections); '
-                   'repeat to overlay, later files win')
+    params_help = (
+        'ROS 2 params file (sim_stage and outer_force_controller sections); repeat to overlay, later files win'
+    )
     sweep = sub.add_parser(
-        'sweep', help='sine test: controllers x frequencies',
+        'sweep',
+        help='sine test: controllers x frequencies',
         description='f_d(t) = offset + amplitude sin(2 pi f t) for every controller and '
         'frequency; prints the peak and RMS force error over the steady window (whole '
         'periods in the second half of the run) in %% of the amplitude.',
     )
-    sweep.add_argument('--backend', choices=('offline',), default='offline',
-                       help='offline: the vectorised simulator (for the node graph: run sine_sweep --backend ros)')
-    sweep.add_argument('--controllers', default=','.join(CONTROLLERS),
-                       help='comma-separated subset of spr,ttc,ttca (default: all)')
-    sweep.add_argument('--frequencies', default=DEFAULT_FREQUENCIES,
-                       help=f'comma-separated reference frequencies in Hz (default {DEFAULT_FREQUENCIES})')
-    sweep.add_argument('--duration', type=float, default=20.0,
-                       help='simulated seconds per case (default 20)')
+    sweep.add_argument(
+        '--backend',
+        choices=('offline',),
+        default='offline',
+        help='offline: the vectorised simulator (for the node graph: run sine_sweep --backend ros)',
+    )
+    sweep.add_argument(
+        '--controllers', default=','.join(CONTROLLERS), help='comma-separated subset of spr,ttc,ttca (default: all)'
+    )
+    sweep.add_argument(
+        '--frequencies',
+        default=DEFAULT_FREQUENCIES,
+        help=f'comma-separated reference frequencies in Hz (default {DEFAULT_FREQUENCIES})',
+    )
+    sweep.add_argument('--duration', type=float, default=20.0, help='simulated seconds per case (default 20)')
     sweep.add_argument('--params-file', type=Path, action='append', default=[], help=params_help)
-    sweep.add_argument('--json', action='store_true',
-                       help='print {"rows": [...]} as JSON instead of a table')
+    sweep.add_argument('--json', action='store_true', help='print {"rows": [...]} as JSON instead of a table')
     sweep.set_defaults(run=_cmd_sweep)
     calibrate = sub.add_parser(
-        'calibrate', help='re-derive the stage calibration',
-        description='Simulate the paper\'s inner-loop and sensor checks on the stage and '
-        'print each figure beside the paper\'s; exit 1 if a calibration target fails.',
+        'calibrate',
+        help='re-derive the stage calibration',
+        description="Simulate the paper's inner-loop and sensor checks on the stage and "
+        "print each figure beside the paper's; exit 1 if a calibration target fails.",
     )
     calibrate.add_argument('--params-file', type=Path, action='append', default=[], help=params_help)
     calibrate.set_defaults(run=_cmd_calibrate)

@@ -56,8 +56,10 @@ def node_class(spec: LaunchNode) -> Callable[..., Node]:
     try:
         module, name = NODE_CLASSES[spec.package, spec.executable].split(':')
     except KeyError:
-        msg = (f'{spec.package}/{spec.executable} (node {spec.name}) cannot run composed; '
-               f'known: {", ".join(f"{p}/{e}" for p, e in NODE_CLASSES)}')
+        msg = (
+            f'{spec.package}/{spec.executable} (node {spec.name}) cannot run composed; '
+            f'known: {", ".join(f"{p}/{e}" for p, e in NODE_CLASSES)}'
+        )
         raise ForceControlError(msg) from None
     cls: Callable[..., Node] = getattr(importlib.import_module(module), name)
     return cls
@@ -66,11 +68,21 @@ def node_class(spec: LaunchNode) -> Callable[..., Node]:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--mode', choices=MODES, default='realtime', help='how the stage runs (default realtime)')
-    p.add_argument('--params-file', action='append', default=[], type=Path, metavar='FILE',
-                   help='a ROS 2 params file for the run, after graph.yaml\'s own (repeatable; later wins)')
+    p.add_argument(
+        '--params-file',
+        action='append',
+        default=[],
+        type=Path,
+        metavar='FILE',
+        help="a ROS 2 params file for the run, after graph.yaml's own (repeatable; later wins)",
+    )
     p.add_argument('--no-record', action='store_true', help='leave the bag_recorder out')
-    p.add_argument('--config-dir', type=Path, default=None,
-                   help='where graph.yaml and the nodes\' params files are (default: the package\'s)')
+    p.add_argument(
+        '--config-dir',
+        type=Path,
+        default=None,
+        help="where graph.yaml and the nodes' params files are (default: the package's)",
+    )
     return p
 
 
@@ -106,13 +118,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
     if '--ros-args' in argv:
-        ros_args = argv[argv.index('--ros-args'):]
-        argv = argv[:argv.index('--ros-args')]
+        ros_args = argv[argv.index('--ros-args') :]
+        argv = argv[: argv.index('--ros-args')]
     args = parser().parse_args(argv)
     try:
         config_dir = args.config_dir or default_config_dir()
-        specs = launch_nodes(args.mode, config_dir, args.params_file,
-                             package_config=installed_package_config(config_dir))
+        specs = launch_nodes(
+            args.mode, config_dir, args.params_file, package_config=installed_package_config(config_dir)
+        )
         run([s for s in specs if not (args.no_record and s.name == RECORDER)], ros_args)
     except (StageError, ForceControlError, RCLError) as exc:
         print(f'{PROG}: error: {rcl_reason(exc) if isinstance(exc, RCLError) else exc}', file=sys.stderr)

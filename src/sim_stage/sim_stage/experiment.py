@@ -41,7 +41,6 @@ from force_control.errors import ForceControlError
 from force_control.laws import CONTROLLERS
 from force_control.params import ControllerConfig, load_controller
 from force_control.protocol import STATE_FIELDS
-from sim_stage.errors import StageError
 from sim_stage.graph_spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
 from sim_stage.offline import Scenario, Trajectories, simulate
 from sim_stage.params import StageConfig, load_stage
@@ -116,9 +115,11 @@ class Experiment:
         """The stage and controller configuration of ``case``, exactly as the nodes build them."""
         files = self.node_params_files()
         try:
-            return (load_stage(files[STAGE], overrides=case.stage),
-                    load_controller(files[CONTROLLER], overrides=case.controller))
-        except StageError as exc:
+            return (
+                load_stage(files[STAGE], overrides=case.stage),
+                load_controller(files[CONTROLLER], overrides=case.controller),
+            )
+        except ForceControlError as exc:  # a parameter error (ParamsError) or a stage error
             msg = f'{self.path}: case {case.name}: {exc}'
             raise ExperimentError(msg) from None
 
@@ -225,16 +226,25 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
             msg = f'{path}: claim kind {claim.get("kind")!r}: expected one of {", ".join(CLAIM_KINDS)}'
             raise ExperimentError(msg)
     experiment = Experiment(
-        name=path.stem, path=path, description=str(doc.get('description', '')), duration_s=float(duration),
-        params_files=tuple(files), stage=_mapping(doc.get(STAGE), f'{path}: {STAGE}'),
-        controller=_mapping(doc.get(CONTROLLER), f'{path}: {CONTROLLER}'), axes=tuple(axes),
-        report=report, claims=claims, config_dir=config_dir,
+        name=path.stem,
+        path=path,
+        description=str(doc.get('description', '')),
+        duration_s=float(duration),
+        params_files=tuple(files),
+        stage=_mapping(doc.get(STAGE), f'{path}: {STAGE}'),
+        controller=_mapping(doc.get(CONTROLLER), f'{path}: {CONTROLLER}'),
+        axes=tuple(axes),
+        report=report,
+        claims=claims,
+        config_dir=config_dir,
     )
     names = [case.name for case in experiment.cases()]
     for case_name in names:  # each names a directory of the run's output
         if not SAFE_CASE_NAME.fullmatch(case_name):
-            msg = (f'{path}: case name {case_name!r} is not a plain directory name: give the sweep labels and '
-                   "values of letters, digits, '_', '.', '+' and '-'")
+            msg = (
+                f'{path}: case name {case_name!r} is not a plain directory name: give the sweep labels and '
+                "values of letters, digits, '_', '.', '+' and '-'"
+            )
             raise ExperimentError(msg)
     if len(set(names)) != len(names):
         msg = f'{path}: case names repeat ({names}); give the axes distinct labels'
@@ -245,6 +255,7 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
 
 
 # -- the offline backend ----------------------------------------------------------------------
+
 
 def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], reference: Any) -> RunData:
     """Scenario ``i`` of ``tr`` laid out as the controller's state topic would carry it."""
@@ -263,22 +274,33 @@ def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], referen
     return RunData(state, reference, {CONTROLLER: dict(controller)})
 
 
-def run_offline(experiment: Experiment, progress: Callable[[int, int, float], None] | None = None
-                ) -> tuple[list[Case], list[RunData]]:
+def run_offline(
+    experiment: Experiment, progress: Callable[[int, int, float], None] | None = None
+) -> tuple[list[Case], list[RunData]]:
     """Every case through the vectorised simulator, in one batch."""
     cases = experiment.cases()
     scenarios, values = [], []
     for case in cases:
         stage, controller = experiment.configs(case)
-        scenarios.append(Scenario(law=controller.law, reference=controller.reference, plant=stage.plant,
-                                  sensor=stage.sensor, duration_s=experiment.duration_s, dt_s=stage.dt_s,
-                                  feedforward=controller.feedforward, label=case.name))
+        scenarios.append(
+            Scenario(
+                law=controller.law,
+                reference=controller.reference,
+                plant=stage.plant,
+                sensor=stage.sensor,
+                duration_s=experiment.duration_s,
+                dt_s=stage.dt_s,
+                feedforward=controller.feedforward,
+                label=case.name,
+            )
+        )
         values.append(({'controller': controller.law.controller, 'k_f': controller.law.k_f}, controller.reference))
     tr = simulate(scenarios, progress=progress)
     return cases, [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]
 
 
 # -- claims -----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Verdict:
@@ -291,8 +313,9 @@ class Verdict:
         return f'{self.text}: {verdict} in our model ({self.detail}).'
 
 
-def _select(cases: Sequence[Case], results: Sequence[Mapping[str, Any]], where: Mapping[str, Any]
-            ) -> list[tuple[Case, Mapping[str, Any]]]:
+def _select(
+    cases: Sequence[Case], results: Sequence[Mapping[str, Any]], where: Mapping[str, Any]
+) -> list[tuple[Case, Mapping[str, Any]]]:
     def matches(case: Case) -> bool:
         for key, wanted in where.items():
             allowed = wanted if isinstance(wanted, list) else [wanted]
@@ -317,8 +340,11 @@ def evaluate_claim(claim: Mapping[str, Any], cases: Sequence[Case], results: Seq
         across = str(claim['across'])
         series = sorted((c.coords[across], _value(r, metric)) for c, r in chosen)
         values = [v for _, v in series]
-        ok = all(b > a for a, b in itertools.pairwise(values)) if kind == 'increasing' else \
-            all(b < a for a, b in itertools.pairwise(values))
+        ok = (
+            all(b > a for a, b in itertools.pairwise(values))
+            if kind == 'increasing'
+            else all(b < a for a, b in itertools.pairwise(values))
+        )
         shown = ', '.join(f'{x:g}: {v:.3g}' for x, v in series)
         return Verdict(text, ok if values else None, f'{metric} by {across}: {shown}')
     if kind == 'less':
@@ -326,8 +352,12 @@ def evaluate_claim(claim: Mapping[str, Any], cases: Sequence[Case], results: Seq
         pair_by = claim.get('across')
         lower = _select(cases, results, _mapping(claim.get('lower'), 'lower'))
         higher = _select(cases, results, _mapping(claim.get('higher'), 'higher'))
-        margins = [_value(h, metric) - _value(r, metric) for c, r in lower for d, h in higher
-                   if pair_by is None or c.coords[str(pair_by)] == d.coords[str(pair_by)]]
+        margins = [
+            _value(h, metric) - _value(r, metric)
+            for c, r in lower
+            for d, h in higher
+            if pair_by is None or c.coords[str(pair_by)] == d.coords[str(pair_by)]
+        ]
         if not margins:
             return Verdict(text, None, 'no pair of cases to compare')
         return Verdict(text, min(margins) > 0, f'{len(margins)} pairs, smallest margin {min(margins):.3g} points')

@@ -49,12 +49,22 @@ class Progress:
         elapsed = time.monotonic() - self.started
         rate = self.simulated_s / elapsed if elapsed > 0 else 0.0
         end = '\r' if sys.stderr.isatty() else '\n'
-        print(f'  [{self.done}/{self.total} cases] {note} - {rate:.2f} simulated s per s'.ljust(100),
-              end=end, file=sys.stderr, flush=True)
+        print(
+            f'  [{self.done}/{self.total} cases] {note} - {rate:.2f} simulated s per s'.ljust(100),
+            end=end,
+            file=sys.stderr,
+            flush=True,
+        )
 
 
-def run_case(experiment: Experiment, case: Case, out_dir: Path, domain_id: int,
-             on_samples: Callable[[int], None] | None = None, composed: bool = False) -> dict[str, Any]:
+def run_case(
+    experiment: Experiment,
+    case: Case,
+    out_dir: Path,
+    domain_id: int,
+    on_samples: Callable[[int], None] | None = None,
+    composed: bool = False,
+) -> dict[str, Any]:
     """Run one case through the graph and analyse its bag; returns the bag's metrics."""
     stage_config, _ = experiment.configs(case)
     steps = experiment.steps(stage_config.dt_s)
@@ -68,27 +78,44 @@ def run_case(experiment: Experiment, case: Case, out_dir: Path, domain_id: int,
         RECORDER: {'output_dir': str(directory.parent.resolve()), 'bag_name': case.name},
     }
     logs = out_dir / experiment.name / '.logs' / case.name
-    with Supervisor('lockstep', logs, params_files=experiment.params_files, overlay=overlay,
-                    domain_id=domain_id, config_dir=experiment.config_dir, composed=composed) as graph:
+    with Supervisor(
+        'lockstep',
+        logs,
+        params_files=experiment.params_files,
+        overlay=overlay,
+        domain_id=domain_id,
+        config_dir=experiment.config_dir,
+        composed=composed,
+    ) as graph:
         graph.start()
         # Generous: even a loaded machine runs the lockstep graph at a good fraction of real time.
-        graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=120.0 + 20.0 * experiment.duration_s,
-                                progress=on_samples)
+        graph.wait_for_messages(STATE_TOPIC, steps, timeout_s=120.0 + 20.0 * experiment.duration_s, progress=on_samples)
         codes = graph.stop()
     if any(code not in (0, None) for code in codes):
         msg = f'{case.name}: a node exited with status {codes} (logs in {logs})'
         raise SupervisorError(msg)
     result = analyse(open_bag(directory))
-    record = {'experiment': experiment.name, 'case': case.name, 'coords': dict(case.coords),
-              'samples': steps, 'metrics': result}
+    record = {
+        'experiment': experiment.name,
+        'case': case.name,
+        'coords': dict(case.coords),
+        'samples': steps,
+        'metrics': result,
+    }
     temporary = directory / f'.{CASE_FILE}'
     temporary.write_text(yaml.safe_dump(record, sort_keys=False))
     temporary.replace(directory / CASE_FILE)
     return result
 
 
-def run_ros(experiment: Experiment, out_dir: Path, jobs: int = 1, rerun: bool = False,
-            report: Callable[[str], None] | None = None, composed: bool = False) -> list[Case]:
+def run_ros(
+    experiment: Experiment,
+    out_dir: Path,
+    jobs: int = 1,
+    rerun: bool = False,
+    report: Callable[[str], None] | None = None,
+    composed: bool = False,
+) -> list[Case]:
     """Every unfinished case of ``experiment`` through the graph; returns the cases run."""
     cases = [c for c in experiment.cases() if rerun or not finished(out_dir, experiment, c)]
     skipped = len(experiment.cases()) - len(cases)
@@ -117,8 +144,7 @@ def run_ros(experiment: Experiment, out_dir: Path, jobs: int = 1, rerun: bool = 
 
         try:
             # jobs > 1: a private domain per job, so that the graphs cannot hear each other
-            run_case(experiment, case, out_dir, base if jobs == 1 else (base + 1 + slot) % 233, on_samples,
-                     composed)
+            run_case(experiment, case, out_dir, base if jobs == 1 else (base + 1 + slot) % 233, on_samples, composed)
         finally:
             with progress.lock:
                 free.append(slot)

@@ -95,11 +95,15 @@ def load_graph(path: Path | None = None) -> tuple[NodeSpec, ...]:
     nodes = []
     for i, entry in enumerate(entries):
         try:
-            nodes.append(NodeSpec(
-                name=str(entry['name']), package=str(entry['package']), executable=str(entry['executable']),
-                params_files=tuple(str(f) for f in entry.get('params_files') or ()),
-                lockstep_parameters=tuple(dict(entry.get('lockstep_parameters') or {}).items()),
-            ))
+            nodes.append(
+                NodeSpec(
+                    name=str(entry['name']),
+                    package=str(entry['package']),
+                    executable=str(entry['executable']),
+                    params_files=tuple(str(f) for f in entry.get('params_files') or ()),
+                    lockstep_parameters=tuple(dict(entry.get('lockstep_parameters') or {}).items()),
+                )
+            )
         except (KeyError, TypeError, AttributeError, ValueError) as exc:
             msg = f'{path}: node {i} needs name, package and executable ({exc!r} missing or wrong)'
             raise GraphSpecError(msg) from None
@@ -111,8 +115,11 @@ def load_graph(path: Path | None = None) -> tuple[NodeSpec, ...]:
 
 
 def launch_nodes(
-    mode: str, config_dir: Path, extra_params_files: Sequence[Path] = (),
-    nodes: Sequence[NodeSpec] | None = None, package_config: Callable[[str], Path] | None = None,
+    mode: str,
+    config_dir: Path,
+    extra_params_files: Sequence[Path] = (),
+    nodes: Sequence[NodeSpec] | None = None,
+    package_config: Callable[[str], Path] | None = None,
 ) -> list[LaunchNode]:
     """What to start for ``mode``: each node with its params files, then the run's own ones.
 
@@ -124,9 +131,19 @@ def launch_nodes(
         msg = f'mode {mode!r}: expected one of {", ".join(MODES)}'
         raise GraphSpecError(msg)
     nodes = load_graph(config_dir / 'graph.yaml') if nodes is None else nodes
-    return [LaunchNode(
-        name=node.name, package=node.package, executable=node.executable,
-        params_files=(*((package_config(node.package) if package_config else config_dir) / name
-                        for name in node.params_files), *extra_params_files),
-        parameters=node.lockstep_parameters if mode == 'lockstep' else (),
-    ) for node in nodes]
+    return [
+        LaunchNode(
+            name=node.name,
+            package=node.package,
+            executable=node.executable,
+            params_files=(
+                *(
+                    (package_config(node.package) if package_config else config_dir) / name
+                    for name in node.params_files
+                ),
+                *extra_params_files,
+            ),
+            parameters=node.lockstep_parameters if mode == 'lockstep' else (),
+        )
+        for node in nodes
+    ]

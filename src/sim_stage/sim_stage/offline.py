@@ -97,12 +97,28 @@ class Trajectories:
 
 @kernel
 def _run(
-    law_p: FloatArray, law_s: FloatArray, plant_p: FloatArray, plant_s: FloatArray,
-    sensor_p: FloatArray, history: FloatArray, desired: FloatArray, rate: FloatArray,
-    stiffness: FloatArray, normals: FloatArray, uniforms: FloatArray, held: FloatArray,
-    last_sample: npt.NDArray[np.int64], dt_s: float, first: int, last: int,
-    out_force: FloatArray, out_measured: FloatArray, out_command: FloatArray,
-    out_gamma_hat: FloatArray, out_position: FloatArray, out_velocity: FloatArray,
+    law_p: FloatArray,
+    law_s: FloatArray,
+    plant_p: FloatArray,
+    plant_s: FloatArray,
+    sensor_p: FloatArray,
+    history: FloatArray,
+    desired: FloatArray,
+    rate: FloatArray,
+    stiffness: FloatArray,
+    normals: FloatArray,
+    uniforms: FloatArray,
+    held: FloatArray,
+    last_sample: npt.NDArray[np.int64],
+    dt_s: float,
+    first: int,
+    last: int,
+    out_force: FloatArray,
+    out_measured: FloatArray,
+    out_command: FloatArray,
+    out_gamma_hat: FloatArray,
+    out_position: FloatArray,
+    out_velocity: FloatArray,
     out_flags: npt.NDArray[np.int64],
 ) -> None:
     """Samples first .. last - 1 of every scenario (rows), in place."""
@@ -144,9 +160,7 @@ def _common(scenarios: Sequence[Scenario]) -> tuple[float, int]:
     return dts.pop(), steps.pop()
 
 
-def simulate(
-    scenarios: Sequence[Scenario], progress: Progress | None = None, chunk_s: float = 2.0
-) -> Trajectories:
+def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, chunk_s: float = 2.0) -> Trajectories:
     """Run all ``scenarios`` (same dt and duration) in one compiled loop.
 
     ``progress(done_samples, total_samples, elapsed_wall_s)`` is called after each chunk of
@@ -172,22 +186,52 @@ def simulate(
     history = np.zeros((count, sensor_model.MAX_LATENCY_SAMPLES + 1))
     held = np.zeros(count)
     last_sample = np.full(count, -1, dtype=np.int64)
-    out = {name: np.empty((count, steps)) for name in
-           ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
+    out = {
+        name: np.empty((count, steps)) for name in ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')
+    }
     flags = np.empty((count, steps), dtype=np.int64)
     chunk = max(1, round(chunk_s / dt))
     started = time.perf_counter()
     for first in range(0, steps, chunk):
         last = min(steps, first + chunk)
-        _run(law_p, law_s, plant_p, plant_s, sensor_p, history, desired, rate, stiffness,
-             normals, uniforms, held, last_sample, dt, first, last, out['force'], out['measured'],
-             out['command'], out['gamma_hat'], out['position'], out['velocity'], flags)
+        _run(
+            law_p,
+            law_s,
+            plant_p,
+            plant_s,
+            sensor_p,
+            history,
+            desired,
+            rate,
+            stiffness,
+            normals,
+            uniforms,
+            held,
+            last_sample,
+            dt,
+            first,
+            last,
+            out['force'],
+            out['measured'],
+            out['command'],
+            out['gamma_hat'],
+            out['position'],
+            out['velocity'],
+            flags,
+        )
         if progress is not None:
             progress(last, steps, time.perf_counter() - started)
     return Trajectories(
-        scenarios=tuple(scenarios), time_s=t, force_n=out['force'], measured_n=out['measured'],
-        desired_n=desired, desired_rate_n_per_s=rate, command_m_per_s=out['command'],
-        gamma_hat=out['gamma_hat'], position_m=out['position'], velocity_m_per_s=out['velocity'],
+        scenarios=tuple(scenarios),
+        time_s=t,
+        force_n=out['force'],
+        measured_n=out['measured'],
+        desired_n=desired,
+        desired_rate_n_per_s=rate,
+        command_m_per_s=out['command'],
+        gamma_hat=out['gamma_hat'],
+        position_m=out['position'],
+        velocity_m_per_s=out['velocity'],
         flags=flags,
     )
 
@@ -200,8 +244,9 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     law = ForceLaw(scenario.law)
     t = sample_times_s(steps, scenario.dt_ns)
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
-    rows = {name: np.empty((1, steps)) for name in
-            ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')}
+    rows = {
+        name: np.empty((1, steps)) for name in ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')
+    }
     flags = np.empty((1, steps), dtype=np.int64)
     command = 0.0
     last_sample = -1
@@ -221,8 +266,15 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         flags[0, n] = law.flags
         plant.step(command)
     return Trajectories(
-        scenarios=(scenario,), time_s=t, force_n=rows['force'], measured_n=rows['measured'],
-        desired_n=desired[None, :], desired_rate_n_per_s=rate[None, :],
-        command_m_per_s=rows['command'], gamma_hat=rows['gamma_hat'],
-        position_m=rows['position'], velocity_m_per_s=rows['velocity'], flags=flags,
+        scenarios=(scenario,),
+        time_s=t,
+        force_n=rows['force'],
+        measured_n=rows['measured'],
+        desired_n=desired[None, :],
+        desired_rate_n_per_s=rate[None, :],
+        command_m_per_s=rows['command'],
+        gamma_hat=rows['gamma_hat'],
+        position_m=rows['position'],
+        velocity_m_per_s=rows['velocity'],
+        flags=flags,
     )

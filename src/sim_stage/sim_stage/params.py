@@ -22,72 +22,144 @@ NODE_NAME = 'sim_stage'
 MODES = ('realtime', 'lockstep')
 
 STAGE_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('mode', str, 'realtime', 'realtime: paced by the wall clock; lockstep: publishes '
-              '/clock and steps only when the command for the last sample has arrived',
-              choices=MODES, read_only=True),
-    ParamSpec('rate_hz', float, 1000.0, 'servo and sample rate; dt = 1/rate_hz', 'Hz',
-              10.0, 10000.0, read_only=True),
+    ParamSpec(
+        'mode',
+        str,
+        'realtime',
+        'realtime: paced by the wall clock; lockstep: publishes '
+        '/clock and steps only when the command for the last sample has arrived',
+        choices=MODES,
+        read_only=True,
+    ),
+    ParamSpec('rate_hz', float, 1000.0, 'servo and sample rate; dt = 1/rate_hz', 'Hz', 10.0, 10000.0, read_only=True),
     ParamSpec('frame_id', str, 'ft_sensor', 'frame_id of the published wrench', read_only=True),
     ParamSpec('joint_name', str, 'axis', 'name of the joint in /joint_states', read_only=True),
-    ParamSpec('command_timeout_ms', float, 50.0, 'real time: with no command for this long the '
-              'servo is commanded to rest (a controller that died)', 'ms', 1.0, 1e5,
-              read_only=True),
-    ParamSpec('lockstep_timeout_s', float, 2.0, 'lockstep: report a stalled controller after '
-              'waiting this long for a command', 's', 0.01, 1e4, read_only=True),
-    ParamSpec('wait_for_controller_s', float, 0.0, 'lockstep: at start, wait this long for a '
-              'controller before free-running with zero commands', 's', 0.0, 1e4,
-              read_only=True),
-    ParamSpec('paused', bool, False, 'lockstep: hold before publishing the next sample while true '
-              '(start paused to let every recorder match first, then set false)'),
-    ParamSpec('hold_at_s', float, 0.0, 'lockstep: hold, as if paused, before publishing the '
-              'sample at this time: a run of exactly hold_at_s / dt samples (0: never)', 's', 0.0, 1e9),
+    ParamSpec(
+        'command_timeout_ms',
+        float,
+        50.0,
+        'real time: with no command for this long the servo is commanded to rest (a controller that died)',
+        'ms',
+        1.0,
+        1e5,
+        read_only=True,
+    ),
+    ParamSpec(
+        'lockstep_timeout_s',
+        float,
+        2.0,
+        'lockstep: report a stalled controller after waiting this long for a command',
+        's',
+        0.01,
+        1e4,
+        read_only=True,
+    ),
+    ParamSpec(
+        'wait_for_controller_s',
+        float,
+        0.0,
+        'lockstep: at start, wait this long for a controller before free-running with zero commands',
+        's',
+        0.0,
+        1e4,
+        read_only=True,
+    ),
+    ParamSpec(
+        'paused',
+        bool,
+        False,
+        'lockstep: hold before publishing the next sample while true '
+        '(start paused to let every recorder match first, then set false)',
+    ),
+    ParamSpec(
+        'hold_at_s',
+        float,
+        0.0,
+        'lockstep: hold, as if paused, before publishing the '
+        'sample at this time: a run of exactly hold_at_s / dt samples (0: never)',
+        's',
+        0.0,
+        1e9,
+    ),
     ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5),
-    ParamSpec('inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking',
-              choices=INNER_LOOPS, read_only=True),
+    ParamSpec(
+        'inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking', choices=INNER_LOOPS, read_only=True
+    ),
     ParamSpec('k_v_ns_per_m', float, 30000.0, 'velocity loop gain', 'N s/m', 0.0, 1e8),
-    ParamSpec('k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI only)', 'N/m',
-              0.0, 1e12),
-    ParamSpec('force_limit_n', float, 5000.0, 'peak motor force (torque-speed line at rest)',
-              'N', 1e-3, 1e7),
-    ParamSpec('no_load_speed_m_per_s', float, 1.0,
-              'speed at which the available motor force falls to zero', 'm/s', 1e-4, 1e3),
-    ParamSpec('command_limit_m_per_s', float, 1.0, 'servo clips the velocity command to +-this',
-              'm/s', 1e-6, 1e3),
+    ParamSpec('k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI only)', 'N/m', 0.0, 1e12),
+    ParamSpec('force_limit_n', float, 5000.0, 'peak motor force (torque-speed line at rest)', 'N', 1e-3, 1e7),
+    ParamSpec(
+        'no_load_speed_m_per_s', float, 1.0, 'speed at which the available motor force falls to zero', 'm/s', 1e-4, 1e3
+    ),
+    ParamSpec('command_limit_m_per_s', float, 1.0, 'servo clips the velocity command to +-this', 'm/s', 1e-6, 1e3),
     ParamSpec('coulomb_n', float, 0.5, 'Coulomb (sliding) friction', 'N', 0.0, 1e5),
-    ParamSpec('stiction_n', float, 0.8, 'break-away (static) friction, >= coulomb_n', 'N',
-              0.0, 1e5),
-    ParamSpec('stribeck_velocity_m_per_s', float, 1e-3,
-              'speed over which friction falls from stiction to Coulomb', 'm/s', 1e-9, 10.0),
+    ParamSpec('stiction_n', float, 0.8, 'break-away (static) friction, >= coulomb_n', 'N', 0.0, 1e5),
+    ParamSpec(
+        'stribeck_velocity_m_per_s',
+        float,
+        1e-3,
+        'speed over which friction falls from stiction to Coulomb',
+        'm/s',
+        1e-9,
+        10.0,
+    ),
     ParamSpec('viscous_ns_per_m', float, 50.0, 'viscous friction', 'N s/m', 0.0, 1e6),
-    ParamSpec('stick_velocity_m_per_s', float, 1e-6,
-              'speed below which the axis may stick (Karnopp band)', 'm/s', 1e-12, 1e-2),
-    ParamSpec('surface_position_m', float, 0.0, 'position of the undeformed surface', 'm',
-              -10.0, 10.0, read_only=True),
-    ParamSpec('stiffness_n_per_m', float, 86.9, 'environment stiffness (live: change it to '
-              'emulate a compliance change)', 'N/m', 0.0, 1e9),
-    ParamSpec('stiffness_schedule', list, [], 'stiffness steps in time as flat pairs '
-              '[t0_s, k0_n_per_m, t1_s, k1_n_per_m, ...]', 's, N/m', read_only=True),
-    ParamSpec('backdrivable', bool, True, 'whether the contact force acts on the axis '
-              '(false: the paper\'s assumption B1)', read_only=True),
-    ParamSpec('substeps', int, 1, 'Runge-Kutta substeps per servo period', '', 1, 1000,
-              read_only=True),
-    ParamSpec('initial_force_n', float, 0.0, 'start at rest pressing with this force', 'N',
-              0.0, 1e4, read_only=True),
-    ParamSpec('initial_gap_m', float, 0.0, 'start at rest this far off the surface '
-              '(exclusive with initial_force_n)', 'm', 0.0, 10.0, read_only=True),
-    ParamSpec('sensor.noise_std_n', float, 1e-4, 'sensor noise standard deviation', 'N',
-              0.0, 10.0),
+    ParamSpec(
+        'stick_velocity_m_per_s', float, 1e-6, 'speed below which the axis may stick (Karnopp band)', 'm/s', 1e-12, 1e-2
+    ),
+    ParamSpec('surface_position_m', float, 0.0, 'position of the undeformed surface', 'm', -10.0, 10.0, read_only=True),
+    ParamSpec(
+        'stiffness_n_per_m',
+        float,
+        86.9,
+        'environment stiffness (live: change it to emulate a compliance change)',
+        'N/m',
+        0.0,
+        1e9,
+    ),
+    ParamSpec(
+        'stiffness_schedule',
+        list,
+        [],
+        'stiffness steps in time as flat pairs [t0_s, k0_n_per_m, t1_s, k1_n_per_m, ...]',
+        's, N/m',
+        read_only=True,
+    ),
+    ParamSpec(
+        'backdrivable',
+        bool,
+        True,
+        "whether the contact force acts on the axis (false: the paper's assumption B1)",
+        read_only=True,
+    ),
+    ParamSpec('substeps', int, 1, 'Runge-Kutta substeps per servo period', '', 1, 1000, read_only=True),
+    ParamSpec('initial_force_n', float, 0.0, 'start at rest pressing with this force', 'N', 0.0, 1e4, read_only=True),
+    ParamSpec(
+        'initial_gap_m',
+        float,
+        0.0,
+        'start at rest this far off the surface (exclusive with initial_force_n)',
+        'm',
+        0.0,
+        10.0,
+        read_only=True,
+    ),
+    ParamSpec('sensor.noise_std_n', float, 1e-4, 'sensor noise standard deviation', 'N', 0.0, 10.0),
     ParamSpec('sensor.bias_n', float, 0.0, 'sensor bias (tare it out)', 'N', -100.0, 100.0),
-    ParamSpec('sensor.range_n', float, 2.0, 'sensor full scale, +-', 'N', 1e-6, 1e5,
-              read_only=True),
-    ParamSpec('sensor.bits', int, 16, 'converter resolution over the range (0: none)', 'bit',
-              0, 32, read_only=True),
-    ParamSpec('sensor.latency_samples', int, 0, 'samples between force and its reading', '',
-              0, MAX_LATENCY_SAMPLES, read_only=True),
-    ParamSpec('sensor.dropout_probability', float, 0.0, 'chance that a sample is lost', '',
-              0.0, 1.0),
-    ParamSpec('sensor.seed', int, 0, 'seed of the noise and dropout streams', '', 0,
-              2**63 - 1, read_only=True),
+    ParamSpec('sensor.range_n', float, 2.0, 'sensor full scale, +-', 'N', 1e-6, 1e5, read_only=True),
+    ParamSpec('sensor.bits', int, 16, 'converter resolution over the range (0: none)', 'bit', 0, 32, read_only=True),
+    ParamSpec(
+        'sensor.latency_samples',
+        int,
+        0,
+        'samples between force and its reading',
+        '',
+        0,
+        MAX_LATENCY_SAMPLES,
+        read_only=True,
+    ),
+    ParamSpec('sensor.dropout_probability', float, 0.0, 'chance that a sample is lost', '', 0.0, 1.0),
+    ParamSpec('sensor.seed', int, 0, 'seed of the noise and dropout streams', '', 0, 2**63 - 1, read_only=True),
     *SCHEDULING_PARAMS,
 )
 
@@ -114,8 +186,7 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
         raise ParamsError(msg)
     for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
         if holds and v.text('mode') != 'lockstep':
-            msg = (f"{name} = {values[name]!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): "
-                   'real time cannot wait')
+            msg = f"{name} = {values[name]!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
             raise ParamsError(msg)
     stiffness = v.number('stiffness_n_per_m')
     surface = v.number('surface_position_m')

@@ -102,8 +102,7 @@ class PlantParams:
             require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True, finite=False)
         for name in ('stribeck_velocity_m_per_s', 'stick_velocity_m_per_s'):
             require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True)
-        for name in ('k_v_ns_per_m', 'k_i_n_per_m', 'coulomb_n', 'stiction_n', 'viscous_ns_per_m',
-                     'stiffness_n_per_m'):
+        for name in ('k_v_ns_per_m', 'k_i_n_per_m', 'coulomb_n', 'stiction_n', 'viscous_ns_per_m', 'stiffness_n_per_m'):
             require_number(name, getattr(self, name), minimum=0.0)
         for name in ('surface_position_m', 'initial_position_m', 'initial_velocity_m_per_s'):
             require_number(name, getattr(self, name))
@@ -173,9 +172,7 @@ def contact_force(p: FloatArray, position_m: float, stiffness_n_per_m: float) ->
 
 
 @kernel
-def motor_force(
-    p: FloatArray, velocity: float, integral: float, command: float
-) -> tuple[float, float]:
+def motor_force(p: FloatArray, velocity: float, integral: float, command: float) -> tuple[float, float]:
     """Servo force (N) after the torque-speed limit, and +1/-1/0 for saturated high/low/not.
 
     ``integral`` is the PI state z (m); it is ignored by the P loop.
@@ -218,7 +215,11 @@ def _slip_friction(p: FloatArray, velocity: float, applied: float) -> float:
 
 @kernel
 def _derivatives(
-    p: FloatArray, position: float, velocity: float, integral: float, command: float,
+    p: FloatArray,
+    position: float,
+    velocity: float,
+    integral: float,
+    command: float,
     stiffness: float,
 ) -> tuple[float, float, float]:
     """(x', v', z') of the servoed mass under the held command."""
@@ -240,9 +241,7 @@ def _can_stick(p: FloatArray, s: FloatArray, command: float, stiffness: float) -
 
 
 @kernel
-def plant_step(
-    p: FloatArray, s: FloatArray, command_m_per_s: float, stiffness_n_per_m: float, dt_s: float
-) -> None:
+def plant_step(p: FloatArray, s: FloatArray, command_m_per_s: float, stiffness_n_per_m: float, dt_s: float) -> None:
     """Advance the state ``s`` in place by ``dt_s`` under a held velocity command (m/s)."""
     limit = p[P_COMMAND_LIMIT]
     u = min(max(command_m_per_s, -limit), limit)

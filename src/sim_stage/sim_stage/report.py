@@ -34,14 +34,28 @@ from sim_stage.paper import sine_peak_error
 
 # Metrics compared between the backends, and shown in the table when a case has them.
 COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')
-TABLE = ('peak_error_pct', 'rms_error_pct', 'time_constant_s', 'overshoot_pct', 'steady_error_pct',
-         'gamma_hat_final', 'gamma_hat_convergence_s', 'contact_events')
+TABLE = (
+    'peak_error_pct',
+    'rms_error_pct',
+    'time_constant_s',
+    'overshoot_pct',
+    'steady_error_pct',
+    'gamma_hat_final',
+    'gamma_hat_convergence_s',
+    'contact_events',
+)
 LABELS = {
-    'peak_error_pct': 'peak error (%)', 'rms_error_pct': 'RMS error (%)', 'time_constant_s': 'time constant (s)',
-    'overshoot_pct': 'overshoot (%)', 'steady_error_pct': 'steady error (%)',
+    'peak_error_pct': 'peak error (%)',
+    'rms_error_pct': 'RMS error (%)',
+    'time_constant_s': 'time constant (s)',
+    'overshoot_pct': 'overshoot (%)',
+    'steady_error_pct': 'steady error (%)',
     'gamma_hat_final': 'final gamma_hat (m/N)',
-    'gamma_hat_convergence_s': 'gamma_hat settles (s)', 'contact_events': 'contact events',
-    'f_n': 'force (N)', 'gamma_hat_m_per_n': 'gamma_hat (m/N)', 'df_n': 'force error (N)',
+    'gamma_hat_convergence_s': 'gamma_hat settles (s)',
+    'contact_events': 'contact events',
+    'f_n': 'force (N)',
+    'gamma_hat_m_per_n': 'gamma_hat (m/N)',
+    'df_n': 'force error (N)',
 }
 
 
@@ -50,8 +64,10 @@ def load_bags(bags_dir: Path, experiment: Experiment) -> tuple[list[Case], list[
     cases = experiment.cases()
     missing = [c.name for c in cases if not finished(bags_dir, experiment, c)]
     if missing:
-        msg = (f'{experiment.name}: no finished bag for case(s) {", ".join(missing)} in '
-               f'{bags_dir / experiment.name}; run: force_experiment run {experiment.name} --backend ros')
+        msg = (
+            f'{experiment.name}: no finished bag for case(s) {", ".join(missing)} in '
+            f'{bags_dir / experiment.name}; run: force_experiment run {experiment.name} --backend ros'
+        )
         raise ExperimentError(msg)
     bags = [open_bag(case_dir(bags_dir, experiment, c)) for c in cases]
     runs = [load_run(b) for b in bags]
@@ -73,8 +89,9 @@ def _label(case: Case, series: str | None) -> str:
     return case.name
 
 
-def largest_disagreement(cases: Sequence[Case], ros: Sequence[Mapping[str, Any]],
-                         offline: Sequence[Mapping[str, Any]]) -> tuple[float, str]:
+def largest_disagreement(
+    cases: Sequence[Case], ros: Sequence[Mapping[str, Any]], offline: Sequence[Mapping[str, Any]]
+) -> tuple[float, str]:
     """The largest |ros - offline| over the compared metrics, and where it is."""
     worst, where = 0.0, 'none'
     for case, a, b in zip(cases, ros, offline, strict=True):
@@ -86,8 +103,13 @@ def largest_disagreement(cases: Sequence[Case], ros: Sequence[Mapping[str, Any]]
     return worst, where
 
 
-def figures(experiment: Experiment, cases: Sequence[Case], results: Sequence[Mapping[str, Any]],
-            runs: Sequence[RunData], out_dir: Path) -> list[tuple[str, Path]]:
+def figures(
+    experiment: Experiment,
+    cases: Sequence[Case],
+    results: Sequence[Mapping[str, Any]],
+    runs: Sequence[RunData],
+    out_dir: Path,
+) -> list[tuple[str, Path]]:
     drawn = []
     for n, spec in enumerate(experiment.report.get('figures') or []):
         chosen = _select(cases, spec.get('where') or {})
@@ -95,12 +117,14 @@ def figures(experiment: Experiment, cases: Sequence[Case], results: Sequence[Map
         path = out_dir / f'{experiment.name}_{n + 1}_{spec["kind"]}.png'
         series = spec.get('series')
         if spec['kind'] == 'time_series':
-            plots.force_and_error([(_label(cases[i], 'controller' if series is None else series), runs[i])
-                                   for i in chosen], path, title)
+            plots.force_and_error(
+                [(_label(cases[i], 'controller' if series is None else series), runs[i]) for i in chosen], path, title
+            )
         elif spec['kind'] == 'overlay':
             signal = str(spec.get('signal', 'f_n'))
-            plots.overlay([(_label(cases[i], series), runs[i]) for i in chosen], signal,
-                          LABELS.get(signal, signal), path, title)
+            plots.overlay(
+                [(_label(cases[i], series), runs[i]) for i in chosen], signal, LABELS.get(signal, signal), path, title
+            )
         else:
             metric, x = str(spec['metric']), str(spec['x'])
             grouped: dict[str, list[tuple[float, float]]] = {}
@@ -109,16 +133,16 @@ def figures(experiment: Experiment, cases: Sequence[Case], results: Sequence[Map
                 if isinstance(value, int | float) and math.isfinite(value):
                     key = str(cases[i].coords.get(series, '')).upper() if series else ''
                     grouped.setdefault(key, []).append((float(cases[i].coords[x]), float(value)))
-            plots.metric_vs(grouped, x, LABELS.get(metric, metric), path, title,
-                            log_x=bool(spec.get('log_x', False)))
+            plots.metric_vs(grouped, x, LABELS.get(metric, metric), path, title, log_x=bool(spec.get('log_x', False)))
         drawn.append((title, path))
     return drawn
 
 
 def _paper(experiment: Experiment, case: Case) -> str:
     if experiment.report.get('paper') == 'sine_peak_error' and 'frequency_hz' in case.coords:
-        reported = sine_peak_error(str(case.coords.get('controller', case.controller.get('controller'))),
-                                   float(case.coords['frequency_hz']))
+        reported = sine_peak_error(
+            str(case.coords.get('controller', case.controller.get('controller'))), float(case.coords['frequency_hz'])
+        )
         return reported.describe() if reported else ''
     return ''
 
@@ -126,10 +150,16 @@ def _paper(experiment: Experiment, case: Case) -> str:
 def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) -> list[str]:
     cases, results, runs = load_bags(bags_dir, experiment)
     offline = offline_metrics(experiment)
-    lines = [f'## {experiment.name}', '', experiment.description + '.', '',
-             f'{len(cases)} cases of {experiment.duration_s:g} s simulated, through the node graph '
-             f'(sim_stage in lockstep, outer_force_controller, bag_recorder); bags in '
-             f'`{bags_dir / experiment.name}`.', '']
+    lines = [
+        f'## {experiment.name}',
+        '',
+        experiment.description + '.',
+        '',
+        f'{len(cases)} cases of {experiment.duration_s:g} s simulated, through the node graph '
+        f'(sim_stage in lockstep, outer_force_controller, bag_recorder); bags in '
+        f'`{bags_dir / experiment.name}`.',
+        '',
+    ]
     verdicts = evaluate(experiment, cases, results)
     if verdicts:
         lines += [f'- {v.sentence()}' for v in verdicts] + ['']
@@ -143,8 +173,7 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
         row = [case.name, *(format_value(result.get(m)) for m in shown), format_value(off.get('peak_error_pct'))]
         lines.append('| ' + ' | '.join(row + ([_paper(experiment, case)] if paper else [])) + ' |')
     worst, where = largest_disagreement(cases, results, offline)
-    lines += ['', f'Largest disagreement between the node graph and the offline simulator: {worst:.3g} '
-              f'({where}).', '']
+    lines += ['', f'Largest disagreement between the node graph and the offline simulator: {worst:.3g} ({where}).', '']
     return lines
 
 
@@ -152,10 +181,14 @@ def build_report(names: Sequence[str], bags_dir: Path, out_dir: Path, config_dir
     """Write ``out_dir/report.md`` and its figures for the experiments ``names``."""
     experiments = [load_experiment(name, config_dir) for name in names]
     out_dir.mkdir(parents=True, exist_ok=True)
-    lines = ['# Implicit force control: the experiments of Roy & Whitcomb (2002) on our model', '',
-             f'Generated {datetime.now(tz=UTC):%Y-%m-%d %H:%M} UTC from the bags in `{bags_dir}` '
-             '(every number below is computed from the recorded controller state). The paper\'s '
-             'figures are read off its plots; "holds" means our calibrated model reproduces the claim.', '']
+    lines = [
+        '# Implicit force control: the experiments of Roy & Whitcomb (2002) on our model',
+        '',
+        f'Generated {datetime.now(tz=UTC):%Y-%m-%d %H:%M} UTC from the bags in `{bags_dir}` '
+        "(every number below is computed from the recorded controller state). The paper's "
+        'figures are read off its plots; "holds" means our calibrated model reproduces the claim.',
+        '',
+    ]
     for experiment in experiments:
         lines += experiment_section(experiment, bags_dir, out_dir)
     path = out_dir / 'report.md'

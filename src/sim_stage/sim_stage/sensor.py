@@ -141,8 +141,12 @@ class Sensor:
         if index == 0:
             self._normals, self._uniforms = self._streams.draw(_BLOCK)
         value = sensor_measure(
-            self._p, self._history, self.samples, float(true_force_n),
-            self._normals[index], self._uniforms[index],
+            self._p,
+            self._history,
+            self.samples,
+            float(true_force_n),
+            self._normals[index],
+            self._uniforms[index],
         )
         self.samples += 1
         return float(value)

@@ -76,8 +76,15 @@ class Stage:
         """Measure sample n (call once per n: it draws the sensor's random numbers)."""
         force = self.plant.contact_force_n()
         reading = self.sensor.measure(force)
-        return Sample(self.index, self.stamp_ns(self.index), reading, force, self.plant.position_m,
-                      self.plant.velocity_m_per_s, self.plant.motor_force_n(self.command_m_per_s))
+        return Sample(
+            self.index,
+            self.stamp_ns(self.index),
+            reading,
+            force,
+            self.plant.position_m,
+            self.plant.velocity_m_per_s,
+            self.plant.motor_force_n(self.command_m_per_s),
+        )
 
     def advance(self, command_m_per_s: float) -> None:
         """Hold ``command_m_per_s`` over [t_n, t_n+1] and move to n + 1."""

@@ -81,10 +81,12 @@ class StageNode(Node):
         self._wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS)
         self._joint_pub = self.create_publisher(JointState, protocol.JOINT_STATES_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
-        self._clock_pub = (self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS)
-                           if self._mode == 'lockstep' else None)
+        self._clock_pub = (
+            self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS) if self._mode == 'lockstep' else None
+        )
         self._command_sub = self.create_subscription(  # raw: decoded by force_control.wire
-            Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS, raw=True)
+            Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS, raw=True
+        )
 
         self._stats = LoopStats()
         self._published_mono_ns: dict[int, int] = {}
@@ -121,7 +123,8 @@ class StageNode(Node):
             self._free_timer.cancel()
         self.get_logger().info(
             f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} servo, '
-            f'k = {config.plant.stiffness_n_per_m:g} N/m' + (f'; {scheduling}' if scheduling else ''))
+            f'k = {config.plant.stiffness_n_per_m:g} N/m' + (f'; {scheduling}' if scheduling else '')
+        )
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -144,8 +147,9 @@ class StageNode(Node):
         # Pre-laid-out CDR published raw (force_control.wire): rclpy's per-message conversion was
         # most of a tick's time.
         # Joint state before wrench: once the controller can see sample n, all of it is out.
-        self._joint_pub.publish(self._joint_wire.encode(
-            sample.stamp_ns, sample.position_m, sample.velocity_m_per_s, sample.effort_n))
+        self._joint_pub.publish(
+            self._joint_wire.encode(sample.stamp_ns, sample.position_m, sample.velocity_m_per_s, sample.effort_n)
+        )
         if not sample.dropped:
             wrench = self._wrench_wire.encode(sample.stamp_ns, sample.reading_n)
             self._published_mono_ns[sample.index] = time.monotonic_ns()
@@ -168,12 +172,16 @@ class StageNode(Node):
             self._ignored.warn('malformed', f'ignored a velocity command: {exc}')
             return
         if len(msg.values) != 1:
-            self._ignored.warn('size', f'ignored a velocity command with {len(msg.values)} elements '
-                               f'{list(msg.values)[:3]}: expected one (m/s)')
+            self._ignored.warn(
+                'size',
+                f'ignored a velocity command with {len(msg.values)} elements '
+                f'{list(msg.values)[:3]}: expected one (m/s)',
+            )
             return
         if not math.isfinite(msg.values[0]):
-            self._ignored.warn('non-finite', f'ignored a velocity command of {msg.values[0]} m/s: '
-                               'expected a finite value')
+            self._ignored.warn(
+                'non-finite', f'ignored a velocity command of {msg.values[0]} m/s: expected a finite value'
+            )
             return
         label = msg.labels[0] if msg.labels else ''
         echo = protocol.parse_sample_echo(label)
@@ -189,7 +197,8 @@ class StageNode(Node):
             self._unlabelled_warned = True
             self.get_logger().warn(
                 'velocity commands carry no sample echo: lockstep takes each as the answer to the '
-                'current sample and real time cannot measure latency')
+                'current sample and real time cannot measure latency'
+            )
         with self._lock:
             index = None if echo is None else self._stage.index_of(echo)
             if index is not None and index in self._published_mono_ns:
@@ -202,8 +211,11 @@ class StageNode(Node):
             awaiting = self._awaiting
             if awaiting is None or (index is not None and index != awaiting.index):
                 self._stats.stale += 1
-                self._ignored.warn('stale', f'ignored a velocity command for sample {index}: '
-                                   + ('none is awaited' if awaiting is None else f'awaiting {awaiting.index}'))
+                self._ignored.warn(
+                    'stale',
+                    f'ignored a velocity command for sample {index}: '
+                    + ('none is awaited' if awaiting is None else f'awaiting {awaiting.index}'),
+                )
                 return
             self._awaiting = None
             self._latest_command = msg.values[0]
@@ -229,10 +241,12 @@ class StageNode(Node):
 
     def _controller_in_graph(self) -> bool:
         """Some node both publishes commands and reads the wrench (graph discovery only)."""
-        commanders = {(i.node_namespace, i.node_name) for i in
-                      self.get_publishers_info_by_topic(self._command_sub.topic_name)}
-        listening = {(i.node_namespace, i.node_name) for i in
-                     self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name)}
+        commanders = {
+            (i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(self._command_sub.topic_name)
+        }
+        listening = {
+            (i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name)
+        }
         return bool(commanders & listening)
 
     def _controller_ready(self) -> bool:
@@ -242,8 +256,11 @@ class StageNode(Node):
         not publish a sample before the controller itself can receive it.
         """
         readers = len(self.get_subscriptions_info_by_topic(self._wrench_pub.topic_name))
-        return (self._controller_in_graph() and self._command_sub.get_publisher_count() > 0
-                and self._wrench_pub.get_subscription_count() >= readers)
+        return (
+            self._controller_in_graph()
+            and self._command_sub.get_publisher_count() > 0
+            and self._wrench_pub.get_subscription_count() >= readers
+        )
 
     def _emit_lockstep(self) -> None:
         """Publish the next sample; dropped samples advance at once under the held command.
@@ -298,7 +315,8 @@ class StageNode(Node):
                 self._stall_reported = True
                 self.get_logger().warn(
                     f'stalled: no command for sample {self._awaiting.index} '
-                    f'(t = {self._awaiting.stamp_ns / 1e9:.3f} s) after {waited:.1f} s')
+                    f'(t = {self._awaiting.stamp_ns / 1e9:.3f} s) after {waited:.1f} s'
+                )
 
     def _start_free_run(self, why: str) -> None:
         self._free_running = True
@@ -375,8 +393,15 @@ class StageNode(Node):
         elif figures['late_commands'] or figures['missing_commands']:
             level = DiagnosticStatus.WARN
             message += f', {figures["late_commands"]} late commands'
-        values = {**figures, 'sample': index, 'sim_time_s': self._stage.stamp_ns(index) / 1e9,
-                  'mode': self._mode, 'paused': paused, 'held': held, 'ignored_messages': self._ignored.count}
+        values = {
+            **figures,
+            'sample': index,
+            'sim_time_s': self._stage.stamp_ns(index) / 1e9,
+            'mode': self._mode,
+            'paused': paused,
+            'held': held,
+            'ignored_messages': self._ignored.count,
+        }
         self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
 
     def close(self) -> None:

@@ -113,8 +113,10 @@ class Started:
 def executable_path(spec: LaunchNode, bin_dir: Path | None = None) -> Path:
     """Where ``spec``'s executable is: beside this Python, on PATH, or under lib/<package>."""
     prefix = Path(sys.prefix)
-    for candidate in ((bin_dir or Path(sys.executable).parent) / spec.executable,
-                      prefix / 'lib' / spec.package / spec.executable):
+    for candidate in (
+        (bin_dir or Path(sys.executable).parent) / spec.executable,
+        prefix / 'lib' / spec.package / spec.executable,
+    ):
         if candidate.is_file() and os.access(candidate, os.X_OK):
             return candidate
     found = shutil.which(spec.executable)
@@ -127,8 +129,9 @@ def executable_path(spec: LaunchNode, bin_dir: Path | None = None) -> Path:
 def write_overlay(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
     """A ROS 2 params file with one ``ros__parameters`` section per node."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(values)} for node, values in sections.items()},
-                                   sort_keys=False))
+    path.write_text(
+        yaml.safe_dump({node: {'ros__parameters': dict(values)} for node, values in sections.items()}, sort_keys=False)
+    )
     return path
 
 
@@ -140,9 +143,16 @@ class Supervisor:
     """
 
     def __init__(
-        self, mode: str, log_dir: Path, *, params_files: Sequence[Path] = (),
-        overlay: Mapping[str, Mapping[str, Any]] | None = None, domain_id: int | None = None,
-        config_dir: Path | None = None, record: bool = True, bin_dir: Path | None = None,
+        self,
+        mode: str,
+        log_dir: Path,
+        *,
+        params_files: Sequence[Path] = (),
+        overlay: Mapping[str, Mapping[str, Any]] | None = None,
+        domain_id: int | None = None,
+        config_dir: Path | None = None,
+        record: bool = True,
+        bin_dir: Path | None = None,
         composed: bool = False,
     ) -> None:
         self.mode = mode
@@ -162,10 +172,15 @@ class Supervisor:
         self._dt_s = 0.0
         self._hold_s = 0.0
         self._composition = LaunchNode(  # the one process that runs every node when composed
-            name=COMPOSED_NAME, package='force_control', executable=COMPOSED_NAME, params_files=tuple(files))
-        self._composition_args = ['--mode', mode, *(a for f in files for a in ('--params-file', str(f))),
-                                  *(['--config-dir', str(config_dir)] if config_dir else []),
-                                  *([] if record else ['--no-record'])]
+            name=COMPOSED_NAME, package='force_control', executable=COMPOSED_NAME, params_files=tuple(files)
+        )
+        self._composition_args = [
+            '--mode',
+            mode,
+            *(a for f in files for a in ('--params-file', str(f))),
+            *(['--config-dir', str(config_dir)] if config_dir else []),
+            *([] if record else ['--no-record']),
+        ]
         self.domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0')) if domain_id is None else domain_id
         self.env = {**os.environ, 'ROS_DOMAIN_ID': str(self.domain_id)}
         self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -183,8 +198,9 @@ class Supervisor:
     def __enter__(self) -> Supervisor:
         return self
 
-    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
-                 traceback: TracebackType | None) -> None:
+    def __exit__(
+        self, kind: type[BaseException] | None, value: BaseException | None, traceback: TracebackType | None
+    ) -> None:
         self.stop()
 
     def start(self, timeout_s: float = 60.0, progress: Callable[[str], None] | None = None) -> None:
@@ -257,9 +273,14 @@ class Supervisor:
         log_path = self.log_dir / f'{spec.name}.log'
         with open(log_path, 'wb') as log:
             args = self._composition_args if spec is self._composition else spec.ros_arguments()
-            process = subprocess.Popen([str(executable_path(spec, self._bin_dir)), *args],
-                                       stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                       start_new_session=True, env=self.env)
+            process = subprocess.Popen(
+                [str(executable_path(spec, self._bin_dir)), *args],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+                env=self.env,
+            )
         if spec.name == RECORDER and self.mode == 'realtime':
             # Real time: on a busy machine the loop wins the CPU, and the recorder catches up from
             # its queues (deep enough for a second). Not in lockstep: there the loop is CPU-bound
@@ -273,8 +294,7 @@ class Supervisor:
         if self._context is not None:
             return
         self._context = Context()
-        rclpy.init(context=self._context, domain_id=self.domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(context=self._context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self._probe = Node(SUPERVISOR_NODE_NAME, context=self._context, start_parameter_services=False)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._probe)
@@ -312,8 +332,10 @@ class Supervisor:
         for started in self.started:
             code = started.process.poll()
             if code is not None:
-                msg = (f'{started.spec.name} exited with status {code}; the end of {started.log_path}:\n'
-                       f'{started.log_tail()}')
+                msg = (
+                    f'{started.spec.name} exited with status {code}; the end of {started.log_path}:\n'
+                    f'{started.log_tail()}'
+                )
                 raise SupervisorError(msg)
 
     def wait_until(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -354,8 +376,14 @@ class Supervisor:
             return False
         return True
 
-    def wait_for_messages(self, topic: str, count: int, timeout_s: float,
-                          progress: Callable[[int], None] | None = None, poll_s: float = 0.25) -> None:
+    def wait_for_messages(
+        self,
+        topic: str,
+        count: int,
+        timeout_s: float,
+        progress: Callable[[int], None] | None = None,
+        poll_s: float = 0.25,
+    ) -> None:
         """Wait until the recorder has written ``count`` messages of ``topic``."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -374,8 +402,10 @@ class Supervisor:
             if written >= count:
                 return
             if time.monotonic() > deadline:
-                msg = (f'gave up after {timeout_s:g} s: the recorder has {written} of {count} messages '
-                       f'on {topic} (logs in {self.log_dir})')
+                msg = (
+                    f'gave up after {timeout_s:g} s: the recorder has {written} of {count} messages '
+                    f'on {topic} (logs in {self.log_dir})'
+                )
                 raise SupervisorError(msg)
             self.check_alive()
             self.spin_for(poll_s)
@@ -406,8 +436,11 @@ class Supervisor:
 
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float = 10.0) -> None:
         client = self._parameter_client(node, timeout_s)
-        result = self._call(client.set_parameters([Parameter(k, value=v) for k, v in values.items()]),
-                            timeout_s, f'{node} to set {", ".join(values)}')
+        result = self._call(
+            client.set_parameters([Parameter(k, value=v) for k, v in values.items()]),
+            timeout_s,
+            f'{node} to set {", ".join(values)}',
+        )
         refused = [r.reason for r in result.results if not r.successful]
         if refused:
             msg = f'{node} refused {dict(values)}: {"; ".join(refused)}'
@@ -417,6 +450,7 @@ class Supervisor:
 @contextmanager
 def stop_on_sigterm() -> Iterator[None]:
     """Turn SIGTERM into KeyboardInterrupt for the duration, so a terminated tool stops its graph."""
+
     def interrupt(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 
