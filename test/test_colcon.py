@@ -21,16 +21,15 @@ EXECUTABLES = {
 }
 
 
-@pytest.fixture(scope='module')
-def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """`colcon build` of ros2_ws into a temporary build, install and log base."""
-    base = tmp_path_factory.mktemp('colcon')
+def colcon_build(base: Path, *options: str) -> subprocess.CompletedProcess[str]:
+    """`colcon build [options]` in ros2_ws with its build, install and log bases under ``base``."""
     build = subprocess.run(
         [
             str(COLCON),
             '--log-base',
             str(base / 'log'),
             'build',
+            *options,
             '--build-base',
             str(base / 'build'),
             '--install-base',
@@ -43,6 +42,14 @@ def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
         check=False,
     )
     assert build.returncode == 0, build.stdout + build.stderr
+    return build
+
+
+@pytest.fixture(scope='module')
+def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """`colcon build` of ros2_ws into a temporary build, install and log base."""
+    base = tmp_path_factory.mktemp('colcon')
+    build = colcon_build(base)
     assert 'Finished <<< sim_stage' in build.stdout
     assert 'Finished <<< force_control' in build.stdout
     return base / 'install'
@@ -111,26 +118,7 @@ def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simu
     """`colcon build` of a workspace holding force_control alone, then its two nodes with sim_stage unimportable
     (a package of that name that refuses to import comes first on PYTHONPATH)."""
     base = tmp_path / 'alone'
-    build = subprocess.run(
-        [
-            str(COLCON),
-            '--log-base',
-            str(base / 'log'),
-            'build',
-            '--base-paths',
-            str(REPO / 'src' / 'force_control'),
-            '--build-base',
-            str(base / 'build'),
-            '--install-base',
-            str(base / 'install'),
-        ],
-        cwd=REPO / 'ros2_ws',
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
-    assert build.returncode == 0, build.stdout + build.stderr
+    colcon_build(base, '--base-paths', str(REPO / 'src' / 'force_control'))
     install = base / 'install'
     assert not (install / 'sim_stage').exists()
     shadow = tmp_path / 'shadow' / 'sim_stage'
