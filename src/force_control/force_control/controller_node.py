@@ -258,9 +258,14 @@ class OuterForceController(Node):
             return STOP_OVER_FORCE, f'|f| = {force:.6g} N > force_limit_n = {self._force_limit:g} N'
         return None
 
+    @property
+    def _latched(self) -> bool:
+        """Stopped, and not retracting: zero velocity until ~/reset."""
+        return bool(self._stop) and self._retract_since_ns is None
+
     def _check_reading(self, reading: float) -> None:
-        if self._stop and self._retract_since_ns is None:
-            return  # latched already
+        if self._latched:
+            return
         if not math.isfinite(reading):
             self._latch(STOP_NON_FINITE, f'reading {reading}')
             return
@@ -321,7 +326,7 @@ class OuterForceController(Node):
     # -- safety -------------------------------------------------------------------------------
 
     def _latch(self, reason: int, detail: str) -> None:
-        if self._stop and self._retract_since_ns is None:
+        if self._latched:
             return
         self._retract_since_ns = None  # a stale or non-finite force ends a retraction too
         self._stop = reason
@@ -343,25 +348,19 @@ class OuterForceController(Node):
         waiting = self._take_wrench()
         if waiting is not None:
             self._on_wrench(waiting)
-            self._last_watch_ns = now
-            self._graced = False
-            if self._stop and self._retract_since_ns is None:
-                self._publish_zero()
-            return
-        last = self._last_sample_clock_ns
-        # This check itself late by whole periods: this process was not running (descheduled,
-        # stopped). Its own DDS threads were not either, so samples may still be on their way:
-        # judge at the next check, not now - once; a process that never runs on time still stops.
-        late = self._last_watch_ns is not None and now - self._last_watch_ns > 2 * self._watch_period_ns
-        stalled = late and not self._graced
-        self._graced = stalled
+            stalled = self._graced = False
+        else:
+            # This check itself late by whole periods: this process was not running (descheduled,
+            # stopped). Its own DDS threads were not either, so samples may still be on their way:
+            # judge at the next check, not now - once; a process that never runs on time still stops.
+            late = self._last_watch_ns is not None and now - self._last_watch_ns > 2 * self._watch_period_ns
+            stalled = self._graced = late and not self._graced
         self._last_watch_ns = now
-        if self._stop and self._retract_since_ns is None:
+        if self._latched:
             self._publish_zero()
             return
-        if last is None:
-            return
-        if now - last > self._timeout_ns and not stalled:
+        last = self._last_sample_clock_ns
+        if waiting is None and last is not None and now - last > self._timeout_ns and not stalled:
             self._latch(STOP_STALE, f'last sample {(now - last) / 1e6:.1f} ms ago')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
