@@ -4,7 +4,7 @@ Writes a synthetic bag of the whole graph at 1 kHz (wrench, joint states, comman
 state, clock: five messages per sample, as the recorder writes them), then measures on the
 same bag, in the same run:
 
-* vectorised: read the four fixed-layout topics and decode them with force_control.cdr;
+* vectorised: read the four fixed-layout topics and decode them with force_control.bags.decode;
 * rosbags: AnyReader + deserialize per message, the usual way;
 * analyse: the whole ``force_bag analyse`` of the bag.
 
@@ -29,9 +29,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from force_control import cdr
-from force_control.bag_analysis import STATE_TOPIC, analyse
-from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.mcap import BagWriter, open_bag, qos_profile, read_topic_buffers
 from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
 
 TOPICS = {

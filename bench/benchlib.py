@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from force_control.ros_main import SPIN_ENV
+from force_control.ros.loop import SPIN_ENV
 
 TICKS_PER_S = os.sysconf('SC_CLK_TCK')
 

@@ -31,7 +31,7 @@ from typing import Any
 from benchlib import private_ros_environment
 from diagnostic_msgs.msg import DiagnosticArray
 
-from sim_stage.supervisor import Supervisor
+from sim_stage.graph.supervisor import Supervisor
 
 REPO = Path(__file__).resolve().parents[1]
 CLI_LIKE = REPO / 'test' / 'cli_like.py'

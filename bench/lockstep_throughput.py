@@ -4,7 +4,7 @@ Runs sim_stage (lockstep), outer_force_controller and bag_recorder through the s
 for --simulated seconds of TTCA on the sine test and reports simulated seconds per wall
 second of the stepping alone (from the release of the paused stage to the last state in the
 bag), in three configurations measured in the same run: ``processes`` (one process per node,
-each spun by force_control.ros_main.HotLoop), ``composed`` (the three nodes in one process and one
+each spun by force_control.ros.loop.HotLoop), ``composed`` (the three nodes in one process and one
 HotLoop: the supervisor's composed option) and the baseline ``executor`` (one process per node
 spun by rclpy's executor, FORCE_CONTROL_SPIN=executor). Repeats are interleaved, so that every
 configuration sees the same machine; they give the median, min and max.
@@ -25,8 +25,8 @@ from typing import Any
 
 from benchlib import private_ros_environment, spin_mode
 
-from force_control.bag_analysis import STATE_TOPIC
-from sim_stage.supervisor import Supervisor
+from force_control.bags.analysis import STATE_TOPIC
+from sim_stage.graph.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 

@@ -34,10 +34,10 @@ import numpy as np
 from benchlib import cpu_seconds, private_ros_environment, spin_mode
 from diagnostic_msgs.msg import DiagnosticArray
 
-from force_control import cdr
-from force_control.bag_analysis import load_run, loop_statistics
-from force_control.bagio import open_bag, read_topic_buffers
-from sim_stage.supervisor import Supervisor
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import load_run, loop_statistics
+from force_control.bags.mcap import open_bag, read_topic_buffers
+from sim_stage.graph.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 WRENCH = '/force_torque_sensor_broadcaster/wrench'

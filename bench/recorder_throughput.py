@@ -34,11 +34,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from force_control import cdr
-from force_control.bagio import open_bag, read_topic_buffers
+from force_control.bags import decode as cdr
+from force_control.bags.mcap import open_bag, read_topic_buffers
 from force_control.protocol import DATA_HISTORY_DEPTH
-from force_control.ros_main import SPIN_ENV
-from force_control.wire import JointStateEncoder
+from force_control.ros.loop import SPIN_ENV
+from force_control.ros.wire import JointStateEncoder
 
 TOPIC = '/joint_states'
 

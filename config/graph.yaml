@@ -1,5 +1,5 @@
 # The node graph, in start order: what `make demo`, `force_experiment run --backend ros` (through
-# sim_stage.supervisor) and launch/force_graph.launch.py start. Both read this file, so
+# sim_stage.graph.supervisor) and launch/force_graph.launch.py start. Both read this file, so
 # they cannot drift apart. params_files are names in the package's config/ (installed to
 # share/<package>/config); later files win, and a run's own params files come after them.
 # lockstep_parameters: what the node is also given when the graph runs in lockstep.

@@ -27,9 +27,9 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from force_control.nodes.recorder_node import unmatched_topics
 from force_control.protocol import MATCH_SETTLE_S
-from force_control.recorder_node import unmatched_topics
-from sim_stage.supervisor import stop_process
+from sim_stage.graph.supervisor import stop_process
 
 BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

@@ -23,7 +23,7 @@ from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load
 from rosgraph import BIN, Processes
-from sim_stage.experiment import TOP_KEYS, ExperimentError, load_experiment
+from sim_stage.experiments.spec import TOP_KEYS, ExperimentError, load_experiment
 from sim_stage.params import STAGE_PARAMS
 
 FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error says)

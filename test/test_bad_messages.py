@@ -20,10 +20,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from force_control.bag_analysis import FIELD
-from force_control.controller_node import STOP_NON_FINITE as NON_FINITE
+from force_control.bags.analysis import FIELD
+from force_control.core.controller import StopReason
 from force_control.protocol import MATCH_SETTLE_S, parse_sample_echo, sample_echo
-from force_control.stamps import to_time
+from force_control.ros.stamps import to_time
 from rosgraph import RELIABLE, Processes, graph
 
 NAMESPACES = ('clean', 'dirty')
@@ -108,7 +108,7 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
         assert g.spin_until(lambda: len(states['dirty']) >= SAMPLES + 1, 10.0)
         to['dirty'].publish(wrench(stamp + 1_000_000, 0.3))
         assert g.spin_until(lambda: len(states['dirty']) >= SAMPLES + 2, 10.0)
-        assert [s.data[FIELD['stop']] for s in states['dirty'][-2:]] == [NON_FINITE] * 2
+        assert [s.data[FIELD['stop']] for s in states['dirty'][-2:]] == [StopReason.NON_FINITE] * 2
         assert [s.data[FIELD['xd_dot_m_per_s']] for s in states['dirty'][-2:]] == [0.0, 0.0]
     assert_one_line_each(
         procs.log('controller_dirty'),

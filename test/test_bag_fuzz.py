@@ -29,11 +29,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.writer import Writer
 
-from force_control import cli_bag
-from force_control.bagio import BagWriter, qos_profile
+from force_control.bags.mcap import BagWriter, qos_profile
+from force_control.cli import bag as cli_bag
 from force_control.params import CONTROLLER_PARAMS
 from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
-from force_control.wire import Float64ArrayEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
+from force_control.ros.wire import Float64ArrayEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
 from rosgraph import BIN
 from sim_stage.params import STAGE_PARAMS
 

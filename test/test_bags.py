@@ -21,9 +21,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from conftest import CONFIG
-from force_control import cdr
-from force_control.bag_analysis import STATE_TOPIC, analyse
-from force_control.bagio import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.mcap import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
 from force_control.protocol import STATE_FIELDS, STATE_LABEL
 from rosgraph import Processes, graph, processes, write_params
 

@@ -31,7 +31,7 @@ def test_no_force_control_source_imports_sim_stage() -> None:
 
 def test_every_force_control_module_imports_with_sim_stage_absent() -> None:
     modules = force_control_modules()
-    assert len(modules) >= 25 and 'force_control.controller_node' in modules
+    assert len(modules) >= 25 and 'force_control.nodes.controller_node' in modules
     code = textwrap.dedent(f"""
         import importlib, sys
         sys.modules['sim_stage'] = None  # any import of it now raises ImportError

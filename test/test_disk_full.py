@@ -21,12 +21,12 @@ import pytest
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.bag_analysis import load_run
-from force_control.bagio import open_bag, reindex
+from force_control.bags.analysis import load_run
+from force_control.bags.mcap import open_bag, reindex
 from force_control.protocol import STATE_FIELDS
 from rosgraph import RELIABLE
-from sim_stage.graph_spec import CONTROLLER, RECORDER
-from sim_stage.supervisor import Supervisor
+from sim_stage.graph.spec import CONTROLLER, RECORDER
+from sim_stage.graph.supervisor import Supervisor
 
 STOP = STATE_FIELDS.index('stop')
 

@@ -15,8 +15,8 @@ import pytest
 import yaml
 
 from conftest import REPO
-from force_control.bag_analysis import STATE_TOPIC
-from force_control.bagio import TopicBuffer, open_bag, read_topic_buffers
+from force_control.bags.analysis import STATE_TOPIC
+from force_control.bags.mcap import TopicBuffer, open_bag, read_topic_buffers
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 # The lockstep graph reproduces the offline simulator bit for bit (test_graph_processes), so the

@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 from conftest import CONFIG, REPO
-from force_control.bag_analysis import run_metrics
-from sim_stage.experiment import ExperimentError, available, evaluate, load_experiment, run_offline
+from force_control.bags.analysis import run_metrics
+from sim_stage.experiments.spec import ExperimentError, available, evaluate, load_experiment, run_offline
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 REQUIRED = {

@@ -29,16 +29,15 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control import cdr
-from force_control.bag_analysis import FIELD, analyse, load_run
-from force_control.bagio import open_bag, read_topic_buffers
-from force_control.controller_node import STOP_OVER_FORCE as OVER_FORCE
-from force_control.controller_node import STOP_STALE as STALE
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import FIELD, analyse, load_run
+from force_control.bags.mcap import open_bag, read_topic_buffers
+from force_control.core.controller import StopReason
 from force_control.protocol import MATCH_SETTLE_S
-from force_control.stamps import to_time
+from force_control.ros.stamps import to_time
 from rosgraph import RELIABLE, graph, processes
-from sim_stage.graph_spec import CONTROLLER, RECORDER, STAGE
-from sim_stage.supervisor import Supervisor
+from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
+from sim_stage.graph.supervisor import Supervisor
 
 # Not the default 20 ms: this shared machine stalls a process that long now and then.
 REALTIME = {CONTROLLER: {'sensor_timeout_ms': 100.0}}
@@ -195,14 +194,14 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
             tick(None)
         assert safe_stop_commands() >= 1
         run(10)
-        assert stops()[-1] == STALE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
+        assert stops()[-1] == StopReason.STALE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
         assert g.trigger('outer_force_controller/reset').success
         run(100)
         assert stops()[-1] == 0
 
         tick(1.6)  # a spike over force_limit_n: the over-force stop
         run(10)
-        assert stops()[-1] == OVER_FORCE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
+        assert stops()[-1] == StopReason.OVER_FORCE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
 
         assert g.trigger('outer_force_controller/reset').success
         run(100)
@@ -213,7 +212,7 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
             g.spin_for(0.01)
         assert safe_stop_commands() > latched
         run(10)
-        assert stops()[-1] == STALE
+        assert stops()[-1] == StopReason.STALE
     log = procs.log('controller')
     assert 'safe stop: stale force' in log and 'safe stop: over-force' in log, log
 

@@ -24,11 +24,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG, REPO
-from force_control.controller_node import OuterForceController
+from force_control.core.controller import FLAG_RETRACTING, StopReason
+from force_control.nodes.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load
-from force_control.protocol import FLAG_RETRACTING, STATE_FIELDS
-from force_control.stamps import to_time
+from force_control.protocol import STATE_FIELDS
+from force_control.ros.stamps import to_time
 from rosgraph import BIN, Graph, Processes, graph, write_params
 
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
@@ -105,10 +106,10 @@ def test_a_slow_first_serve_found_by_the_watch_latches_no_stale_stop(monkeypatch
         stamp += 1_000_000
         send()  # the watch itself, called as its timer would be, finds this sample waiting
         deadline = time.monotonic() + 0.9
-        while node._samples < 2 and time.monotonic() < deadline:
+        while node._core.samples < 2 and time.monotonic() < deadline:
             node._watch_sensor()
-        assert node._samples == 2, 'the sample never arrived'
-        assert node._stop == 0, node._stop_detail
+        assert node._core.samples == 2, 'the sample never arrived'
+        assert node._core.stop == 0, node._core.status().message
 
 
 def test_use_sim_time_is_refused_live_and_a_frozen_stage_still_stops_the_axis(procs: Processes) -> None:
@@ -153,7 +154,7 @@ def test_reset_over_the_force_limit_retracts_then_resumes_control(procs: Process
         assert changed.successful, changed.reason
 
         def stopped() -> bool:
-            return bool(states) and states[-1].data[FIELD['stop']] in (3, 4)
+            return bool(states) and states[-1].data[FIELD['stop']] in (StopReason.OVER_RANGE, StopReason.OVER_FORCE)
 
         assert g.spin_until(stopped, 30.0), procs.log('controller')
         g.spin_for(0.2)

@@ -9,7 +9,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.controller_node import OuterForceController
+from force_control.nodes.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS, load_controller
 from force_control.paramspec import load
 from force_control.protocol import STATE_FIELDS

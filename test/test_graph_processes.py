@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.analysis import tracking_errors
+from force_control.core.metrics import tracking_errors
 from force_control.params import load_controller
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Graph, Processes, graph, write_params

@@ -12,12 +12,13 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.controller_node import OuterForceController
-from force_control.laws import FLAG_CONTACT
+from force_control.core.controller import StopReason
+from force_control.core.laws import FLAG_CONTACT
+from force_control.nodes.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load
 from force_control.protocol import STATE_FIELDS, parse_sample_echo, sample_echo
-from force_control.stamps import to_time
+from force_control.ros.stamps import to_time
 from rosgraph import Graph, graph
 from sim_stage.params import STAGE_PARAMS
 from sim_stage.stage_node import StageNode
@@ -125,7 +126,16 @@ def sensor() -> Iterator[FakeSensor]:
         yield fake
 
 
-@pytest.mark.parametrize(('reading', 'reason'), [(math.nan, 2), (math.inf, 2), (2.0, 3), (-2.5, 3), (1.6, 4)])
+@pytest.mark.parametrize(
+    ('reading', 'reason'),
+    [
+        (math.nan, StopReason.NON_FINITE),
+        (math.inf, StopReason.NON_FINITE),
+        (2.0, StopReason.OVER_RANGE),
+        (-2.5, StopReason.OVER_RANGE),
+        (1.6, StopReason.OVER_FORCE),
+    ],
+)
 def test_a_bad_reading_latches_the_safe_stop_on_that_sample_and_reset_clears_it(
     sensor: FakeSensor, reading: float, reason: int
 ) -> None:
@@ -145,7 +155,7 @@ def test_a_bad_reading_latches_the_safe_stop_on_that_sample_and_reset_clears_it(
 def test_a_stale_sensor_latches_the_stop_and_reset_waits_for_fresh_samples(sensor: FakeSensor) -> None:
     sensor.send(0.25)
     stopped = sensor.g.spin_until(
-        lambda: any(s.data[FIELD['stop']] == 1 for s in sensor.states), 0.01
+        lambda: any(s.data[FIELD['stop']] == StopReason.STALE for s in sensor.states), 0.01
     ) or sensor.g.spin_until(
         lambda: any(c.layout.dim and c.layout.dim[0].label == 'safe_stop' for c in sensor.commands), 5.0
     )
@@ -153,7 +163,7 @@ def test_a_stale_sensor_latches_the_stop_and_reset_waits_for_fresh_samples(senso
     refused = sensor.g.trigger('/outer_force_controller/reset')
     assert not refused.success and 'stale' in refused.message
     command, stop = sensor.send(0.25)
-    assert (command, stop) == (0.0, 1)
+    assert (command, stop) == (0.0, StopReason.STALE)
     response = sensor.g.trigger('/outer_force_controller/reset')
     assert response.success, response.message
     command, stop = sensor.send(0.25)

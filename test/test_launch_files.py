@@ -20,8 +20,8 @@ import pytest
 import yaml
 
 from conftest import CONFIG, REPO
-from sim_stage.graph_spec import RECORDER, STAGE, LaunchNode, launch_nodes, load_graph
-from sim_stage.supervisor import Supervisor
+from sim_stage.graph.spec import RECORDER, STAGE, LaunchNode, launch_nodes, load_graph
+from sim_stage.graph.supervisor import Supervisor
 
 PACKAGE = REPO / 'src' / 'sim_stage'
 LAUNCH_FILES = sorted((PACKAGE / 'launch').glob('*.launch.py'))
@@ -182,7 +182,7 @@ def test_launch_file_builds_its_nodes_with_graph_spec_and_declares_the_arguments
     imported = {
         (node.module, alias.name) for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) for alias in node.names
     }
-    assert ('sim_stage.graph_spec', 'launch_nodes') in imported
+    assert ('sim_stage.graph.spec', 'launch_nodes') in imported
     calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call)]
     assert any(isinstance(c.func, ast.Name) and c.func.id == 'launch_nodes' for c in calls)
     assert any(isinstance(c.func, ast.Name) and c.func.id == 'OpaqueFunction' for c in calls)

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import pytest
 
-from force_control.laws import (
+from force_control.core.laws import (
     FLAG_ADAPTING,
     FLAG_BLENDING,
     FLAG_CONTACT,

@@ -11,7 +11,7 @@ import subprocess
 
 import pytest
 
-from force_control.network import (
+from force_control.ros.network import (
     IFF_LOOPBACK,
     IFF_RUNNING,
     IFF_UP,

@@ -7,11 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from force_control.laws import LawParams
-from force_control.reference import ReferenceParams
+from force_control.core.controller import SafetyLimits, StopReason
+from force_control.core.laws import LawParams
+from force_control.core.reference import ReferenceParams
+from sim_stage.models.plant import PlantParams
+from sim_stage.models.sensor import SensorParams
 from sim_stage.offline import Scenario, SimulationError, simulate, simulate_stepwise
-from sim_stage.plant import PlantParams
-from sim_stage.sensor import SensorParams
 
 K = 86.9
 STAGE = PlantParams(
@@ -56,6 +57,22 @@ SCENARIOS = [
         feedforward='analytic',
         label='ttca, exact loop, chirp, analytic feed-forward',
     ),
+    Scenario(
+        law=LawParams(controller='ttc'),
+        reference=ReferenceParams(type='ramp', offset_n=0.3, amplitude_n=1.5, start_time_s=0.5, duration_s=1.0),
+        plant=STAGE,
+        duration_s=3.0,
+        label='ttc, ramp past the force limit: over-force stop',
+    ),
+    Scenario(
+        law=LawParams(controller='spr'),
+        reference=SINE,
+        plant=STAGE,
+        sensor=SensorParams(dropout_probability=0.3, seed=2),
+        limits=SafetyLimits(sensor_timeout_ns=3_000_000),
+        duration_s=3.0,
+        label='spr, dropouts longer than the sensor timeout: stale stop',
+    ),
 ]
 
 
@@ -69,6 +86,26 @@ def test_batch_and_stepwise_trajectories_agree_to_1e_9() -> None:
             assert np.max(np.abs(a - b)) <= 1e-9, (scenario.label, name)
         np.testing.assert_array_equal(np.isnan(batch.measured_n[i]), np.isnan(single.measured_n[0]))
         np.testing.assert_array_equal(batch.flags[i], single.flags[0])
+        np.testing.assert_array_equal(batch.stop[i], single.stop[0])
+
+
+@pytest.mark.parametrize(
+    ('label', 'reason'),
+    [
+        ('ttc, ramp past the force limit: over-force stop', StopReason.OVER_FORCE),
+        ('spr, dropouts longer than the sensor timeout: stale stop', StopReason.STALE),
+    ],
+)
+def test_offline_runs_latch_the_safe_stop_where_the_controller_core_would(label: str, reason: StopReason) -> None:
+    i = next(i for i, s in enumerate(SCENARIOS) if s.label == label)
+    tr = simulate([SCENARIOS[i]])
+    stop = tr.stop[0]
+    first = int(np.argmax(stop != 0))
+    assert stop[first] == reason and np.all(stop[first:] == reason), 'latched: no reset offline'
+    assert np.all(tr.command_m_per_s[0, first:] == 0.0)
+    assert np.all(stop[:first] == 0) and np.any(tr.command_m_per_s[0, :first] != 0.0)
+    if reason == StopReason.OVER_FORCE:
+        assert abs(tr.measured_n[0, first]) > SafetyLimits().force_limit_n >= abs(tr.measured_n[0, first - 1])
 
 
 def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:

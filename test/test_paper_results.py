@@ -12,12 +12,12 @@ import math
 import pytest
 
 from conftest import CONFIG
-from force_control.analysis import StepMetrics, step_metrics
-from force_control.laws import LawParams
-from force_control.reference import ReferenceParams
-from sim_stage.cli_experiment import sweep_rows
+from force_control.core.laws import LawParams
+from force_control.core.metrics import StepMetrics, step_metrics
+from force_control.core.reference import ReferenceParams
+from sim_stage.experiments.cli import sweep_rows
+from sim_stage.experiments.paper import STEP_GAINS
 from sim_stage.offline import Scenario, simulate
-from sim_stage.paper import STEP_GAINS
 from sim_stage.params import load_stage
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']

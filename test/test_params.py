@@ -141,7 +141,7 @@ def cli_typed(name: str, value: object) -> object:
 def test_every_dumped_float_loads_back_as_that_float(value: float) -> None:
     from rclpy.parameter import Parameter
 
-    from force_control.ros_params import as_declared
+    from force_control.ros.parameters import as_declared
 
     loaded = as_declared(FLOAT_ROW, cli_typed(FLOAT_ROW.name, value))  # type: ignore[arg-type]
     assert loaded.type_ is Parameter.Type.DOUBLE and loaded.value == value
@@ -151,7 +151,7 @@ def test_every_dumped_float_loads_back_as_that_float(value: float) -> None:
 def test_every_dumped_list_of_numbers_loads_back_as_a_double_array(values: list[float]) -> None:
     from rclpy.parameter import Parameter
 
-    from force_control.ros_params import as_declared
+    from force_control.ros.parameters import as_declared
 
     loaded = as_declared(LIST_ROW, cli_typed(LIST_ROW.name, values))  # type: ignore[arg-type]
     assert loaded.type_ is Parameter.Type.DOUBLE_ARRAY and list(loaded.value) == [float(v) for v in values]
@@ -159,7 +159,7 @@ def test_every_dumped_list_of_numbers_loads_back_as_a_double_array(values: list[
 
 def test_values_that_are_no_number_are_left_for_rclpy_to_refuse() -> None:
 
-    from force_control.ros_params import as_declared
+    from force_control.ros.parameters import as_declared
 
     for text in ('seven', 'true', '[1.0, x]'):
         parameter = cli_typed(FLOAT_ROW.name, text)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from force_control.errors import ParamsError
-from sim_stage.plant import Plant, PlantParams, schedule_from_flat
-from sim_stage.sensor import SensorParams
+from sim_stage.models.plant import Plant, PlantParams, schedule_from_flat
+from sim_stage.models.sensor import SensorParams
 
 K = 86.9
 M = 412.0

@@ -10,35 +10,36 @@ from test_static_checks import modules
 
 # Written out, so that a module which starts importing ROS fails here instead of leaving the list.
 PURE_MODULES = [
-    'force_control.analysis',
-    'force_control.bag_analysis',
-    'force_control.bagio',
-    'force_control.cdr',
-    'force_control.cli_common',
+    'force_control.bags.analysis',
+    'force_control.bags.decode',
+    'force_control.bags.mcap',
+    'force_control.bags.msgdefs',
+    'force_control.bags.plots',
+    'force_control.cli.common',
+    'force_control.core.controller',
+    'force_control.core.jit',
+    'force_control.core.laws',
+    'force_control.core.metrics',
+    'force_control.core.reference',
+    'force_control.core.servo',
     'force_control.errors',
-    'force_control.jit',
-    'force_control.laws',
-    'force_control.msgdefs',
-    'force_control.network',
     'force_control.params',
     'force_control.paramspec',
-    'force_control.plots',
     'force_control.protocol',
-    'force_control.reference',
-    'force_control.scheduling',
-    'force_control.servo',
-    'force_control.wire',
+    'force_control.ros.network',
+    'force_control.ros.scheduling',
+    'force_control.ros.wire',
     'sim_stage.calibration',
     'sim_stage.errors',
-    'sim_stage.experiment',
-    'sim_stage.graph_spec',
+    'sim_stage.experiments.paper',
+    'sim_stage.experiments.report',
+    'sim_stage.experiments.spec',
+    'sim_stage.graph.spec',
+    'sim_stage.models.plant',
+    'sim_stage.models.sensor',
+    'sim_stage.models.stage',
     'sim_stage.offline',
-    'sim_stage.paper',
     'sim_stage.params',
-    'sim_stage.plant',
-    'sim_stage.report',
-    'sim_stage.sensor',
-    'sim_stage.stage',
 ]
 BLOCKED = [
     'rclpy',
@@ -61,9 +62,9 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         import importlib
         for module in {PURE_MODULES!r}:
             importlib.import_module(module)
-        from force_control.laws import LawParams
+        from force_control.core.laws import LawParams
         from sim_stage.offline import Scenario, simulate
-        from force_control.reference import ReferenceParams
+        from force_control.core.reference import ReferenceParams
         tr = simulate([Scenario(law=LawParams(), reference=ReferenceParams(), duration_s=0.5)])
         assert tr.force_n.shape == (1, 500)
         leaked = sorted(m for m in sys.modules if m.split('.')[0] in {BLOCKED!r} and sys.modules[m] is not None)

@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from conftest import CONFIG
-from force_control import cdr
-from force_control.bag_analysis import analyse, load_run
-from force_control.bagio import open_bag, read_topic_buffers
-from sim_stage.graph_spec import CONTROLLER, RECORDER
-from sim_stage.supervisor import Supervisor
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import analyse, load_run
+from force_control.bags.mcap import open_bag, read_topic_buffers
+from sim_stage.graph.spec import CONTROLLER, RECORDER
+from sim_stage.graph.supervisor import Supervisor
 
 STALL_S = 0.3
 STALE = 1

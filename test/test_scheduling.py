@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from force_control.errors import ParamsError
-from force_control.scheduling import apply_scheduling, check_cpu
+from force_control.ros.scheduling import apply_scheduling, check_cpu
 from rosgraph import Processes, processes
 
 SCHED_FIFO = 1  # the policy number in /proc/<pid>/task/<tid>/stat (field 41)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from force_control.errors import ParamsError
-from sim_stage.sensor import Sensor, SensorParams, SensorStreams
+from sim_stage.models.sensor import Sensor, SensorParams, SensorStreams
 
 QUIET = SensorParams(noise_std_n=0.0)
 

@@ -14,7 +14,7 @@ full hour here, depending on the load:
 
 ``SOAK_S=60`` tries it in about a minute; ``-s`` shows the progress lines.
 
-The graph runs composed (sim_stage.composed: the three nodes in one process, one loop):
+The graph runs composed (sim_stage.graph.composed: the three nodes in one process, one loop):
 three to four times faster than one process per node, which would make the hour take most of
 an hour of wall time, and the same nodes, parameters and bytes on the wire (test_experiment_ros
 checks the bags are byte-identical). ``SOAK_PROCESSES=1`` runs one process per node instead.
@@ -35,15 +35,17 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG
-from force_control import cdr, protocol
-from force_control.bag_analysis import FIELD, STATE_TOPIC
-from force_control.bagio import Bag, iter_topic_buffers, open_bag
-from force_control.params import ControllerConfig, load_controller
-from force_control.reference import evaluate
-from sim_stage.graph_spec import CONTROLLER, RECORDER, STAGE
+from force_control import protocol
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import FIELD, STATE_TOPIC
+from force_control.bags.mcap import Bag, iter_topic_buffers, open_bag
+from force_control.core.controller import ControllerConfig
+from force_control.core.reference import evaluate
+from force_control.params import load_controller
+from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
+from sim_stage.graph.supervisor import PACED_TOPICS, Supervisor
 from sim_stage.offline import Scenario, simulate
 from sim_stage.params import StageConfig, load_stage
-from sim_stage.supervisor import PACED_TOPICS, Supervisor
 
 SOAK_S = float(os.environ.get('SOAK_S', '3600'))
 PROCESSES = os.environ.get('SOAK_PROCESSES', '') not in ('', '0')

@@ -22,12 +22,17 @@ def modules(ros: bool) -> list[str]:
     imports: dict[str, set[str]] = {}
     direct: set[str] = set()
     for package in ('sim_stage', 'force_control'):
-        for path in sorted((REPO / 'src' / package / package).glob('*.py')):
+        root = REPO / 'src' / package
+        for path in sorted((root / package).rglob('*.py')):
             if path.stem == '__init__':
                 continue
-            name = f'{package}.{path.stem}'
+            name = '.'.join(path.relative_to(root).with_suffix('').parts)
             text = path.read_text(encoding='utf-8')
-            imports[name] = set(re.findall(r'^\s*from ((?:sim_stage|force_control)\.\w+) import', text, re.M))
+            found = re.findall(r'^\s*from ((?:sim_stage|force_control)[\w.]*) import ([\w, ()]+)', text, re.M)
+            # `from pkg.sub import module` imports that module: count both spellings
+            imports[name] = {m for m, _ in found} | {
+                f'{m}.{n.split(" as ")[0].strip(" ()")}' for m, names in found for n in names.split(',')
+            }
             if re.search(ROS_IMPORT, text, re.M):
                 direct.add(name)
     uses = set(direct)

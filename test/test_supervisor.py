@@ -9,7 +9,7 @@ from pathlib import Path
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_stage.supervisor import RECORDER_WINDOW, Supervisor, next_hold_s
+from sim_stage.graph.supervisor import RECORDER_WINDOW, Supervisor, next_hold_s
 
 DT_S = 0.001
 

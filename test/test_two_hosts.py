@@ -21,11 +21,11 @@ loopback - so the endpoints never match. A race with a node's start-up (about a 
 about half the runs when other DDS processes started at the same time; a packet capture of a
 failing run showed the controller's host announcing 127.0.0.1 only. Real hosts are no different:
 start the nodes once the network is up. A node started before warns that its peers will never
-reach it (force_control.network), which the second test shows.
+reach it (force_control.ros.network), which the second test shows.
 
 A small helper (this file run as a script, inside the controller's namespace) releases the
 paused stage once the recorder has matched every publisher, and holds the stage at most
-RECORDER_WINDOW samples ahead of what the recorder has written, by sim_stage.supervisor's rule.
+RECORDER_WINDOW samples ahead of what the recorder has written, by sim_stage.graph.supervisor's rule.
 Skipped where network namespaces or veth pairs cannot be made (not root, no netns support).
 """
 
@@ -48,15 +48,15 @@ import pytest
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
-from force_control import cdr
-from force_control.bag_analysis import FIELD, STATE_TOPIC, analyse
-from force_control.bagio import open_bag, read_topics
+from force_control.bags import decode as cdr
+from force_control.bags.analysis import FIELD, STATE_TOPIC, analyse
+from force_control.bags.mcap import open_bag, read_topics
 from force_control.params import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params
+from sim_stage.graph.supervisor import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.offline import Scenario, simulate
 from sim_stage.params import load_stage
-from sim_stage.supervisor import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 
 # Not conftest.CONFIG: the helper runs this file as a script, and importing conftest there
 # would replace the domain the test gave it with one of its own.
@@ -78,7 +78,7 @@ FOREIGN_DDS_SETTINGS = (
     'RMW_IMPLEMENTATION',
 )
 _names = itertools.count()
-UNREACHABLE = 'peers will never reach it'  # the warning of force_control.network
+UNREACHABLE = 'peers will never reach it'  # the warning of force_control.ros.network
 
 
 @dataclass(frozen=True)

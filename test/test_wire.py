@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from force_control.wire import (
+from force_control.ros.wire import (
     ClockEncoder,
     Float64ArrayEncoder,
     JointStateEncoder,

@@ -19,10 +19,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'outer_force_controller = force_control.controller_node:main',
-            'force_param = force_control.cli_param:main',
-            'bag_recorder = force_control.recorder_node:main',
-            'force_bag = force_control.cli_bag:main',
+            'outer_force_controller = force_control.nodes.controller_node:main',
+            'force_param = force_control.cli.param:main',
+            'bag_recorder = force_control.nodes.recorder_node:main',
+            'force_bag = force_control.cli.bag:main',
         ],
     },
 )

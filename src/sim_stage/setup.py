@@ -27,8 +27,8 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_stage = sim_stage.stage_node:main',
-            'force_experiment = sim_stage.cli_experiment:main',
-            'force_graph = sim_stage.composed:main',
+            'force_experiment = sim_stage.experiments.cli:main',
+            'force_graph = sim_stage.graph.composed:main',
         ],
         # The simulator's numba kernels call force_control's: one cache key over both.
         'force_control.kernels': ['sim_stage = sim_stage'],

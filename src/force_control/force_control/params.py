@@ -7,15 +7,15 @@ the same table, so a params file means the same thing to both.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
+from force_control.core.controller import ControllerConfig, SafetyLimits
+from force_control.core.laws import CONTROLLERS, LawParams
+from force_control.core.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
+from force_control.core.servo import pi_force_gain_limit
 from force_control.errors import ForceControlError, ParamsError
-from force_control.laws import CONTROLLERS, LawParams
 from force_control.paramspec import ParamSpec, Values, load, validate
-from force_control.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
-from force_control.scheduling import SCHEDULING_PARAMS
-from force_control.servo import pi_force_gain_limit
+from force_control.ros.scheduling import SCHEDULING_PARAMS
 
 NODE_NAME = 'outer_force_controller'
 
@@ -237,15 +237,6 @@ RECORDER_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    """The law, the reference and the feed-forward mode of one controller set-up."""
-
-    law: LawParams
-    reference: ReferenceParams
-    feedforward: str
-
-
 def controller_config(values: Mapping[str, object]) -> ControllerConfig:
     """Build the law and reference from a parameter set (validated, cross-checked)."""
     v = Values(validate(CONTROLLER_PARAMS, values, f'{NODE_NAME} parameters'))
@@ -286,7 +277,21 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
             f'{law.velocity_limit_m_per_s!r}; accepted: retract_speed_m_per_s in (0, velocity_limit_m_per_s]'
         )
         raise ParamsError(msg)
-    return ControllerConfig(law=law, reference=reference, feedforward=v.text('feedforward'))
+    limits = SafetyLimits(
+        force_limit_n=v.number('force_limit_n'),
+        sensor_range_n=v.number('sensor_range_n'),
+        sensor_timeout_ns=round(v.number('sensor_timeout_ms') * 1e6),
+        retract_speed_m_per_s=v.number('retract_speed_m_per_s'),
+        retract_timeout_ns=round(v.number('retract_timeout_s') * 1e9),
+        tare_samples=v.integer('tare_samples'),
+    )
+    return ControllerConfig(
+        law=law,
+        reference=reference,
+        feedforward=v.text('feedforward'),
+        limits=limits,
+        period_s=1.0 / v.number('sample_rate_hz'),
+    )
 
 
 def check_force_gain(v: Values, law: LawParams) -> None:

@@ -43,25 +43,11 @@ STATE_FIELDS = (
     'xd_dot_m_per_s',  # the command published
     'gamma_hat_m_per_n',
     'mode',  # 0 spr, 1 ttc, 2 ttca
-    'flags',  # force_control.laws FLAG_* bits
+    'flags',  # force_control.core.laws FLAG_* bits
     'stop',  # 0 running, else the latched safe-stop reason code
 )
 # Space-separated: `ros2 topic echo --csv` does not quote fields, so commas would split the label.
 STATE_LABEL = ' '.join(STATE_FIELDS)
-
-# A bit of the state's ``flags`` beside the law's FLAG_* bits: the axis is retracting from the
-# surface after ~/reset from an over-force or over-range stop (``stop`` keeps the reason until
-# the force is inside the limits and control resumes).
-FLAG_RETRACTING = 16
-
-# Safe-stop reasons (the ``stop`` field); 0 means running.
-STOP_REASONS = {
-    1: 'stale force: no sample within sensor_timeout_ms',
-    2: 'non-finite force reading',
-    3: 'force reading at the sensor range (over-range)',
-    4: 'over-force: |f| above force_limit_n',
-    5: 'stopped by request',
-}
 
 
 def sample_echo(stamp_ns: int) -> str:

@@ -12,7 +12,7 @@ graph.yaml's ``lockstep_parameters`` (the stage's ``mode: lockstep``, the contro
 every node after the graph's own params files, so its values win; ``record`` (true | false,
 default true) starts the bag_recorder or leaves it out.
 
-The node list comes from sim_stage.graph_spec.launch_nodes, the same function the
+The node list comes from sim_stage.graph.spec.launch_nodes, the same function the
 supervisor (``force_experiment run --backend ros``) starts its processes from, so both start
 the same nodes with the same params files. One difference is deliberate: in lockstep the
 supervisor starts the stage paused and releases it once the recorder has matched every
@@ -33,7 +33,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from sim_stage.graph_spec import MODES, RECORDER, launch_nodes
+from sim_stage.graph.spec import MODES, RECORDER, launch_nodes
 
 
 def graph_nodes(context: LaunchContext, *args: Any, **kwargs: Any) -> list[Node]:

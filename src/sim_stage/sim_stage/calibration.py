@@ -13,12 +13,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from force_control.analysis import steady_window, step_metrics
-from force_control.laws import LawParams
-from force_control.reference import ReferenceParams
+from force_control.core.laws import LawParams
+from force_control.core.metrics import steady_window, step_metrics
+from force_control.core.reference import ReferenceParams
+from sim_stage.models.plant import Plant, PlantParams, motor_force
 from sim_stage.offline import Scenario, Trajectories, simulate
 from sim_stage.params import StageConfig
-from sim_stage.plant import Plant, PlantParams, motor_force
 
 PAPER_VELOCITY_ERROR_2HZ = 0.17
 PAPER_VELOCITY_ERROR_0_5HZ_MAX = 0.05

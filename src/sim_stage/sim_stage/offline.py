@@ -6,12 +6,16 @@ exactly what the node graph runs::
     f_n   = contact force of the plant state at t_n = n dt   (stiffness k(t_n))
     m_n   = sensor reading of sample n (latency, noise, converter), NaN if dropped
     u_n   = law step on m_n, f_d(t_n), rate(t_n)             (a dropped sample holds u_{n-1})
+            behind the controller core's safety watchdog: a reading that is over-range or
+            over-force, or no sample for longer than the sensor timeout, latches the safe stop
+            and u is zero from then on (there is no reset offline)
     plant advances over [t_n, t_n+1] with u_n held
 
 The per-sample maths are the same compiled kernels the single-step classes call
-(``law_step``, ``sensor_measure``, ``plant_step``); ``simulate`` runs them in one compiled
-loop over scenarios and samples, ``simulate_stepwise`` drives the single-step classes from
-Python and exists to prove the two agree. References, stiffness schedules and random draws are
+(``law_step``, ``reading_stop``, ``is_stale``, ``sensor_measure``, ``plant_step``);
+``simulate`` runs them in one compiled loop over scenarios and samples, ``simulate_stepwise``
+drives the controller node's own core (force_control.core.controller), the sensor and the
+plant from Python and exists to prove the two agree. References, stiffness schedules and random draws are
 computed up front, vectorised.
 """
 
@@ -25,17 +29,26 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from force_control import laws
+from force_control.core import laws
+from force_control.core.controller import (
+    ControllerConfig,
+    ControllerCore,
+    SafetyLimits,
+    StopReason,
+    is_stale,
+    reading_stop,
+)
+from force_control.core.jit import kernel
+from force_control.core.laws import LawParams, law_flags, law_step
+from force_control.core.reference import ReferenceParams, sampled
 from force_control.errors import ForceControlError
-from force_control.jit import kernel
-from force_control.laws import ForceLaw, LawParams, law_flags, law_step
-from force_control.reference import ReferenceParams, sampled
-from sim_stage import plant as plant_model
-from sim_stage import sensor as sensor_model
-from sim_stage.plant import Plant, PlantParams, contact_force, plant_step
-from sim_stage.sensor import Sensor, SensorParams, SensorStreams, sensor_measure
+from sim_stage.models import plant as plant_model
+from sim_stage.models import sensor as sensor_model
+from sim_stage.models.plant import Plant, PlantParams, contact_force, plant_step
+from sim_stage.models.sensor import Sensor, SensorParams, SensorStreams, sensor_measure
 
 FloatArray = npt.NDArray[np.float64]
+_STALE = int(StopReason.STALE)
 Progress = Callable[[int, int, float], None]
 
 
@@ -54,6 +67,7 @@ class Scenario:
     duration_s: float = 20.0
     dt_s: float = 1e-3
     feedforward: str = 'secant'
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
     label: str = ''
 
     @property
@@ -88,6 +102,7 @@ class Trajectories:
     position_m: FloatArray
     velocity_m_per_s: FloatArray
     flags: npt.NDArray[np.int64]
+    stop: npt.NDArray[np.int64]  # the latched safe stop's StopReason code, 0 running
 
     @property
     def force_error_n(self) -> FloatArray:
@@ -110,7 +125,10 @@ def _run(
     uniforms: FloatArray,
     held: FloatArray,
     last_sample: npt.NDArray[np.int64],
+    limits: FloatArray,
+    stop: npt.NDArray[np.int64],
     dt_s: float,
+    dt_ns: int,
     first: int,
     last: int,
     out_force: FloatArray,
@@ -120,6 +138,7 @@ def _run(
     out_position: FloatArray,
     out_velocity: FloatArray,
     out_flags: npt.NDArray[np.int64],
+    out_stop: npt.NDArray[np.int64],
 ) -> None:
     """Samples first .. last - 1 of every scenario (rows), in place."""
     for i in range(law_p.shape[0]):
@@ -130,10 +149,19 @@ def _run(
             force = contact_force(pp, ps[plant_model.S_POSITION], k)
             reading = sensor_measure(sp, hist, n, force, normals[i, n], uniforms[i, n])
             if not math.isnan(reading):
-                # The law is told how long its previous command was held: longer after a drop.
-                since = (n - last_sample[i]) * dt_s if last_sample[i] >= 0 else dt_s
-                command = law_step(lp, ls, reading, desired[i, n], rate[i, n], since)
+                if stop[i] == 0:
+                    stop[i] = reading_stop(limits[i, 0], limits[i, 1], 0.0, reading)
+                if stop[i] == 0:
+                    # The law is told how long its previous command was held: longer after a drop.
+                    since = (n - last_sample[i]) * dt_s if last_sample[i] >= 0 else dt_s
+                    command = law_step(lp, ls, reading, desired[i, n], rate[i, n], since)
+                else:
+                    command = 0.0
                 last_sample[i] = n
+            elif stop[i] == 0 and last_sample[i] >= 0:
+                if is_stale(last_sample[i] * dt_ns, n * dt_ns, int(limits[i, 2])):
+                    stop[i] = _STALE
+                    command = 0.0
             out_force[i, n] = force
             out_measured[i, n] = reading
             out_command[i, n] = command
@@ -141,6 +169,7 @@ def _run(
             out_position[i, n] = ps[plant_model.S_POSITION]
             out_velocity[i, n] = ps[plant_model.S_VELOCITY]
             out_flags[i, n] = law_flags(ls)
+            out_stop[i, n] = stop[i]
             plant_step(pp, ps, command, k, dt_s)
         held[i] = command
 
@@ -186,10 +215,15 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
     history = np.zeros((count, sensor_model.MAX_LATENCY_SAMPLES + 1))
     held = np.zeros(count)
     last_sample = np.full(count, -1, dtype=np.int64)
+    limits = np.array(
+        [[s.limits.force_limit_n, s.limits.sensor_range_n, float(s.limits.sensor_timeout_ns)] for s in scenarios]
+    )
+    stop = np.zeros(count, dtype=np.int64)
     out = {
         name: np.empty((count, steps)) for name in ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')
     }
     flags = np.empty((count, steps), dtype=np.int64)
+    out_stop = np.empty((count, steps), dtype=np.int64)
     chunk = max(1, round(chunk_s / dt))
     started = time.perf_counter()
     for first in range(0, steps, chunk):
@@ -208,7 +242,10 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
             uniforms,
             held,
             last_sample,
+            limits,
+            stop,
             dt,
+            scenarios[0].dt_ns,
             first,
             last,
             out['force'],
@@ -218,6 +255,7 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
             out['position'],
             out['velocity'],
             flags,
+            out_stop,
         )
         if progress is not None:
             progress(last, steps, time.perf_counter() - started)
@@ -233,37 +271,50 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         position_m=out['position'],
         velocity_m_per_s=out['velocity'],
         flags=flags,
+        stop=out_stop,
     )
 
 
 def simulate_stepwise(scenario: Scenario) -> Trajectories:
-    """The same closed loop driven sample by sample through Plant, Sensor and ForceLaw."""
-    dt, steps = scenario.dt_s, scenario.steps
+    """The same closed loop driven sample by sample through the controller core, Sensor and Plant.
+
+    Sample n is stamped n dt (ns) and arrives at that time; the core's staleness watch runs
+    at every sample time, as the node's timer does between samples.
+    """
+    dt, steps, dt_ns = scenario.dt_s, scenario.steps, scenario.dt_ns
     plant = Plant(scenario.plant, dt)
     sensor = Sensor(scenario.sensor)
-    law = ForceLaw(scenario.law)
-    t = sample_times_s(steps, scenario.dt_ns)
+    core = ControllerCore(
+        ControllerConfig(scenario.law, scenario.reference, scenario.feedforward, scenario.limits, period_s=dt)
+    )
+    t = sample_times_s(steps, dt_ns)
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
     rows = {
         name: np.empty((1, steps)) for name in ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')
     }
     flags = np.empty((1, steps), dtype=np.int64)
+    stop = np.empty((1, steps), dtype=np.int64)
     command = 0.0
-    last_sample = -1
     for n in range(steps):
         force = plant.contact_force_n()
         reading = sensor.measure(force)
-        if not math.isnan(reading):
-            since = (n - last_sample) * dt if last_sample >= 0 else dt
-            command = law.step(reading, float(desired[n]), float(rate[n]), since)
-            last_sample = n
+        dropped = math.isnan(reading)
+        if not dropped:
+            answer = core.sample(n * dt_ns, reading, n * dt_ns)
+            assert answer is not None  # stamps rise: every sample is answered
+            command = answer.command_m_per_s
+        core.watch(n * dt_ns, found_sample=not dropped)
+        if core.stop:
+            command = 0.0  # latched, and there is no reset offline: the held zero
+        core.notices.clear()
         rows['force'][0, n] = force
         rows['measured'][0, n] = reading
         rows['command'][0, n] = command
-        rows['gamma_hat'][0, n] = law.gamma_hat
+        rows['gamma_hat'][0, n] = core.law.gamma_hat
         rows['position'][0, n] = plant.position_m
         rows['velocity'][0, n] = plant.velocity_m_per_s
-        flags[0, n] = law.flags
+        flags[0, n] = core.law.flags
+        stop[0, n] = core.stop
         plant.step(command)
     return Trajectories(
         scenarios=(scenario,),
@@ -277,4 +328,5 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         position_m=rows['position'],
         velocity_m_per_s=rows['velocity'],
         flags=flags,
+        stop=stop,
     )

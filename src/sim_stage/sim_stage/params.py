@@ -13,9 +13,9 @@ from pathlib import Path
 
 from force_control.errors import ParamsError
 from force_control.paramspec import ParamSpec, Values, load, validate
-from force_control.scheduling import SCHEDULING_PARAMS
-from sim_stage.plant import INNER_LOOPS, PlantParams, schedule_from_flat
-from sim_stage.sensor import MAX_LATENCY_SAMPLES, SensorParams
+from force_control.ros.scheduling import SCHEDULING_PARAMS
+from sim_stage.models.plant import INNER_LOOPS, PlantParams, schedule_from_flat
+from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
 
 NODE_NAME = 'sim_stage'
 

@@ -41,14 +41,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from force_control import protocol
-from force_control.diagnostics import IgnoredInput, make_diagnostics
 from force_control.paramspec import Values
-from force_control.ros_main import run_node
-from force_control.ros_params import ParameterGuard, declare
-from force_control.scheduling import apply_scheduling
-from force_control.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
+from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
+from force_control.ros.loop import run_node
+from force_control.ros.parameters import ParameterGuard, declare
+from force_control.ros.scheduling import apply_scheduling
+from force_control.ros.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
+from sim_stage.models.stage import LoopStats, Sample, Stage
 from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
-from sim_stage.stage import LoopStats, Sample, Stage
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -84,7 +84,7 @@ class StageNode(Node):
         self._clock_pub = (
             self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS) if self._mode == 'lockstep' else None
         )
-        self._command_sub = self.create_subscription(  # raw: decoded by force_control.wire
+        self._command_sub = self.create_subscription(  # raw: decoded by force_control.ros.wire
             Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS, raw=True
         )
 
@@ -144,7 +144,7 @@ class StageNode(Node):
     # -- publishing ---------------------------------------------------------------------------
 
     def _publish(self, sample: Sample) -> None:
-        # Pre-laid-out CDR published raw (force_control.wire): rclpy's per-message conversion was
+        # Pre-laid-out CDR published raw (force_control.ros.wire): rclpy's per-message conversion was
         # most of a tick's time.
         # Joint state before wrench: once the controller can see sample n, all of it is out.
         self._joint_pub.publish(

@@ -25,7 +25,7 @@ from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
 from force_control.errors import ForceControlError
-from force_control.network import ipv4_addresses, unreachable_warning
+from force_control.ros.network import ipv4_addresses, unreachable_warning
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
 # and for due timers at least this often: each look costs a call per entity.
@@ -182,7 +182,7 @@ def rcl_reason(exc: Exception) -> str:
 def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
     """``rclpy.init``; bad ROS arguments (a params file rcl cannot parse) are one line on
     stderr and exit status 2, like every other configuration error. Warns when the static
-    peers on other hosts will not be able to reach this process (force_control.network)."""
+    peers on other hosts will not be able to reach this process (force_control.ros.network)."""
     try:
         rclpy.init(args=None if args is None else list(args), **kwargs)
     except RCLError as exc:

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from force_control.core.reference import ReferenceParams
 from force_control.errors import ForceControlError
-from force_control.reference import ReferenceParams
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

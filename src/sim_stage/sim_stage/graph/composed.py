@@ -4,9 +4,9 @@
 
 Each node is built with exactly the arguments it gets as a process of its own (graph.yaml's
 params files, then the run's ``--params-file``s, then the mode's parameters; see
-sim_stage.graph_spec.launch_nodes), given to it alone. Messages between the nodes take
+sim_stage.graph.spec.launch_nodes), given to it alone. Messages between the nodes take
 Fast DDS's intra-process path (no transport, no other process to wake), and one
-force_control.ros_main.HotLoop serves every node: a lockstep run is as fast as three nodes' Python
+force_control.ros.loop.HotLoop serves every node: a lockstep run is as fast as three nodes' Python
 allows. Parameters, services and topics are the same as with one process per node, so
 ``force_param``, ``ros2 param`` and the supervisor drive it unchanged.
 
@@ -30,9 +30,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from force_control.errors import ForceControlError
-from force_control.ros_main import HotLoop, RCLError, init, rcl_reason
+from force_control.ros.loop import HotLoop, RCLError, init, rcl_reason
 from sim_stage.errors import StageError
-from sim_stage.graph_spec import (
+from sim_stage.graph.spec import (
     MODES,
     RECORDER,
     STAGE,
@@ -46,8 +46,8 @@ PROG = 'force_graph'
 # The class of each of graph.yaml's executables (what a ros2 component would register).
 NODE_CLASSES = {
     ('sim_stage', 'sim_stage'): 'sim_stage.stage_node:StageNode',
-    ('force_control', 'outer_force_controller'): 'force_control.controller_node:OuterForceController',
-    ('force_control', 'bag_recorder'): 'force_control.recorder_node:BagRecorder',
+    ('force_control', 'outer_force_controller'): 'force_control.nodes.controller_node:OuterForceController',
+    ('force_control', 'bag_recorder'): 'force_control.nodes.recorder_node:BagRecorder',
 }
 
 

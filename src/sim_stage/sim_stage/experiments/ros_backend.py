@@ -1,12 +1,12 @@
 """The node-graph backend of ``force_experiment run``: every case through the real processes.
 
 Each case runs sim_stage in lockstep, outer_force_controller and bag_recorder (started by
-sim_stage.supervisor) for exactly ``duration_s`` of simulated time (the stage holds at
+sim_stage.graph.supervisor) for exactly ``duration_s`` of simulated time (the stage holds at
 ``hold_at_s``), into the bag ``OUT/<experiment>/<case>/``; the metrics then come from that bag
 alone. A finished case leaves ``case.yaml`` beside its bag, written last: a rerun skips the
 cases that have one and redoes any other (an interrupted case's bag is complete, but short).
 With ``jobs`` > 1 cases run side by side, each graph on a ROS domain of its own; ``composed``
-runs each graph as one process (sim_stage.composed).
+runs each graph as one process (sim_stage.graph.composed).
 """
 
 from __future__ import annotations
@@ -24,11 +24,11 @@ from typing import Any
 
 import yaml
 
-from force_control.bag_analysis import STATE_TOPIC, analyse
-from force_control.bagio import open_bag
-from sim_stage.experiment import CASE_FILE, Case, Experiment, case_dir, finished
-from sim_stage.graph_spec import CONTROLLER, RECORDER, STAGE
-from sim_stage.supervisor import Supervisor, SupervisorError
+from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.mcap import open_bag
+from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, finished
+from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
+from sim_stage.graph.supervisor import Supervisor, SupervisorError
 
 
 class CancelledError(SupervisorError):

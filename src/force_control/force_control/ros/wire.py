@@ -8,7 +8,7 @@ encoder builds them once and writes the stamp and values in place. The controlle
 has a fixed label too; its command (a Float64MultiArray whose label echoes a stamp) and the
 decoders walk the layout per message. Layouts follow XCDR1 (the ROS 2 default): a 4-byte
 encapsulation header, then each primitive aligned to its size from the end of it;
-little-endian is written, both byte orders are read. (force_control.cdr decodes whole bags
+little-endian is written, both byte orders are read. (force_control.bags.decode decodes whole bags
 at once with NumPy; this is the live, per-message side.)
 No ROS imports: tests compare with rclpy's serializer and deserializer.
 """

@@ -3,7 +3,7 @@
 The controller's state topic says what the controller saw each cycle (stamp, reference
 time, f_d, f, df, xd_dot, gamma_hat, mode, flags, stop); the bag's recorded parameters say
 which law, gains and reference produced it; the stage's /diagnostics carry the loop figures.
-Decoding is vectorised (force_control.cdr); the metrics are force_control.analysis's.
+Decoding is vectorised (force_control.bags.decode); the metrics are force_control.core.metrics's.
 """
 
 from __future__ import annotations
@@ -15,13 +15,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from force_control import cdr
-from force_control.analysis import AnalysisError, step_metrics, tracking_errors
-from force_control.bagio import Bag, BagError, read_topic_buffers, read_topics
-from force_control.laws import CONTROLLERS, FLAG_CONTACT
+from force_control.bags import decode as cdr
+from force_control.bags.mcap import Bag, BagError, read_topic_buffers, read_topics
+from force_control.core.controller import stop_description
+from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
+from force_control.core.metrics import AnalysisError, step_metrics, tracking_errors
+from force_control.core.reference import ReferenceParams
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
-from force_control.protocol import STATE_FIELDS, STOP_REASONS
-from force_control.reference import ReferenceParams
+from force_control.protocol import STATE_FIELDS
 
 STATE_TOPIC = '/outer_force_controller/state'
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
@@ -81,7 +82,7 @@ def _safety_stops(stop: FloatArray) -> list[str]:
     starts = np.nonzero((stop[1:] != 0) & (stop[:-1] == 0))[0] + 1
     if stop.size and stop[0] != 0:
         starts = np.concatenate(([0], starts))
-    return [STOP_REASONS.get(int(stop[i]), f'code {int(stop[i])}') for i in starts]
+    return [stop_description(int(stop[i])) for i in starts]
 
 
 def _convergence_time(t: FloatArray, gamma_hat: FloatArray, tolerance: float = 0.02) -> float:

@@ -47,12 +47,12 @@ from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from force_control import protocol
-from force_control.bagio import BagError, BagWriter, qos_profile
+from force_control.bags.mcap import BagError, BagWriter, qos_profile
 from force_control.errors import ForceControlError
 from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from force_control.paramspec import Values
-from force_control.ros_main import SPIN_ENV, init
-from force_control.ros_params import declare, plain
+from force_control.ros.loop import SPIN_ENV, init
+from force_control.ros.parameters import declare, plain
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by

@@ -31,8 +31,8 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from force_control.bags.msgdefs import definition
 from force_control.errors import ForceControlError
-from force_control.msgdefs import definition
 
 BAG_VERSION = 9
 ROS_DISTRO = 'jazzy'

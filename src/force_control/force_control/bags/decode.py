@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.lib.stride_tricks import as_strided
 
-from force_control.bagio import TopicBuffer
+from force_control.bags.mcap import TopicBuffer
 from force_control.errors import ForceControlError
 
 FloatArray = npt.NDArray[np.float64]

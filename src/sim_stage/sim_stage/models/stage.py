@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim_stage.errors import StageError
+from sim_stage.models.plant import Plant
+from sim_stage.models.sensor import Sensor
 from sim_stage.params import StageConfig
-from sim_stage.plant import Plant
-from sim_stage.sensor import Sensor
 
 
 @dataclass(frozen=True)

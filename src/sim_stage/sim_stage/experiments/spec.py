@@ -20,7 +20,7 @@ of the ``sweep`` axes). A user adds an experiment by writing such a file::
 A case is named by its axis values (``label`` + value per axis, joined by ``_``: ``kf0.5``).
 Every case's stage and controller configuration is validated when the file is loaded, so a
 bad value is reported before anything runs. No ROS imports: the node-graph backend is
-sim_stage.experiment_ros.
+sim_stage.experiments.ros_backend.
 """
 
 from __future__ import annotations
@@ -36,12 +36,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from force_control.bag_analysis import FIELD, RunData, run_metrics
+from force_control.bags.analysis import FIELD, RunData, run_metrics
+from force_control.core.controller import ControllerConfig
+from force_control.core.laws import CONTROLLERS
 from force_control.errors import ForceControlError
-from force_control.laws import CONTROLLERS
-from force_control.params import ControllerConfig, load_controller
+from force_control.params import load_controller
 from force_control.protocol import STATE_FIELDS
-from sim_stage.graph_spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
+from sim_stage.graph.spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
 from sim_stage.offline import Scenario, Trajectories, simulate
 from sim_stage.params import StageConfig, load_stage
 
@@ -271,6 +272,7 @@ def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], referen
     state[:, FIELD['gamma_hat_m_per_n']] = tr.gamma_hat[i]
     state[:, FIELD['mode']] = CONTROLLERS.index(sc.law.controller)
     state[:, FIELD['flags']] = tr.flags[i]
+    state[:, FIELD['stop']] = tr.stop[i]
     return RunData(state, reference, {CONTROLLER: dict(controller)})
 
 
@@ -291,6 +293,7 @@ def run_offline(
                 duration_s=experiment.duration_s,
                 dt_s=stage.dt_s,
                 feedforward=controller.feedforward,
+                limits=controller.limits,
                 label=case.name,
             )
         )

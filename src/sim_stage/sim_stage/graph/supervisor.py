@@ -1,6 +1,6 @@
 """Start, watch and stop the node graph as real processes: a small ``ros2 launch`` of our own.
 
-The graph is config/graph.yaml (sim_stage.graph_spec), the same description the launch
+The graph is config/graph.yaml (sim_stage.graph.spec), the same description the launch
 files read. A :class:`Supervisor` starts each node as its own process (its own session, so a
 terminal's Ctrl-C reaches the supervisor alone and the nodes are stopped in order), waits for
 the graph through the ROS graph API, and stops every process it started with SIGINT, then
@@ -15,7 +15,7 @@ the stage is held (``hold_at_s``) at most RECORDER_WINDOW samples ahead of what 
 has written, and nothing is lost however slow the recorder is.
 
 ``composed=True`` starts the same nodes as one process instead (``force_graph``,
-sim_stage.composed: one executor, intra-process messages), watched and stopped the same way.
+sim_stage.graph.composed: one executor, intra-process messages), watched and stopped the same way.
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from force_control.errors import ForceControlError
+from force_control.nodes.recorder_node import GRAPH_TOPICS, unmatched_topics
 from force_control.protocol import MATCH_SETTLE_S
-from force_control.recorder_node import GRAPH_TOPICS, unmatched_topics
-from sim_stage.graph_spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
+from sim_stage.graph.spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
 RECORDER_NICENESS = 10

@@ -28,18 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
-from force_control.analysis import steady_window, tracking_errors
-from force_control.bag_analysis import STATE_TOPIC, analyse, run_metrics
-from force_control.cli_common import UsageError, format_value, run_cli
-from force_control.laws import CONTROLLERS
+from force_control.bags.analysis import STATE_TOPIC, analyse, run_metrics
+from force_control.cli.common import UsageError, format_value, run_cli
+from force_control.core.laws import CONTROLLERS
+from force_control.core.metrics import steady_window, tracking_errors
 from force_control.params import load_controller
 from sim_stage.calibration import calibration_figures
-from sim_stage.experiment import Case, Experiment, available, evaluate, load_experiment, run_offline
-from sim_stage.graph_spec import CONTROLLER, RECORDER, default_config_dir
+from sim_stage.experiments.paper import sine_peak_error
+from sim_stage.experiments.report import build_report, load_bags
+from sim_stage.experiments.spec import Case, Experiment, available, evaluate, load_experiment, run_offline
+from sim_stage.graph.spec import CONTROLLER, RECORDER, default_config_dir
 from sim_stage.offline import Scenario, simulate
-from sim_stage.paper import sine_peak_error
 from sim_stage.params import load_stage
-from sim_stage.report import build_report, load_bags
 
 DEFAULT_FREQUENCIES = '0.25,0.5,1,1.5,2,2.5,3'
 RESULT_COLUMNS = (
@@ -109,6 +109,7 @@ def sweep_rows(
             duration_s=duration_s,
             dt_s=stage.dt_s,
             feedforward=base.feedforward,
+            limits=base.limits,
             label=f'{name}@{frequency:g}Hz',
         )
         for name in controllers
@@ -241,8 +242,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cases, runs = run_offline(experiment, progress=progress)
         results = [run_metrics(run) for run in runs]
     else:
-        from sim_stage.experiment_ros import run_ros
-        from sim_stage.supervisor import stop_on_sigterm
+        from sim_stage.experiments.ros_backend import run_ros
+        from sim_stage.graph.supervisor import stop_on_sigterm
 
         with stop_on_sigterm():
             ran = run_ros(
@@ -283,9 +284,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from force_control.bagio import open_bag
-    from force_control.cli_bag import format_analysis, plot_run
-    from sim_stage.supervisor import Supervisor, stop_on_sigterm
+    from force_control.bags.mcap import open_bag
+    from force_control.cli.bag import format_analysis, plot_run
+    from sim_stage.graph.supervisor import Supervisor, stop_on_sigterm
 
     if not (math.isfinite(args.duration) and 1 <= args.duration <= 3600):
         msg = f'--duration {args.duration!r}: expected seconds in [1, 3600]'

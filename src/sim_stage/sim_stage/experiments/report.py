@@ -16,11 +16,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from force_control import plots
-from force_control.bag_analysis import RunData, analyse, load_run
-from force_control.bagio import open_bag
-from force_control.cli_common import format_value
-from sim_stage.experiment import (
+from force_control.bags import plots
+from force_control.bags.analysis import RunData, analyse, load_run
+from force_control.bags.mcap import open_bag
+from force_control.cli.common import format_value
+from sim_stage.experiments.paper import sine_peak_error
+from sim_stage.experiments.spec import (
     Case,
     Experiment,
     ExperimentError,
@@ -30,7 +31,6 @@ from sim_stage.experiment import (
     load_experiment,
     offline_metrics,
 )
-from sim_stage.paper import sine_peak_error
 
 # Metrics compared between the backends, and shown in the table when a case has them.
 COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')

@@ -20,10 +20,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from force_control import plots
-from force_control.bag_analysis import STATE_TOPIC, analyse, controller_of, load_run
-from force_control.bagio import Bag, open_bag, read_topics, reindex
-from force_control.cli_common import UsageError, format_value, run_cli
+from force_control.bags import plots
+from force_control.bags.analysis import STATE_TOPIC, analyse, controller_of, load_run
+from force_control.bags.mcap import Bag, open_bag, read_topics, reindex
+from force_control.cli.common import UsageError, format_value, run_cli
 
 
 def _when(ns: int) -> str:
@@ -148,7 +148,7 @@ def cmd_reindex(args: argparse.Namespace) -> int:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    from force_control.player import play
+    from force_control.nodes.player import play
 
     if not (math.isfinite(args.rate) and args.rate > 0):
         msg = f'--rate {args.rate!r}: expected a positive number'

@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from force_control.core.jit import kernel
 from force_control.errors import ForceControlError
-from force_control.jit import kernel
 from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]

@@ -21,7 +21,7 @@ crosses zero, is checked against the break-away force and, if it cannot break aw
 rest. Without friction the method is fourth order (error ~ (dt/substeps)^4); with friction the
 events make it first order near velocity reversals. The tests measure both.
 
-The maths are numba kernels over float64 arrays (see force_control.jit), shared by the
+The maths are numba kernels over float64 arrays (see force_control.core.jit), shared by the
 single-step ``Plant`` and the vectorised offline simulator.
 """
 
@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from force_control.core.jit import kernel
 from force_control.errors import ParamsError
-from force_control.jit import kernel
 from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]

@@ -1,7 +1,7 @@
 """The node graph as data: which nodes, from which packages, with which params files.
 
 ``config/graph.yaml`` is the one description of the graph; the supervisor
-(sim_stage.supervisor) and the launch files (launch/*.launch.py) both build their node
+(sim_stage.graph.supervisor) and the launch files (launch/*.launch.py) both build their node
 lists from it through :func:`launch_nodes`, so what ``make demo`` starts here is exactly what
 ``ros2 launch sim_stage force_graph.launch.py`` starts on a full ROS install.
 No ROS imports: the launch files and the tests use it as plain Python.
@@ -61,7 +61,7 @@ class LaunchNode:
 
 def default_config_dir() -> Path:
     """config/ of the source tree, else the installed share/sim_stage/config."""
-    source = Path(__file__).resolve().parents[1] / 'config'
+    source = Path(__file__).resolve().parents[2] / 'config'  # src/sim_stage/config
     if (source / 'graph.yaml').is_file():
         return source
     try:

@@ -1,0 +1,1 @@
+"""Bags: the MCAP writer and reader, vectorised decoding, and the analysis of recorded runs (no ROS)."""

@@ -1,0 +1,1 @@
+"""The command-line tools force_bag and force_param."""

@@ -1,0 +1,1 @@
+"""The ROS nodes: thin shells that decode, call the core, encode and publish."""

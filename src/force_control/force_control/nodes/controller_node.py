@@ -1,0 +1,210 @@
+"""The ``outer_force_controller`` node: SPR/TTC/TTCA around a velocity-controlled axis.
+
+Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (force along the axis in
+``wrench.force.z``) runs one law step and publishes the velocity command on
+``velocity_controller/commands`` (the ros2_control JointGroupVelocityController's topic),
+then one state message on ``~/state`` (fields in force_control.protocol.STATE_FIELDS). When it
+falls behind in real time, every waiting sample is safety-checked but only the newest runs the
+law (the others are counted as ``skipped_samples`` on /diagnostics); in real time the wrench
+is read best effort, under sim time reliably. The
+reference runs on the samples' stamps: t = stamp - stamp of the first sample after start,
+reset or a reference change, so the node is as deterministic as its input.
+
+Bad input changes nothing and says why in the log (throttled): bytes that are not a
+WrenchStamped, a wrench in a frame other than ``sensor_frame_id``, a repeated stamp. A sample
+stamped before the last one is not controlled but answered with the command already held; a
+second one that follows it, more than ``sensor_timeout_ms`` back, is a new time base (a
+restarted lockstep stage, a looped bag) and restarts the law and the reference. Every reading
+is safety-checked whatever its stamp.
+
+Every parameter of ``force_control.params.CONTROLLER_PARAMS`` is declared with its range;
+``controller``, the gains and ``reference.*`` may change while running (bumpless: the
+feed-forward blends over ``blend_time_s``); an invalid set is rejected with a reason and
+changes nothing.
+
+Safety: a stale force (none within ``sensor_timeout_ms``), a non-finite reading, a reading at
+the sensor range or above ``force_limit_n`` latches a safe stop: zero velocity from then on,
+the reason on /diagnostics and in the log, until ``~/reset`` (std_srvs/Trigger). A reset while
+the force is still over the limit retracts the axis at ``retract_speed_m_per_s`` until the force
+is inside the limits, then control resumes (``stop`` holds the reason meanwhile, ``flags`` has
+FLAG_RETRACTING). The stale watch arms on the first sample. ``~/tare``
+zeroes the sensor bias from the last ``tare_samples`` readings, out of contact only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import ROSClock
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from force_control import protocol
+from force_control.core.controller import ControllerConfig, ControllerCore
+from force_control.errors import ForceControlError
+from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
+from force_control.paramspec import Values
+from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
+from force_control.ros.loop import run_node
+from force_control.ros.parameters import ParameterGuard, declare
+from force_control.ros.scheduling import apply_scheduling
+from force_control.ros.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
+
+DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+SAFE_STOP_COMMAND = encode_float64_array('safe_stop', [0.0])
+LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
+
+
+class OuterForceController(Node):
+    """The controller node: wrench bytes in, the core's command and state out."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare(self, CONTROLLER_PARAMS)
+        config = controller_config(values)
+        v = Values(values)
+        scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
+        self._frame_id = v.text('sensor_frame_id')
+        self._ignored = IgnoredInput(self)
+        self._core = ControllerCore(config)
+        self._core.warm_up()
+        self._guard = ParameterGuard(
+            self, CONTROLLER_PARAMS, values, controller_config, self._apply, errors=(ForceControlError,)
+        )
+
+        # The subscription first: a lockstep stage starts once it sees the command publisher.
+        # Raw: the wrench is read from its CDR bytes and commands and state are written as CDR
+        # (force_control.ros.wire), a fifth of rclpy's conversion time. Under sim time (lockstep,
+        # a replayed bag) every sample must be answered: reliable. In real time only the newest
+        # matters, and a reliable reader that lost samples (its process stalled, its socket
+        # overflowed) would hold every newer one back until the repair: best effort.
+        sim_time = bool(self.get_parameter('use_sim_time').value)
+        wrench_qos = QoSProfile(
+            depth=protocol.DATA_HISTORY_DEPTH,
+            reliability=(ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT),
+        )
+        self._wrench_sub = self.create_subscription(
+            WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
+        )
+        self._state_wire = Float64ArrayEncoder(protocol.STATE_LABEL, len(protocol.STATE_FIELDS))
+        self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
+        self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/tare', self._on_tare)
+        self.create_timer(self._core.watch_period_ns / 1e9, self._watch_sensor)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f'{config.law.controller} k_f = {config.law.k_f:g}, reference '
+            f'{config.reference.type}; waiting for {protocol.WRENCH_TOPIC}' + (f'; {scheduling}' if scheduling else '')
+        )
+
+    def _apply(self, config: ControllerConfig, changed: set[str]) -> None:
+        self._core.configure(config)
+
+    # -- the control cycle --------------------------------------------------------------------
+
+    def _take_wrench(self) -> bytes | None:
+        with self._wrench_sub.handle:
+            taken = self._wrench_sub.handle.take_message(WrenchStamped, True)
+        return None if taken is None else bytes(taken[0])
+
+    def _decode(self, data: bytes) -> tuple[int, float] | None:
+        """A wrench sample's stamp and axial force, or None (logged) if it is not one."""
+        try:
+            wrench = decode_wrench(data)
+        except WireError as exc:
+            self._ignored.warn('malformed', f'ignored a wrench: {exc}')
+            return None
+        if self._frame_id and wrench.frame_id != self._frame_id:
+            self._ignored.warn(
+                'frame', f'ignored a wrench in frame {wrench.frame_id!r}: expected {self._frame_id!r} (sensor_frame_id)'
+            )
+            return None
+        return wrench.stamp_ns, wrench.force[2]
+
+    def _on_wrench(self, data: bytes) -> None:
+        # Behind (the process was descheduled): every waiting reading is safety-checked, but
+        # only the newest is controlled - a command for an old sample would only come later.
+        # A repeated or out-of-order sample behind a newer one is served after it, as bad input.
+        sample = self._decode(data)
+        behind: list[tuple[int, float]] = []
+        while (newer := self._take_wrench()) is not None:
+            following = self._decode(newer)
+            if following is None:
+                continue
+            if sample is not None and following[0] <= sample[0]:
+                behind.append(following)
+                continue
+            if sample is not None:
+                self._core.skip(sample[1])
+                self._tell()
+            sample = following
+        if sample is not None:
+            self._serve(*sample)
+        for late in behind:
+            self._serve(*late)
+
+    def _serve(self, stamp: int, reading: float) -> None:
+        clock = self.get_clock()
+        # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples.
+        sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
+        answer = self._core.sample(stamp, reading, clock.now().nanoseconds, sim_time)
+        self._tell()
+        if answer is None:
+            return
+        self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [answer.command_m_per_s]))
+        if answer.state is not None:
+            self._state_pub.publish(self._state_wire.encode(answer.state))
+
+    def _tell(self) -> None:
+        """Log what the core noticed; a stop that latched is answered with zero at once."""
+        for notice in self._core.notices:
+            if notice.level == 'ignored':
+                self._ignored.warn(notice.kind, notice.text)
+            elif notice.level == 'stop':
+                self.get_logger().error(notice.text)
+                self._command_pub.publish(SAFE_STOP_COMMAND)
+            elif notice.level == 'warn':
+                self.get_logger().warn(notice.text)
+            else:
+                self.get_logger().info(notice.text)
+        self._core.notices.clear()
+
+    def _watch_sensor(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        waiting = self._take_wrench()
+        if waiting is not None:
+            self._on_wrench(waiting)
+        if self._core.watch(now, waiting is not None):
+            self._command_pub.publish(SAFE_STOP_COMMAND)
+        self._tell()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self._core.reset(self.get_clock().now().nanoseconds)
+        self._tell()
+        return response
+
+    def _on_tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self._core.tare()
+        self._tell()
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        status = self._core.status()
+        values = dict(status.values)
+        values['ignored_messages'] = self._ignored.count
+        self._diag_pub.publish(make_diagnostics(self, NODE_NAME, LEVELS[status.level], status.message, values))
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(OuterForceController, NODE_NAME, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,1 @@
+"""The node graph as processes or composed: the spec, the supervisor, force_graph."""

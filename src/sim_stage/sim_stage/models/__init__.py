@@ -1,0 +1,1 @@
+"""The simulated axis: plant and sensor models (pure)."""
