@@ -31,7 +31,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import STATE_TOPIC, analyse
-from force_control.bags.mcap import BagWriter, open_bag, qos_profile, read_topic_buffers
+from force_control.bags.chunks import read_topic_buffers
+from force_control.bags.format import qos_profile
+from force_control.bags.reader import open_bag
+from force_control.bags.writer import BagWriter
 from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
 
 TOPICS = {

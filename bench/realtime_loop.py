@@ -36,7 +36,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import load_run, loop_statistics
-from force_control.bags.mcap import open_bag, read_topic_buffers
+from force_control.bags.chunks import read_topic_buffers
+from force_control.bags.reader import open_bag
 from sim_stage.graph.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'

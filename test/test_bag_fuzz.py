@@ -29,7 +29,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.writer import Writer
 
-from force_control.bags.mcap import BagWriter, qos_profile
+from force_control.bags.format import qos_profile
+from force_control.bags.writer import BagWriter
 from force_control.cli import bag as cli_bag
 from force_control.params import CONTROLLER_PARAMS
 from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo

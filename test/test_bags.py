@@ -23,7 +23,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from conftest import CONFIG
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import STATE_TOPIC, analyse
-from force_control.bags.mcap import BagWriter, open_bag, qos_profile, read_topic_buffers, read_topics
+from force_control.bags.chunks import read_topic_buffers
+from force_control.bags.format import qos_profile
+from force_control.bags.reader import open_bag, read_topics
+from force_control.bags.writer import BagWriter
 from force_control.protocol import STATE_FIELDS, STATE_LABEL
 from rosgraph import Processes, graph, processes, write_params
 

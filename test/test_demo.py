@@ -10,7 +10,7 @@ from test_experiment_ros import leftover_processes
 
 from conftest import REPO
 from force_control.bags.analysis import STATE_TOPIC, analyse
-from force_control.bags.mcap import open_bag
+from force_control.bags.reader import open_bag
 
 
 def fresh_clone(target: Path) -> Path:

@@ -22,7 +22,8 @@ from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
 from force_control.bags.analysis import load_run
-from force_control.bags.mcap import open_bag, reindex
+from force_control.bags.reader import open_bag
+from force_control.bags.repair import reindex
 from force_control.protocol import STATE_FIELDS
 from rosgraph import RELIABLE
 from sim_stage.graph.spec import CONTROLLER, RECORDER

@@ -16,7 +16,8 @@ import yaml
 
 from conftest import REPO
 from force_control.bags.analysis import STATE_TOPIC
-from force_control.bags.mcap import TopicBuffer, open_bag, read_topic_buffers
+from force_control.bags.chunks import TopicBuffer, read_topic_buffers
+from force_control.bags.reader import open_bag
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 # The lockstep graph reproduces the offline simulator bit for bit (test_graph_processes), so the

@@ -31,7 +31,8 @@ from std_msgs.msg import Float64MultiArray
 from conftest import CONFIG
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import FIELD, analyse, load_run
-from force_control.bags.mcap import open_bag, read_topic_buffers
+from force_control.bags.chunks import read_topic_buffers
+from force_control.bags.reader import open_bag
 from force_control.core.controller import StopReason
 from force_control.protocol import MATCH_SETTLE_S
 from force_control.ros.stamps import to_time

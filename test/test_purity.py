@@ -11,10 +11,14 @@ from test_static_checks import modules
 # Written out, so that a module which starts importing ROS fails here instead of leaving the list.
 PURE_MODULES = [
     'force_control.bags.analysis',
+    'force_control.bags.chunks',
     'force_control.bags.decode',
-    'force_control.bags.mcap',
+    'force_control.bags.format',
     'force_control.bags.msgdefs',
     'force_control.bags.plots',
+    'force_control.bags.reader',
+    'force_control.bags.repair',
+    'force_control.bags.writer',
     'force_control.cli.common',
     'force_control.core.controller',
     'force_control.core.jit',
@@ -23,6 +27,7 @@ PURE_MODULES = [
     'force_control.core.reference',
     'force_control.core.servo',
     'force_control.errors',
+    'force_control.layouts',
     'force_control.params',
     'force_control.paramspec',
     'force_control.protocol',

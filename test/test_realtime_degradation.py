@@ -25,7 +25,8 @@ import numpy as np
 from conftest import CONFIG
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import analyse, load_run
-from force_control.bags.mcap import open_bag, read_topic_buffers
+from force_control.bags.chunks import read_topic_buffers
+from force_control.bags.reader import open_bag
 from sim_stage.graph.spec import CONTROLLER, RECORDER
 from sim_stage.graph.supervisor import Supervisor
 

@@ -8,7 +8,7 @@ import re
 import pytest
 
 from conftest import REPO
-from force_control.bags.mcap import BagError
+from force_control.bags.format import BagError
 from force_control.nodes.recorder_node import _import_type
 
 SOURCES = sorted((REPO / 'src').rglob('*.py')) + sorted((REPO / 'bench').glob('*.py'))

@@ -38,7 +38,8 @@ from conftest import CONFIG
 from force_control import protocol
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import FIELD, STATE_TOPIC
-from force_control.bags.mcap import Bag, iter_topic_buffers, open_bag
+from force_control.bags.chunks import iter_topic_buffers
+from force_control.bags.reader import Bag, open_bag
 from force_control.core.controller import ControllerConfig
 from force_control.core.reference import evaluate
 from force_control.params import load_controller

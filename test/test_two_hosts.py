@@ -50,7 +50,7 @@ from std_msgs.msg import Float64MultiArray
 
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import FIELD, STATE_TOPIC, analyse
-from force_control.bags.mcap import open_bag, read_topics
+from force_control.bags.reader import open_bag, read_topics
 from force_control.params import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params

@@ -20,6 +20,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from force_control import layouts
+from force_control.bags import decode as bag_decode
 from force_control.ros.wire import (
     ClockEncoder,
     Float64ArrayEncoder,
@@ -29,6 +31,7 @@ from force_control.ros.wire import (
     decode_float64_array,
     decode_wrench,
     encode_float64_array,
+    read_message,
 )
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
@@ -142,3 +145,43 @@ def test_a_wire_error_says_what_is_wrong() -> None:
     with pytest.raises(WireError, match=r'Float64MultiArray.*sequence of 1000000 items'):
         decode_float64_array(b'\x00\x01\x00\x00' + struct.pack('<II', 0, 0) + struct.pack('<I', 1_000_000))
     assert math.isnan(decode_float64_array(encode_float64_array('x', [math.nan])).values[0])
+
+
+def _joint_state(stamp_ns: int, names: list[str], values: list[float]) -> JointState:
+    msg = JointState()
+    _stamped(msg, stamp_ns)
+    msg.name, msg.position, msg.velocity, msg.effort = names, values, [v / 2 for v in values], [-v for v in values]
+    return msg
+
+
+@given(STAMPS, st.lists(NAMES, min_size=0, max_size=3), st.lists(FLOATS, min_size=0, max_size=3))
+def test_the_live_codec_and_the_bag_decoder_read_one_layout_table_alike(
+    stamp_ns: int, names: list[str], values: list[float]
+) -> None:
+    """Every layout in force_control.layouts, serialised by rclpy, reads the same both ways."""
+    wrench = WrenchStamped()
+    _stamped(wrench, stamp_ns)
+    wrench.header.frame_id = 'ft'
+    wrench.wrench.force.x, wrench.wrench.torque.z = 1.5, -2.5
+    array = Float64MultiArray(data=values)
+    array.layout.dim = [MultiArrayDimension(label=n, size=1, stride=1) for n in names]
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, 10**9)
+    messages = {
+        layouts.WRENCH_STAMPED: wrench,
+        layouts.JOINT_STATE: _joint_state(stamp_ns, names, values),
+        layouts.FLOAT64_MULTI_ARRAY: array,
+        layouts.CLOCK: clock,
+    }
+    assert set(messages) == set(layouts.LAYOUTS)
+    for type_name, message in messages.items():
+        data = serialize_message(message)
+        live = read_message(type_name, data)
+        vectorised = bag_decode.decode(type_name, [data, data])
+        assert list(vectorised) == list(layouts.numeric_fields(type_name))
+        for name, column in vectorised.items():
+            expected = live[name]
+            for row in column:
+                assert (list(row) if column.ndim == 2 else row) == (
+                    list(expected) if isinstance(expected, tuple) else expected
+                )

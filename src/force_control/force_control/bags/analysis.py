@@ -16,7 +16,9 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.bags import decode as cdr
-from force_control.bags.mcap import Bag, BagError, read_topic_buffers, read_topics
+from force_control.bags.chunks import read_topic_buffers
+from force_control.bags.format import BagError
+from force_control.bags.reader import Bag, read_topics
 from force_control.core.controller import stop_description
 from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
 from force_control.core.metrics import AnalysisError, step_metrics, tracking_errors

@@ -3,8 +3,9 @@
 All payloads of a topic are joined into one byte buffer and walked with a cursor whose
 position is an array (one entry per message), so each field is read for every message at
 once with NumPy gathers - strings and sequences may differ in length from message to
-message. Only what the analysis needs is decoded: stamps and values of WrenchStamped,
-JointState, Float64MultiArray and Clock. CDR here is XCDR1 little endian (the ROS 2
+message. The fields are walked as the layout table ``force_control.layouts`` lists them (the
+live codec reads the same table): stamps and values of WrenchStamped, JointState,
+Float64MultiArray and Clock; strings are skipped. CDR here is XCDR1 little endian (the ROS 2
 default): a 4-byte encapsulation header, then fields aligned to their size relative to the
 end of that header.
 """
@@ -17,8 +18,22 @@ import numpy as np
 import numpy.typing as npt
 from numpy.lib.stride_tricks import as_strided
 
-from force_control.bags.mcap import TopicBuffer
+from force_control.bags.chunks import TopicBuffer
 from force_control.errors import ForceControlError
+from force_control.layouts import (
+    CLOCK,
+    DIMS,
+    FLOAT64,
+    FLOAT64_MULTI_ARRAY,
+    FLOAT64S,
+    JOINT_STATE,
+    LAYOUTS,
+    STRING,
+    STRINGS,
+    TIME,
+    UINT32,
+    WRENCH_STAMPED,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -117,39 +132,53 @@ class Cursor:
         return stamps
 
 
+def decode(type_name: str, payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
+    """Every numeric field of a fixed-layout message type (``force_control.layouts``), per message.
+
+    Times as integer ns, scalars as (messages,), sequences as (messages, n); strings are
+    skipped. Every message must carry the same sequence lengths.
+    """
+    c = Cursor(payloads)
+    out: dict[str, npt.NDArray[np.generic]] = {}
+    for name, kind in LAYOUTS[type_name]:
+        if kind == TIME:
+            out[name] = c.stamp_ns()
+        elif kind == STRING:
+            c.skip_string()
+        elif kind == STRINGS:
+            for _ in range(c.count()):
+                c.skip_string()
+        elif kind == FLOAT64:
+            out[name] = c.float64()
+        elif kind == FLOAT64S:
+            out[name] = c.float64_sequence()
+        elif kind == UINT32:
+            out[name] = c.uint32()
+        elif kind == DIMS:
+            for _ in range(c.count()):
+                c.skip_string()
+                c.uint32()  # size
+                c.uint32()  # stride
+    return out
+
+
 def wrench_stamped(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
     """geometry_msgs/WrenchStamped -> stamp_ns, force_x/y/z, torque_x/y/z."""
-    c = Cursor(payloads)
-    out: dict[str, npt.NDArray[np.generic]] = {'stamp_ns': c.stamp_ns()}
-    c.skip_string()
-    for name in ('force_x', 'force_y', 'force_z', 'torque_x', 'torque_y', 'torque_z'):
-        out[name] = c.float64()
-    return out
+    return decode(WRENCH_STAMPED, payloads)
 
 
 def joint_state(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
     """sensor_msgs/JointState -> stamp_ns, position/velocity/effort as (messages, joints)."""
-    c = Cursor(payloads)
-    out: dict[str, npt.NDArray[np.generic]] = {'stamp_ns': c.stamp_ns()}
-    c.skip_string()
-    for _ in range(c.count()):
-        c.skip_string()
-    for name in ('position', 'velocity', 'effort'):
-        out[name] = c.float64_sequence()
-    return out
+    return decode(JOINT_STATE, payloads)
 
 
 def float64_multi_array(payloads: Messages) -> FloatArray:
     """std_msgs/Float64MultiArray -> data as (messages, n); the layout is skipped."""
-    c = Cursor(payloads)
-    for _ in range(c.count()):
-        c.skip_string()
-        c.uint32()
-        c.uint32()
-    c.uint32()  # data_offset
-    return c.float64_sequence()
+    data: FloatArray = decode(FLOAT64_MULTI_ARRAY, payloads)['data'].astype(np.float64, copy=False)
+    return data
 
 
 def clock(payloads: Messages) -> IntArray:
     """rosgraph_msgs/Clock -> stamps (ns)."""
-    return Cursor(payloads).stamp_ns()
+    stamps: IntArray = decode(CLOCK, payloads)['stamp_ns'].astype(np.int64, copy=False)
+    return stamps

@@ -22,7 +22,8 @@ from typing import Any
 
 from force_control.bags import plots
 from force_control.bags.analysis import STATE_TOPIC, analyse, controller_of, load_run
-from force_control.bags.mcap import Bag, open_bag, read_topics, reindex
+from force_control.bags.reader import Bag, open_bag, read_topics
+from force_control.bags.repair import reindex
 from force_control.cli.common import UsageError, format_value, run_cli
 
 

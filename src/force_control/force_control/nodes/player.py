@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from force_control.bags.mcap import Bag, TopicData
+from force_control.bags.reader import Bag, TopicData
 from force_control.nodes.recorder_node import _import_type
 from force_control.protocol import MATCH_SETTLE_S
 from force_control.ros.stamps import to_time

@@ -47,7 +47,8 @@ from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from force_control import protocol
-from force_control.bags.mcap import BagError, BagWriter, qos_profile
+from force_control.bags.format import BagError, qos_profile
+from force_control.bags.writer import BagWriter
 from force_control.errors import ForceControlError
 from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from force_control.paramspec import Values

@@ -4,22 +4,35 @@ rclpy converts a Python message to C and then to CDR on every publish, and back 
 take: 15-20 us a message here, against about 2 us for the bytes alone. The hot topics are
 therefore published and taken raw. The stage's wrench, joint state and clock messages always
 have the same strings (frame_id, the joint's name), so their bytes have a fixed layout: each
-encoder builds them once and writes the stamp and values in place. The controller's state
-has a fixed label too; its command (a Float64MultiArray whose label echoes a stamp) and the
-decoders walk the layout per message. Layouts follow XCDR1 (the ROS 2 default): a 4-byte
-encapsulation header, then each primitive aligned to its size from the end of it;
-little-endian is written, both byte orders are read. (force_control.bags.decode decodes whole bags
-at once with NumPy; this is the live, per-message side.)
+encoder builds them once from the layout table (``force_control.layouts``, which the
+vectorised bag decoder reads too) and writes the stamp and values in place. The controller's
+state has a fixed label too; its command (a Float64MultiArray whose label echoes a stamp) and
+the decoders walk the layout per message. Little-endian is written, both byte orders are read.
 No ROS imports: tests compare with rclpy's serializer and deserializer.
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from force_control.errors import ForceControlError
+from force_control.layouts import (
+    CLOCK,
+    DIMS,
+    FLOAT64,
+    FLOAT64_MULTI_ARRAY,
+    FLOAT64S,
+    JOINT_STATE,
+    LAYOUTS,
+    STRING,
+    STRINGS,
+    TIME,
+    UINT32,
+    WRENCH_STAMPED,
+)
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
 _BYTE_ORDERS = {b'\x00\x00': '>', b'\x00\x01': '<'}  # CDR big-endian, little-endian
@@ -29,52 +42,65 @@ class WireError(ForceControlError):
     """Bytes that are not the expected CDR message."""
 
 
-class _Layout:
-    """Builds a message's bytes field by field, remembering where each number goes."""
+class _Builder:
+    """Builds a message's bytes from its layout, remembering where each number goes."""
 
-    def __init__(self) -> None:
+    def __init__(self, type_name: str, constants: Mapping[str, Any]) -> None:
         self.data = bytearray(ENCAPSULATION)
+        self.offsets: dict[str, int] = {}
+        for name, kind in LAYOUTS[type_name]:
+            value = constants.get(name)
+            if kind == TIME:
+                self.offsets[name] = self._field(4, 8)
+            elif kind == STRING:
+                self._string(value or '')
+            elif kind == STRINGS:
+                self._uint32(len(value or ()))
+                for text in value or ():
+                    self._string(text)
+            elif kind == FLOAT64:
+                self.offsets[name] = self._field(8, 8)
+            elif kind == FLOAT64S:
+                count = int(value or 0)  # the sequence's fixed length
+                self._uint32(count)
+                if count:
+                    self.offsets[name] = self._field(8, 8 * count)
+            elif kind == UINT32:
+                self.offsets[name] = self._field(4, 4)
+                struct.pack_into('<I', self.data, self.offsets[name], int(value or 0))
+            elif kind == DIMS:
+                self._uint32(len(value or ()))
+                for label, size, stride in value or ():
+                    self._string(label)
+                    self._uint32(size)
+                    self._uint32(stride)
 
-    def _align(self, size: int) -> None:
-        self.data += b'\x00' * (-(len(self.data) - len(ENCAPSULATION)) % size)
-
-    def field(self, fmt: str) -> int:
-        size = struct.calcsize(fmt)
-        self._align(size)
+    def _field(self, align: int, size: int) -> int:
+        self.data += b'\x00' * (-(len(self.data) - len(ENCAPSULATION)) % align)
         offset = len(self.data)
         self.data += b'\x00' * size
         return offset
 
-    def uint32(self, value: int) -> None:
-        struct.pack_into('<I', self.data, self.field('<I'), value)
+    def _uint32(self, value: int) -> None:
+        struct.pack_into('<I', self.data, self._field(4, 4), value)
 
-    def string(self, text: str) -> None:
+    def _string(self, text: str) -> None:
         encoded = text.encode() + b'\x00'
-        self.uint32(len(encoded))
+        self._uint32(len(encoded))
         self.data += encoded
-
-
-def _stamp(layout: _Layout) -> int:
-    sec = layout.field('<i')
-    layout.field('<I')  # nanosec follows sec at once (both 4 bytes)
-    return sec
 
 
 class WrenchEncoder:
     """geometry_msgs/WrenchStamped with a fixed frame_id; only force.z is non-zero."""
 
     def __init__(self, frame_id: str) -> None:
-        layout = _Layout()
-        self._stamp = _stamp(layout)
-        layout.string(frame_id)
-        self._force = layout.field('<d')  # force.x; y, z and the torque follow, 8-aligned
-        for _ in range(5):
-            layout.field('<d')
-        self._data = layout.data
+        built = _Builder(WRENCH_STAMPED, {'frame_id': frame_id})
+        self._stamp, self._force_z = built.offsets['stamp_ns'], built.offsets['force_z']
+        self._data = built.data
 
     def encode(self, stamp_ns: int, force_z_n: float) -> bytes:
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<d', self._data, self._force + 16, force_z_n)
+        struct.pack_into('<d', self._data, self._force_z, force_z_n)
         return bytes(self._data)
 
 
@@ -82,16 +108,10 @@ class JointStateEncoder:
     """sensor_msgs/JointState of one named joint: position, velocity, effort."""
 
     def __init__(self, joint_name: str) -> None:
-        layout = _Layout()
-        self._stamp = _stamp(layout)
-        layout.string('')  # frame_id
-        layout.uint32(1)
-        layout.string(joint_name)
-        self._values = []
-        for _ in range(3):  # position, velocity, effort: sequence<double> of length 1
-            layout.uint32(1)
-            self._values.append(layout.field('<d'))
-        self._data = layout.data
+        built = _Builder(JOINT_STATE, {'name': [joint_name], 'position': 1, 'velocity': 1, 'effort': 1})
+        self._stamp = built.offsets['stamp_ns']
+        self._values = [built.offsets[name] for name in ('position', 'velocity', 'effort')]
+        self._data = built.data
 
     def encode(self, stamp_ns: int, position_m: float, velocity_m_per_s: float, effort_n: float) -> bytes:
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
@@ -104,9 +124,9 @@ class ClockEncoder:
     """rosgraph_msgs/Clock."""
 
     def __init__(self) -> None:
-        layout = _Layout()
-        self._stamp = _stamp(layout)
-        self._data = layout.data
+        built = _Builder(CLOCK, {})
+        self._stamp = built.offsets['stamp_ns']
+        self._data = built.data
 
     def encode(self, stamp_ns: int) -> bytes:
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
@@ -117,17 +137,10 @@ class Float64ArrayEncoder:
     """std_msgs/Float64MultiArray with one fixed layout dimension and ``size`` values."""
 
     def __init__(self, label: str, size: int) -> None:
-        layout = _Layout()
-        layout.uint32(1)  # layout.dim: one dimension
-        layout.string(label)
-        layout.uint32(size)  # size
-        layout.uint32(size)  # stride
-        layout.uint32(0)  # data_offset
-        layout.uint32(size)
-        self._values = layout.field('<d')
+        built = _Builder(FLOAT64_MULTI_ARRAY, {'dims': [(label, size, size)], 'data': size})
+        self._values = built.offsets.get('data', 0)
         self._format = f'<{size}d'
-        layout.data += b'\x00' * (8 * (size - 1))
-        self._data = layout.data
+        self._data = built.data
 
     def encode(self, values: Sequence[float]) -> bytes:
         struct.pack_into(self._format, self._data, self._values, *values)
@@ -193,6 +206,38 @@ class _Reader:
         return n
 
 
+def read_message(type_name: str, data: bytes) -> dict[str, Any]:
+    """Every field of a fixed-layout message (``force_control.layouts``), by name.
+
+    Times come as integer ns, strings as str, sequences as tuples, dimensions as
+    (label, size, stride) tuples. WireError if the bytes are not such a message.
+    """
+    reader = _Reader(data, type_name.rsplit('/', 1)[-1])
+    fields: dict[str, Any] = {}
+    for name, kind in LAYOUTS[type_name]:
+        if kind == TIME:
+            fields[name] = reader.stamp_ns()
+        elif kind == STRING:
+            fields[name] = reader.string()
+        elif kind == STRINGS:
+            fields[name] = tuple(reader.string() for _ in range(reader.count(5)))
+        elif kind == FLOAT64:
+            fields[name] = float(reader.read('d')[0])
+        elif kind == FLOAT64S:
+            count = reader.count(8)
+            fields[name] = tuple(float(v) for v in reader.read('d', count)) if count else ()
+        elif kind == UINT32:
+            fields[name] = reader.uint32()
+        elif kind == DIMS:
+            dims = []
+            for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
+                label = reader.string()
+                size, stride = reader.read('I', 2)
+                dims.append((label, int(size), int(stride)))
+            fields[name] = tuple(dims)
+    return fields
+
+
 @dataclass(frozen=True)
 class Wrench:
     """geometry_msgs/WrenchStamped as the controller reads it."""
@@ -204,11 +249,13 @@ class Wrench:
 
 
 def decode_wrench(data: bytes) -> Wrench:
-    reader = _Reader(data, 'WrenchStamped')
-    stamp = reader.stamp_ns()
-    frame = reader.string()
-    values = tuple(float(v) for v in reader.read('d', 6))
-    return Wrench(stamp, frame, (values[0], values[1], values[2]), (values[3], values[4], values[5]))
+    f = read_message(WRENCH_STAMPED, data)
+    return Wrench(
+        f['stamp_ns'],
+        f['frame_id'],
+        (f['force_x'], f['force_y'], f['force_z']),
+        (f['torque_x'], f['torque_y'], f['torque_z']),
+    )
 
 
 @dataclass(frozen=True)
@@ -220,12 +267,5 @@ class Float64Array:
 
 
 def decode_float64_array(data: bytes) -> Float64Array:
-    reader = _Reader(data, 'Float64MultiArray')
-    labels = []
-    for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
-        labels.append(reader.string())
-        reader.read('I', 2)
-    reader.uint32()  # data_offset
-    count = reader.count(8)
-    values = reader.read('d', count) if count else ()  # no alignment before an empty sequence
-    return Float64Array(tuple(labels), tuple(float(v) for v in values))
+    f = read_message(FLOAT64_MULTI_ARRAY, data)
+    return Float64Array(tuple(label for label, _, _ in f['dims']), f['data'])

@@ -284,7 +284,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from force_control.bags.mcap import open_bag
+    from force_control.bags.reader import open_bag
     from force_control.cli.bag import format_analysis, plot_run
     from sim_stage.graph.supervisor import Supervisor, stop_on_sigterm
 

@@ -18,7 +18,7 @@ from typing import Any
 
 from force_control.bags import plots
 from force_control.bags.analysis import RunData, analyse, load_run
-from force_control.bags.mcap import open_bag
+from force_control.bags.reader import open_bag
 from force_control.cli.common import format_value
 from sim_stage.experiments.paper import sine_peak_error
 from sim_stage.experiments.spec import (

@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 
 from force_control.bags.analysis import STATE_TOPIC, analyse
-from force_control.bags.mcap import open_bag
+from force_control.bags.reader import open_bag
 from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, finished
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor, SupervisorError

@@ -1,0 +1,71 @@
+"""The byte layouts of the graph's fixed-layout messages, in one table (no ROS).
+
+Both CDR codecs read this table: the live per-message encoders and decoders
+(``force_control.ros.wire``) and the vectorised bag decoder (``force_control.bags.decode``).
+A layout lists a message's fields in order, each with its kind:
+
+========  =====================================================================
+time      builtin_interfaces/Time: int32 sec, uint32 nanosec (read as integer ns)
+string    uint32 length (counting the NUL), the UTF-8 bytes, NUL
+strings   sequence<string>: uint32 count, then each string
+float64   one double
+float64s  sequence<double>: uint32 count, then the doubles (aligned only if any)
+uint32    one uint32
+dims      sequence<std_msgs/MultiArrayDimension>: uint32 count, then per dimension
+          string label, uint32 size, uint32 stride
+========  =====================================================================
+
+The encoding is XCDR1, the ROS 2 default: a 4-byte encapsulation header, then every
+primitive aligned to its own size, counted from the end of that header.
+"""
+
+from __future__ import annotations
+
+TIME = 'time'
+STRING = 'string'
+STRINGS = 'strings'
+FLOAT64 = 'float64'
+FLOAT64S = 'float64s'
+UINT32 = 'uint32'
+DIMS = 'dims'
+
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
+CLOCK = 'rosgraph_msgs/msg/Clock'
+
+Field = tuple[str, str]  # (name, kind)
+
+LAYOUTS: dict[str, tuple[Field, ...]] = {
+    WRENCH_STAMPED: (
+        ('stamp_ns', TIME),
+        ('frame_id', STRING),
+        ('force_x', FLOAT64),
+        ('force_y', FLOAT64),
+        ('force_z', FLOAT64),
+        ('torque_x', FLOAT64),
+        ('torque_y', FLOAT64),
+        ('torque_z', FLOAT64),
+    ),
+    JOINT_STATE: (
+        ('stamp_ns', TIME),
+        ('frame_id', STRING),
+        ('name', STRINGS),
+        ('position', FLOAT64S),
+        ('velocity', FLOAT64S),
+        ('effort', FLOAT64S),
+    ),
+    FLOAT64_MULTI_ARRAY: (
+        ('dims', DIMS),
+        ('data_offset', UINT32),
+        ('data', FLOAT64S),
+    ),
+    CLOCK: (('stamp_ns', TIME),),
+}
+
+NUMERIC_KINDS = (TIME, FLOAT64, FLOAT64S, UINT32)
+
+
+def numeric_fields(type_name: str) -> tuple[str, ...]:
+    """The names of a layout's numeric fields, in order (what the vectorised decoder returns)."""
+    return tuple(name for name, kind in LAYOUTS[type_name] if kind in NUMERIC_KINDS)
