@@ -122,7 +122,7 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
                         stop=int(next((kv.value for kv in status.values if kv.key == 'safe_stop'), '0')),
                     )
 
-        graph.probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+        graph.probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
         graph.spin_for(2.0)
         kind, floor = start_floor(duration_s)
         began = time.monotonic()

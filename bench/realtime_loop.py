@@ -73,7 +73,7 @@ def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -
                             }
                         )
 
-            graph.probe.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
+            graph.probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 100)
             graph.spin_for(2.0)  # settle: the first seconds include start-up
             pids = {s.spec.name: s.process.pid for s in graph.started}
             before = {n: cpu_seconds(p) for n, p in pids.items()}

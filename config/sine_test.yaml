@@ -6,6 +6,7 @@ sim_stage:
   ros__parameters:
     initial_force_n: 0.3
 outer_force_controller:
+  # Pinned, though equal to today's defaults: the paper's test must not move when a default does.
   ros__parameters:
     k_f: 0.5
     alpha: 1.0

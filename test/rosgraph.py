@@ -22,14 +22,12 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from force_control.nodes.recorder_node import unmatched_topics
-from force_control.protocol import MATCH_SETTLE_S
-from sim_stage.graph.supervisor import stop_process
+from force_control.ros.rclpy_internals import take
+from sim_stage.graph.probe import GraphProbe
+from sim_stage.graph.processes import stop_process
 
 BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -55,8 +53,7 @@ class Graph:
         self.nodes: list[Node] = []
         self.probe = self.add(Node('probe', context=context))
         self._collectors: list[tuple[Any, list[Any]]] = []
-        self._parameter_clients: dict[str, AsyncParameterClient] = {}
-        self._triggers: dict[str, Any] = {}  # service -> client, kept for the graph's life
+        self.graph_probe = GraphProbe(self.probe, self._wait)  # clients kept for the graph's life
 
     def add(self, node: Node) -> Any:
         self.nodes.append(node)
@@ -77,11 +74,7 @@ class Graph:
         """Empty every collecting subscription's queue: a probe slower than the graph must not
         lose the oldest messages to its reader history (one callback per spin is too slow)."""
         for subscription, received in self._collectors:
-            while True:
-                with subscription.handle:
-                    taken = subscription.handle.take_message(subscription.msg_type, False)
-                if taken is None:
-                    break
+            while (taken := take(subscription, raw=False)) is not None:
                 received.append(taken[0])
 
     def spin_for(self, seconds: float) -> None:
@@ -98,56 +91,36 @@ class Graph:
         """Every collecting subscription has matched at least one publisher."""
         return all(subscription.get_publisher_count() > 0 for subscription, _ in self._collectors)
 
-    def _parameter_client(self, node_name: str, timeout_s: float) -> AsyncParameterClient:
-        client = self._parameter_clients.get(node_name)
-        if client is None:
-            client = self._parameter_clients[node_name] = AsyncParameterClient(self.probe, node_name)
-        assert self.spin_until(lambda: client.services_are_ready(), timeout_s), f'{node_name} has no parameter services'
-        return client
+    def _wait(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+        assert self.spin_until(predicate, timeout_s), f'gave up after {timeout_s:g} s waiting for {what}'
 
     def set_parameters(
         self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
     ) -> list[SetParametersResult]:
         """Set parameters through the node's parameter services, as ``ros2 param set`` does."""
-        client = self._parameter_client(node_name, timeout_s)
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        assert self.spin_until(future.done, timeout_s), 'set_parameters timed out'
-        return list(future.result().results)
+        return self.graph_probe.set_parameters(node_name, values, timeout_s)
 
     def get_parameters(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
-        return [parameter_value_to_python(value) for value in self.get_parameter_values(node_name, names, timeout_s)]
+        return self.graph_probe.get_parameters(node_name, names, timeout_s)
 
     def list_parameters(self, node_name: str, timeout_s: float = 10.0) -> list[str]:
         """Every parameter name of the node, sorted (as `ros2 param list` asks)."""
-        future = self._parameter_client(node_name, timeout_s).list_parameters()
-        assert self.spin_until(future.done, timeout_s), 'list_parameters timed out'
-        return sorted(future.result().result.names)
+        return self.graph_probe.list_parameters(node_name, timeout_s)
 
     def get_parameter_values(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
         """The ParameterValue messages of ``names``."""
-        future = self._parameter_client(node_name, timeout_s).get_parameters(names)
-        assert self.spin_until(future.done, timeout_s)
-        return list(future.result().values)
+        return self.graph_probe.get_parameter_values(node_name, names, timeout_s)
 
     def describe(self, node_name: str, names: list[str], timeout_s: float = 10.0) -> list[Any]:
         """The ParameterDescriptors of ``names`` (as `ros2 param describe` asks)."""
-        future = self._parameter_client(node_name, timeout_s).describe_parameters(names)
-        assert self.spin_until(future.done, timeout_s)
-        return list(future.result().descriptors)
+        return self.graph_probe.describe(node_name, names, timeout_s)
 
     def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
-        client = self._triggers.get(service)
-        if client is None:
-            client = self._triggers[service] = self.probe.create_client(Trigger, service)
-        assert self.spin_until(client.service_is_ready, timeout_s), f'{service} not available'
-        future = client.call_async(Trigger.Request())
-        assert self.spin_until(future.done, timeout_s), f'{service} timed out'
-        return future.result()
+        return self.graph_probe.trigger(service, timeout_s)
 
     def recorder_status(self) -> dict[str, Any]:
         """The recorder's ``~/status``: bag, messages per topic, matched publishers."""
-        status: dict[str, Any] = yaml.safe_load(self.trigger('/bag_recorder/status').message)
-        return status
+        return self.graph_probe.recorder_status()
 
     def recorded_samples(self, topics: Sequence[str]) -> int:
         """Samples the recorder has written every message of, on ``topics`` (one message per sample each)."""
@@ -160,14 +133,12 @@ class Graph:
         """Unpause the lockstep stage once the recorder has matched every publisher of ``topics``;
         ``context()`` is added to the failure."""
         deadline = time.monotonic() + timeout_s
-        while True:
-            publishers = {t: len(self.probe.get_publishers_info_by_topic(t)) for t in topics}
-            status = self.recorder_status()
-            if min(publishers.values()) > 0 and not unmatched_topics(status, publishers):
-                break
-            assert time.monotonic() < deadline, f'the recorder never matched every publisher: {status} {context()}'
+        while not self.graph_probe.recorder_matched(topics):
+            assert time.monotonic() < deadline, (
+                f'the recorder never matched every publisher: {self.recorder_status()} {context()}'
+            )
             self.spin_for(0.2)
-        self.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
+        # No settle: the stage waits, once released, until its writers have matched every reader.
         assert all(r.successful for r in self.set_parameters('/sim_stage', {'paused': False}))
 
     def close(self) -> None:

@@ -59,6 +59,18 @@ def test_sweep_table_shows_the_paper_beside_the_model() -> None:
     assert 'simulated 6.0/6.0 s of 3 cases' in result.stderr
 
 
+def test_sweep_is_the_sine_sweep_experiment_through_the_one_offline_path() -> None:
+    """`sweep` over the sine test's params files gives exactly what `run sine_sweep` gives."""
+    swept = run('sweep', '--controllers', 'ttc', '--frequencies', '0.5,3', '--duration', '8', '--json', *FILES)
+    ran = run('run', 'sine_sweep', '--duration', '8', '--json')
+    assert swept.returncode == 0 and ran.returncode == 0, swept.stderr + ran.stderr
+    cases = {c['case']: c for c in json.loads(ran.stdout)['cases']}
+    for row in json.loads(swept.stdout)['rows']:
+        case = cases[f'ttc_f{row["frequency_hz"]:g}']
+        for key in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'window_start_s'):
+            assert row[key] == case[key], key
+
+
 def test_sweep_defaults_to_all_controllers_and_the_paper_frequencies() -> None:
     result = run('sweep', '--duration', '8', '--json')
     rows = json.loads(result.stdout)['rows']

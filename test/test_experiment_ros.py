@@ -149,7 +149,11 @@ def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path
         while not (first / 'case.yaml').exists() and time.monotonic() < deadline and process.poll() is None:
             time.sleep(0.2)
         assert (first / 'case.yaml').exists(), process.communicate(timeout=60)
-        time.sleep(2.0)  # into the second case
+        second = out / 'short_sweep' / 'ttc_f1'
+        # Into the second case: its recorder has opened the bag (a started case, not a finished one).
+        while not any(second.glob('*.mcap')) and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.05)
+        assert any(second.glob('*.mcap')), 'the second case never started'
         os.kill(process.pid, signal.SIGINT)
         _, stderr = process.communicate(timeout=120)
     finally:
@@ -159,7 +163,6 @@ def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path
     assert process.returncode == 130, stderr
     assert not leftover_processes(out), 'every node it started is stopped'
     assert open_bag(first).topics['/outer_force_controller/state'].count == 3000
-    second = out / 'short_sweep' / 'ttc_f1'
     assert not (second / 'case.yaml').exists()
     assert (second / 'metadata.yaml').exists(), 'the interrupted case still leaves a complete bag'
     open_bag(second)

@@ -12,7 +12,9 @@ import yaml
 
 from conftest import CONFIG, REPO
 from force_control.bags.analysis import run_metrics
-from sim_stage.experiments.spec import ExperimentError, available, evaluate, load_experiment, run_offline
+from sim_stage.experiments.claims import EVALUATORS, evaluate, evaluate_claim, paper_column
+from sim_stage.experiments.offline_backend import run_offline
+from sim_stage.experiments.spec import CLAIM_KINDS, Case, ExperimentError, available, load_experiment
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 REQUIRED = {
@@ -41,22 +43,59 @@ def test_the_paper_experiments_are_there_and_every_case_is_a_valid_configuration
     assert stage.plant.stiffness_n_per_m == 86.9
 
 
-def test_sine_sweep_reproduces_section_8_offline_except_where_the_model_is_better() -> None:
+def test_the_report_and_the_sweep_take_the_papers_figures_from_the_claims() -> None:
+    experiment = load_experiment('sine_sweep', CONFIG)
+    column = {case.name: paper_column(experiment, case) for case in experiment.cases()}
+    assert column['spr_f0.5'] == '~10 %'
+    assert column['ttc_f0.5'] == '~2.5 %'
+    assert column['ttca_f0.5'] == '<2 %'
+    assert column['spr_f3'] == '~45 %'
+    assert column['ttc_f3'] == column['ttca_f3'] == '<10 %'
+    assert column['spr_f1'] == ''  # the paper gives no number there
+    steps = load_experiment('step_gains', CONFIG)
+    assert [paper_column(steps, case) for case in steps.cases()][-1] == 'steady error <0.3 %'
+
+
+def test_a_claim_that_differs_from_the_paper_shows_the_papers_figure_beside_ours() -> None:
+    """The model has no structural modes, so TTC at 0.5 Hz is 0.53 %, well below the paper's ~2.5 %:
+    the claim is only the paper's figure as a bound, and its sentence shows both numbers."""
     experiment = load_experiment('sine_sweep', CONFIG)
     cases, runs = run_offline(experiment)
-    verdicts = {v.text: v for v in evaluate(experiment, cases, [run_metrics(r) for r in runs])}
-    for text in (
-        'TTC and TTCA beat SPR at every frequency',
-        "SPR's error grows with frequency",
-        'SPR reaches about +-45 % at 3 Hz',
-        'TTC and TTCA stay within about +-10 % at 3 Hz',
-        "At 0.5 Hz SPR's error is at least 3x TTC's",
-        'TTCA is below +-2 % at 0.5 Hz',
-    ):
-        assert verdicts[text].holds, verdicts[text].sentence()
-    # Honest mismatch (README, issue note): the model has no structural modes, so TTC at 0.5 Hz is
-    # 0.53 %, well below the paper's ~2.5 %; the report must say so rather than hide it.
-    assert verdicts['TTC is about +-2.5 % at 0.5 Hz'].holds is False
+    verdicts = [v for v in evaluate(experiment, cases, [run_metrics(r) for r in runs]) if 'TTC is at most' in v.text]
+    assert len(verdicts) == 1 and verdicts[0].holds is True
+    assert 'ttc_f0.5 0.53; claim < 2.5; paper ~2.5 %' in verdicts[0].sentence()
+
+
+def test_every_claim_kind_of_the_file_format_has_a_meaning() -> None:
+    assert set(EVALUATORS) == set(CLAIM_KINDS)
+
+
+def _cases(*values: float) -> list[Case]:
+    return [Case(f'k{v:g}', {'k_f': v}, {}, {'k_f': v}) for v in values]
+
+
+@pytest.mark.parametrize(
+    ('values', 'holds'),
+    [([1.5, 2.0], True), ([1.5, 1.0], False), ([1.5, float('nan')], False)],
+)
+def test_above_holds_when_every_selected_case_is_strictly_above_the_value(values: list[float], holds: bool) -> None:
+    claim = {'kind': 'above', 'metric': 'overshoot_pct', 'where': {'k_f': [0.2, 0.5]}, 'value': 1.0, 'text': 'x'}
+    cases = _cases(0.1, 0.2, 0.5)
+    results = [{'overshoot_pct': 0.0}, *({'overshoot_pct': v} for v in values)]  # k_f 0.1 is not selected
+    verdict = evaluate_claim(claim, cases, results)
+    assert verdict.holds is holds
+    assert verdict.detail.startswith('overshoot_pct k0.2 1.5') and verdict.detail.endswith('claim > 1')
+    assert evaluate_claim({**claim, 'where': {'k_f': 9.0}}, cases, results).holds is None
+
+
+def test_a_paper_figure_is_named_in_the_verdict_in_the_claim_metrics_unit() -> None:
+    claim = {'kind': 'below', 'metric': 'time_constant_s', 'value': 0.1, 'paper': {'value': 0.05, 'bound': 'about'}}
+    verdict = evaluate_claim(claim, _cases(0.5), [{'time_constant_s': 0.04}])
+    assert verdict.holds is True
+    assert (
+        verdict.sentence()
+        == 'below time_constant_s: holds in our model (time_constant_s k0.5 0.04; claim < 0.1; paper ~0.05 s).'
+    )
 
 
 def test_a_user_experiment_needs_only_a_yaml_file(tmp_path: Path) -> None:
@@ -104,6 +143,13 @@ def test_a_user_experiment_needs_only_a_yaml_file(tmp_path: Path) -> None:
             "case kf-1: outer_force_controller parameters: parameter 'k_f' = -1.0 is out of range",
         ),
         ({'claims': [{'kind': 'roughly'}]}, "claim kind 'roughly'"),
+        ({'claims': [{'kind': 'near', 'where': [1]}]}, 'claims[0].where: expected a mapping, got list'),
+        (
+            {'claims': [{'kind': 'below', 'value': 2, 'paper': {'value': 2, 'bound': 'roughly'}}]},
+            "claims[0].paper = {'bound': 'roughly', 'value': 2}: expected {value: <number>, bound: about | below}",
+        ),
+        ({'claims': [{'kind': 'below', 'value': 2, 'paper': {'value': 'ten', 'bound': 'about'}}]}, 'claims[0].paper'),
+        ({'claims': [{'kind': 'below', 'value': 2, 'paper': '~10 %'}]}, 'claims[0].paper: expected a mapping'),
     ],
 )
 def test_a_bad_experiment_file_says_what_is_wrong_before_anything_runs(

@@ -33,7 +33,7 @@ from force_control.bags import decode as cdr
 from force_control.bags.analysis import FIELD, analyse, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
-from force_control.core.controller import StopReason
+from force_control.core.safety import StopReason
 from force_control.protocol import MATCH_SETTLE_S
 from force_control.ros.stamps import to_time
 from rosgraph import RELIABLE, graph, processes
@@ -47,7 +47,7 @@ REALTIME = {CONTROLLER: {'sensor_timeout_ms': 100.0}}
 def diagnostics(graph: Supervisor) -> list[DiagnosticArray]:
     """Every /diagnostics report from now on."""
     reports: list[DiagnosticArray] = []
-    graph.probe.create_subscription(DiagnosticArray, '/diagnostics', reports.append, 10)
+    graph.probe.node.create_subscription(DiagnosticArray, '/diagnostics', reports.append, 10)
     return reports
 
 

@@ -24,7 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG, REPO
-from force_control.core.controller import FLAG_RETRACTING, StopReason
+from force_control.core.safety import FLAG_RETRACTING, StopReason
 from force_control.nodes.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load

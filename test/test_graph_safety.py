@@ -12,8 +12,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.core.controller import StopReason
 from force_control.core.laws import FLAG_CONTACT
+from force_control.core.safety import StopReason
 from force_control.nodes.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load

@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from force_control.core.controller import SafetyLimits, StopReason
 from force_control.core.laws import LawParams
 from force_control.core.reference import ReferenceParams
+from force_control.core.safety import SafetyLimits, StopReason
 from sim_stage.models.plant import PlantParams
 from sim_stage.models.sensor import SensorParams
 from sim_stage.offline import Scenario, SimulationError, simulate, simulate_stepwise

@@ -43,8 +43,9 @@ from force_control.bags.reader import Bag, open_bag
 from force_control.core.controller import ControllerConfig
 from force_control.core.reference import evaluate
 from force_control.params import load_controller
+from sim_stage.graph.pacing import PACED_TOPICS
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
-from sim_stage.graph.supervisor import PACED_TOPICS, Supervisor
+from sim_stage.graph.supervisor import Supervisor
 from sim_stage.offline import Scenario, simulate
 from sim_stage.params import StageConfig, load_stage
 

@@ -9,7 +9,8 @@ from pathlib import Path
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_stage.graph.supervisor import RECORDER_WINDOW, Supervisor, next_hold_s
+from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s
+from sim_stage.graph.supervisor import Supervisor
 
 DT_S = 0.001
 
@@ -50,5 +51,5 @@ def test_parameter_calls_reuse_one_client_per_node(tmp_path: Path) -> None:
         for _ in range(20):
             assert graph.get_parameters('sim_stage', ['rate_hz']) == [1000.0]
             graph.set_parameters('outer_force_controller', {'k_f': 0.5})
-        clients = graph.probe.clients
+        clients = graph.probe.node.clients
         assert len(list(clients)) <= 2 * 6, f'{len(list(clients))} clients after 40 calls'

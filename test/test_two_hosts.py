@@ -54,7 +54,7 @@ from force_control.bags.reader import open_bag, read_topics
 from force_control.params import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params
-from sim_stage.graph.supervisor import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
+from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.offline import Scenario, simulate
 from sim_stage.params import load_stage
 

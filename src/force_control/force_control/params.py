@@ -9,9 +9,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from force_control.core.controller import ControllerConfig, SafetyLimits
+from force_control.core.controller import ControllerConfig
 from force_control.core.laws import CONTROLLERS, LawParams
 from force_control.core.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
+from force_control.core.safety import SafetyLimits
 from force_control.core.servo import pi_force_gain_limit
 from force_control.errors import ForceControlError, ParamsError
 from force_control.paramspec import ParamSpec, Values, load, validate
@@ -19,29 +20,49 @@ from force_control.ros.scheduling import SCHEDULING_PARAMS
 
 NODE_NAME = 'outer_force_controller'
 
+# Every default is defined once, in the core's frozen parameters; the table reads them.
+LAW = LawParams()
+REFERENCE = ReferenceParams()
+LIMITS = SafetyLimits()
+CONTROLLER = ControllerConfig(LAW, REFERENCE)
+
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'controller',
         str,
-        'ttca',
+        LAW.controller,
         'force law: integral set-point regulator, trajectory tracking, or adaptive trajectory tracking',
         choices=CONTROLLERS,
     ),
-    ParamSpec('k_f', float, 0.5, 'force feedback gain', 'm/(N s)', 1e-9, 100.0),
-    ParamSpec('alpha', float, 1.0, 'adaptation gain of TTCA', 'm/N^3', 0.0, 1e6),
-    ParamSpec('gamma', float, 1.0 / 86.9, 'known environment compliance 1/k (TTC)', 'm/N', 0.0, 1e3),
-    ParamSpec('gamma_hat_initial', float, 1.0 / 86.9, 'initial compliance estimate (TTCA)', 'm/N', 0.0, 1e3),
-    ParamSpec('gamma_min', float, 1e-4, 'lower projection bound of the estimate', 'm/N', 0.0, 1e3),
-    ParamSpec('gamma_max', float, 1.0, 'upper projection bound of the estimate', 'm/N', 0.0, 1e3),
-    ParamSpec('contact_threshold_n', float, 0.02, 'contact is made above this force', 'N', 0.0, 1e3),
-    ParamSpec('contact_hysteresis_n', float, 0.01, 'contact is lost below threshold minus this', 'N', 0.0, 1e3),
+    ParamSpec('k_f', float, LAW.k_f, 'force feedback gain', 'm/(N s)', 1e-9, 100.0),
+    ParamSpec('alpha', float, LAW.alpha, 'adaptation gain of TTCA', 'm/N^3', 0.0, 1e6),
+    ParamSpec('gamma', float, LAW.gamma, 'known environment compliance 1/k (TTC)', 'm/N', 0.0, 1e3),
+    ParamSpec('gamma_hat_initial', float, LAW.gamma_hat_initial, 'initial compliance estimate (TTCA)', 'm/N', 0.0, 1e3),
+    ParamSpec('gamma_min', float, LAW.gamma_min, 'lower projection bound of the estimate', 'm/N', 0.0, 1e3),
+    ParamSpec('gamma_max', float, LAW.gamma_max, 'upper projection bound of the estimate', 'm/N', 0.0, 1e3),
+    ParamSpec('contact_threshold_n', float, LAW.contact_threshold_n, 'contact is made above this force', 'N', 0.0, 1e3),
     ParamSpec(
-        'excitation_threshold_n_per_s', float, 1e-3, 'adaptation freezes while |fd_dot| is below this', 'N/s', 0.0, 1e6
+        'contact_hysteresis_n',
+        float,
+        LAW.contact_hysteresis_n,
+        'contact is lost below threshold minus this',
+        'N',
+        0.0,
+        1e3,
+    ),
+    ParamSpec(
+        'excitation_threshold_n_per_s',
+        float,
+        LAW.excitation_threshold_n_per_s,
+        'adaptation freezes while |fd_dot| is below this',
+        'N/s',
+        0.0,
+        1e6,
     ),
     ParamSpec(
         'blend_time_s',
         float,
-        0.05,
+        LAW.blend_time_s,
         'time over which the feed-forward blends in or out (contact, switches)',
         's',
         0.0,
@@ -50,7 +71,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'velocity_limit_m_per_s',
         float,
-        0.5,
+        LAW.velocity_limit_m_per_s,
         'velocity command clamp (freezes adaptation while active)',
         'm/s',
         1e-9,
@@ -60,7 +81,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'force_limit_n',
         float,
-        1.5,
+        LIMITS.force_limit_n,
         'over-force: a reading with |f| above this latches the safe stop',
         'N',
         1e-6,
@@ -70,7 +91,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor_range_n',
         float,
-        2.0,
+        LIMITS.sensor_range_n,
         "the sensor's full scale: a reading at it is over-range and latches the safe stop",
         'N',
         1e-6,
@@ -80,7 +101,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor_timeout_ms',
         float,
-        20.0,
+        LIMITS.sensor_timeout_ns / 1e6,
         'stale force: no sample for this long latches the safe stop (node clock: sim time under use_sim_time)',
         'ms',
         0.1,
@@ -90,7 +111,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'retract_speed_m_per_s',
         float,
-        0.005,
+        LIMITS.retract_speed_m_per_s,
         'recovery: after ~/reset from an over-force or '
         'over-range stop with the force still over the limit, the axis moves away from the surface '
         'at this speed until the force is inside the limits, then control resumes',
@@ -102,7 +123,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'retract_timeout_s',
         float,
-        10.0,
+        LIMITS.retract_timeout_ns / 1e9,
         'recovery: still over the limit after retracting this long, the stop latches again',
         's',
         1e-3,
@@ -120,14 +141,14 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sample_rate_hz',
         float,
-        1000.0,
+        1.0 / CONTROLLER.period_s,
         "nominal force sample rate: the feed-forward horizon and the first sample's period",
         'Hz',
         1.0,
         1e5,
         read_only=True,
     ),
-    ParamSpec('tare_samples', int, 100, 'readings averaged by ~/tare', '', 1, 100000, read_only=True),
+    ParamSpec('tare_samples', int, LIMITS.tare_samples, 'readings averaged by ~/tare', '', 1, 100000, read_only=True),
     ParamSpec(
         'servo.inner_loop',
         str,
@@ -149,16 +170,16 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'feedforward',
         str,
-        'secant',
+        CONTROLLER.feedforward,
         'fd_dot fed forward: mean slope over the hold interval, or the analytic derivative',
         choices=FEEDFORWARD_MODES,
     ),
-    ParamSpec('reference.type', str, 'sine', 'desired force trajectory', choices=REFERENCE_TYPES),
-    ParamSpec('reference.offset_n', float, 0.3, 'force before the start, and the mean', 'N', -1e4, 1e4),
+    ParamSpec('reference.type', str, REFERENCE.type, 'desired force trajectory', choices=REFERENCE_TYPES),
+    ParamSpec('reference.offset_n', float, REFERENCE.offset_n, 'force before the start, and the mean', 'N', -1e4, 1e4),
     ParamSpec(
         'reference.amplitude_n',
         float,
-        0.2,
+        REFERENCE.amplitude_n,
         'amplitude (sine/chirp), bound of the sum (multisine) or size (step, ramp, min_jerk)',
         'N',
         -1e4,
@@ -167,7 +188,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'reference.frequency_hz',
         float,
-        0.5,
+        REFERENCE.frequency_hz,
         'frequency (sine), start frequency (chirp), lowest frequency (multisine)',
         'Hz',
         0.0,
@@ -176,25 +197,29 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'reference.frequency_end_hz',
         float,
-        3.0,
+        REFERENCE.frequency_end_hz,
         'end frequency (chirp), highest frequency (multisine)',
         'Hz',
         0.0,
         500.0,
     ),
-    ParamSpec('reference.start_time_s', float, 0.0, 'time the trajectory starts', 's', 0.0, 1e7),
-    ParamSpec('reference.duration_s', float, 1.0, 'duration of ramp, min_jerk and chirp', 's', 1e-6, 1e7),
+    ParamSpec('reference.start_time_s', float, REFERENCE.start_time_s, 'time the trajectory starts', 's', 0.0, 1e7),
+    ParamSpec(
+        'reference.duration_s', float, REFERENCE.duration_s, 'duration of ramp, min_jerk and chirp', 's', 1e-6, 1e7
+    ),
     ParamSpec(
         'reference.components',
         int,
-        5,
+        REFERENCE.components,
         'number of sines (multisine): frequencies '
         'log-spaced from frequency_hz to frequency_end_hz, each of amplitude_n / components',
         '',
         1,
         MAX_COMPONENTS,
     ),
-    ParamSpec('reference.seed', int, 0, "seed of the multisine's phases (uniform in [0, 2 pi))", '', 0, 2**63 - 1),
+    ParamSpec(
+        'reference.seed', int, REFERENCE.seed, "seed of the multisine's phases (uniform in [0, 2 pi))", '', 0, 2**63 - 1
+    ),
     *SCHEDULING_PARAMS,
 )
 

@@ -28,7 +28,10 @@ CLOCK_TOPIC = '/clock'
 DATA_HISTORY_DEPTH = 1000
 
 # Once one side of a DDS match (a writer, or a reader) has matched, the other side follows
-# within this long (s); whoever starts publishing waits it out, or the first samples are lost.
+# within this long (s). A lockstep stage needs no such wait (it holds its first sample after a
+# release until its own writers have matched every reader the graph shows); a publisher that
+# cannot see its readers' side (force_bag play, a test's probe) waits it out, or the first
+# samples may be lost.
 MATCH_SETTLE_S = 0.5
 
 SAMPLE_ECHO_PREFIX = 'sample_ns='

@@ -30,17 +30,11 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.core import laws
-from force_control.core.controller import (
-    ControllerConfig,
-    ControllerCore,
-    SafetyLimits,
-    StopReason,
-    is_stale,
-    reading_stop,
-)
+from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.jit import kernel
 from force_control.core.laws import LawParams, law_flags, law_step
 from force_control.core.reference import ReferenceParams, sampled
+from force_control.core.safety import SafetyLimits, StopReason, is_stale, reading_stop
 from force_control.errors import ForceControlError
 from sim_stage.models import plant as plant_model
 from sim_stage.models import sensor as sensor_model

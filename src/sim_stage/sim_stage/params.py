@@ -19,6 +19,13 @@ from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
 
 NODE_NAME = 'sim_stage'
 
+# The defaults are the models' own, defined once in PlantParams and SensorParams, except where
+# the node starts as a realistic axis rather than the models' ideal one (friction, a motor
+# that saturates): those rows say their value here. config/jhu_stage.yaml sets the calibrated
+# values, each with the figure it came from.
+PLANT = PlantParams()
+SENSOR = SensorParams()
+
 MODES = ('realtime', 'lockstep')
 
 STAGE_PARAMS: tuple[ParamSpec, ...] = (
@@ -81,12 +88,17 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         0.0,
         1e9,
     ),
-    ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5),
+    ParamSpec('mass_kg', float, PLANT.mass_kg, 'moving mass of the axis', 'kg', 1e-3, 1e5),
     ParamSpec(
-        'inner_loop', str, 'p', 'inner velocity servo: P, PI, or exact tracking', choices=INNER_LOOPS, read_only=True
+        'inner_loop',
+        str,
+        PLANT.inner_loop,
+        'inner velocity servo: P, PI, or exact tracking',
+        choices=INNER_LOOPS,
+        read_only=True,
     ),
-    ParamSpec('k_v_ns_per_m', float, 30000.0, 'velocity loop gain', 'N s/m', 0.0, 1e8),
-    ParamSpec('k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI only)', 'N/m', 0.0, 1e12),
+    ParamSpec('k_v_ns_per_m', float, PLANT.k_v_ns_per_m, 'velocity loop gain', 'N s/m', 0.0, 1e8),
+    ParamSpec('k_i_n_per_m', float, PLANT.k_i_n_per_m, 'velocity loop integral gain (PI only)', 'N/m', 0.0, 1e12),
     ParamSpec('force_limit_n', float, 5000.0, 'peak motor force (torque-speed line at rest)', 'N', 1e-3, 1e7),
     ParamSpec(
         'no_load_speed_m_per_s', float, 1.0, 'speed at which the available motor force falls to zero', 'm/s', 1e-4, 1e3
@@ -97,7 +109,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'stribeck_velocity_m_per_s',
         float,
-        1e-3,
+        PLANT.stribeck_velocity_m_per_s,
         'speed over which friction falls from stiction to Coulomb',
         'm/s',
         1e-9,
@@ -105,13 +117,28 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec('viscous_ns_per_m', float, 50.0, 'viscous friction', 'N s/m', 0.0, 1e6),
     ParamSpec(
-        'stick_velocity_m_per_s', float, 1e-6, 'speed below which the axis may stick (Karnopp band)', 'm/s', 1e-12, 1e-2
+        'stick_velocity_m_per_s',
+        float,
+        PLANT.stick_velocity_m_per_s,
+        'speed below which the axis may stick (Karnopp band)',
+        'm/s',
+        1e-12,
+        1e-2,
     ),
-    ParamSpec('surface_position_m', float, 0.0, 'position of the undeformed surface', 'm', -10.0, 10.0, read_only=True),
+    ParamSpec(
+        'surface_position_m',
+        float,
+        PLANT.surface_position_m,
+        'position of the undeformed surface',
+        'm',
+        -10.0,
+        10.0,
+        read_only=True,
+    ),
     ParamSpec(
         'stiffness_n_per_m',
         float,
-        86.9,
+        PLANT.stiffness_n_per_m,
         'environment stiffness (live: change it to emulate a compliance change)',
         'N/m',
         0.0,
@@ -128,11 +155,11 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'backdrivable',
         bool,
-        True,
+        PLANT.backdrivable,
         "whether the contact force acts on the axis (false: the paper's assumption B1)",
         read_only=True,
     ),
-    ParamSpec('substeps', int, 1, 'Runge-Kutta substeps per servo period', '', 1, 1000, read_only=True),
+    ParamSpec('substeps', int, PLANT.substeps, 'Runge-Kutta substeps per servo period', '', 1, 1000, read_only=True),
     ParamSpec('initial_force_n', float, 0.0, 'start at rest pressing with this force', 'N', 0.0, 1e4, read_only=True),
     ParamSpec(
         'initial_gap_m',
@@ -144,22 +171,28 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         10.0,
         read_only=True,
     ),
-    ParamSpec('sensor.noise_std_n', float, 1e-4, 'sensor noise standard deviation', 'N', 0.0, 10.0),
-    ParamSpec('sensor.bias_n', float, 0.0, 'sensor bias (tare it out)', 'N', -100.0, 100.0),
-    ParamSpec('sensor.range_n', float, 2.0, 'sensor full scale, +-', 'N', 1e-6, 1e5, read_only=True),
-    ParamSpec('sensor.bits', int, 16, 'converter resolution over the range (0: none)', 'bit', 0, 32, read_only=True),
+    ParamSpec('sensor.noise_std_n', float, SENSOR.noise_std_n, 'sensor noise standard deviation', 'N', 0.0, 10.0),
+    ParamSpec('sensor.bias_n', float, SENSOR.bias_n, 'sensor bias (tare it out)', 'N', -100.0, 100.0),
+    ParamSpec('sensor.range_n', float, SENSOR.range_n, 'sensor full scale, +-', 'N', 1e-6, 1e5, read_only=True),
+    ParamSpec(
+        'sensor.bits', int, SENSOR.bits, 'converter resolution over the range (0: none)', 'bit', 0, 32, read_only=True
+    ),
     ParamSpec(
         'sensor.latency_samples',
         int,
-        0,
+        SENSOR.latency_samples,
         'samples between force and its reading',
         '',
         0,
         MAX_LATENCY_SAMPLES,
         read_only=True,
     ),
-    ParamSpec('sensor.dropout_probability', float, 0.0, 'chance that a sample is lost', '', 0.0, 1.0),
-    ParamSpec('sensor.seed', int, 0, 'seed of the noise and dropout streams', '', 0, 2**63 - 1, read_only=True),
+    ParamSpec(
+        'sensor.dropout_probability', float, SENSOR.dropout_probability, 'chance that a sample is lost', '', 0.0, 1.0
+    ),
+    ParamSpec(
+        'sensor.seed', int, SENSOR.seed, 'seed of the noise and dropout streams', '', 0, 2**63 - 1, read_only=True
+    ),
     *SCHEDULING_PARAMS,
 )
 

@@ -5,7 +5,7 @@ What ``outer_force_controller`` does with a force reading, without ROS (as contr
 its stamp (integer ns), the axial force (N) and the node clock (ns), and publishes what comes
 back - the velocity command and one row of ``force_control.protocol.STATE_FIELDS``. The
 offline simulator's step-by-step loop drives this same class, and its compiled loop calls the
-same :func:`reading_stop` and :func:`is_stale` kernels, so a simulated run stops where the
+same ``force_control.core.safety`` kernels, so a simulated run stops where the
 graph would.
 
 Safety: a stale force (no sample within ``sensor_timeout_ns``), a non-finite reading, a reading
@@ -25,87 +25,13 @@ What the node must say or do is left in :attr:`ControllerCore.notices` (no loggi
 
 from __future__ import annotations
 
-import enum
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from force_control.core.jit import kernel
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
 from force_control.core.reference import Reference, ReferenceParams
-
-# The kernels below are compiled and cannot see an enum: the codes as plain integers too.
-_STALE, _NON_FINITE, _OVER_RANGE, _OVER_FORCE = 1, 2, 3, 4
-
-# A bit of the state's ``flags`` beside the law's FLAG_* bits: the axis is retracting from the
-# surface after a reset from an over-force or over-range stop (``stop`` keeps the reason until
-# the force is inside the limits and control resumes).
-FLAG_RETRACTING = 16
-
-# A reading this close to the full scale is at the range (a converter clips there).
-_RANGE_MARGIN = 1e-4
-
-
-class StopReason(enum.IntEnum):
-    """Why the safe stop latched: the state's ``stop`` field (0 running)."""
-
-    RUNNING = 0
-    STALE = _STALE
-    NON_FINITE = _NON_FINITE
-    OVER_RANGE = _OVER_RANGE
-    OVER_FORCE = _OVER_FORCE
-
-    @property
-    def description(self) -> str:
-        """What the code means, for logs, /diagnostics and bag analyses."""
-        return _DESCRIPTIONS[self]
-
-
-_DESCRIPTIONS = {
-    StopReason.RUNNING: 'running',
-    StopReason.STALE: 'stale force: no sample within sensor_timeout_ms',
-    StopReason.NON_FINITE: 'non-finite force reading',
-    StopReason.OVER_RANGE: 'force reading at the sensor range (over-range)',
-    StopReason.OVER_FORCE: 'over-force: |f| above force_limit_n',
-}
-
-
-def stop_description(code: int) -> str:
-    """The description of a ``stop`` code, or ``code N`` for one this version does not know."""
-    try:
-        return StopReason(code).description
-    except ValueError:
-        return f'code {code}'
-
-
-@kernel
-def reading_stop(force_limit_n: float, sensor_range_n: float, bias_n: float, reading_n: float) -> int:
-    """The stop one reading calls for (a StopReason code; 0: none). Forces in N."""
-    if not math.isfinite(reading_n):
-        return _NON_FINITE
-    if abs(reading_n) >= sensor_range_n * (1.0 - _RANGE_MARGIN):
-        return _OVER_RANGE
-    if abs(reading_n - bias_n) > force_limit_n:
-        return _OVER_FORCE
-    return 0
-
-
-@kernel
-def is_stale(last_sample_ns: int, now_ns: int, timeout_ns: int) -> bool:
-    """No sample since ``last_sample_ns`` for longer than ``timeout_ns`` (all ns)."""
-    return now_ns - last_sample_ns > timeout_ns
-
-
-@dataclass(frozen=True)
-class SafetyLimits:
-    """The watchdog's limits (read-only on the node)."""
-
-    force_limit_n: float = 1.5
-    sensor_range_n: float = 2.0
-    sensor_timeout_ns: int = 20_000_000
-    retract_speed_m_per_s: float = 0.005
-    retract_timeout_ns: int = 10_000_000_000
-    tare_samples: int = 100
+from force_control.core.safety import FLAG_RETRACTING, SafetyLimits, StopReason, is_stale, reading_stop
 
 
 @dataclass(frozen=True)
@@ -115,7 +41,7 @@ class ControllerConfig:
     law: LawParams
     reference: ReferenceParams
     feedforward: str = 'secant'
-    limits: SafetyLimits = SafetyLimits()
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
     period_s: float = 1e-3  # nominal sample period: the feed-forward horizon, the first sample's
 
 
@@ -327,9 +253,9 @@ class ControllerCore:
         """The stop a finite reading calls for (over-range, over-force), or None."""
         limits = self._limits
         code = reading_stop(limits.force_limit_n, limits.sensor_range_n, self._bias_n, reading_n)
-        if code == _OVER_RANGE:
+        if code == StopReason.OVER_RANGE:
             return StopReason.OVER_RANGE, f'reading {reading_n:.6g} N, range +-{limits.sensor_range_n:g} N'
-        if code == _OVER_FORCE:
+        if code == StopReason.OVER_FORCE:
             force = abs(reading_n - self._bias_n)
             return StopReason.OVER_FORCE, f'|f| = {force:.6g} N > force_limit_n = {limits.force_limit_n:g} N'
         return None

@@ -52,6 +52,7 @@ from force_control.paramspec import Values
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
+from force_control.ros.rclpy_internals import take
 from force_control.ros.scheduling import apply_scheduling
 from force_control.ros.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
 
@@ -110,8 +111,7 @@ class OuterForceController(Node):
     # -- the control cycle --------------------------------------------------------------------
 
     def _take_wrench(self) -> bytes | None:
-        with self._wrench_sub.handle:
-            taken = self._wrench_sub.handle.take_message(WrenchStamped, True)
+        taken = take(self._wrench_sub, raw=True)
         return None if taken is None else bytes(taken[0])
 
     def _decode(self, data: bytes) -> tuple[int, float] | None:

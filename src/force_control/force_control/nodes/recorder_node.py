@@ -54,6 +54,7 @@ from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from force_control.paramspec import Values
 from force_control.ros.loop import SPIN_ENV, init
 from force_control.ros.parameters import declare, plain
+from force_control.ros.rclpy_internals import take
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
@@ -298,8 +299,7 @@ class BagRecorder(Node):
         taken = 0
         for subscription, write in self._takers:
             while taken < limit:
-                with subscription.handle:
-                    message = subscription.handle.take_message(subscription.msg_type, True)
+                message = take(subscription, raw=True)
                 if message is None:
                     break
                 write(*message)

@@ -19,13 +19,13 @@ from typing import Any
 import rclpy
 import rclpy.logging
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
 from force_control.errors import ForceControlError
 from force_control.ros.network import ipv4_addresses, unreachable_warning
+from force_control.ros.rclpy_internals import RCLError, WaitSet, fire_timer, take_entered, wants_message_info
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
 # and for due timers at least this often: each look costs a call per entity.
@@ -93,21 +93,16 @@ class HotLoop:
         subscriptions, services, clients, timers = entities
         counts = [len(e) for e in entities]
         context = self._context
-        assert context.handle is not None
-        data = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
-        requests = _rclpy.WaitSet(0, 0, 0, len(clients), len(services), 0, context.handle)
-        # The ready subscriptions, by the pointer the wait set reports them by.
+        data = WaitSet(context, subscriptions=len(subscriptions))
+        requests = WaitSet(context, clients=len(clients), services=len(services))
+        # The ready subscriptions, by the pointer the wait set reports them by. The handles
+        # are entered (_run), so each take goes straight to them.
         takers = {
-            s.handle.pointer: (
-                s.handle,
-                s.msg_type,
-                s.raw,
-                s.callback,
-                s._callback_type is Subscription.CallbackType.WithMessageInfo,
-            )
-            for s in subscriptions
+            s.handle.pointer: (s.handle, s.msg_type, s.raw, s.callback, wants_message_info(s)) for s in subscriptions
         }
         handles = [s.handle for s in subscriptions]
+        client_handles = [c.handle for c in clients]
+        service_handles = [s.handle for s in services]
         now = time.monotonic()
         poll = now + SERVICE_POLL_S
         housekeeping = now + HOUSEKEEPING_S
@@ -118,13 +113,10 @@ class HotLoop:
                 timer_check = now + min(TIMER_POLL_S, _serve_timers(timers))
             timeout_s = max(0.0, min(timer_check, poll) - now)
             if handles:
-                data.clear_entities()
-                for handle in handles:
-                    data.add_subscription(handle)
-                data.wait(round(timeout_s * 1e9))
-                for pointer in data.get_ready_entities('subscription'):
+                data.wait(round(timeout_s * 1e9), subscriptions=handles)
+                for pointer in data.ready('subscription'):
                     taker, msg_type, raw, callback, with_info = takers[pointer]
-                    while (taken := taker.take_message(msg_type, raw)) is not None:
+                    while (taken := take_entered(taker, msg_type, raw)) is not None:
                         if with_info:
                             callback(*taken)
                         else:
@@ -137,13 +129,8 @@ class HotLoop:
             poll = now + SERVICE_POLL_S
             asked = False
             if services or clients:
-                requests.clear_entities()
-                for client in clients:
-                    requests.add_client(client.handle)
-                for service in services:
-                    requests.add_service(service.handle)
-                requests.wait(0)
-                asked = bool(requests.get_ready_entities('service') or requests.get_ready_entities('client'))
+                requests.wait(0, clients=client_handles, services=service_handles)
+                asked = bool(requests.ready('service') or requests.ready('client'))
             if asked or now >= housekeeping:
                 self._executor.spin_once(timeout_sec=0.0)
                 housekeeping = time.monotonic() + HOUSEKEEPING_S
@@ -159,8 +146,7 @@ def _serve_timers(timers: Sequence[Timer]) -> float:
             continue
         wait = timer.time_until_next_call()
         if wait is not None and wait <= 0:
-            with timer.handle:
-                timer.handle.call_timer()
+            fire_timer(timer)
             timer.callback()
             wait = timer.time_until_next_call()
         if wait is not None:
@@ -170,8 +156,6 @@ def _serve_timers(timers: Sequence[Timer]) -> float:
 
 # rcl's errors end in where they were raised in its C sources: ", at /path/file.c:123, at ...".
 _C_LOCATION = re.compile(r', at [^,]*\.c:\d+.*$')
-# What rcl raises for bad --ros-args (an unreadable or malformed params file, a bad remap).
-RCLError = _rclpy.RCLError
 
 
 def rcl_reason(exc: Exception) -> str:

@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter
 
 from force_control.errors import ForceControlError, ParamsError
 from force_control.paramspec import ParamSpec, ParamValue, unknown_parameter
+from force_control.ros.rclpy_internals import parameter_overrides
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -97,7 +98,7 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
         values[spec.name] = [] if value is None and spec.kind is list else value  # `name: []` is "not set"
     # rclpy keeps an override (params file, -p) for a name nobody declares and says nothing: a
     # typo would run on the default. rclpy's own parameters (use_sim_time, ...) are declared.
-    overrides = getattr(node, '_parameter_overrides', {})
+    overrides = parameter_overrides(node)
     for name in sorted(overrides):
         if not node.has_parameter(name) and not name.startswith('qos_overrides.'):
             raise ParamsError(unknown_parameter(f'{node.get_name()} (params file or -p)', name, values))

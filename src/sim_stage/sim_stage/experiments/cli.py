@@ -23,35 +23,20 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import replace
-from datetime import datetime
 from pathlib import Path
 
-import numpy as np
-
-from force_control.bags.analysis import STATE_TOPIC, analyse, run_metrics
-from force_control.cli.common import UsageError, format_value, run_cli
+from force_control.bags.analysis import run_metrics
+from force_control.cli.common import UsageError, run_cli
 from force_control.core.laws import CONTROLLERS
-from force_control.core.metrics import steady_window, tracking_errors
-from force_control.params import load_controller
 from sim_stage.calibration import calibration_figures
-from sim_stage.experiments.paper import sine_peak_error
+from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.report import build_report, load_bags
-from sim_stage.experiments.spec import Case, Experiment, available, evaluate, load_experiment, run_offline
-from sim_stage.graph.spec import CONTROLLER, RECORDER, default_config_dir
-from sim_stage.offline import Scenario, simulate
+from sim_stage.experiments.spec import Experiment, available, load_experiment
+from sim_stage.experiments.sweep import sine_sweep, sweep_rows
+from sim_stage.experiments.tables import format_calibration, format_results, format_sweep, progress_printer
 from sim_stage.params import load_stage
 
 DEFAULT_FREQUENCIES = '0.25,0.5,1,1.5,2,2.5,3'
-RESULT_COLUMNS = (
-    'peak_error_pct',
-    'rms_error_pct',
-    'time_constant_s',
-    'overshoot_pct',
-    'steady_error_pct',
-    'gamma_hat_final',
-    'gamma_hat_convergence_s',
-    'contact_events',
-)
 
 
 def _controllers(text: str) -> list[str]:
@@ -74,139 +59,24 @@ def _frequencies(text: str) -> list[float]:
     return values
 
 
-def _progress(done: int, total: int, elapsed_s: float, dt_s: float, cases: int) -> None:
-    """Report on stderr once the work takes long enough to be worth watching."""
-    if elapsed_s < 0.5 and done < total:
-        return
-    simulated = done * dt_s
-    rate = simulated * cases / elapsed_s if elapsed_s > 0 else math.inf
-    end = '\n' if done == total or not sys.stderr.isatty() else '\r'
-    print(
-        f'  simulated {simulated:.1f}/{total * dt_s:.1f} s of {cases} cases ({rate:,.0f} simulated s per s)',
-        end=end,
-        file=sys.stderr,
-        flush=True,
-    )
-
-
-def sweep_rows(
-    params_files: Sequence[Path],
-    controllers: Sequence[str],
-    frequencies: Sequence[float],
-    duration_s: float,
-    show_progress: bool = False,
-) -> list[dict[str, object]]:
-    """One row per (controller, frequency) of the sine test, offline."""
-    stage = load_stage(params_files)
-    base = load_controller(params_files)
-    reference = replace(base.reference, type='sine')
-    scenarios = [
-        Scenario(
-            law=replace(base.law, controller=name),
-            reference=replace(reference, frequency_hz=frequency),
-            plant=stage.plant,
-            sensor=stage.sensor,
-            duration_s=duration_s,
-            dt_s=stage.dt_s,
-            feedforward=base.feedforward,
-            limits=base.limits,
-            label=f'{name}@{frequency:g}Hz',
-        )
-        for name in controllers
-        for frequency in frequencies
-    ]
-    grid = np.arange(scenarios[0].steps, dtype=np.float64) * stage.dt_s
-    for sc in scenarios:  # fail before simulating anything, not after
-        steady_window(grid, sc.reference)
-
-    def progress(done: int, total: int, elapsed: float) -> None:
-        if show_progress:
-            _progress(done, total, elapsed, stage.dt_s, len(scenarios))
-
-    tr = simulate(scenarios, progress=progress)
-    rows: list[dict[str, object]] = []
-    for i, sc in enumerate(scenarios):
-        errors = tracking_errors(tr.time_s, tr.measured_n[i], tr.desired_n[i], sc.reference)
-        rows.append(
-            {
-                'controller': sc.law.controller,
-                'frequency_hz': sc.reference.frequency_hz,
-                'peak_error_pct': errors.peak_error_pct,
-                'rms_error_pct': errors.rms_error_pct,
-                'gamma_hat_final': float(tr.gamma_hat[i, -1]),
-                'window_start_s': errors.window_start_s,
-            }
-        )
-    return rows
-
-
-def format_sweep(rows: Sequence[dict[str, object]]) -> str:
-    """The sweep as an aligned text table with the paper's figure where it reports one."""
-    lines = [f'{"controller":<10} {"f (Hz)":>7} {"peak %":>8} {"rms %":>8} {"gamma_hat":>10}  paper', '-' * 56]
-    for row in rows:
-        reported = sine_peak_error(str(row['controller']), float(row['frequency_hz']))  # type: ignore[arg-type]
-        lines.append(
-            (
-                f'{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
-                f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  '
-                f'{reported.describe() if reported else ""}'
-            ).rstrip()
-        )
-    return '\n'.join(lines)
-
-
 def _cmd_sweep(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and 0 < args.duration <= 1e5):
         msg = f'--duration {args.duration!r}: expected seconds in (0, 100000]'
         raise UsageError(msg)
-    rows = sweep_rows(
-        args.params_file,
-        _controllers(args.controllers),
-        _frequencies(args.frequencies),
-        args.duration,
-        show_progress=True,
+    experiment = sine_sweep(
+        args.params_file, _controllers(args.controllers), _frequencies(args.frequencies), args.duration
     )
-    if args.json:
-        print(json.dumps({'rows': rows}, indent=2))
-    else:
-        config = load_controller(args.params_file)
-        ref, law = config.reference, config.law
-        print(
-            f'Sine test, f_d(t) = {ref.offset_n:g} + {ref.amplitude_n:g} sin(2 pi f t) N, '
-            f'k_f = {law.k_f:g}, alpha = {law.alpha:g}, gamma = {law.gamma:.4g}, '
-            f'{args.duration:g} s per case (offline).'
-        )
-        print('Peak and RMS of f - f_d over the steady window, in % of the amplitude; paper = Roy & Whitcomb 2002.\n')
-        print(format_sweep(rows))
+    cases = experiment.cases()
+    dt_s = experiment.configs(cases[0])[0].dt_s
+    rows = sweep_rows(experiment, progress=progress_printer(dt_s, len(cases)))
+    print(json.dumps({'rows': rows}, indent=2) if args.json else format_sweep(experiment, rows))
     return 0
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     figures = calibration_figures(load_stage(args.params_file))
-    print(f'{"figure":<48} {"model":>10} {"unit":<5} {"holds":<6} paper')
-    print('-' * 100)
-    for fig in figures:
-        verdict = 'info' if fig.holds is None else 'yes' if fig.holds else 'NO'
-        print(f'{fig.name:<48} {fig.model:>10.4g} {fig.unit:<5} {verdict:<6} {fig.paper}')
+    print(format_calibration(figures))
     return 0 if all(fig.holds is not False for fig in figures) else 1
-
-
-def _print_results(
-    experiment: Experiment, cases: Sequence[Case], results: Sequence[dict[str, object]], backend: str
-) -> None:
-    metrics = [m for m in RESULT_COLUMNS if any(r.get(m) is not None for r in results)]
-    rows = [[case.name, *(format_value(r.get(m)) for m in metrics)] for case, r in zip(cases, results, strict=True)]
-    header = ['case', *metrics]
-    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
-    print(f'{experiment.name}: {experiment.description} ({backend}, {experiment.duration_s:g} s per case)')
-    print('  '.join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
-    for row in rows:
-        print('  '.join(v.ljust(w) for v, w in zip(row, widths, strict=True)))
-    verdicts = evaluate(experiment, cases, results)
-    if verdicts:
-        print()
-    for verdict in verdicts:
-        print(f'- {verdict.sentence()}')
 
 
 def _experiment(args: argparse.Namespace) -> Experiment:
@@ -234,16 +104,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     if args.backend == 'offline':
         cases = experiment.cases()
-        dt_s = experiment.configs(cases[0])[0].dt_s
-
-        def progress(done: int, total: int, elapsed: float) -> None:
-            _progress(done, total, elapsed, dt_s, len(cases))
-
+        progress = progress_printer(experiment.configs(cases[0])[0].dt_s, len(cases))
         cases, runs = run_offline(experiment, progress=progress)
         results = [run_metrics(run) for run in runs]
     else:
         from sim_stage.experiments.ros_backend import run_ros
-        from sim_stage.graph.supervisor import stop_on_sigterm
+        from sim_stage.graph.processes import stop_on_sigterm
 
         with stop_on_sigterm():
             ran = run_ros(
@@ -273,7 +139,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         )
     else:
-        _print_results(experiment, cases, results, args.backend)
+        print(format_results(experiment, cases, results, args.backend))
     return 0
 
 
@@ -284,62 +150,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from force_control.bags.reader import open_bag
-    from force_control.cli.bag import format_analysis, plot_run
-    from sim_stage.graph.supervisor import Supervisor, stop_on_sigterm
+    from sim_stage.experiments.demo import run_demo  # starts processes through rclpy: imported only here
 
-    if not (math.isfinite(args.duration) and 1 <= args.duration <= 3600):
-        msg = f'--duration {args.duration!r}: expected seconds in [1, 3600]'
-        raise UsageError(msg)
-    name = args.name or datetime.now().strftime('demo_%Y_%m_%d-%H_%M_%S')
-    out = Path(args.out)
-    bag_dir = out / name
-    if bag_dir.exists():
-        msg = f'{bag_dir} exists already: pick another --name'
-        raise UsageError(msg)
-    config = default_config_dir()
-    overlay = {RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name}, CONTROLLER: {'controller': 'ttca'}}
-    print(
-        f'Starting bag_recorder, outer_force_controller (TTCA, sine test) and sim_stage in real time '
-        f'(logs in {out / ".logs" / name}):'
-    )
-    with (
-        stop_on_sigterm(),
-        Supervisor(
-            'realtime', out / '.logs' / name, params_files=[config / 'sine_test.yaml'], overlay=overlay
-        ) as graph,
-    ):
-        graph.start(progress=lambda line: print(f'  {line}', flush=True))
-        began = time.monotonic()
-        while (elapsed := time.monotonic() - began) < args.duration:
-            graph.check_alive()
-            graph.spin_for(min(1.0, args.duration - elapsed))
-            written = graph.recorder_status()['messages']
-            print(
-                f'  {time.monotonic() - began:4.0f}/{args.duration:g} s: '
-                f'{written.get(STATE_TOPIC, 0)} controller cycles recorded',
-                flush=True,
-            )
-        codes = graph.stop()
-    if any(code not in (0, None) for code in codes):
-        msg = f'a node exited with status {codes} (logs in {out / ".logs" / name})'
-        raise UsageError(msg)
-    bag = open_bag(bag_dir)
-    print()
-    print(format_analysis(analyse(bag)))
-    plot = out / f'{name}.png'
-    plot_run(bag, plot)
-    print(f"""
-bag:  {bag_dir}
-plot: {plot}
-
-Look at it:   .venv/bin/force_bag info {bag_dir}
-              .venv/bin/force_bag analyse {bag_dir} --plot fig6.png
-Run the nodes yourself (three shells; see README "Running the nodes"):
-  .venv/bin/sim_stage --ros-args --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
-  .venv/bin/outer_force_controller --ros-args --params-file config/outer_force_controller.yaml
-  .venv/bin/force_param set /outer_force_controller controller ttc
-On a full ROS 2 install: ros2 launch sim_stage force_graph.launch.py""")
+    run_demo(args.duration, args.out, args.name)
     return 0
 
 

@@ -2,9 +2,9 @@
 
 For each experiment: every case's bag (``BAGS/<experiment>/<case>/``) is analysed afresh,
 the figures its file asks for are drawn from the bags' controller state, the table puts our
-numbers beside the paper's where the paper reports one, each claim of the file gets a
-sentence saying whether it holds in our model and by how much, and the offline backend is run
-for the same cases so that the report shows the largest disagreement between the two.
+numbers beside the paper's where a claim of the file carries the paper's figure, each claim
+gets a sentence saying whether it holds in our model and by how much, and the offline backend
+is run for the same cases so that the report shows the largest disagreement between the two.
 No ROS imports.
 """
 
@@ -20,17 +20,9 @@ from force_control.bags import plots
 from force_control.bags.analysis import RunData, analyse, load_run
 from force_control.bags.reader import open_bag
 from force_control.cli.common import format_value
-from sim_stage.experiments.paper import sine_peak_error
-from sim_stage.experiments.spec import (
-    Case,
-    Experiment,
-    ExperimentError,
-    case_dir,
-    evaluate,
-    finished,
-    load_experiment,
-    offline_metrics,
-)
+from sim_stage.experiments.claims import evaluate, paper_column
+from sim_stage.experiments.offline_backend import offline_metrics
+from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished, load_experiment
 
 # Metrics compared between the backends, and shown in the table when a case has them.
 COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')
@@ -138,15 +130,6 @@ def figures(
     return drawn
 
 
-def _paper(experiment: Experiment, case: Case) -> str:
-    if experiment.report.get('paper') == 'sine_peak_error' and 'frequency_hz' in case.coords:
-        reported = sine_peak_error(
-            str(case.coords.get('controller', case.controller.get('controller'))), float(case.coords['frequency_hz'])
-        )
-        return reported.describe() if reported else ''
-    return ''
-
-
 def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) -> list[str]:
     cases, results, runs = load_bags(bags_dir, experiment)
     offline = offline_metrics(experiment)
@@ -166,12 +149,13 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
     for title, path in figures(experiment, cases, results, runs, out_dir):
         lines += [f'![{title}]({path.name})', '']
     shown = [m for m in TABLE if any(r.get(m) is not None for r in results)]
-    paper = any(_paper(experiment, c) for c in cases)
+    papers = [paper_column(experiment, c) for c in cases]  # the paper's figures, from the claims
+    paper = any(papers)
     header = ['case', *(LABELS[m] for m in shown), 'offline peak (%)'] + (['paper'] if paper else [])
     lines += ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
-    for case, result, off in zip(cases, results, offline, strict=True):
+    for case, result, off, reported in zip(cases, results, offline, papers, strict=True):
         row = [case.name, *(format_value(result.get(m)) for m in shown), format_value(off.get('peak_error_pct'))]
-        lines.append('| ' + ' | '.join(row + ([_paper(experiment, case)] if paper else [])) + ' |')
+        lines.append('| ' + ' | '.join(row + ([reported] if paper else [])) + ' |')
     worst, where = largest_disagreement(cases, results, offline)
     lines += ['', f'Largest disagreement between the node graph and the offline simulator: {worst:.3g} ({where}).', '']
     return lines

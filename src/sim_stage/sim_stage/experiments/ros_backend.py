@@ -27,8 +27,9 @@ import yaml
 from force_control.bags.analysis import STATE_TOPIC, analyse
 from force_control.bags.reader import open_bag
 from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, finished
+from sim_stage.graph.processes import SupervisorError
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
-from sim_stage.graph.supervisor import Supervisor, SupervisorError
+from sim_stage.graph.supervisor import Supervisor
 
 
 class CancelledError(SupervisorError):

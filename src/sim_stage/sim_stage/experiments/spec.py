@@ -1,4 +1,4 @@
-"""Named experiments (config/experiments/*.yaml): their cases, the offline backend, the claims.
+"""Named experiments (config/experiments/*.yaml): the file format, its loader and the cases.
 
 An experiment file says which params files to start from, what to override for every case,
 how long each case runs and which parameters to sweep (the cases are the Cartesian product
@@ -16,11 +16,16 @@ of the ``sweep`` axes). A user adds an experiment by writing such a file::
         - {kind: metric_vs, metric: peak_error_pct, x: k_f}
     claims:
       - {kind: decreasing, metric: peak_error_pct, across: k_f, text: a higher gain tracks better}
+      - {kind: below, metric: peak_error_pct, where: {k_f: 0.5}, value: 3.0,
+         paper: {value: 2.5, bound: about}, text: at k_f = 0.5 below 3 % (the paper, about 2.5 %)}
 
 A case is named by its axis values (``label`` + value per axis, joined by ``_``: ``kf0.5``).
-Every case's stage and controller configuration is validated when the file is loaded, so a
-bad value is reported before anything runs. No ROS imports: the node-graph backend is
-sim_stage.experiments.ros_backend.
+Every case's stage and controller configuration, and every claim's shape, is validated when
+the file is loaded, so a bad value is reported before anything runs. A claim's optional
+``paper`` is the figure the paper reports for it (``about`` a value, or ``below`` it, in the
+claim metric's unit); the claim's own band is what our model is expected to meet. What the
+claim kinds mean is sim_stage.experiments.claims; the backends are
+sim_stage.experiments.offline_backend and sim_stage.experiments.ros_backend. No ROS imports.
 """
 
 from __future__ import annotations
@@ -28,29 +33,26 @@ from __future__ import annotations
 import itertools
 import math
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
-from force_control.bags.analysis import FIELD, RunData, run_metrics
 from force_control.core.controller import ControllerConfig
-from force_control.core.laws import CONTROLLERS
 from force_control.errors import ForceControlError
 from force_control.params import load_controller
-from force_control.protocol import STATE_FIELDS
 from sim_stage.graph.spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
-from sim_stage.offline import Scenario, Trajectories, simulate
 from sim_stage.params import StageConfig, load_stage
 
 TOP_KEYS = {'description', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
 FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs')
 SAFE_CASE_NAME = re.compile(r'[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,200}')
 CASE_FILE = 'case.yaml'  # written beside a case's bag once the case has finished
-CLAIM_KINDS = ('less', 'increasing', 'decreasing', 'near', 'below', 'ratio_at_least', 'first_order')
+CLAIM_KINDS = ('less', 'increasing', 'decreasing', 'near', 'below', 'above', 'ratio_at_least', 'first_order')
+CLAIM_SELECTORS = ('where', 'lower', 'higher', 'numerator', 'denominator')  # each a mapping: coordinate -> value(s)
+PAPER_BOUNDS = ('about', 'below')  # the paper's figure is approximate, or an upper bound
 
 
 class ExperimentError(ForceControlError):
@@ -83,6 +85,8 @@ class Case:
 
 @dataclass(frozen=True)
 class Experiment:
+    """One experiment file as loaded: what every case shares, the axes, the figures and claims."""
+
     name: str
     path: Path
     description: str
@@ -163,6 +167,31 @@ def _list(value: object, where: str) -> list[Any]:
     return value
 
 
+def _claim(value: object, where: str) -> dict[str, Any]:
+    """One claim of a file, its kind, case selectors and paper figure checked (not its meaning)."""
+    claim = _mapping(value, where)
+    if claim.get('kind') not in CLAIM_KINDS:
+        msg = f'{where}: claim kind {claim.get("kind")!r}: expected one of {", ".join(CLAIM_KINDS)}'
+        raise ExperimentError(msg)
+    for key in CLAIM_SELECTORS:
+        if key in claim:
+            claim[key] = _mapping(claim[key], f'{where}.{key}')
+    if 'paper' in claim:
+        paper = _mapping(claim['paper'], f'{where}.paper')
+        figure = paper.get('value')
+        if (
+            set(paper) != {'value', 'bound'}
+            or paper['bound'] not in PAPER_BOUNDS
+            or isinstance(figure, bool)
+            or not isinstance(figure, int | float)
+            or not math.isfinite(figure)
+        ):
+            msg = f'{where}.paper = {paper!r}: expected {{value: <number>, bound: {" | ".join(PAPER_BOUNDS)}}}'
+            raise ExperimentError(msg)
+        claim['paper'] = paper
+    return claim
+
+
 def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
     """Experiment ``name`` (a file name in config/experiments, or a path to a YAML file)."""
     config_dir = config_dir or default_config_dir()
@@ -221,11 +250,7 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         if kind not in FIGURE_KINDS:
             msg = f'{path}: figure kind {kind!r}: expected one of {", ".join(FIGURE_KINDS)}'
             raise ExperimentError(msg)
-    claims = tuple(_mapping(c, f'{path}: claims') for c in _list(doc.get('claims'), f'{path}: claims'))
-    for claim in claims:
-        if claim.get('kind') not in CLAIM_KINDS:
-            msg = f'{path}: claim kind {claim.get("kind")!r}: expected one of {", ".join(CLAIM_KINDS)}'
-            raise ExperimentError(msg)
+    claims = tuple(_claim(c, f'{path}: claims[{i}]') for i, c in enumerate(_list(doc.get('claims'), f'{path}: claims')))
     experiment = Experiment(
         name=path.stem,
         path=path,
@@ -253,158 +278,3 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
     for case in experiment.cases():
         experiment.configs(case)
     return experiment
-
-
-# -- the offline backend ----------------------------------------------------------------------
-
-
-def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], reference: Any) -> RunData:
-    """Scenario ``i`` of ``tr`` laid out as the controller's state topic would carry it."""
-    sc = tr.scenarios[i]
-    state = np.zeros((tr.time_s.size, len(STATE_FIELDS)))
-    state[:, FIELD['stamp_s']] = tr.time_s
-    state[:, FIELD['t_s']] = tr.time_s
-    state[:, FIELD['f_d_n']] = tr.desired_n[i]
-    state[:, FIELD['fd_dot_n_per_s']] = tr.desired_rate_n_per_s[i]
-    state[:, FIELD['f_n']] = tr.measured_n[i]
-    state[:, FIELD['df_n']] = tr.measured_n[i] - tr.desired_n[i]
-    state[:, FIELD['xd_dot_m_per_s']] = tr.command_m_per_s[i]
-    state[:, FIELD['gamma_hat_m_per_n']] = tr.gamma_hat[i]
-    state[:, FIELD['mode']] = CONTROLLERS.index(sc.law.controller)
-    state[:, FIELD['flags']] = tr.flags[i]
-    state[:, FIELD['stop']] = tr.stop[i]
-    return RunData(state, reference, {CONTROLLER: dict(controller)})
-
-
-def run_offline(
-    experiment: Experiment, progress: Callable[[int, int, float], None] | None = None
-) -> tuple[list[Case], list[RunData]]:
-    """Every case through the vectorised simulator, in one batch."""
-    cases = experiment.cases()
-    scenarios, values = [], []
-    for case in cases:
-        stage, controller = experiment.configs(case)
-        scenarios.append(
-            Scenario(
-                law=controller.law,
-                reference=controller.reference,
-                plant=stage.plant,
-                sensor=stage.sensor,
-                duration_s=experiment.duration_s,
-                dt_s=stage.dt_s,
-                feedforward=controller.feedforward,
-                limits=controller.limits,
-                label=case.name,
-            )
-        )
-        values.append(({'controller': controller.law.controller, 'k_f': controller.law.k_f}, controller.reference))
-    tr = simulate(scenarios, progress=progress)
-    return cases, [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]
-
-
-# -- claims -----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Verdict:
-    text: str
-    holds: bool | None  # None: the data cannot decide it
-    detail: str
-
-    def sentence(self) -> str:
-        verdict = {True: 'holds', False: 'does NOT hold', None: 'cannot be checked'}[self.holds]
-        return f'{self.text}: {verdict} in our model ({self.detail}).'
-
-
-def _select(
-    cases: Sequence[Case], results: Sequence[Mapping[str, Any]], where: Mapping[str, Any]
-) -> list[tuple[Case, Mapping[str, Any]]]:
-    def matches(case: Case) -> bool:
-        for key, wanted in where.items():
-            allowed = wanted if isinstance(wanted, list) else [wanted]
-            if case.coords.get(key) not in allowed:
-                return False
-        return True
-
-    return [(c, r) for c, r in zip(cases, results, strict=True) if matches(c)]
-
-
-def _value(result: Mapping[str, Any], metric: str) -> float:
-    value = result.get(metric)
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else math.nan
-
-
-def evaluate_claim(claim: Mapping[str, Any], cases: Sequence[Case], results: Sequence[Mapping[str, Any]]) -> Verdict:
-    """Check one claim of an experiment file against per-case metrics."""
-    kind, metric = claim['kind'], str(claim.get('metric', 'peak_error_pct'))
-    text = str(claim.get('text', f'{kind} {metric}'))
-    chosen = _select(cases, results, _mapping(claim.get('where'), 'where'))
-    if kind in ('increasing', 'decreasing'):
-        across = str(claim['across'])
-        series = sorted((c.coords[across], _value(r, metric)) for c, r in chosen)
-        values = [v for _, v in series]
-        ok = (
-            all(b > a for a, b in itertools.pairwise(values))
-            if kind == 'increasing'
-            else all(b < a for a, b in itertools.pairwise(values))
-        )
-        shown = ', '.join(f'{x:g}: {v:.3g}' for x, v in series)
-        return Verdict(text, ok if values else None, f'{metric} by {across}: {shown}')
-    if kind == 'less':
-        # every 'lower' case below every 'higher' case - of the same 'across' value if given
-        pair_by = claim.get('across')
-        lower = _select(cases, results, _mapping(claim.get('lower'), 'lower'))
-        higher = _select(cases, results, _mapping(claim.get('higher'), 'higher'))
-        margins = [
-            _value(h, metric) - _value(r, metric)
-            for c, r in lower
-            for d, h in higher
-            if pair_by is None or c.coords[str(pair_by)] == d.coords[str(pair_by)]
-        ]
-        if not margins:
-            return Verdict(text, None, 'no pair of cases to compare')
-        return Verdict(text, min(margins) > 0, f'{len(margins)} pairs, smallest margin {min(margins):.3g} points')
-    if kind in ('near', 'below'):
-        named = [(c.name, _value(r, metric)) for c, r in chosen]
-        if not named:
-            return Verdict(text, None, 'no such case')
-        target = float(claim['value'])
-        if kind == 'near':
-            tolerance = float(claim['tolerance'])
-            ok = all(abs(v - target) <= tolerance for _, v in named)
-            bound = f'{target:g} +- {tolerance:g}'
-        else:
-            ok = all(v < target for _, v in named)
-            bound = f'< {target:g}'
-        shown = ', '.join(f'{name} {v:.3g}' for name, v in named)
-        return Verdict(text, ok, f'{metric} {shown}; claim {bound}')
-    if kind == 'ratio_at_least':
-        top = [_value(r, metric) for _, r in _select(cases, results, _mapping(claim['numerator'], 'numerator'))]
-        bottom = [_value(r, metric) for _, r in _select(cases, results, _mapping(claim['denominator'], 'denominator'))]
-        if not top or not bottom:
-            return Verdict(text, None, 'no such cases')
-        ratio = min(top) / max(bottom)
-        return Verdict(text, ratio >= float(claim['value']), f'ratio {ratio:.3g}, claim >= {claim["value"]}')
-    # first_order: time constant close to 1 / (k k_f) for the cases with k_f <= max_k_f
-    stiffness, tolerance = float(claim['stiffness_n_per_m']), float(claim.get('tolerance_pct', 10.0))
-    limit = float(claim.get('max_k_f', math.inf))
-    rows = []
-    for case, result in chosen:
-        k_f = float(case.controller.get('k_f', result.get('k_f') or math.nan))
-        if k_f <= limit:
-            expected = 1.0 / (stiffness * k_f)
-            rows.append((k_f, _value(result, 'time_constant_s'), expected))
-    if not rows:
-        return Verdict(text, None, 'no step cases')
-    worst = max(abs(tau / expected - 1.0) * 100.0 for _, tau, expected in rows)
-    shown = ', '.join(f'k_f {k:g}: {tau:.3g} s vs {e:.3g} s' for k, tau, e in rows)
-    return Verdict(text, worst <= tolerance, f'{shown}; worst {worst:.1f} % off, claim within {tolerance:g} %')
-
-
-def evaluate(experiment: Experiment, cases: Sequence[Case], results: Sequence[Mapping[str, Any]]) -> list[Verdict]:
-    return [evaluate_claim(claim, cases, results) for claim in experiment.claims]
-
-
-def offline_metrics(experiment: Experiment) -> list[dict[str, Any]]:
-    """The metrics of every case, offline (what the report compares the bags with)."""
-    return [run_metrics(run) for run in run_offline(experiment)[1]]

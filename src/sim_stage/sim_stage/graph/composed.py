@@ -30,7 +30,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from force_control.errors import ForceControlError
-from force_control.ros.loop import HotLoop, RCLError, init, rcl_reason
+from force_control.ros.loop import HotLoop, init, rcl_reason
+from force_control.ros.rclpy_internals import RCLError
 from sim_stage.errors import StageError
 from sim_stage.graph.spec import (
     MODES,

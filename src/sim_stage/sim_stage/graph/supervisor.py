@@ -8,7 +8,8 @@ SIGTERM, then SIGKILL - also when the caller is interrupted.
 
 Complete bags: each node is started only once the recorder has matched the publishers of the
 nodes before it. In lockstep the stage starts paused and is released (``paused`` = false)
-once the recorder has matched every publisher, so a bag holds the run from sample 0. A
+once the recorder has matched every publisher (the stage then waits for its own writers' side
+of each match), so a bag holds the run from sample 0. A
 lockstep graph runs as fast as the CPU lets it and never waits for the recorder, which on a
 busy machine falls behind until its queues overflow; so while :meth:`wait_for_messages` runs,
 the stage is held (``hold_at_s``) at most RECORDER_WINDOW samples ahead of what the recorder
@@ -23,116 +24,32 @@ from __future__ import annotations
 import functools
 import math
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import rclpy
-import yaml
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.signals import SignalHandlerOptions
-from std_srvs.srv import Trigger
 
-from force_control.errors import ForceControlError
-from force_control.nodes.recorder_node import GRAPH_TOPICS, unmatched_topics
-from force_control.protocol import MATCH_SETTLE_S
+from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
+from sim_stage.graph.probe import GraphProbe
+from sim_stage.graph.processes import Started, SupervisorError, executable_path, stop_process, write_overlay
 from sim_stage.graph.spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
+
+
 RECORDER_NICENESS = 10
+
+
 COMPOSED_NAME = 'force_graph'  # the executable (and log name) of the composed graph
-# Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
-# well inside the recorder's queues (READER_DEPTH, DATA_HISTORY_DEPTH: 1000).
-RECORDER_WINDOW = 500
-PACED_TOPICS = tuple(t for t in GRAPH_TOPICS if t not in ('/diagnostics', '/parameter_events'))  # one per sample
-
-
-def stop_process(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int | None:
-    """Stop ``process`` (its whole process group): ``sig``, then SIGTERM and SIGKILL, each once
-    the one before went unanswered for ``timeout_s`` (the first) or 5 s. Its exit status."""
-    escalation = [(sig, timeout_s)] + [(s, 5.0) for s in (signal.SIGTERM, signal.SIGKILL) if s != sig]
-    for signum, wait_s in escalation:
-        if process.poll() is not None:
-            break
-        try:
-            os.killpg(process.pid, signum)
-        except ProcessLookupError:
-            break
-        try:
-            process.wait(timeout=wait_s)
-        except subprocess.TimeoutExpired:
-            continue
-    return process.poll()
-
-
-def next_hold_s(written: int | None, hold_s: float, final_hold_s: float, dt_s: float) -> float | None:
-    """Where to move the lockstep stage's ``hold_at_s`` from ``hold_s``, or None to leave it: to
-    RECORDER_WINDOW samples past the ``written`` ones the recorder has every message of, in steps
-    of a quarter window (not a parameter set per poll), never past ``final_hold_s`` (inf: none).
-    ``written`` None: the recorder records none of the run's topics, nothing to wait for."""
-    if written is None:
-        hold = final_hold_s if math.isfinite(final_hold_s) else 0.0
-    else:
-        hold = min(final_hold_s, (written + RECORDER_WINDOW) * dt_s)
-    step = 0.25 * RECORDER_WINDOW * dt_s
-    if hold != hold_s and (written is None or hold >= hold_s + step or hold == final_hold_s):
-        return hold
-    return None
-
-
-class SupervisorError(ForceControlError):
-    """A node of the graph could not be started, or died, or the graph never became ready."""
-
-
-@dataclass
-class Started:
-    spec: LaunchNode
-    process: subprocess.Popen[bytes]
-    log_path: Path
-
-    def log_tail(self, lines: int = 15) -> str:
-        try:
-            text = self.log_path.read_text(encoding='utf-8', errors='replace')
-        except OSError:
-            return ''
-        return '\n'.join(text.splitlines()[-lines:])
-
-
-def executable_path(spec: LaunchNode, bin_dir: Path | None = None) -> Path:
-    """Where ``spec``'s executable is: beside this Python, on PATH, or under lib/<package>."""
-    prefix = Path(sys.prefix)
-    for candidate in (
-        (bin_dir or Path(sys.executable).parent) / spec.executable,
-        prefix / 'lib' / spec.package / spec.executable,
-    ):
-        if candidate.is_file() and os.access(candidate, os.X_OK):
-            return candidate
-    found = shutil.which(spec.executable)
-    if found:
-        return Path(found)
-    msg = f'executable {spec.executable!r} of package {spec.package!r} not found (is the package installed?)'
-    raise SupervisorError(msg)
-
-
-def write_overlay(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
-    """A ROS 2 params file with one ``ros__parameters`` section per node."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(
-        yaml.safe_dump({node: {'ros__parameters': dict(values)} for node, values in sections.items()}, sort_keys=False)
-    )
-    return path
 
 
 class Supervisor:
@@ -188,9 +105,7 @@ class Supervisor:
         self.started: list[Started] = []
         self._context: Context | None = None
         self._executor: SingleThreadedExecutor | None = None
-        self._probe: Node | None = None
-        self._triggers: dict[str, Any] = {}  # service -> client
-        self._parameter_clients: dict[str, AsyncParameterClient] = {}  # node -> client, for the probe's life
+        self._probe: GraphProbe | None = None
         self._down: dict[str, Started] = {}  # killed on purpose (kill), not yet restarted
 
     # -- life cycle ---------------------------------------------------------------------------
@@ -219,8 +134,6 @@ class Supervisor:
                 self.wait_until(functools.partial(self._in_graph, spec.name), timeout_s, f'{spec.name} to appear')
             if recording:
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
-        if recording:
-            self.spin_for(MATCH_SETTLE_S)
         if self.mode == 'lockstep':
             release: dict[str, Any] = {'paused': False}
             if self._paced:
@@ -295,24 +208,23 @@ class Supervisor:
             return
         self._context = Context()
         rclpy.init(context=self._context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self._probe = Node(SUPERVISOR_NODE_NAME, context=self._context, start_parameter_services=False)
+        node = Node(SUPERVISOR_NODE_NAME, context=self._context, start_parameter_services=False)
         self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._probe)
+        self._executor.add_node(node)
+        self._probe = GraphProbe(node, self.wait_until)
 
     def _close_probe(self) -> None:
         if self._context is None:
             return
         assert self._executor is not None and self._probe is not None
-        self._executor.remove_node(self._probe)
-        self._probe.destroy_node()
+        self._executor.remove_node(self._probe.node)
+        self._probe.node.destroy_node()  # and with it every client the probe made
         self._executor.shutdown()
         rclpy.try_shutdown(context=self._context)
         self._context = self._executor = self._probe = None
-        self._triggers = {}
-        self._parameter_clients = {}
 
     @property
-    def probe(self) -> Node:
+    def probe(self) -> GraphProbe:
         if self._probe is None:
             self._open_probe()
         assert self._probe is not None
@@ -348,33 +260,22 @@ class Supervisor:
             self._spin_once()
 
     def _in_graph(self, name: str) -> bool:
-        return any(n == name for n, _ in self.probe.get_node_names_and_namespaces())
-
-    def _call(self, future: Any, timeout_s: float, what: str) -> Any:
-        self.wait_until(future.done, timeout_s, what)
-        return future.result()
+        return self.probe.in_graph(name)
 
     def trigger(self, service: str, timeout_s: float = 10.0) -> tuple[bool, str]:
         """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...)."""
-        client = self._triggers.get(service)
-        if client is None:
-            client = self._triggers[service] = self.probe.create_client(Trigger, service)
-        self.wait_until(client.service_is_ready, timeout_s, service)
-        response = self._call(client.call_async(Trigger.Request()), timeout_s, f'{service} to answer')
+        response = self.probe.trigger(service, timeout_s)
         return bool(response.success), str(response.message)
 
     def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
         """The recorder's ``~/status``: bag path, messages per topic, matched publishers."""
-        status: dict[str, Any] = yaml.safe_load(self.trigger(f'/{RECORDER}/status', timeout_s)[1])
-        return status
+        return self.probe.recorder_status(timeout_s)
 
     def _recorder_matched(self) -> bool:
-        status = self.recorder_status()
-        publishers = {t: len(self.probe.get_publishers_info_by_topic(t)) for t in status['matched_publishers']}
-        if unmatched_topics(status, publishers):
-            self.spin_for(0.1)
-            return False
-        return True
+        if self.probe.recorder_matched():
+            return True
+        self.spin_for(0.1)
+        return False
 
     def wait_for_messages(
         self,
@@ -421,41 +322,11 @@ class Supervisor:
             self._hold_s = hold
         return written
 
-    def _parameter_client(self, node: str, timeout_s: float) -> AsyncParameterClient:
-        """One client per node for the probe's life (a new one per call leaked six clients a call)."""
-        client = self._parameter_clients.get(node)
-        if client is None:
-            client = self._parameter_clients[node] = AsyncParameterClient(self.probe, node)
-        self.wait_until(client.services_are_ready, timeout_s, f'{node} parameter services')
-        return client
-
     def get_parameters(self, node: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
-        client = self._parameter_client(node, timeout_s)
-        result = self._call(client.get_parameters(list(names)), timeout_s, f'{node} parameters {", ".join(names)}')
-        return [parameter_value_to_python(v) for v in result.values]
+        return self.probe.get_parameters(node, names, timeout_s)
 
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float = 10.0) -> None:
-        client = self._parameter_client(node, timeout_s)
-        result = self._call(
-            client.set_parameters([Parameter(k, value=v) for k, v in values.items()]),
-            timeout_s,
-            f'{node} to set {", ".join(values)}',
-        )
-        refused = [r.reason for r in result.results if not r.successful]
+        refused = [r.reason for r in self.probe.set_parameters(node, values, timeout_s) if not r.successful]
         if refused:
             msg = f'{node} refused {dict(values)}: {"; ".join(refused)}'
             raise SupervisorError(msg)
-
-
-@contextmanager
-def stop_on_sigterm() -> Iterator[None]:
-    """Turn SIGTERM into KeyboardInterrupt for the duration, so a terminated tool stops its graph."""
-
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,98 @@
+"""The rclpy internals the nodes rely on, in one place, each with why the public API is not enough.
+
+rclpy 7.1 (Jazzy) offers no public way to do these, and its own executor does each of them
+the same way; the rclpy version is pinned in requirements.txt and test/test_rclpy_internals.py
+pins the behaviour every function here relies on, so an rclpy that changes it fails there
+first, by name, instead of somewhere in the hot loop.
+
+- :func:`take`: a subscription's next waiting message without an executor. The public API
+  delivers messages only through executor callbacks, one per spin (0.15 ms of Python each);
+  the controller must look at *every* waiting sample at once (only the newest is controlled),
+  and the recorder must empty its queues faster than one callback per message.
+- :class:`WaitSet`: wait on chosen subscriptions (and, separately, services and clients)
+  alone. The executor's wait set holds every entity of every node (a dozen parameter services
+  each) and is rebuilt on every spin.
+- :func:`wants_message_info`: whether a subscription's callback takes (message, info) - what
+  the executor decides from the same attribute before calling it.
+- :func:`fire_timer`: mark a due timer as called, as the executor does before its callback,
+  so the hot loop can run timers without spinning the executor.
+- :func:`parameter_overrides`: the overrides (params files, ``-p``) a node was started with.
+  rclpy keeps an override for a name that no one declares and says nothing; the nodes refuse
+  such a name (a typo would otherwise run on the default), which needs the list.
+- :data:`RCLError`: the error rcl raises for bad ``--ros-args``; not exported publicly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
+
+RCLError: type[Exception] = _rclpy.RCLError
+
+
+def take(subscription: Subscription, raw: bool) -> tuple[Any, Any] | None:
+    """The next waiting message of ``subscription`` and its info (``raw``: CDR bytes), or None."""
+    with subscription.handle:
+        taken: tuple[Any, Any] | None = subscription.handle.take_message(subscription.msg_type, raw)
+    return taken
+
+
+def take_entered(handle: Any, msg_type: Any, raw: bool) -> tuple[Any, Any] | None:
+    """:func:`take` from a subscription handle the caller holds entered (the hot loop: no
+    enter and exit per message)."""
+    taken: tuple[Any, Any] | None = handle.take_message(msg_type, raw)
+    return taken
+
+
+def wants_message_info(subscription: Subscription) -> bool:
+    """Whether the subscription's callback takes (message, message info)."""
+    return bool(subscription._callback_type is Subscription.CallbackType.WithMessageInfo)
+
+
+def fire_timer(timer: Timer) -> None:
+    """Mark ``timer`` as called now (its next call is one period on); the caller runs its callback."""
+    with timer.handle:
+        timer.handle.call_timer()
+
+
+def parameter_overrides(node: Node) -> Mapping[str, Any]:
+    """The parameter overrides ``node`` was started with, by name (declared or not)."""
+    overrides: Mapping[str, Any] = getattr(node, '_parameter_overrides', {})
+    return overrides
+
+
+class WaitSet:
+    """An rcl wait set over chosen entities' handles (which the caller keeps entered)."""
+
+    def __init__(self, context: Any, subscriptions: int = 0, clients: int = 0, services: int = 0) -> None:
+        assert context.handle is not None
+        self._wait_set = _rclpy.WaitSet(subscriptions, 0, 0, clients, services, 0, context.handle)
+
+    def wait(
+        self,
+        timeout_ns: int,
+        subscriptions: Sequence[Any] = (),
+        clients: Sequence[Any] = (),
+        services: Sequence[Any] = (),
+    ) -> None:
+        """Wait up to ``timeout_ns`` for any of the handles given to be ready."""
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for handle in subscriptions:
+            wait_set.add_subscription(handle)
+        for handle in clients:
+            wait_set.add_client(handle)
+        for handle in services:
+            wait_set.add_service(handle)
+        wait_set.wait(timeout_ns)
+
+    def ready(self, kind: str) -> list[int]:
+        """The pointers (``handle.pointer``) of the ready entities of ``kind``: subscription,
+        client or service."""
+        ready: list[int] = self._wait_set.get_ready_entities(kind)
+        return ready

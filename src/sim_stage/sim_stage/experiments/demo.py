@@ -1,0 +1,77 @@
+"""``force_experiment demo``: the node graph in real time, a bag of it, its analysis and plot.
+
+bag_recorder, outer_force_controller (TTCA on the paper's sine test) and sim_stage start as
+real processes in real time (sim_stage.graph.supervisor); after ``duration_s`` seconds of
+recording they are stopped, and the bag is analysed and plotted as ``force_bag analyse`` would.
+Imports rclpy (through the supervisor): the CLI imports this module only for ``demo``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from datetime import datetime
+from pathlib import Path
+
+from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.reader import open_bag
+from force_control.cli.bag import format_analysis, plot_run
+from force_control.cli.common import UsageError
+from sim_stage.graph.processes import stop_on_sigterm
+from sim_stage.graph.spec import CONTROLLER, RECORDER, default_config_dir
+from sim_stage.graph.supervisor import Supervisor
+
+
+def run_demo(duration_s: float, out: Path, name: str = '') -> None:
+    """Record ``duration_s`` seconds (1 ... 3600) of the graph into ``out/name`` (default demo_<date>-<time>)."""
+    if not (math.isfinite(duration_s) and 1 <= duration_s <= 3600):
+        msg = f'--duration {duration_s!r}: expected seconds in [1, 3600]'
+        raise UsageError(msg)
+    name = name or datetime.now().strftime('demo_%Y_%m_%d-%H_%M_%S')
+    bag_dir = out / name
+    if bag_dir.exists():
+        msg = f'{bag_dir} exists already: pick another --name'
+        raise UsageError(msg)
+    config = default_config_dir()
+    overlay = {RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name}, CONTROLLER: {'controller': 'ttca'}}
+    print(
+        f'Starting bag_recorder, outer_force_controller (TTCA, sine test) and sim_stage in real time '
+        f'(logs in {out / ".logs" / name}):'
+    )
+    with (
+        stop_on_sigterm(),
+        Supervisor(
+            'realtime', out / '.logs' / name, params_files=[config / 'sine_test.yaml'], overlay=overlay
+        ) as graph,
+    ):
+        graph.start(progress=lambda line: print(f'  {line}', flush=True))
+        began = time.monotonic()
+        while (elapsed := time.monotonic() - began) < duration_s:
+            graph.check_alive()
+            graph.spin_for(min(1.0, duration_s - elapsed))
+            written = graph.recorder_status()['messages']
+            print(
+                f'  {time.monotonic() - began:4.0f}/{duration_s:g} s: '
+                f'{written.get(STATE_TOPIC, 0)} controller cycles recorded',
+                flush=True,
+            )
+        codes = graph.stop()
+    if any(code not in (0, None) for code in codes):
+        msg = f'a node exited with status {codes} (logs in {out / ".logs" / name})'
+        raise UsageError(msg)
+    bag = open_bag(bag_dir)
+    print()
+    print(format_analysis(analyse(bag)))
+    plot = out / f'{name}.png'
+    plot_run(bag, plot)
+    print(f"""
+bag:  {bag_dir}
+plot: {plot}
+
+Look at it:   .venv/bin/force_bag info {bag_dir}
+              .venv/bin/force_bag analyse {bag_dir} --plot fig6.png
+Run the nodes yourself (three shells; see README "Running the nodes"):
+  .venv/bin/sim_stage --ros-args --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
+  .venv/bin/outer_force_controller --ros-args --params-file config/outer_force_controller.yaml
+  .venv/bin/force_param set /outer_force_controller controller ttc
+On a full ROS 2 install: ros2 launch sim_stage force_graph.launch.py""")

@@ -1,0 +1,102 @@
+"""What ``force_experiment`` prints: its text tables, the claims' verdicts and the progress line.
+
+Pure formatting of numbers computed elsewhere (the backends, sim_stage.calibration); the
+paper's figures come from the experiment's claims (sim_stage.experiments.claims). No ROS
+imports.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from force_control.cli.common import format_value
+from sim_stage.calibration import Figure
+from sim_stage.experiments.claims import evaluate, paper_column
+from sim_stage.experiments.spec import Case, Experiment
+
+RESULT_COLUMNS = (
+    'peak_error_pct',
+    'rms_error_pct',
+    'time_constant_s',
+    'overshoot_pct',
+    'steady_error_pct',
+    'gamma_hat_final',
+    'gamma_hat_convergence_s',
+    'contact_events',
+)
+
+
+def progress_printer(dt_s: float, cases: int) -> Callable[[int, int, float], None]:
+    """A ``progress(done_steps, total_steps, elapsed_s)`` that reports on stderr once the work
+    takes long enough to be worth watching (``dt_s``: the step, s; ``cases``: run side by side)."""
+
+    def progress(done: int, total: int, elapsed_s: float) -> None:
+        if elapsed_s < 0.5 and done < total:
+            return
+        simulated = done * dt_s
+        rate = simulated * cases / elapsed_s if elapsed_s > 0 else math.inf
+        end = '\n' if done == total or not sys.stderr.isatty() else '\r'
+        print(
+            f'  simulated {simulated:.1f}/{total * dt_s:.1f} s of {cases} cases ({rate:,.0f} simulated s per s)',
+            end=end,
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return progress
+
+
+def format_sweep(experiment: Experiment, rows: Sequence[Mapping[str, Any]]) -> str:
+    """The sine sweep (one row per case of ``experiment``) as an aligned text table under a
+    header naming the test, with the paper's figure where its claims carry one."""
+    cases = experiment.cases()
+    law, ref = (config := experiment.configs(cases[0])[1]).law, config.reference
+    lines = [
+        f'Sine test, f_d(t) = {ref.offset_n:g} + {ref.amplitude_n:g} sin(2 pi f t) N, '
+        f'k_f = {law.k_f:g}, alpha = {law.alpha:g}, gamma = {law.gamma:.4g}, '
+        f'{experiment.duration_s:g} s per case (offline).',
+        'Peak and RMS of f - f_d over the steady window, in % of the amplitude; paper = Roy & Whitcomb 2002.',
+        '',
+        f'{"controller":<10} {"f (Hz)":>7} {"peak %":>8} {"rms %":>8} {"gamma_hat":>10}  paper',
+        '-' * 56,
+    ]
+    for case, row in zip(cases, rows, strict=True):
+        lines.append(
+            (
+                f'{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
+                f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  {paper_column(experiment, case)}'
+            ).rstrip()
+        )
+    return '\n'.join(lines)
+
+
+def format_results(
+    experiment: Experiment, cases: Sequence[Case], results: Sequence[Mapping[str, Any]], backend: str
+) -> str:
+    """``force_experiment run``'s output: one row per case, then one sentence per claim."""
+    metrics = [m for m in RESULT_COLUMNS if any(r.get(m) is not None for r in results)]
+    rows = [[case.name, *(format_value(r.get(m)) for m in metrics)] for case, r in zip(cases, results, strict=True)]
+    header = ['case', *metrics]
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+    lines = [
+        f'{experiment.name}: {experiment.description} ({backend}, {experiment.duration_s:g} s per case)',
+        '  '.join(h.ljust(w) for h, w in zip(header, widths, strict=True)),
+        *('  '.join(v.ljust(w) for v, w in zip(row, widths, strict=True)) for row in rows),
+    ]
+    verdicts = evaluate(experiment, cases, results)
+    if verdicts:
+        lines.append('')
+    lines += [f'- {verdict.sentence()}' for verdict in verdicts]
+    return '\n'.join(lines)
+
+
+def format_calibration(figures: Sequence[Figure]) -> str:
+    """``force_experiment calibrate``'s table: each figure of the model beside the paper's."""
+    lines = [f'{"figure":<48} {"model":>10} {"unit":<5} {"holds":<6} paper', '-' * 100]
+    for fig in figures:
+        verdict = 'info' if fig.holds is None else 'yes' if fig.holds else 'NO'
+        lines.append(f'{fig.name:<48} {fig.model:>10.4g} {fig.unit:<5} {verdict:<6} {fig.paper}')
+    return '\n'.join(lines)

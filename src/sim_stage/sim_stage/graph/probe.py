@@ -1,0 +1,113 @@
+"""A probe node's view of a running graph: what ``ros2 node``, ``ros2 param`` and ``ros2 service call`` ask.
+
+One implementation for the supervisor and for the tests' graph helper. Every client is made
+once per remote node or service and kept for the probe's life (a client per call leaked six
+DDS endpoints a call); every wait is bounded and goes through the owner's ``wait``, which
+spins the owner's executor and raises on timeout (the supervisor also checks its processes
+there).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import ParameterDescriptor, ParameterValue, SetParametersResult
+from rclpy.client import Client
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from std_srvs.srv import Trigger
+
+from force_control.nodes.recorder_node import unmatched_topics
+from force_control.params import RECORDER_NODE_NAME
+
+# wait(predicate, timeout_s, what): return once predicate() holds, raise after timeout_s.
+Wait = Callable[[Callable[[], bool], float, str], None]
+
+
+class GraphProbe:
+    """Asks the graph through ``node``, waiting with ``wait``."""
+
+    def __init__(self, node: Node, wait: Wait) -> None:
+        self.node = node
+        self._wait = wait
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}
+        self._triggers: dict[str, Client] = {}
+
+    def in_graph(self, name: str) -> bool:
+        """A node of that name is in the graph (any namespace)."""
+        return any(n == name for n, _ in self.node.get_node_names_and_namespaces())
+
+    def publisher_counts(self, topics: Sequence[str]) -> dict[str, int]:
+        """How many publishers the graph shows on each topic."""
+        return {t: len(self.node.get_publishers_info_by_topic(t)) for t in topics}
+
+    def result(self, future: Any, timeout_s: float, what: str) -> Any:
+        self._wait(future.done, timeout_s, what)
+        return future.result()
+
+    # -- parameters (as ros2 param does) ------------------------------------------------------
+
+    def parameter_client(self, node_name: str, timeout_s: float) -> AsyncParameterClient:
+        client = self._parameter_clients.get(node_name)
+        if client is None:
+            client = self._parameter_clients[node_name] = AsyncParameterClient(self.node, node_name)
+        self._wait(client.services_are_ready, timeout_s, f'{node_name} parameter services')
+        return client
+
+    def set_parameters(
+        self, node_name: str, values: Mapping[str, Any], timeout_s: float = 10.0
+    ) -> list[SetParametersResult]:
+        """Set parameters through the node's parameter services; one result per value."""
+        future = self.parameter_client(node_name, timeout_s).set_parameters(
+            [Parameter(k, value=v) for k, v in values.items()]
+        )
+        return list(self.result(future, timeout_s, f'{node_name} to set {", ".join(values)}').results)
+
+    def get_parameter_values(
+        self, node_name: str, names: Sequence[str], timeout_s: float = 10.0
+    ) -> list[ParameterValue]:
+        future = self.parameter_client(node_name, timeout_s).get_parameters(list(names))
+        return list(self.result(future, timeout_s, f'{node_name} parameters {", ".join(names)}').values)
+
+    def get_parameters(self, node_name: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
+        """The values of ``names`` as Python values."""
+        return [parameter_value_to_python(v) for v in self.get_parameter_values(node_name, names, timeout_s)]
+
+    def list_parameters(self, node_name: str, timeout_s: float = 10.0) -> list[str]:
+        """Every parameter name of the node, sorted."""
+        future = self.parameter_client(node_name, timeout_s).list_parameters()
+        return sorted(self.result(future, timeout_s, f'{node_name} parameter list').result.names)
+
+    def describe(self, node_name: str, names: Sequence[str], timeout_s: float = 10.0) -> list[ParameterDescriptor]:
+        future = self.parameter_client(node_name, timeout_s).describe_parameters(list(names))
+        return list(self.result(future, timeout_s, f'{node_name} descriptors').descriptors)
+
+    # -- services -----------------------------------------------------------------------------
+
+    def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
+        """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...)."""
+        client = self._triggers.get(service)
+        if client is None:
+            client = self._triggers[service] = self.node.create_client(Trigger, service)
+        self._wait(client.service_is_ready, timeout_s, service)
+        response: Trigger.Response = self.result(
+            client.call_async(Trigger.Request()), timeout_s, f'{service} to answer'
+        )
+        return response
+
+    def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
+        """The recorder's ``~/status``: bag path, messages per topic, matched publishers."""
+        status: dict[str, Any] = yaml.safe_load(self.trigger(f'/{RECORDER_NODE_NAME}/status', timeout_s).message)
+        return status
+
+    def recorder_matched(self, topics: Sequence[str] | None = None) -> bool:
+        """The recorder has matched every publisher the graph shows on ``topics`` (default: the
+        topics it records); with ``topics`` given, each must have a publisher."""
+        status = self.recorder_status()
+        publishers = self.publisher_counts(list(status['matched_publishers']) if topics is None else topics)
+        if topics is not None and min(publishers.values(), default=0) == 0:
+            return False
+        return not unmatched_topics(status, publishers)

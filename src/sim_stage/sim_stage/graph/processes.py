@@ -1,0 +1,99 @@
+"""The graph's node processes: start one in its own session, stop it in order, find its executable.
+
+Each node runs in its own session, so a terminal's Ctrl-C reaches the supervisor alone and the
+nodes are stopped in order: SIGINT, then SIGTERM, then SIGKILL, each once the one before went
+unanswered.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from force_control.errors import ForceControlError
+from sim_stage.graph.spec import LaunchNode
+
+
+def stop_process(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int | None:
+    """Stop ``process`` (its whole process group): ``sig``, then SIGTERM and SIGKILL, each once
+    the one before went unanswered for ``timeout_s`` (the first) or 5 s. Its exit status."""
+    escalation = [(sig, timeout_s)] + [(s, 5.0) for s in (signal.SIGTERM, signal.SIGKILL) if s != sig]
+    for signum, wait_s in escalation:
+        if process.poll() is not None:
+            break
+        try:
+            os.killpg(process.pid, signum)
+        except ProcessLookupError:
+            break
+        try:
+            process.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            continue
+    return process.poll()
+
+
+class SupervisorError(ForceControlError):
+    """A node of the graph could not be started, or died, or the graph never became ready."""
+
+
+@dataclass
+class Started:
+    spec: LaunchNode
+    process: subprocess.Popen[bytes]
+    log_path: Path
+
+    def log_tail(self, lines: int = 15) -> str:
+        try:
+            text = self.log_path.read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            return ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+
+def executable_path(spec: LaunchNode, bin_dir: Path | None = None) -> Path:
+    """Where ``spec``'s executable is: beside this Python, on PATH, or under lib/<package>."""
+    prefix = Path(sys.prefix)
+    for candidate in (
+        (bin_dir or Path(sys.executable).parent) / spec.executable,
+        prefix / 'lib' / spec.package / spec.executable,
+    ):
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    found = shutil.which(spec.executable)
+    if found:
+        return Path(found)
+    msg = f'executable {spec.executable!r} of package {spec.package!r} not found (is the package installed?)'
+    raise SupervisorError(msg)
+
+
+def write_overlay(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> Path:
+    """A ROS 2 params file with one ``ros__parameters`` section per node."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(
+        yaml.safe_dump({node: {'ros__parameters': dict(values)} for node, values in sections.items()}, sort_keys=False)
+    )
+    return path
+
+
+@contextmanager
+def stop_on_sigterm() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt for the duration, so a terminated tool stops its graph."""
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,274 @@
+"""The stage's lockstep stepper: sample n out, then the step only when its answer is in.
+
+``LockstepStepper`` drives a ``StageNode`` in ``mode: lockstep``: it publishes sample n once
+the controller can receive it, advances when the command echoing sample n arrives (any other
+answer is stale), reports a controller that stops answering, free-runs at ``rate_hz`` with
+zero commands when there is none, and holds while ``paused`` or at ``hold_at_s``. After a
+release from ``paused`` it publishes nothing until each of the stage's data publishers has
+matched every subscription the graph shows for its topic, or ``RELEASE_MATCH_TIMEOUT_S`` has
+passed. It owns no ROS entities but its two timers: the node's executor calls it, and every
+method but the timers' and ``on_matched`` expects the caller to hold the node's lock.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, NamedTuple
+
+from sim_stage.models.stage import Sample
+
+if TYPE_CHECKING:
+    from sim_stage.stage_node import StageNode
+
+# How often the stepper looks at the graph: controller found or gone, stalls, the release wait (s).
+WATCH_PERIOD_S = 0.05
+# After a release, how long the first sample waits for the writers' side of every match (s).
+RELEASE_MATCH_TIMEOUT_S = 2.0
+
+
+class LockstepStatus(NamedTuple):
+    """What /diagnostics says of the stepper (all false in real time)."""
+
+    stalled: bool = False
+    free_running: bool = False
+    paused: bool = False
+    held: bool = False
+
+
+class LockstepStepper:
+    """Steps ``node.stage`` one sample per answered command; see the module docstring."""
+
+    def __init__(
+        self,
+        node: StageNode,
+        paused: bool,
+        hold_at_ns: int,
+        lockstep_timeout_s: float,
+        wait_for_controller_s: float,
+    ) -> None:
+        self._node = node
+        self._lockstep_timeout_s = lockstep_timeout_s
+        self._wait_for_controller_s = wait_for_controller_s
+        self._command_m_per_s = 0.0  # what the servo holds over a dropped sample's step
+        self._current_published = False
+        self._awaiting: Sample | None = None  # the sample awaiting its command
+        self._awaiting_since = 0.0
+        self._stall_reported = False
+        self._free_running = False
+        self._gone_since: float | None = None
+        self._started_mono = time.monotonic()
+        self._paused = paused
+        self._hold_at_ns = hold_at_ns
+        self._held = False  # the next sample is due but held (paused or hold_at_s)
+        # Released from pause, nothing published since: the first sample waits for the matches.
+        self._release_pending = False
+        self._release_deadline: float | None = None
+        self._deferred = False  # the next sample is due but waits for the release's matches
+        node.create_timer(WATCH_PERIOD_S, self._watch)
+        self._free_timer = node.create_timer(node.stage.config.dt_s, self._free_run_tick)
+        self._free_timer.cancel()
+
+    # -- what the node tells it (callers hold the lock) -----------------------------------------
+
+    def status(self) -> LockstepStatus:
+        return LockstepStatus(self._stall_reported, self._free_running, self._paused, self._held)
+
+    def configure(self, paused: bool, hold_at_ns: int) -> None:
+        """Take new ``paused`` and ``hold_at_s`` (ns) values; a release publishes the held sample."""
+        self._hold_at_ns = hold_at_ns
+        if paused != self._paused:
+            self._paused = paused
+            self._started_mono = time.monotonic()  # wait_for_controller_s counts from here
+            if not paused:
+                self._release_pending = True
+                self._release_deadline = None  # the wait starts with the first sample due
+        if (self._held or self._deferred) and not self._paused:
+            self._held = self._deferred = False
+            self._emit()
+
+    def hold(self, command_m_per_s: float) -> None:
+        """A command that answers no sample (the controller's safe-stop zero, m/s): it sets what
+        the servo holds but is not the answer lockstep waits for."""
+        self._command_m_per_s = command_m_per_s
+
+    def answer(self, command_m_per_s: float, index: int | None) -> None:
+        """The command (m/s) for sample ``index`` (None: whichever is awaited): step and go on."""
+        node = self._node
+        awaiting = self._awaiting
+        if awaiting is None or (index is not None and index != awaiting.index):
+            node.stats.stale += 1
+            node.ignored.warn(
+                'stale',
+                f'ignored a velocity command for sample {index}: '
+                + ('none is awaited' if awaiting is None else f'awaiting {awaiting.index}'),
+            )
+            return
+        self._awaiting = None
+        self._command_m_per_s = command_m_per_s
+        self._advance(command_m_per_s)
+        self._emit()
+
+    def on_matched(self) -> None:
+        """A subscription matched (or left) one of the stage's publishers: the release wait may be over."""
+        with self._node.lock:
+            self._resume()
+
+    # -- stepping (callers hold the lock) -------------------------------------------------------
+
+    def _advance(self, command_m_per_s: float) -> None:
+        self._node.stage.advance(command_m_per_s)
+        self._current_published = False
+
+    def _publish_current(self) -> Sample:
+        sample = self._node.publish_current()
+        self._current_published = True
+        return sample
+
+    def _emit(self) -> None:
+        """Publish the next sample; dropped samples advance at once under the held command.
+
+        Paused, or at ``hold_at_s``, the sample is held instead until released; just after a
+        release it is deferred until the release wait is over.
+        """
+        stage = self._node.stage
+        while True:
+            if self._paused or 0 < self._hold_at_ns <= stage.stamp_ns(stage.index):
+                self._held = True
+                return
+            if not self._release_settled():
+                self._deferred = True
+                return
+            sample = self._publish_current()
+            if not sample.dropped:
+                break
+            self._advance(self._command_m_per_s)
+        self._awaiting = sample
+        self._awaiting_since = time.monotonic()
+        self._stall_reported = False
+
+    def _resume(self) -> None:
+        """Publish the deferred sample once the release wait is over."""
+        if self._deferred and not self._paused and self._release_settled():
+            self._deferred = False
+            self._emit()
+
+    # -- the release wait -------------------------------------------------------------------------
+
+    def _release_settled(self) -> bool:
+        """Nothing published since a release waits for matches, or they are in, or the wait timed out.
+
+        A reader that the graph shows may not yet be matched on the writer's side (that side of
+        a DDS match can follow the reader's): a sample published now would never reach it.
+        """
+        if not self._release_pending:
+            return True
+        now = time.monotonic()
+        if self._release_deadline is None:
+            self._release_deadline = now + RELEASE_MATCH_TIMEOUT_S
+        unmatched = self._unmatched_topics()
+        if unmatched and now < self._release_deadline:
+            return False
+        if unmatched:
+            self._node.get_logger().warn(
+                f'released from pause, but {", ".join(unmatched)} had not matched every subscription '
+                f'after {RELEASE_MATCH_TIMEOUT_S:g} s: publishing anyway, those readers may miss samples'
+            )
+        self._release_pending = False
+        self._release_deadline = None
+        return True
+
+    def _unmatched_topics(self) -> list[str]:
+        """The stage's data topics with fewer matched subscriptions than the graph shows."""
+        node = self._node
+        publishers = [node.wrench_pub, node.joint_pub] + ([] if node.clock_pub is None else [node.clock_pub])
+        return [
+            p.topic_name
+            for p in publishers
+            if p.get_subscription_count() < len(node.get_subscriptions_info_by_topic(p.topic_name))
+        ]
+
+    # -- the controller -----------------------------------------------------------------------
+
+    def _controller_in_graph(self) -> bool:
+        """Some node both publishes commands and reads the wrench (graph discovery only)."""
+        node = self._node
+        commanders = {
+            (i.node_namespace, i.node_name) for i in node.get_publishers_info_by_topic(node.command_sub.topic_name)
+        }
+        listening = {
+            (i.node_namespace, i.node_name) for i in node.get_subscriptions_info_by_topic(node.wrench_pub.topic_name)
+        }
+        return bool(commanders & listening)
+
+    def _controller_ready(self) -> bool:
+        """The controller is in the graph and every wrench reader is matched: safe to publish.
+
+        Other wrench readers (a recorder, a probe) do not count as a controller: lockstep must
+        not publish a sample before the controller itself can receive it.
+        """
+        node = self._node
+        readers = len(node.get_subscriptions_info_by_topic(node.wrench_pub.topic_name))
+        return (
+            self._controller_in_graph()
+            and node.command_sub.get_publisher_count() > 0
+            and node.wrench_pub.get_subscription_count() >= readers
+        )
+
+    # -- timers -----------------------------------------------------------------------------------
+
+    def _watch(self) -> None:
+        node = self._node
+        with node.lock:
+            if self._paused:
+                return
+            if self._deferred:
+                self._resume()
+                return
+            if self._free_running:
+                if self._controller_ready():
+                    self._free_running = False
+                    self._free_timer.cancel()
+                    node.get_logger().info('controller found: stepping in lockstep')
+                    self._advance(0.0)
+                    self._emit()
+                return
+            if self._awaiting is None and node.stage.index == 0:
+                if self._controller_ready():
+                    node.get_logger().info('controller found: stepping in lockstep')
+                    self._emit()
+                elif time.monotonic() - self._started_mono >= self._wait_for_controller_s:
+                    self._start_free_run('no controller')
+                return
+            if self._awaiting is None:
+                return
+            waited = time.monotonic() - self._awaiting_since
+            # Gone only if no commanding reader is left for a whole timeout: readers joining or
+            # leaving (a recorder, `ros2 topic echo`) must not break a deterministic run.
+            if self._controller_in_graph():
+                self._gone_since = None
+            elif self._gone_since is None:
+                self._gone_since = time.monotonic()
+            if self._gone_since is not None and time.monotonic() - self._gone_since >= self._lockstep_timeout_s:
+                self._awaiting = None
+                self._gone_since = None
+                self._start_free_run('the controller is gone')
+            elif waited >= self._lockstep_timeout_s and not self._stall_reported:
+                self._stall_reported = True
+                node.get_logger().warn(
+                    f'stalled: no command for sample {self._awaiting.index} '
+                    f'(t = {self._awaiting.stamp_ns / 1e9:.3f} s) after {waited:.1f} s'
+                )
+
+    def _start_free_run(self, why: str) -> None:
+        self._free_running = True
+        self._command_m_per_s = 0.0
+        self._node.get_logger().info(f'{why}: free-running at rate with zero commands')
+        self._free_timer.reset()
+
+    def _free_run_tick(self) -> None:
+        with self._node.lock:
+            if not self._free_running or self._paused or not self._release_settled():
+                return
+            if self._current_published:
+                self._advance(0.0)
+            self._publish_current()
