@@ -63,7 +63,7 @@ def test_a_full_disk_ends_the_bag_not_the_loop(small_disk: Path, tmp_path: Path)
     ) as g:
         g.start()
         states: list[Float64MultiArray] = []
-        g.probe.create_subscription(Float64MultiArray, f'/{CONTROLLER}/state', states.append, RELIABLE)
+        g.probe.node.create_subscription(Float64MultiArray, f'/{CONTROLLER}/state', states.append, RELIABLE)
         g.wait_until(lambda: 'error' in g.recorder_status(), 120.0, 'the disk to fill')
         error = g.recorder_status()['error']
         assert 'No space left on device' in error and 'force_bag reindex' in error

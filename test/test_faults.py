@@ -117,7 +117,7 @@ def test_a_killed_stage_latches_the_stale_stop_until_a_stage_is_back_and_reset(t
         g.start()
         commands: list[Float64MultiArray] = []
         reports = diagnostics(g)
-        g.probe.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
+        g.probe.node.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
 
         def controller_says(text: str) -> bool:
             return says(reports, CONTROLLER, text)

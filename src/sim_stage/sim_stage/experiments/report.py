@@ -23,19 +23,10 @@ from force_control.cli.common import format_value
 from sim_stage.experiments.claims import evaluate, paper_column
 from sim_stage.experiments.offline_backend import offline_metrics
 from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished, load_experiment
+from sim_stage.experiments.tables import RESULT_COLUMNS
 
 # Metrics compared between the backends, and shown in the table when a case has them.
 COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')
-TABLE = (
-    'peak_error_pct',
-    'rms_error_pct',
-    'time_constant_s',
-    'overshoot_pct',
-    'steady_error_pct',
-    'gamma_hat_final',
-    'gamma_hat_convergence_s',
-    'contact_events',
-)
 LABELS = {
     'peak_error_pct': 'peak error (%)',
     'rms_error_pct': 'RMS error (%)',
@@ -148,7 +139,7 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
         lines += [f'- {v.sentence()}' for v in verdicts] + ['']
     for title, path in figures(experiment, cases, results, runs, out_dir):
         lines += [f'![{title}]({path.name})', '']
-    shown = [m for m in TABLE if any(r.get(m) is not None for r in results)]
+    shown = [m for m in RESULT_COLUMNS if any(r.get(m) is not None for r in results)]
     papers = [paper_column(experiment, c) for c in cases]  # the paper's figures, from the claims
     paper = any(papers)
     header = ['case', *(LABELS[m] for m in shown), 'offline peak (%)'] + (['paper'] if paper else [])

@@ -77,7 +77,19 @@ def installed_package_config(config_dir: Path) -> Callable[[str], Path] | None:
     if len(config_dir.parts) < 3 or config_dir.parts[-3] != 'share':
         return None
     share = config_dir.parents[1]
-    return lambda package: share / package / 'config'
+
+    def package_config(package: str) -> Path:
+        sibling = share / package / 'config'  # one prefix for every package (a venv, a merged install)
+        if sibling.is_dir():
+            return sibling
+        try:  # colcon's isolated install: install/<package>/share/<package>
+            from ament_index_python.packages import get_package_share_directory
+
+            return Path(get_package_share_directory(package)) / 'config'
+        except (ImportError, LookupError, ValueError):
+            return sibling
+
+    return package_config
 
 
 def load_graph(path: Path | None = None) -> tuple[NodeSpec, ...]:
@@ -124,13 +136,15 @@ def launch_nodes(
     """What to start for ``mode``: each node with its params files, then the run's own ones.
 
     ``config_dir`` holds graph.yaml; each node's files are looked up in
-    ``package_config(package)`` (an installed package's share/<package>/config) or, without
-    it, in ``config_dir`` (the source tree's config/, which holds every package's files).
+    ``package_config(package)`` (an installed package's share/<package>/config; by default
+    found from an installed ``config_dir``) or in ``config_dir`` (the source tree's config/,
+    which holds every package's files).
     """
     if mode not in MODES:
         msg = f'mode {mode!r}: expected one of {", ".join(MODES)}'
         raise GraphSpecError(msg)
     nodes = load_graph(config_dir / 'graph.yaml') if nodes is None else nodes
+    package_config = package_config or installed_package_config(config_dir)
     return [
         LaunchNode(
             name=node.name,
