@@ -118,9 +118,9 @@ class Graph:
     def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
         return self.graph_probe.trigger(service, timeout_s)
 
-    def recorder_status(self) -> dict[str, Any]:
+    def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
         """The recorder's ``~/status``: bag, messages per topic, matched publishers."""
-        return self.graph_probe.recorder_status()
+        return self.graph_probe.recorder_status(timeout_s)
 
     def recorded_samples(self, topics: Sequence[str]) -> int:
         """Samples the recorder has written every message of, on ``topics`` (one message per sample each)."""

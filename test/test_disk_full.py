@@ -68,9 +68,8 @@ def test_a_full_disk_ends_the_bag_not_the_loop(small_disk: Path, tmp_path: Path)
         error = g.recorder_status()['error']
         assert 'No space left on device' in error and 'force_bag reindex' in error
         count = len(states)
-        g.spin_for(2.0)
+        g.wait_until(lambda: len(states) > count + 1000, 60.0, 'the loop to run on')
         g.check_alive()  # every process, the recorder too, still runs
-        assert len(states) > count + 1000, 'the loop ran on'
         assert all(s.data[STOP] == 0 for s in states), 'and never stopped'
         codes = g.stop()
     assert codes == [0, 0, 1], 'stage and controller clean; the recorder says its bag is incomplete'

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import REPO
 from force_control.bags.format import BagError
-from force_control.nodes.recorder_node import _import_type
+from force_control.ros.message_types import message_class
 
 SOURCES = sorted((REPO / 'src').rglob('*.py')) + sorted((REPO / 'bench').glob('*.py'))
 FORBIDDEN = re.compile(
@@ -42,4 +42,4 @@ def test_no_unpickling_no_eval_and_only_safe_yaml_in_the_sources() -> None:
 )
 def test_the_recorder_refuses_a_type_name_that_is_not_a_message_type(name: str) -> None:
     with pytest.raises(BagError, match='is not a message type name'):
-        _import_type(name)
+        message_class(name)

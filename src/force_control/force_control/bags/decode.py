@@ -18,22 +18,9 @@ import numpy as np
 import numpy.typing as npt
 from numpy.lib.stride_tricks import as_strided
 
+from force_control import layouts
 from force_control.bags.chunks import TopicBuffer
 from force_control.errors import ForceControlError
-from force_control.layouts import (
-    CLOCK,
-    DIMS,
-    FLOAT64,
-    FLOAT64_MULTI_ARRAY,
-    FLOAT64S,
-    JOINT_STATE,
-    LAYOUTS,
-    STRING,
-    STRINGS,
-    TIME,
-    UINT32,
-    WRENCH_STAMPED,
-)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -140,21 +127,21 @@ def decode(type_name: str, payloads: Messages) -> dict[str, npt.NDArray[np.gener
     """
     c = Cursor(payloads)
     out: dict[str, npt.NDArray[np.generic]] = {}
-    for name, kind in LAYOUTS[type_name]:
-        if kind == TIME:
+    for name, kind in layouts.LAYOUTS[type_name]:
+        if kind == layouts.TIME:
             out[name] = c.stamp_ns()
-        elif kind == STRING:
+        elif kind == layouts.STRING:
             c.skip_string()
-        elif kind == STRINGS:
+        elif kind == layouts.STRINGS:
             for _ in range(c.count()):
                 c.skip_string()
-        elif kind == FLOAT64:
+        elif kind == layouts.FLOAT64:
             out[name] = c.float64()
-        elif kind == FLOAT64S:
+        elif kind == layouts.FLOAT64S:
             out[name] = c.float64_sequence()
-        elif kind == UINT32:
+        elif kind == layouts.UINT32:
             out[name] = c.uint32()
-        elif kind == DIMS:
+        elif kind == layouts.DIMS:
             for _ in range(c.count()):
                 c.skip_string()
                 c.uint32()  # size
@@ -164,21 +151,21 @@ def decode(type_name: str, payloads: Messages) -> dict[str, npt.NDArray[np.gener
 
 def wrench_stamped(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
     """geometry_msgs/WrenchStamped -> stamp_ns, force_x/y/z, torque_x/y/z."""
-    return decode(WRENCH_STAMPED, payloads)
+    return decode(layouts.WRENCH_STAMPED, payloads)
 
 
 def joint_state(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
     """sensor_msgs/JointState -> stamp_ns, position/velocity/effort as (messages, joints)."""
-    return decode(JOINT_STATE, payloads)
+    return decode(layouts.JOINT_STATE, payloads)
 
 
 def float64_multi_array(payloads: Messages) -> FloatArray:
     """std_msgs/Float64MultiArray -> data as (messages, n); the layout is skipped."""
-    data: FloatArray = decode(FLOAT64_MULTI_ARRAY, payloads)['data'].astype(np.float64, copy=False)
+    data: FloatArray = decode(layouts.FLOAT64_MULTI_ARRAY, payloads)['data'].astype(np.float64, copy=False)
     return data
 
 
 def clock(payloads: Messages) -> IntArray:
     """rosgraph_msgs/Clock -> stamps (ns)."""
-    stamps: IntArray = decode(CLOCK, payloads)['stamp_ns'].astype(np.int64, copy=False)
+    stamps: IntArray = decode(layouts.CLOCK, payloads)['stamp_ns'].astype(np.int64, copy=False)
     return stamps

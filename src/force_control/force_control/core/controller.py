@@ -14,11 +14,11 @@ zero velocity until :meth:`reset`. A reset while the force is still over the lim
 axis at ``retract_speed_m_per_s`` until the reading is inside the limits (then the law and the
 reference restart); still over after ``retract_timeout_ns``, the stop latches again.
 
-Time base: the reference runs on the samples' stamps, t = stamp - stamp of the first sample
-after start, reset or a reference change. A repeated stamp is ignored; one stamped before the
-last is answered with the command already held; a second one that follows it, more than the
-sensor timeout back, is a new time base (a restarted lockstep stage, a looped bag) and
-restarts the law and the reference. Every reading is safety-checked whatever its stamp.
+Time base (force_control.core.timebase): the reference runs on the samples' stamps; a repeated
+stamp is ignored, one stamped before the last is answered with the command already held, and a
+new time base restarts the law and the reference. Every reading is safety-checked whatever its
+stamp: one :func:`~force_control.core.safety.reading_stop` verdict per sample serves the latch
+and the retraction alike.
 
 What the node must say or do is left in :attr:`ControllerCore.notices` (no logging here).
 """
@@ -31,7 +31,15 @@ from dataclasses import dataclass, field
 
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
 from force_control.core.reference import Reference, ReferenceParams
-from force_control.core.safety import FLAG_RETRACTING, SafetyLimits, StopReason, is_stale, reading_stop
+from force_control.core.safety import (
+    FLAG_RETRACTING,
+    SafetyLimits,
+    StopReason,
+    is_stale,
+    reading_stop,
+    reading_stop_detail,
+)
+from force_control.core.timebase import Arrival, TimeBase
 
 
 @dataclass(frozen=True)
@@ -42,7 +50,7 @@ class ControllerConfig:
     reference: ReferenceParams
     feedforward: str = 'secant'
     limits: SafetyLimits = field(default_factory=SafetyLimits)
-    period_s: float = 1e-3  # nominal sample period: the feed-forward horizon, the first sample's
+    period_s: float = 1e-3  # nominal sample period: the feed-forward horizon, the first sample's interval
 
 
 @dataclass(frozen=True)
@@ -81,9 +89,7 @@ class ControllerCore:
         self._reference = Reference(config.reference, config.period_s, config.feedforward)
         self._tare_window: deque[float] = deque(maxlen=self._limits.tare_samples)
         self.notices: list[Notice] = []
-        self._origin_ns: int | None = None  # reference time origin (a sample stamp)
-        self._last_stamp_ns: int | None = None
-        self._back_stamp_ns: int | None = None  # an ignored sample stamped before the last one
+        self._time_base = TimeBase(self._limits.sensor_timeout_ns, config.period_s)
         self._last_command = 0.0
         self._last_sample_clock_ns: int | None = None  # the clock when the last sample came
         self._bias_n = 0.0
@@ -128,8 +134,9 @@ class ControllerCore:
         self._law.set_params(config.law)
         if config.reference != self._config.reference or config.feedforward != self._config.feedforward:
             self._reference = Reference(config.reference, config.period_s, config.feedforward)
-            self._origin_ns = None  # the new trajectory starts at the next sample
+            self._time_base.restart()  # the new trajectory starts at the next sample
             self._law.restart_blend()
+        self._time_base.period_s = config.period_s
         self._config = config
 
     # -- samples ----------------------------------------------------------------------------
@@ -138,7 +145,7 @@ class ControllerCore:
         """A sample taken behind a newer one: safety-checked, not controlled."""
         self.samples += 1
         self.skipped += 1
-        self._check_reading(reading_n)
+        self._judge(reading_n)
 
     def sample(self, stamp_ns: int, reading_n: float, clock_ns: int, sim_time: bool = False) -> Answer | None:
         """One reading (N) stamped ``stamp_ns``, arrived at ``clock_ns`` (node clock, ns).
@@ -148,28 +155,27 @@ class ControllerCore:
         """
         # Every reading is the sensor's, whatever its stamp says: a non-finite or over-limit one
         # latches the stop even when its stamp keeps it from being controlled.
-        self._check_reading(reading_n)
-        last = self._last_stamp_ns
-        if last is not None and stamp_ns == last:
+        verdict = self._judge(reading_n)
+        time_base = self._time_base
+        last = time_base.last_ns
+        arrival = time_base.arrive(stamp_ns)
+        if arrival is Arrival.REPEATED:
             # A repeated stamp is no sign of a live sensor: the staleness watch stays as it is.
             self.notices.append(Notice('ignored', f'ignored a repeated wrench stamped {stamp_ns} ns', 'repeated'))
             return None
-        if last is not None and stamp_ns < last:
-            back, self._back_stamp_ns = self._back_stamp_ns, stamp_ns
-            # A new time base jumps back by far more than the sensor timeout; a few milliseconds
-            # back is one odd sample ahead of the rest (another publisher stamping with its clock).
-            if back is None or stamp_ns <= back or last - stamp_ns <= self._limits.sensor_timeout_ns:
-                # Not controlled; answered with the command the servo already holds (a lockstep
-                # stage waits for an answer to every sample).
-                self.notices.append(
-                    Notice(
-                        'ignored',
-                        f'ignored a wrench stamped {stamp_ns} ns, before the last one ({last} ns); '
-                        'holding the last command',
-                        'back',
-                    )
+        if arrival is Arrival.BEHIND:
+            # Not controlled; answered with the command the servo already holds (a lockstep
+            # stage waits for an answer to every sample).
+            self.notices.append(
+                Notice(
+                    'ignored',
+                    f'ignored a wrench stamped {stamp_ns} ns, before the last one ({last} ns); '
+                    'holding the last command',
+                    'back',
                 )
-                return Answer(self._last_command, None)
+            )
+            return Answer(self._last_command, None)
+        if arrival is Arrival.NEW_BASE:
             self.notices.append(
                 Notice(
                     'warn',
@@ -177,27 +183,20 @@ class ControllerCore:
                 )
             )
             self._law.reset()
-            self._origin_ns = None
-            self._last_stamp_ns = last = None
-        self._back_stamp_ns = None
         self.samples += 1
         self._last_sample_clock_ns = max(clock_ns, stamp_ns) if sim_time else clock_ns
-        since = self._config.period_s if last is None else (stamp_ns - last) / 1e9
-        self._last_stamp_ns = stamp_ns
         self._last_reading_n = reading_n
-        if math.isfinite(reading_n) and not self._law.in_contact:
+        if verdict != StopReason.NON_FINITE and not self._law.in_contact:
             self._tare_window.append(reading_n)
-        if self._origin_ns is None:
-            self._origin_ns = stamp_ns
-        t = (stamp_ns - self._origin_ns) / 1e9
+        t = time_base.time_s
         desired, rate = self._reference.sample(t)
         force = reading_n - self._bias_n
         if self._retract_since_ns is not None:
-            command = self._retract(stamp_ns, reading_n)
+            command = self._retract(stamp_ns, reading_n, verdict)
         elif self._stop:
             command = 0.0
         else:
-            command = self._law.step(force, desired, rate, since)
+            command = self._law.step(force, desired, rate, time_base.since_s)
             self._last_error_n = force - desired
         self._last_command = command
         law = self._law
@@ -249,26 +248,18 @@ class ControllerCore:
         """Stopped, and not retracting: zero velocity until reset."""
         return bool(self._stop) and self._retract_since_ns is None
 
-    def _over_limit(self, reading_n: float) -> tuple[StopReason, str] | None:
-        """The stop a finite reading calls for (over-range, over-force), or None."""
+    def _verdict(self, reading_n: float) -> int:
+        """The stop ``reading_n`` (N) calls for, a StopReason code (0: none)."""
         limits = self._limits
-        code = reading_stop(limits.force_limit_n, limits.sensor_range_n, self._bias_n, reading_n)
-        if code == StopReason.OVER_RANGE:
-            return StopReason.OVER_RANGE, f'reading {reading_n:.6g} N, range +-{limits.sensor_range_n:g} N'
-        if code == StopReason.OVER_FORCE:
-            force = abs(reading_n - self._bias_n)
-            return StopReason.OVER_FORCE, f'|f| = {force:.6g} N > force_limit_n = {limits.force_limit_n:g} N'
-        return None
+        return reading_stop(limits.force_limit_n, limits.sensor_range_n, self._bias_n, reading_n)
 
-    def _check_reading(self, reading_n: float) -> None:
-        if self._latched:
-            return
-        if not math.isfinite(reading_n):
-            self._latch(StopReason.NON_FINITE, f'reading {reading_n}')
-            return
-        over = self._over_limit(reading_n)
-        if over is not None and self._retract_since_ns is None:
-            self._latch(*over)  # while retracting, an over-limit reading is what is being left
+    def _judge(self, reading_n: float) -> int:
+        """The sample's one verdict on ``reading_n`` (N): latched here unless moot, returned for the rest."""
+        verdict = self._verdict(reading_n)
+        # While retracting, an over-limit reading is what is being left; a non-finite one ends it.
+        if verdict and not self._latched and (verdict == StopReason.NON_FINITE or self._retract_since_ns is None):
+            self._latch(StopReason(verdict), reading_stop_detail(verdict, reading_n, self._bias_n, self._limits))
+        return verdict
 
     def _latch(self, reason: StopReason, detail: str) -> None:
         if self._latched:
@@ -281,20 +272,20 @@ class ControllerCore:
             Notice('stop', f'safe stop: {reason.description} ({detail}); commanding zero velocity until ~/reset')
         )
 
-    def _retract(self, stamp_ns: int, reading_n: float) -> float:
+    def _retract(self, stamp_ns: int, reading_n: float, verdict: int) -> float:
         """The command of one sample of the retraction (m/s): away from the surface.
 
-        The law's convention: a positive xd_dot presses harder. Inside the limits: zero for this
+        ``verdict``: the sample's, from :meth:`_judge` (over-range, over-force or none). The
+        law's convention: a positive xd_dot presses harder. Inside the limits: zero for this
         sample, and the law and the reference start afresh at the next.
         """
         assert self._retract_since_ns is not None
-        over = self._over_limit(reading_n)
-        if over is None:
+        if not verdict:
             self._retract_since_ns = None
             self._stop = StopReason.RUNNING
             self._stop_detail = ''
             self._law.reset()
-            self._origin_ns = None
+            self._time_base.restart()
             message = f'retracted: reading {reading_n:.6g} N is inside the limits; control resumes'
             self.notices.append(Notice('info', message))
             return 0.0
@@ -302,7 +293,10 @@ class ControllerCore:
         if stamp_ns - self._retract_since_ns > timeout_ns:
             self._retract_since_ns = None
             self._stop = StopReason.RUNNING
-            self._latch(over[0], f'{over[1]}, still after retracting for {timeout_ns / 1e9:g} s (retract_timeout_s)')
+            detail = reading_stop_detail(verdict, reading_n, self._bias_n, self._limits)
+            self._latch(
+                StopReason(verdict), f'{detail}, still after retracting for {timeout_ns / 1e9:g} s (retract_timeout_s)'
+            )
             return 0.0
         return -self._limits.retract_speed_m_per_s
 
@@ -317,13 +311,14 @@ class ControllerCore:
             return True, 'retracting already; control resumes once the force is inside the limits'
         if self._stop and not math.isfinite(self._last_reading_n):
             return False, f'not reset: the last reading is {self._last_reading_n} (not finite)'
-        over = self._over_limit(self._last_reading_n) if self._stop else None
-        if over is not None and self._last_stamp_ns is not None:
+        verdict = self._verdict(self._last_reading_n) if self._stop else 0
+        if verdict and self._time_base.last_ns is not None:
             # Still pressing too hard: a plain reset would latch again at the next sample.
-            self._retract_since_ns = self._last_stamp_ns
+            self._retract_since_ns = self._time_base.last_ns
+            detail = reading_stop_detail(verdict, self._last_reading_n, self._bias_n, self._limits)
             message = (
                 f'retracting at {self._limits.retract_speed_m_per_s:g} m/s (retract_speed_m_per_s) until the '
-                f'force is inside the limits ({over[1]}); control resumes then'
+                f'force is inside the limits ({detail}); control resumes then'
             )
             self.notices.append(Notice('info', message))
             return True, message
@@ -331,7 +326,7 @@ class ControllerCore:
         self._stop = StopReason.RUNNING
         self._stop_detail = ''
         self._law.reset()
-        self._origin_ns = None
+        self._time_base.restart()
         message = f'reset (was: {was}); the law and the reference restart at the next sample'
         self.notices.append(Notice('info', message))
         return True, message

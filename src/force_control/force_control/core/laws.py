@@ -305,16 +305,19 @@ class ForceLaw:
         ``desired_rate_n_per_s`` is the fd_dot to feed forward over the coming period;
         ``dt_s`` the time since the previous sample (how long the last command was held).
         """
-        inputs = {
-            'force_n': force_n,
-            'desired_n': desired_n,
-            'desired_rate_n_per_s': desired_rate_n_per_s,
-            'dt_s': dt_s,
-        }
-        for name, value in inputs.items():
-            if not math.isfinite(value):
-                msg = f'{name} = {value!r} is not finite; the law needs finite inputs'
-                raise LawError(msg)
+        finite = math.isfinite
+        if not (finite(force_n) and finite(desired_n) and finite(desired_rate_n_per_s) and finite(dt_s)):
+            # Which one is looked for only now: the check above allocates nothing per sample.
+            inputs = {
+                'force_n': force_n,
+                'desired_n': desired_n,
+                'desired_rate_n_per_s': desired_rate_n_per_s,
+                'dt_s': dt_s,
+            }
+            for name, value in inputs.items():
+                if not math.isfinite(value):
+                    msg = f'{name} = {value!r} is not finite; the law needs finite inputs'
+                    raise LawError(msg)
         if not dt_s > 0:
             msg = f'dt_s = {dt_s!r} must be > 0'
             raise LawError(msg)

@@ -1,8 +1,9 @@
 """The safety watchdog's vocabulary and verdicts (pure): why a stop latched, and the checks.
 
 :func:`reading_stop` and :func:`is_stale` are compiled kernels: the controller core calls
-them per sample, and the offline simulator's compiled loop calls the very same functions, so a
-simulated run stops where the graph would.
+:func:`reading_stop` once per sample (one verdict, for the latch and the retraction) and
+:func:`is_stale` at its staleness watch, and the offline simulator's compiled loop calls the
+very same functions, so a simulated run stops where the graph would.
 """
 
 from __future__ import annotations
@@ -69,6 +70,18 @@ def reading_stop(force_limit_n: float, sensor_range_n: float, bias_n: float, rea
     if abs(reading_n - bias_n) > force_limit_n:
         return _OVER_FORCE
     return 0
+
+
+def reading_stop_detail(verdict: int, reading_n: float, bias_n: float, limits: SafetyLimits) -> str:
+    """Why :func:`reading_stop` gave ``verdict`` (non-zero) for ``reading_n``: the stop's detail.
+
+    Apart from the kernel so that the text is formatted only when a stop is told, not per sample.
+    """
+    if verdict == _NON_FINITE:
+        return f'reading {reading_n}'
+    if verdict == _OVER_RANGE:
+        return f'reading {reading_n:.6g} N, range +-{limits.sensor_range_n:g} N'
+    return f'|f| = {abs(reading_n - bias_n):.6g} N > force_limit_n = {limits.force_limit_n:g} N'
 
 
 @kernel

@@ -19,8 +19,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from force_control.bags.reader import Bag, TopicData
-from force_control.nodes.recorder_node import _import_type
 from force_control.protocol import MATCH_SETTLE_S
+from force_control.ros.message_types import message_class
 from force_control.ros.stamps import to_time
 
 
@@ -53,7 +53,7 @@ def play(
     try:
         topics = {t: d for t, d in data.items() if not (clock_hz and t == '/clock')}
         publishers = {
-            t: node.create_publisher(_import_type(bag.topics[t].type_name), t, qos_from_metadata(bag.topics[t].qos))
+            t: node.create_publisher(message_class(bag.topics[t].type_name), t, qos_from_metadata(bag.topics[t].qos))
             for t in topics
         }
         clock_pub = node.create_publisher(Clock, '/clock', 10) if clock_hz else None

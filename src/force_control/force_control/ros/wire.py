@@ -18,21 +18,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from force_control import layouts
 from force_control.errors import ForceControlError
-from force_control.layouts import (
-    CLOCK,
-    DIMS,
-    FLOAT64,
-    FLOAT64_MULTI_ARRAY,
-    FLOAT64S,
-    JOINT_STATE,
-    LAYOUTS,
-    STRING,
-    STRINGS,
-    TIME,
-    UINT32,
-    WRENCH_STAMPED,
-)
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
 _BYTE_ORDERS = {b'\x00\x00': '>', b'\x00\x01': '<'}  # CDR big-endian, little-endian
@@ -48,27 +35,27 @@ class _Builder:
     def __init__(self, type_name: str, constants: Mapping[str, Any]) -> None:
         self.data = bytearray(ENCAPSULATION)
         self.offsets: dict[str, int] = {}
-        for name, kind in LAYOUTS[type_name]:
+        for name, kind in layouts.LAYOUTS[type_name]:
             value = constants.get(name)
-            if kind == TIME:
+            if kind == layouts.TIME:
                 self.offsets[name] = self._field(4, 8)
-            elif kind == STRING:
+            elif kind == layouts.STRING:
                 self._string(value or '')
-            elif kind == STRINGS:
+            elif kind == layouts.STRINGS:
                 self._uint32(len(value or ()))
                 for text in value or ():
                     self._string(text)
-            elif kind == FLOAT64:
+            elif kind == layouts.FLOAT64:
                 self.offsets[name] = self._field(8, 8)
-            elif kind == FLOAT64S:
+            elif kind == layouts.FLOAT64S:
                 count = int(value or 0)  # the sequence's fixed length
                 self._uint32(count)
                 if count:
                     self.offsets[name] = self._field(8, 8 * count)
-            elif kind == UINT32:
+            elif kind == layouts.UINT32:
                 self.offsets[name] = self._field(4, 4)
                 struct.pack_into('<I', self.data, self.offsets[name], int(value or 0))
-            elif kind == DIMS:
+            elif kind == layouts.DIMS:
                 self._uint32(len(value or ()))
                 for label, size, stride in value or ():
                     self._string(label)
@@ -94,7 +81,7 @@ class WrenchEncoder:
     """geometry_msgs/WrenchStamped with a fixed frame_id; only force.z is non-zero."""
 
     def __init__(self, frame_id: str) -> None:
-        built = _Builder(WRENCH_STAMPED, {'frame_id': frame_id})
+        built = _Builder(layouts.WRENCH_STAMPED, {'frame_id': frame_id})
         self._stamp, self._force_z = built.offsets['stamp_ns'], built.offsets['force_z']
         self._data = built.data
 
@@ -108,7 +95,7 @@ class JointStateEncoder:
     """sensor_msgs/JointState of one named joint: position, velocity, effort."""
 
     def __init__(self, joint_name: str) -> None:
-        built = _Builder(JOINT_STATE, {'name': [joint_name], 'position': 1, 'velocity': 1, 'effort': 1})
+        built = _Builder(layouts.JOINT_STATE, {'name': [joint_name], 'position': 1, 'velocity': 1, 'effort': 1})
         self._stamp = built.offsets['stamp_ns']
         self._values = [built.offsets[name] for name in ('position', 'velocity', 'effort')]
         self._data = built.data
@@ -124,7 +111,7 @@ class ClockEncoder:
     """rosgraph_msgs/Clock."""
 
     def __init__(self) -> None:
-        built = _Builder(CLOCK, {})
+        built = _Builder(layouts.CLOCK, {})
         self._stamp = built.offsets['stamp_ns']
         self._data = built.data
 
@@ -137,7 +124,7 @@ class Float64ArrayEncoder:
     """std_msgs/Float64MultiArray with one fixed layout dimension and ``size`` values."""
 
     def __init__(self, label: str, size: int) -> None:
-        built = _Builder(FLOAT64_MULTI_ARRAY, {'dims': [(label, size, size)], 'data': size})
+        built = _Builder(layouts.FLOAT64_MULTI_ARRAY, {'dims': [(label, size, size)], 'data': size})
         self._values = built.offsets.get('data', 0)
         self._format = f'<{size}d'
         self._data = built.data
@@ -214,21 +201,21 @@ def read_message(type_name: str, data: bytes) -> dict[str, Any]:
     """
     reader = _Reader(data, type_name.rsplit('/', 1)[-1])
     fields: dict[str, Any] = {}
-    for name, kind in LAYOUTS[type_name]:
-        if kind == TIME:
+    for name, kind in layouts.LAYOUTS[type_name]:
+        if kind == layouts.TIME:
             fields[name] = reader.stamp_ns()
-        elif kind == STRING:
+        elif kind == layouts.STRING:
             fields[name] = reader.string()
-        elif kind == STRINGS:
+        elif kind == layouts.STRINGS:
             fields[name] = tuple(reader.string() for _ in range(reader.count(5)))
-        elif kind == FLOAT64:
+        elif kind == layouts.FLOAT64:
             fields[name] = float(reader.read('d')[0])
-        elif kind == FLOAT64S:
+        elif kind == layouts.FLOAT64S:
             count = reader.count(8)
             fields[name] = tuple(float(v) for v in reader.read('d', count)) if count else ()
-        elif kind == UINT32:
+        elif kind == layouts.UINT32:
             fields[name] = reader.uint32()
-        elif kind == DIMS:
+        elif kind == layouts.DIMS:
             dims = []
             for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
                 label = reader.string()
@@ -249,7 +236,7 @@ class Wrench:
 
 
 def decode_wrench(data: bytes) -> Wrench:
-    f = read_message(WRENCH_STAMPED, data)
+    f = read_message(layouts.WRENCH_STAMPED, data)
     return Wrench(
         f['stamp_ns'],
         f['frame_id'],
@@ -267,5 +254,5 @@ class Float64Array:
 
 
 def decode_float64_array(data: bytes) -> Float64Array:
-    f = read_message(FLOAT64_MULTI_ARRAY, data)
+    f = read_message(layouts.FLOAT64_MULTI_ARRAY, data)
     return Float64Array(tuple(label for label, _, _ in f['dims']), f['data'])

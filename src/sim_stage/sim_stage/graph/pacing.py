@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from force_control.nodes.recorder_node import GRAPH_TOPICS
+from force_control.bags.topics import GRAPH_TOPICS
 
 # Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
 # well inside the recorder's queues (READER_DEPTH, DATA_HISTORY_DEPTH: 1000).

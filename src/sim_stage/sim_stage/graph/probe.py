@@ -9,6 +9,7 @@ there).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -20,7 +21,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
-from force_control.nodes.recorder_node import unmatched_topics
+from force_control.bags.recorder_status import unmatched_topics
 from force_control.params import RECORDER_NODE_NAME
 
 # wait(predicate, timeout_s, what): return once predicate() holds, raise after timeout_s.
@@ -87,20 +88,38 @@ class GraphProbe:
 
     # -- services -----------------------------------------------------------------------------
 
-    def trigger(self, service: str, timeout_s: float = 10.0) -> Trigger.Response:
-        """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...)."""
+    def trigger(self, service: str, timeout_s: float = 10.0, resend_s: float | None = None) -> Trigger.Response:
+        """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...).
+
+        With ``resend_s``, a request unanswered after that long is dropped and sent again, until
+        ``timeout_s``: for services whose call may be repeated. A server answers before it has
+        matched a new client's response reader loses the answer (the client cannot tell), and
+        on a loaded machine that match can take seconds.
+        """
         client = self._triggers.get(service)
         if client is None:
             client = self._triggers[service] = self.node.create_client(Trigger, service)
         self._wait(client.service_is_ready, timeout_s, service)
-        response: Trigger.Response = self.result(
-            client.call_async(Trigger.Request()), timeout_s, f'{service} to answer'
-        )
+        futures = [client.call_async(Trigger.Request())]
+        sent = [time.monotonic()]
+
+        def answered() -> bool:
+            if futures[-1].done():
+                return True
+            if resend_s is not None and time.monotonic() - sent[-1] > resend_s:
+                client.remove_pending_request(futures.pop())
+                futures.append(client.call_async(Trigger.Request()))
+                sent.append(time.monotonic())
+            return False
+
+        self._wait(answered, timeout_s, f'{service} to answer')
+        response: Trigger.Response = futures[-1].result()
         return response
 
     def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
         """The recorder's ``~/status``: bag path, messages per topic, matched publishers."""
-        status: dict[str, Any] = yaml.safe_load(self.trigger(f'/{RECORDER_NODE_NAME}/status', timeout_s).message)
+        reply = self.trigger(f'/{RECORDER_NODE_NAME}/status', timeout_s, resend_s=2.0)
+        status: dict[str, Any] = yaml.safe_load(reply.message)
         return status
 
     def recorder_matched(self, topics: Sequence[str] | None = None) -> bool:

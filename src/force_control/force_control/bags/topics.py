@@ -1,0 +1,28 @@
+"""Which topics the bag recorder records: the graph's own topics with their types, or a list.
+
+The graph's topics (the wrench, joint states, commands, the controller's state, /diagnostics,
+/clock and /parameter_events) are known before any publisher appears, so the recorder
+subscribes to them at start-up and misses nothing published after it is up; the ``topics``
+parameter, a comma-separated list, narrows or widens that set. Names are absolute here.
+"""
+
+from __future__ import annotations
+
+from force_control import protocol
+
+# The graph's topics and their types: subscribed from the start.
+GRAPH_TOPICS = {
+    '/' + protocol.WRENCH_TOPIC: 'geometry_msgs/msg/WrenchStamped',
+    '/' + protocol.JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    '/' + protocol.COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    '/outer_force_controller/state': 'std_msgs/msg/Float64MultiArray',
+    protocol.DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    protocol.CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
+    '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
+}
+
+
+def wanted_topics(listed: str) -> set[str]:
+    """The absolute topic names of the comma-separated ``listed``; every graph topic if it names none."""
+    names = [t.strip() for t in listed.split(',') if t.strip()]
+    return {t if t.startswith('/') else '/' + t for t in names} or set(GRAPH_TOPICS)

@@ -1,0 +1,63 @@
+"""The controller's time base (pure): which sample stamps are controlled, and the reference time.
+
+The reference runs on the samples' stamps (integer ns): t = stamp - stamp of the first sample
+after start or :meth:`TimeBase.restart` (a reset, a reference change, a retraction's end). A
+repeated stamp is ignored; one stamped before the last is answered with the command already
+held; a second one that follows it, more than the sensor timeout back, is a new time base (a
+restarted lockstep stage, a looped bag), on which the controller restarts the law and the
+reference. The controller core (force_control.core.controller) keeps one :class:`TimeBase`.
+"""
+
+from __future__ import annotations
+
+import enum
+
+
+class Arrival(enum.Enum):
+    """What its stamp makes of a sample."""
+
+    NEXT = 'next'  # after the last controlled one: controlled
+    NEW_BASE = 'new base'  # far back, twice in a row: controlled, from t = 0 of a new time base
+    REPEATED = 'repeated'  # the last controlled one's stamp again: ignored
+    BEHIND = 'behind'  # before the last controlled one: answered with the held command only
+
+
+class TimeBase:
+    """The stamp bookkeeping of one controller: :meth:`arrive` once per sample, in arrival order."""
+
+    def __init__(self, sensor_timeout_ns: int, period_s: float) -> None:
+        self._timeout_ns = sensor_timeout_ns
+        self.period_s = period_s  # the nominal sample period (s): the first sample's interval
+        self._origin_ns: int | None = None  # t = 0 (a sample stamp)
+        self.last_ns: int | None = None  # the last controlled sample's stamp
+        self._back_ns: int | None = None  # an ignored sample stamped before the last one
+        # Of the last controlled sample: its reference time, and the time since the one before
+        # it (how long the previous command was held), both s.
+        self.time_s = 0.0
+        self.since_s = period_s
+
+    def restart(self) -> None:
+        """Start the reference afresh: the next controlled sample is t = 0."""
+        self._origin_ns = None
+
+    def arrive(self, stamp_ns: int) -> Arrival:
+        """Place the sample stamped ``stamp_ns`` (ns); if controlled, ``time_s`` and ``since_s`` are its."""
+        last = self.last_ns
+        if last is not None and stamp_ns == last:
+            return Arrival.REPEATED
+        arrival = Arrival.NEXT
+        if last is not None and stamp_ns < last:
+            back, self._back_ns = self._back_ns, stamp_ns
+            # A new time base jumps back by far more than the sensor timeout; a few milliseconds
+            # back is one odd sample ahead of the rest (another publisher stamping with its clock).
+            if back is None or stamp_ns <= back or last - stamp_ns <= self._timeout_ns:
+                return Arrival.BEHIND
+            arrival = Arrival.NEW_BASE
+            self._origin_ns = last = None
+        self._back_ns = None
+        self.since_s = self.period_s if last is None else (stamp_ns - last) / 1e9
+        self.last_ns = stamp_ns
+        if self._origin_ns is None:
+            self._origin_ns = stamp_ns
+        self.time_s = (stamp_ns - self._origin_ns) / 1e9
+        return arrival
