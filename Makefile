@@ -29,7 +29,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
-# The opt-in long tests (the hour-long soak, test/test_soak.py; SOAK_S=60 tries it in a minute),
+# The opt-in long tests (the hour-long soak, src/sim_stage/test/test_soak.py; SOAK_S=60 tries it in a minute),
 # with their progress lines.
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow -s

@@ -4,7 +4,7 @@ The README's three-shell workflow with the default configuration: sim_stage in r
 outer_force_controller (sensor_timeout_ms 20), bag_recorder unless --no-record; and in a
 "third shell", one command after another, each a new Python process that makes one call and
 exits as a `ros2 param get/set/describe`, `ros2 service call` or `ros2 topic echo --once` does
-(test/cli_like.py; a real `ros2` command costs about a CPU-second of start-up on two cores,
+(src/sim_stage/test/cli_like.py; a real `ros2` command costs about a CPU-second of start-up on two cores,
 and so does this). Every latched stale-force stop is counted and reset, as an operator would.
 
 Beside it, in the same run, the machine's own floor for that timeout: how many wake-ups of a
@@ -34,7 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sim_stage.graph.supervisor import Supervisor
 
 REPO = Path(__file__).resolve().parents[1]
-CLI_LIKE = REPO / 'test' / 'cli_like.py'
+CLI_LIKE = REPO / 'src' / 'sim_stage' / 'test' / 'cli_like.py'
 CONTROLLER = 'outer_force_controller'
 TIMEOUT_MS = 20.0  # the controller's default sensor_timeout_ms
 # What a user types in the third shell, round robin.

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -140,3 +141,15 @@ def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simu
         assert procs.stop(controller) == 0 and procs.stop(recorder) == 0
     for name in ('outer_force_controller', 'bag_recorder'):
         assert 'sim_stage' not in procs.log(name), procs.log(name)
+
+    # `colcon test` there runs the package's own tests, sim_stage still unimportable.
+    tested = subprocess.run(
+        [str(COLCON), '--log-base', str(base / 'log'), 'test', '--base-paths', str(REPO / 'src' / 'force_control'),
+         '--build-base', str(base / 'build'), '--install-base', str(install)],
+        cwd=REPO / 'ros2_ws', env={**os.environ, **env}, capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert tested.returncode == 0, tested.stdout + tested.stderr
+    suite = ET.parse(base / 'build' / 'force_control' / 'pytest.xml').getroot().find('testsuite')
+    assert suite is not None, tested.stdout
+    counts = {key: int(suite.get(key, '0')) for key in ('tests', 'failures', 'errors')}
+    assert counts['tests'] >= 80 and counts['failures'] == counts['errors'] == 0, (counts, tested.stdout)

@@ -76,3 +76,8 @@ def test_the_imports_are_found_at_all() -> None:
     """The scan itself sees the imports it must (a scan that found nothing would pass above)."""
     assert {'rclpy', 'numpy', 'mcap', 'geometry_msgs'} <= imported_modules('force_control')
     assert {'rclpy', 'numpy', 'launch_ros', 'force_control'} <= imported_modules('sim_stage')
+
+
+def test_the_bench_depends_on_the_product() -> None:
+    assert 'force_control' in exec_depends('sim_stage')
+    assert 'sim_stage' not in exec_depends('force_control')

@@ -49,12 +49,12 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_ruff_is_clean() -> None:
-    result = run(str(BIN / 'ruff'), 'check', 'src', 'test', 'bench')
+    result = run(str(BIN / 'ruff'), 'check', 'conftest.py', 'src', 'test', 'bench')
     assert result.returncode == 0, result.stdout + result.stderr
 
 
 def test_ruff_format_leaves_every_file_as_it_is() -> None:
-    result = run(str(BIN / 'ruff'), 'format', '--check', 'src', 'test', 'bench')
+    result = run(str(BIN / 'ruff'), 'format', '--check', 'conftest.py', 'src', 'test', 'bench')
     assert result.returncode == 0, result.stdout + result.stderr
 
 

@@ -19,6 +19,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},  # colcon test runs the package's test/ with pytest
     zip_safe=True,
     maintainer='force_control maintainers',
     maintainer_email='maintainers@force-control.invalid',

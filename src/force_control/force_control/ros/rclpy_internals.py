@@ -1,7 +1,7 @@
 """The rclpy internals the nodes rely on, in one place, each with why the public API is not enough.
 
 rclpy 7.1 (Jazzy) offers no public way to do these, and its own executor does each of them
-the same way; the rclpy version is pinned in requirements.txt and test/test_rclpy_internals.py
+the same way; the rclpy version is pinned in requirements.txt and src/force_control/test/test_rclpy_internals.py
 pins the behaviour every function here relies on, so an rclpy that changes it fails there
 first, by name, instead of somewhere in the hot loop.
 

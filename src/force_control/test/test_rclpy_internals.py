@@ -7,11 +7,15 @@ value in the hot loop.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import pytest
 import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -26,9 +30,36 @@ from force_control.ros.rclpy_internals import (
     take_entered,
     wants_message_info,
 )
-from rosgraph import graph
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class Graph:
+    """A private context with one node: all these pins need of a graph."""
+
+    def __init__(self, context: Context) -> None:
+        self.context = context
+        self.probe = Node('pinning', context=context)
+
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            rclpy.spin_once(self.probe, timeout_sec=0.01)
+        return True
+
+
+@contextmanager
+def graph() -> Iterator[Graph]:
+    context = Context()
+    rclpy.init(context=context)
+    g = Graph(context)
+    try:
+        yield g
+    finally:
+        g.probe.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def test_take_returns_each_waiting_message_once_raw_or_not_and_none_when_empty() -> None:
@@ -95,12 +126,10 @@ def test_fire_timer_marks_a_due_timer_called() -> None:
 
 def test_parameter_overrides_hold_names_nobody_declared() -> None:
     with graph() as g:
-        node = g.add(
-            rclpy.node.Node(
-                'pinned_overrides',
-                context=g.context,
-                parameter_overrides=[Parameter('k_ff', value=1.0), Parameter('k_f', value=0.5)],
-            )
+        node = Node(
+            'pinned_overrides',
+            context=g.context,
+            parameter_overrides=[Parameter('k_ff', value=1.0), Parameter('k_f', value=0.5)],
         )
         node.declare_parameter('k_f', 0.1)
         overrides = parameter_overrides(node)

@@ -16,7 +16,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parent
 CONFIG = REPO / 'config'
 
 # Property tests explore new examples on every local run; CI replays a fixed set so that a

@@ -60,7 +60,7 @@ from sim_stage.params import load_stage
 
 # Not conftest.CONFIG: the helper runs this file as a script, and importing conftest there
 # would replace the domain the test gave it with one of its own.
-CONFIG = Path(__file__).resolve().parents[1] / 'config'
+CONFIG = Path(__file__).resolve().parents[1] / 'config'  # the package's (a link to the repository's)
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 SAMPLES = 3000  # 3 s of simulated time at 1 kHz
 DT_S = 0.001  # the stage's rate, 1 kHz

@@ -10,7 +10,7 @@ the graph's resident memory flat between the end of the warm-up and the end of t
 Opt-in (``slow``; the default run deselects it), a quarter to half an hour of wall time for the
 full hour here, depending on the load:
 
-    SOAK_S=3600 .venv/bin/python -m pytest -m slow -s test/test_soak.py   # or: make test-slow
+    SOAK_S=3600 .venv/bin/python -m pytest -m slow -s src/sim_stage/test/test_soak.py   # or: make test-slow
 
 ``SOAK_S=60`` tries it in about a minute; ``-s`` shows the progress lines.
 

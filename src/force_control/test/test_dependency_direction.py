@@ -7,10 +7,9 @@ import re
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
-from conftest import REPO
-
-FORCE_CONTROL = REPO / 'src' / 'force_control'
+FORCE_CONTROL = Path(__file__).resolve().parents[1]
 IMPORT_OF_SIM_STAGE = re.compile(r'^\s*(?:import sim_stage\b|from sim_stage\b)', re.M)
 
 
@@ -25,7 +24,9 @@ def force_control_modules() -> list[str]:
 def test_no_force_control_source_imports_sim_stage() -> None:
     sources = [*FORCE_CONTROL.rglob('*.py')]
     assert len(sources) >= 25
-    offenders = [str(p.relative_to(REPO)) for p in sources if IMPORT_OF_SIM_STAGE.search(p.read_text(encoding='utf-8'))]
+    offenders = [
+        str(p.relative_to(FORCE_CONTROL)) for p in sources if IMPORT_OF_SIM_STAGE.search(p.read_text(encoding='utf-8'))
+    ]
     assert not offenders, offenders
 
 
@@ -45,8 +46,6 @@ def test_every_force_control_module_imports_with_sim_stage_absent() -> None:
     assert result.stdout.strip() == 'ok'
 
 
-def test_the_package_files_say_which_way_the_dependency_runs() -> None:
+def test_the_package_file_does_not_depend_on_the_bench() -> None:
     product = (FORCE_CONTROL / 'package.xml').read_text(encoding='utf-8')
-    bench = (REPO / 'src' / 'sim_stage' / 'package.xml').read_text(encoding='utf-8')
-    assert '<exec_depend>sim_stage</exec_depend>' not in product
-    assert '<exec_depend>force_control</exec_depend>' in bench
+    assert 'sim_stage' not in product
