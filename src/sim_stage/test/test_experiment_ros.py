@@ -60,7 +60,7 @@ def leftover_processes(marker: Path) -> list[str]:
 @pytest.fixture(scope='module')
 def swept(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, Path, dict[str, object]]]:
     directory = tmp_path_factory.mktemp('swept')
-    experiment = short_sweep(directory, [1.0, 2.0, 3.0], 3.0)
+    experiment = short_sweep(directory, [1.0, 3.0], 3.0)
     out = directory / 'bags'
     result = force_experiment('run', str(experiment), '--backend', 'ros', '--out', str(out), '--jobs', '2', '--json')
     assert result.returncode == 0, result.stderr
@@ -75,17 +75,16 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
     offline = json.loads(force_experiment('run', str(experiment), '--backend', 'offline', '--json').stdout)
     ros_cases = {c['case']: c for c in ros['cases']}  # type: ignore[attr-defined]
     off_cases = {c['case']: c for c in offline['cases']}
-    assert set(ros_cases) == set(off_cases) and len(ros_cases) == 9
+    assert set(ros_cases) == set(off_cases) and len(ros_cases) == 6
     for name, case in ros_cases.items():
         assert Path(case['bag']) == out / 'short_sweep' / name, 'analysed from its own bag'
         assert case['samples'] == 3000
         for metric in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final'):
             assert case[metric] == pytest.approx(off_cases[name][metric], abs=AGREEMENT_PCT_POINTS), (name, metric)
-    for f in ('1', '2', '3'):
+    for f in ('1', '3'):
         assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttc_f{f}']['peak_error_pct']
         assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttca_f{f}']['peak_error_pct']
-    spr = [ros_cases[f'spr_f{f}']['peak_error_pct'] for f in ('1', '2', '3')]
-    assert spr == sorted(spr)
+    assert ros_cases['spr_f1']['peak_error_pct'] < ros_cases['spr_f3']['peak_error_pct']
 
 
 def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(

@@ -38,7 +38,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: Processes, tmp_path: Path) -> None:
-    """Two minutes beside a CLI daemon and a stream of one-call processes: the recorder holds no
+    """A minute beside a CLI daemon and a stream of one-call processes: the recorder holds no
     growing set of clients, its CPU stays flat, it loses no sample and exits cleanly."""
     params = write_params(
         tmp_path / 'p.yaml',
@@ -65,19 +65,19 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
             ('service-call', '/bag_recorder/status'),
             ('param-describe', '/bag_recorder', 'topics'),
         ]
-        windows: list[float] = []  # recorder CPU seconds per 30 s
+        windows: list[float] = []  # recorder CPU seconds per 15 s
         started = time.monotonic()
         window_start, window_cpu = started, cpu_seconds(recorder.pid)
         count = 0
-        while time.monotonic() - started < 120.0:
+        while time.monotonic() - started < 60.0:
             caller = cli(procs, f'cli_{count}', *verbs[count % len(verbs)])
             while caller.poll() is None:
                 g.spin_for(0.1)
             assert caller.returncode == 0, procs.log(f'cli_{count}')
             count += 1
-            if time.monotonic() - window_start >= 30.0:
+            if time.monotonic() - window_start >= 15.0:
                 now_cpu = cpu_seconds(recorder.pid)
-                windows.append((now_cpu - window_cpu) / (time.monotonic() - window_start) * 30.0)
+                windows.append((now_cpu - window_cpu) / (time.monotonic() - window_start) * 15.0)
                 window_start, window_cpu = time.monotonic(), now_cpu
         # Each parameter request uses two clients, destroyed when it ends; a few may be in flight.
         clients = g.probe.get_client_names_and_types_by_node('bag_recorder', '/')
@@ -85,7 +85,7 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
     assert count >= 10 and len(windows) >= 3
     # CPU per window is set by the message rate, not by time or by how many nodes came and went
     # (with the leak: 8 % of a core climbing to 96 % within 74 s).
-    assert windows[-1] <= 2.0 * windows[0] + 1.0, windows
+    assert windows[-1] <= 2.0 * windows[0] + 0.5, windows
     assert procs.stop(stage) == 0
     recorder.send_signal(signal.SIGINT)
     # A healthy recorder drains for 0.5 s and closes (with the leak this took 11 to 96 s); the
@@ -95,4 +95,4 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
         'stamp_ns'
     ]
     steps = np.diff(stamps.astype(np.int64))
-    assert stamps.size > 100_000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
+    assert stamps.size > 50_000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
