@@ -11,11 +11,13 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from force_control.core.controller import ControllerConfig
 from force_control.errors import ParamsError
 from force_control.paramspec import ParamSpec, Values, load, validate
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 from sim_stage.models.plant import INNER_LOOPS, PlantParams, schedule_from_flat
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
+from sim_stage.offline import Scenario
 
 NODE_NAME = 'sim_stage'
 
@@ -204,6 +206,21 @@ class StageConfig:
     plant: PlantParams
     sensor: SensorParams
     dt_s: float
+
+    def scenario(self, controller: ControllerConfig, duration_s: float, label: str = '') -> Scenario:
+        """The closed loop a lockstep graph of this stage and ``controller`` runs for ``duration_s``
+        (s): what the offline simulator computes for it, sample for sample."""
+        return Scenario(
+            law=controller.law,
+            reference=controller.reference,
+            plant=self.plant,
+            sensor=self.sensor,
+            duration_s=duration_s,
+            dt_s=self.dt_s,
+            feedforward=controller.feedforward,
+            limits=controller.limits,
+            label=label,
+        )
 
 
 def stage_config(values: Mapping[str, object]) -> StageConfig:

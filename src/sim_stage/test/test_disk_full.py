@@ -64,8 +64,8 @@ def test_a_full_disk_ends_the_bag_not_the_loop(small_disk: Path, tmp_path: Path)
         g.start()
         states: list[Float64MultiArray] = []
         g.probe.node.create_subscription(Float64MultiArray, f'/{CONTROLLER}/state', states.append, RELIABLE)
-        g.wait_until(lambda: 'error' in g.recorder_status(), 120.0, 'the disk to fill')
-        error = g.recorder_status()['error']
+        g.wait_until(lambda: 'error' in g.probe.recorder_status(), 120.0, 'the disk to fill')
+        error = g.probe.recorder_status()['error']
         assert 'No space left on device' in error and 'force_bag reindex' in error
         count = len(states)
         g.wait_until(lambda: len(states) > count + 1000, 60.0, 'the loop to run on')

@@ -14,7 +14,7 @@ from force_control.params import CONTROLLER_PARAMS, load_controller
 from force_control.paramspec import load
 from force_control.protocol import STATE_FIELDS
 from rosgraph import graph
-from sim_stage.offline import Scenario, simulate
+from sim_stage.offline import simulate
 from sim_stage.params import STAGE_PARAMS, load_stage
 from sim_stage.stage_node import StageNode
 
@@ -47,18 +47,7 @@ def test_lockstep_in_one_process_reproduces_the_offline_loop() -> None:
         assert g.spin_until(lambda: len(states) >= steps, 120.0), f'{len(states)} states'
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     law = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
-    offline = simulate(
-        [
-            Scenario(
-                law=law.law,
-                reference=law.reference,
-                plant=stage.plant,
-                sensor=stage.sensor,
-                duration_s=steps * stage.dt_s,
-                dt_s=stage.dt_s,
-            )
-        ]
-    )
+    offline = simulate([stage.scenario(law, steps * stage.dt_s)])
     data = np.array([s.data for s in states[:steps]])
     index = np.round(data[:, FIELD['stamp_s']] / stage.dt_s).astype(int)
     assert index.tolist() == list(range(steps))

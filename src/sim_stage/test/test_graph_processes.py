@@ -24,7 +24,7 @@ from force_control.core.metrics import tracking_errors
 from force_control.params import load_controller
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Graph, Processes, graph, write_params
-from sim_stage.offline import Scenario, simulate
+from sim_stage.offline import simulate
 from sim_stage.params import load_stage
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
@@ -123,18 +123,7 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
 
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
-    offline = simulate(
-        [
-            Scenario(
-                law=config.law,
-                reference=config.reference,
-                plant=stage.plant,
-                sensor=stage.sensor,
-                duration_s=steps * stage.dt_s,
-                dt_s=stage.dt_s,
-            )
-        ]
-    )
+    offline = simulate([stage.scenario(config, steps * stage.dt_s)])
     assert np.max(np.abs(first['reading'] - offline.measured_n[0])) <= 1e-9
     true_force = 86.9 * np.maximum(first['position'], 0.0)
     assert np.max(np.abs(true_force - offline.force_n[0])) <= 1e-9

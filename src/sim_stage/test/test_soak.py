@@ -46,7 +46,7 @@ from force_control.params import load_controller
 from sim_stage.graph.pacing import PACED_TOPICS
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
-from sim_stage.offline import Scenario, simulate
+from sim_stage.offline import simulate
 from sim_stage.params import StageConfig, load_stage
 
 SOAK_S = float(os.environ.get('SOAK_S', '3600'))
@@ -156,19 +156,7 @@ def offline_error_bound(config: ControllerConfig, stage: StageConfig, steps: int
     """(the offline peak |df| after the warm-up over a short stretch, the bound for the soak) (N)."""
     dt_s = stage.dt_s
     duration_s = min(steps * dt_s, WARM_UP_S + OFFLINE_STEADY_S)
-    tr = simulate(
-        [
-            Scenario(
-                law=config.law,
-                reference=config.reference,
-                plant=stage.plant,
-                sensor=stage.sensor,
-                duration_s=duration_s,
-                dt_s=dt_s,
-                feedforward=config.feedforward,
-            )
-        ]
-    )
+    tr = simulate([stage.scenario(config, duration_s)])
     steady = tr.time_s >= WARM_UP_S
     peak = float(np.max(np.abs(tr.measured_n[0, steady] - tr.desired_n[0, steady])))
     frequencies, _ = config.reference.multisine_components()

@@ -49,7 +49,7 @@ def test_parameter_calls_reuse_one_client_per_node(tmp_path: Path) -> None:
     with Supervisor('realtime', tmp_path / 'logs', record=False) as graph:
         graph.start()
         for _ in range(20):
-            assert graph.get_parameters('sim_stage', ['rate_hz']) == [1000.0]
+            assert graph.probe.get_parameters('sim_stage', ['rate_hz']) == [1000.0]
             graph.set_parameters('outer_force_controller', {'k_f': 0.5})
         clients = graph.probe.node.clients
         assert len(list(clients)) <= 2 * 6, f'{len(list(clients))} clients after 40 calls'

@@ -55,7 +55,7 @@ from force_control.params import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
-from sim_stage.offline import Scenario, simulate
+from sim_stage.offline import simulate
 from sim_stage.params import load_stage
 
 # Not conftest.CONFIG: the helper runs this file as a script, and importing conftest there
@@ -253,18 +253,7 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     # The closed loop across the link is the one the offline simulator computes.
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
-    offline = simulate(
-        [
-            Scenario(
-                law=config.law,
-                reference=config.reference,
-                plant=stage.plant,
-                sensor=stage.sensor,
-                duration_s=SAMPLES * stage.dt_s,
-                dt_s=stage.dt_s,
-            )
-        ]
-    )
+    offline = simulate([stage.scenario(config, SAMPLES * stage.dt_s)])
     assert np.max(np.abs(wrench['force_z'] - offline.measured_n[0])) <= 1e-9
     assert np.max(np.abs(joints['position'][:, 0] - offline.position_m[0])) <= 1e-9
     assert np.max(np.abs(state[:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9

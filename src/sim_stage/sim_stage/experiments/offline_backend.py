@@ -20,7 +20,7 @@ from force_control.core.laws import CONTROLLERS
 from force_control.protocol import STATE_FIELDS
 from sim_stage.experiments.spec import Case, Experiment
 from sim_stage.graph.spec import CONTROLLER
-from sim_stage.offline import Scenario, Trajectories, simulate
+from sim_stage.offline import Trajectories, simulate
 
 
 def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], reference: Any) -> RunData:
@@ -52,19 +52,7 @@ def run_offline(
     scenarios, values = [], []
     for case in cases:
         stage, controller = experiment.configs(case)
-        scenarios.append(
-            Scenario(
-                law=controller.law,
-                reference=controller.reference,
-                plant=stage.plant,
-                sensor=stage.sensor,
-                duration_s=experiment.duration_s,
-                dt_s=stage.dt_s,
-                feedforward=controller.feedforward,
-                limits=controller.limits,
-                label=case.name,
-            )
-        )
+        scenarios.append(stage.scenario(controller, experiment.duration_s, case.name))
         values.append(({'controller': controller.law.controller, 'k_f': controller.law.k_f}, controller.reference))
     tr = simulate(scenarios, progress=progress)
     return cases, [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]

@@ -131,13 +131,13 @@ class Supervisor:
                 if progress:
                     progress(f'started {spec.name} (pid {self.started[-1].process.pid})')
             for spec in batch:
-                self.wait_until(functools.partial(self._in_graph, spec.name), timeout_s, f'{spec.name} to appear')
+                self.wait_until(functools.partial(self.probe.in_graph, spec.name), timeout_s, f'{spec.name} to appear')
             if recording:
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
         if self.mode == 'lockstep':
             release: dict[str, Any] = {'paused': False}
             if self._paced:
-                self._dt_s = 1.0 / float(self.get_parameters(STAGE, ['rate_hz'], timeout_s)[0])
+                self._dt_s = 1.0 / float(self.probe.get_parameters(STAGE, ['rate_hz'], timeout_s)[0])
                 self._hold_s = release['hold_at_s'] = min(self._final_hold_s, RECORDER_WINDOW * self._dt_s)
             self.set_parameters(STAGE, release, timeout_s)
             if progress:
@@ -259,17 +259,10 @@ class Supervisor:
                 raise SupervisorError(msg)
             self._spin_once()
 
-    def _in_graph(self, name: str) -> bool:
-        return self.probe.in_graph(name)
-
     def trigger(self, service: str, timeout_s: float = 10.0) -> tuple[bool, str]:
         """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...)."""
         response = self.probe.trigger(service, timeout_s)
         return bool(response.success), str(response.message)
-
-    def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
-        """The recorder's ``~/status``: bag path, messages per topic, matched publishers."""
-        return self.probe.recorder_status(timeout_s)
 
     def _recorder_matched(self) -> bool:
         if self.probe.recorder_matched():
@@ -288,7 +281,7 @@ class Supervisor:
         """Wait until the recorder has written ``count`` messages of ``topic``."""
         deadline = time.monotonic() + timeout_s
         while True:
-            status = self.recorder_status()
+            status = self.probe.recorder_status()
             if status.get('error'):
                 msg = f'the recorder stopped recording: {status["error"]}'
                 raise SupervisorError(msg)
@@ -321,9 +314,6 @@ class Supervisor:
             self.set_parameters(STAGE, {'hold_at_s': hold})
             self._hold_s = hold
         return written
-
-    def get_parameters(self, node: str, names: Sequence[str], timeout_s: float = 10.0) -> list[Any]:
-        return self.probe.get_parameters(node, names, timeout_s)
 
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout_s: float = 10.0) -> None:
         refused = [r.reason for r in self.probe.set_parameters(node, values, timeout_s) if not r.successful]
