@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 import signal
@@ -269,7 +270,7 @@ def test_analyse_json_and_plot_and_compare_through_the_cli(tmp_path: Path) -> No
     b = synthetic_bag(tmp_path / 'b', frequency=2.0, error_amplitude=0.02)
     result = run_force_bag('analyse', str(a), str(b), '--json', '--plot', str(tmp_path / 'fig6.png'))
     assert result.returncode == 0, result.stderr
-    objects = [__import__('json').loads(line) for line in result.stdout.splitlines()]
+    objects = [json.loads(line) for line in result.stdout.splitlines()]
     for obj in objects:
         for key in (
             'peak_error_pct',

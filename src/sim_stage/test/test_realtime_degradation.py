@@ -24,7 +24,7 @@ import numpy as np
 
 from conftest import CONFIG
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import analyse, load_run
+from force_control.bags.analysis import STATE_TOPIC, analyse, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
 from sim_stage.graph.spec import CONTROLLER, RECORDER
@@ -32,6 +32,11 @@ from sim_stage.graph.supervisor import Supervisor
 
 STALL_S = 0.3
 STALE = 1
+
+
+def recorded_states(graph: Supervisor) -> int:
+    """The controller's states the recorder has written so far."""
+    return int(graph.probe.recorder_status()['messages'].get(STATE_TOPIC, 0))
 
 
 def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_recovers(tmp_path: Path) -> None:
@@ -57,7 +62,13 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
         reset, why = graph.trigger(f'/{CONTROLLER}/reset')
         assert reset, why
         reset_at_ns = time.time_ns()
-        graph.spin_for(2.5)
+        # 2.5 s of states after the reset, however long a loaded machine takes to record them.
+        at_reset = recorded_states(graph)
+        deadline = time.monotonic() + 120.0
+        while recorded_states(graph) < at_reset + 2500:
+            assert time.monotonic() < deadline, f'{recorded_states(graph) - at_reset} states in 120 s after the reset'
+            graph.check_alive()
+            graph.spin_for(0.5)
         codes = graph.stop()
     assert codes == [0, 0, 0]
     bag = open_bag(tmp_path / 'stall')
@@ -90,7 +101,7 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert np.abs(run.column('f_n')).max() < 1.5
 
     # Back after ~/reset: running, and the force follows the reference again.
-    states = read_topic_buffers(bag, ['/outer_force_controller/state'])['/outer_force_controller/state']
+    states = read_topic_buffers(bag, [STATE_TOPIC])[STATE_TOPIC]
     after_reset = states.log_time_ns > reset_at_ns + 1_000_000_000
     assert after_reset.sum() > 500
     assert np.all(stop[after_reset] == 0)
