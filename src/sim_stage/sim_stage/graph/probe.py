@@ -91,10 +91,11 @@ class GraphProbe:
     def trigger(self, service: str, timeout_s: float = 10.0, resend_s: float | None = None) -> Trigger.Response:
         """Call the std_srvs/Trigger ``service`` (``/outer_force_controller/reset``, ...).
 
-        With ``resend_s``, a request unanswered after that long is dropped and sent again, until
-        ``timeout_s``: for services whose call may be repeated. A server answers before it has
-        matched a new client's response reader loses the answer (the client cannot tell), and
-        on a loaded machine that match can take seconds.
+        With ``resend_s``, the request is sent again each time that long passes unanswered, and
+        the first answer to any of them is taken, until ``timeout_s``: for services whose call
+        may be repeated. A server that answers before it has matched a new client's response
+        reader loses the answer (the client cannot tell), and on a loaded machine that match can
+        take seconds; a busy server answers late, so the earlier requests stay pending too.
         """
         client = self._triggers.get(service)
         if client is None:
@@ -104,16 +105,20 @@ class GraphProbe:
         sent = [time.monotonic()]
 
         def answered() -> bool:
-            if futures[-1].done():
+            if any(f.done() for f in futures):
                 return True
-            if resend_s is not None and time.monotonic() - sent[-1] > resend_s:
-                client.remove_pending_request(futures.pop())
+            if resend_s is not None and time.monotonic() - sent[0] > resend_s:
                 futures.append(client.call_async(Trigger.Request()))
-                sent.append(time.monotonic())
+                sent[0] = time.monotonic()
             return False
 
-        self._wait(answered, timeout_s, f'{service} to answer')
-        response: Trigger.Response = futures[-1].result()
+        try:
+            self._wait(answered, timeout_s, f'{service} to answer')
+        finally:
+            for future in futures:
+                if not future.done():
+                    client.remove_pending_request(future)
+        response: Trigger.Response = next(f for f in futures if f.done()).result()
         return response
 
     def recorder_status(self, timeout_s: float = 10.0) -> dict[str, Any]:
