@@ -29,9 +29,10 @@ DATA_HISTORY_DEPTH = 1000
 
 # Once one side of a DDS match (a writer, or a reader) has matched, the other side follows
 # within this long (s). A lockstep stage needs no such wait (it holds its first sample after a
-# release until its own writers have matched every reader the graph shows); a publisher that
-# cannot see its readers' side (force_bag play, a test's probe) waits it out, or the first
-# samples may be lost.
+# release until its own writers have matched every reader the graph shows), nor do the tests
+# (they wait for an answer from the node: rosgraph.hear_each_other in sim_stage/test); force_bag play,
+# which cannot see its readers' side and gets no answer, waits it out, or the first samples
+# may be lost.
 MATCH_SETTLE_S = 0.5
 
 SAMPLE_ECHO_PREFIX = 'sample_ns='

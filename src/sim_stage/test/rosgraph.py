@@ -18,11 +18,14 @@ from typing import Any
 
 import rclpy
 import yaml
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from force_control.ros.rclpy_internals import take
@@ -222,3 +225,22 @@ def processes(log_dir: Path) -> Iterator[Processes]:
         yield group
     finally:
         group.stop_all()
+
+
+def hear_each_other(g: Graph, clock: Any, diagnostics_topics: Sequence[str], before_ns: int) -> None:
+    """Wait until nodes on sim time and this probe hear each other, both ways: publish /clock
+    on ``clock`` at whole seconds, each firing the nodes' 1 Hz /diagnostics, until a message has
+    come on each of ``diagnostics_topics``; the samples start at ``before_ns``.
+
+    A subscription matched here says nothing of the publisher's side of the match, so data
+    sent now may still be lost; a diagnostics message back says the node took our /clock and
+    its publishers reach our readers. (The stage, which can see its writers' matches, waits for
+    them itself.)
+    """
+    heard = [g.collect(DiagnosticArray, topic) for topic in diagnostics_topics]
+    second = 1
+    while not all(heard):
+        assert second * 1_000_000_000 < before_ns, f'no /diagnostics from {diagnostics_topics} in {second} s of /clock'
+        clock.publish(Clock(clock=Time(sec=second)))
+        g.spin_until(lambda: all(heard), 0.5)
+        second += 1

@@ -22,12 +22,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from force_control.bags.analysis import FIELD
 from force_control.core.safety import StopReason
-from force_control.protocol import MATCH_SETTLE_S, parse_sample_echo, sample_echo
+from force_control.protocol import parse_sample_echo, sample_echo
 from force_control.ros.stamps import to_time
-from rosgraph import RELIABLE, Processes, graph
+from rosgraph import RELIABLE, Processes, graph, hear_each_other
 
 NAMESPACES = ('clean', 'dirty')
-START_NS = 1_000_000_000
+START_NS = 60_000_000_000  # the seconds before it are hear_each_other's
 SAMPLES = 300
 
 
@@ -55,7 +55,11 @@ def assert_one_line_each(log: str, reasons: list[str]) -> None:
 
 def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None:
     for ns in NAMESPACES:
-        procs.start('outer_force_controller', '-r', f'__ns:=/{ns}', '-p', 'use_sim_time:=true', name=f'controller_{ns}')
+        procs.start(
+            'outer_force_controller',
+            *('-r', f'__ns:=/{ns}', '-r', f'/diagnostics:=/{ns}/diagnostics', '-p', 'use_sim_time:=true'),
+            name=f'controller_{ns}',
+        )
     with graph() as g:
         clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
         to = {
@@ -67,7 +71,7 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
         assert g.spin_until(
             lambda: g.collectors_matched() and all(p.get_subscription_count() for p in to.values()), 30.0
         ), 'the controllers did not come up'
-        g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
+        hear_each_other(g, clock, [f'/{ns}/diagnostics' for ns in NAMESPACES], START_NS)
         stamps = [START_NS + i * 1_000_000 for i in range(SAMPLES)]
         bad_at = {50: 'garbage', 80: 'frame', 110: 'repeat', 140: 'back'}
         for i, stamp in enumerate(stamps):

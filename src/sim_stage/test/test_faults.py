@@ -34,9 +34,8 @@ from force_control.bags.analysis import FIELD, analyse, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
 from force_control.core.safety import StopReason
-from force_control.protocol import MATCH_SETTLE_S
 from force_control.ros.stamps import to_time
-from rosgraph import RELIABLE, graph, processes
+from rosgraph import RELIABLE, graph, hear_each_other, processes
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
 
@@ -147,8 +146,9 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
         states = g.collect(Float64MultiArray, 'outer_force_controller/state')
         commands = g.collect(Float64MultiArray, 'velocity_controller/commands')
         assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
-        g.spin_for(MATCH_SETTLE_S)  # the writers' side of each match follows the readers'
-        now = [1_000_000_000]
+        start_ns = 60_000_000_000  # the seconds before it are hear_each_other's
+        hear_each_other(g, clock, ['/diagnostics'], start_ns)
+        now = [start_ns]
 
         def advance() -> None:
             """One millisecond of sensor time."""
