@@ -34,11 +34,6 @@ STALL_S = 0.3
 STALE = 1
 
 
-def recorded_states(graph: Supervisor) -> int:
-    """The controller's states the recorder has written so far."""
-    return int(graph.probe.recorder_status()['messages'].get(STATE_TOPIC, 0))
-
-
 def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_recovers(tmp_path: Path) -> None:
     with Supervisor(
         'realtime',
@@ -63,12 +58,8 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
         assert reset, why
         reset_at_ns = time.time_ns()
         # 2.5 s of states after the reset, however long a loaded machine takes to record them.
-        at_reset = recorded_states(graph)
-        deadline = time.monotonic() + 120.0
-        while recorded_states(graph) < at_reset + 2500:
-            assert time.monotonic() < deadline, f'{recorded_states(graph) - at_reset} states in 120 s after the reset'
-            graph.check_alive()
-            graph.spin_for(0.5)
+        at_reset = int(graph.probe.recorder_status()['messages'].get(STATE_TOPIC, 0))
+        graph.wait_for_messages(STATE_TOPIC, at_reset + 2500, timeout_s=120.0)
         codes = graph.stop()
     assert codes == [0, 0, 0]
     bag = open_bag(tmp_path / 'stall')
