@@ -86,7 +86,7 @@ def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over
         back_in_contact(g, reports)
         running_ns = time.time_ns()
         # 2.5 s of states from the new controller, however long a loaded machine takes to record them.
-        at_running = int(g.probe.recorder_status()['messages'].get(STATE_TOPIC, 0))
+        at_running = g.probe.recorded(STATE_TOPIC)
         g.wait_for_messages(STATE_TOPIC, at_running + 2500, timeout_s=120.0)
         codes = g.stop()
     assert codes == [0, 0, 0]

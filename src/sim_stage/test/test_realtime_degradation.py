@@ -58,7 +58,7 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
         assert reset, why
         reset_at_ns = time.time_ns()
         # 2.5 s of states after the reset, however long a loaded machine takes to record them.
-        at_reset = int(graph.probe.recorder_status()['messages'].get(STATE_TOPIC, 0))
+        at_reset = graph.probe.recorded(STATE_TOPIC)
         graph.wait_for_messages(STATE_TOPIC, at_reset + 2500, timeout_s=120.0)
         codes = graph.stop()
     assert codes == [0, 0, 0]

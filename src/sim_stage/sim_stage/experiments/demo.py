@@ -49,10 +49,9 @@ def run_demo(duration_s: float, out: Path, name: str = '') -> None:
         while (elapsed := time.monotonic() - began) < duration_s:
             graph.check_alive()
             graph.spin_for(min(1.0, duration_s - elapsed))
-            written = graph.probe.recorder_status()['messages']
+            written = graph.probe.recorded(STATE_TOPIC)
             print(
-                f'  {time.monotonic() - began:4.0f}/{duration_s:g} s: '
-                f'{written.get(STATE_TOPIC, 0)} controller cycles recorded',
+                f'  {time.monotonic() - began:4.0f}/{duration_s:g} s: {written} controller cycles recorded',
                 flush=True,
             )
         codes = graph.stop()

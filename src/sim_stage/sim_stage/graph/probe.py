@@ -127,6 +127,10 @@ class GraphProbe:
         status: dict[str, Any] = yaml.safe_load(reply.message)
         return status
 
+    def recorded(self, topic: str) -> int:
+        """Messages of ``topic`` the recorder has written so far."""
+        return int(self.recorder_status()['messages'].get(topic, 0))
+
     def recorder_matched(self, topics: Sequence[str] | None = None) -> bool:
         """The recorder has matched every publisher the graph shows on ``topics`` (default: the
         topics it records); with ``topics`` given, each must have a publisher."""
