@@ -16,9 +16,17 @@ sim_stage:
     # velocity error peaking near +-17 % at 2 Hz gives a = w / sqrt(1/0.17^2 - 1) = 72.8 rad/s,
     # so m = k_v / a = 412 kg. Check: at 0.5 Hz this predicts 4.3 %, the paper says < 5 %.
     # (The paper's ~20 Hz position bandwidth is not consistent with 17 % at 2 Hz under a
-    # first-order loop, which would need a ~11.6 Hz velocity bandwidth; we calibrate to the
-    # velocity errors because those are what the force loop sees.)
+    # first-order velocity loop, which would need a ~11.6 Hz velocity bandwidth; we calibrate
+    # the velocity loop to the velocity errors, which are what the force loop sees, and the
+    # position servo's gain to the bandwidth: position.k_p_per_s below.)
     mass_kg: 412.0
+    # Position servo (servo_interface: position): a P position loop with velocity feed-forward
+    # around the velocity loop above, X/X_r = a (s + k_p) / (s^2 + a s + a k_p), a = k_v/m.
+    # Calibrated: the paper's "about 20 Hz closed-loop position bandwidth" (3 dB down at 20 Hz)
+    # gives k_p = 62.9 1/s; this is the figure the velocity loop could not use (above). It
+    # predicts velocity errors of 0.2 % at 0.5 Hz and 3.5 % at 2 Hz through the position servo,
+    # against 4.3 % and 17 % through the velocity loop (not reported by the paper).
+    position.k_p_per_s: 62.9
     # Assumed (the paper gives no figure): torque-speed line chosen so that the 0.5 N step
     # saturates the motor at k_f = 0.5 (demand k_v k_f 0.5 N = 7500 N) but not at k_f = 0.2
     # (3000 N), as the paper reports saturation at k_f = 0.5 only.

@@ -23,6 +23,7 @@ PURE_MODULES = [
     'force_control.bags.topics',
     'force_control.bags.writer',
     'force_control.cli.common',
+    'force_control.core.command',
     'force_control.core.controller',
     'force_control.core.jit',
     'force_control.core.laws',
@@ -31,6 +32,7 @@ PURE_MODULES = [
     'force_control.core.safety',
     'force_control.core.servo',
     'force_control.core.timebase',
+    'force_control.core.topic_reference',
     'force_control.errors',
     'force_control.layouts',
     'force_control.params',
@@ -56,6 +58,7 @@ PURE_MODULES = [
     'sim_stage.models.stage',
     'sim_stage.offline',
     'sim_stage.params',
+    'sim_stage.servo_input',
 ]
 BLOCKED = [
     'rclpy',

@@ -32,6 +32,7 @@ DIMS = 'dims'
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
+TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 
 Field = tuple[str, str]  # (name, kind)
@@ -46,6 +47,16 @@ LAYOUTS: dict[str, tuple[Field, ...]] = {
         ('torque_x', FLOAT64),
         ('torque_y', FLOAT64),
         ('torque_z', FLOAT64),
+    ),
+    TWIST_STAMPED: (
+        ('stamp_ns', TIME),
+        ('frame_id', STRING),
+        ('linear_x', FLOAT64),
+        ('linear_y', FLOAT64),
+        ('linear_z', FLOAT64),
+        ('angular_x', FLOAT64),
+        ('angular_y', FLOAT64),
+        ('angular_z', FLOAT64),
     ),
     JOINT_STATE: (
         ('stamp_ns', TIME),

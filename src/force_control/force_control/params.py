@@ -9,11 +9,13 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
+from force_control.core.command import COMMAND_INTERFACES, CommandParams, unit_axis
 from force_control.core.controller import ControllerConfig
 from force_control.core.laws import CONTROLLERS, LawParams
 from force_control.core.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
 from force_control.core.safety import SafetyLimits
 from force_control.core.servo import pi_force_gain_limit
+from force_control.core.topic_reference import TopicReferenceParams
 from force_control.errors import ForceControlError, ParamsError
 from force_control.paramspec import ParamSpec, Values, load, validate
 from force_control.ros.scheduling import SCHEDULING_PARAMS
@@ -24,7 +26,11 @@ NODE_NAME = 'outer_force_controller'
 LAW = LawParams()
 REFERENCE = ReferenceParams()
 LIMITS = SafetyLimits()
+COMMAND = CommandParams()
 CONTROLLER = ControllerConfig(LAW, REFERENCE)
+TOPIC = TopicReferenceParams()
+# reference.type: the generator's trajectories, or the desired force from ~/desired_wrench.
+TOPIC_REFERENCE = 'topic'
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
@@ -139,6 +145,79 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
     ),
     ParamSpec(
+        'force_axis',
+        list,
+        [0.0, 0.0, 1.0],
+        "unit vector in the sensor frame: the contact force is the wrench's force projected on it "
+        '(choose its sign so that pressing harder reads larger)',
+        '1',
+        read_only=True,
+    ),
+    ParamSpec(
+        'command_interface',
+        str,
+        COMMAND.interface,
+        'what the arm takes: velocity (Float64MultiArray, one joint, m/s, on velocity_controller/commands), '
+        'position (Float64MultiArray, one joint, m, on forward_position_controller/commands) or twist '
+        '(TwistStamped along twist.axis in twist.frame_id, on servo_node/delta_twist_cmds)',
+        choices=COMMAND_INTERFACES,
+        read_only=True,
+    ),
+    ParamSpec(
+        'press_direction',
+        int,
+        COMMAND.press_direction,
+        'the sign (1 or -1) of the joint or twist-axis motion that increases the contact force',
+        '',
+        -1,
+        1,
+        read_only=True,
+    ),
+    ParamSpec(
+        'position.joint_name',
+        str,
+        'axis',
+        'position interface: the joint in /joint_states whose measured position the reference starts from',
+        read_only=True,
+    ),
+    ParamSpec(
+        'position.max_lead_m',
+        float,
+        COMMAND.max_lead_m,
+        'position interface: the reference never leads the measured position by more than this '
+        '(pulled back, adaptation frozen, counted)',
+        'm',
+        1e-9,
+        10.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'position.joint_state_timeout_s',
+        float,
+        2.0,
+        'position interface: with no joint state for position.joint_name this long after the first wrench, '
+        'the loop refuses to start',
+        's',
+        1e-3,
+        1e4,
+        read_only=True,
+    ),
+    ParamSpec(
+        'twist.frame_id',
+        str,
+        'ft_sensor',
+        "twist interface: the twist's frame_id (MoveIt Servo: a frame it knows, e.g. the end effector's)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'twist.axis',
+        list,
+        list(COMMAND.twist_axis),
+        'twist interface: unit vector in twist.frame_id along which the linear velocity is sent',
+        '1',
+        read_only=True,
+    ),
+    ParamSpec(
         'sample_rate_hz',
         float,
         1.0 / CONTROLLER.period_s,
@@ -174,7 +253,34 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         'fd_dot fed forward: mean slope over the hold interval, or the analytic derivative',
         choices=FEEDFORWARD_MODES,
     ),
-    ParamSpec('reference.type', str, REFERENCE.type, 'desired force trajectory', choices=REFERENCE_TYPES),
+    ParamSpec(
+        'reference.type',
+        str,
+        REFERENCE.type,
+        'desired force trajectory, or topic: the force of ~/desired_wrench (WrenchStamped in sensor_frame_id, '
+        'projected on force_axis)',
+        choices=(*REFERENCE_TYPES, TOPIC_REFERENCE),
+    ),
+    ParamSpec(
+        'reference.topic_timeout_s',
+        float,
+        TOPIC.timeout_ns / 1e9,
+        'topic: with no ~/desired_wrench this long the reference is stale: its last value is held with fd_dot = 0',
+        's',
+        1e-3,
+        1e4,
+        read_only=True,
+    ),
+    ParamSpec(
+        'reference.rate_time_constant_s',
+        float,
+        TOPIC.rate_time_constant_s,
+        "topic: time constant of the first-order filter on the messages' difference quotient, which is fd_dot",
+        's',
+        0.0,
+        10.0,
+        read_only=True,
+    ),
     ParamSpec('reference.offset_n', float, REFERENCE.offset_n, 'force before the start, and the mean', 'N', -1e4, 1e4),
     ParamSpec(
         'reference.amplitude_n',
@@ -281,8 +387,9 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
             velocity_limit_m_per_s=v.number('velocity_limit_m_per_s'),
             adapt_max_interval_s=v.number('sensor_timeout_ms') / 1000.0,
         )
+        use_topic = v.text('reference.type') == TOPIC_REFERENCE
         reference = ReferenceParams(
-            type=v.text('reference.type'),
+            type='constant' if use_topic else v.text('reference.type'),
             offset_n=v.number('reference.offset_n'),
             amplitude_n=v.number('reference.amplitude_n'),
             frequency_hz=v.number('reference.frequency_hz'),
@@ -310,12 +417,30 @@ def controller_config(values: Mapping[str, object]) -> ControllerConfig:
         retract_timeout_ns=round(v.number('retract_timeout_s') * 1e9),
         tare_samples=v.integer('tare_samples'),
     )
+    try:
+        unit_axis('force_axis', v.numbers('force_axis'))
+        command = CommandParams(
+            interface=v.text('command_interface'),
+            press_direction=v.integer('press_direction'),
+            max_lead_m=v.number('position.max_lead_m'),
+            twist_axis=unit_axis('twist.axis', v.numbers('twist.axis')),
+        )
+    except ForceControlError as exc:
+        msg = f'{NODE_NAME} parameters: {exc}'
+        raise ParamsError(msg) from None
     return ControllerConfig(
         law=law,
         reference=reference,
         feedforward=v.text('feedforward'),
         limits=limits,
         period_s=1.0 / v.number('sample_rate_hz'),
+        command=command,
+        use_topic=use_topic,
+        topic=TopicReferenceParams(
+            rate_time_constant_s=v.number('reference.rate_time_constant_s'),
+            timeout_ns=round(v.number('reference.topic_timeout_s') * 1e9),
+            initial_n=v.number('reference.offset_n'),
+        ),
     )
 
 

@@ -5,9 +5,11 @@ Topic names and types follow ros2_control, so the controller runs unchanged on a
 ``JointGroupVelocityController``. Names are relative (remap them the usual ROS way).
 
 The one addition to the standard messages: the controller echoes the stamp of the wrench
-sample a velocity command answers in the command's ``layout.dim[0].label``
-(``"sample_ns=<stamp>"``). ros2_control ignores the layout, and the stage uses the echo to
-match command n to sample n exactly (lockstep) and to measure the loop's latency (real time).
+sample a velocity or position command answers in the command's ``layout.dim[0].label``
+(``"sample_ns=<stamp>"``), and a twist carries it as its header stamp. ros2_control ignores the
+layout (MoveIt Servo reads the stamp as the command's time, which the sample's is), and the
+stage uses the echo to match command n to sample n exactly (lockstep) and to measure the
+loop's latency (real time).
 
 The controller's per-cycle state is a Float64MultiArray whose single layout dimension is
 labelled with the space-separated field names in ``STATE_FIELDS``.
@@ -18,6 +20,11 @@ from __future__ import annotations
 WRENCH_TOPIC = 'force_torque_sensor_broadcaster/wrench'
 JOINT_STATES_TOPIC = 'joint_states'
 COMMAND_TOPIC = 'velocity_controller/commands'
+POSITION_COMMAND_TOPIC = 'forward_position_controller/commands'  # ros2_control's forward position controller
+TWIST_COMMAND_TOPIC = 'servo_node/delta_twist_cmds'  # MoveIt Servo's Cartesian twist input
+# The topic each command_interface publishes on (force_control.core.command.COMMAND_INTERFACES).
+COMMAND_TOPICS = {'velocity': COMMAND_TOPIC, 'position': POSITION_COMMAND_TOPIC, 'twist': TWIST_COMMAND_TOPIC}
+DESIRED_WRENCH_TOPIC = '~/desired_wrench'
 CONTROLLER_STATE_TOPIC = '~/state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
@@ -44,7 +51,7 @@ STATE_FIELDS = (
     'fd_dot_n_per_s',  # the rate the feed-forward used
     'f_n',  # the force the law saw (after tare)
     'df_n',
-    'xd_dot_m_per_s',  # the command published
+    'xd_dot_m_per_s',  # the law's velocity (+: pressing harder); the arm's command is made from it
     'gamma_hat_m_per_n',
     'mode',  # 0 spr, 1 ttc, 2 ttca
     'flags',  # force_control.core.laws FLAG_* bits

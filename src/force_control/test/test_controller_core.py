@@ -50,7 +50,7 @@ def stop_of(answer: Answer) -> int:
 def test_a_reading_inside_the_limits_runs_the_law_and_reports_the_state_row() -> None:
     axis = Axis()
     answer = axis.send(0.25)
-    assert answer.command_m_per_s == pytest.approx(-0.5 * (0.25 - 0.3))
+    assert answer.command == pytest.approx(-0.5 * (0.25 - 0.3))
     assert answer.state is not None and len(answer.state) == len(STATE_FIELDS)
     assert answer.state[FIELD['df_n']] == pytest.approx(-0.05) and stop_of(answer) == StopReason.RUNNING
     assert axis.core.status().level == 'ok'
@@ -71,17 +71,17 @@ def test_a_bad_reading_latches_on_its_sample_until_reset(reading: float, reason:
     axis = Axis()
     axis.send(0.25)
     answer = axis.send(reading)
-    assert (answer.command_m_per_s, stop_of(answer)) == (0.0, reason)
+    assert (answer.command, stop_of(answer)) == (0.0, reason)
     assert axis.levels() == ['stop'] and axis.core.status().level == 'error'
     assert reason.description in axis.core.status().message
     held = axis.send(0.25)
-    assert (held.command_m_per_s, stop_of(held)) == (0.0, reason), 'latched'
+    assert (held.command, stop_of(held)) == (0.0, reason), 'latched'
     assert axis.core.reset(axis.stamp) == (
         True,
         f'reset (was: {reason.description}); the law and the reference restart at the next sample',
     )
     resumed = axis.send(0.25)
-    assert stop_of(resumed) == 0 and resumed.command_m_per_s > 0.0
+    assert stop_of(resumed) == 0 and resumed.command > 0.0
     assert resumed.state is not None and resumed.state[FIELD['t_s']] == 0.0, 'the reference restarts'
 
 
@@ -106,7 +106,7 @@ def test_no_sample_for_longer_than_the_timeout_latches_the_stale_stop() -> None:
     assert core.watch(axis.stamp + 6 * period, found_sample=False), 'latched: publish the held zero again'
     assert core.reset(axis.stamp + 6 * period)[0] is False, 'reset waits for fresh samples'
     answer = axis.send(0.25, advance_ns=31 * MS)
-    assert (answer.command_m_per_s, stop_of(answer)) == (0.0, StopReason.STALE)
+    assert (answer.command, stop_of(answer)) == (0.0, StopReason.STALE)
     assert core.reset(axis.stamp)[0] is True
 
 
@@ -146,7 +146,7 @@ def test_a_reset_while_still_over_the_limit_retracts_until_inside_then_resumes()
     ok, message = axis.core.reset(axis.stamp)
     assert ok and 'retracting at 0.005 m/s' in message
     retracting = axis.send(1.65)
-    assert retracting.command_m_per_s == -LIMITS.retract_speed_m_per_s
+    assert retracting.command == -LIMITS.retract_speed_m_per_s
     assert retracting.state is not None and int(retracting.state[FIELD['flags']]) & FLAG_RETRACTING
     assert stop_of(retracting) == StopReason.OVER_FORCE, 'the reason is kept while retracting'
     assert axis.core.status().level == 'warn'
@@ -155,9 +155,9 @@ def test_a_reset_while_still_over_the_limit_retracts_until_inside_then_resumes()
         'retracting already; control resumes once the force is inside the limits',
     )
     inside = axis.send(1.2)
-    assert (inside.command_m_per_s, stop_of(inside)) == (0.0, 0)
+    assert (inside.command, stop_of(inside)) == (0.0, 0)
     resumed = axis.send(0.29)
-    assert resumed.command_m_per_s > 0.0 and resumed.state is not None and resumed.state[FIELD['t_s']] == 0.0
+    assert resumed.command > 0.0 and resumed.state is not None and resumed.state[FIELD['t_s']] == 0.0
 
 
 def test_a_retraction_that_does_not_get_inside_the_limits_latches_again() -> None:
@@ -165,9 +165,9 @@ def test_a_retraction_that_does_not_get_inside_the_limits_latches_again() -> Non
     axis.send(1.7)
     axis.core.reset(axis.stamp)
     axis.send(1.7, advance_ns=500 * MS)
-    assert axis.core.stop == StopReason.OVER_FORCE and axis.send(1.7).command_m_per_s < 0
+    assert axis.core.stop == StopReason.OVER_FORCE and axis.send(1.7).command < 0
     answer = axis.send(1.7, advance_ns=600 * MS)
-    assert answer.command_m_per_s == 0.0 and axis.core.stop == StopReason.OVER_FORCE
+    assert answer.command == 0.0 and axis.core.stop == StopReason.OVER_FORCE
     assert answer.state is not None and not int(answer.state[FIELD['flags']]) & FLAG_RETRACTING
     assert 'still after retracting for 1 s' in axis.core.status().message
 
@@ -189,7 +189,7 @@ def test_a_repeated_stamp_is_ignored_and_an_early_one_is_answered_with_the_held_
     assert [n.kind for n in axis.core.notices] == ['repeated']
     axis.core.notices.clear()
     early = axis.core.sample(axis.stamp - 2 * MS, 0.2, axis.stamp)
-    assert early == Answer(first.command_m_per_s, None)
+    assert early == Answer(first.command, None)
     assert [n.kind for n in axis.core.notices] == ['back']
 
 

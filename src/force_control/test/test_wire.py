@@ -12,7 +12,7 @@ import math
 import struct
 
 import pytest
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from hypothesis import given
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
@@ -26,9 +26,12 @@ from force_control.ros.wire import (
     ClockEncoder,
     Float64ArrayEncoder,
     JointStateEncoder,
+    TwistEncoder,
     WireError,
     WrenchEncoder,
     decode_float64_array,
+    decode_joint_states,
+    decode_twist,
     decode_wrench,
     encode_float64_array,
     read_message,
@@ -51,6 +54,40 @@ def test_wrench_bytes_equal_rclpys(frame: str, stamp_ns: int, force: float) -> N
     msg.wrench.force.z = force
     ours = WrenchEncoder(frame).encode(stamp_ns, force)
     assert deserialize_message(ours, WrenchStamped) == msg and len(ours) == len(serialize_message(msg))
+
+
+AXES = st.sampled_from([(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.6, -0.8, 0.0)])
+
+
+@given(frame=NAMES, stamp_ns=STAMPS, value=FLOATS, axis=AXES)
+def test_wrenches_and_twists_along_an_axis_equal_rclpys(
+    frame: str, stamp_ns: int, value: float, axis: tuple[float, float, float]
+) -> None:
+    wrench, twist = WrenchStamped(), TwistStamped()
+    for msg in (wrench, twist):
+        _stamped(msg, stamp_ns)
+        msg.header.frame_id = frame
+    along = [a * value if a else 0.0 for a in axis]
+    wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = along
+    twist.twist.linear.x, twist.twist.linear.y, twist.twist.linear.z = along
+    ours = WrenchEncoder(frame, axis).encode(stamp_ns, value)
+    assert deserialize_message(ours, WrenchStamped) == wrench and len(ours) == len(serialize_message(wrench))
+    ours = TwistEncoder(frame, axis).encode(stamp_ns, value)
+    assert deserialize_message(ours, TwistStamped) == twist and len(ours) == len(serialize_message(twist))
+    decoded = decode_twist(ours)
+    assert (decoded.stamp_ns, decoded.frame_id, decoded.linear) == (stamp_ns, frame, tuple(along))
+
+
+@given(names=st.lists(NAMES, min_size=1, max_size=4, unique=True), stamp_ns=STAMPS, values=st.data())
+def test_joint_states_decode_to_rclpys_names_and_positions(
+    names: list[str], stamp_ns: int, values: st.DataObject
+) -> None:
+    positions = values.draw(st.lists(FLOATS, min_size=len(names), max_size=len(names)))
+    msg = JointState()
+    _stamped(msg, stamp_ns)
+    msg.name, msg.position = names, positions
+    decoded = decode_joint_states(serialize_message(msg))
+    assert (decoded.stamp_ns, decoded.names, decoded.positions) == (stamp_ns, tuple(names), tuple(positions))
 
 
 @given(name=NAMES, stamp_ns=STAMPS, values=st.tuples(FLOATS, FLOATS, FLOATS))
@@ -167,7 +204,12 @@ def test_the_live_codec_and_the_bag_decoder_read_one_layout_table_alike(
     array.layout.dim = [MultiArrayDimension(label=n, size=1, stride=1) for n in names]
     clock = Clock()
     clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, 10**9)
+    twist = TwistStamped()
+    _stamped(twist, stamp_ns)
+    twist.header.frame_id = 'tool0'
+    twist.twist.linear.y, twist.twist.angular.x = -0.25, 3.0
     messages = {
+        layouts.TWIST_STAMPED: twist,
         layouts.WRENCH_STAMPED: wrench,
         layouts.JOINT_STATE: _joint_state(stamp_ns, names, values),
         layouts.FLOAT64_MULTI_ARRAY: array,

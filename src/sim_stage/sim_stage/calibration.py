@@ -28,6 +28,37 @@ PAPER_STEP_ERROR_PCT_MAX = 0.3
 PAPER_POSITION_BANDWIDTH_HZ = 20.0
 
 
+def position_response(k_v_ns_per_m: float, mass_kg: float, k_p_per_s: float, frequency_hz: float) -> complex:
+    """X / X_r at ``frequency_hz`` of the position servo: a (s + k_p) / (s^2 + a s + a k_p), a = k_v / m.
+
+    A P position loop with velocity feed-forward around a first-order P velocity loop
+    (sim_stage.models.plant), contact and friction neglected.
+    """
+    s = 2j * math.pi * frequency_hz
+    a = k_v_ns_per_m / mass_kg
+    return complex(a * (s + k_p_per_s) / (s * s + a * s + a * k_p_per_s))
+
+
+def derived_position_gain_per_s(k_v_ns_per_m: float, mass_kg: float, bandwidth_hz: float) -> float:
+    """The k_p (1/s) whose position servo is 3 dB down at ``bandwidth_hz`` (bisection).
+
+    With k_p = 0 the servo is the velocity loop alone, 3 dB down at a / (2 pi); the gain at a
+    frequency above that rises with k_p, so the k_p is unique where one exists.
+    """
+    target = 1.0 / math.sqrt(2.0)
+    low, high = 0.0, 1e6
+    if abs(position_response(k_v_ns_per_m, mass_kg, high, bandwidth_hz)) < target:
+        msg = f'no position gain reaches {bandwidth_hz:g} Hz with k_v = {k_v_ns_per_m:g} N s/m and m = {mass_kg:g} kg'
+        raise ValueError(msg)
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if abs(position_response(k_v_ns_per_m, mass_kg, middle, bandwidth_hz)) < target:
+            low = middle
+        else:
+            high = middle
+    return 0.5 * (low + high)
+
+
 def derived_mass_kg(k_v_ns_per_m: float, frequency_hz: float, relative_error: float) -> float:
     """Mass (kg) for which a P velocity loop k_v/(m s + k_v) has |e/r| = relative_error at f.
 
@@ -57,18 +88,40 @@ def inner_loop_velocity_error(stage: StageConfig, frequency_hz: float, amplitude
     servo (what the first-order mass derivation assumes) and not the one-sample offset of a
     log; against u_n the figures rise by about w dt (0.3 % at 0.5 Hz, 1.2 % at 2 Hz).
     """
-    plant = Plant(
-        replace(stage.plant, initial_position_m=stage.plant.surface_position_m + 0.3 / stage.plant.stiffness_n_per_m),
-        stage.dt_s,
-    )
+    start = stage.plant.surface_position_m + 0.3 / stage.plant.stiffness_n_per_m
+    plant = Plant(replace(stage.plant, initial_position_m=start), stage.dt_s)
     steps = round(10.0 / stage.dt_s)
     command = amplitude_m_per_s * np.sin(2 * math.pi * frequency_hz * np.arange(steps) * stage.dt_s)
+    # A position servo is sent the command integrated over each period, as the controller's
+    # position interface does (force_control.core.command): set-point n is reached at t_n+1.
+    setpoints = start + np.cumsum(command) * stage.dt_s
+    sent = setpoints if stage.plant.servo_interface == 'position' else command
     velocity = np.empty(steps)
     for n in range(steps):
         velocity[n] = plant.velocity_m_per_s
-        plant.step(float(command[n]))
+        plant.step(float(sent[n]))
     half = steps // 2
     return float(np.max(np.abs(velocity[half:] - command[half - 1 : -1])) / amplitude_m_per_s)
+
+
+def position_servo_gain(stage: StageConfig, frequency_hz: float, amplitude_m: float = 1e-4) -> float:
+    """|X / X_r| of the simulated position servo at ``frequency_hz``: a sine of set-points,
+    the response fitted over the whole periods of the second half of 4 s (friction included)."""
+    start = stage.plant.surface_position_m - 0.01  # off the surface: the servo alone
+    plant = Plant(replace(stage.plant, servo_interface='position', initial_position_m=start), stage.dt_s)
+    steps = round(4.0 / stage.dt_s)
+    t = np.arange(steps) * stage.dt_s
+    w = 2 * math.pi * frequency_hz
+    setpoints = start + amplitude_m * np.sin(w * (t + stage.dt_s))  # set-point n is for t_n+1
+    position = np.empty(steps)
+    for n in range(steps):
+        position[n] = plant.position_m
+        plant.step(float(setpoints[n]))
+    periods = math.floor(frequency_hz * 2.0)
+    window = slice(steps - round(periods / frequency_hz / stage.dt_s), steps)
+    basis = np.stack([np.sin(w * t[window]), np.cos(w * t[window]), np.ones(t[window].size)], axis=1)
+    (sine, cosine, _), *_ = np.linalg.lstsq(basis, position[window], rcond=None)
+    return float(math.hypot(sine, cosine) / amplitude_m)
 
 
 def _command_swing(tr: Trajectories, row: int, ref: ReferenceParams) -> float:
@@ -113,6 +166,11 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
     saturated_05, saturated_02 = _saturated(tr, 1, stage), _saturated(tr, 2, stage)
     bandwidth_hz = plant.k_v_ns_per_m / plant.mass_kg / (2.0 * math.pi)
     mass = derived_mass_kg(plant.k_v_ns_per_m, 2.0, PAPER_VELOCITY_ERROR_2HZ)
+    k_p = derived_position_gain_per_s(plant.k_v_ns_per_m, plant.mass_kg, PAPER_POSITION_BANDWIDTH_HZ)
+    position_stage = replace(stage, plant=replace(plant, servo_interface='position'))
+    position_gain_20 = position_servo_gain(stage, PAPER_POSITION_BANDWIDTH_HZ)
+    position_error_05 = inner_loop_velocity_error(position_stage, 0.5, gamma * 0.2 * 2 * math.pi * 0.5)
+    position_error_2 = inner_loop_velocity_error(position_stage, 2.0, gamma * 0.2 * 2 * math.pi * 2.0)
     return [
         Figure(
             'mass derived from the 2 Hz velocity error',
@@ -165,8 +223,36 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
         ),
         Figure('... but not at k_f 0.2', 'not reported (implied)', float(saturated_02), 'bool', not saturated_02),
         Figure(
+            'position gain from the 20 Hz position bandwidth',
+            f'k_p = {k_p:.2f} 1/s (closed form, 3 dB at 20 Hz)',
+            plant.k_p_per_s,
+            '1/s',
+            abs(plant.k_p_per_s - k_p) <= 0.01 * k_p,
+        ),
+        Figure(
+            'position servo gain at 20 Hz (simulated)',
+            f'about 20 Hz closed-loop position bandwidth: {1 / math.sqrt(2):.3f}',
+            position_gain_20,
+            'ratio',
+            abs(position_gain_20 - 1 / math.sqrt(2)) <= 0.05,
+        ),
+        Figure(
+            'position servo velocity error at 0.5 Hz',
+            'not reported (velocity loop: below +-5 %)',
+            position_error_05 * 100,
+            '%',
+            None,
+        ),
+        Figure(
+            'position servo velocity error at 2 Hz',
+            'not reported (velocity loop: near +-17 %)',
+            position_error_2 * 100,
+            '%',
+            None,
+        ),
+        Figure(
             'velocity-loop bandwidth k_v/(2 pi m)',
-            f'position bandwidth about {PAPER_POSITION_BANDWIDTH_HZ:g} Hz (not comparable; see jhu_stage.yaml)',
+            f"position bandwidth about {PAPER_POSITION_BANDWIDTH_HZ:g} Hz (the position servo's; see above)",
             bandwidth_hz,
             'Hz',
             None,

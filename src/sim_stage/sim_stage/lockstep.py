@@ -49,7 +49,8 @@ class LockstepStepper:
         self._node = node
         self._lockstep_timeout_s = lockstep_timeout_s
         self._wait_for_controller_s = wait_for_controller_s
-        self._command_m_per_s = 0.0  # what the servo holds over a dropped sample's step
+        # What the servo holds over a dropped sample's step (m/s, or m for a position servo).
+        self._command_m_per_s = node.stage.rest_command()
         self._current_published = False
         self._awaiting: Sample | None = None  # the sample awaiting its command
         self._awaiting_since = 0.0
@@ -229,7 +230,7 @@ class LockstepStepper:
                     self._free_running = False
                     self._free_timer.cancel()
                     node.get_logger().info('controller found: stepping in lockstep')
-                    self._advance(0.0)
+                    self._advance(node.stage.rest_command())
                     self._emit()
                 return
             if self._awaiting is None and node.stage.index == 0:
@@ -261,7 +262,7 @@ class LockstepStepper:
 
     def _start_free_run(self, why: str) -> None:
         self._free_running = True
-        self._command_m_per_s = 0.0
+        self._command_m_per_s = self._node.stage.rest_command()
         self._node.get_logger().info(f'{why}: free-running at rate with zero commands')
         self._free_timer.reset()
 
@@ -270,5 +271,5 @@ class LockstepStepper:
             if not self._free_running or self._paused or not self._release_settled():
                 return
             if self._current_published:
-                self._advance(0.0)
+                self._advance(self._node.stage.rest_command())
             self._publish_current()

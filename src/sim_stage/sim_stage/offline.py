@@ -9,7 +9,9 @@ exactly what the node graph runs::
             behind the controller core's safety watchdog: a reading that is over-range or
             over-force, or no sample for longer than the sensor timeout, latches the safe stop
             and u is zero from then on (there is no reset offline)
-    plant advances over [t_n, t_n+1] with u_n held
+    c_n   = the arm's command for u_n (force_control.core.command: a joint velocity, a position
+            integrated from the measured x_n, or a twist's speed, times the servo's gain)
+    plant advances over [t_n, t_n+1] with c_n held
 
 The per-sample maths are the same compiled kernels the single-step classes call
 (``law_step``, ``reading_stop``, ``is_stale``, ``sensor_measure``, ``plant_step``);
@@ -29,13 +31,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from force_control.core import command as arm
 from force_control.core import laws
+from force_control.core.command import CommandParams
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.jit import kernel
 from force_control.core.laws import LawParams, law_flags, law_step
 from force_control.core.reference import ReferenceParams, sampled
 from force_control.core.safety import SafetyLimits, StopReason, is_stale, reading_stop
 from force_control.errors import ForceControlError
+from force_control.protocol import STATE_FIELDS
 from sim_stage.models import plant as plant_model
 from sim_stage.models import sensor as sensor_model
 from sim_stage.models.plant import Plant, PlantParams, contact_force, plant_step
@@ -63,6 +68,8 @@ class Scenario:
     feedforward: str = 'secant'
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     label: str = ''
+    command: CommandParams = field(default_factory=CommandParams)
+    servo_gain: float = 1.0  # what the servo makes of a unit command (a twist: the axes' cosine)
 
     @property
     def steps(self) -> int:
@@ -91,7 +98,8 @@ class Trajectories:
     measured_n: FloatArray  # sensor reading of sample n (NaN: dropped)
     desired_n: FloatArray
     desired_rate_n_per_s: FloatArray  # the rate the feed-forward used
-    command_m_per_s: FloatArray  # u_n, held over [t_n, t_n+1]
+    command_m_per_s: FloatArray  # u_n, the law's velocity (m/s)
+    arm_command: FloatArray  # c_n, what the arm was sent and held over [t_n, t_n+1] (m/s, or m)
     gamma_hat: FloatArray  # estimate after sample n
     position_m: FloatArray
     velocity_m_per_s: FloatArray
@@ -108,6 +116,9 @@ class Trajectories:
 def _run(
     law_p: FloatArray,
     law_s: FloatArray,
+    arm_p: FloatArray,
+    arm_s: FloatArray,
+    servo_gain: FloatArray,
     plant_p: FloatArray,
     plant_s: FloatArray,
     sensor_p: FloatArray,
@@ -128,6 +139,7 @@ def _run(
     out_force: FloatArray,
     out_measured: FloatArray,
     out_command: FloatArray,
+    out_arm: FloatArray,
     out_gamma_hat: FloatArray,
     out_position: FloatArray,
     out_velocity: FloatArray,
@@ -137,7 +149,9 @@ def _run(
     """Samples first .. last - 1 of every scenario (rows), in place."""
     for i in range(law_p.shape[0]):
         lp, ls, pp, ps, sp, hist = law_p[i], law_s[i], plant_p[i], plant_s[i], sensor_p[i], history[i]
-        command = held[i]
+        ap, as_ = arm_p[i], arm_s[i]
+        command = held[i, 0]  # the law's last velocity
+        sent = held[i, 1]  # the arm's last command, held over a dropped sample
         for n in range(first, last):
             k = stiffness[i, n]
             force = contact_force(pp, ps[plant_model.S_POSITION], k)
@@ -151,21 +165,27 @@ def _run(
                     command = law_step(lp, ls, reading, desired[i, n], rate[i, n], since)
                 else:
                     command = 0.0
+                sent = arm.command_step(ap, as_, command, ps[plant_model.S_POSITION], stop[i] != 0)
+                ls[laws.S_LEAD_LIMITED] = as_[arm.S_LIMITED]
                 last_sample[i] = n
             elif stop[i] == 0 and last_sample[i] >= 0:
                 if is_stale(last_sample[i] * dt_ns, n * dt_ns, int(limits[i, 2])):
                     stop[i] = _STALE
                     command = 0.0
+                    # The node holds the position of the last sample it served.
+                    sent = arm.command_step(ap, as_, 0.0, as_[arm.S_MEASURED], True)
             out_force[i, n] = force
             out_measured[i, n] = reading
             out_command[i, n] = command
+            out_arm[i, n] = sent
             out_gamma_hat[i, n] = ls[laws.S_GAMMA_HAT]
             out_position[i, n] = ps[plant_model.S_POSITION]
             out_velocity[i, n] = ps[plant_model.S_VELOCITY]
             out_flags[i, n] = law_flags(ls)
             out_stop[i, n] = stop[i]
-            plant_step(pp, ps, command, k, dt_s)
-        held[i] = command
+            plant_step(pp, ps, sent * servo_gain[i], k, dt_s)
+        held[i, 0] = command
+        held[i, 1] = sent
 
 
 def _common(scenarios: Sequence[Scenario]) -> tuple[float, int]:
@@ -203,18 +223,24 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         normals[i], uniforms[i] = SensorStreams(sc.sensor.seed).draw(steps)
     law_p = np.stack([sc.law.to_array() for sc in scenarios])
     law_s = np.stack([sc.law.initial_state() for sc in scenarios])
+    arm_p = np.stack([sc.command.to_array(sc.dt_s) for sc in scenarios])
+    arm_s = np.stack([arm.initial_state() for _ in scenarios])
+    servo_gain = np.array([sc.servo_gain for sc in scenarios])
     plant_p = np.stack([sc.plant.to_array() for sc in scenarios])
     plant_s = np.stack([sc.plant.initial_state() for sc in scenarios])
     sensor_p = np.stack([sc.sensor.to_array() for sc in scenarios])
     history = np.zeros((count, sensor_model.MAX_LATENCY_SAMPLES + 1))
-    held = np.zeros(count)
+    held = np.zeros((count, 2))
+    # Before the first command a position servo holds where it starts.
+    held[:, 1] = [sc.plant.initial_position_m if sc.plant.servo_interface == 'position' else 0.0 for sc in scenarios]
     last_sample = np.full(count, -1, dtype=np.int64)
     limits = np.array(
         [[s.limits.force_limit_n, s.limits.sensor_range_n, float(s.limits.sensor_timeout_ns)] for s in scenarios]
     )
     stop = np.zeros(count, dtype=np.int64)
     out = {
-        name: np.empty((count, steps)) for name in ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')
+        name: np.empty((count, steps))
+        for name in ('force', 'measured', 'command', 'arm', 'gamma_hat', 'position', 'velocity')
     }
     flags = np.empty((count, steps), dtype=np.int64)
     out_stop = np.empty((count, steps), dtype=np.int64)
@@ -225,6 +251,9 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         _run(
             law_p,
             law_s,
+            arm_p,
+            arm_s,
+            servo_gain,
             plant_p,
             plant_s,
             sensor_p,
@@ -245,6 +274,7 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
             out['force'],
             out['measured'],
             out['command'],
+            out['arm'],
             out['gamma_hat'],
             out['position'],
             out['velocity'],
@@ -261,6 +291,7 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         desired_n=desired,
         desired_rate_n_per_s=rate,
         command_m_per_s=out['command'],
+        arm_command=out['arm'],
         gamma_hat=out['gamma_hat'],
         position_m=out['position'],
         velocity_m_per_s=out['velocity'],
@@ -279,37 +310,48 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     plant = Plant(scenario.plant, dt)
     sensor = Sensor(scenario.sensor)
     core = ControllerCore(
-        ControllerConfig(scenario.law, scenario.reference, scenario.feedforward, scenario.limits, period_s=dt)
+        ControllerConfig(
+            scenario.law,
+            scenario.reference,
+            scenario.feedforward,
+            scenario.limits,
+            period_s=dt,
+            command=scenario.command,
+        )
     )
     t = sample_times_s(steps, dt_ns)
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
     rows = {
-        name: np.empty((1, steps)) for name in ('force', 'measured', 'command', 'gamma_hat', 'position', 'velocity')
+        name: np.empty((1, steps))
+        for name in ('force', 'measured', 'command', 'arm', 'gamma_hat', 'position', 'velocity')
     }
     flags = np.empty((1, steps), dtype=np.int64)
     stop = np.empty((1, steps), dtype=np.int64)
+    velocity_field = STATE_FIELDS.index('xd_dot_m_per_s')
     command = 0.0
+    sent = plant.rest_command()
     for n in range(steps):
         force = plant.contact_force_n()
         reading = sensor.measure(force)
         dropped = math.isnan(reading)
         if not dropped:
-            answer = core.sample(n * dt_ns, reading, n * dt_ns)
-            assert answer is not None  # stamps rise: every sample is answered
-            command = answer.command_m_per_s
+            answer = core.sample(n * dt_ns, reading, n * dt_ns, position_m=plant.position_m)
+            assert answer is not None and answer.state is not None  # stamps rise: every sample is controlled
+            command, sent = answer.state[velocity_field], answer.command
         core.watch(n * dt_ns, found_sample=not dropped)
         if core.stop:
-            command = 0.0  # latched, and there is no reset offline: the held zero
+            command, sent = 0.0, core.held_command  # latched, and there is no reset offline
         core.notices.clear()
         rows['force'][0, n] = force
         rows['measured'][0, n] = reading
         rows['command'][0, n] = command
+        rows['arm'][0, n] = sent
         rows['gamma_hat'][0, n] = core.law.gamma_hat
         rows['position'][0, n] = plant.position_m
         rows['velocity'][0, n] = plant.velocity_m_per_s
         flags[0, n] = core.law.flags
         stop[0, n] = core.stop
-        plant.step(command)
+        plant.step(sent * scenario.servo_gain)
     return Trajectories(
         scenarios=(scenario,),
         time_s=t,
@@ -318,6 +360,7 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         desired_n=desired[None, :],
         desired_rate_n_per_s=rate[None, :],
         command_m_per_s=rows['command'],
+        arm_command=rows['arm'],
         gamma_hat=rows['gamma_hat'],
         position_m=rows['position'],
         velocity_m_per_s=rows['velocity'],

@@ -8,16 +8,18 @@ while the stage runs, structural ones are read-only.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from force_control.core.command import project, unit_axis
 from force_control.core.controller import ControllerConfig
-from force_control.errors import ParamsError
+from force_control.errors import ForceControlError, ParamsError
 from force_control.paramspec import ParamSpec, Values, load, validate
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 from sim_stage.models.plant import INNER_LOOPS, PlantParams, schedule_from_flat
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
 from sim_stage.offline import Scenario
+from sim_stage.servo_input import SERVO_INTERFACES, ServoInput
 
 NODE_NAME = 'sim_stage'
 
@@ -89,6 +91,34 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         's',
         0.0,
         1e9,
+    ),
+    ParamSpec(
+        'servo_interface',
+        str,
+        'velocity',
+        'what the servo takes: velocity (Float64MultiArray, m/s, on velocity_controller/commands), '
+        'position (Float64MultiArray, m, on forward_position_controller/commands: a P position loop with '
+        'velocity feed-forward around the velocity loop) or twist (TwistStamped on servo_node/delta_twist_cmds)',
+        choices=SERVO_INTERFACES,
+        read_only=True,
+    ),
+    ParamSpec(
+        'position.k_p_per_s',
+        float,
+        62.9,  # calibrated to the paper's 20 Hz position bandwidth (config/jhu_stage.yaml)
+        'position servo: the position loop gain (velocity command per metre of error)',
+        '1/s',
+        0.0,
+        1e6,
+    ),
+    ParamSpec('twist.frame_id', str, 'ft_sensor', 'twist servo: the frame a twist must be in', read_only=True),
+    ParamSpec(
+        'twist.axis',
+        list,
+        [0.0, 0.0, 1.0],
+        "twist servo: the stage's axis in twist.frame_id (unit vector)",
+        '1',
+        read_only=True,
     ),
     ParamSpec('mass_kg', float, PLANT.mass_kg, 'moving mass of the axis', 'kg', 1e-3, 1e5),
     ParamSpec(
@@ -173,6 +203,15 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         10.0,
         read_only=True,
     ),
+    ParamSpec(
+        'sensor.force_axis',
+        list,
+        [0.0, 0.0, 1.0],
+        'unit vector in frame_id along which the wrench carries the contact force (a sensor mounted '
+        'the other way up reads it along [0, 0, -1])',
+        '1',
+        read_only=True,
+    ),
     ParamSpec('sensor.noise_std_n', float, SENSOR.noise_std_n, 'sensor noise standard deviation', 'N', 0.0, 10.0),
     ParamSpec('sensor.bias_n', float, SENSOR.bias_n, 'sensor bias (tare it out)', 'N', -100.0, 100.0),
     ParamSpec('sensor.range_n', float, SENSOR.range_n, 'sensor full scale, +-', 'N', 1e-6, 1e5, read_only=True),
@@ -206,11 +245,32 @@ class StageConfig:
     plant: PlantParams
     sensor: SensorParams
     dt_s: float
+    servo: ServoInput = field(default_factory=ServoInput)
+
+    def servo_gain(self, controller: ControllerConfig) -> float:
+        """What the servo makes of one unit of the controller's command: 1 (m/s or m), or for a
+        twist, the cosine between the two twist axes. ParamsError if the
+        controller's command interface is not the one this stage's servo takes."""
+        interface = controller.command.interface
+        if interface != self.servo.interface:
+            msg = (
+                f"the controller's command_interface {interface!r} cannot drive a stage whose "
+                f'servo_interface is {self.servo.interface!r}: set both the same'
+            )
+            raise ParamsError(msg)
+        if interface == 'twist':
+            return project(self.servo.twist_axis, controller.command.twist_axis)
+        return 1.0
 
     def scenario(self, controller: ControllerConfig, duration_s: float, label: str = '') -> Scenario:
         """The closed loop a lockstep graph of this stage and ``controller`` runs for ``duration_s``
         (s): what the offline simulator computes for it, sample for sample."""
+        if controller.use_topic:
+            msg = 'reference.type topic: the desired force comes from a topic, which the offline simulator has not got'
+            raise ParamsError(msg)
         return Scenario(
+            command=controller.command,
+            servo_gain=self.servo_gain(controller),
             law=controller.law,
             reference=controller.reference,
             plant=self.plant,
@@ -263,7 +323,17 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
         backdrivable=v.flag('backdrivable'),
         substeps=v.integer('substeps'),
         initial_position_m=start,
+        servo_interface='position' if v.text('servo_interface') == 'position' else 'velocity',
+        k_p_per_s=v.number('position.k_p_per_s'),
     )
+    try:
+        servo = ServoInput(
+            v.text('servo_interface'), v.text('twist.frame_id'), unit_axis('twist.axis', v.numbers('twist.axis'))
+        )
+        unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
+    except ForceControlError as exc:
+        msg = f'sim_stage parameters: {exc}'
+        raise ParamsError(msg) from None
     sensor = SensorParams(
         noise_std_n=v.number('sensor.noise_std_n'),
         bias_n=v.number('sensor.bias_n'),
@@ -273,7 +343,7 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
         dropout_probability=v.number('sensor.dropout_probability'),
         seed=v.integer('sensor.seed'),
     )
-    return StageConfig(plant=plant, sensor=sensor, dt_s=1.0 / v.number('rate_hz'))
+    return StageConfig(plant=plant, sensor=sensor, dt_s=1.0 / v.number('rate_hz'), servo=servo)
 
 
 def load_stage(paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> StageConfig:

@@ -26,7 +26,7 @@ class RealtimePacer:
     def __init__(self, node: StageNode, command_timeout_ns: int) -> None:
         self._node = node
         self._command_timeout_ns = command_timeout_ns
-        self._command_m_per_s = 0.0
+        self._command_m_per_s = node.stage.rest_command()  # m/s, or m for a position servo
         self._echo: int | None = None  # the sample the newest command answers
         self._arrival_ns = 0  # monotonic
         self._answerable = False  # the current sample is one a command will echo
@@ -90,7 +90,7 @@ class RealtimePacer:
                 if attached and self._answerable and self._echo != stage.index:
                     stats.late += 1  # the answer to the last sample has not arrived
                 if now - self._arrival_ns > self._command_timeout_ns:
-                    command = 0.0  # no controller, or one that stopped: bring the servo to rest
+                    command = stage.rest_command()  # no controller, or one that stopped: bring the servo to rest
                     if attached:
                         stats.missing += 1
                 stage.advance(command)

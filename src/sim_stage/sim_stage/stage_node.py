@@ -1,8 +1,11 @@
 """The ``sim_stage`` node: the simulated axis and its force sensor at 1 kHz.
 
-Publishes ``force_torque_sensor_broadcaster/wrench`` (WrenchStamped, force along the axis in
-``wrench.force.z``, stamped with the sample time) and ``joint_states`` every sample, and takes
-``velocity_controller/commands`` (Float64MultiArray, one element, m/s).
+Publishes ``force_torque_sensor_broadcaster/wrench`` (WrenchStamped, the contact force along
+``sensor.force_axis`` of ``frame_id``, default +z, stamped with the sample time) and
+``joint_states`` every sample, and takes the command of its ``servo_interface``
+(sim_stage.servo_input): ``velocity_controller/commands`` (Float64MultiArray, one element,
+m/s), ``forward_position_controller/commands`` (one element, m: a position servo) or
+``servo_node/delta_twist_cmds`` (TwistStamped along ``twist.axis`` in ``twist.frame_id``).
 
 ``mode: realtime``: a pacing thread ticks at ``rate_hz`` on absolute deadlines, and sample n
 is stamped with the wall-clock time of tick 0 plus n dt: the time it is taken. At each tick
@@ -30,14 +33,13 @@ tick jitter p99.
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -46,16 +48,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from force_control import protocol
+from force_control.core.command import unit_axis
 from force_control.paramspec import Values
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.scheduling import apply_scheduling
-from force_control.ros.wire import ClockEncoder, JointStateEncoder, WireError, WrenchEncoder, decode_float64_array
+from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
 from sim_stage.models.stage import LoopStats, Sample, Stage
 from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
 from sim_stage.realtime_pacer import RealtimePacer
+from sim_stage.servo_input import Rejected, ServoInput
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -86,7 +90,12 @@ class StageNode(Node):
         lockstep = self._mode == 'lockstep'
         # Lockstep's release wait re-checks the moment a subscription matches a data publisher.
         events = PublisherEventCallbacks(matched=self._on_matched) if lockstep else None
-        self._wrench_wire = WrenchEncoder(self._frame_id)
+        self._wrench_wire = WrenchEncoder(
+            self._frame_id, unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
+        )
+        self._servo = ServoInput(
+            v.text('servo_interface'), v.text('twist.frame_id'), unit_axis('twist.axis', v.numbers('twist.axis'))
+        )
         self._joint_wire = JointStateEncoder(self._joint_name)
         self._clock_wire = ClockEncoder()
         self.wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS, event_callbacks=events)
@@ -97,8 +106,12 @@ class StageNode(Node):
         self.clock_pub = (
             self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS, event_callbacks=events) if lockstep else None
         )
-        self.command_sub = self.create_subscription(  # raw: decoded by force_control.ros.wire
-            Float64MultiArray, protocol.COMMAND_TOPIC, self._on_command, DATA_QOS, raw=True
+        self.command_sub = self.create_subscription(  # raw: decoded by sim_stage.servo_input
+            TwistStamped if self._servo.interface == 'twist' else Float64MultiArray,
+            protocol.COMMAND_TOPICS[self._servo.interface],
+            self._on_command,
+            DATA_QOS,
+            raw=True,
         )
 
         self.stats = LoopStats()
@@ -121,7 +134,8 @@ class StageNode(Node):
             self._pacer = RealtimePacer(self, round(v.number('command_timeout_ms') * 1e6))
             self._pacer.start()
         self.get_logger().info(
-            f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} servo, '
+            f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} velocity loop, '
+            f'{self._servo.interface} commands on {protocol.COMMAND_TOPICS[self._servo.interface]}, '
             f'k = {config.plant.stiffness_n_per_m:g} N/m' + (f'; {scheduling}' if scheduling else '')
         )
 
@@ -175,37 +189,26 @@ class StageNode(Node):
     def _on_command(self, data: bytes) -> None:
         arrival = time.monotonic_ns()
         try:
-            msg = decode_float64_array(data)
-        except WireError as exc:
-            self.ignored.warn('malformed', f'ignored a velocity command: {exc}')
+            command = self._servo.decode(data)
+        except Rejected as rejected:
+            self.ignored.warn(rejected.kind, rejected.reason)
             return
-        if len(msg.values) != 1:
-            self.ignored.warn(
-                'size',
-                f'ignored a velocity command with {len(msg.values)} elements '
-                f'{list(msg.values)[:3]}: expected one (m/s)',
-            )
-            return
-        if not math.isfinite(msg.values[0]):
-            self.ignored.warn(
-                'non-finite', f'ignored a velocity command of {msg.values[0]} m/s: expected a finite value'
-            )
-            return
-        label = msg.labels[0] if msg.labels else ''
-        echo = protocol.parse_sample_echo(label)
-        if echo is None and label:
-            # A labelled command that answers no sample (the controller's safe-stop zero): it
-            # sets what the servo holds but is not the answer lockstep waits for.
+        echo = command.echo
+        if self._servo.interface == 'twist' and echo is not None and self.stage.index_of(echo) is None:
+            echo = None  # stamped at no sample's time: the controller's safe stop
+        if echo is None and command.labelled:
+            # A command that answers no sample (the controller's safe stop): it sets what the
+            # servo holds but is not the answer lockstep waits for.
             with self.lock:
                 if self._pacer is not None:
-                    self._pacer.hold(msg.values[0], arrival)
+                    self._pacer.hold(command.value, arrival)
                 elif self._lockstep is not None:
-                    self._lockstep.hold(msg.values[0])
+                    self._lockstep.hold(command.value)
             return
         if echo is None and not self._unlabelled_warned:
             self._unlabelled_warned = True
             self.get_logger().warn(
-                'velocity commands carry no sample echo: lockstep takes each as the answer to the '
+                'commands carry no sample echo: lockstep takes each as the answer to the '
                 'current sample and real time cannot measure latency'
             )
         with self.lock:
@@ -213,9 +216,9 @@ class StageNode(Node):
             if index is not None and index in self._published_mono_ns:
                 self.stats.latency(arrival - self._published_mono_ns[index])
             if self._pacer is not None:
-                self._pacer.answer(msg.values[0], index, arrival)
+                self._pacer.answer(command.value, index, arrival)
             elif self._lockstep is not None:
-                self._lockstep.answer(msg.values[0], index)
+                self._lockstep.answer(command.value, index)
 
     def _on_matched(self, _status: QoSPublisherMatchedInfo) -> None:
         if self._lockstep is not None:

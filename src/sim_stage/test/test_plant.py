@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 from force_control.errors import ParamsError
+from sim_stage.calibration import position_response, position_servo_gain
 from sim_stage.models.plant import Plant, PlantParams, schedule_from_flat
 from sim_stage.models.sensor import SensorParams
+from sim_stage.params import load_stage
 
 K = 86.9
 M = 412.0
@@ -160,3 +162,27 @@ def test_invalid_plant_params_are_rejected_with_the_name(changes: dict[str, obje
 def test_odd_length_flat_schedule_is_rejected() -> None:
     with pytest.raises(ParamsError, match='pairs'):
         schedule_from_flat([1.0, 2.0, 3.0])
+
+
+def test_an_exact_position_servo_on_its_ramp_follows_the_set_points_exactly() -> None:
+    plant = Plant(PlantParams(inner_loop='exact', servo_interface='position', k_p_per_s=62.9), 1e-3)
+    for n in range(1, 200):
+        setpoint = 1e-3 * math.sin(0.05 * n)
+        plant.step(setpoint)
+        assert plant.position_m == pytest.approx(setpoint, abs=1e-15)
+        assert plant.setpoint_m == setpoint and plant.rest_command() == setpoint
+
+
+@pytest.mark.parametrize('frequency_hz', [0.5, 2.0, 10.0, 20.0])
+def test_the_position_servo_has_the_closed_loop_response_of_its_model(frequency_hz: float) -> None:
+    """Off the surface, friction-free: |X/X_r| of the simulated servo is a (s + k_p) / (s^2 + a s + a k_p)."""
+    stage = load_stage(overrides={'coulomb_n': 0.0, 'stiction_n': 0.0, 'viscous_ns_per_m': 0.0})
+    model = abs(position_response(KV, M, stage.plant.k_p_per_s, frequency_hz))
+    # The set-points are a 1 kHz staircase of the sine, ramped between: 1e-3 of a period at 20 Hz.
+    assert position_servo_gain(stage, frequency_hz) == pytest.approx(model, rel=5e-3)
+
+
+def test_a_velocity_servo_is_unchanged_by_a_position_gain() -> None:
+    velocity = run_constant(PlantParams(), 0.01, 0.2, 1e-3)
+    with_gain = run_constant(PlantParams(k_p_per_s=62.9), 0.01, 0.2, 1e-3)
+    assert (velocity.position_m, velocity.velocity_m_per_s) == (with_gain.position_m, with_gain.velocity_m_per_s)

@@ -146,11 +146,13 @@ def run_metrics(run: RunData) -> dict[str, Any]:
     force, desired = run.column('f_n'), run.column('f_d_n')
     controller = controller_of(run)
     ref = run.reference
+    recorded = run.parameters.get(NODE_NAME, {})
     result: dict[str, Any] = {
         'controller': controller,
-        'reference': ref.type,
+        'command_interface': recorded.get('command_interface', 'velocity'),
+        'reference': 'topic' if recorded.get('reference.type') == 'topic' else ref.type,
         'frequency_hz': ref.frequency_hz if ref.type in ('sine', 'chirp') else None,
-        'k_f': run.parameters.get(NODE_NAME, {}).get('k_f'),
+        'k_f': recorded.get('k_f'),
         'duration_s': float(run.column('stamp_s')[-1] - run.column('stamp_s')[0]),
         'samples': int(t.size),
         'gamma_hat_final': float(run.column('gamma_hat_m_per_n')[-1]),

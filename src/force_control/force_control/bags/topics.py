@@ -1,6 +1,7 @@
 """Which topics the bag recorder records: the graph's own topics with their types, or a list.
 
-The graph's topics (the wrench, joint states, commands, the controller's state, /diagnostics,
+The graph's topics (the wrench, joint states, every interface's commands, the desired wrench,
+the controller's state, /diagnostics,
 /clock and /parameter_events) are known before any publisher appears, so the recorder
 subscribes to them at start-up and misses nothing published after it is up; the ``topics``
 parameter, a comma-separated list, narrows or widens that set. Names are absolute here.
@@ -15,6 +16,9 @@ GRAPH_TOPICS = {
     '/' + protocol.WRENCH_TOPIC: 'geometry_msgs/msg/WrenchStamped',
     '/' + protocol.JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
     '/' + protocol.COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    '/' + protocol.POSITION_COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    '/' + protocol.TWIST_COMMAND_TOPIC: 'geometry_msgs/msg/TwistStamped',
+    '/outer_force_controller/desired_wrench': 'geometry_msgs/msg/WrenchStamped',
     '/outer_force_controller/state': 'std_msgs/msg/Float64MultiArray',
     protocol.DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     protocol.CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',

@@ -29,6 +29,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from force_control.core.command import ArmCommand, CommandParams
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
 from force_control.core.reference import Reference, ReferenceParams
 from force_control.core.safety import (
@@ -40,6 +41,7 @@ from force_control.core.safety import (
     reading_stop_detail,
 )
 from force_control.core.timebase import Arrival, TimeBase
+from force_control.core.topic_reference import TopicReference, TopicReferenceParams
 
 
 @dataclass(frozen=True)
@@ -51,13 +53,21 @@ class ControllerConfig:
     feedforward: str = 'secant'
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     period_s: float = 1e-3  # nominal sample period: the feed-forward horizon, the first sample's interval
+    command: CommandParams = field(default_factory=CommandParams)
+    # The desired force from ~/desired_wrench instead of ``reference`` (reference.type topic).
+    use_topic: bool = False
+    topic: TopicReferenceParams = field(default_factory=TopicReferenceParams)
 
 
 @dataclass(frozen=True)
 class Answer:
-    """What one sample is answered with: the command (m/s), and the state row if it was controlled."""
+    """What one sample is answered with: the arm's command, and the state row if it was controlled.
 
-    command_m_per_s: float
+    ``command``: in the command interface's unit (force_control.core.command): m/s for a
+    velocity or a twist, m for a position.
+    """
+
+    command: float
     state: tuple[float, ...] | None
 
 
@@ -87,10 +97,14 @@ class ControllerCore:
         self._limits = config.limits
         self._law = ForceLaw(config.law)
         self._reference = Reference(config.reference, config.period_s, config.feedforward)
+        self._arm = ArmCommand(config.command, config.period_s)
+        # Always fed, so that a switch to reference.type topic finds the feed already fresh.
+        self._topic = TopicReference(config.topic)
+        self._last_position_m = math.nan  # the joint position of the last sample (position interface)
         self._tare_window: deque[float] = deque(maxlen=self._limits.tare_samples)
         self.notices: list[Notice] = []
         self._time_base = TimeBase(self._limits.sensor_timeout_ns, config.period_s)
-        self._last_command = 0.0
+        self._last_command = 0.0  # the arm's, in its interface's unit
         self._last_sample_clock_ns: int | None = None  # the clock when the last sample came
         self._bias_n = 0.0
         self._stop = StopReason.RUNNING
@@ -118,6 +132,21 @@ class ControllerCore:
         return self._stop
 
     @property
+    def arm(self) -> ArmCommand:
+        return self._arm
+
+    @property
+    def last_stamp_ns(self) -> int | None:
+        """The stamp of the last controlled sample (ns), None before the first."""
+        return self._time_base.last_ns
+
+    @property
+    def held_command(self) -> float:
+        """The command the arm holds now: while stopped, the safe stop's (zero velocity, or the
+        position measured when it latched)."""
+        return self._last_command
+
+    @property
     def watch_period_ns(self) -> int:
         """How often :meth:`watch` should be called (ns): a quarter of the timeout, at least 1 ms."""
         return max(self._limits.sensor_timeout_ns // 4, 1_000_000)
@@ -125,14 +154,19 @@ class ControllerCore:
     def warm_up(self) -> None:
         """Run the compiled kernels once now, not on the first sample (a cold start takes ~1 s)."""
         ForceLaw(self._config.law).step(0.0, 0.0, 0.0, self._config.period_s)
+        ArmCommand(self._config.command, self._config.period_s).step(0.0, 0.0, False)
         self._reference.sample(0.0)
         reading_stop(1.0, 2.0, 0.0, 0.0)
         is_stale(0, 0, 1)
 
     def configure(self, config: ControllerConfig) -> None:
-        """Swap in new law/reference settings live (bumpless; the limits and period are fixed)."""
+        """Swap in new law/reference settings live (bumpless; the limits, period and command interface are fixed)."""
         self._law.set_params(config.law)
-        if config.reference != self._config.reference or config.feedforward != self._config.feedforward:
+        if (
+            config.reference != self._config.reference
+            or config.feedforward != self._config.feedforward
+            or config.use_topic != self._config.use_topic
+        ):
             self._reference = Reference(config.reference, config.period_s, config.feedforward)
             self._time_base.restart()  # the new trajectory starts at the next sample
             self._law.restart_blend()
@@ -147,12 +181,22 @@ class ControllerCore:
         self.skipped += 1
         self._judge(reading_n)
 
-    def sample(self, stamp_ns: int, reading_n: float, clock_ns: int, sim_time: bool = False) -> Answer | None:
+    def sample(
+        self,
+        stamp_ns: int,
+        reading_n: float,
+        clock_ns: int,
+        sim_time: bool = False,
+        position_m: float = math.nan,
+    ) -> Answer | None:
         """One reading (N) stamped ``stamp_ns``, arrived at ``clock_ns`` (node clock, ns).
 
         ``sim_time``: the clock is simulated, and may lag the stamps (judge staleness by the
-        newer). None: the sample is ignored (a repeated stamp) and needs no answer.
+        newer). ``position_m``: the joint's measured position (m), which the position interface
+        integrates from. None: the sample is ignored (a repeated stamp) and needs no answer.
         """
+        if math.isfinite(position_m):
+            self._last_position_m = position_m
         # Every reading is the sensor's, whatever its stamp says: a non-finite or over-limit one
         # latches the stop even when its stamp keeps it from being controlled.
         verdict = self._judge(reading_n)
@@ -182,22 +226,24 @@ class ControllerCore:
                     f'wrench stamps went back from {last} to {stamp_ns} ns: restarting the law and the reference',
                 )
             )
-            self._law.reset()
+            self._restart()
         self.samples += 1
         self._last_sample_clock_ns = max(clock_ns, stamp_ns) if sim_time else clock_ns
         self._last_reading_n = reading_n
         if verdict != StopReason.NON_FINITE and not self._law.in_contact:
             self._tare_window.append(reading_n)
         t = time_base.time_s
-        desired, rate = self._reference.sample(t)
+        desired, rate = self._topic.sample(clock_ns) if self._config.use_topic else self._reference.sample(t)
         force = reading_n - self._bias_n
         if self._retract_since_ns is not None:
-            command = self._retract(stamp_ns, reading_n, verdict)
+            velocity = self._retract(stamp_ns, reading_n, verdict)
         elif self._stop:
-            command = 0.0
+            velocity = 0.0
         else:
-            command = self._law.step(force, desired, rate, time_base.since_s)
+            velocity = self._law.step(force, desired, rate, time_base.since_s)
             self._last_error_n = force - desired
+        command = self._arm.step(velocity, self._last_position_m, self._latched)
+        self._law.set_lead_limited(self._arm.lead_limited)
         self._last_command = command
         law = self._law
         flags = law.flags | (FLAG_RETRACTING if self._retract_since_ns is not None else 0)
@@ -208,13 +254,22 @@ class ControllerCore:
             rate,
             force,
             force - desired,
-            command,
+            velocity,
             law.gamma_hat,
             float(CONTROLLERS.index(law.params.controller)),
             float(flags),
             float(self._stop),
         )
         return Answer(command, state)
+
+    def _restart(self) -> None:
+        """The law, and the arm's position reference, start afresh (the reference's time base is the caller's)."""
+        self._law.reset()
+        self._arm.restart()
+
+    def desired_force(self, stamp_ns: int, force_n: float, clock_ns: int) -> str | None:
+        """One ~/desired_wrench message (its force along the axis, N): None if taken, else why not."""
+        return self._topic.receive(stamp_ns, force_n, clock_ns)
 
     def watch(self, now_ns: int, found_sample: bool) -> bool:
         """The staleness check, every :attr:`watch_period_ns` of the node clock.
@@ -267,10 +322,16 @@ class ControllerCore:
         self._retract_since_ns = None  # a stale or non-finite force ends a retraction too
         self._stop = reason
         self._stop_detail = detail
-        self._last_command = 0.0
+        self._last_command = self._arm.step(0.0, self._last_position_m, True)  # the held stop
         self.notices.append(
-            Notice('stop', f'safe stop: {reason.description} ({detail}); commanding zero velocity until ~/reset')
+            Notice('stop', f'safe stop: {reason.description} ({detail}); {self._holding()} until ~/reset')
         )
+
+    def _holding(self) -> str:
+        """What the arm is told while the stop is latched, in words."""
+        if self._config.command.interface == 'position':
+            return f'holding the joint at {self._last_command:.6g} m, its position when the stop latched'
+        return 'commanding zero velocity'
 
     def _retract(self, stamp_ns: int, reading_n: float, verdict: int) -> float:
         """The command of one sample of the retraction (m/s): away from the surface.
@@ -284,7 +345,7 @@ class ControllerCore:
             self._retract_since_ns = None
             self._stop = StopReason.RUNNING
             self._stop_detail = ''
-            self._law.reset()
+            self._restart()
             self._time_base.restart()
             message = f'retracted: reading {reading_n:.6g} N is inside the limits; control resumes'
             self.notices.append(Notice('info', message))
@@ -325,7 +386,7 @@ class ControllerCore:
         was = self._stop.description
         self._stop = StopReason.RUNNING
         self._stop_detail = ''
-        self._law.reset()
+        self._restart()
         self._time_base.restart()
         message = f'reset (was: {was}); the law and the reference restart at the next sample'
         self.notices.append(Notice('info', message))
@@ -356,6 +417,19 @@ class ControllerCore:
             level, message = 'error', f'safe stop: {self._stop.description} ({self._stop_detail})'
         elif self.samples == 0:
             level, message = 'warn', 'no force samples yet'
+        elif self._config.use_topic and self._topic.is_stale(self._last_sample_clock_ns or 0):
+            level = 'warn'
+            value, _ = self._topic.sample(self._last_sample_clock_ns or 0)
+            message = (
+                f'desired force stale: holding f_d = {value:.6g} N with fd_dot = 0 '
+                f'(no ~/desired_wrench within {self._config.topic.timeout_ns / 1e9:g} s, reference.topic_timeout_s)'
+            )
+        elif self._arm.lead_limited:
+            level = 'warn'
+            message = (
+                f'position reference held {self._config.command.max_lead_m:g} m ahead of the joint '
+                '(max_lead_m): the joint is not following; adaptation frozen'
+            )
         else:
             level = 'ok'
             message = f'{law.params.controller} {"in contact" if law.in_contact else "approaching"}'
@@ -369,5 +443,10 @@ class ControllerCore:
             'force_error_n': self._last_error_n,
             'bias_n': self._bias_n,
             'safe_stop': int(self._stop),
+            'command_interface': self._config.command.interface,
+            'lead_limited_commands': self._arm.lead_limited_count,
+            'reference': 'topic' if self._config.use_topic else self._config.reference.type,
+            'desired_wrench_messages': self._topic.accepted,
+            'desired_wrench_stale_events': self._topic.stale_events,
         }
         return Status(level, message, values)

@@ -16,8 +16,9 @@ Beyond the paper, as robust adaptive practice asks:
   switched, gamma or the reference changed) the feed-forward term moves linearly from its
   last value to the new law's over ``blend_time_s``, so xd_dot has no step beyond the one the
   new feedback term itself implies.
-* adaptation runs only for TTCA, in contact, with |fd_dot| above ``excitation_threshold``
-  and the command not clamped (anti-windup); gamma_hat is projected onto
+* adaptation runs only for TTCA, in contact, with |fd_dot| above ``excitation_threshold``,
+  the command not clamped (anti-windup) and the arm given the previous command (not
+  lead-limited, see force_control.core.command); gamma_hat is projected onto
   [gamma_min, gamma_max].
 * sampled adaptation: at sample n the estimate is first updated with the error df_n that the
   previous command produced, gamma_hat_n = gamma_hat_n-1 - alpha fd_dot_n-1 df_n dt, and
@@ -72,13 +73,17 @@ S_SATURATED = 5
 S_ADAPTING = 6
 S_CONTACT_EVENTS = 7
 S_PREVIOUS_RATE = 8  # fd_dot the previous command fed forward (N/s)
-N_STATE = 9
+# The arm was not given the previous command (a position reference pulled back to its lead
+# bound, force_control.core.command): the error it shows says nothing of the compliance.
+S_LEAD_LIMITED = 9
+N_STATE = 10
 
 # Bits of ``ForceLaw.flags`` (also published in the controller state message).
 FLAG_CONTACT = 1
 FLAG_SATURATED = 2
 FLAG_ADAPTING = 4
 FLAG_BLENDING = 8
+FLAG_LEAD_LIMITED = 32  # (16 is the safety watchdog's FLAG_RETRACTING)
 
 
 class LawError(ForceControlError, ValueError):
@@ -217,6 +222,7 @@ def law_step(
         and s[S_IN_CONTACT] > 0.5
         and abs(previous_rate) > p[P_EXCITATION]
         and s[S_SATURATED] < 0.5
+        and s[S_LEAD_LIMITED] < 0.5
         and dt_s <= p[P_ADAPT_MAX_INTERVAL]
     )
     s[S_ADAPTING] = 1.0 if adapting else 0.0
@@ -243,7 +249,7 @@ def law_step(
 
 @kernel
 def law_flags(s: FloatArray) -> int:
-    """Bit set of FLAG_CONTACT, FLAG_SATURATED, FLAG_ADAPTING, FLAG_BLENDING for state ``s``."""
+    """Bit set of the FLAG_* bits for state ``s``."""
     flags = 0
     if s[S_IN_CONTACT] > 0.5:
         flags |= FLAG_CONTACT
@@ -253,6 +259,8 @@ def law_flags(s: FloatArray) -> int:
         flags |= FLAG_ADAPTING
     if s[S_BLEND] < 1.0:
         flags |= FLAG_BLENDING
+    if s[S_LEAD_LIMITED] > 0.5:
+        flags |= FLAG_LEAD_LIMITED
     return flags
 
 
@@ -294,6 +302,10 @@ class ForceLaw:
         self._s[S_GAMMA_HAT] = min(max(self._s[S_GAMMA_HAT], params.gamma_min), params.gamma_max)
         if params.controller != old.controller or params.gamma != old.gamma or restart_estimate:
             begin_blend(self._s)
+
+    def set_lead_limited(self, limited: bool) -> None:
+        """Whether the arm was given something other than the last command (freezes the next adaptation)."""
+        self._s[S_LEAD_LIMITED] = 1.0 if limited else 0.0
 
     def restart_blend(self) -> None:
         """Blend the feed-forward in afresh, e.g. because the reference trajectory changed."""

@@ -1,9 +1,11 @@
-"""The ``outer_force_controller`` node: SPR/TTC/TTCA around a velocity-controlled axis.
+"""The ``outer_force_controller`` node: SPR/TTC/TTCA around a position- or velocity-controlled arm.
 
-Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (force along the axis in
-``wrench.force.z``) runs one law step and publishes the velocity command on
-``velocity_controller/commands`` (the ros2_control JointGroupVelocityController's topic),
-then one state message on ``~/state`` (fields in force_control.protocol.STATE_FIELDS). When it
+Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (the force is its
+projection on ``force_axis``, default +z) runs one law step and publishes the arm's command on
+the ``command_interface``'s topic (force_control.ros.arm_io: a joint velocity on
+``velocity_controller/commands``, a joint position on ``forward_position_controller/commands``
+integrated from ``/joint_states``, or a twist on ``servo_node/delta_twist_cmds``), then one
+state message on ``~/state`` (fields in force_control.protocol.STATE_FIELDS). When it
 falls behind in real time, every waiting sample is safety-checked but only the newest runs the
 law (the others are counted as ``skipped_samples`` on /diagnostics); in real time the wrench
 is read best effort, under sim time reliably. The
@@ -33,6 +35,8 @@ zeroes the sensor bias from the last ``tare_samples`` readings, out of contact o
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -45,19 +49,23 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from force_control import protocol
+from force_control.core.command import project, unit_axis
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.errors import ForceControlError
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
 from force_control.paramspec import Values
+from force_control.ros.arm_io import ArmOutput, JointPosition
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import take
 from force_control.ros.scheduling import apply_scheduling
-from force_control.ros.wire import Float64ArrayEncoder, WireError, decode_wrench, encode_float64_array
+from force_control.ros.wire import Float64ArrayEncoder, WireError, decode_wrench
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-SAFE_STOP_COMMAND = encode_float64_array('safe_stop', [0.0])
+# Under sim time, how long a wrench waits for the joint state of its own sample (wall s): a
+# lockstep stage publishes both, the joint state first, but they travel on separate topics.
+JOINT_STATE_WAIT_S = 0.5
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
 
 
@@ -71,6 +79,8 @@ class OuterForceController(Node):
         v = Values(values)
         scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
         self._frame_id = v.text('sensor_frame_id')
+        self._force_axis = unit_axis('force_axis', v.numbers('force_axis'))
+        self._interface = config.command.interface
         self._ignored = IgnoredInput(self)
         self._core = ControllerCore(config)
         self._core.warm_up()
@@ -93,16 +103,32 @@ class OuterForceController(Node):
             WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
         )
         self._state_wire = Float64ArrayEncoder(protocol.STATE_LABEL, len(protocol.STATE_FIELDS))
-        self._command_pub = self.create_publisher(Float64MultiArray, protocol.COMMAND_TOPIC, DATA_QOS)
+        self._arm = ArmOutput(self, config.command, v.text('twist.frame_id'))
+        self._joint: JointPosition | None = None
+        self._joint_timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
+        self._first_wrench_ns: int | None = None  # the clock when the first wrench came (position)
+        self._refusal = ''  # why the loop refused to start, until ~/reset
+        if self._interface == 'position':
+            self._joint = JointPosition(self, v.text('position.joint_name'), self._ignored.warn)
         self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
+        # Best effort matches a task node's reliable and best-effort publishers alike; a lost
+        # message is the last value held a sample longer.
+        self.create_subscription(
+            WrenchStamped,
+            protocol.DESIRED_WRENCH_TOPIC,
+            self._on_desired_wrench,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            raw=True,
+        )
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_timer(self._core.watch_period_ns / 1e9, self._watch_sensor)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f'{config.law.controller} k_f = {config.law.k_f:g}, reference '
-            f'{config.reference.type}; waiting for {protocol.WRENCH_TOPIC}' + (f'; {scheduling}' if scheduling else '')
+            f'{config.reference.type}; {self._interface} commands on {self._arm.topic}; waiting for '
+            f'{protocol.WRENCH_TOPIC}' + (f'; {scheduling}' if scheduling else '')
         )
 
     def _apply(self, config: ControllerConfig, changed: set[str]) -> None:
@@ -126,7 +152,24 @@ class OuterForceController(Node):
                 'frame', f'ignored a wrench in frame {wrench.frame_id!r}: expected {self._frame_id!r} (sensor_frame_id)'
             )
             return None
-        return wrench.stamp_ns, wrench.force[2]
+        return wrench.stamp_ns, project(self._force_axis, wrench.force)
+
+    def _on_desired_wrench(self, data: bytes) -> None:
+        try:
+            wrench = decode_wrench(data)
+        except WireError as exc:
+            self._ignored.warn('desired_malformed', f'ignored a desired wrench: {exc}')
+            return
+        if self._frame_id and wrench.frame_id != self._frame_id:
+            self._ignored.warn(
+                'desired_frame',
+                f'ignored a desired wrench in frame {wrench.frame_id!r}: expected {self._frame_id!r} (sensor_frame_id)',
+            )
+            return
+        force = project(self._force_axis, wrench.force)
+        reason = self._core.desired_force(wrench.stamp_ns, force, self.get_clock().now().nanoseconds)
+        if reason is not None:
+            self._ignored.warn('desired', reason)
 
     def _on_wrench(self, data: bytes) -> None:
         # Behind (the process was descheduled): every waiting reading is safety-checked, but
@@ -154,13 +197,44 @@ class OuterForceController(Node):
         clock = self.get_clock()
         # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples.
         sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
-        answer = self._core.sample(stamp, reading, clock.now().nanoseconds, sim_time)
+        now = clock.now().nanoseconds
+        position = math.nan
+        if self._joint is not None:
+            position = self._joint_position(stamp, sim_time, now)
+            if math.isnan(position):
+                return
+        answer = self._core.sample(stamp, reading, now, sim_time, position)
         self._tell()
         if answer is None:
             return
-        self._command_pub.publish(encode_float64_array(protocol.sample_echo(stamp), [answer.command_m_per_s]))
+        self._arm.send(stamp, answer.command)
         if answer.state is not None:
             self._state_pub.publish(self._state_wire.encode(answer.state))
+
+    def _joint_position(self, stamp: int, sim_time: bool, now: int) -> float:
+        """The joint position to control sample ``stamp`` from, or NaN: the loop does not run."""
+        joint = self._joint
+        assert joint is not None
+        joint.drain()
+        if sim_time and (joint.stamp_ns is None or joint.stamp_ns < stamp):
+            deadline = time.monotonic() + JOINT_STATE_WAIT_S
+            while (joint.stamp_ns is None or joint.stamp_ns < stamp) and time.monotonic() < deadline:
+                time.sleep(2e-5)
+                joint.drain()
+        if self._refusal:
+            return math.nan
+        if joint.stamp_ns is not None:
+            return joint.position_m
+        if self._first_wrench_ns is None:
+            self._first_wrench_ns = now
+        elif now - self._first_wrench_ns > self._joint_timeout_ns:
+            self._refusal = (
+                f'no joint state for {joint.joint_name!r} (position.joint_name) on /{protocol.JOINT_STATES_TOPIC} '
+                f'within {self._joint_timeout_ns / 1e9:g} s (position.joint_state_timeout_s): '
+                'the position interface cannot start; the loop is not running (~/reset retries)'
+            )
+            self.get_logger().error(self._refusal)
+        return math.nan
 
     def _tell(self) -> None:
         """Log what the core noticed; a stop that latched is answered with zero at once."""
@@ -169,7 +243,7 @@ class OuterForceController(Node):
                 self._ignored.warn(notice.kind, notice.text)
             elif notice.level == 'stop':
                 self.get_logger().error(notice.text)
-                self._command_pub.publish(SAFE_STOP_COMMAND)
+                self._send_stop()
             elif notice.level == 'warn':
                 self.get_logger().warn(notice.text)
             else:
@@ -182,10 +256,19 @@ class OuterForceController(Node):
         if waiting is not None:
             self._on_wrench(waiting)
         if self._core.watch(now, waiting is not None):
-            self._command_pub.publish(SAFE_STOP_COMMAND)
+            self._send_stop()
         self._tell()
 
+    def _send_stop(self) -> None:
+        last = self._core.last_stamp_ns
+        self._arm.send_stop(self._core.held_command, self.get_clock().now().nanoseconds if last is None else last)
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._refusal:
+            self._refusal = ''
+            self._first_wrench_ns = None
+            response.success, response.message = True, 'the position interface waits for a joint state again'
+            return response
         response.success, response.message = self._core.reset(self.get_clock().now().nanoseconds)
         self._tell()
         return response
@@ -199,7 +282,10 @@ class OuterForceController(Node):
         status = self._core.status()
         values = dict(status.values)
         values['ignored_messages'] = self._ignored.count
-        self._diag_pub.publish(make_diagnostics(self, NODE_NAME, LEVELS[status.level], status.message, values))
+        level, message = LEVELS[status.level], status.message
+        if self._refusal:
+            level, message = DiagnosticStatus.ERROR, self._refusal
+        self._diag_pub.publish(make_diagnostics(self, NODE_NAME, level, message, values))
 
 
 def main(args: Sequence[str] | None = None) -> None:

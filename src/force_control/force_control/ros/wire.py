@@ -77,17 +77,42 @@ class _Builder:
         self.data += encoded
 
 
-class WrenchEncoder:
-    """geometry_msgs/WrenchStamped with a fixed frame_id; only force.z is non-zero."""
+def _along(axis: tuple[float, float, float], value: float) -> tuple[float, float, float]:
+    """``value`` times the unit ``axis``; exactly 0.0 where the axis has no component (not -0.0,
+    nor NaN for an infinite value)."""
+    x, y, z = axis
+    return (x * value if x else 0.0, y * value if y else 0.0, z * value if z else 0.0)
 
-    def __init__(self, frame_id: str) -> None:
+
+class WrenchEncoder:
+    """geometry_msgs/WrenchStamped with a fixed frame_id whose force lies along a fixed unit axis
+    of that frame (default +z); the torque is zero."""
+
+    def __init__(self, frame_id: str, axis: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> None:
         built = _Builder(layouts.WRENCH_STAMPED, {'frame_id': frame_id})
-        self._stamp, self._force_z = built.offsets['stamp_ns'], built.offsets['force_z']
+        self._stamp, self._force = built.offsets['stamp_ns'], built.offsets['force_x']
+        self._axis = axis
         self._data = built.data
 
-    def encode(self, stamp_ns: int, force_z_n: float) -> bytes:
+    def encode(self, stamp_ns: int, force_n: float) -> bytes:
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<d', self._data, self._force_z, force_z_n)
+        struct.pack_into('<3d', self._data, self._force, *_along(self._axis, force_n))
+        return bytes(self._data)
+
+
+class TwistEncoder:
+    """geometry_msgs/TwistStamped with a fixed frame_id: a linear velocity along a fixed unit axis."""
+
+    def __init__(self, frame_id: str, axis: tuple[float, float, float]) -> None:
+        built = _Builder(layouts.TWIST_STAMPED, {'frame_id': frame_id})
+        self._stamp, self._linear = built.offsets['stamp_ns'], built.offsets['linear_x']
+        self._axis = axis
+        self._data = built.data
+
+    def encode(self, stamp_ns: int, speed_m_per_s: float) -> bytes:
+        """The twist stamped ``stamp_ns`` (the sample it answers) of ``speed_m_per_s`` along the axis."""
+        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        struct.pack_into('<3d', self._data, self._linear, *_along(self._axis, speed_m_per_s))
         return bytes(self._data)
 
 
@@ -243,6 +268,40 @@ def decode_wrench(data: bytes) -> Wrench:
         (f['force_x'], f['force_y'], f['force_z']),
         (f['torque_x'], f['torque_y'], f['torque_z']),
     )
+
+
+@dataclass(frozen=True)
+class Twist:
+    """geometry_msgs/TwistStamped as the stage reads it."""
+
+    stamp_ns: int
+    frame_id: str
+    linear: tuple[float, float, float]
+    angular: tuple[float, float, float]
+
+
+def decode_twist(data: bytes) -> Twist:
+    f = read_message(layouts.TWIST_STAMPED, data)
+    return Twist(
+        f['stamp_ns'],
+        f['frame_id'],
+        (f['linear_x'], f['linear_y'], f['linear_z']),
+        (f['angular_x'], f['angular_y'], f['angular_z']),
+    )
+
+
+@dataclass(frozen=True)
+class JointStates:
+    """sensor_msgs/JointState as the controller reads it: names and positions."""
+
+    stamp_ns: int
+    names: tuple[str, ...]
+    positions: tuple[float, ...]
+
+
+def decode_joint_states(data: bytes) -> JointStates:
+    f = read_message(layouts.JOINT_STATE, data)
+    return JointStates(f['stamp_ns'], f['name'], f['position'])
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,12 @@ def run_offline(
     for case in cases:
         stage, controller = experiment.configs(case)
         scenarios.append(stage.scenario(controller, experiment.duration_s, case.name))
-        values.append(({'controller': controller.law.controller, 'k_f': controller.law.k_f}, controller.reference))
+        recorded = {
+            'controller': controller.law.controller,
+            'k_f': controller.law.k_f,
+            'command_interface': controller.command.interface,
+        }
+        values.append((recorded, controller.reference))
     tr = simulate(scenarios, progress=progress)
     return cases, [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]
 

@@ -11,6 +11,9 @@ of the ``sweep`` axes). A user adds an experiment by writing such a file::
     outer_force_controller: {controller: ttc, reference.frequency_hz: 2.0}
     sweep:
       - {param: outer_force_controller.k_f, label: kf, values: [0.1, 0.2, 0.5]}
+      # An axis may set several parameters to each value (``param`` a list; ``label`` names it):
+      # - {param: [sim_stage.servo_interface, outer_force_controller.command_interface],
+      #    label: interface, values: [velocity, position]}
     report:
       figures:
         - {kind: metric_vs, metric: peak_error_pct, x: k_f}
@@ -61,16 +64,25 @@ class ExperimentError(ForceControlError):
 
 @dataclass(frozen=True)
 class Axis:
-    """One swept parameter: ``node.param`` and its values; ``key`` names it in claims and plots."""
+    """One swept parameter: ``node.param`` and its values; ``key`` names it in claims and plots.
+
+    ``also``: more (node, param) pairs set to the same value (an interface both ends must share);
+    the axis is then named by its label.
+    """
 
     node: str
     param: str
     label: str
     values: tuple[Any, ...]
+    also: tuple[tuple[str, str], ...] = ()
 
     @property
     def key(self) -> str:
-        return self.param.split('.')[-1]
+        return self.label.rstrip('_') if self.also else self.param.split('.')[-1]
+
+    @property
+    def targets(self) -> tuple[tuple[str, str], ...]:
+        return ((self.node, self.param), *self.also)
 
 
 @dataclass(frozen=True)
@@ -106,7 +118,8 @@ class Experiment:
             stage, controller = dict(self.stage), dict(self.controller)
             parts, coords = [], {}
             for axis, value in zip(self.axes, values, strict=True):
-                (stage if axis.node == STAGE else controller)[axis.param] = value
+                for node, param in axis.targets:
+                    (stage if node == STAGE else controller)[param] = value
                 coords[axis.key] = value
                 parts.append(f'{axis.label}{value:g}' if isinstance(value, float) else f'{axis.label}{value}')
             cases.append(Case('_'.join(parts) or 'run', coords, stage, controller))
@@ -234,16 +247,26 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
     axes = []
     for i, entry in enumerate(_list(doc.get('sweep'), f'{path}: sweep')):
         axis = _mapping(entry, f'{path}: sweep[{i}]')
-        param = str(axis.get('param', ''))
-        node, _, short = param.partition('.')
+        given = axis.get('param', '')
+        targets = []
+        for param in given if isinstance(given, list) and given else [given]:
+            node, _, short = str(param).partition('.')
+            if node not in (STAGE, CONTROLLER) or not short:
+                msg = (
+                    f'{path}: sweep[{i}].param = {given!r}: expected {STAGE}.<name> or {CONTROLLER}.<name>, '
+                    'or a list of them'
+                )
+                raise ExperimentError(msg)
+            targets.append((node, short))
         values = axis.get('values')
-        if node not in (STAGE, CONTROLLER) or not short:
-            msg = f'{path}: sweep[{i}].param = {param!r}: expected {STAGE}.<name> or {CONTROLLER}.<name>'
-            raise ExperimentError(msg)
         if not isinstance(values, list) or not values:
             msg = f'{path}: sweep[{i}].values: expected a non-empty list'
             raise ExperimentError(msg)
-        axes.append(Axis(node, short, str(axis.get('label', short.split('.')[-1])), tuple(values)))
+        if len(targets) > 1 and not axis.get('label'):
+            msg = f'{path}: sweep[{i}] sets {len(targets)} parameters: give it a label to name it by'
+            raise ExperimentError(msg)
+        (node, short), *also = targets
+        axes.append(Axis(node, short, str(axis.get('label', short.split('.')[-1])), tuple(values), tuple(also)))
     report = _mapping(doc.get('report'), f'{path}: report')
     for figure in _list(report.get('figures'), f'{path}: report.figures'):
         kind = _mapping(figure, f'{path}: report.figures').get('kind')

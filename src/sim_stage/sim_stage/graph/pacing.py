@@ -16,7 +16,10 @@ from force_control.bags.topics import GRAPH_TOPICS
 RECORDER_WINDOW = 500
 
 
-PACED_TOPICS = tuple(t for t in GRAPH_TOPICS if t not in ('/diagnostics', '/parameter_events'))  # one per sample
+# One message per sample (those with a publisher: each interface has its own command topic).
+PACED_TOPICS = tuple(
+    t for t in GRAPH_TOPICS if t not in ('/diagnostics', '/parameter_events', '/outer_force_controller/desired_wrench')
+)
 
 
 def next_hold_s(written: int | None, hold_s: float, final_hold_s: float, dt_s: float) -> float | None:

@@ -308,7 +308,8 @@ class Supervisor:
         """Move the stage's hold to RECORDER_WINDOW samples past what the recorder has written;
         the samples it has written every message of (None: it records none of PACED_TOPICS)."""
         matched = status['matched_publishers']
-        written = min((int(status['messages'].get(t, 0)) for t in PACED_TOPICS if t in matched), default=None)
+        # A topic nobody publishes (the command topic of another interface) paces nothing.
+        written = min((int(status['messages'].get(t, 0)) for t in PACED_TOPICS if matched.get(t, 0) > 0), default=None)
         hold = next_hold_s(written, self._hold_s, self._final_hold_s, self._dt_s)
         if hold is not None:
             self.set_parameters(STAGE, {'hold_at_s': hold})

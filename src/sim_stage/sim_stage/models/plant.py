@@ -8,6 +8,18 @@ Model (SI units throughout; +x moves into the surface)::
     x'    = u                            exact loop (a model-based servo that tracks exactly)
     f_contact = k(t) max(0, x - x_e)     unilateral spring, k from a schedule in time
 
+The servo takes a velocity command (``servo_interface: velocity``: u is the command) or a
+position command (``position``: a P position loop with velocity feed-forward around the same
+velocity loop). A position command r_n held over [t_n, t_n+1] is reached along a ramp from the
+previous one, as a servo interpolates its set-points::
+
+    x_r(t) = r_n-1 + v_ff (t - t_n),   v_ff = (r_n - r_n-1) / dt
+    u      = v_ff + k_p (x_r(t) - x)
+
+so the closed-loop position response is a (s + k_p) / (s^2 + a s + a k_p) with a = k_v / m
+(P velocity loop, contact and friction neglected); the stage's k_p is calibrated to the
+paper's position bandwidth (sim_stage.calibration).
+
 The motor force is limited by a torque-speed line: up to ``force_limit_n`` at rest, falling
 linearly to zero at ``no_load_speed_m_per_s`` in the direction of motion. The servo clips the
 velocity command to ``command_limit_m_per_s``. Friction is Coulomb + viscous + Stribeck
@@ -43,6 +55,8 @@ FloatArray = npt.NDArray[np.float64]
 
 INNER_LOOPS = ('p', 'pi', 'exact')
 LOOP_P, LOOP_PI, LOOP_EXACT = 0, 1, 2
+SERVO_INTERFACES = ('velocity', 'position')
+SERVO_VELOCITY, SERVO_POSITION = 0, 1
 
 # Layout of the float64 parameter vector handed to the kernels.
 P_MASS = 0
@@ -60,13 +74,18 @@ P_STICK_VELOCITY = 11
 P_SURFACE = 12
 P_BACKDRIVABLE = 13
 P_SUBSTEPS = 14
-N_PARAMS = 15
+P_SERVO = 15
+P_KP = 16
+N_PARAMS = 17
 
-# Layout of the float64 state vector: position, velocity, PI integral of velocity error.
+# Layout of the float64 state vector: position, velocity, PI integral of velocity error; the
+# position servo's last set-point and its feed-forward velocity.
 S_POSITION = 0
 S_VELOCITY = 1
 S_INTEGRAL = 2
-N_STATE = 3
+S_SETPOINT = 3
+S_FEEDFORWARD = 4
+N_STATE = 5
 
 
 @dataclass(frozen=True)
@@ -92,11 +111,17 @@ class PlantParams:
     substeps: int = 1
     initial_position_m: float = 0.0
     initial_velocity_m_per_s: float = 0.0
+    servo_interface: str = 'velocity'
+    k_p_per_s: float = 0.0  # position loop gain (position servo), 1/s
 
     def __post_init__(self) -> None:
         if self.inner_loop not in INNER_LOOPS:
             msg = f'inner_loop {self.inner_loop!r} is not one of {", ".join(INNER_LOOPS)}'
             raise ParamsError(msg)
+        if self.servo_interface not in SERVO_INTERFACES:
+            msg = f'servo_interface {self.servo_interface!r} is not one of {", ".join(SERVO_INTERFACES)}'
+            raise ParamsError(msg)
+        require_number('k_p_per_s', self.k_p_per_s, minimum=0.0)
         require_number('mass_kg', self.mass_kg, minimum=0.0, exclusive_minimum=True)
         for name in ('force_limit_n', 'no_load_speed_m_per_s', 'command_limit_m_per_s'):
             require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True, finite=False)
@@ -136,6 +161,8 @@ class PlantParams:
         p[P_SURFACE] = self.surface_position_m
         p[P_BACKDRIVABLE] = 1.0 if self.backdrivable else 0.0
         p[P_SUBSTEPS] = self.substeps
+        p[P_SERVO] = SERVO_INTERFACES.index(self.servo_interface)
+        p[P_KP] = self.k_p_per_s
         return p
 
     def initial_state(self) -> FloatArray:
@@ -143,6 +170,7 @@ class PlantParams:
         s = np.zeros(N_STATE)
         s[S_POSITION] = self.initial_position_m
         s[S_VELOCITY] = self.initial_velocity_m_per_s
+        s[S_SETPOINT] = self.initial_position_m  # a position servo holds where it starts
         return s
 
     def stiffness_at(self, time_s: npt.ArrayLike) -> FloatArray:
@@ -241,36 +269,72 @@ def _can_stick(p: FloatArray, s: FloatArray, command: float, stiffness: float) -
 
 
 @kernel
-def plant_step(p: FloatArray, s: FloatArray, command_m_per_s: float, stiffness_n_per_m: float, dt_s: float) -> None:
-    """Advance the state ``s`` in place by ``dt_s`` under a held velocity command (m/s)."""
+def _servo_at(p: FloatArray, s: FloatArray, left_s: float, position_m: float) -> float:
+    """The velocity the servo asks of its velocity loop (m/s), ``left_s`` before the period ends.
+
+    Velocity servo: the held command (S_FEEDFORWARD). Position servo: the feed-forward plus
+    k_p times the error to the set-point ramp, which reaches the set-point at the period's
+    end (see the module docstring). Clipped to the command limit either way.
+    """
+    u = s[S_FEEDFORWARD]
+    if p[P_SERVO] == SERVO_POSITION:
+        ramp = s[S_SETPOINT] - s[S_FEEDFORWARD] * left_s
+        u += p[P_KP] * (ramp - position_m)
     limit = p[P_COMMAND_LIMIT]
-    u = min(max(command_m_per_s, -limit), limit)
+    return float(min(max(u, -limit), limit))
+
+
+@kernel
+def plant_step(p: FloatArray, s: FloatArray, command: float, stiffness_n_per_m: float, dt_s: float) -> None:
+    """Advance the state ``s`` in place by ``dt_s`` under a held command.
+
+    ``command``: m/s for a velocity servo, the position set-point (m) for a position servo.
+    """
+    if p[P_SERVO] == SERVO_POSITION:
+        s[S_FEEDFORWARD] = (command - s[S_SETPOINT]) / dt_s
+        s[S_SETPOINT] = command
+    else:
+        s[S_FEEDFORWARD] = command
     substeps = int(p[P_SUBSTEPS])
     h = dt_s / substeps
     k = stiffness_n_per_m
-    for _ in range(substeps):
-        if p[P_LOOP] == LOOP_EXACT:
-            s[S_POSITION] += u * h
-            s[S_VELOCITY] = u
-            continue
+    for j in range(substeps):
+        # The ramp reaches the set-point at the end of the period: dt - t before it.
+        left = dt_s - j * h
         x = s[S_POSITION]
         v = s[S_VELOCITY]
         z = s[S_INTEGRAL]
-        if abs(v) <= p[P_STICK_VELOCITY] and _can_stick(p, s, u, k):
-            s[S_VELOCITY] = 0.0
-            saturated = motor_force(p, 0.0, z, u)[1]
-            if not saturated * u > 0.0:
-                s[S_INTEGRAL] = z + h * u
+        u0 = _servo_at(p, s, left, x)
+        if p[P_LOOP] == LOOP_EXACT:
+            if p[P_SERVO] == SERVO_POSITION:
+                x1 = u0
+                x2 = _servo_at(p, s, left - 0.5 * h, x + 0.5 * h * x1)
+                x3 = _servo_at(p, s, left - 0.5 * h, x + 0.5 * h * x2)
+                x4 = _servo_at(p, s, left - h, x + h * x3)
+                s[S_POSITION] = x + h * (x1 + 2.0 * x2 + 2.0 * x3 + x4) / 6.0
+                s[S_VELOCITY] = _servo_at(p, s, left - h, s[S_POSITION])
+            else:
+                s[S_POSITION] = x + u0 * h
+                s[S_VELOCITY] = u0
             continue
-        x1, v1, z1 = _derivatives(p, x, v, z, u, k)
-        x2, v2, z2 = _derivatives(p, x + 0.5 * h * x1, v + 0.5 * h * v1, z + 0.5 * h * z1, u, k)
-        x3, v3, z3 = _derivatives(p, x + 0.5 * h * x2, v + 0.5 * h * v2, z + 0.5 * h * z2, u, k)
-        x4, v4, z4 = _derivatives(p, x + h * x3, v + h * v3, z + h * z3, u, k)
+        if abs(v) <= p[P_STICK_VELOCITY] and _can_stick(p, s, u0, k):
+            s[S_VELOCITY] = 0.0
+            saturated = motor_force(p, 0.0, z, u0)[1]
+            if not saturated * u0 > 0.0:
+                s[S_INTEGRAL] = z + h * u0
+            continue
+        x1, v1, z1 = _derivatives(p, x, v, z, u0, k)
+        xa = x + 0.5 * h * x1
+        x2, v2, z2 = _derivatives(p, xa, v + 0.5 * h * v1, z + 0.5 * h * z1, _servo_at(p, s, left - 0.5 * h, xa), k)
+        xb = x + 0.5 * h * x2
+        x3, v3, z3 = _derivatives(p, xb, v + 0.5 * h * v2, z + 0.5 * h * z2, _servo_at(p, s, left - 0.5 * h, xb), k)
+        xc = x + h * x3
+        x4, v4, z4 = _derivatives(p, xc, v + h * v3, z + h * z3, _servo_at(p, s, left - h, xc), k)
         s[S_POSITION] = x + h * (x1 + 2.0 * x2 + 2.0 * x3 + x4) / 6.0
         v_new = v + h * (v1 + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
         s[S_INTEGRAL] = z + h * (z1 + 2.0 * z2 + 2.0 * z3 + z4) / 6.0
         # A velocity reversal inside the step is a stick event if the axis cannot break away.
-        if v_new * v < 0.0 and _can_stick(p, s, u, k):
+        if v_new * v < 0.0 and _can_stick(p, s, _servo_at(p, s, left - h, s[S_POSITION]), k):
             v_new = 0.0
         s[S_VELOCITY] = v_new
 
@@ -321,15 +385,23 @@ class Plant:
         """True contact force now (N)."""
         return float(contact_force(self._p, self._s[S_POSITION], self.stiffness_n_per_m()))
 
-    def motor_force_n(self, command_m_per_s: float) -> float:
-        """The servo's force (N) now under ``command_m_per_s`` (0 for the exact loop)."""
+    @property
+    def setpoint_m(self) -> float:
+        """The position servo's set-point (m): where it holds without a new command."""
+        return float(self._s[S_SETPOINT])
+
+    def rest_command(self) -> float:
+        """The command that brings the servo to rest: zero velocity, or hold the set-point (m)."""
+        return self.setpoint_m if self.params.servo_interface == 'position' else 0.0
+
+    def motor_force_n(self) -> float:
+        """The servo's force (N) now under the last command (0 for the exact loop)."""
         if self.params.inner_loop == 'exact':
             return 0.0
-        limit = self.params.command_limit_m_per_s
-        command = min(max(command_m_per_s, -limit), limit)
+        command = _servo_at(self._p, self._s, 0.0, self._s[S_POSITION])
         return float(motor_force(self._p, self._s[S_VELOCITY], self._s[S_INTEGRAL], command)[0])
 
-    def step(self, command_m_per_s: float) -> None:
-        """Hold ``command_m_per_s`` for one period and advance to t + dt."""
-        plant_step(self._p, self._s, float(command_m_per_s), self.stiffness_n_per_m(), self.dt_s)
+    def step(self, command: float) -> None:
+        """Hold ``command`` (m/s, or m for a position servo) for one period and advance to t + dt."""
+        plant_step(self._p, self._s, float(command), self.stiffness_n_per_m(), self.dt_s)
         self.steps += 1

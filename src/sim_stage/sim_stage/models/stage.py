@@ -44,7 +44,7 @@ class Stage:
         self.start_ns = start_ns
         self.plant = Plant(config.plant, config.dt_s)
         self.sensor = Sensor(config.sensor)
-        self.command_m_per_s = 0.0
+        self.command = self.plant.rest_command()  # held over the last step: m/s, or m (position servo)
 
     @property
     def index(self) -> int:
@@ -83,13 +83,17 @@ class Stage:
             force,
             self.plant.position_m,
             self.plant.velocity_m_per_s,
-            self.plant.motor_force_n(self.command_m_per_s),
+            self.plant.motor_force_n(),
         )
 
-    def advance(self, command_m_per_s: float) -> None:
-        """Hold ``command_m_per_s`` over [t_n, t_n+1] and move to n + 1."""
-        self.command_m_per_s = float(command_m_per_s) if math.isfinite(command_m_per_s) else 0.0
-        self.plant.step(self.command_m_per_s)
+    def rest_command(self) -> float:
+        """The command that brings the servo to rest (zero velocity, or hold the set-point)."""
+        return self.plant.rest_command()
+
+    def advance(self, command: float) -> None:
+        """Hold ``command`` (m/s, or m for a position servo) over [t_n, t_n+1] and move to n + 1."""
+        self.command = float(command) if math.isfinite(command) else self.plant.rest_command()
+        self.plant.step(self.command)
 
     def reconfigure(self, config: StageConfig) -> None:
         """Take new physical parameters live; the state, time and random streams continue."""

@@ -1,0 +1,108 @@
+"""What the stage's servo takes (pure): a command message of its interface, checked and decoded.
+
+``servo_interface`` says which message the simulated servo takes, as a real arm's controller
+would: ``velocity`` and ``position`` a std_msgs/Float64MultiArray of one element (m/s or m, a
+ros2_control forward command controller of one joint), ``twist`` a geometry_msgs/TwistStamped
+in ``twist.frame_id`` whose linear velocity lies along ``twist.axis`` (MoveIt Servo's input, of
+which a one-axis stage can follow only that component). A command that is not such a message,
+has another size, is not finite, is in another frame or moves off the axis is rejected with a
+reason and changes nothing.
+
+Which sample a command answers: an array's label carries the sample echo
+(force_control.protocol); a labelled array without one (the controller's safe stop) answers
+none. A twist answers the sample its header stamp names; one stamped at no sample's time
+answers none (the controller stamps its safe stop 1 ns after the last sample).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from force_control import protocol
+from force_control.core.command import project
+from force_control.ros.wire import WireError, decode_float64_array, decode_twist
+
+SERVO_INTERFACES = ('velocity', 'position', 'twist')
+UNITS = {'velocity': 'm/s', 'position': 'm', 'twist': 'm/s'}
+# Off-axis motion a one-axis stage ignores as rounding: relative to the axial speed, and absolute.
+OFF_AXIS_RELATIVE = 1e-9
+OFF_AXIS_ABSOLUTE_M_PER_S = 1e-12
+
+
+class Rejected(Exception):  # noqa: N818 - a verdict, not a failure of this module
+    """A command the servo does not take: ``kind`` (for throttling) and the reason."""
+
+    def __init__(self, kind: str, reason: str) -> None:
+        super().__init__(reason)
+        self.kind = kind
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Command:
+    """A command the servo takes: its value (m/s or m), and the sample it answers.
+
+    ``echo``: the answered sample's stamp (ns). None with ``labelled`` true: it answers no
+    sample (set what the servo holds); None unlabelled: the array had no label at all.
+    """
+
+    value: float
+    echo: int | None
+    labelled: bool
+
+
+@dataclass(frozen=True)
+class ServoInput:
+    """The stage's command interface: which message, and for a twist, its frame and axis."""
+
+    interface: str = 'velocity'
+    twist_frame_id: str = 'ft_sensor'
+    twist_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def decode(self, data: bytes) -> Command:
+        """The command in ``data`` (CDR bytes), or :class:`Rejected`."""
+        if self.interface == 'twist':
+            return self._twist(data)
+        return self._array(data)
+
+    def _array(self, data: bytes) -> Command:
+        what = f'{self.interface} command'
+        unit = UNITS[self.interface]
+        try:
+            msg = decode_float64_array(data)
+        except WireError as exc:
+            raise Rejected('malformed', f'ignored a {what}: {exc}') from None
+        if len(msg.values) != 1:
+            raise Rejected(
+                'size',
+                f'ignored a {what} with {len(msg.values)} elements {list(msg.values)[:3]}: expected one ({unit})',
+            )
+        if not math.isfinite(msg.values[0]):
+            raise Rejected('non-finite', f'ignored a {what} of {msg.values[0]} {unit}: expected a finite value')
+        label = msg.labels[0] if msg.labels else ''
+        return Command(msg.values[0], protocol.parse_sample_echo(label), bool(label))
+
+    def _twist(self, data: bytes) -> Command:
+        try:
+            twist = decode_twist(data)
+        except WireError as exc:
+            raise Rejected('malformed', f'ignored a twist: {exc}') from None
+        if twist.frame_id != self.twist_frame_id:
+            raise Rejected(
+                'frame',
+                f'ignored a twist in frame {twist.frame_id!r}: expected {self.twist_frame_id!r} (twist.frame_id)',
+            )
+        components = (*twist.linear, *twist.angular)
+        if not all(math.isfinite(c) for c in components):
+            raise Rejected('non-finite', f'ignored a twist with a non-finite component: {list(components)}')
+        speed = project(self.twist_axis, twist.linear)
+        off_axis = math.dist(twist.linear, tuple(a * speed for a in self.twist_axis))
+        turning = math.hypot(*twist.angular)
+        if max(off_axis, turning) > OFF_AXIS_ABSOLUTE_M_PER_S + OFF_AXIS_RELATIVE * abs(speed):
+            raise Rejected(
+                'off-axis',
+                f'ignored a twist of linear {list(twist.linear)} m/s, angular {list(twist.angular)} rad/s: '
+                f'this stage moves along {list(self.twist_axis)} (twist.axis) only',
+            )
+        return Command(speed, twist.stamp_ns, True)
