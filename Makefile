@@ -1,10 +1,17 @@
 # Two commands: `make demo` (the main job) and `make test` (the whole suite).
-# Both create .venv from the pinned requirements.txt when it is missing, and reuse it after.
+# Both create .venv from the pinned requirements.txt when it is missing (and build the interface
+# package src/force_control_msgs into it), and reuse it after.
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The interface package force_control_msgs, built with cmake (rosidl) and installed into the
+# venv's prefix. Its build dir lives in the venv: `make clean` removes it with the venv, and a
+# new venv never meets a CMake cache that names the old one.
+MSGS := $(VENV)/.msgs_installed
+MSGS_SRC := src/force_control_msgs
+MSGS_BUILD := $(VENV)/build/force_control_msgs
 
 # ROS traffic never leaves this machine; each shell may pick its own domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -12,7 +19,7 @@ export ROS_DOMAIN_ID ?= 42
 
 .PHONY: demo test test-slow bench venv clean
 
-venv: $(STAMP)
+venv: $(MSGS)
 
 $(STAMP): requirements.txt src/force_control/setup.py src/sim_stage/setup.py
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,20 +28,35 @@ $(STAMP): requirements.txt src/force_control/setup.py src/sim_stage/setup.py
 		--no-build-isolation --use-pep517 -e src/sim_stage -e src/force_control
 	@touch $(STAMP)
 
+# The venv's prefix comes first, before any prefix the caller's environment already names (an
+# underlay, as ROS workspaces chain them). No ROS environment is needed at run time: the rclpy
+# wheels' start-up hook puts $(VENV)/lib on LD_LIBRARY_PATH, and the Python package lands in the
+# venv's site-packages. Quiet unless it fails.
+$(MSGS): $(STAMP) $(MSGS_SRC)/package.xml $(MSGS_SRC)/CMakeLists.txt $(wildcard $(MSGS_SRC)/msg/*.msg)
+	@echo 'Building force_control_msgs into $(VENV) (cmake, about 30 s)'
+	@rm -rf $(MSGS_BUILD) && mkdir -p $(MSGS_BUILD)
+	@export PATH="$(CURDIR)/$(BIN):$$PATH" AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}" && \
+	export CMAKE_PREFIX_PATH="$$AMENT_PREFIX_PATH$${CMAKE_PREFIX_PATH:+:$$CMAKE_PREFIX_PATH}" && \
+	{ cmake -S $(MSGS_SRC) -B $(MSGS_BUILD) -DCMAKE_INSTALL_PREFIX="$(CURDIR)/$(VENV)" \
+		-DPython3_EXECUTABLE="$(CURDIR)/$(BIN)/python" -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF && \
+	  cmake --build $(MSGS_BUILD) -j "$$(nproc)" && cmake --install $(MSGS_BUILD); } \
+		> $(MSGS_BUILD)/build.log 2>&1 || { cat $(MSGS_BUILD)/build.log; exit 1; }
+	@touch $(MSGS)
+
 # The three nodes as real processes in real time, TTCA on the paper's sine test for 15 s,
 # recorded into bags/, then analysed and plotted.
-demo: $(STAMP)
+demo: $(MSGS)
 	$(BIN)/force_experiment demo
 
-test: $(STAMP)
+test: $(MSGS)
 	$(BIN)/python -m pytest
 
 # The opt-in long tests (the hour-long soak, src/sim_stage/test/test_soak.py; SOAK_S=60 tries it in a minute),
 # with their progress lines.
-test-slow: $(STAMP)
+test-slow: $(MSGS)
 	$(BIN)/python -m pytest -m slow -s
 
-bench: $(STAMP)
+bench: $(MSGS)
 	$(BIN)/python bench/offline_sweep.py
 	$(BIN)/python bench/bag_decode.py --minutes 1
 	$(BIN)/python bench/lockstep_throughput.py

@@ -100,7 +100,7 @@ class LockstepStepper:
             node.stats.stale += 1
             node.ignored.warn(
                 'stale',
-                f'ignored a velocity command for sample {index}: '
+                f'ignored a command for sample {index}: '
                 + ('none is awaited' if awaiting is None else f'awaiting {awaiting.index}'),
             )
             return

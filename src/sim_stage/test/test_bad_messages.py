@@ -15,7 +15,8 @@ import struct
 from collections.abc import Callable
 from typing import Any
 
-from geometry_msgs.msg import WrenchStamped
+import pytest
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -183,8 +184,90 @@ def test_bad_velocity_commands_change_nothing_in_the_stage(procs: Processes) -> 
             'ignored a velocity command: malformed',
             'ignored a velocity command with 0 elements [',
             'of nan m/s',
-            'ignored a velocity command for sample 90: awaiting 100',
+            'ignored a command for sample 90: awaiting 100',
         ],
     )
-    assert log.count('ignored a velocity command') == 4, 'throttled: one line per kind of fault'
+    assert log.count('ignored a velocity command') == 3, 'throttled: one line per kind of fault'
+    assert 'ignored' not in procs.log('stage_clean')
+
+
+def twist(stamp_ns: int, linear: tuple[float, float, float], frame_id: str = 'ft_sensor') -> TwistStamped:
+    message = TwistStamped()
+    message.header.stamp = to_time(stamp_ns)
+    message.header.frame_id = frame_id
+    message.twist.linear.x, message.twist.linear.y, message.twist.linear.z = linear
+    return message
+
+
+# Per interface: the topic, the message type, a good command for sample i stamped ``stamp``,
+# the bad ones (sample -> messages, given the sample's stamp) and the log lines they must cause.
+POSITION_BAD: dict[int, Callable[[int], list[Any]]] = {
+    20: lambda stamp: [command([], sample_echo(stamp))],
+    40: lambda stamp: [command([0.001, 0.002], sample_echo(stamp))],  # two joints' positions for a one-joint axis
+    60: lambda stamp: [command([math.nan], sample_echo(stamp))],
+    80: lambda stamp: [command([0.9], sample_echo(stamp - 10_000_000))],  # an older sample's answer
+}
+TWIST_BAD: dict[int, Callable[[int], list[Any]]] = {
+    20: lambda stamp: [twist(stamp, (0.0, 0.0, 0.5), frame_id='world')],
+    40: lambda stamp: [twist(stamp, (0.1, 0.0, 0.01))],  # off the stage's axis
+    60: lambda stamp: [twist(stamp, (0.0, 0.0, math.nan))],
+    80: lambda stamp: [twist(stamp - 10_000_000, (0.0, 0.0, 0.9))],  # an older sample's stamp
+    100: lambda stamp: [b'\x00\x01\x00\x00\x05\x00\x00\x00ab'],
+}
+INTERFACES: dict[str, tuple[str, Any, Callable[[int, int], Any], dict[int, Callable[[int], list[Any]]], list[str]]] = {
+    'position': (
+        'forward_position_controller/commands',
+        Float64MultiArray,
+        lambda i, stamp: command([0.002 * math.sin(i / 30)], sample_echo(stamp)),
+        POSITION_BAD,
+        [
+            'ignored a position command with 0 elements',
+            'of nan m:',
+            'ignored a command for sample 70: awaiting 80',
+        ],
+    ),
+    'twist': (
+        'servo_node/delta_twist_cmds',
+        TwistStamped,
+        lambda i, stamp: twist(stamp, (0.0, 0.0, 0.002 * math.sin(i / 30))),
+        TWIST_BAD,
+        [
+            "ignored a twist in frame 'world': expected 'ft_sensor'",
+            'this stage moves along [0.0, 0.0, 1.0] (twist.axis) only',
+            'ignored a twist with a non-finite component',
+            'ignored a twist: malformed',
+        ],
+    ),
+}
+
+
+@pytest.mark.parametrize('interface', sorted(INTERFACES))
+def test_bad_position_and_twist_commands_change_nothing_in_the_stage(procs: Processes, interface: str) -> None:
+    topic, kind, good, bad_at, reasons = INTERFACES[interface]
+    for ns in NAMESPACES:
+        procs.start(
+            'sim_stage',
+            *('-r', f'__ns:=/{ns}', '-p', 'mode:=lockstep', '-p', f'servo_interface:={interface}'),
+            *('-p', 'wait_for_controller_s:=60.0', '-p', 'lockstep_timeout_s:=60.0'),
+            name=f'stage_{ns}',
+        )
+    with graph() as g:
+        to = {ns: g.probe.create_publisher(kind, f'/{ns}/{topic}', RELIABLE) for ns in NAMESPACES}
+        wrenches = {ns: g.collect(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench') for ns in NAMESPACES}
+        joints = {ns: g.collect(JointState, f'/{ns}/joint_states') for ns in NAMESPACES}
+        samples = 150
+        for i in range(samples):
+            assert g.spin_until(lambda n=i + 1: all(len(wrenches[ns]) >= n for ns in NAMESPACES), 30.0), f'sample {i}'
+            stamp = wrenches['clean'][i].header.stamp.sec * 10**9 + wrenches['clean'][i].header.stamp.nanosec
+            for message in bad_at.get(i, lambda _: [])(stamp):
+                to['dirty'].publish(message)
+            for ns in NAMESPACES:
+                to[ns].publish(good(i, stamp))
+        g.spin_for(0.2)
+        assert all(len(wrenches[ns]) == samples + 1 for ns in NAMESPACES), 'no bad command advanced a stage'
+        clean = [(j.position[0], j.velocity[0], j.effort[0]) for j in joints['clean']]
+        dirty = [(j.position[0], j.velocity[0], j.effort[0]) for j in joints['dirty']]
+        assert clean == dirty, 'the axis moved exactly as without the bad commands'
+        assert len({p for p, _, _ in clean}) > samples // 2, 'the commands did move the axis'
+    assert_one_line_each(procs.log('stage_dirty'), reasons)
     assert 'ignored' not in procs.log('stage_clean')

@@ -132,6 +132,11 @@ class ControllerCore:
         return self._stop
 
     @property
+    def topic(self) -> TopicReference:
+        """The desired force from ~/desired_wrench (used while ``config.use_topic``)."""
+        return self._topic
+
+    @property
     def arm(self) -> ArmCommand:
         return self._arm
 

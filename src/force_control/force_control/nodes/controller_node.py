@@ -63,9 +63,10 @@ from force_control.ros.scheduling import apply_scheduling
 from force_control.ros.wire import Float64ArrayEncoder, WireError, decode_wrench
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-# Under sim time, how long a wrench waits for the joint state of its own sample (wall s): a
-# lockstep stage publishes both, the joint state first, but they travel on separate topics.
-JOINT_STATE_WAIT_S = 0.5
+# Under sim time, how long a wrench waits for the joint state (or the desired force) of its own
+# sample (wall s): a lockstep stage publishes the joint state first, but they travel on separate
+# topics; a task node answers the sample's /clock.
+SAMPLE_INPUT_WAIT_S = 0.5
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
 
 
@@ -108,13 +109,14 @@ class OuterForceController(Node):
         self._joint_timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
         self._first_wrench_ns: int | None = None  # the clock when the first wrench came (position)
         self._refusal = ''  # why the loop refused to start, until ~/reset
+        self._desired_lagging = False  # under sim time: a wait for the desired force timed out
         if self._interface == 'position':
             self._joint = JointPosition(self, v.text('position.joint_name'), self._ignored.warn)
         self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         # Best effort matches a task node's reliable and best-effort publishers alike; a lost
         # message is the last value held a sample longer.
-        self.create_subscription(
+        self._desired_sub = self.create_subscription(
             WrenchStamped,
             protocol.DESIRED_WRENCH_TOPIC,
             self._on_desired_wrench,
@@ -203,6 +205,8 @@ class OuterForceController(Node):
             position = self._joint_position(stamp, sim_time, now)
             if math.isnan(position):
                 return
+        if sim_time and self._core.config.use_topic:
+            self._wait_for_desired(stamp, now)
         answer = self._core.sample(stamp, reading, now, sim_time, position)
         self._tell()
         if answer is None:
@@ -211,14 +215,39 @@ class OuterForceController(Node):
         if answer.state is not None:
             self._state_pub.publish(self._state_wire.encode(answer.state))
 
+    def _wait_for_desired(self, stamp: int, now: int) -> None:
+        """Under sim time, wait for the desired force stamped at this sample - while the topic is live.
+
+        A lockstep stage publishes sample n's /clock right after its wrench, and a task node on
+        sim time answers that clock with its desired force for t_n: waiting for it (bounded)
+        makes a lockstep run with a task node as deterministic as one with the generator.
+        """
+        topic = self._core.topic
+        deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
+        while True:
+            while (taken := take(self._desired_sub, raw=True)) is not None:
+                self._on_desired_wrench(bytes(taken[0]))
+            last = topic.last_stamp_ns
+            if last is not None and last >= stamp:
+                self._desired_lagging = False
+                return
+            if last is None or self._desired_lagging or topic.is_stale(now):
+                return
+            if time.monotonic() > deadline:
+                # The task node has stopped keeping up: no more waits until it catches up again.
+                self._desired_lagging = True
+                return
+            time.sleep(2e-5)
+
     def _joint_position(self, stamp: int, sim_time: bool, now: int) -> float:
         """The joint position to control sample ``stamp`` from, or NaN: the loop does not run."""
         joint = self._joint
         assert joint is not None
         joint.drain()
-        if sim_time and (joint.stamp_ns is None or joint.stamp_ns < stamp):
-            deadline = time.monotonic() + JOINT_STATE_WAIT_S
-            while (joint.stamp_ns is None or joint.stamp_ns < stamp) and time.monotonic() < deadline:
+        # Under sim time, wait for this sample's own joint state - once the joint has been heard.
+        if sim_time and joint.stamp_ns is not None and joint.stamp_ns < stamp:
+            deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
+            while joint.stamp_ns < stamp and time.monotonic() < deadline:
                 time.sleep(2e-5)
                 joint.drain()
         if self._refusal:

@@ -1,0 +1,175 @@
+"""The desired force from a topic, and what the controller refuses: real processes over Fast DDS.
+
+A second node (this test's probe) drives ``~/desired_wrench`` with a recorded sine while the
+lockstep graph runs; the controller tracks it about as well as its own generator. A stale,
+malformed, misframed or non-finite desired wrench changes nothing but what /diagnostics and
+the log say; a position interface that never hears its joint refuses to start the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+
+from conftest import CONFIG
+from force_control.bags.analysis import FIELD
+from force_control.core.metrics import tracking_errors
+from force_control.core.reference import ReferenceParams, sampled
+from force_control.ros.stamps import to_time
+from rosgraph import RELIABLE, Processes, graph, hear_each_other, write_params
+
+FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
+SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
+STEPS = 6000  # three periods
+START_NS = 60_000_000_000  # the seconds before it are hear_each_other's
+TASK_NODE = Path(__file__).with_name('task_node.py')
+
+
+def wrench(stamp_ns: int, force_n: float, frame_id: str = 'ft_sensor') -> WrenchStamped:
+    message = WrenchStamped()
+    message.header.stamp = to_time(stamp_ns)
+    message.header.frame_id = frame_id
+    message.wrench.force.z = force_n
+    return message
+
+
+def lockstep_states(procs: Processes, tmp_path: Path, controller: dict[str, object], tag: str) -> np.ndarray:
+    """The controller's states of a lockstep run of STEPS samples; with reference.type topic, a
+    task node (task_node.py, its own process) publishes the recorded sine f_d(t_n) on each /clock t_n."""
+    params = write_params(
+        tmp_path / f'{tag}.yaml',
+        {
+            'sim_stage': {'mode': 'lockstep', 'wait_for_controller_s': 60.0, 'hold_at_s': STEPS / 1000},
+            'outer_force_controller': {'use_sim_time': True, **controller},
+        },
+    )
+    files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
+    with graph() as g:
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        procs.start('outer_force_controller', *files, name=f'controller_{tag}')
+        if controller.get('reference.type') == 'topic':
+            recording = tmp_path / 'recorded_sine.npy'
+            np.save(recording, sampled(SINE, np.arange(STEPS + 1) / 1000, 1e-3, 'secant')[0])
+            procs.spawn([sys.executable, str(TASK_NODE), str(recording)], f'task_{tag}', dict(os.environ))
+            # The task node's desired wrench reaches the controller before the first sample.
+            topic = '/outer_force_controller/desired_wrench'
+            assert g.spin_until(lambda: len(g.probe.get_publishers_info_by_topic(topic)) > 0, 30.0)
+            g.spin_for(1.0)
+        # Every state reaches the probe from the first sample on.
+        assert g.spin_until(g.collectors_matched, 30.0)
+        procs.start('sim_stage', *files, name=f'stage_{tag}')
+        assert g.spin_until(lambda: len(states) >= STEPS, 180.0), procs.log(f'controller_{tag}')
+        for process in list(procs.started):  # the next run has the domain to itself
+            procs.stop(process)
+    return np.array([s.data for s in states[:STEPS]])
+
+
+def test_a_desired_force_from_a_second_node_is_tracked_like_the_generators(procs: Processes, tmp_path: Path) -> None:
+    generator = lockstep_states(procs, tmp_path, {'controller': 'ttca'}, 'generator')
+    topic = lockstep_states(
+        procs, tmp_path, {'controller': 'ttca', 'reference.type': 'topic', 'reference.topic_timeout_s': 1.0}, 'topic'
+    )
+    # The reference used is what the state reports: each f_d is a value the probe sent.
+    times = np.arange(STEPS + 1) / 1000
+    sent, _ = sampled(SINE, times, 1e-3, 'secant')
+    used = topic[:, FIELD['f_d_n']]
+    assert np.all(np.isin(used[used != 0.3], sent)), 'an f_d the topic never carried'
+    assert np.ptp(used) > 0.39, 'the whole sine came through'
+    errors = {
+        name: tracking_errors(
+            states[:, FIELD['t_s']], states[:, FIELD['f_n']], states[:, FIELD['f_d_n']], SINE, transient_s=2.0
+        )
+        for name, states in (('generator', generator), ('topic', topic))
+    }
+    # The topic's rate is a filtered difference (20 ms lag) and arrives a sample late at worst:
+    # a little worse than the generator's analytic feed-forward, far better than no feed-forward.
+    assert errors['topic'].rms_error_pct <= 2.0 * errors['generator'].rms_error_pct + 0.5, errors
+    assert errors['topic'].peak_error_pct < 3.0, errors  # SPR, without feed-forward: about 7 %
+    assert np.all(topic[:, FIELD['stop']] == 0)
+
+
+def start_controller(procs: Processes, *params: str) -> None:
+    procs.start('outer_force_controller', '-p', 'use_sim_time:=true', *params, name='controller')
+
+
+def test_a_stale_malformed_or_misframed_desired_wrench_holds_the_last_value_and_says_so(procs: Processes) -> None:
+    start_controller(procs, '-p', 'reference.type:=topic', '-p', 'reference.topic_timeout_s:=0.05')
+    with graph() as g:
+        clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
+        sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
+        desired = g.probe.create_publisher(WrenchStamped, 'outer_force_controller/desired_wrench', RELIABLE)
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
+        assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
+        hear_each_other(g, clock, ['/diagnostics'], START_NS)
+        bad = {60: wrench(0, 0.9, frame_id='world'), 70: wrench(0, math.nan), 80: b'\x00\x01\x00\x00\x07'}
+        for i in range(300):
+            stamp = START_NS + i * 1_000_000
+            clock.publish(Clock(clock=to_time(stamp)))
+            if i < 100:
+                desired.publish(wrench(stamp, 0.3 + 0.001 * i))
+            if i in bad:
+                message = bad[i]
+                if isinstance(message, WrenchStamped) and message.header.frame_id != 'world':
+                    message.header.stamp = to_time(stamp + 500_000)  # after the last good one
+                desired.publish(message)
+            sensor.publish(wrench(stamp, 0.3))
+            assert g.spin_until(lambda n=i + 1: len(states) >= n, 10.0), procs.log('controller')
+        # Diagnostics come with whole seconds of /clock.
+        clock.publish(Clock(clock=to_time(START_NS + 1_000_000_000)))
+        assert g.spin_until(lambda: any('stale' in s.message for d in diagnostics for s in d.status), 10.0)
+    rows = np.array([s.data for s in states])
+    held = rows[160:, FIELD['f_d_n']]
+    assert np.all(held == held[0]) and held[0] == rows[99, FIELD['f_d_n']], 'the last good value is held'
+    assert np.all(rows[160:, FIELD['fd_dot_n_per_s']] == 0.0), 'stale: no rate fed forward'
+    assert rows[99, FIELD['fd_dot_n_per_s']] > 0.5, 'fresh: the rate of the ramp (1 N/s, filtered)'
+    status = next(s for d in diagnostics for s in d.status if 'stale' in s.message)
+    assert status.level == DiagnosticStatus.WARN and 'reference.topic_timeout_s' in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['desired_wrench_stale_events'] == '1' and values['reference'] == 'topic'
+    log = procs.log('controller')
+    for reason in ("desired wrench in frame 'world'", 'desired force of nan N', 'ignored a desired wrench: malformed'):
+        assert sum(reason in line for line in log.splitlines()) == 1, (reason, log)
+    assert 'Traceback' not in log
+
+
+def test_a_position_interface_that_never_hears_its_joint_refuses_to_start(procs: Processes) -> None:
+    start_controller(
+        procs,
+        *('-p', 'command_interface:=position', '-p', 'position.joint_state_timeout_s:=0.2'),
+        *('-p', 'position.joint_name:=elbow'),  # the probe's joint states name only 'wrist'
+    )
+    with graph() as g:
+        joints = g.probe.create_publisher(JointState, 'joint_states', RELIABLE)
+        clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
+        sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
+        commands = g.collect(Float64MultiArray, 'forward_position_controller/commands')
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
+        assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
+        hear_each_other(g, clock, ['/diagnostics'], START_NS)
+        for i in range(400):
+            stamp = START_NS + i * 1_000_000
+            clock.publish(Clock(clock=to_time(stamp)))
+            joints.publish(JointState(header=Header(stamp=to_time(stamp)), name=['wrist'], position=[0.1]))
+            sensor.publish(wrench(stamp, 0.3))
+            g.spin_for(0.001)
+        clock.publish(Clock(clock=to_time(START_NS + 1_000_000_000)))
+        assert g.spin_until(
+            lambda: any(s.level == DiagnosticStatus.ERROR for d in diagnostics for s in d.status), 10.0
+        ), procs.log('controller')
+    assert not commands and not states, 'the loop never ran'
+    status = next(s for d in diagnostics for s in d.status if s.level == DiagnosticStatus.ERROR)
+    assert "no joint state for 'elbow'" in status.message
+    log = procs.log('controller')
+    assert sum("no joint state for 'elbow'" in line for line in log.splitlines()) == 1, log
+    assert 'Traceback' not in log
