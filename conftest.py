@@ -21,8 +21,10 @@ CONFIG = REPO / 'config'
 
 # Property tests explore new examples on every local run; CI replays a fixed set so that a
 # submission's verdict does not depend on luck. `CI=true make test` shows what CI will see.
-settings.register_profile('ci', derandomize=True, print_blob=True)
-settings.register_profile('dev', print_blob=True)
+# No deadline: a per-example wall-clock limit fails on a loaded machine (a first call that
+# compiles a kernel, a descheduled process), which says nothing about the code.
+settings.register_profile('ci', derandomize=True, print_blob=True, deadline=None)
+settings.register_profile('dev', print_blob=True, deadline=None)
 settings.load_profile('ci' if os.environ.get('CI') else 'dev')
 
 

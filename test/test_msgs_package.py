@@ -4,10 +4,12 @@ constants against the Python sources, its CDR round trip, and the files a bag wr
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
 import textwrap
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +37,7 @@ FIELDS = {
     'stop': 'uint8',
 }
 
-# Run in a fresh interpreter of the venv, as a node would: no environment beyond the venv's own.
+# Run in a fresh interpreter of the venv, as a node started from a plain shell would be.
 PROBE = textwrap.dedent(
     """
     import json
@@ -67,7 +69,9 @@ PROBE = textwrap.dedent(
 
 @pytest.fixture(scope='module')
 def probe() -> dict[str, Any]:
-    """What the generated class reports in a new venv interpreter."""
+    """What the generated class reports in a new venv interpreter, with none of the library path or
+    ament prefix this process inherited: the rclpy wheels' start-up hook must find the type support."""
+    inherited = {'LD_LIBRARY_PATH', '_ROS_WHEELS_BOOTSTRAP_COMPLETE', 'AMENT_PREFIX_PATH', 'PYTHONPATH'}
     run = subprocess.run(
         [str(Path(sys.prefix) / 'bin' / 'python'), '-c', PROBE],
         capture_output=True,
@@ -75,6 +79,7 @@ def probe() -> dict[str, Any]:
         timeout=120,
         check=False,
         cwd=REPO,
+        env={key: value for key, value in os.environ.items() if key not in inherited},
     )
     assert run.returncode == 0, f'{run.stderr}\n(is {PACKAGE} built? `make venv` builds it into {sys.prefix})'
     result: dict[str, Any] = json.loads(run.stdout.splitlines()[-1])
@@ -118,3 +123,22 @@ def test_the_msg_text_and_type_hash_are_installed_where_bag_writers_look() -> No
     assert definition.schema_text.startswith(text)
     assert '\nMSG: std_msgs/Header\n' in definition.schema_text
     assert '\nMSG: builtin_interfaces/Time\n' in definition.schema_text
+
+
+def test_the_package_xml_declares_an_interface_package_that_depends_on_what_its_messages_use() -> None:
+    root = ET.parse(REPO / 'src' / PACKAGE / 'package.xml').getroot()
+
+    def texts(tag: str) -> set[str]:
+        return {(e.text or '').strip() for e in root.iter(tag)}
+
+    assert root.get('format') == '3' and texts('name') == {PACKAGE}
+    assert texts('version') == {ET.parse(REPO / 'src' / 'force_control' / 'package.xml').findtext('version')}
+    assert texts('build_type') == {'ament_cmake'} and texts('buildtool_depend') == {'ament_cmake'}
+    assert 'rosidl_default_generators' in texts('build_depend')
+    assert 'rosidl_default_runtime' in texts('exec_depend')
+    assert texts('member_of_group') == {'rosidl_interface_packages'}
+    used: set[str] = set()
+    for path in (REPO / 'src' / PACKAGE / 'msg').glob('*.msg'):
+        used |= {name.split('/')[0] for name in msgdefs.field_types(path.read_text(encoding='utf-8'), PACKAGE)}
+    assert 'std_msgs' in used, 'the scan sees the header'
+    assert used - {PACKAGE} <= texts('depend'), used

@@ -27,6 +27,7 @@ ROSDEP_KEYS = {
 # ROS packages: the module is the package, and the package is its own key.
 ROS_PACKAGES = {
     'force_control',
+    'force_control_msgs',
     'rclpy',
     'std_msgs',
     'geometry_msgs',
@@ -40,6 +41,8 @@ ROS_PACKAGES = {
     'launch',
     'launch_ros',
 }
+# The ament_python packages whose code is scanned (force_control_msgs, ament_cmake, has none:
+# test/test_msgs_package.py checks its package.xml).
 PACKAGES = ('force_control', 'sim_stage')
 
 

@@ -51,8 +51,10 @@ def test_ci_runs_exactly_the_readme_test_command() -> None:
 
 def test_make_targets_bootstrap_the_venv_from_the_pinned_requirements() -> None:
     makefile = (REPO / 'Makefile').read_text(encoding='utf-8')
-    assert re.search(r'^demo: \$\(STAMP\)', makefile, re.M)
-    assert re.search(r'^test: \$\(STAMP\)', makefile, re.M)
+    # demo and test need the venv with the interface package built into it, which needs the venv.
+    assert re.search(r'^demo: \$\(MSGS\)', makefile, re.M)
+    assert re.search(r'^test: \$\(MSGS\)', makefile, re.M)
+    assert re.search(r'^\$\(MSGS\): \$\(STAMP\)', makefile, re.M)
     assert '-r requirements.txt' in makefile
     for line in (REPO / 'requirements.txt').read_text(encoding='utf-8').splitlines():
         if line.strip() and not line.startswith('#'):

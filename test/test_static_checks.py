@@ -13,7 +13,7 @@ BIN = Path(sys.prefix) / 'bin'
 # rclpy or a ROS message/service package, imported at the start of a line
 ROS_IMPORT = (
     r'^\s*(?:import|from) (?:rclpy|std_msgs|geometry_msgs|sensor_msgs|diagnostic_msgs|rosgraph_msgs|'
-    r'builtin_interfaces|rcl_interfaces|std_srvs)\b'
+    r'builtin_interfaces|rcl_interfaces|std_srvs|force_control_msgs)\b'
 )
 
 

@@ -1,10 +1,11 @@
 """Each command interface end to end: the controller driving a velocity, a position and a twist
-servo through the real processes in lockstep, sample for sample what the offline simulator
-computes, the arm's commands in the bag, and the bags analysed by force_bag."""
+servo through the real processes, in lockstep sample for sample what the offline simulator
+computes (the arm's commands in the bag, the bags analysed by force_bag), and in real time."""
 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -13,13 +14,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
+from std_msgs.msg import Float64MultiArray
 
-from conftest import REPO
+from conftest import CONFIG, REPO
 from force_control.bags.analysis import FIELD, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
 from force_control.protocol import COMMAND_TOPICS
 from force_control.ros.wire import decode_float64_array, decode_twist
+from rosgraph import Processes, graph
 from sim_stage.experiments.spec import load_experiment
 from sim_stage.offline import simulate
 
@@ -107,3 +112,45 @@ def test_force_bag_analyses_the_bag_of_each_interface(interfaces: tuple[Path, Pa
     for row in rows:
         assert row['samples'] >= DURATION_S * 1000 and row['controller'] == 'ttca'
         assert row['peak_error_pct'] is not None and np.isfinite(row['peak_error_pct'])
+
+
+@pytest.mark.parametrize('interface', INTERFACES)
+def test_each_interface_runs_in_real_time(procs: Processes, interface: str) -> None:
+    """Stage and controller in real time at 1 kHz: the loop closes through the interface's topic,
+    the stage pairs each command with its sample (its latency figures), nothing latches.
+
+    sensor_timeout_ms is 200: this is about the interface, and a shared machine can stall any
+    process for 20 ms (doc/reliability.md).
+    """
+    files = ('--params-file', str(CONFIG / 'jhu_stage.yaml'), '--params-file', str(CONFIG / 'sine_test.yaml'))
+    procs.start('sim_stage', *files, '-p', f'servo_interface:={interface}', name='stage')
+    procs.start(
+        'outer_force_controller',
+        *files,
+        *('-p', f'command_interface:={interface}', '-p', 'sensor_timeout_ms:=200.0'),
+        name='controller',
+    )
+    with graph() as g:
+        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        commands = g.collect(TwistStamped if interface == 'twist' else Float64MultiArray, COMMAND_TOPICS[interface])
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
+        assert g.spin_until(lambda: len(states) >= 2000, 120.0), procs.log('controller')
+
+        def stage_latency() -> list[float]:
+            return [
+                float(kv.value)
+                for d in diagnostics
+                for s in d.status
+                if s.name == 'sim_stage: loop'
+                for kv in s.values
+                if kv.key == 'latency_p50_ms'
+            ]
+
+        assert g.spin_until(lambda: any(math.isfinite(v) for v in stage_latency()), 10.0), 'no command paired'
+    rows = np.array([s.data for s in states])
+    stopped = [line for line in procs.log('controller').splitlines() if 'safe stop' in line]
+    assert np.all(rows[:, FIELD['stop']] == 0) and not stopped, stopped
+    assert np.all(np.abs(rows[1000:, FIELD['f_n']] - 0.3) < 0.25), 'the loop holds the contact'
+    assert commands, 'commands on the interface topic'
+    for name in ('stage', 'controller'):
+        assert 'Traceback' not in procs.log(name) and 'ignored' not in procs.log(name), procs.log(name)

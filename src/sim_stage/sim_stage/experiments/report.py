@@ -134,6 +134,8 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
         f'`{bags_dir / experiment.name}`.',
         '',
     ]
+    if experiment.notes:
+        lines += [experiment.notes.strip(), '']
     verdicts = evaluate(experiment, cases, results)
     if verdicts:
         lines += [f'- {v.sentence()}' for v in verdicts] + ['']

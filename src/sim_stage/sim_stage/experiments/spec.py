@@ -5,6 +5,7 @@ how long each case runs and which parameters to sweep (the cases are the Cartesi
 of the ``sweep`` axes). A user adds an experiment by writing such a file::
 
     description: TTC at 2 Hz for several force gains
+    notes: why the results look as they do (Markdown, printed in the report)
     duration_s: 20.0
     params_files: [jhu_stage.yaml, sine_test.yaml]   # in config/, later files win
     sim_stage: {}                                    # overrides for every case
@@ -49,7 +50,7 @@ from force_control.params import load_controller
 from sim_stage.graph.spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
 from sim_stage.params import StageConfig, load_stage
 
-TOP_KEYS = {'description', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
+TOP_KEYS = {'description', 'notes', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
 FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs')
 SAFE_CASE_NAME = re.compile(r'[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,200}')
 CASE_FILE = 'case.yaml'  # written beside a case's bag once the case has finished
@@ -110,6 +111,7 @@ class Experiment:
     report: Mapping[str, Any] = field(default_factory=dict)
     claims: tuple[Mapping[str, Any], ...] = ()
     config_dir: Path = field(default_factory=default_config_dir)
+    notes: str = ''  # Markdown the report prints under the description: what the results mean
 
     def cases(self) -> list[Case]:
         """The Cartesian product of the axes, in file order (the first axis varies slowest)."""
@@ -278,6 +280,7 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         name=path.stem,
         path=path,
         description=str(doc.get('description', '')),
+        notes=str(doc.get('notes', '')),
         duration_s=float(duration),
         params_files=tuple(files),
         stage=_mapping(doc.get(STAGE), f'{path}: {STAGE}'),
