@@ -35,13 +35,14 @@ from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import qos_profile
 from force_control.bags.reader import open_bag
 from force_control.bags.writer import BagWriter
-from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
+from force_control.protocol import STATE_TYPE, sample_echo
+from force_control_msgs.msg import ControllerState
 
 TOPICS = {
     '/force_torque_sensor_broadcaster/wrench': 'geometry_msgs/msg/WrenchStamped',
     '/joint_states': 'sensor_msgs/msg/JointState',
     '/velocity_controller/commands': 'std_msgs/msg/Float64MultiArray',
-    STATE_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    STATE_TOPIC: STATE_TYPE,
     '/clock': 'rosgraph_msgs/msg/Clock',
 }
 FIXED = list(TOPICS)[:4]
@@ -57,24 +58,26 @@ def write_bag(directory: Path, samples: int) -> None:
         'reference.frequency_hz: 1.0\nreference.offset_n: 0.3\nreference.amplitude_n: 0.2\n',
     )
     wrench, joints, clock = WrenchStamped(), JointState(), Clock()
-    command, state = Float64MultiArray(), Float64MultiArray()
+    command, state = Float64MultiArray(), ControllerState()
     wrench.header.frame_id = 'ft_sensor'
     joints.name = ['axis']
-    state.layout.dim = [MultiArrayDimension(label=STATE_LABEL, size=len(STATE_FIELDS), stride=len(STATE_FIELDS))]
+    state.header.frame_id = 'ft_sensor'
     base = 1_700_000_000_000_000_000
     for n in range(samples):
         stamp = n * 1_000_000
         t = stamp / 1e9
         desired = 0.3 + 0.2 * math.sin(2 * math.pi * t)
         force = desired + 0.002 * math.sin(2 * math.pi * 7 * t)
-        for msg in (wrench.header, joints.header):
+        for msg in (wrench.header, joints.header, state.header):
             msg.stamp.sec, msg.stamp.nanosec = stamp // 10**9, stamp % 10**9
         clock.clock.sec, clock.clock.nanosec = stamp // 10**9, stamp % 10**9
         wrench.wrench.force.z = force
         joints.position, joints.velocity, joints.effort = [force / 86.9], [0.01], [1.0]
         command.layout.dim = [MultiArrayDimension(label=sample_echo(stamp), size=1, stride=1)]
         command.data = [0.01]
-        state.data = [t, t, desired, 0.0, force, force - desired, 0.01, 0.0115, 2.0, 1.0, 0.0]
+        state.t_s, state.f_d_n, state.f_n, state.df_n = t, desired, force, force - desired
+        state.xd_dot_m_per_s = state.command = 0.01
+        state.gamma_hat_m_per_n, state.mode, state.flags = 0.0115, 2, 1
         log = base + stamp
         for topic, msg in zip(TOPICS, (wrench, joints, command, state, clock), strict=True):
             writer.write(topic, serialize_message(msg), log, log)
@@ -86,7 +89,7 @@ def vectorised(path: Path) -> int:
     cdr.wrench_stamped(data[FIXED[0]])
     cdr.joint_state(data[FIXED[1]])
     cdr.float64_multi_array(data[FIXED[2]])
-    cdr.float64_multi_array(data[FIXED[3]])
+    cdr.controller_state(data[FIXED[3]])
     return sum(len(d) for d in data.values())
 
 

@@ -10,7 +10,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from std_msgs.msg import Float64MultiArray
 
 from conftest import REPO
 from rosgraph import graph, processes
@@ -91,7 +90,7 @@ def test_installed_nodes_start_and_answer_as_ros2_run_would_run_them(install: Pa
     env = {'PYTHONPATH': os.pathsep.join([*site, os.environ.get('PYTHONPATH', '')])}
     share = install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'jhu_stage.yaml'
     with processes(tmp_path) as procs, graph() as g:
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         procs.start(
             'sim_stage',
             '--params-file',

@@ -70,6 +70,7 @@ BLOCKED = [
     'builtin_interfaces',
     'rcl_interfaces',
     'std_srvs',
+    'force_control_msgs',
 ]
 
 

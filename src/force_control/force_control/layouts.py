@@ -11,6 +11,7 @@ strings   sequence<string>: uint32 count, then each string
 float64   one double
 float64s  sequence<double>: uint32 count, then the doubles (aligned only if any)
 uint32    one uint32
+uint8     one uint8
 dims      sequence<std_msgs/MultiArrayDimension>: uint32 count, then per dimension
           string label, uint32 size, uint32 stride
 ========  =====================================================================
@@ -27,6 +28,7 @@ STRINGS = 'strings'
 FLOAT64 = 'float64'
 FLOAT64S = 'float64s'
 UINT32 = 'uint32'
+UINT8 = 'uint8'
 DIMS = 'dims'
 
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
@@ -34,6 +36,7 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
 TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 CLOCK = 'rosgraph_msgs/msg/Clock'
+CONTROLLER_STATE = 'force_control_msgs/msg/ControllerState'
 
 Field = tuple[str, str]  # (name, kind)
 
@@ -72,9 +75,24 @@ LAYOUTS: dict[str, tuple[Field, ...]] = {
         ('data', FLOAT64S),
     ),
     CLOCK: (('stamp_ns', TIME),),
+    CONTROLLER_STATE: (
+        ('stamp_ns', TIME),
+        ('frame_id', STRING),
+        ('t_s', FLOAT64),
+        ('f_d_n', FLOAT64),
+        ('fd_dot_n_per_s', FLOAT64),
+        ('f_n', FLOAT64),
+        ('df_n', FLOAT64),
+        ('xd_dot_m_per_s', FLOAT64),
+        ('command', FLOAT64),
+        ('gamma_hat_m_per_n', FLOAT64),
+        ('mode', UINT8),
+        ('flags', UINT32),
+        ('stop', UINT8),
+    ),
 }
 
-NUMERIC_KINDS = (TIME, FLOAT64, FLOAT64S, UINT32)
+NUMERIC_KINDS = (TIME, FLOAT64, FLOAT64S, UINT32, UINT8)
 
 
 def numeric_fields(type_name: str) -> tuple[str, ...]:

@@ -11,8 +11,11 @@ layout (MoveIt Servo reads the stamp as the command's time, which the sample's i
 stage uses the echo to match command n to sample n exactly (lockstep) and to measure the
 loop's latency (real time).
 
-The controller's per-cycle state is a Float64MultiArray whose single layout dimension is
-labelled with the space-separated field names in ``STATE_FIELDS``.
+The controller's per-cycle state is a force_control_msgs/ControllerState (named,
+unit-suffixed fields; the package is built into the venv by make). ``STATE_FIELDS`` names the
+columns a state row has wherever one is handled as numbers: the controller core's rows, the
+bag decoder's matrix, the analysis. Bags recorded before the message existed hold a
+Float64MultiArray whose layout label lists ``LEGACY_STATE_FIELDS``, space-separated.
 """
 
 from __future__ import annotations
@@ -52,13 +55,16 @@ STATE_FIELDS = (
     'f_n',  # the force the law saw (after tare)
     'df_n',
     'xd_dot_m_per_s',  # the law's velocity (+: pressing harder); the arm's command is made from it
+    'command',  # what the arm was sent: m/s (velocity, twist) or m (position)
     'gamma_hat_m_per_n',
     'mode',  # 0 spr, 1 ttc, 2 ttca
     'flags',  # force_control.core.laws FLAG_* bits
     'stop',  # 0 running, else the latched safe-stop reason code
 )
-# Space-separated: `ros2 topic echo --csv` does not quote fields, so commas would split the label.
-STATE_LABEL = ' '.join(STATE_FIELDS)
+STATE_TYPE = 'force_control_msgs/msg/ControllerState'
+# The state before force_control_msgs: a Float64MultiArray of these, without 'command'.
+LEGACY_STATE_FIELDS = tuple(f for f in STATE_FIELDS if f != 'command')
+LEGACY_STATE_TYPE = 'std_msgs/msg/Float64MultiArray'
 
 
 def sample_echo(stamp_ns: int) -> str:

@@ -22,13 +22,16 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from force_control import layouts
 from force_control.bags import decode as bag_decode
+from force_control.protocol import STATE_FIELDS
 from force_control.ros.wire import (
     ClockEncoder,
+    ControllerStateEncoder,
     Float64ArrayEncoder,
     JointStateEncoder,
     TwistEncoder,
     WireError,
     WrenchEncoder,
+    decode_controller_state,
     decode_float64_array,
     decode_joint_states,
     decode_twist,
@@ -36,6 +39,7 @@ from force_control.ros.wire import (
     encode_float64_array,
     read_message,
 )
+from force_control_msgs.msg import ControllerState
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
 FLOATS = st.floats(allow_nan=False, width=64)
@@ -76,6 +80,29 @@ def test_wrenches_and_twists_along_an_axis_equal_rclpys(
     assert deserialize_message(ours, TwistStamped) == twist and len(ours) == len(serialize_message(twist))
     decoded = decode_twist(ours)
     assert (decoded.stamp_ns, decoded.frame_id, decoded.linear) == (stamp_ns, frame, tuple(along))
+
+
+@given(
+    frame=NAMES,
+    stamp_ns=STAMPS,
+    values=st.lists(FLOATS, min_size=8, max_size=8),
+    codes=st.tuples(st.integers(0, 255), st.integers(0, 2**32 - 1), st.integers(0, 255)),
+)
+def test_controller_states_equal_rclpys_and_decode_to_their_row(
+    frame: str, stamp_ns: int, values: list[float], codes: tuple[int, int, int]
+) -> None:
+    floats = dict(zip(ControllerStateEncoder._FLOATS, values, strict=True))
+    row = (
+        dict.fromkeys(STATE_FIELDS, 0.0) | floats | dict(zip(('mode', 'flags', 'stop'), map(float, codes), strict=True))
+    )
+    ours = ControllerStateEncoder(frame).encode(stamp_ns, [row[f] for f in STATE_FIELDS])
+    msg = ControllerState(**floats, mode=codes[0], flags=codes[1], stop=codes[2])
+    _stamped(msg, stamp_ns)
+    msg.header.frame_id = frame
+    # rclpy writes no trailing padding; ours pads to 4 bytes, as Fast DDS does on the wire.
+    assert deserialize_message(ours, ControllerState) == msg and len(ours) == -(-len(serialize_message(msg)) // 4) * 4
+    row['stamp_s'] = stamp_ns / 1e9
+    assert decode_controller_state(ours) == tuple(row[f] for f in STATE_FIELDS)
 
 
 @given(names=st.lists(NAMES, min_size=1, max_size=4, unique=True), stamp_ns=STAMPS, values=st.data())
@@ -208,7 +235,11 @@ def test_the_live_codec_and_the_bag_decoder_read_one_layout_table_alike(
     _stamped(twist, stamp_ns)
     twist.header.frame_id = 'tool0'
     twist.twist.linear.y, twist.twist.angular.x = -0.25, 3.0
+    state = ControllerState(mode=2, flags=37, stop=4, t_s=1.5, command=-0.25, gamma_hat_m_per_n=0.0115)
+    _stamped(state, stamp_ns)
+    state.header.frame_id = 'ft_sensor'
     messages = {
+        layouts.CONTROLLER_STATE: state,
         layouts.TWIST_STAMPED: twist,
         layouts.WRENCH_STAMPED: wrench,
         layouts.JOINT_STATE: _joint_state(stamp_ns, names, values),

@@ -11,7 +11,7 @@ on the graph::
     python cli_like.py param-set NODE NAME YAML     # ros2 param set (the value typed as the CLI types it)
     python cli_like.py param-describe NODE NAME     # ros2 param describe
     python cli_like.py service-call SERVICE         # ros2 service call SERVICE std_srvs/srv/Trigger
-    python cli_like.py topic-echo-once TOPIC        # ros2 topic echo --once (a Float64MultiArray topic)
+    python cli_like.py topic-echo-once TOPIC        # ros2 topic echo --once (its type from the graph)
     python cli_like.py param-node NODE NAME         # a short-lived node WITH parameter services (an rclpy script)
 
 Each prints one line and exits 0 on success, 1 on failure (timeouts included).
@@ -23,14 +23,16 @@ import os
 import signal
 import sys
 import time
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.node import Node
 from rclpy.parameter import get_parameter_value, parameter_value_to_python
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
+
+from force_control.ros.message_types import message_class
 
 TIMEOUT_S = 10.0
 
@@ -110,9 +112,17 @@ def main(argv: list[str]) -> int:
             return 0
         if verb == 'topic-echo-once':
             (topic,) = args
-            received: list[Float64MultiArray] = []
-            node.create_subscription(Float64MultiArray, topic, received.append, 10)
+            # As ros2 topic echo does: the type from the graph, then a subscription of it.
             deadline = time.monotonic() + TIMEOUT_S
+            types: list[str] = []
+            while not types and time.monotonic() < deadline:
+                types = dict(node.get_topic_names_and_types()).get(topic, [])
+                rclpy.spin_once(node, timeout_sec=0.05)
+            if not types:
+                print('timed out')
+                return 1
+            received: list[Any] = []
+            node.create_subscription(message_class(types[0]), topic, received.append, 10)
             while not received and time.monotonic() < deadline:
                 rclpy.spin_once(node, timeout_sec=0.05)
             print(received[0] if received else 'timed out')

@@ -29,6 +29,8 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from force_control.ros.rclpy_internals import take
+from force_control.ros.wire import decode_controller_state
+from force_control_msgs.msg import ControllerState
 from sim_stage.graph.probe import GraphProbe
 from sim_stage.graph.processes import stop_process
 
@@ -55,7 +57,8 @@ class Graph:
         self.executor = SingleThreadedExecutor(context=context)
         self.nodes: list[Node] = []
         self.probe = self.add(Node('probe', context=context))
-        self._collectors: list[tuple[Any, list[Any]]] = []
+        # (subscription, the list it fills, the conversion of a raw message; None: taken typed)
+        self._collectors: list[tuple[Any, list[Any], Callable[[bytes], Any] | None]] = []
         self.graph_probe = GraphProbe(self.probe, self._wait)  # clients kept for the graph's life
 
     def add(self, node: Node) -> Any:
@@ -76,9 +79,9 @@ class Graph:
     def _take_all(self) -> None:
         """Empty every collecting subscription's queue: a probe slower than the graph must not
         lose the oldest messages to its reader history (one callback per spin is too slow)."""
-        for subscription, received in self._collectors:
-            while (taken := take(subscription, raw=False)) is not None:
-                received.append(taken[0])
+        for subscription, received, convert in self._collectors:
+            while (taken := take(subscription, raw=convert is not None)) is not None:
+                received.append(taken[0] if convert is None else convert(bytes(taken[0])))
 
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
@@ -87,12 +90,26 @@ class Graph:
         """Every message that arrives on ``topic`` from now on."""
         received: list[Any] = []
         subscription = self.probe.create_subscription(msg_type, topic, received.append, qos)
-        self._collectors.append((subscription, received))
+        self._collectors.append((subscription, received, None))
+        return received
+
+    def collect_states(self, topic: str = 'outer_force_controller/state') -> list[tuple[float, ...]]:
+        """Every controller state that arrives on ``topic`` from now on, as a row of
+        force_control.protocol.STATE_FIELDS (decoded from its CDR by force_control.ros.wire)."""
+        received: list[tuple[float, ...]] = []
+        subscription = self.probe.create_subscription(
+            ControllerState,
+            topic,
+            lambda data: received.append(decode_controller_state(bytes(data))),
+            RELIABLE,
+            raw=True,
+        )
+        self._collectors.append((subscription, received, decode_controller_state))
         return received
 
     def collectors_matched(self) -> bool:
         """Every collecting subscription has matched at least one publisher."""
-        return all(subscription.get_publisher_count() > 0 for subscription, _ in self._collectors)
+        return all(subscription.get_publisher_count() > 0 for subscription, _, _ in self._collectors)
 
     def _wait(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
         assert self.spin_until(predicate, timeout_s), f'gave up after {timeout_s:g} s waiting for {what}'

@@ -67,7 +67,7 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
             ns: g.probe.create_publisher(WrenchStamped, f'/{ns}/force_torque_sensor_broadcaster/wrench', RELIABLE)
             for ns in NAMESPACES
         }
-        states = {ns: g.collect(Float64MultiArray, f'/{ns}/outer_force_controller/state') for ns in NAMESPACES}
+        states = {ns: g.collect_states(f'/{ns}/outer_force_controller/state') for ns in NAMESPACES}
         commands = {ns: g.collect(Float64MultiArray, f'/{ns}/velocity_controller/commands') for ns in NAMESPACES}
         assert g.spin_until(
             lambda: g.collectors_matched() and all(p.get_subscription_count() for p in to.values()), 30.0
@@ -91,8 +91,8 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
                 to['dirty'].publish(wrench(stamps[i - 5], 1.4))
             assert g.spin_until(lambda n=i + 1: all(len(states[ns]) >= n for ns in NAMESPACES), 10.0), f'sample {i}'
         g.spin_for(0.2)
-        clean = [list(s.data) for s in states['clean']]
-        dirty = [list(s.data) for s in states['dirty']]
+        clean = [list(s) for s in states['clean']]
+        dirty = [list(s) for s in states['dirty']]
         assert len(clean) == SAMPLES and clean == dirty, 'every state identical, none for a bad wrench'
         assert min(s[FIELD['f_n']] for s in clean) > 0.2 and all(s[FIELD['stop']] == 0 for s in clean)
         # Commands by the sample they answer (the probe may miss a first one, sent before its match).
@@ -113,8 +113,8 @@ def test_bad_wrenches_change_nothing_in_the_controller(procs: Processes) -> None
         assert g.spin_until(lambda: len(states['dirty']) >= SAMPLES + 1, 10.0)
         to['dirty'].publish(wrench(stamp + 1_000_000, 0.3))
         assert g.spin_until(lambda: len(states['dirty']) >= SAMPLES + 2, 10.0)
-        assert [s.data[FIELD['stop']] for s in states['dirty'][-2:]] == [StopReason.NON_FINITE] * 2
-        assert [s.data[FIELD['xd_dot_m_per_s']] for s in states['dirty'][-2:]] == [0.0, 0.0]
+        assert [s[FIELD['stop']] for s in states['dirty'][-2:]] == [StopReason.NON_FINITE] * 2
+        assert [s[FIELD['xd_dot_m_per_s']] for s in states['dirty'][-2:]] == [0.0, 0.0]
     assert_one_line_each(
         procs.log('controller_dirty'),
         [

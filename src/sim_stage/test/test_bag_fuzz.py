@@ -33,8 +33,8 @@ from force_control.bags.format import qos_profile
 from force_control.bags.writer import BagWriter
 from force_control.cli import bag as cli_bag
 from force_control.params import CONTROLLER_PARAMS
-from force_control.protocol import STATE_FIELDS, STATE_LABEL, sample_echo
-from force_control.ros.wire import Float64ArrayEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
+from force_control.protocol import STATE_FIELDS, STATE_TYPE, sample_echo
+from force_control.ros.wire import ControllerStateEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
 from rosgraph import BIN
 from sim_stage.params import STAGE_PARAMS
 
@@ -44,7 +44,7 @@ TOPICS = {
     '/force_torque_sensor_broadcaster/wrench': 'geometry_msgs/msg/WrenchStamped',
     '/joint_states': 'sensor_msgs/msg/JointState',
     '/velocity_controller/commands': 'std_msgs/msg/Float64MultiArray',
-    '/outer_force_controller/state': 'std_msgs/msg/Float64MultiArray',
+    '/outer_force_controller/state': STATE_TYPE,
 }
 
 
@@ -54,7 +54,7 @@ def write_valid_bag(directory: Path) -> Path:
     for topic, type_name in TOPICS.items():
         writer.add_topic(topic, type_name, [qos_profile()])
     wrench, joint = WrenchEncoder('ft_sensor'), JointStateEncoder('axis')
-    state = Float64ArrayEncoder(STATE_LABEL, len(STATE_FIELDS))
+    state = ControllerStateEncoder('ft_sensor')
     start = 10**18
     for i in range(SAMPLES):
         stamp, t = start + i * 1_000_000, i / 1000
@@ -83,7 +83,7 @@ def write_valid_bag(directory: Path) -> Path:
         )
         writer.write(
             '/outer_force_controller/state',
-            state.encode([fields[f] for f in STATE_FIELDS]),
+            state.encode(stamp, [fields[f] for f in STATE_FIELDS]),
             stamp + 300_000,
             stamp + 300_000,
         )

@@ -28,7 +28,8 @@ from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import qos_profile
 from force_control.bags.reader import open_bag, read_topics
 from force_control.bags.writer import BagWriter
-from force_control.protocol import STATE_FIELDS, STATE_LABEL
+from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
+from force_control.ros.wire import ControllerStateEncoder
 from rosgraph import Processes, graph, processes, write_params
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
@@ -114,8 +115,8 @@ def test_a_recorded_bag_reads_back_with_rosbags_from_its_own_definitions(recorde
             message = reader.deserialize(raw, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
             if connection.topic == STATE_TOPIC:
-                assert len(message.data) == len(STATE_FIELDS)
-                assert message.layout.dim[0].label == STATE_LABEL
+                assert connection.msgtype == STATE_TYPE and message.header.frame_id == 'ft_sensor'
+                assert message.mode == 2 and math.isfinite(message.command)
     bag = open_bag(recorded)
     assert counts == {t: info.count for t, info in bag.topics.items()}
 
@@ -169,7 +170,7 @@ def test_every_sample_the_stage_published_is_in_the_bag(recorded: Path) -> None:
     # of every sample is there, from sample 0 (the stage waited, paused, for the recorder).
     assert stamps.tolist() == [n * 1_000_000 for n in range(2500)], 'no sample missing'
     assert len(data['/joint_states'].payloads) == len(data['/clock'].payloads) == 2500
-    state_stamps = np.round(cdr.float64_multi_array(data[STATE_TOPIC].payloads)[:, 0] * 1000).astype(int)
+    state_stamps = np.round(cdr.controller_state(data[STATE_TOPIC].payloads)[:, 0] * 1000).astype(int)
     assert state_stamps.tolist() == list(range(2500))
 
 
@@ -217,10 +218,15 @@ def synthetic_bag(
     error_amplitude: float = 0.01,
     stop_at: int | None = None,
     contact_from: int = 0,
+    legacy: bool = False,
 ) -> Path:
-    """A bag holding only the controller state of a known run, and its parameters."""
+    """A bag holding only the controller state of a known run, and its parameters.
+
+    ``legacy``: the state as bags before force_control_msgs hold it, a Float64MultiArray.
+    """
     writer = BagWriter(directory)
-    writer.add_topic(STATE_TOPIC, 'std_msgs/msg/Float64MultiArray', [qos_profile()])
+    writer.add_topic(STATE_TOPIC, LEGACY_STATE_TYPE if legacy else STATE_TYPE, [qos_profile()])
+    encoder = ControllerStateEncoder('ft_sensor')
     writer.set_custom_data(
         'parameters/outer_force_controller',
         yaml.safe_dump(
@@ -240,10 +246,16 @@ def synthetic_bag(
         force = desired + error_amplitude * math.sin(2 * math.pi * frequency * t)
         stop = 4.0 if stop_at is not None and n >= stop_at else 0.0
         flags = 1.0 if n >= contact_from else 0.0
-        msg = Float64MultiArray()
-        msg.layout.dim = [MultiArrayDimension(label=STATE_LABEL, size=len(STATE_FIELDS), stride=len(STATE_FIELDS))]
-        msg.data = [100.0 + t, t, desired, 0.0, force, force - desired, 0.0, 0.0125, 1.0, flags, stop]
-        writer.write(STATE_TOPIC, serialize_message(msg), 10**18 + n * 10**6, 10**18 + n * 10**6)
+        row = [100.0 + t, t, desired, 0.0, force, force - desired, 0.0, 0.0, 0.0125, 1.0, flags, stop]
+        if legacy:
+            msg = Float64MultiArray()
+            size = len(LEGACY_STATE_FIELDS)
+            msg.layout.dim = [MultiArrayDimension(label=' '.join(LEGACY_STATE_FIELDS), size=size, stride=size)]
+            msg.data = [v for name, v in zip(STATE_FIELDS, row, strict=True) if name in LEGACY_STATE_FIELDS]
+            data = bytes(serialize_message(msg))
+        else:
+            data = encoder.encode(round((100.0 + t) * 1e9), row)
+        writer.write(STATE_TOPIC, data, 10**18 + n * 10**6, 10**18 + n * 10**6)
     writer.close()
     return directory
 
@@ -259,6 +271,12 @@ def test_analyse_on_known_data_gives_the_exact_metrics(tmp_path: Path) -> None:
     assert result['gamma_hat_final'] == 0.0125
     assert result['contact_events'] == 1
     assert result['safety_stops'] == ['over-force: |f| above force_limit_n']
+
+
+def test_an_older_bag_whose_state_is_a_float64_multi_array_is_analysed_alike(tmp_path: Path) -> None:
+    typed = analyse(open_bag(synthetic_bag(tmp_path / 'typed', stop_at=9000, contact_from=10)))
+    legacy = analyse(open_bag(synthetic_bag(tmp_path / 'legacy', stop_at=9000, contact_from=10, legacy=True)))
+    assert {k: v for k, v in legacy.items() if k != 'bag'} == {k: v for k, v in typed.items() if k != 'bag'}
 
 
 def run_force_bag(*args: str) -> subprocess.CompletedProcess[str]:

@@ -131,7 +131,7 @@ def test_each_interface_runs_in_real_time(procs: Processes, interface: str) -> N
         name='controller',
     )
     with graph() as g:
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         commands = g.collect(TwistStamped if interface == 'twist' else Float64MultiArray, COMMAND_TOPICS[interface])
         diagnostics = g.collect(DiagnosticArray, '/diagnostics')
         assert g.spin_until(lambda: len(states) >= 2000, 120.0), procs.log('controller')
@@ -147,7 +147,7 @@ def test_each_interface_runs_in_real_time(procs: Processes, interface: str) -> N
             ]
 
         assert g.spin_until(lambda: any(math.isfinite(v) for v in stage_latency()), 10.0), 'no command paired'
-    rows = np.array([s.data for s in states])
+    rows = np.array(states)
     stopped = [line for line in procs.log('controller').splitlines() if 'safe stop' in line]
     assert np.all(rows[:, FIELD['stop']] == 0) and not stopped, stopped
     assert np.all(np.abs(rows[1000:, FIELD['f_n']] - 0.3) < 0.25), 'the loop holds the contact'

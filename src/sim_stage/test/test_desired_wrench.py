@@ -54,7 +54,7 @@ def lockstep_states(procs: Processes, tmp_path: Path, controller: dict[str, obje
     )
     files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
     with graph() as g:
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         procs.start('outer_force_controller', *files, name=f'controller_{tag}')
         if controller.get('reference.type') == 'topic':
             recording = tmp_path / 'recorded_sine.npy'
@@ -70,7 +70,7 @@ def lockstep_states(procs: Processes, tmp_path: Path, controller: dict[str, obje
         assert g.spin_until(lambda: len(states) >= STEPS, 180.0), procs.log(f'controller_{tag}')
         for process in list(procs.started):  # the next run has the domain to itself
             procs.stop(process)
-    return np.array([s.data for s in states[:STEPS]])
+    return np.array([s for s in states[:STEPS]])
 
 
 def test_a_desired_force_from_a_second_node_is_tracked_like_the_generators(procs: Processes, tmp_path: Path) -> None:
@@ -107,7 +107,7 @@ def test_a_stale_malformed_or_misframed_desired_wrench_holds_the_last_value_and_
         clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
         sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
         desired = g.probe.create_publisher(WrenchStamped, 'outer_force_controller/desired_wrench', RELIABLE)
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         diagnostics = g.collect(DiagnosticArray, '/diagnostics')
         assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
         hear_each_other(g, clock, ['/diagnostics'], START_NS)
@@ -127,7 +127,7 @@ def test_a_stale_malformed_or_misframed_desired_wrench_holds_the_last_value_and_
         # Diagnostics come with whole seconds of /clock.
         clock.publish(Clock(clock=to_time(START_NS + 1_000_000_000)))
         assert g.spin_until(lambda: any('stale' in s.message for d in diagnostics for s in d.status), 10.0)
-    rows = np.array([s.data for s in states])
+    rows = np.array(states)
     held = rows[160:, FIELD['f_d_n']]
     assert np.all(held == held[0]) and held[0] == rows[99, FIELD['f_d_n']], 'the last good value is held'
     assert np.all(rows[160:, FIELD['fd_dot_n_per_s']] == 0.0), 'stale: no rate fed forward'
@@ -153,7 +153,7 @@ def test_a_position_interface_that_never_hears_its_joint_refuses_to_start(procs:
         clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
         sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
         commands = g.collect(Float64MultiArray, 'forward_position_controller/commands')
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         diagnostics = g.collect(DiagnosticArray, '/diagnostics')
         assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
         hear_each_other(g, clock, ['/diagnostics'], START_NS)

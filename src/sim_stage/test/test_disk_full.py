@@ -18,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
 from force_control.bags.analysis import load_run
 from force_control.bags.reader import open_bag
 from force_control.bags.repair import reindex
 from force_control.protocol import STATE_FIELDS
+from force_control.ros.wire import decode_controller_state
+from force_control_msgs.msg import ControllerState
 from rosgraph import RELIABLE
 from sim_stage.graph.spec import CONTROLLER, RECORDER
 from sim_stage.graph.supervisor import Supervisor
@@ -62,15 +63,21 @@ def test_a_full_disk_ends_the_bag_not_the_loop(small_disk: Path, tmp_path: Path)
         },
     ) as g:
         g.start()
-        states: list[Float64MultiArray] = []
-        g.probe.node.create_subscription(Float64MultiArray, f'/{CONTROLLER}/state', states.append, RELIABLE)
+        states: list[tuple[float, ...]] = []
+        g.probe.node.create_subscription(
+            ControllerState,
+            f'/{CONTROLLER}/state',
+            lambda data: states.append(decode_controller_state(bytes(data))),
+            RELIABLE,
+            raw=True,
+        )
         g.wait_until(lambda: 'error' in g.probe.recorder_status(), 120.0, 'the disk to fill')
         error = g.probe.recorder_status()['error']
         assert 'No space left on device' in error and 'force_bag reindex' in error
         count = len(states)
         g.wait_until(lambda: len(states) > count + 1000, 60.0, 'the loop to run on')
         g.check_alive()  # every process, the recorder too, still runs
-        assert all(s.data[STOP] == 0 for s in states), 'and never stopped'
+        assert all(s[STOP] == 0 for s in states), 'and never stopped'
         codes = g.stop()
     assert codes == [0, 0, 1], 'stage and controller clean; the recorder says its bag is incomplete'
     log = (tmp_path / 'logs' / f'{RECORDER}.log').read_text()

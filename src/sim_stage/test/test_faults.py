@@ -152,7 +152,7 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
         procs.start('outer_force_controller', '-p', 'use_sim_time:=true', name='controller')
         clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
         sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         commands = g.collect(Float64MultiArray, 'velocity_controller/commands')
         assert g.spin_until(lambda: g.collectors_matched() and sensor.get_subscription_count() > 0, 30.0)
         start_ns = 60_000_000_000  # the seconds before it are hear_each_other's
@@ -182,7 +182,7 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
             assert g.spin_until(lambda: len(states) > count, 10.0), f'no answer at {now[0]} ns'
 
         def stops() -> list[float]:
-            return [s.data[FIELD['stop']] for s in states]
+            return [s[FIELD['stop']] for s in states]
 
         def safe_stop_commands() -> int:
             return sum(1 for c in commands if c.layout.dim and c.layout.dim[0].label == 'safe_stop')
@@ -198,20 +198,20 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
         tick(1.2)  # a spike under force_limit_n: ridden through, the command clamped
         run(100)
         assert max(stops()) == 0 and safe_stop_commands() == 0
-        assert max(abs(s.data[FIELD['xd_dot_m_per_s']]) for s in states) <= 0.5
+        assert max(abs(s[FIELD['xd_dot_m_per_s']]) for s in states) <= 0.5
 
         for _ in range(40):  # a 40 ms burst: stale, the stop latches
             tick(None)
         assert safe_stop_commands() >= 1
         run(10)
-        assert stops()[-1] == StopReason.STALE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
+        assert stops()[-1] == StopReason.STALE and states[-1][FIELD['xd_dot_m_per_s']] == 0.0
         assert g.trigger('outer_force_controller/reset').success
         run(100)
         assert stops()[-1] == 0
 
         tick(1.6)  # a spike over force_limit_n: the over-force stop
         run(10)
-        assert stops()[-1] == StopReason.OVER_FORCE and states[-1].data[FIELD['xd_dot_m_per_s']] == 0.0
+        assert stops()[-1] == StopReason.OVER_FORCE and states[-1][FIELD['xd_dot_m_per_s']] == 0.0
 
         assert g.trigger('outer_force_controller/reset').success
         run(100)

@@ -21,7 +21,6 @@ from rcl_interfaces.srv import DescribeParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG, REPO
 from force_control.core.safety import FLAG_RETRACTING, StopReason
@@ -48,8 +47,8 @@ def start_controller(procs: Processes, *args: str, name: str = 'controller') -> 
     return procs.start('outer_force_controller', '--params-file', str(CONTROLLER_FILE), *args, name=name)
 
 
-def stops(states: list[Float64MultiArray]) -> set[int]:
-    return {int(s.data[FIELD['stop']]) for s in states}
+def stops(states: list[tuple[float, ...]]) -> set[int]:
+    return {int(s[FIELD['stop']]) for s in states}
 
 
 def test_five_controller_starts_in_a_row_latch_no_stop(procs: Processes) -> None:
@@ -60,7 +59,7 @@ def test_five_controller_starts_in_a_row_latch_no_stop(procs: Processes) -> None
     """
     start_stage(procs)
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         for run in range(5):
             states.clear()
             controller = start_controller(procs, '-p', 'sensor_timeout_ms:=100.0', name=f'controller_{run}')
@@ -89,7 +88,7 @@ def test_a_slow_first_serve_found_by_the_watch_latches_no_stale_stop(monkeypatch
             )
         )
         sensor = g.probe.create_publisher(WrenchStamped, WRENCH, RELIABLE)
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         assert g.spin_until(lambda: sensor.get_subscription_count() > 0 and g.collectors_matched(), 10.0)
         stamp = 1_000_000_000
 
@@ -116,7 +115,7 @@ def test_use_sim_time_is_refused_live_and_a_frozen_stage_still_stops_the_axis(pr
     stage = start_stage(procs)
     start_controller(procs)
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         assert g.spin_until(lambda: len(states) >= 500, 60.0), procs.log('controller')
         for node in ('/outer_force_controller', '/sim_stage'):
             (result,) = g.set_parameters(node, {'use_sim_time': True})
@@ -147,24 +146,24 @@ def test_reset_over_the_force_limit_retracts_then_resumes_control(procs: Process
     start_stage(procs, '--params-file', str(params))
     start_controller(procs, '--params-file', str(params))
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         assert g.spin_until(lambda: len(states) >= 500, 60.0), procs.log('controller')
         assert stops(states) == {0}
         (changed,) = g.set_parameters('/sim_stage', {'stiffness_n_per_m': 600.0})  # 0.3 N becomes 2.07 N
         assert changed.successful, changed.reason
 
         def stopped() -> bool:
-            return bool(states) and states[-1].data[FIELD['stop']] in (StopReason.OVER_RANGE, StopReason.OVER_FORCE)
+            return bool(states) and states[-1][FIELD['stop']] in (StopReason.OVER_RANGE, StopReason.OVER_FORCE)
 
         assert g.spin_until(stopped, 30.0), procs.log('controller')
         g.spin_for(0.2)
         assert stopped(), 'the stop stays latched while nobody resets it'
-        reason = int(states[-1].data[FIELD['stop']])
+        reason = int(states[-1][FIELD['stop']])
         response = g.trigger('/outer_force_controller/reset')
         assert response.success and 'retracting' in response.message, response.message
         mark = len(states)
         assert g.spin_until(lambda: len(states) > mark + 3000, 60.0), procs.log('controller')
-    after = [s.data for s in states[mark:]]
+    after = [s for s in states[mark:]]
     retracting = [d for d in after if int(d[FIELD['flags']]) & FLAG_RETRACTING]
     assert retracting, 'no retraction'
     assert all(
@@ -188,7 +187,7 @@ def test_stage_stamps_are_the_wall_clock_and_a_wrench_stamped_now_restarts_nothi
             lambda m: received.append((time.time_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
             RELIABLE,
         )
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         assert g.spin_until(lambda: len(received) >= 2000 and len(states) > 0, 60.0), procs.log('stage')
         delays_ms = [(r - s) / 1e6 for r, s in received]
         # `ros2 topic delay`: the stamp is when the sample was taken. Its best case is the
@@ -213,7 +212,7 @@ def test_a_nan_from_a_second_publisher_latches_the_non_finite_stop_whatever_its_
     start_stage(procs)
     start_controller(procs, '-p', 'sensor_timeout_ms:=1000.0')
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         faulty = g.probe.create_publisher(WrenchStamped, WRENCH, RELIABLE)
         assert g.spin_until(lambda: len(states) >= 500 and faulty.get_subscription_count() > 0, 60.0)
         g.spin_for(0.5)
@@ -317,7 +316,7 @@ def test_the_readme_three_shell_workflow_runs_as_written(procs: Processes) -> No
     for i, (_, argv) in enumerate(commands[:2]):
         procs.spawn(local(argv), f'shell_{i + 1}', dict(os.environ), cwd=REPO)
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         assert g.spin_until(lambda: len(states) >= 500, 60.0), procs.log('shell_2')
         outputs = []
         for shell, argv in commands[2:]:

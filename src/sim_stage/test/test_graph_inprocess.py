@@ -35,7 +35,7 @@ def test_lockstep_in_one_process_reproduces_the_offline_loop() -> None:
     with graph() as g:
         wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
         joints = g.collect(JointState, 'joint_states')
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         g.add(
             OuterForceController(
                 context=g.context,
@@ -48,7 +48,7 @@ def test_lockstep_in_one_process_reproduces_the_offline_loop() -> None:
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     law = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
     offline = simulate([stage.scenario(law, steps * stage.dt_s)])
-    data = np.array([s.data for s in states[:steps]])
+    data = np.array([s for s in states[:steps]])
     index = np.round(data[:, FIELD['stamp_s']] / stage.dt_s).astype(int)
     assert index.tolist() == list(range(steps))
     reading = np.array([w.wrench.force.z for w in wrenches[:steps]])
@@ -112,7 +112,7 @@ def test_a_safe_stop_in_lockstep_keeps_one_step_per_sample() -> None:
 
     with graph() as g:
         clocks = g.collect(Clock, '/clock')
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         g.add(
             OuterForceController(
                 context=g.context,
@@ -134,7 +134,7 @@ def test_a_safe_stop_in_lockstep_keeps_one_step_per_sample() -> None:
         )
         assert g.spin_until(lambda: len(states) >= 1500, 120.0)
         g.spin_for(0.2)
-    data = np.array([s.data for s in states])
+    data = np.array(states)
     stop = data[:, FIELD['stop']]
     assert 4.0 in stop, 'the over-force stop must have tripped'
     assert np.all(data[stop == 4.0, FIELD['xd_dot_m_per_s']] == 0.0)
@@ -150,7 +150,7 @@ def test_a_paused_lockstep_stage_holds_until_released_and_the_run_is_unchanged()
     controller_values = {'controller': 'ttca', 'reference.frequency_hz': 1.0, 'use_sim_time': True}
     with graph() as g:
         wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', stage_values)))
         g.spin_for(0.5)  # longer than wait_for_controller_s: a paused stage does not free-run
         assert wrenches == []
@@ -173,7 +173,7 @@ def test_a_paused_lockstep_stage_holds_until_released_and_the_run_is_unchanged()
         assert g.spin_until(lambda: len(states) >= held + 300, 60.0)
     stamps = [w.header.stamp.sec * 10**9 + w.header.stamp.nanosec for w in wrenches]
     assert stamps == [n * 1_000_000 for n in range(len(stamps))], 'no sample lost or repeated over the pause'
-    data = np.array([s.data for s in states])
+    data = np.array(states)
     assert np.round(data[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(len(states)))
 
 
@@ -191,7 +191,7 @@ def test_hold_at_s_ends_a_lockstep_run_after_exactly_that_many_samples() -> None
     controller_values = {'controller': 'ttc', 'use_sim_time': True}
     with graph() as g:
         wrenches = g.collect(WrenchStamped, 'force_torque_sensor_broadcaster/wrench')
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         g.add(
             OuterForceController(
                 context=g.context,

@@ -17,7 +17,6 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
 from force_control.core.metrics import tracking_errors
@@ -70,7 +69,7 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
     with graph() as g:
         wrenches = g.collect(WrenchStamped, WRENCH)
         joints = g.collect(JointState, 'joint_states')
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         # Lockstep never waits for this probe, which a CPU hog can starve until its queues overflow:
         # the stage is held at most WINDOW samples ahead of what the probe has (as the supervisor
         # does for the recorder).
@@ -96,7 +95,7 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
             procs.stop(process)
         # The controller listens only once its outputs reach every reader in the graph (the
         # probe's), so no state is missing: message n is the state of sample n.
-        state = np.array([message.data for message in states[:steps]])
+        state = np.array(states[:steps])
         assert np.round(state[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(steps))
         return {
             'reading': np.array([w.wrench.force.z for w in wrenches[:steps]]),
@@ -144,11 +143,11 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
     stage = {**LOCKSTEP}
     controller = {'controller': 'spr', 'alpha': 20.0, 'reference.frequency_hz': 1.0}
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         start_graph(g, procs, tmp_path, stage, controller)
 
         def sim_time() -> float:
-            return states[-1].data[FIELD['stamp_s']] if states else -1.0
+            return states[-1][FIELD['stamp_s']] if states else -1.0
 
         switches = ('ttc', 'ttca')
         for at, name in zip((1.0, 2.0), switches, strict=True):
@@ -184,7 +183,7 @@ def test_controller_switches_live_without_a_bump_rejects_bad_values_and_ttca_fol
         changed_at = sim_time()
         assert g.spin_until(lambda: sim_time() >= changed_at + 6.0, 180.0)
 
-    data = np.array([s.data for s in states])
+    data = np.array(states)
     t = data[:, FIELD['stamp_s']]
     command = data[:, FIELD['xd_dot_m_per_s']]
     steps = np.abs(np.diff(command))
@@ -211,7 +210,7 @@ def test_nodes_remap_their_topics_and_exit_cleanly_on_sigint_and_sigterm(
 ) -> None:
     remaps = ('force_torque_sensor_broadcaster/wrench:=/arm/ft', 'velocity_controller/commands:=/arm/vel')
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         diagnostics = g.collect(DiagnosticArray, '/diagnostics')
         start_graph(
             g,
@@ -263,7 +262,7 @@ def test_a_bad_params_file_stops_the_node_with_one_line_naming_the_key(procs: Pr
 
 def test_force_param_sets_gets_and_reports_rejections_like_ros2_param(procs: Processes, tmp_path: Path) -> None:
     with graph() as g:
-        states = g.collect(Float64MultiArray, STATE)
+        states = g.collect_states(STATE)
         start_graph(
             g,
             procs,

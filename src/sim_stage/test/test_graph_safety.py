@@ -41,7 +41,7 @@ def test_contact_from_1_mm_off_without_overshoot_and_feedforward_only_in_contact
     about 0.03 N; 0.05 N leaves room for the law's differences, not for a bounce.
     """
     with graph() as g:
-        states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        states = g.collect_states('outer_force_controller/state')
         g.add(
             OuterForceController(
                 context=g.context,
@@ -62,7 +62,7 @@ def test_contact_from_1_mm_off_without_overshoot_and_feedforward_only_in_contact
             )
         )
         assert g.spin_until(lambda: len(states) >= 1500, 120.0)
-    data = np.array([s.data for s in states[:1500]])
+    data = np.array([s for s in states[:1500]])
     force, desired = data[:, FIELD['f_n']], data[:, FIELD['f_d_n']]
     contact = (data[:, FIELD['flags']].astype(int) & FLAG_CONTACT) > 0
     feedforward = data[:, FIELD['xd_dot_m_per_s']] + 0.5 * data[:, FIELD['df_n']]
@@ -84,7 +84,7 @@ class FakeSensor:
         self.g = g
         self.publisher = g.probe.create_publisher(WrenchStamped, WRENCH, 10)
         self.commands = g.collect(Float64MultiArray, 'velocity_controller/commands')
-        self.states = g.collect(Float64MultiArray, 'outer_force_controller/state')
+        self.states = g.collect_states('outer_force_controller/state')
         self.stamp_ns = 1_000_000_000
 
     def send(self, force_n: float) -> tuple[float, float]:
@@ -100,12 +100,12 @@ class FakeSensor:
         def answered() -> bool:
             return any(
                 parse_sample_echo(c.layout.dim[0].label) == stamp for c in self.commands if c.layout.dim
-            ) and any(abs(s.data[0] - stamp / 1e9) < 1e-12 for s in self.states)
+            ) and any(abs(s[0] - stamp / 1e9) < 1e-12 for s in self.states)
 
         assert self.g.spin_until(answered, 10.0), f'no answer to the sample at {stamp}'
         command = next(c.data[0] for c in self.commands if c.layout.dim and c.layout.dim[0].label == sample_echo(stamp))
-        state = next(s for s in self.states if abs(s.data[0] - stamp / 1e9) < 1e-12)
-        return command, state.data[FIELD['stop']]
+        state = next(s for s in self.states if abs(s[0] - stamp / 1e9) < 1e-12)
+        return command, state[FIELD['stop']]
 
 
 @pytest.fixture
@@ -155,7 +155,7 @@ def test_a_bad_reading_latches_the_safe_stop_on_that_sample_and_reset_clears_it(
 def test_a_stale_sensor_latches_the_stop_and_reset_waits_for_fresh_samples(sensor: FakeSensor) -> None:
     sensor.send(0.25)
     stopped = sensor.g.spin_until(
-        lambda: any(s.data[FIELD['stop']] == StopReason.STALE for s in sensor.states), 0.01
+        lambda: any(s[FIELD['stop']] == StopReason.STALE for s in sensor.states), 0.01
     ) or sensor.g.spin_until(
         lambda: any(c.layout.dim and c.layout.dim[0].label == 'safe_stop' for c in sensor.commands), 5.0
     )

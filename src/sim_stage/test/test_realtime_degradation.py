@@ -69,19 +69,24 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert loop['late_commands'] >= 0.05 / 0.001 and loop['missing_commands'] >= 1
     assert loop['controller_skipped_samples'] >= 1
 
-    # The stall, in the stage's time: the longest run of samples that no state answered; the
-    # servo came to rest within it (command_timeout_ms), not where the last command left it.
+    # The stall, as the recorder saw it: the longest time without a state (its receive times).
     run = load_run(bag)
+    states = read_topic_buffers(bag, [STATE_TOPIC])[STATE_TOPIC]
+    gap = int(np.argmax(np.diff(states.log_time_ns)))
+    assert (states.log_time_ns[gap + 1] - states.log_time_ns[gap]) / 1e9 >= 0.25
+    # In the stage's time, the samples no state answered around it. Where the stage ran on
+    # through the stall, the servo came to rest in them (command_timeout_ms), not where the last
+    # command left it; where the stage was held up too (the second outcome above), it ticked
+    # through them afterwards and the checks below on every command and force are what holds.
     answered = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
-    gap = int(np.argmax(np.diff(answered)))
-    assert (answered[gap + 1] - answered[gap]) / 1e9 >= 0.25
-    joints = cdr.joint_state(read_topic_buffers(bag, ['/joint_states'])['/joint_states'])
-    unanswered = (joints['stamp_ns'] > answered[gap]) & (joints['stamp_ns'] < answered[gap + 1])
-    # At rest for at least a third of the stall, not merely at its end: the command the
-    # controller published just before it was stopped can reach the stage only after SIGCONT
-    # (seen once: logged 301 ms late) and move the servo in the stall's last samples.
-    at_rest = np.abs(joints['velocity'][unanswered]) < 1e-3
-    assert at_rest.sum() >= STALL_S / 3 / 0.001, 'the servo came to rest during the stall'
+    if (answered[gap + 1] - answered[gap]) / 1e9 >= 0.25:
+        joints = cdr.joint_state(read_topic_buffers(bag, ['/joint_states'])['/joint_states'])
+        unanswered = (joints['stamp_ns'] > answered[gap]) & (joints['stamp_ns'] < answered[gap + 1])
+        # At rest for at least a third of the stall, not merely at its end: the command the
+        # controller published just before it was stopped can reach the stage only after SIGCONT
+        # (seen once: logged 301 ms late) and move the servo in the stall's last samples.
+        at_rest = np.abs(joints['velocity'][unanswered]) < 1e-3
+        assert at_rest.sum() >= STALL_S / 3 / 0.001, 'the servo came to rest during the stall'
 
     # Nothing ran away: every command finite and within the clamp, the force far inside the
     # limit; a stop, if any, is the stale-force stop with zero velocity from then on.
@@ -92,7 +97,6 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert np.abs(run.column('f_n')).max() < 1.5
 
     # Back after ~/reset: running, and the force follows the reference again.
-    states = read_topic_buffers(bag, [STATE_TOPIC])[STATE_TOPIC]
     after_reset = states.log_time_ns > reset_at_ns + 1_000_000_000
     assert after_reset.sum() > 500
     assert np.all(stop[after_reset] == 0)

@@ -43,7 +43,7 @@ from force_control.bags.reader import Bag, open_bag
 from force_control.core.controller import ControllerConfig
 from force_control.core.reference import evaluate
 from force_control.params import load_controller
-from sim_stage.graph.pacing import PACED_TOPICS
+from sim_stage.graph.pacing import paced_topics
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
 from sim_stage.offline import simulate
@@ -52,6 +52,7 @@ from sim_stage.params import StageConfig, load_stage
 SOAK_S = float(os.environ.get('SOAK_S', '3600'))
 PROCESSES = os.environ.get('SOAK_PROCESSES', '') not in ('', '0')
 WARM_UP_S = min(60.0, SOAK_S / 2)  # the memory baseline and the start of the steady-state window
+RUN_TOPICS = paced_topics('velocity')  # the topics with one message per sample of this graph
 OFFLINE_STEADY_S = 600.0  # the offline stretch the error bound is derived from, after the warm-up
 # The peak error predicted offline is scaled by how much more the reference can excite the loop
 # than it did in the offline stretch (sup |fd_ddot| over all time / its max in the stretch: the
@@ -129,7 +130,7 @@ class BagScan:
 
 def scan_bag(bag: Bag, dt_ns: int, steady_from_s: float) -> BagScan:
     scan = BagScan(dt_ns, steady_from_s)
-    for piece in iter_topic_buffers(bag, PACED_TOPICS, chunks_per_piece=PIECE_CHUNKS):
+    for piece in iter_topic_buffers(bag, RUN_TOPICS, chunks_per_piece=PIECE_CHUNKS):
         if len(piece[WRENCH]):
             scan.stamps(WRENCH, cdr.wrench_stamped(piece[WRENCH])['stamp_ns'])
         if len(piece[JOINTS]):
@@ -139,7 +140,7 @@ def scan_bag(bag: Bag, dt_ns: int, steady_from_s: float) -> BagScan:
         if len(piece[COMMAND]):  # its echo of the sample is a string label: counted, the state has the stamps
             scan.counts[COMMAND] = scan.counts.get(COMMAND, 0) + len(piece[COMMAND])
         if len(piece[STATE_TOPIC]):
-            rows = cdr.float64_multi_array(piece[STATE_TOPIC])
+            rows = cdr.controller_state(piece[STATE_TOPIC])
             scan.stamps(STATE_TOPIC, np.round(rows[:, FIELD['stamp_s']] * 1e9).astype(np.int64))
             scan.state(rows)
     return scan
@@ -243,7 +244,7 @@ def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_i
             f'at the end ({(rss_end[name] - rss_start[name]) / 1024:+.1f} MB), peak {rss_peak[name] / 1024:.1f} MB'
         )
 
-    for topic in PACED_TOPICS:
+    for topic in RUN_TOPICS:
         assert bag.topics[topic].count == steps, f'{topic}: {bag.topics[topic].count} of {steps} samples in the bag'
         assert scan.counts[topic] == steps, f'{topic}: {scan.counts[topic]} of {steps} messages read back'
         assert scan.gaps.get(topic, 0) == 0, f'{topic}: {scan.gaps[topic]} stamps out of sequence'

@@ -54,7 +54,7 @@ from force_control.bags.reader import open_bag, read_topics
 from force_control.params import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params
-from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
+from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s, paced_topics
 from sim_stage.offline import simulate
 from sim_stage.params import load_stage
 
@@ -68,6 +68,7 @@ WRENCH = '/force_torque_sensor_broadcaster/wrench'
 COMMANDS = '/velocity_controller/commands'
 FROM_STAGE = (WRENCH, '/joint_states', '/clock')  # what crosses the link towards the controller's host
 NODES = {'sim_stage', 'outer_force_controller', 'bag_recorder', 'probe'}
+RUN_TOPICS = paced_topics('velocity')  # the topics with one message per sample of this graph
 STAGE_ADDRESS, CONTROLLER_ADDRESS = '10.213.0.1', '10.213.0.2'  # a /30 inside the test's namespaces only
 # Environment that would point discovery elsewhere than the two hosts.
 FOREIGN_DDS_SETTINGS = (
@@ -236,15 +237,15 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     assert set(report['nodes']) == NODES, 'the three nodes and the helper, and no one else'
 
     bag = open_bag(tmp_path / 'bags' / 'two_hosts')
-    assert {t: bag.topics[t].count for t in PACED_TOPICS} == dict.fromkeys(PACED_TOPICS, SAMPLES)
-    data = read_topics(bag, PACED_TOPICS)
+    assert {t: bag.topics[t].count for t in RUN_TOPICS} == dict.fromkeys(RUN_TOPICS, SAMPLES)
+    data = read_topics(bag, RUN_TOPICS)
     stamps = [n * 1_000_000 for n in range(SAMPLES)]
     wrench = cdr.wrench_stamped(data[WRENCH].payloads)
     assert wrench['stamp_ns'].tolist() == stamps, 'every sample, from sample 0, in order'
     assert cdr.clock(data['/clock'].payloads).tolist() == stamps
     joints = cdr.joint_state(data['/joint_states'].payloads)
     assert joints['stamp_ns'].tolist() == stamps
-    state = cdr.float64_multi_array(data[STATE_TOPIC].payloads)
+    state = cdr.controller_state(data[STATE_TOPIC].payloads)
     assert np.round(state[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(SAMPLES))
     commands = [deserialize_message(raw, Float64MultiArray) for raw in data[COMMANDS].payloads]
     assert [c.layout.dim[0].label for c in commands] == [sample_echo(s) for s in stamps], 'command n answers sample n'
@@ -297,9 +298,9 @@ def pace(samples: int, timeout_s: float = 120.0) -> int:
     RECORDER_WINDOW samples ahead of the recorder, and print what this host's graph held as JSON."""
     deadline = time.monotonic() + timeout_s
     with graph() as g:
-        g.release_when_recorder_matched(PACED_TOPICS, timeout_s)
+        g.release_when_recorder_matched(RUN_TOPICS, timeout_s)
         hold_s = min(samples, RECORDER_WINDOW) * DT_S
-        while (written := g.recorded_samples(PACED_TOPICS)) < samples:
+        while (written := g.recorded_samples(RUN_TOPICS)) < samples:
             assert time.monotonic() < deadline, f'the recorder has {written} of {samples} samples'
             if (moved := next_hold_s(written, hold_s, samples * DT_S, DT_S)) is not None:
                 assert all(r.successful for r in g.set_parameters('/sim_stage', {'hold_at_s': moved}))

@@ -1,7 +1,8 @@
 """Metrics of a recorded run, from its bag alone (no ROS): what ``force_bag analyse`` prints.
 
 The controller's state topic says what the controller saw each cycle (stamp, reference
-time, f_d, f, df, xd_dot, gamma_hat, mode, flags, stop); the bag's recorded parameters say
+time, f_d, f, df, xd_dot, the arm's command, gamma_hat, mode, flags, stop: a ControllerState,
+or the Float64MultiArray of older bags); the bag's recorded parameters say
 which law, gains and reference produced it; the stage's /diagnostics carry the loop figures.
 Decoding is vectorised (force_control.bags.decode); the metrics are force_control.core.metrics's.
 """
@@ -24,7 +25,7 @@ from force_control.core.metrics import AnalysisError, step_metrics, tracking_err
 from force_control.core.reference import ReferenceParams
 from force_control.core.safety import stop_description
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
-from force_control.protocol import STATE_FIELDS
+from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
 
 STATE_TOPIC = '/outer_force_controller/state'
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
@@ -44,6 +45,25 @@ class RunData:
         return values
 
 
+def _state_rows(bag: Bag, messages: cdr.Messages) -> FloatArray:
+    """The state topic's messages as rows of STATE_FIELDS: a ControllerState, or the
+    Float64MultiArray of bags recorded before it (their missing 'command' column is NaN)."""
+    type_name = bag.topics[STATE_TOPIC].type_name
+    if type_name == STATE_TYPE:
+        return cdr.controller_state(messages)
+    if type_name != LEGACY_STATE_TYPE:
+        msg = f'{bag.directory}: {STATE_TOPIC} is a {type_name}, expected {STATE_TYPE}'
+        raise BagError(msg)
+    legacy = cdr.float64_multi_array(messages)
+    if legacy.shape[1] != len(LEGACY_STATE_FIELDS):
+        msg = f'{bag.directory}: {STATE_TOPIC} rows have {legacy.shape[1]} fields, expected {len(LEGACY_STATE_FIELDS)}'
+        raise BagError(msg)
+    state = np.full((legacy.shape[0], len(STATE_FIELDS)), np.nan)
+    for i, name in enumerate(LEGACY_STATE_FIELDS):
+        state[:, FIELD[name]] = legacy[:, i]
+    return state
+
+
 def load_run(bag: Bag) -> RunData:
     """Decode the controller state of a bag and rebuild its reference from the parameters."""
     if STATE_TOPIC not in bag.topics:
@@ -53,10 +73,7 @@ def load_run(bag: Bag) -> RunData:
     if not len(messages):
         msg = f'{bag.directory}: {STATE_TOPIC} has no messages'
         raise BagError(msg)
-    state = cdr.float64_multi_array(messages)
-    if state.shape[1] != len(STATE_FIELDS):
-        msg = f'{bag.directory}: {STATE_TOPIC} rows have {state.shape[1]} fields, expected {len(STATE_FIELDS)}'
-        raise BagError(msg)
+    state = _state_rows(bag, messages)
     parameters = bag.run_parameters()
     if NODE_NAME not in parameters:
         msg = (

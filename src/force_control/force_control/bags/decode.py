@@ -5,9 +5,9 @@ position is an array (one entry per message), so each field is read for every me
 once with NumPy gathers - strings and sequences may differ in length from message to
 message. The fields are walked as the layout table ``force_control.layouts`` lists them (the
 live codec reads the same table): stamps and values of WrenchStamped, JointState,
-Float64MultiArray and Clock; strings are skipped. CDR here is XCDR1 little endian (the ROS 2
-default): a 4-byte encapsulation header, then fields aligned to their size relative to the
-end of that header.
+Float64MultiArray, Clock and the controller's ControllerState; strings are skipped. CDR here
+is XCDR1 little endian (the ROS 2 default): a 4-byte encapsulation header, then fields
+aligned to their size relative to the end of that header.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from numpy.lib.stride_tricks import as_strided
 from force_control import layouts
 from force_control.bags.chunks import TopicBuffer
 from force_control.errors import ForceControlError
+from force_control.protocol import STATE_FIELDS
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -82,6 +83,9 @@ class Cursor:
         self.align(4)
         return self._read('<i4', 4).astype(np.int64)
 
+    def uint8(self) -> IntArray:
+        return self._read('<u1', 1).astype(np.int64)
+
     def float64(self) -> FloatArray:
         self.align(8)
         values: FloatArray = self._read('<f8', 8).astype(np.float64, copy=False)
@@ -141,6 +145,8 @@ def decode(type_name: str, payloads: Messages) -> dict[str, npt.NDArray[np.gener
             out[name] = c.float64_sequence()
         elif kind == layouts.UINT32:
             out[name] = c.uint32()
+        elif kind == layouts.UINT8:
+            out[name] = c.uint8()
         elif kind == layouts.DIMS:
             for _ in range(c.count()):
                 c.skip_string()
@@ -163,6 +169,15 @@ def float64_multi_array(payloads: Messages) -> FloatArray:
     """std_msgs/Float64MultiArray -> data as (messages, n); the layout is skipped."""
     data: FloatArray = decode(layouts.FLOAT64_MULTI_ARRAY, payloads)['data'].astype(np.float64, copy=False)
     return data
+
+
+def controller_state(payloads: Messages) -> FloatArray:
+    """force_control_msgs/ControllerState -> (messages, len(STATE_FIELDS)), columns in
+    ``force_control.protocol.STATE_FIELDS`` order (the stamp in s)."""
+    fields = decode(layouts.CONTROLLER_STATE, payloads)
+    fields['stamp_s'] = fields['stamp_ns'].astype(np.int64) / 1e9
+    rows: FloatArray = np.stack([fields[name].astype(np.float64) for name in STATE_FIELDS], axis=1)
+    return rows
 
 
 def clock(payloads: Messages) -> IntArray:

@@ -19,7 +19,7 @@ GRAPH_TOPICS = {
     '/' + protocol.POSITION_COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
     '/' + protocol.TWIST_COMMAND_TOPIC: 'geometry_msgs/msg/TwistStamped',
     '/outer_force_controller/desired_wrench': 'geometry_msgs/msg/WrenchStamped',
-    '/outer_force_controller/state': 'std_msgs/msg/Float64MultiArray',
+    '/outer_force_controller/state': protocol.STATE_TYPE,
     protocol.DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     protocol.CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',

@@ -260,6 +260,7 @@ class ControllerCore:
             force,
             force - desired,
             velocity,
+            command,
             law.gamma_hat,
             float(CONTROLLERS.index(law.params.controller)),
             float(flags),

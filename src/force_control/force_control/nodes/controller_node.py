@@ -5,7 +5,7 @@ projection on ``force_axis``, default +z) runs one law step and publishes the ar
 the ``command_interface``'s topic (force_control.ros.arm_io: a joint velocity on
 ``velocity_controller/commands``, a joint position on ``forward_position_controller/commands``
 integrated from ``/joint_states``, or a twist on ``servo_node/delta_twist_cmds``), then one
-state message on ``~/state`` (fields in force_control.protocol.STATE_FIELDS). When it
+state message on ``~/state`` (force_control_msgs/ControllerState). When it
 falls behind in real time, every waiting sample is safety-checked but only the newest runs the
 law (the others are counted as ``skipped_samples`` on /diagnostics); in real time the wrench
 is read best effort, under sim time reliably. The
@@ -45,7 +45,6 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import ROSClock
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from force_control import protocol
@@ -60,7 +59,8 @@ from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import take
 from force_control.ros.scheduling import apply_scheduling
-from force_control.ros.wire import Float64ArrayEncoder, WireError, decode_wrench
+from force_control.ros.wire import ControllerStateEncoder, WireError, decode_wrench
+from force_control_msgs.msg import ControllerState
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 # Under sim time, how long a wrench waits for the joint state (or the desired force) of its own
@@ -103,7 +103,7 @@ class OuterForceController(Node):
         self._wrench_sub = self.create_subscription(
             WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
         )
-        self._state_wire = Float64ArrayEncoder(protocol.STATE_LABEL, len(protocol.STATE_FIELDS))
+        self._state_wire = ControllerStateEncoder(self._frame_id)
         self._arm = ArmOutput(self, config.command, v.text('twist.frame_id'))
         self._joint: JointPosition | None = None
         self._joint_timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
@@ -112,7 +112,7 @@ class OuterForceController(Node):
         self._desired_lagging = False  # under sim time: a wait for the desired force timed out
         if self._interface == 'position':
             self._joint = JointPosition(self, v.text('position.joint_name'), self._ignored.warn)
-        self._state_pub = self.create_publisher(Float64MultiArray, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
+        self._state_pub = self.create_publisher(ControllerState, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         # Best effort matches a task node's reliable and best-effort publishers alike; a lost
         # message is the last value held a sample longer.
@@ -213,7 +213,7 @@ class OuterForceController(Node):
             return
         self._arm.send(stamp, answer.command)
         if answer.state is not None:
-            self._state_pub.publish(self._state_wire.encode(answer.state))
+            self._state_pub.publish(self._state_wire.encode(stamp, answer.state))
 
     def _wait_for_desired(self, stamp: int, now: int) -> None:
         """Under sim time, wait for the desired force stamped at this sample - while the topic is live.

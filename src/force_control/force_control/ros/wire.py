@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from force_control import layouts
+from force_control import layouts, protocol
 from force_control.errors import ForceControlError
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
@@ -55,12 +55,17 @@ class _Builder:
             elif kind == layouts.UINT32:
                 self.offsets[name] = self._field(4, 4)
                 struct.pack_into('<I', self.data, self.offsets[name], int(value or 0))
+            elif kind == layouts.UINT8:
+                self.offsets[name] = self._field(1, 1)
             elif kind == layouts.DIMS:
                 self._uint32(len(value or ()))
                 for label, size, stride in value or ():
                     self._string(label)
                     self._uint32(size)
                     self._uint32(stride)
+        # Fast DDS pads a payload to a multiple of 4 bytes on some transports and not on others:
+        # pad it here, so that every reader (and a bag) gets the same bytes whichever way it came.
+        self.data += b'\x00' * (-len(self.data) % 4)
 
     def _field(self, align: int, size: int) -> int:
         self.data += b'\x00' * (-(len(self.data) - len(ENCAPSULATION)) % align)
@@ -159,6 +164,38 @@ class Float64ArrayEncoder:
         return bytes(self._data)
 
 
+class ControllerStateEncoder:
+    """force_control_msgs/ControllerState with a fixed frame_id, from a row of STATE_FIELDS."""
+
+    _FLOATS = ('t_s', 'f_d_n', 'fd_dot_n_per_s', 'f_n', 'df_n', 'xd_dot_m_per_s', 'command', 'gamma_hat_m_per_n')
+
+    def __init__(self, frame_id: str) -> None:
+        built = _Builder(layouts.CONTROLLER_STATE, {'frame_id': frame_id})
+        self._stamp = built.offsets['stamp_ns']
+        self._floats = built.offsets['t_s']  # the eight doubles are contiguous
+        self._mode, self._flags, self._stop = (built.offsets[n] for n in ('mode', 'flags', 'stop'))
+        self._columns = [protocol.STATE_FIELDS.index(n) for n in self._FLOATS]
+        self._codes = [protocol.STATE_FIELDS.index(n) for n in ('mode', 'flags', 'stop')]
+        self._data = built.data
+
+    def encode(self, stamp_ns: int, row: Sequence[float]) -> bytes:
+        """The message of one state ``row`` (protocol.STATE_FIELDS) for the sample stamped ``stamp_ns``."""
+        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        struct.pack_into('<8d', self._data, self._floats, *(row[i] for i in self._columns))
+        mode, flags, stop = (int(row[i]) for i in self._codes)
+        struct.pack_into('<B', self._data, self._mode, mode)
+        struct.pack_into('<I', self._data, self._flags, flags)
+        struct.pack_into('<B', self._data, self._stop, stop)
+        return bytes(self._data)
+
+
+def decode_controller_state(data: bytes) -> tuple[float, ...]:
+    """A force_control_msgs/ControllerState as a row of protocol.STATE_FIELDS (stamp in s)."""
+    f = read_message(layouts.CONTROLLER_STATE, data)
+    f['stamp_s'] = f['stamp_ns'] / 1e9
+    return tuple(float(f[name]) for name in protocol.STATE_FIELDS)
+
+
 def encode_float64_array(label: str, values: Sequence[float]) -> bytes:
     """std_msgs/Float64MultiArray with one layout dimension ``label`` of len(values)."""
     return Float64ArrayEncoder(label, len(values)).encode(values)
@@ -240,6 +277,8 @@ def read_message(type_name: str, data: bytes) -> dict[str, Any]:
             fields[name] = tuple(float(v) for v in reader.read('d', count)) if count else ()
         elif kind == layouts.UINT32:
             fields[name] = reader.uint32()
+        elif kind == layouts.UINT8:
+            fields[name] = int(reader.read('B')[0])
         elif kind == layouts.DIMS:
             dims = []
             for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride

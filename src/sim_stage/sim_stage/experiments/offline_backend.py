@@ -34,6 +34,7 @@ def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], referen
     state[:, FIELD['f_n']] = tr.measured_n[i]
     state[:, FIELD['df_n']] = tr.measured_n[i] - tr.desired_n[i]
     state[:, FIELD['xd_dot_m_per_s']] = tr.command_m_per_s[i]
+    state[:, FIELD['command']] = tr.arm_command[i]
     state[:, FIELD['gamma_hat_m_per_n']] = tr.gamma_hat[i]
     state[:, FIELD['mode']] = CONTROLLERS.index(sc.law.controller)
     state[:, FIELD['flags']] = tr.flags[i]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from force_control import protocol
 from force_control.bags.topics import GRAPH_TOPICS
 
 # Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
@@ -16,10 +17,17 @@ from force_control.bags.topics import GRAPH_TOPICS
 RECORDER_WINDOW = 500
 
 
-# One message per sample (those with a publisher: each interface has its own command topic).
+# The topics with one message per sample, of every command interface (a graph publishes the
+# command topic of its own interface only).
 PACED_TOPICS = tuple(
     t for t in GRAPH_TOPICS if t not in ('/diagnostics', '/parameter_events', '/outer_force_controller/desired_wrench')
 )
+
+
+def paced_topics(interface: str = 'velocity') -> tuple[str, ...]:
+    """The topics with one message per sample of a graph whose controller uses ``interface``."""
+    others = {'/' + topic for name, topic in protocol.COMMAND_TOPICS.items() if name != interface}
+    return tuple(t for t in PACED_TOPICS if t not in others)
 
 
 def next_hold_s(written: int | None, hold_s: float, final_hold_s: float, dt_s: float) -> float | None:
