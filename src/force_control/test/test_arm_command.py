@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from force_control.core.command import ArmCommand, CommandParams, project, unit_axis
 from force_control.core.controller import ControllerConfig, ControllerCore
-from force_control.core.laws import FLAG_ADAPTING, FLAG_LEAD_LIMITED, LawParams
+from force_control.core.laws import FLAG_ADAPTING, FLAG_BLENDING, FLAG_LEAD_LIMITED, LawParams
 from force_control.core.reference import ReferenceParams
 from force_control.errors import ParamsError
 from force_control.params import load_controller
@@ -149,3 +149,36 @@ def test_a_safe_stop_on_the_position_interface_holds_the_joint_where_it_latched(
     assert 'holding the joint at 0.0125 m' in next(n.text for n in core.notices if n.level == 'stop')
     later = core.sample(3 * MS, 1.9, 3 * MS, position_m=0.02)
     assert later is not None and later.command == 0.0125
+
+
+def test_switching_between_the_generator_and_the_topic_is_bumpless() -> None:
+    """A switch of reference.type to topic (and back) restarts the reference and blends the
+    feed-forward in, like every reference change: the command steps by the feedback alone."""
+    sine = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
+    law = LawParams(controller='ttc', k_f=0.5, blend_time_s=0.05)
+    generator = ControllerConfig(law=law, reference=sine)
+    core = ControllerCore(generator)
+    for n in range(1, 600):
+        t = n * MS
+        core.desired_force(t, 0.35, t)  # the task node already publishes
+        last = core.sample(t, 0.3, t)
+    assert last is not None and last.state is not None
+    topic = ControllerConfig(law=law, reference=sine, use_topic=True)
+    core.configure(topic)
+    core.desired_force(600 * MS, 0.35, 600 * MS)
+    switched = core.sample(600 * MS, 0.3, 600 * MS)
+    assert switched is not None and switched.state is not None
+    assert switched.state[FIELD['f_d_n']] == 0.35 and switched.state[FIELD['t_s']] == 0.0
+    assert int(switched.state[FIELD['flags']]) & FLAG_BLENDING, 'the feed-forward blends in'
+    # Only the feedback term steps: k_f times the change of f_d.
+    feedback_step = -0.5 * ((0.3 - 0.35) - last.state[FIELD['df_n']])
+    feedforward_before = last.state[FIELD['xd_dot_m_per_s']] + 0.5 * last.state[FIELD['df_n']]
+    feedforward_now = switched.state[FIELD['xd_dot_m_per_s']] + 0.5 * switched.state[FIELD['df_n']]
+    assert abs(feedforward_now - feedforward_before) < 0.01 * abs(feedforward_before) + 1e-12
+    assert switched.state[FIELD['xd_dot_m_per_s']] - last.state[FIELD['xd_dot_m_per_s']] == pytest.approx(
+        feedback_step + feedforward_now - feedforward_before
+    )
+    core.configure(generator)
+    back = core.sample(601 * MS, 0.3, 601 * MS)
+    assert back is not None and back.state is not None and back.state[FIELD['t_s']] == 0.0
+    assert int(back.state[FIELD['flags']]) & FLAG_BLENDING

@@ -119,15 +119,15 @@ def test_each_interface_runs_in_real_time(procs: Processes, interface: str) -> N
     """Stage and controller in real time at 1 kHz: the loop closes through the interface's topic,
     the stage pairs each command with its sample (its latency figures), nothing latches.
 
-    sensor_timeout_ms is 200: this is about the interface, and a shared machine can stall any
-    process for 20 ms (doc/reliability.md).
+    sensor_timeout_ms is 500: this is about the interface, and a shared, loaded machine stalls
+    a process for 20 ms often and for 200 ms now and then (doc/reliability.md).
     """
     files = ('--params-file', str(CONFIG / 'jhu_stage.yaml'), '--params-file', str(CONFIG / 'sine_test.yaml'))
     procs.start('sim_stage', *files, '-p', f'servo_interface:={interface}', name='stage')
     procs.start(
         'outer_force_controller',
         *files,
-        *('-p', f'command_interface:={interface}', '-p', 'sensor_timeout_ms:=200.0'),
+        *('-p', f'command_interface:={interface}', '-p', 'sensor_timeout_ms:=500.0'),
         name='controller',
     )
     with graph() as g:

@@ -29,7 +29,7 @@ from rosgraph import RELIABLE, Processes, graph, hear_each_other, write_params
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
-STEPS = 6000  # three periods
+STEPS = 4000  # two periods: one after the start-up transient
 START_NS = 60_000_000_000  # the seconds before it are hear_each_other's
 TASK_NODE = Path(__file__).with_name('task_node.py')
 

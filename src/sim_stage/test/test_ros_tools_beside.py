@@ -65,26 +65,26 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
             ('service-call', '/bag_recorder/status'),
             ('param-describe', '/bag_recorder', 'topics'),
         ]
-        windows: list[float] = []  # recorder CPU seconds per 15 s
+        windows: list[float] = []  # recorder CPU seconds per 10 s
         started = time.monotonic()
         window_start, window_cpu = started, cpu_seconds(recorder.pid)
         count = 0
-        while time.monotonic() - started < 60.0:
+        while time.monotonic() - started < 40.0:
             caller = cli(procs, f'cli_{count}', *verbs[count % len(verbs)])
             while caller.poll() is None:
                 g.spin_for(0.1)
             assert caller.returncode == 0, procs.log(f'cli_{count}')
             count += 1
-            if time.monotonic() - window_start >= 15.0:
+            if time.monotonic() - window_start >= 10.0:
                 now_cpu = cpu_seconds(recorder.pid)
-                windows.append((now_cpu - window_cpu) / (time.monotonic() - window_start) * 15.0)
+                windows.append((now_cpu - window_cpu) / (time.monotonic() - window_start) * 10.0)
                 window_start, window_cpu = time.monotonic(), now_cpu
         # Each parameter request uses two clients, destroyed when it ends; a few may be in flight.
         clients = g.probe.get_client_names_and_types_by_node('bag_recorder', '/')
         assert len(clients) <= 16, f'{len(clients)} clients after {count} CLI-like processes'
     assert count >= 10 and len(windows) >= 3
     # CPU per window is set by the message rate, not by time or by how many nodes came and went
-    # (with the leak: 8 % of a core climbing to 96 % within 74 s).
+    # (with the leak: 8 % of a core climbing to 96 % within 74 s, so past 2x + 0.5 within 40 s).
     assert windows[-1] <= 2.0 * windows[0] + 0.5, windows
     assert procs.stop(stage) == 0
     recorder.send_signal(signal.SIGINT)

@@ -166,12 +166,24 @@ class BagRecorder(Node):
                 taken += 1
         return taken
 
-    def drain(self, executor: SingleThreadedExecutor, quiet_s: float = 0.5, limit_s: float = 30.0) -> None:
-        """Write what has arrived but is not yet written, until nothing new comes for ``quiet_s``."""
+    def drain(self, executor: SingleThreadedExecutor, quiet_s: float = 0.5, limit_s: float = 5.0) -> None:
+        """Write what has arrived but is not yet written, until nothing new comes for ``quiet_s``
+        - for ``limit_s`` at most: a publisher that goes on (the recorder was stopped before the
+        graph) must not keep it from finishing the bag before a supervisor loses patience."""
         deadline = time.monotonic() + limit_s
         quiet_since = time.monotonic()
         written = self._bag.message_count()
-        while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
+        counts = self._bag.counts()
+        while time.monotonic() - quiet_since < quiet_s:
+            if time.monotonic() > deadline:
+                still = sorted(t for t, n in self._bag.counts().items() if n != counts.get(t))
+                print(
+                    f'[{RECORDER_NODE_NAME}] stopped: messages still arriving after {limit_s:g} s on '
+                    + ', '.join(still),
+                    file=sys.stderr,
+                    flush=True,
+                )
+                return
             self.take_all()
             executor.spin_once(timeout_sec=0.01)
             now_written = self._bag.message_count()
