@@ -36,7 +36,6 @@ zeroes the sensor bias from the last ``tare_samples`` readings, out of contact o
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -54,19 +53,16 @@ from force_control.errors import ForceControlError
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
 from force_control.paramspec import Values
 from force_control.ros.arm_io import ArmOutput, JointPosition
+from force_control.ros.desired_wrench import DesiredWrench, read_wrench
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import take
 from force_control.ros.scheduling import apply_scheduling
-from force_control.ros.wire import ControllerStateEncoder, WireError, decode_wrench
+from force_control.ros.wire import ControllerStateEncoder
 from force_control_msgs.msg import ControllerState
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-# Under sim time, how long a wrench waits for the joint state (or the desired force) of its own
-# sample (wall s): a lockstep stage publishes the joint state first, but they travel on separate
-# topics; a task node answers the sample's /clock.
-SAMPLE_INPUT_WAIT_S = 0.5
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
 
 
@@ -106,23 +102,12 @@ class OuterForceController(Node):
         self._state_wire = ControllerStateEncoder(self._frame_id)
         self._arm = ArmOutput(self, config.command, v.text('twist.frame_id'))
         self._joint: JointPosition | None = None
-        self._joint_timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
-        self._first_wrench_ns: int | None = None  # the clock when the first wrench came (position)
-        self._refusal = ''  # why the loop refused to start, until ~/reset
-        self._desired_lagging = False  # under sim time: a wait for the desired force timed out
         if self._interface == 'position':
-            self._joint = JointPosition(self, v.text('position.joint_name'), self._ignored.warn)
+            timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
+            self._joint = JointPosition(self, v.text('position.joint_name'), timeout_ns, self._ignored.warn)
         self._state_pub = self.create_publisher(ControllerState, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
-        # Best effort matches a task node's reliable and best-effort publishers alike; a lost
-        # message is the last value held a sample longer.
-        self._desired_sub = self.create_subscription(
-            WrenchStamped,
-            protocol.DESIRED_WRENCH_TOPIC,
-            self._on_desired_wrench,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
-            raw=True,
-        )
+        self._desired = DesiredWrench(self, self._core, self._frame_id, self._force_axis, self._ignored)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_timer(self._core.watch_period_ns / 1e9, self._watch_sensor)
@@ -144,34 +129,8 @@ class OuterForceController(Node):
 
     def _decode(self, data: bytes) -> tuple[int, float] | None:
         """A wrench sample's stamp and axial force, or None (logged) if it is not one."""
-        try:
-            wrench = decode_wrench(data)
-        except WireError as exc:
-            self._ignored.warn('malformed', f'ignored a wrench: {exc}')
-            return None
-        if self._frame_id and wrench.frame_id != self._frame_id:
-            self._ignored.warn(
-                'frame', f'ignored a wrench in frame {wrench.frame_id!r}: expected {self._frame_id!r} (sensor_frame_id)'
-            )
-            return None
-        return wrench.stamp_ns, project(self._force_axis, wrench.force)
-
-    def _on_desired_wrench(self, data: bytes) -> None:
-        try:
-            wrench = decode_wrench(data)
-        except WireError as exc:
-            self._ignored.warn('desired_malformed', f'ignored a desired wrench: {exc}')
-            return
-        if self._frame_id and wrench.frame_id != self._frame_id:
-            self._ignored.warn(
-                'desired_frame',
-                f'ignored a desired wrench in frame {wrench.frame_id!r}: expected {self._frame_id!r} (sensor_frame_id)',
-            )
-            return
-        force = project(self._force_axis, wrench.force)
-        reason = self._core.desired_force(wrench.stamp_ns, force, self.get_clock().now().nanoseconds)
-        if reason is not None:
-            self._ignored.warn('desired', reason)
+        wrench = read_wrench(data, self._frame_id, self._ignored)
+        return None if wrench is None else (wrench.stamp_ns, project(self._force_axis, wrench.force))
 
     def _on_wrench(self, data: bytes) -> None:
         # Behind (the process was descheduled): every waiting reading is safety-checked, but
@@ -202,11 +161,11 @@ class OuterForceController(Node):
         now = clock.now().nanoseconds
         position = math.nan
         if self._joint is not None:
-            position = self._joint_position(stamp, sim_time, now)
+            position = self._joint.for_sample(stamp, sim_time, now)
             if math.isnan(position):
                 return
         if sim_time and self._core.config.use_topic:
-            self._wait_for_desired(stamp, now)
+            self._desired.wait_for(stamp, now)
         answer = self._core.sample(stamp, reading, now, sim_time, position)
         self._tell()
         if answer is None:
@@ -214,56 +173,6 @@ class OuterForceController(Node):
         self._arm.send(stamp, answer.command)
         if answer.state is not None:
             self._state_pub.publish(self._state_wire.encode(stamp, answer.state))
-
-    def _wait_for_desired(self, stamp: int, now: int) -> None:
-        """Under sim time, wait for the desired force stamped at this sample - while the topic is live.
-
-        A lockstep stage publishes sample n's /clock right after its wrench, and a task node on
-        sim time answers that clock with its desired force for t_n: waiting for it (bounded)
-        makes a lockstep run with a task node as deterministic as one with the generator.
-        """
-        topic = self._core.topic
-        deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
-        while True:
-            while (taken := take(self._desired_sub, raw=True)) is not None:
-                self._on_desired_wrench(bytes(taken[0]))
-            last = topic.last_stamp_ns
-            if last is not None and last >= stamp:
-                self._desired_lagging = False
-                return
-            if last is None or self._desired_lagging or topic.is_stale(now):
-                return
-            if time.monotonic() > deadline:
-                # The task node has stopped keeping up: no more waits until it catches up again.
-                self._desired_lagging = True
-                return
-            time.sleep(2e-5)
-
-    def _joint_position(self, stamp: int, sim_time: bool, now: int) -> float:
-        """The joint position to control sample ``stamp`` from, or NaN: the loop does not run."""
-        joint = self._joint
-        assert joint is not None
-        joint.drain()
-        # Under sim time, wait for this sample's own joint state - once the joint has been heard.
-        if sim_time and joint.stamp_ns is not None and joint.stamp_ns < stamp:
-            deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
-            while joint.stamp_ns < stamp and time.monotonic() < deadline:
-                time.sleep(2e-5)
-                joint.drain()
-        if self._refusal:
-            return math.nan
-        if joint.stamp_ns is not None:
-            return joint.position_m
-        if self._first_wrench_ns is None:
-            self._first_wrench_ns = now
-        elif now - self._first_wrench_ns > self._joint_timeout_ns:
-            self._refusal = (
-                f'no joint state for {joint.joint_name!r} (position.joint_name) on /{protocol.JOINT_STATES_TOPIC} '
-                f'within {self._joint_timeout_ns / 1e9:g} s (position.joint_state_timeout_s): '
-                'the position interface cannot start; the loop is not running (~/reset retries)'
-            )
-            self.get_logger().error(self._refusal)
-        return math.nan
 
     def _tell(self) -> None:
         """Log what the core noticed; a stop that latched is answered with zero at once."""
@@ -293,9 +202,8 @@ class OuterForceController(Node):
         self._arm.send_stop(self._core.held_command, self.get_clock().now().nanoseconds if last is None else last)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if self._refusal:
-            self._refusal = ''
-            self._first_wrench_ns = None
+        if self._joint is not None and self._joint.refusal:
+            self._joint.retry()
             response.success, response.message = True, 'the position interface waits for a joint state again'
             return response
         response.success, response.message = self._core.reset(self.get_clock().now().nanoseconds)
@@ -312,8 +220,8 @@ class OuterForceController(Node):
         values = dict(status.values)
         values['ignored_messages'] = self._ignored.count
         level, message = LEVELS[status.level], status.message
-        if self._refusal:
-            level, message = DiagnosticStatus.ERROR, self._refusal
+        if self._joint is not None and self._joint.refusal:
+            level, message = DiagnosticStatus.ERROR, self._joint.refusal
         self._diag_pub.publish(make_diagnostics(self, NODE_NAME, level, message, values))
 
 

@@ -8,12 +8,15 @@ stamped 1 ns after the last sample, which is no sample's stamp.
 
 ``JointPosition`` keeps the newest measured position of one named joint from
 ``/joint_states`` (raw CDR); a state without that joint is another controller's and is passed
-over; one whose position for it is missing or not finite is bad input.
+over; one whose position for it is missing or not finite is bad input. Under sim time a wrench
+waits (bounded) for the joint state of its own sample; with no joint state at all for a
+timeout after the first wrench, the position interface refuses to start, until a retry.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 
 from geometry_msgs.msg import TwistStamped
@@ -29,6 +32,10 @@ from force_control.ros.wire import TwistEncoder, WireError, decode_joint_states,
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 SAFE_STOP_LABEL = 'safe_stop'
+# Under sim time, how long a wrench waits for an input of its own sample (wall s): a lockstep
+# stage publishes the joint state first, but on another topic; a task node answers the
+# sample's /clock with its desired force (force_control.ros.desired_wrench).
+SAMPLE_INPUT_WAIT_S = 0.5
 
 
 class ArmOutput:
@@ -58,16 +65,50 @@ class ArmOutput:
 class JointPosition:
     """The newest measured position of ``joint_name`` (m), from ``/joint_states``."""
 
-    def __init__(self, node: Node, joint_name: str, on_bad: Callable[[str, str], None]) -> None:
+    def __init__(self, node: Node, joint_name: str, timeout_ns: int, on_bad: Callable[[str, str], None]) -> None:
         self.joint_name = joint_name
+        self._timeout_ns = timeout_ns
         self._on_bad = on_bad
+        self._logger = node.get_logger()
         self.position_m = math.nan
         self.stamp_ns: int | None = None
+        self._first_wrench_ns: int | None = None  # the clock when the first wrench came
+        self.refusal = ''  # why the loop refused to start, until retry()
         # Under sim time a lockstep stage publishes sample n's joint state before its wrench, and
         # the wrench must be controlled from that state: reliable, like the wrench.
         self._sub = node.create_subscription(
             JointState, protocol.JOINT_STATES_TOPIC, self._on_state, DATA_QOS, raw=True
         )
+
+    def for_sample(self, stamp_ns: int, sim_time: bool, now_ns: int) -> float:
+        """The joint position to control the sample stamped ``stamp_ns`` from (m), or NaN: the
+        loop does not run (no joint state yet, or it refused to start)."""
+        self.drain()
+        # Under sim time, wait for this sample's own joint state - once the joint has been heard.
+        if sim_time and self.stamp_ns is not None and self.stamp_ns < stamp_ns:
+            deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
+            while self.stamp_ns < stamp_ns and time.monotonic() < deadline:
+                time.sleep(2e-5)
+                self.drain()
+        if self.refusal:
+            return math.nan
+        if self.stamp_ns is not None:
+            return self.position_m
+        if self._first_wrench_ns is None:
+            self._first_wrench_ns = now_ns
+        elif now_ns - self._first_wrench_ns > self._timeout_ns:
+            self.refusal = (
+                f'no joint state for {self.joint_name!r} (position.joint_name) on /{protocol.JOINT_STATES_TOPIC} '
+                f'within {self._timeout_ns / 1e9:g} s (position.joint_state_timeout_s): '
+                'the position interface cannot start; the loop is not running (~/reset retries)'
+            )
+            self._logger.error(self.refusal)
+        return math.nan
+
+    def retry(self) -> None:
+        """Wait for a joint state again after a refusal (~/reset)."""
+        self.refusal = ''
+        self._first_wrench_ns = None
 
     def drain(self) -> None:
         """Take every joint state waiting now (before a wrench sample is served)."""

@@ -1,0 +1,97 @@
+"""The controller node's desired-force input: ``~/desired_wrench`` into the controller core.
+
+Each geometry_msgs/WrenchStamped (raw CDR) in ``sensor_frame_id`` is projected on the force
+axis and handed to the core's topic reference (force_control.core.topic_reference), which
+takes it or says why not; either way the node's ignored-input log and count hear of a bad one.
+Under sim time a wrench sample waits (bounded) for the desired force stamped at it once the
+topic is live: a lockstep stage publishes sample n's /clock right after its wrench, and a task
+node on sim time answers that clock with its desired force for t_n, so a lockstep run with a
+task node is as deterministic as one with the generator. A task node that stops keeping up
+is not waited for again until it has caught up.
+"""
+
+from __future__ import annotations
+
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from force_control import protocol
+from force_control.core.command import project
+from force_control.core.controller import ControllerCore
+from force_control.ros.arm_io import SAMPLE_INPUT_WAIT_S
+from force_control.ros.diagnostics import IgnoredInput
+from force_control.ros.rclpy_internals import take
+from force_control.ros.wire import WireError, Wrench, decode_wrench
+
+
+def read_wrench(data: bytes, frame_id: str, ignored: IgnoredInput, what: str = 'wrench') -> Wrench | None:
+    """``data`` as a WrenchStamped in ``frame_id`` (any if empty), or None (logged, counted)."""
+    try:
+        wrench = decode_wrench(data)
+    except WireError as exc:
+        ignored.warn(f'{what} malformed', f'ignored a {what}: {exc}')
+        return None
+    if frame_id and wrench.frame_id != frame_id:
+        ignored.warn(
+            f'{what} frame', f'ignored a {what} in frame {wrench.frame_id!r}: expected {frame_id!r} (sensor_frame_id)'
+        )
+        return None
+    return wrench
+
+
+class DesiredWrench:
+    """The subscription to ``~/desired_wrench`` feeding ``core``'s topic reference."""
+
+    def __init__(
+        self,
+        node: Node,
+        core: ControllerCore,
+        frame_id: str,
+        force_axis: tuple[float, float, float],
+        ignored: IgnoredInput,
+    ) -> None:
+        self._node = node
+        self._core = core
+        self._frame_id = frame_id
+        self._force_axis = force_axis
+        self._ignored = ignored
+        self._lagging = False  # a wait for the desired force timed out
+        # Best effort matches a task node's reliable and best-effort publishers alike; a lost
+        # message is the last value held a sample longer.
+        self._sub = node.create_subscription(
+            WrenchStamped,
+            protocol.DESIRED_WRENCH_TOPIC,
+            self._on_message,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            raw=True,
+        )
+
+    def _on_message(self, data: bytes) -> None:
+        wrench = read_wrench(data, self._frame_id, self._ignored, 'desired wrench')
+        if wrench is None:
+            return
+        force = project(self._force_axis, wrench.force)
+        reason = self._core.desired_force(wrench.stamp_ns, force, self._node.get_clock().now().nanoseconds)
+        if reason is not None:
+            self._ignored.warn('desired', reason)
+
+    def wait_for(self, stamp_ns: int, now_ns: int) -> None:
+        """Under sim time: wait for the desired force stamped ``stamp_ns`` - while the topic is live."""
+        topic = self._core.topic
+        deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
+        while True:
+            while (taken := take(self._sub, raw=True)) is not None:
+                self._on_message(bytes(taken[0]))
+            last = topic.last_stamp_ns
+            if last is not None and last >= stamp_ns:
+                self._lagging = False
+                return
+            if last is None or self._lagging or topic.is_stale(now_ns):
+                return
+            if time.monotonic() > deadline:
+                self._lagging = True  # no more waits until it catches up again
+                return
+            time.sleep(2e-5)
