@@ -24,6 +24,7 @@ CLI_LIKE = Path(__file__).with_name('cli_like.py')
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
 STAGE_FILE = CONFIG / 'jhu_stage.yaml'
 CLK_TCK = os.sysconf('SC_CLK_TCK')
+BESIDE_S = 40.0  # how long the recorder sits beside the CLI-like processes (s)
 
 
 def cli(procs: Processes, name: str, *args: str) -> subprocess.Popen[bytes]:
@@ -69,7 +70,7 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
         started = time.monotonic()
         window_start, window_cpu = started, cpu_seconds(recorder.pid)
         count = 0
-        while time.monotonic() - started < 40.0:
+        while time.monotonic() - started < BESIDE_S:
             caller = cli(procs, f'cli_{count}', *verbs[count % len(verbs)])
             while caller.poll() is None:
                 g.spin_for(0.1)
@@ -95,4 +96,5 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
         'stamp_ns'
     ]
     steps = np.diff(stamps.astype(np.int64))
-    assert stamps.size > 50_000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
+    # Every sample of the stage's 1 kHz from the first to the last, and at least the time beside.
+    assert stamps.size > BESIDE_S * 1000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
