@@ -157,12 +157,16 @@ class ControllerCore:
         return max(self._limits.sensor_timeout_ns // 4, 1_000_000)
 
     def warm_up(self) -> None:
-        """Run the compiled kernels once now, not on the first sample (a cold start takes ~1 s)."""
-        ForceLaw(self._config.law).step(0.0, 0.0, 0.0, self._config.period_s)
-        ArmCommand(self._config.command, self._config.period_s).step(0.0, 0.0, False)
-        self._reference.sample(0.0)
-        reading_stop(1.0, 2.0, 0.0, 0.0)
-        is_stale(0, 0, 1)
+        """Run every compiled kernel of a sample once now, not on the first sample: a kernel
+        compiles on its first call in a process whose cache does not hold it yet (a fresh clone,
+        an edited source), which takes 0.1-1 s. A spare core of the same configuration serves
+        a few samples, its staleness watch and its status: the whole path, whatever it calls."""
+        spare = ControllerCore(self._config)
+        period_ns = round(self._config.period_s * 1e9)
+        for n in range(1, 4):
+            spare.sample(n * period_ns, 0.0, n * period_ns, position_m=0.0)
+        spare.watch(4 * period_ns, found_sample=False)
+        spare.status()
 
     def configure(self, config: ControllerConfig) -> None:
         """Swap in new law/reference settings live (bumpless; the limits, period and command interface are fixed)."""
