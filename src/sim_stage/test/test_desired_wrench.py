@@ -19,6 +19,7 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
+from test_bad_messages import wrench
 
 from conftest import CONFIG
 from force_control.bags.analysis import FIELD
@@ -32,14 +33,6 @@ SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=
 STEPS = 4000  # two periods: one after the start-up transient
 START_NS = 60_000_000_000  # the seconds before it are hear_each_other's
 TASK_NODE = Path(__file__).with_name('task_node.py')
-
-
-def wrench(stamp_ns: int, force_n: float, frame_id: str = 'ft_sensor') -> WrenchStamped:
-    message = WrenchStamped()
-    message.header.stamp = to_time(stamp_ns)
-    message.header.frame_id = frame_id
-    message.wrench.force.z = force_n
-    return message
 
 
 def lockstep_states(procs: Processes, tmp_path: Path, controller: dict[str, object], tag: str) -> np.ndarray:
