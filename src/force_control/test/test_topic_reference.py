@@ -6,7 +6,7 @@ import cmath
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from force_control.core.topic_reference import TopicReference, TopicReferenceParams
@@ -214,10 +214,24 @@ def test_a_stamp_not_after_the_last_accepted_is_rejected_naming_both_and_changes
 ) -> None:
     ref, stamp_ns, clock_ns = fed(history)
     twin, _, _ = fed(history)
+    assume(back_ns > 0 or force_n != history[-1][1])  # not a repeat
     reason = ref.receive(stamp_ns - back_ns, force_n, clock_ns + wait_ns)
     assert reason is not None and '\n' not in reason
     assert f'{stamp_ns - back_ns} ns' in reason and f'{stamp_ns} ns' in reason
     assert ref.rejected == 1
+    assert_alike(ref, twin, stamp_ns, clock_ns)
+
+
+@given(history=HISTORIES, wait_ns=st.integers(min_value=0, max_value=2 * TIMEOUT_NS))
+def test_a_repeat_of_the_last_accepted_message_is_no_error_and_changes_nothing(
+    history: list[tuple[int, float, int]], wait_ns: int
+) -> None:
+    # A task node answering one /clock twice, or a transient-local replay: not refreshed either,
+    # so a publisher repeating itself cannot keep a feed fresh.
+    ref, stamp_ns, clock_ns = fed(history)
+    twin, _, _ = fed(history)
+    assert ref.receive(stamp_ns, history[-1][1], clock_ns + wait_ns) is None
+    assert (ref.accepted, ref.rejected) == (len(history), 0)
     assert_alike(ref, twin, stamp_ns, clock_ns)
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, NamedTuple
 
+from force_control.ros.matching import unmatched_writers
 from sim_stage.models.stage import Sample
 
 if TYPE_CHECKING:
@@ -182,11 +183,7 @@ class LockstepStepper:
         """The stage's data topics with fewer matched subscriptions than the graph shows."""
         node = self._node
         publishers = [node.wrench_pub, node.joint_pub] + ([] if node.clock_pub is None else [node.clock_pub])
-        return [
-            p.topic_name
-            for p in publishers
-            if p.get_subscription_count() < len(node.get_subscriptions_info_by_topic(p.topic_name))
-        ]
+        return unmatched_writers(node, publishers)
 
     # -- the controller -----------------------------------------------------------------------
 

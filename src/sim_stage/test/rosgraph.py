@@ -21,6 +21,7 @@ import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import GetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -110,6 +111,22 @@ class Graph:
     def collectors_matched(self) -> bool:
         """Every collecting subscription has matched at least one publisher."""
         return all(subscription.get_publisher_count() > 0 for subscription, _, _ in self._collectors)
+
+    def collectors_matched_by(self, node_name: str, timeout_s: float = 30.0) -> None:
+        """Return once ``node_name``'s writers have matched every collector made so far.
+
+        Our readers' side of a match says nothing of the writer's, and a node's view of the graph
+        is no proof either. A node learns another participant's endpoints in the order they
+        were made (one reliable discovery stream per pair), so its answer through a client made
+        after the collectors says it has taken them all, and matched its writers to them.
+        """
+        client = self.probe.create_client(GetParameters, f'{node_name}/get_parameters')
+        try:
+            assert self.spin_until(client.service_is_ready, timeout_s), f'no {node_name}/get_parameters'
+            future = client.call_async(GetParameters.Request(names=['use_sim_time']))
+            assert self.spin_until(future.done, timeout_s), f'no answer from {node_name}/get_parameters'
+        finally:
+            self.probe.destroy_client(client)
 
     def _wait(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
         assert self.spin_until(predicate, timeout_s), f'gave up after {timeout_s:g} s waiting for {what}'

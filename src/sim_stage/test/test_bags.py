@@ -88,7 +88,9 @@ def record_graph(
         assert g.spin_until(lambda: len(wrenches) >= samples, 120.0), procs.log(f'controller_{name}')
         # The stage holds; stop it only once the recorder has every message (a writer that exits
         # takes with it what a slower reader has not received yet).
-        assert g.spin_until(lambda: g.recorded_samples(RECORDED) >= samples, 120.0), procs.log(f'recorder_{name}')
+        assert g.spin_until(lambda: g.recorded_samples(RECORDED) >= samples, 120.0), (
+            f'{g.recorder_status()}\n' + procs.log(f'recorder_{name}') + procs.log(f'controller_{name}')
+        )
         assert procs.stop(stage) == 0
         assert procs.stop(controller) == 0
         g.spin_for(0.5)

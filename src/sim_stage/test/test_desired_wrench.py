@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ from rosgraph import RELIABLE, Processes, graph, hear_each_other, write_params
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
-STEPS = 4000  # two periods: one after the start-up transient
+STEPS = 6000  # three periods: two after the start-up transient
 START_NS = 60_000_000_000  # the seconds before it are hear_each_other's
 TASK_NODE = Path(__file__).with_name('task_node.py')
 
@@ -52,13 +53,20 @@ def lockstep_states(procs: Processes, tmp_path: Path, controller: dict[str, obje
         if controller.get('reference.type') == 'topic':
             recording = tmp_path / 'recorded_sine.npy'
             np.save(recording, sampled(SINE, np.arange(STEPS + 1) / 1000, 1e-3, 'secant')[0])
-            procs.spawn([sys.executable, str(TASK_NODE), str(recording)], f'task_{tag}', dict(os.environ))
-            # The task node's desired wrench reaches the controller before the first sample.
-            topic = '/outer_force_controller/desired_wrench'
-            assert g.spin_until(lambda: len(g.probe.get_publishers_info_by_topic(topic)) > 0, 30.0)
-            g.spin_for(1.0)
+            task = procs.spawn([sys.executable, str(TASK_NODE), str(recording)], f'task_{tag}', dict(os.environ))
+            # The topic goes live before the first sample: a /clock of 0 from the probe, until
+            # the controller has taken the task node's answer to it, f_d(0) stamped 0 (each
+            # later answer, the stage's clock 0 among them, is a repeat that changes nothing).
+            clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
+            deadline = time.monotonic() + 60.0
+            while 'desired force live (first message)' not in procs.log(f'controller_{tag}'):
+                assert task.poll() is None and time.monotonic() < deadline, procs.log(f'task_{tag}')
+                clock.publish(Clock())
+                g.spin_for(0.1)
+            g.probe.destroy_publisher(clock)
         # Every state reaches the probe from the first sample on.
         assert g.spin_until(g.collectors_matched, 30.0)
+        g.collectors_matched_by('/outer_force_controller')
         procs.start('sim_stage', *files, name=f'stage_{tag}')
         assert g.spin_until(lambda: len(states) >= STEPS, 180.0), procs.log(f'controller_{tag}')
         for process in list(procs.started):  # the next run has the domain to itself

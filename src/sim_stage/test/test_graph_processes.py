@@ -57,7 +57,7 @@ def start_graph(
     procs.start('outer_force_controller', *files, *remapping, '-p', 'use_sim_time:=true', name=f'controller{tag}')
     if lockstep:
         assert g.spin_until(g.collectors_matched, 30.0), procs.log(f'controller{tag}')
-        g.spin_for(0.5)  # the probe's readers matched; the writers' side follows within ms
+        g.collectors_matched_by('/outer_force_controller')  # and no state is lost to them
         assert all(r.successful for r in g.set_parameters('/sim_stage', {'paused': False}))
 
 
@@ -90,11 +90,15 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
             if done > hold - WINDOW // 2 and hold < steps:
                 hold = min(steps, done + WINDOW)
                 assert all(r.successful for r in g.set_parameters('/sim_stage', {'hold_at_s': hold / 1000}))
-            assert g.spin_until(lambda done=done: collected() > done, 60.0), procs.log(f'controller{tag}')
+            assert g.spin_until(lambda done=done: collected() > done, 60.0), (
+                f'{len(states)} states, {len(wrenches)} wrenches, {len(joints)} joint states; hold {hold}\n'
+                + procs.log(f'controller{tag}')
+                + procs.log(f'sim_stage{tag}')
+            )
         for process in list(procs.started):
             procs.stop(process)
-        # The controller listens only once its outputs reach every reader in the graph (the
-        # probe's), so no state is missing: message n is the state of sample n.
+        # The controller's writers had matched the probe's readers before the release, so no
+        # state is missing: message n is the state of sample n.
         state = np.array(states[:steps])
         assert np.round(state[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(steps))
         return {

@@ -1,8 +1,10 @@
-"""A lockstep stage released from ``paused`` waits for its writers' matches: no sample is lost.
+"""A lockstep stage released from ``paused``, and the controller's first answer under sim time,
+wait for their writers' matches: no sample is lost.
 
 The late reader lives in a context (a DDS participant) of its own, as a recorder does in its
-own process, and is created just before the release: the graph shows it and its side of each
-match is in, but the stage's side may not be yet. Nobody sleeps MATCH_SETTLE_S here.
+own process, and is created just before the release (or the first sample): the graph shows it
+and its side of each match is in, but the writer's side may not be yet. Nobody sleeps
+MATCH_SETTLE_S here.
 """
 
 from __future__ import annotations
@@ -21,11 +23,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from test_bad_messages import wrench
 
 from conftest import CONFIG
 from force_control.nodes.controller_node import OuterForceController
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load
+from force_control_msgs.msg import ControllerState
 from rosgraph import RELIABLE, Graph, graph, private_context
 from sim_stage.params import STAGE_PARAMS
 from sim_stage.stage_node import StageNode
@@ -166,3 +171,58 @@ def test_a_reader_that_can_never_match_delays_the_release_only_until_the_wait_gi
         assert g.spin_until(warned, 10.0), [log.msg for log in logs]
     assert reader.received['/clock'] == []
     assert [stamp_ns(w) for w in wrenches] == [n * DT_NS for n in range(len(wrenches))]
+
+
+CONTROLLER_OUTPUTS = {
+    '/outer_force_controller/state': ControllerState,
+    '/velocity_controller/commands': Float64MultiArray,
+}
+
+
+def first_answer(reader_qos: QoSProfile) -> tuple[LateReader, list[Log], list[Float64MultiArray]]:
+    """An in-process controller on sim time, a late reader of its outputs subscribed (``reader_qos``)
+    just before its first sample, and that sample: (the reader, /rosout, the probe's commands)."""
+    values = {'controller': 'ttca', 'use_sim_time': True}
+    with graph() as g, late_reader() as reader:
+        logs = g.collect(Log, '/rosout', QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        commands = g.collect(Float64MultiArray, 'velocity_controller/commands')
+        g.add(
+            OuterForceController(
+                context=g.context, parameter_overrides=params(CONTROLLER_PARAMS, 'outer_force_controller', values)
+            )
+        )
+        clock = g.probe.create_publisher(Clock, '/clock', RELIABLE)
+        sensor = g.probe.create_publisher(WrenchStamped, 'force_torque_sensor_broadcaster/wrench', RELIABLE)
+        assert g.spin_until(lambda: sensor.get_subscription_count() > 0 and g.collectors_matched(), 30.0)
+        subscriptions = [reader.subscribe(t, m, reader_qos) for t, m in CONTROLLER_OUTPUTS.items()]
+
+        def seen_and_matched() -> bool:
+            info = g.probe.get_subscriptions_info_by_topic
+            seen = all(any(i.node_name == 'late_reader' for i in info(t)) for t in CONTROLLER_OUTPUTS)
+            compatible = reader_qos.durability != DurabilityPolicy.TRANSIENT_LOCAL
+            return seen and (not compatible or all(s.get_publisher_count() > 0 for s in subscriptions))
+
+        assert spin_both(g, reader, seen_and_matched, 30.0), 'the late reader never appeared in the graph'
+        clock.publish(Clock())
+        sensor.publish(wrench(0, 0.3))
+        assert spin_both(g, reader, lambda: len(commands) >= 1, 30.0), 'the first sample was never answered'
+        spin_both(g, reader, lambda: all(reader.received[t] for t in CONTROLLER_OUTPUTS), 5.0)
+        return reader, list(logs), list(commands)
+
+
+def test_the_controllers_first_answer_under_sim_time_reaches_a_reader_subscribed_just_before() -> None:
+    reader, logs, commands = first_answer(RELIABLE)
+    for topic in CONTROLLER_OUTPUTS:
+        assert len(reader.received[topic]) == 1, f'{topic}: the answer to sample 0'
+    assert reader.received['/outer_force_controller/state'][0].header.stamp.nanosec == 0
+    assert reader.received['/velocity_controller/commands'][0].layout.dim[0].label == commands[0].layout.dim[0].label
+    assert not [log.msg for log in logs if 'had not matched' in log.msg]
+
+
+def test_a_reader_of_the_controller_that_can_never_match_delays_its_first_answer_only_until_the_wait_gives_up() -> None:
+    never = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    reader, logs, commands = first_answer(never)
+    assert len(commands) == 1, 'answered anyway'
+    warnings = [log.msg for log in logs if log.name == 'outer_force_controller' and 'had not matched' in log.msg]
+    assert len(warnings) == 1 and all(t in warnings[0] for t in CONTROLLER_OUTPUTS), [log.msg for log in logs]
+    assert all(not reader.received[t] for t in CONTROLLER_OUTPUTS)

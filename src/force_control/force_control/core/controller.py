@@ -429,9 +429,8 @@ class ControllerCore:
             level, message = 'warn', 'no force samples yet'
         elif self._config.use_topic and self._topic.is_stale(self._last_sample_clock_ns or 0):
             level = 'warn'
-            value, _ = self._topic.sample(self._last_sample_clock_ns or 0)
             message = (
-                f'desired force stale: holding f_d = {value:.6g} N with fd_dot = 0 '
+                f'desired force stale: holding f_d = {self._topic.value_n:.6g} N with fd_dot = 0 '
                 f'(no ~/desired_wrench within {self._config.topic.timeout_ns / 1e9:g} s, reference.topic_timeout_s)'
             )
         elif self._arm.lead_limited:

@@ -83,6 +83,11 @@ class TopicReference:
         self.rejected = 0
         self.stale_events = 0  # fresh -> stale transitions seen by sample()
 
+    @property
+    def value_n(self) -> float:
+        """The held f_d (N): the last accepted force, ``initial_n`` before any."""
+        return self._value_n
+
     def is_stale(self, clock_ns: int) -> bool:
         """Whether no message was accepted (ever, or for more than ``timeout_ns``) at ``clock_ns`` (ns)."""
         last = self._last_clock_ns
@@ -91,13 +96,17 @@ class TopicReference:
     def receive(self, stamp_ns: int, force_n: float, clock_ns: int) -> str | None:
         """Take one message: force (N) stamped ``stamp_ns`` (ns), arrived at ``clock_ns`` (node clock, ns).
 
-        None: accepted. Otherwise a one-line reason it was rejected, and nothing changed but the
-        ``rejected`` count: a non-finite force, or a stamp not after the last accepted one.
+        None: accepted, or a repeat of the last accepted message (the same stamp and force: a
+        task node answering one clock twice, a transient-local replay), which changes nothing.
+        Otherwise a one-line reason it was rejected, and nothing changed but the ``rejected``
+        count: a non-finite force, or a stamp not after the last accepted one.
         """
         if not math.isfinite(force_n):
             self.rejected += 1
             return f'rejected a desired force of {force_n!r} N stamped {stamp_ns} ns: not finite'
         last_stamp = self.last_stamp_ns
+        if stamp_ns == last_stamp and force_n == self._value_n:
+            return None
         if last_stamp is not None and stamp_ns <= last_stamp:
             self.rejected += 1
             return (

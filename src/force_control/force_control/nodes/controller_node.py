@@ -17,7 +17,10 @@ WrenchStamped, a wrench in a frame other than ``sensor_frame_id``, a repeated st
 stamped before the last one is not controlled but answered with the command already held; a
 second one that follows it, more than ``sensor_timeout_ms`` back, is a new time base (a
 restarted lockstep stage, a looped bag) and restarts the law and the reference. Every reading
-is safety-checked whatever its stamp.
+is safety-checked whatever its stamp. Under sim time the first sample waits (at most
+``OUTPUT_MATCH_TIMEOUT_S``) until the command and state publishers have matched every
+subscription the graph shows (force_control.ros.matching): a lockstep stage or a recorder must
+not lose the answer to sample 0.
 
 Every parameter of ``force_control.params.CONTROLLER_PARAMS`` is declared with its range;
 ``controller``, the gains and ``reference.*`` may change while running (bumpless: the
@@ -56,12 +59,15 @@ from force_control.ros.arm_io import ArmOutput, JointPosition
 from force_control.ros.desired_wrench import DesiredWrench, read_wrench
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
+from force_control.ros.matching import wait_for_writers
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import take
 from force_control.ros.scheduling import apply_scheduling
 from force_control.ros.wire import ControllerStateEncoder
 from force_control_msgs.msg import ControllerState
 
+# Under sim time, how long the first sample waits for the outputs' matches (wall s).
+OUTPUT_MATCH_TIMEOUT_S = 2.0
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
 
@@ -106,6 +112,7 @@ class OuterForceController(Node):
             timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
             self._joint = JointPosition(self, v.text('position.joint_name'), timeout_ns, self._ignored.warn)
         self._state_pub = self.create_publisher(ControllerState, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
+        self._outputs_matched = False  # the first sample's wait for them is over
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self._desired = DesiredWrench(self, self._core, self._frame_id, self._force_axis, self._ignored)
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -158,6 +165,14 @@ class OuterForceController(Node):
         clock = self.get_clock()
         # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples.
         sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
+        if sim_time and not self._outputs_matched:
+            self._outputs_matched = True
+            outputs = (self._arm.publisher, self._state_pub)
+            if unmatched := wait_for_writers(self, outputs, OUTPUT_MATCH_TIMEOUT_S):
+                self.get_logger().warn(
+                    f'{", ".join(unmatched)} had not matched every subscription after '
+                    f'{OUTPUT_MATCH_TIMEOUT_S:g} s: answering anyway, those readers may miss the first samples'
+                )
         now = clock.now().nanoseconds
         position = math.nan
         if self._joint is not None:

@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 
 from force_control.bags.reader import Bag, TopicData
 from force_control.protocol import MATCH_SETTLE_S
+from force_control.ros.matching import wait_for_writers
 from force_control.ros.message_types import message_class
 from force_control.ros.stamps import to_time
 
@@ -77,17 +78,10 @@ def _wait_for_matches(node: Node, publishers: Mapping[str, Any], timeout_s: floa
     Discovery of a new participant can take a second or more; publishing before it would send
     the first messages to nobody. With no subscriber at all, playback starts after the timeout.
     """
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if all(
-            pub.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(topic)))
-            for topic, pub in publishers.items()
-        ):
-            # These writers have matched; each reader's side of the match follows, and a reader
-            # drops what comes before it (seen: a re-recorded bag without its first sample).
-            time.sleep(MATCH_SETTLE_S)
-            return
-        time.sleep(0.05)
+    if not wait_for_writers(node, publishers.values(), timeout_s, at_least=1):
+        # These writers have matched; each reader's side of the match follows, and a reader
+        # drops what comes before it (seen: a re-recorded bag without its first sample).
+        time.sleep(MATCH_SETTLE_S)
 
 
 def _play_once(

@@ -45,21 +45,21 @@ class ArmOutput:
         self.topic = protocol.COMMAND_TOPICS[params.interface]
         self._twist = TwistEncoder(twist_frame_id, params.twist_axis) if params.interface == 'twist' else None
         kind = TwistStamped if self._twist is not None else Float64MultiArray
-        self._pub = node.create_publisher(kind, self.topic, DATA_QOS)
+        self.publisher = node.create_publisher(kind, self.topic, DATA_QOS)
 
     def send(self, stamp_ns: int, command: float) -> None:
         """The answer to the sample stamped ``stamp_ns`` (ns): m/s, or m for a position."""
         if self._twist is not None:
-            self._pub.publish(self._twist.encode(stamp_ns, command))
+            self.publisher.publish(self._twist.encode(stamp_ns, command))
         else:
-            self._pub.publish(encode_float64_array(protocol.sample_echo(stamp_ns), [command]))
+            self.publisher.publish(encode_float64_array(protocol.sample_echo(stamp_ns), [command]))
 
     def send_stop(self, command: float, last_stamp_ns: int) -> None:
         """The safe stop's command (zero velocity, or the held position), answering no sample."""
         if self._twist is not None:
-            self._pub.publish(self._twist.encode(last_stamp_ns + 1, command))
+            self.publisher.publish(self._twist.encode(last_stamp_ns + 1, command))
         else:
-            self._pub.publish(encode_float64_array(SAFE_STOP_LABEL, [command]))
+            self.publisher.publish(encode_float64_array(SAFE_STOP_LABEL, [command]))
 
 
 class JointPosition:

@@ -6,8 +6,9 @@ takes it or says why not; either way the node's ignored-input log and count hear
 Under sim time a wrench sample waits (bounded) for the desired force stamped at it once the
 topic is live: a lockstep stage publishes sample n's /clock right after its wrench, and a task
 node on sim time answers that clock with its desired force for t_n, so a lockstep run with a
-task node is as deterministic as one with the generator. A task node that stops keeping up
-is not waited for again until it has caught up.
+task node is as deterministic as one with the generator. A wait that times out is not repeated
+until the task node's next message: a dead one costs one wait, a slow one is waited for again.
+The log says when the feed goes live (the first message, or the first after it went stale).
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ class DesiredWrench:
         self._frame_id = frame_id
         self._force_axis = force_axis
         self._ignored = ignored
-        self._lagging = False  # a wait for the desired force timed out
+        # The accepted count when a wait for the desired force last timed out: no more waits
+        # until it moves.
+        self._timed_out_at: int | None = None
         # Best effort matches a task node's reliable and best-effort publishers alike; a lost
         # message is the last value held a sample longer.
         self._sub = node.create_subscription(
@@ -74,9 +77,18 @@ class DesiredWrench:
         if wrench is None:
             return
         force = project(self._force_axis, wrench.force)
-        reason = self._core.desired_force(wrench.stamp_ns, force, self._node.get_clock().now().nanoseconds)
+        now_ns = self._node.get_clock().now().nanoseconds
+        topic = self._core.topic
+        was_live = topic.last_stamp_ns is not None and not topic.is_stale(now_ns)
+        reason = self._core.desired_force(wrench.stamp_ns, force, now_ns)
         if reason is not None:
             self._ignored.warn('desired', reason)
+        elif not was_live:
+            again = 'again' if topic.accepted > 1 else 'first message'
+            self._node.get_logger().info(
+                f'desired force live ({again}): f_d = {force:.6g} N stamped {wrench.stamp_ns} ns on '
+                f'{self._sub.topic_name}'
+            )
 
     def wait_for(self, stamp_ns: int, now_ns: int) -> None:
         """Under sim time: wait for the desired force stamped ``stamp_ns`` - while the topic is live."""
@@ -87,11 +99,10 @@ class DesiredWrench:
                 self._on_message(bytes(taken[0]))
             last = topic.last_stamp_ns
             if last is not None and last >= stamp_ns:
-                self._lagging = False
                 return
-            if last is None or self._lagging or topic.is_stale(now_ns):
+            if last is None or self._timed_out_at == topic.accepted or topic.is_stale(now_ns):
                 return
             if time.monotonic() > deadline:
-                self._lagging = True  # no more waits until it catches up again
+                self._timed_out_at = topic.accepted
                 return
             time.sleep(2e-5)
