@@ -3,7 +3,14 @@ of what the recorder has written) and its parameter clients. (Its processes are 
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
 from pathlib import Path
 
 from hypothesis import given
@@ -53,3 +60,53 @@ def test_parameter_calls_reuse_one_client_per_node(tmp_path: Path) -> None:
             graph.set_parameters('outer_force_controller', {'k_f': 0.5})
         clients = graph.probe.node.clients
         assert len(list(clients)) <= 2 * 6, f'{len(list(clients))} clients after 40 calls'
+
+
+STUBBORN_GRAPH = textwrap.dedent("""
+    import signal, subprocess, sys, time
+    from sim_stage.graph.processes import stop_processes
+    # Three 'nodes' in sessions of their own that ignore SIGINT, as a node busy in a C call does.
+    code = 'import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); print(flush=True); time.sleep(600)'
+    nodes = [
+        subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, start_new_session=True)
+        for _ in range(3)
+    ]
+    for node in nodes:
+        node.stdout.readline()  # SIGINT is ignored from here on
+    print(' '.join(str(n.pid) for n in nodes), flush=True)
+    try:
+        time.sleep(600)
+    except KeyboardInterrupt:  # the first Ctrl-C: stop the graph, patiently
+        print('stopping', flush=True)
+        stop_processes(nodes, timeout_s=600.0)
+""")
+
+
+def test_a_second_ctrl_c_while_the_graph_stops_hurries_the_rest_instead_of_leaving_them_running() -> None:
+    tool = subprocess.Popen(
+        [sys.executable, '-c', STUBBORN_GRAPH], stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    pids: list[int] = []
+    try:
+        assert tool.stdout is not None
+        pids = [int(p) for p in tool.stdout.readline().split()]
+        tool.send_signal(signal.SIGINT)
+        assert tool.stdout.readline() == 'stopping\n'
+        time.sleep(0.5)  # into the first node's patient wait
+        tool.send_signal(signal.SIGINT)
+        assert tool.wait(timeout=120) != 0, 'the second Ctrl-C still ends the tool'
+        assert not [pid for pid in pids if alive(pid)], 'every node is stopped'
+    finally:
+        for pid in [tool.pid, *pids]:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pid, signal.SIGKILL)
+        tool.wait()
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` is running (a zombie, exited but not reaped by its parent, is not)."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'

@@ -2,7 +2,7 @@
 
 Each node runs in its own session, so a terminal's Ctrl-C reaches the supervisor alone and the
 nodes are stopped in order: SIGINT, then SIGTERM, then SIGKILL, each once the one before went
-unanswered.
+unanswered. A second Ctrl-C while they stop hurries the rest instead of leaving them running.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import shutil
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator, Mapping
+import threading
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +41,39 @@ def stop_process(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, tim
         except subprocess.TimeoutExpired:
             continue
     return process.poll()
+
+
+# After a second Ctrl-C: how long each node still running gets to answer SIGTERM before SIGKILL (s).
+HURRY_S = 2.0
+
+
+def stop_processes(processes: Sequence[subprocess.Popen[bytes]], timeout_s: float = 10.0) -> list[int | None]:
+    """Stop each of ``processes`` in turn (:func:`stop_process`); their exit statuses.
+
+    A KeyboardInterrupt meanwhile (the user's second Ctrl-C) stops the rest all the same, each
+    still running with SIGTERM and then SIGKILL after ``HURRY_S``, further Ctrl-Cs ignored
+    until all are down; then it is raised again.
+    """
+    codes: list[int | None] = []
+    interrupted: KeyboardInterrupt | None = None
+    restore: list[Any] = []  # SIGINT's handler, while it is ignored
+    try:
+        for process in processes:
+            if interrupted is None:
+                try:
+                    codes.append(stop_process(process, timeout_s=timeout_s))
+                    continue
+                except KeyboardInterrupt as exc:
+                    interrupted = exc
+                    if threading.current_thread() is threading.main_thread():
+                        restore.append(signal.signal(signal.SIGINT, signal.SIG_IGN))
+            codes.append(stop_process(process, signal.SIGTERM, HURRY_S))
+    finally:
+        if restore:
+            signal.signal(signal.SIGINT, restore[0])
+    if interrupted is not None:
+        raise interrupted
+    return codes
 
 
 class SupervisorError(ForceControlError):

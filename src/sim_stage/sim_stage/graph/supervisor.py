@@ -40,7 +40,14 @@ from rclpy.signals import SignalHandlerOptions
 
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe
-from sim_stage.graph.processes import Started, SupervisorError, executable_path, stop_process, write_overlay
+from sim_stage.graph.processes import (
+    Started,
+    SupervisorError,
+    executable_path,
+    stop_process,
+    stop_processes,
+    write_overlay,
+)
 from sim_stage.graph.spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
@@ -147,10 +154,11 @@ class Supervisor:
         """Stop every started process, the data sources first and the recorder last."""
         sources = [s for s in self.started if s.spec.name != RECORDER]
         order = sources[::-1] + [s for s in self.started if s.spec.name == RECORDER]
-        codes = [stop_process(s.process, timeout_s=timeout_s) for s in order]
-        self.started = []
-        self._close_probe()
-        return codes
+        try:
+            return stop_processes([s.process for s in order], timeout_s)
+        finally:
+            self.started = []
+            self._close_probe()
 
     def _started(self, name: str) -> Started:
         found = next((s for s in self.started if s.spec.name == name), None)
