@@ -21,9 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from force_control.params import load_controller
-from sim_stage.offline import Scenario, simulate, simulate_stepwise
-from sim_stage.params import load_stage
+from force_control.config import load_controller
+from sim_stage.offline import simulate
+from sim_stage.scenario import Scenario
+from sim_stage.stage_config import load_stage
+from sim_stage.stepwise import simulate_stepwise
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 FREQUENCIES = (0.25, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)

@@ -23,6 +23,7 @@ PURE_MODULES = [
     'force_control.bags.topics',
     'force_control.bags.writer',
     'force_control.cli.common',
+    'force_control.config',
     'force_control.core.command',
     'force_control.core.controller',
     'force_control.core.jit',
@@ -38,6 +39,7 @@ PURE_MODULES = [
     'force_control.params',
     'force_control.paramspec',
     'force_control.protocol',
+    'force_control.recorder_params',
     'force_control.ros.message_types',
     'force_control.ros.network',
     'force_control.ros.scheduling',
@@ -54,11 +56,15 @@ PURE_MODULES = [
     'sim_stage.graph.processes',
     'sim_stage.graph.spec',
     'sim_stage.models.plant',
+    'sim_stage.models.plant_params',
     'sim_stage.models.sensor',
     'sim_stage.models.stage',
     'sim_stage.offline',
     'sim_stage.params',
+    'sim_stage.scenario',
     'sim_stage.servo_input',
+    'sim_stage.stage_config',
+    'sim_stage.stepwise',
 ]
 BLOCKED = [
     'rclpy',
@@ -83,7 +89,8 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         for module in {PURE_MODULES!r}:
             importlib.import_module(module)
         from force_control.core.laws import LawParams
-        from sim_stage.offline import Scenario, simulate
+        from sim_stage.offline import simulate
+        from sim_stage.scenario import Scenario
         from force_control.core.reference import ReferenceParams
         tr = simulate([Scenario(law=LawParams(), reference=ReferenceParams(), duration_s=0.5)])
         assert tr.force_n.shape == (1, 500)

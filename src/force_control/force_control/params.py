@@ -1,23 +1,20 @@
-"""The outer_force_controller parameter table and its conversion to law and reference params.
+"""The outer_force_controller parameter table.
 
-One row per ROS parameter of the ``outer_force_controller`` node; the offline simulator reads
-the same table, so a params file means the same thing to both.
+One row per ROS parameter of the ``outer_force_controller`` node, each default read from the
+core's frozen parameters; the offline simulator reads the same table, so a params file means
+the same thing to both. force_control.config turns a set of values into the core's
+ControllerConfig.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from pathlib import Path
-
-from force_control.core.command import COMMAND_INTERFACES, CommandParams, unit_axis
+from force_control.core.command import COMMAND_INTERFACES, CommandParams
 from force_control.core.controller import ControllerConfig
 from force_control.core.laws import CONTROLLERS, LawParams
 from force_control.core.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
 from force_control.core.safety import SafetyLimits
-from force_control.core.servo import pi_force_gain_limit
 from force_control.core.topic_reference import TopicReferenceParams
-from force_control.errors import ForceControlError, ParamsError
-from force_control.paramspec import ParamSpec, Values, load, validate
+from force_control.paramspec import ParamSpec
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 
 NODE_NAME = 'outer_force_controller'
@@ -205,7 +202,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'twist.frame_id',
         str,
-        'ft_sensor',
+        COMMAND.twist_frame_id,
         "twist interface: the twist's frame_id (MoveIt Servo: a frame it knows, e.g. the end effector's)",
         read_only=True,
     ),
@@ -328,148 +325,3 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ),
     *SCHEDULING_PARAMS,
 )
-
-
-RECORDER_NODE_NAME = 'bag_recorder'
-
-RECORDER_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('output_dir', str, 'bags', 'directory the bag directory is created in', read_only=True),
-    ParamSpec('bag_name', str, '', "the bag directory's name (default rosbag2_<date>-<time>)", read_only=True),
-    ParamSpec(
-        'topics',
-        str,
-        '',
-        'comma-separated topics to record (default: the whole graph, '
-        '/clock, /diagnostics and /parameter_events included)',
-        read_only=True,
-    ),
-    ParamSpec('compression', str, 'none', 'chunk compression', choices=('none', 'zstd', 'lz4'), read_only=True),
-    ParamSpec(
-        'chunk_size',
-        int,
-        786432,
-        'uncompressed chunk size (what a SIGKILL can lose)',
-        'byte',
-        1024,
-        1 << 30,
-        read_only=True,
-    ),
-    ParamSpec(
-        'discovery_period_s',
-        float,
-        0.2,
-        'how often new topics and nodes are looked for',
-        's',
-        0.01,
-        60.0,
-        read_only=True,
-    ),
-    ParamSpec('record_parameters', bool, True, "store every node's parameters in the bag", read_only=True),
-)
-
-
-def controller_config(values: Mapping[str, object]) -> ControllerConfig:
-    """Build the law and reference from a parameter set (validated, cross-checked)."""
-    v = Values(validate(CONTROLLER_PARAMS, values, f'{NODE_NAME} parameters'))
-    try:
-        law = LawParams(
-            controller=v.text('controller'),
-            k_f=v.number('k_f'),
-            alpha=v.number('alpha'),
-            gamma=v.number('gamma'),
-            gamma_hat_initial=v.number('gamma_hat_initial'),
-            gamma_min=v.number('gamma_min'),
-            gamma_max=v.number('gamma_max'),
-            contact_threshold_n=v.number('contact_threshold_n'),
-            contact_hysteresis_n=v.number('contact_hysteresis_n'),
-            excitation_threshold_n_per_s=v.number('excitation_threshold_n_per_s'),
-            blend_time_s=v.number('blend_time_s'),
-            velocity_limit_m_per_s=v.number('velocity_limit_m_per_s'),
-            adapt_max_interval_s=v.number('sensor_timeout_ms') / 1000.0,
-        )
-        use_topic = v.text('reference.type') == TOPIC_REFERENCE
-        reference = ReferenceParams(
-            type='constant' if use_topic else v.text('reference.type'),
-            offset_n=v.number('reference.offset_n'),
-            amplitude_n=v.number('reference.amplitude_n'),
-            frequency_hz=v.number('reference.frequency_hz'),
-            frequency_end_hz=v.number('reference.frequency_end_hz'),
-            start_time_s=v.number('reference.start_time_s'),
-            duration_s=v.number('reference.duration_s'),
-            components=v.integer('reference.components'),
-            seed=v.integer('reference.seed'),
-        )
-    except ForceControlError as exc:
-        msg = f'{NODE_NAME} parameters: {exc}'
-        raise ParamsError(msg) from None
-    check_force_gain(v, law)
-    if v.number('retract_speed_m_per_s') > law.velocity_limit_m_per_s:
-        msg = (
-            f'retract_speed_m_per_s = {v.number("retract_speed_m_per_s")!r} is above velocity_limit_m_per_s = '
-            f'{law.velocity_limit_m_per_s!r}; accepted: retract_speed_m_per_s in (0, velocity_limit_m_per_s]'
-        )
-        raise ParamsError(msg)
-    limits = SafetyLimits(
-        force_limit_n=v.number('force_limit_n'),
-        sensor_range_n=v.number('sensor_range_n'),
-        sensor_timeout_ns=round(v.number('sensor_timeout_ms') * 1e6),
-        retract_speed_m_per_s=v.number('retract_speed_m_per_s'),
-        retract_timeout_ns=round(v.number('retract_timeout_s') * 1e9),
-        tare_samples=v.integer('tare_samples'),
-    )
-    try:
-        unit_axis('force_axis', v.numbers('force_axis'))
-        command = CommandParams(
-            interface=v.text('command_interface'),
-            press_direction=v.integer('press_direction'),
-            max_lead_m=v.number('position.max_lead_m'),
-            twist_axis=unit_axis('twist.axis', v.numbers('twist.axis')),
-        )
-    except ForceControlError as exc:
-        msg = f'{NODE_NAME} parameters: {exc}'
-        raise ParamsError(msg) from None
-    return ControllerConfig(
-        law=law,
-        reference=reference,
-        feedforward=v.text('feedforward'),
-        limits=limits,
-        period_s=1.0 / v.number('sample_rate_hz'),
-        command=command,
-        use_topic=use_topic,
-        topic=TopicReferenceParams(
-            rate_time_constant_s=v.number('reference.rate_time_constant_s'),
-            timeout_ns=round(v.number('reference.topic_timeout_s') * 1e9),
-            initial_n=v.number('reference.offset_n'),
-        ),
-    )
-
-
-def check_force_gain(v: Values, law: LawParams) -> None:
-    """Refuse a k_f the configured PI servo cannot be stable with (Routh-Hurwitz).
-
-    The stiffness assumed is the known compliance's, k = 1/gamma; a stiffer environment
-    lowers the limit.
-    """
-    if v.text('servo.inner_loop') != 'pi' or law.gamma <= 0:
-        return
-    limit = pi_force_gain_limit(
-        v.number('servo.mass_kg'),
-        v.number('servo.k_v_ns_per_m'),
-        v.number('servo.k_i_n_per_m'),
-        1.0 / law.gamma,
-        v.flag('servo.backdrivable'),
-    )
-    if law.k_f >= limit:
-        msg = (
-            f'k_f = {law.k_f!r} is at or above {limit:.6g}, the stability limit of the PI servo '
-            f'(servo.* parameters) on an environment of k = 1/gamma = {1.0 / law.gamma:.6g} N/m; '
-            f'accepted: k_f in (0, {limit:.6g})'
-        )
-        raise ParamsError(msg)
-
-
-def load_controller(paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> ControllerConfig:
-    """Controller config from defaults, params files (in order) and explicit overrides."""
-    values: dict[str, object] = dict(load(CONTROLLER_PARAMS, NODE_NAME, paths))
-    values.update(overrides or {})
-    return controller_config(values)

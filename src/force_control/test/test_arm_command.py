@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from force_control.config import load_controller
 from force_control.core.command import ArmCommand, CommandParams, project, unit_axis
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.laws import FLAG_ADAPTING, FLAG_BLENDING, FLAG_LEAD_LIMITED, LawParams
 from force_control.core.reference import ReferenceParams
 from force_control.errors import ParamsError
-from force_control.params import load_controller
 from force_control.protocol import STATE_FIELDS
 
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}

@@ -16,9 +16,11 @@ import numpy as np
 from force_control.core.laws import LawParams
 from force_control.core.metrics import steady_window, step_metrics
 from force_control.core.reference import ReferenceParams
-from sim_stage.models.plant import Plant, PlantParams, motor_force
-from sim_stage.offline import Scenario, Trajectories, simulate
-from sim_stage.params import StageConfig
+from sim_stage.models.plant import Plant, motor_force
+from sim_stage.models.plant_params import PlantParams
+from sim_stage.offline import simulate
+from sim_stage.scenario import Scenario, Trajectories
+from sim_stage.stage_config import StageConfig
 
 PAPER_VELOCITY_ERROR_2HZ = 0.17
 PAPER_VELOCITY_ERROR_0_5HZ_MAX = 0.05

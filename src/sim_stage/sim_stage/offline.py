@@ -1,7 +1,7 @@
 """The offline simulator: many closed-loop scenarios at once, with the real loop's timing.
 
-A scenario is a law, a reference, a plant and a sensor. Each sample n of each scenario runs
-exactly what the node graph runs::
+A scenario (sim_stage.scenario) is a law, a reference, a plant and a sensor. Each sample n of
+each scenario runs exactly what the node graph runs::
 
     f_n   = contact force of the plant state at t_n = n dt   (stiffness k(t_n))
     m_n   = sensor reading of sample n (latency, noise, converter), NaN if dropped
@@ -15,10 +15,9 @@ exactly what the node graph runs::
 
 The per-sample maths are the same compiled kernels the single-step classes call
 (``law_step``, ``reading_stop``, ``is_stale``, ``sensor_measure``, ``plant_step``);
-``simulate`` runs them in one compiled loop over scenarios and samples, ``simulate_stepwise``
-drives the controller node's own core (force_control.core.controller), the sensor and the
-plant from Python and exists to prove the two agree. References, stiffness schedules and random draws are
-computed up front, vectorised.
+``simulate`` runs them in one compiled loop over scenarios and samples. References, stiffness
+schedules and random draws are computed up front, vectorised. sim_stage.stepwise drives the
+controller node's own core over the same scenarios sample by sample, to prove the two agree.
 """
 
 from __future__ import annotations
@@ -26,90 +25,25 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from force_control.core import command as arm
 from force_control.core import laws
-from force_control.core.command import CommandParams
-from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.jit import kernel
-from force_control.core.laws import LawParams, law_flags, law_step
-from force_control.core.reference import ReferenceParams, sampled
-from force_control.core.safety import SafetyLimits, StopReason, is_stale, reading_stop
-from force_control.errors import ForceControlError
-from force_control.protocol import STATE_FIELDS
-from sim_stage.models import plant as plant_model
+from force_control.core.laws import law_flags, law_step
+from force_control.core.reference import sampled
+from force_control.core.safety import StopReason, is_stale, reading_stop
+from sim_stage.models import plant_params
 from sim_stage.models import sensor as sensor_model
-from sim_stage.models.plant import Plant, PlantParams, contact_force, plant_step
-from sim_stage.models.sensor import Sensor, SensorParams, SensorStreams, sensor_measure
+from sim_stage.models.plant import contact_force, plant_step
+from sim_stage.models.sensor import SensorStreams, sensor_measure
+from sim_stage.scenario import Scenario, SimulationError, Trajectories, sample_times_s
 
 FloatArray = npt.NDArray[np.float64]
 _STALE = int(StopReason.STALE)
 Progress = Callable[[int, int, float], None]
-
-
-class SimulationError(ForceControlError):
-    """A scenario set cannot be simulated (e.g. mixed time steps)."""
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One closed-loop run: what runs, for how long, at which step."""
-
-    law: LawParams
-    reference: ReferenceParams
-    plant: PlantParams = field(default_factory=PlantParams)
-    sensor: SensorParams = field(default_factory=SensorParams)
-    duration_s: float = 20.0
-    dt_s: float = 1e-3
-    feedforward: str = 'secant'
-    limits: SafetyLimits = field(default_factory=SafetyLimits)
-    label: str = ''
-    command: CommandParams = field(default_factory=CommandParams)
-    servo_gain: float = 1.0  # what the servo makes of a unit command (a twist: the axes' cosine)
-
-    @property
-    def steps(self) -> int:
-        """Number of samples: t_n = n dt for n = 0 .. steps - 1."""
-        return round(self.duration_s / self.dt_s)
-
-    @property
-    def dt_ns(self) -> int:
-        """The step in integer nanoseconds, as the stage stamps its samples."""
-        return round(self.dt_s * 1e9)
-
-
-def sample_times_s(steps: int, dt_ns: int) -> FloatArray:
-    """t_n = n dt (s), computed from integer nanoseconds exactly as a node does from stamps."""
-    times: FloatArray = np.arange(steps, dtype=np.int64) * dt_ns / 1e9
-    return times
-
-
-@dataclass(frozen=True)
-class Trajectories:
-    """Per-sample records of a set of scenarios; arrays are (scenario, sample)."""
-
-    scenarios: tuple[Scenario, ...]
-    time_s: FloatArray  # (sample,)
-    force_n: FloatArray  # true contact force at t_n
-    measured_n: FloatArray  # sensor reading of sample n (NaN: dropped)
-    desired_n: FloatArray
-    desired_rate_n_per_s: FloatArray  # the rate the feed-forward used
-    command_m_per_s: FloatArray  # u_n, the law's velocity (m/s)
-    arm_command: FloatArray  # c_n, what the arm was sent and held over [t_n, t_n+1] (m/s, or m)
-    gamma_hat: FloatArray  # estimate after sample n
-    position_m: FloatArray
-    velocity_m_per_s: FloatArray
-    flags: npt.NDArray[np.int64]
-    stop: npt.NDArray[np.int64]  # the latched safe stop's StopReason code, 0 running
-
-    @property
-    def force_error_n(self) -> FloatArray:
-        """df = f - f_d with the true force (N)."""
-        return self.force_n - self.desired_n
 
 
 @kernel
@@ -154,7 +88,7 @@ def _run(
         sent = held[i, 1]  # the arm's last command, held over a dropped sample
         for n in range(first, last):
             k = stiffness[i, n]
-            force = contact_force(pp, ps[plant_model.S_POSITION], k)
+            force = contact_force(pp, ps[plant_params.S_POSITION], k)
             reading = sensor_measure(sp, hist, n, force, normals[i, n], uniforms[i, n])
             if not math.isnan(reading):
                 if stop[i] == 0:
@@ -165,7 +99,7 @@ def _run(
                     command = law_step(lp, ls, reading, desired[i, n], rate[i, n], since)
                 else:
                     command = 0.0
-                sent = arm.command_step(ap, as_, command, ps[plant_model.S_POSITION], stop[i] != 0)
+                sent = arm.command_step(ap, as_, command, ps[plant_params.S_POSITION], stop[i] != 0)
                 ls[laws.S_LEAD_LIMITED] = as_[arm.S_LIMITED]
                 last_sample[i] = n
             elif stop[i] == 0 and last_sample[i] >= 0:
@@ -179,8 +113,8 @@ def _run(
             out_command[i, n] = command
             out_arm[i, n] = sent
             out_gamma_hat[i, n] = ls[laws.S_GAMMA_HAT]
-            out_position[i, n] = ps[plant_model.S_POSITION]
-            out_velocity[i, n] = ps[plant_model.S_VELOCITY]
+            out_position[i, n] = ps[plant_params.S_POSITION]
+            out_velocity[i, n] = ps[plant_params.S_VELOCITY]
             out_flags[i, n] = law_flags(ls)
             out_stop[i, n] = stop[i]
             plant_step(pp, ps, sent * servo_gain[i], k, dt_s)
@@ -297,73 +231,4 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         velocity_m_per_s=out['velocity'],
         flags=flags,
         stop=out_stop,
-    )
-
-
-def simulate_stepwise(scenario: Scenario) -> Trajectories:
-    """The same closed loop driven sample by sample through the controller core, Sensor and Plant.
-
-    Sample n is stamped n dt (ns) and arrives at that time; the core's staleness watch runs
-    at every sample time, as the node's timer does between samples.
-    """
-    dt, steps, dt_ns = scenario.dt_s, scenario.steps, scenario.dt_ns
-    plant = Plant(scenario.plant, dt)
-    sensor = Sensor(scenario.sensor)
-    core = ControllerCore(
-        ControllerConfig(
-            scenario.law,
-            scenario.reference,
-            scenario.feedforward,
-            scenario.limits,
-            period_s=dt,
-            command=scenario.command,
-        )
-    )
-    t = sample_times_s(steps, dt_ns)
-    desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
-    rows = {
-        name: np.empty((1, steps))
-        for name in ('force', 'measured', 'command', 'arm', 'gamma_hat', 'position', 'velocity')
-    }
-    flags = np.empty((1, steps), dtype=np.int64)
-    stop = np.empty((1, steps), dtype=np.int64)
-    velocity_field = STATE_FIELDS.index('xd_dot_m_per_s')
-    command = 0.0
-    sent = plant.rest_command()
-    for n in range(steps):
-        force = plant.contact_force_n()
-        reading = sensor.measure(force)
-        dropped = math.isnan(reading)
-        if not dropped:
-            answer = core.sample(n * dt_ns, reading, n * dt_ns, position_m=plant.position_m)
-            assert answer is not None and answer.state is not None  # stamps rise: every sample is controlled
-            command, sent = answer.state[velocity_field], answer.command
-        core.watch(n * dt_ns, found_sample=not dropped)
-        if core.stop:
-            command, sent = 0.0, core.held_command  # latched, and there is no reset offline
-        core.notices.clear()
-        rows['force'][0, n] = force
-        rows['measured'][0, n] = reading
-        rows['command'][0, n] = command
-        rows['arm'][0, n] = sent
-        rows['gamma_hat'][0, n] = core.law.gamma_hat
-        rows['position'][0, n] = plant.position_m
-        rows['velocity'][0, n] = plant.velocity_m_per_s
-        flags[0, n] = core.law.flags
-        stop[0, n] = core.stop
-        plant.step(sent * scenario.servo_gain)
-    return Trajectories(
-        scenarios=(scenario,),
-        time_s=t,
-        force_n=rows['force'],
-        measured_n=rows['measured'],
-        desired_n=desired[None, :],
-        desired_rate_n_per_s=rate[None, :],
-        command_m_per_s=rows['command'],
-        arm_command=rows['arm'],
-        gamma_hat=rows['gamma_hat'],
-        position_m=rows['position'],
-        velocity_m_per_s=rows['velocity'],
-        flags=flags,
-        stop=stop,
     )

@@ -57,9 +57,10 @@ from force_control.ros.scheduling import apply_scheduling
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
 from sim_stage.models.stage import LoopStats, Sample, Stage
-from sim_stage.params import NODE_NAME, STAGE_PARAMS, StageConfig, stage_config
+from sim_stage.params import NODE_NAME, STAGE_PARAMS
 from sim_stage.realtime_pacer import RealtimePacer
 from sim_stage.servo_input import Rejected, ServoInput
+from sim_stage.stage_config import StageConfig, stage_config
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 

@@ -6,7 +6,7 @@ import pytest
 
 from conftest import CONFIG
 from sim_stage.calibration import calibration_figures, derived_mass_kg
-from sim_stage.params import load_stage
+from sim_stage.stage_config import load_stage
 
 
 def test_mass_is_the_one_the_2_hz_velocity_error_implies() -> None:

@@ -9,13 +9,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
+from force_control.config import load_controller
 from force_control.nodes.controller_node import OuterForceController
-from force_control.params import CONTROLLER_PARAMS, load_controller
+from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import load
 from force_control.protocol import STATE_FIELDS
 from rosgraph import graph
 from sim_stage.offline import simulate
-from sim_stage.params import STAGE_PARAMS, load_stage
+from sim_stage.params import STAGE_PARAMS
+from sim_stage.stage_config import load_stage
 from sim_stage.stage_node import StageNode
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']

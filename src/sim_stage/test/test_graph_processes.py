@@ -19,12 +19,12 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from conftest import CONFIG
+from force_control.config import load_controller
 from force_control.core.metrics import tracking_errors
-from force_control.params import load_controller
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Graph, Processes, graph, write_params
 from sim_stage.offline import simulate
-from sim_stage.params import load_stage
+from sim_stage.stage_config import load_stage
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}

@@ -10,9 +10,11 @@ import pytest
 from force_control.core.laws import LawParams
 from force_control.core.reference import ReferenceParams
 from force_control.core.safety import SafetyLimits, StopReason
-from sim_stage.models.plant import PlantParams
+from sim_stage.models.plant_params import PlantParams
 from sim_stage.models.sensor import SensorParams
-from sim_stage.offline import Scenario, SimulationError, simulate, simulate_stepwise
+from sim_stage.offline import simulate
+from sim_stage.scenario import Scenario, SimulationError
+from sim_stage.stepwise import simulate_stepwise
 
 K = 86.9
 STAGE = PlantParams(

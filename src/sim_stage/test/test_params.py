@@ -10,10 +10,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import CONFIG
+from force_control.config import load_controller
 from force_control.errors import ParamsError
-from force_control.params import CONTROLLER_PARAMS, load_controller
+from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import markdown_table, read_params_file
-from sim_stage.params import STAGE_PARAMS, load_stage
+from sim_stage.params import STAGE_PARAMS
+from sim_stage.stage_config import load_stage
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -166,3 +168,16 @@ def test_values_that_are_no_number_are_left_for_rclpy_to_refuse() -> None:
         assert as_declared(FLOAT_ROW, parameter) is parameter  # type: ignore[arg-type]
     parameter = cli_typed(LIST_ROW.name, '[1.0, x]')
     assert as_declared(LIST_ROW, parameter) is parameter  # type: ignore[arg-type]
+
+
+def test_the_offline_scenario_refuses_a_controller_the_stages_servo_cannot_take_naming_both_sides() -> None:
+    twist_stage = load_stage(overrides={'servo_interface': 'twist', 'twist.frame_id': 'tool0'})
+    with pytest.raises(ParamsError, match=r"command_interface 'velocity' .* servo_interface is 'twist'"):
+        twist_stage.scenario(load_controller(), 1.0)
+    other_frame = load_controller(overrides={'command_interface': 'twist', 'twist.frame_id': 'ft_sensor'})
+    with pytest.raises(ParamsError, match=r"frame 'ft_sensor' but the stage takes them in 'tool0'"):
+        twist_stage.scenario(other_frame, 1.0)
+    tilted = load_controller(
+        overrides={'command_interface': 'twist', 'twist.frame_id': 'tool0', 'twist.axis': [0.0, 0.6, 0.8]}
+    )
+    assert twist_stage.scenario(tilted, 1.0).servo_gain == pytest.approx(0.8)  # the axes' cosine

@@ -11,9 +11,10 @@ import pytest
 
 from force_control.errors import ParamsError
 from sim_stage.calibration import position_response, position_servo_gain
-from sim_stage.models.plant import Plant, PlantParams, schedule_from_flat
+from sim_stage.models.plant import Plant
+from sim_stage.models.plant_params import PlantParams, schedule_from_flat
 from sim_stage.models.sensor import SensorParams
-from sim_stage.params import load_stage
+from sim_stage.stage_config import load_stage
 
 K = 86.9
 M = 412.0

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import CONFIG
+from force_control.config import load_controller
 from force_control.core.reference import (
     MAX_COMPONENTS,
     Reference,
@@ -22,8 +23,7 @@ from force_control.core.reference import (
     sampled,
 )
 from force_control.errors import ParamsError
-from force_control.params import load_controller
-from sim_stage.offline import sample_times_s
+from sim_stage.scenario import sample_times_s
 
 SMOOTH_TYPES = ('constant', 'ramp', 'sine', 'chirp', 'min_jerk')
 

@@ -40,14 +40,14 @@ from force_control.bags import decode as cdr
 from force_control.bags.analysis import FIELD, STATE_TOPIC
 from force_control.bags.chunks import iter_topic_buffers
 from force_control.bags.reader import Bag, open_bag
+from force_control.config import load_controller
 from force_control.core.controller import ControllerConfig
 from force_control.core.reference import evaluate
-from force_control.params import load_controller
 from sim_stage.graph.pacing import paced_topics
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
 from sim_stage.offline import simulate
-from sim_stage.params import StageConfig, load_stage
+from sim_stage.stage_config import StageConfig, load_stage
 
 SOAK_S = float(os.environ.get('SOAK_S', '3600'))
 PROCESSES = os.environ.get('SOAK_PROCESSES', '') not in ('', '0')

@@ -17,9 +17,11 @@ from hypothesis import strategies as st
 from force_control.core.laws import ForceLaw, LawParams
 from force_control.core.reference import ReferenceParams, evaluate, feedforward_rate
 from force_control.core.servo import pi_force_gain_limit
-from sim_stage.models.plant import Plant, PlantParams
+from sim_stage.models.plant import Plant
+from sim_stage.models.plant_params import PlantParams
 from sim_stage.models.sensor import SensorParams
-from sim_stage.offline import Scenario, simulate
+from sim_stage.offline import simulate
+from sim_stage.scenario import Scenario
 
 IDEAL_SENSOR = SensorParams(noise_std_n=0.0, bits=0)
 K = 86.9

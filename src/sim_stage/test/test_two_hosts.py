@@ -51,12 +51,12 @@ from std_msgs.msg import Float64MultiArray
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import FIELD, STATE_TOPIC, analyse
 from force_control.bags.reader import open_bag, read_topics
-from force_control.params import load_controller
+from force_control.config import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params
 from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s, paced_topics
 from sim_stage.offline import simulate
-from sim_stage.params import load_stage
+from sim_stage.stage_config import load_stage
 
 # Not conftest.CONFIG: the helper runs this file as a script, and importing conftest there
 # would replace the domain the test gave it with one of its own.

@@ -20,11 +20,12 @@ from force_control.bags import decode as cdr
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import BagError
 from force_control.bags.reader import Bag, read_topics
+from force_control.config import controller_config
 from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
 from force_control.core.metrics import AnalysisError, step_metrics, tracking_errors
 from force_control.core.reference import ReferenceParams
 from force_control.core.safety import stop_description
-from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
+from force_control.params import CONTROLLER_PARAMS, NODE_NAME
 from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
 
 STATE_TOPIC = '/outer_force_controller/state'

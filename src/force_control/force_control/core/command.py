@@ -102,6 +102,7 @@ class CommandParams:
     press_direction: int = 1
     max_lead_m: float = 0.002
     twist_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    twist_frame_id: str = 'ft_sensor'  # the frame the twist is in (its header's frame_id)
 
     def __post_init__(self) -> None:
         if self.interface not in COMMAND_INTERFACES:

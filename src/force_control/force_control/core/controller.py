@@ -57,6 +57,8 @@ class ControllerConfig:
     # The desired force from ~/desired_wrench instead of ``reference`` (reference.type topic).
     use_topic: bool = False
     topic: TopicReferenceParams = field(default_factory=TopicReferenceParams)
+    # The unit vector of the sensor frame the wrench's force is projected on (read-only).
+    force_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """What the controller must know of the inner velocity servo it drives: its stability limit.
 
 Pure maths, no ROS: the controller refuses a force gain its configured PI servo cannot be
-stable with (force_control.params.check_force_gain), and the bench's tests check the limit
+stable with (force_control.config.check_force_gain), and the bench's tests check the limit
 against the simulated plant.
 """
 

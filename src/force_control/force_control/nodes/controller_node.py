@@ -50,10 +50,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from force_control import protocol
-from force_control.core.command import project, unit_axis
+from force_control.config import controller_config
+from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.errors import ForceControlError
-from force_control.params import CONTROLLER_PARAMS, NODE_NAME, controller_config
+from force_control.params import CONTROLLER_PARAMS, NODE_NAME
 from force_control.paramspec import Values
 from force_control.ros.arm_io import ArmOutput, JointPosition
 from force_control.ros.desired_wrench import DesiredWrench, read_wrench
@@ -82,7 +83,7 @@ class OuterForceController(Node):
         v = Values(values)
         scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
         self._frame_id = v.text('sensor_frame_id')
-        self._force_axis = unit_axis('force_axis', v.numbers('force_axis'))
+        self._force_axis = config.force_axis
         self._interface = config.command.interface
         self._ignored = IgnoredInput(self)
         self._core = ControllerCore(config)
@@ -106,7 +107,7 @@ class OuterForceController(Node):
             WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
         )
         self._state_wire = ControllerStateEncoder(self._frame_id)
-        self._arm = ArmOutput(self, config.command, v.text('twist.frame_id'))
+        self._arm = ArmOutput(self, config.command)
         self._joint: JointPosition | None = None
         if self._interface == 'position':
             timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)

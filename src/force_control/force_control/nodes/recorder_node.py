@@ -42,8 +42,8 @@ from force_control.bags.recorder_status import status_message
 from force_control.bags.recording import Offered, Recording, bag_path
 from force_control.bags.topics import GRAPH_TOPICS, wanted_topics
 from force_control.errors import ForceControlError
-from force_control.params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from force_control.paramspec import Values
+from force_control.recorder_params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from force_control.ros.loop import SPIN_ENV, init
 from force_control.ros.message_types import message_class
 from force_control.ros.parameter_fetch import ParameterFetcher

@@ -41,9 +41,9 @@ SAMPLE_INPUT_WAIT_S = 0.5
 class ArmOutput:
     """The command publisher of one interface."""
 
-    def __init__(self, node: Node, params: CommandParams, twist_frame_id: str) -> None:
+    def __init__(self, node: Node, params: CommandParams) -> None:
         self.topic = protocol.COMMAND_TOPICS[params.interface]
-        self._twist = TwistEncoder(twist_frame_id, params.twist_axis) if params.interface == 'twist' else None
+        self._twist = TwistEncoder(params.twist_frame_id, params.twist_axis) if params.interface == 'twist' else None
         kind = TwistStamped if self._twist is not None else Float64MultiArray
         self.publisher = node.create_publisher(kind, self.topic, DATA_QOS)
 

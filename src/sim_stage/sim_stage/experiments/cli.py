@@ -34,7 +34,7 @@ from sim_stage.experiments.report import build_report, load_bags
 from sim_stage.experiments.spec import Experiment, available, load_experiment
 from sim_stage.experiments.sweep import sine_sweep, sweep_rows
 from sim_stage.experiments.tables import format_calibration, format_results, format_sweep, progress_printer
-from sim_stage.params import load_stage
+from sim_stage.stage_config import load_stage
 
 DEFAULT_FREQUENCIES = '0.25,0.5,1,1.5,2,2.5,3'
 

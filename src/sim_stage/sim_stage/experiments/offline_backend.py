@@ -20,7 +20,8 @@ from force_control.core.laws import CONTROLLERS
 from force_control.protocol import STATE_FIELDS
 from sim_stage.experiments.spec import Case, Experiment
 from sim_stage.graph.spec import CONTROLLER
-from sim_stage.offline import Trajectories, simulate
+from sim_stage.offline import simulate
+from sim_stage.scenario import Trajectories
 
 
 def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], reference: Any) -> RunData:

@@ -44,11 +44,11 @@ from typing import Any
 
 import yaml
 
+from force_control.config import load_controller
 from force_control.core.controller import ControllerConfig
 from force_control.errors import ForceControlError
-from force_control.params import load_controller
 from sim_stage.graph.spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
-from sim_stage.params import StageConfig, load_stage
+from sim_stage.stage_config import StageConfig, load_stage
 
 TOP_KEYS = {'description', 'notes', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
 FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs')

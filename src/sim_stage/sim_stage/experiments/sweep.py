@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from force_control.bags.analysis import run_metrics
+from force_control.config import load_controller
 from force_control.core.metrics import reference_scale_n, steady_window
-from force_control.params import load_controller
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.spec import Axis, Experiment, load_experiment
 from sim_stage.graph.spec import CONTROLLER
-from sim_stage.params import load_stage
+from sim_stage.stage_config import load_stage
 
 SINE_TEST = 'sine_sweep'  # the experiment the sweep varies
 ROW_KEYS = ('controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'window_start_s')

@@ -22,7 +22,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
 
 from force_control.bags.recorder_status import unmatched_topics
-from force_control.params import RECORDER_NODE_NAME
+from force_control.recorder_params import RECORDER_NODE_NAME
 
 # wait(predicate, timeout_s, what): return once predicate() holds, raise after timeout_s.
 Wait = Callable[[Callable[[], bool], float, str], None]

@@ -34,160 +34,45 @@ rest. Without friction the method is fourth order (error ~ (dt/substeps)^4); wit
 events make it first order near velocity reversals. The tests measure both.
 
 The maths are numba kernels over float64 arrays (see force_control.core.jit), shared by the
-single-step ``Plant`` and the vectorised offline simulator.
+single-step ``Plant`` and the vectorised offline simulator; the parameters and the layouts of
+the vectors they work on are in sim_stage.models.plant_params.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-
-import numpy as np
-import numpy.typing as npt
 
 from force_control.core.jit import kernel
 from force_control.errors import ParamsError
-from force_control.paramspec import require_number
-
-FloatArray = npt.NDArray[np.float64]
-
-INNER_LOOPS = ('p', 'pi', 'exact')
-LOOP_P, LOOP_PI, LOOP_EXACT = 0, 1, 2
-SERVO_INTERFACES = ('velocity', 'position')
-SERVO_VELOCITY, SERVO_POSITION = 0, 1
-
-# Layout of the float64 parameter vector handed to the kernels.
-P_MASS = 0
-P_LOOP = 1
-P_KV = 2
-P_KI = 3
-P_FORCE_LIMIT = 4
-P_NO_LOAD_SPEED = 5
-P_COMMAND_LIMIT = 6
-P_COULOMB = 7
-P_STICTION = 8
-P_STRIBECK_VELOCITY = 9
-P_VISCOUS = 10
-P_STICK_VELOCITY = 11
-P_SURFACE = 12
-P_BACKDRIVABLE = 13
-P_SUBSTEPS = 14
-P_SERVO = 15
-P_KP = 16
-N_PARAMS = 17
-
-# Layout of the float64 state vector: position, velocity, PI integral of velocity error; the
-# position servo's last set-point and its feed-forward velocity.
-S_POSITION = 0
-S_VELOCITY = 1
-S_INTEGRAL = 2
-S_SETPOINT = 3
-S_FEEDFORWARD = 4
-N_STATE = 5
-
-
-@dataclass(frozen=True)
-class PlantParams:
-    """Physical and structural parameters of the axis (SI units)."""
-
-    mass_kg: float = 412.0
-    inner_loop: str = 'p'
-    k_v_ns_per_m: float = 30000.0
-    k_i_n_per_m: float = 0.0
-    force_limit_n: float = math.inf
-    no_load_speed_m_per_s: float = math.inf
-    command_limit_m_per_s: float = math.inf
-    coulomb_n: float = 0.0
-    stiction_n: float = 0.0
-    stribeck_velocity_m_per_s: float = 1e-3
-    viscous_ns_per_m: float = 0.0
-    stick_velocity_m_per_s: float = 1e-6
-    surface_position_m: float = 0.0
-    stiffness_n_per_m: float = 86.9
-    stiffness_schedule: tuple[tuple[float, float], ...] = field(default=())
-    backdrivable: bool = True
-    substeps: int = 1
-    initial_position_m: float = 0.0
-    initial_velocity_m_per_s: float = 0.0
-    servo_interface: str = 'velocity'
-    k_p_per_s: float = 0.0  # position loop gain (position servo), 1/s
-
-    def __post_init__(self) -> None:
-        if self.inner_loop not in INNER_LOOPS:
-            msg = f'inner_loop {self.inner_loop!r} is not one of {", ".join(INNER_LOOPS)}'
-            raise ParamsError(msg)
-        if self.servo_interface not in SERVO_INTERFACES:
-            msg = f'servo_interface {self.servo_interface!r} is not one of {", ".join(SERVO_INTERFACES)}'
-            raise ParamsError(msg)
-        require_number('k_p_per_s', self.k_p_per_s, minimum=0.0)
-        require_number('mass_kg', self.mass_kg, minimum=0.0, exclusive_minimum=True)
-        for name in ('force_limit_n', 'no_load_speed_m_per_s', 'command_limit_m_per_s'):
-            require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True, finite=False)
-        for name in ('stribeck_velocity_m_per_s', 'stick_velocity_m_per_s'):
-            require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True)
-        for name in ('k_v_ns_per_m', 'k_i_n_per_m', 'coulomb_n', 'stiction_n', 'viscous_ns_per_m', 'stiffness_n_per_m'):
-            require_number(name, getattr(self, name), minimum=0.0)
-        for name in ('surface_position_m', 'initial_position_m', 'initial_velocity_m_per_s'):
-            require_number(name, getattr(self, name))
-        if self.stiction_n < self.coulomb_n:
-            msg = f'stiction_n = {self.stiction_n!r} must be >= coulomb_n = {self.coulomb_n!r}'
-            raise ParamsError(msg)
-        require_number('substeps', self.substeps, minimum=1, maximum=1000)
-        times = [t for t, _ in self.stiffness_schedule]
-        if any(b <= a for a, b in itertools.pairwise(times)):
-            msg = f'stiffness_schedule times {times} must be strictly increasing'
-            raise ParamsError(msg)
-        if any(not (k >= 0 and math.isfinite(k)) for _, k in self.stiffness_schedule):
-            msg = f'stiffness_schedule {self.stiffness_schedule} has a stiffness that is not >= 0'
-            raise ParamsError(msg)
-
-    def to_array(self) -> FloatArray:
-        """The parameter vector in the kernels' layout."""
-        p = np.zeros(N_PARAMS)
-        p[P_MASS] = self.mass_kg
-        p[P_LOOP] = INNER_LOOPS.index(self.inner_loop)
-        p[P_KV] = self.k_v_ns_per_m
-        p[P_KI] = self.k_i_n_per_m
-        p[P_FORCE_LIMIT] = self.force_limit_n
-        p[P_NO_LOAD_SPEED] = self.no_load_speed_m_per_s
-        p[P_COMMAND_LIMIT] = self.command_limit_m_per_s
-        p[P_COULOMB] = self.coulomb_n
-        p[P_STICTION] = self.stiction_n
-        p[P_STRIBECK_VELOCITY] = self.stribeck_velocity_m_per_s
-        p[P_VISCOUS] = self.viscous_ns_per_m
-        p[P_STICK_VELOCITY] = self.stick_velocity_m_per_s
-        p[P_SURFACE] = self.surface_position_m
-        p[P_BACKDRIVABLE] = 1.0 if self.backdrivable else 0.0
-        p[P_SUBSTEPS] = self.substeps
-        p[P_SERVO] = SERVO_INTERFACES.index(self.servo_interface)
-        p[P_KP] = self.k_p_per_s
-        return p
-
-    def initial_state(self) -> FloatArray:
-        """The state vector at t = 0."""
-        s = np.zeros(N_STATE)
-        s[S_POSITION] = self.initial_position_m
-        s[S_VELOCITY] = self.initial_velocity_m_per_s
-        s[S_SETPOINT] = self.initial_position_m  # a position servo holds where it starts
-        return s
-
-    def stiffness_at(self, time_s: npt.ArrayLike) -> FloatArray:
-        """Environment stiffness (N/m) at ``time_s``: the schedule's last entry at or before t."""
-        t = np.asarray(time_s, dtype=np.float64)
-        k = np.full(t.shape, self.stiffness_n_per_m)
-        for start_s, stiffness in self.stiffness_schedule:
-            k = np.where(t >= start_s, stiffness, k)
-        return k
-
-
-def schedule_from_flat(flat: Sequence[float]) -> tuple[tuple[float, float], ...]:
-    """[t0, k0, t1, k1, ...] (the ROS parameter form) -> ((t0, k0), (t1, k1), ...)."""
-    if len(flat) % 2:
-        msg = f'stiffness_schedule {list(flat)} must hold pairs [time_s, stiffness_n_per_m, ...]'
-        raise ParamsError(msg)
-    return tuple((float(flat[i]), float(flat[i + 1])) for i in range(0, len(flat), 2))
+from sim_stage.models.plant_params import (
+    LOOP_EXACT,
+    LOOP_PI,
+    P_BACKDRIVABLE,
+    P_COMMAND_LIMIT,
+    P_COULOMB,
+    P_FORCE_LIMIT,
+    P_KI,
+    P_KP,
+    P_KV,
+    P_LOOP,
+    P_MASS,
+    P_NO_LOAD_SPEED,
+    P_SERVO,
+    P_STICK_VELOCITY,
+    P_STICTION,
+    P_STRIBECK_VELOCITY,
+    P_SUBSTEPS,
+    P_SURFACE,
+    P_VISCOUS,
+    S_FEEDFORWARD,
+    S_INTEGRAL,
+    S_POSITION,
+    S_SETPOINT,
+    S_VELOCITY,
+    SERVO_POSITION,
+    FloatArray,
+    PlantParams,
+)
 
 
 @kernel

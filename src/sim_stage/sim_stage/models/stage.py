@@ -15,7 +15,7 @@ import numpy as np
 from sim_stage.errors import StageError
 from sim_stage.models.plant import Plant
 from sim_stage.models.sensor import Sensor
-from sim_stage.params import StageConfig
+from sim_stage.stage_config import StageConfig
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,86 @@
+"""What the offline simulators take and give: a closed-loop ``Scenario`` and its ``Trajectories``.
+
+A scenario is a law, a reference, a plant and a sensor, run for a duration at a fixed step;
+its trajectories are the per-sample records (force, reading, commands, estimate, state, flags,
+safe stop) that the vectorised ``simulate`` (sim_stage.offline) and the step-by-step
+``simulate_stepwise`` (sim_stage.stepwise) both return. ``sample_times_s`` is the time base
+they share, and ``SimulationError`` is what they raise for a scenario set they cannot run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control.core.command import CommandParams
+from force_control.core.laws import LawParams
+from force_control.core.reference import ReferenceParams
+from force_control.core.safety import SafetyLimits
+from force_control.errors import ForceControlError
+from sim_stage.models.plant_params import PlantParams
+from sim_stage.models.sensor import SensorParams
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class SimulationError(ForceControlError):
+    """A scenario set cannot be simulated (e.g. mixed time steps)."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run: what runs, for how long, at which step."""
+
+    law: LawParams
+    reference: ReferenceParams
+    plant: PlantParams = field(default_factory=PlantParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+    duration_s: float = 20.0
+    dt_s: float = 1e-3
+    feedforward: str = 'secant'
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    label: str = ''
+    command: CommandParams = field(default_factory=CommandParams)
+    servo_gain: float = 1.0  # what the servo makes of a unit command (a twist: the axes' cosine)
+
+    @property
+    def steps(self) -> int:
+        """Number of samples: t_n = n dt for n = 0 .. steps - 1."""
+        return round(self.duration_s / self.dt_s)
+
+    @property
+    def dt_ns(self) -> int:
+        """The step in integer nanoseconds, as the stage stamps its samples."""
+        return round(self.dt_s * 1e9)
+
+
+def sample_times_s(steps: int, dt_ns: int) -> FloatArray:
+    """t_n = n dt (s), computed from integer nanoseconds exactly as a node does from stamps."""
+    times: FloatArray = np.arange(steps, dtype=np.int64) * dt_ns / 1e9
+    return times
+
+
+@dataclass(frozen=True)
+class Trajectories:
+    """Per-sample records of a set of scenarios; arrays are (scenario, sample)."""
+
+    scenarios: tuple[Scenario, ...]
+    time_s: FloatArray  # (sample,)
+    force_n: FloatArray  # true contact force at t_n
+    measured_n: FloatArray  # sensor reading of sample n (NaN: dropped)
+    desired_n: FloatArray
+    desired_rate_n_per_s: FloatArray  # the rate the feed-forward used
+    command_m_per_s: FloatArray  # u_n, the law's velocity (m/s)
+    arm_command: FloatArray  # c_n, what the arm was sent and held over [t_n, t_n+1] (m/s, or m)
+    gamma_hat: FloatArray  # estimate after sample n
+    position_m: FloatArray
+    velocity_m_per_s: FloatArray
+    flags: npt.NDArray[np.int64]
+    stop: npt.NDArray[np.int64]  # the latched safe stop's StopReason code, 0 running
+
+    @property
+    def force_error_n(self) -> FloatArray:
+        """df = f - f_d with the true force (N)."""
+        return self.force_n - self.desired_n
