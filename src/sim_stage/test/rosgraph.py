@@ -118,13 +118,21 @@ class Graph:
         Our readers' side of a match says nothing of the writer's, and a node's view of the graph
         is no proof either. A node learns another participant's endpoints in the order they
         were made (one reliable discovery stream per pair), so its answer through a client made
-        after the collectors says it has taken them all, and matched its writers to them.
+        after the collectors says it has taken them all, and matched its writers to them. The
+        request is sent again each second: a service that has not matched the client's response
+        reader yet drops its answer (a request, like any message, can meet the same race).
         """
         client = self.probe.create_client(GetParameters, f'{node_name}/get_parameters')
         try:
             assert self.spin_until(client.service_is_ready, timeout_s), f'no {node_name}/get_parameters'
-            future = client.call_async(GetParameters.Request(names=['use_sim_time']))
-            assert self.spin_until(future.done, timeout_s), f'no answer from {node_name}/get_parameters'
+            deadline = time.monotonic() + timeout_s
+            futures: list[Any] = []
+            while not any(f.done() for f in futures):
+                assert time.monotonic() < deadline, (
+                    f'no answer from {node_name}/get_parameters to {len(futures)} requests'
+                )
+                futures.append(client.call_async(GetParameters.Request(names=['use_sim_time'])))
+                self.spin_until(lambda: any(f.done() for f in futures), 1.0)
         finally:
             self.probe.destroy_client(client)
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters
@@ -55,18 +56,42 @@ def test_five_controller_starts_in_a_row_latch_no_stop(procs: Processes) -> None
     """The stale watch arms on the first sample: a start is never a stale sensor.
 
     sensor_timeout_ms is 100 here, not 20: this is about the start (where the latch came 67 to
-    184 ms after the first sample), and a shared machine can stall any process for 20 ms.
+    184 ms after the first sample), and a shared machine can stall any process for 20 ms. It
+    stalled the stage itself for over 100 ms once (a fresh clone's full suite): a stop in a
+    second in which the stage reports a tick that late is the sensor's silence, rightly
+    stopped for - that start is run again, once at most.
     """
     start_stage(procs)
     with graph() as g:
         states = g.collect_states(STATE)
-        for run in range(5):
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
+        excused = 0
+        run = 0
+        while run < 5:
             states.clear()
-            controller = start_controller(procs, '-p', 'sensor_timeout_ms:=100.0', name=f'controller_{run}')
-            assert g.spin_until(lambda: len(states) >= 1000, 60.0), procs.log(f'controller_{run}')
-            assert stops(states) == {0}, procs.log(f'controller_{run}')
+            diagnostics.clear()
+            name = f'controller_{run}_{excused}'
+            controller = start_controller(procs, '-p', 'sensor_timeout_ms:=100.0', name=name)
+            assert g.spin_until(lambda: len(states) >= 1000, 60.0), procs.log(name)
+            if stops(states) != {0} and excused == 0:
+                g.spin_for(1.5)  # the stage's report of the second the stop came in
+                if stage_silent_for(diagnostics, 0.09):
+                    excused += 1
+                    procs.stop(controller)
+                    continue
+            assert stops(states) == {0}, f'{stage_reports(diagnostics)}\n{procs.log(name)}'
             assert procs.stop(controller) == 0
-            assert 'safe stop' not in procs.log(f'controller_{run}')
+            assert 'safe stop' not in procs.log(name)
+            run += 1
+
+
+def stage_reports(diagnostics: list[DiagnosticArray]) -> list[dict[str, str]]:
+    return [{kv.key: kv.value for kv in s.values} for d in diagnostics for s in d.status if s.name == 'sim_stage: loop']
+
+
+def stage_silent_for(diagnostics: list[DiagnosticArray], seconds: float) -> bool:
+    """The stage reported a tick at least ``seconds`` late (its pacing thread did not run)."""
+    return any(float(r.get('jitter_max_ms', 'nan')) >= seconds * 1e3 for r in stage_reports(diagnostics))
 
 
 def test_a_slow_first_serve_found_by_the_watch_latches_no_stale_stop(monkeypatch: pytest.MonkeyPatch) -> None:
