@@ -44,6 +44,7 @@ PURE_MODULES = [
     'force_control.ros.network',
     'force_control.ros.scheduling',
     'force_control.ros.wire',
+    'force_control.ros.wire_read',
     'sim_stage.calibration',
     'sim_stage.errors',
     'sim_stage.experiments.claims',

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
+from typing import Any
 
 import pytest
 from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -28,15 +30,19 @@ from force_control.ros.wire import (
     ControllerStateEncoder,
     Float64ArrayEncoder,
     JointStateEncoder,
+    LabelledArrayEncoder,
     TwistEncoder,
     WireError,
     WrenchEncoder,
+    encode_float64_array,
+)
+from force_control.ros.wire_read import (
+    MessageReader,
     decode_controller_state,
     decode_float64_array,
     decode_joint_states,
     decode_twist,
     decode_wrench,
-    encode_float64_array,
     read_message,
 )
 from force_control_msgs.msg import ControllerState
@@ -258,3 +264,63 @@ def test_the_live_codec_and_the_bag_decoder_read_one_layout_table_alike(
                 assert (list(row) if column.ndim == 2 else row) == (
                     list(expected) if isinstance(expected, tuple) else expected
                 )
+
+
+def _outcome(read: Callable[[bytes], Any], data: bytes) -> Any:
+    """What reading ``data`` gives: its fields (floats by their bits), or its WireError's text."""
+    try:
+        fields = read(data)
+    except WireError as exc:
+        return ('error', str(exc))
+    return {k: _bits(v) for k, v in fields.items()}
+
+
+def _bits(value: Any) -> Any:
+    if isinstance(value, float):
+        return struct.pack('<d', value)
+    return tuple(_bits(v) for v in value) if isinstance(value, tuple) else value
+
+
+def _mutations(data: bytes, edits: list[tuple[int, int]], cut: int) -> list[bytes]:
+    """``data``, each byte edit of it, and it cut short: what a stream of one layout can bring."""
+    out = [data, data[: cut % (len(data) + 1)]]
+    for position, value in edits:
+        changed = bytearray(data)
+        changed[position % len(data)] = value
+        out.append(bytes(changed))
+    return out
+
+
+@given(
+    stream=st.lists(
+        st.tuples(st.sampled_from(['ft_sensor', 'tool0', '']), STAMPS, ANY_FLOATS, st.sampled_from([1, 2])),
+        min_size=1,
+        max_size=6,
+    ),
+    edits=st.lists(st.tuples(st.integers(min_value=0), st.integers(min_value=0, max_value=255)), max_size=4),
+    cut=st.integers(min_value=0),
+)
+def test_a_message_reader_reads_each_message_of_a_stream_as_read_message_does(
+    stream: list[tuple[str, int, float, int]], edits: list[tuple[int, int]], cut: int
+) -> None:
+    # One reader per type, fed a stream of layouts that repeat, change back and forth, and are
+    # corrupted byte by byte: each message's fields or error are the field-by-field reading's.
+    readers = {t: MessageReader(t) for t in (layouts.WRENCH_STAMPED, layouts.JOINT_STATE, layouts.FLOAT64_MULTI_ARRAY)}
+    for frame, stamp_ns, value, joints in stream:
+        names = [f'joint_{i}' for i in range(joints)]
+        messages = {
+            layouts.WRENCH_STAMPED: WrenchEncoder(frame).encode(stamp_ns, value),
+            layouts.JOINT_STATE: serialize_message(_joint_state(stamp_ns, names, [value] * joints)),
+            layouts.FLOAT64_MULTI_ARRAY: encode_float64_array(f'sample_ns={stamp_ns}', [value] * joints),
+        }
+        for type_name, data in messages.items():
+            for variant in _mutations(data, edits, cut):
+                expected = _outcome(lambda d, t=type_name: read_message(t, d), variant)
+                assert _outcome(readers[type_name].read, variant) == expected
+
+
+@given(labels=st.lists(st.sampled_from(['sample_ns=1', 'sample_ns=999', 'safe_stop', 'sample_ns=123']), max_size=8))
+def test_a_labelled_array_encoder_writes_what_a_new_layout_for_each_label_writes(labels: list[str]) -> None:
+    encoder = LabelledArrayEncoder(1)
+    for i, label in enumerate(labels):
+        assert encoder.encode(label, [i * 0.5]) == encode_float64_array(label, [i * 0.5])

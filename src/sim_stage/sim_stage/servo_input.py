@@ -17,11 +17,12 @@ answers none (the controller stamps its safe stop 1 ns after the last sample).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from force_control import protocol
+from force_control import layouts, protocol
 from force_control.core.command import project
-from force_control.ros.wire import WireError, decode_float64_array, decode_twist
+from force_control.ros.wire import WireError
+from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_twist
 
 SERVO_INTERFACES = ('velocity', 'position', 'twist')
 UNITS = {'velocity': 'm/s', 'position': 'm', 'twist': 'm/s'}
@@ -59,6 +60,13 @@ class ServoInput:
     interface: str = 'velocity'
     twist_frame_id: str = 'ft_sensor'
     twist_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    # The command stream's readers (force_control.ros.wire_read): fast while its layout holds.
+    _arrays: MessageReader = field(
+        default_factory=lambda: MessageReader(layouts.FLOAT64_MULTI_ARRAY), compare=False, repr=False
+    )
+    _twists: MessageReader = field(
+        default_factory=lambda: MessageReader(layouts.TWIST_STAMPED), compare=False, repr=False
+    )
 
     def decode(self, data: bytes) -> Command:
         """The command in ``data`` (CDR bytes), or :class:`Rejected`."""
@@ -70,7 +78,7 @@ class ServoInput:
         what = f'{self.interface} command'
         unit = UNITS[self.interface]
         try:
-            msg = decode_float64_array(data)
+            msg = decode_float64_array(data, self._arrays)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a {what}: {exc}') from None
         if len(msg.values) != 1:
@@ -85,7 +93,7 @@ class ServoInput:
 
     def _twist(self, data: bytes) -> Command:
         try:
-            twist = decode_twist(data)
+            twist = decode_twist(data, self._twists)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a twist: {exc}') from None
         if twist.frame_id != self.twist_frame_id:

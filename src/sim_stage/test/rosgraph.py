@@ -30,7 +30,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from force_control.ros.rclpy_internals import take
-from force_control.ros.wire import decode_controller_state
+from force_control.ros.wire_read import decode_controller_state
 from force_control_msgs.msg import ControllerState
 from sim_stage.graph.probe import GraphProbe
 from sim_stage.graph.processes import stop_process

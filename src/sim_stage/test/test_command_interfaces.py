@@ -23,7 +23,7 @@ from force_control.bags.analysis import FIELD, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
 from force_control.protocol import COMMAND_TOPICS
-from force_control.ros.wire import decode_float64_array, decode_twist
+from force_control.ros.wire_read import decode_float64_array, decode_twist
 from rosgraph import Processes, graph
 from sim_stage.experiments.spec import load_experiment
 from sim_stage.offline import simulate

@@ -49,7 +49,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from force_control import protocol
+from force_control import layouts, protocol
 from force_control.config import controller_config
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
@@ -65,6 +65,7 @@ from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import take
 from force_control.ros.scheduling import apply_scheduling
 from force_control.ros.wire import ControllerStateEncoder
+from force_control.ros.wire_read import MessageReader
 from force_control_msgs.msg import ControllerState
 
 # Under sim time, how long the first sample waits for the outputs' matches (wall s).
@@ -103,6 +104,7 @@ class OuterForceController(Node):
             depth=protocol.DATA_HISTORY_DEPTH,
             reliability=(ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT),
         )
+        self._wrench_reader = MessageReader(layouts.WRENCH_STAMPED)
         self._wrench_sub = self.create_subscription(
             WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
         )
@@ -137,7 +139,7 @@ class OuterForceController(Node):
 
     def _decode(self, data: bytes) -> tuple[int, float] | None:
         """A wrench sample's stamp and axial force, or None (logged) if it is not one."""
-        wrench = read_wrench(data, self._frame_id, self._ignored)
+        wrench = read_wrench(data, self._frame_id, self._ignored, self._wrench_reader)
         return None if wrench is None else (wrench.stamp_ns, project(self._force_axis, wrench.force))
 
     def _on_wrench(self, data: bytes) -> None:

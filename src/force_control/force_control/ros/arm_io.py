@@ -25,10 +25,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from force_control import protocol
+from force_control import layouts, protocol
 from force_control.core.command import CommandParams
 from force_control.ros.rclpy_internals import take
-from force_control.ros.wire import TwistEncoder, WireError, decode_joint_states, encode_float64_array
+from force_control.ros.wire import LabelledArrayEncoder, TwistEncoder, WireError
+from force_control.ros.wire_read import MessageReader, decode_joint_states
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 SAFE_STOP_LABEL = 'safe_stop'
@@ -44,6 +45,7 @@ class ArmOutput:
     def __init__(self, node: Node, params: CommandParams) -> None:
         self.topic = protocol.COMMAND_TOPICS[params.interface]
         self._twist = TwistEncoder(params.twist_frame_id, params.twist_axis) if params.interface == 'twist' else None
+        self._array = LabelledArrayEncoder(1)
         kind = TwistStamped if self._twist is not None else Float64MultiArray
         self.publisher = node.create_publisher(kind, self.topic, DATA_QOS)
 
@@ -52,14 +54,14 @@ class ArmOutput:
         if self._twist is not None:
             self.publisher.publish(self._twist.encode(stamp_ns, command))
         else:
-            self.publisher.publish(encode_float64_array(protocol.sample_echo(stamp_ns), [command]))
+            self.publisher.publish(self._array.encode(protocol.sample_echo(stamp_ns), [command]))
 
     def send_stop(self, command: float, last_stamp_ns: int) -> None:
         """The safe stop's command (zero velocity, or the held position), answering no sample."""
         if self._twist is not None:
             self.publisher.publish(self._twist.encode(last_stamp_ns + 1, command))
         else:
-            self.publisher.publish(encode_float64_array(SAFE_STOP_LABEL, [command]))
+            self.publisher.publish(self._array.encode(SAFE_STOP_LABEL, [command]))
 
 
 class JointPosition:
@@ -74,6 +76,7 @@ class JointPosition:
         self.stamp_ns: int | None = None
         self._first_wrench_ns: int | None = None  # the clock when the first wrench came
         self.refusal = ''  # why the loop refused to start, until retry()
+        self._reader = MessageReader(layouts.JOINT_STATE)
         # Under sim time a lockstep stage publishes sample n's joint state before its wrench, and
         # the wrench must be controlled from that state: reliable, like the wrench.
         self._sub = node.create_subscription(
@@ -117,7 +120,7 @@ class JointPosition:
 
     def _on_state(self, data: bytes) -> None:
         try:
-            state = decode_joint_states(data)
+            state = decode_joint_states(data, self._reader)
         except WireError as exc:
             self._on_bad('joint_state', f'ignored a joint state: {exc}')
             return

@@ -19,19 +19,23 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from force_control import protocol
+from force_control import layouts, protocol
 from force_control.core.command import project
 from force_control.core.controller import ControllerCore
 from force_control.ros.arm_io import SAMPLE_INPUT_WAIT_S
 from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.rclpy_internals import take
-from force_control.ros.wire import WireError, Wrench, decode_wrench
+from force_control.ros.wire import WireError
+from force_control.ros.wire_read import MessageReader, Wrench, decode_wrench
 
 
-def read_wrench(data: bytes, frame_id: str, ignored: IgnoredInput, what: str = 'wrench') -> Wrench | None:
-    """``data`` as a WrenchStamped in ``frame_id`` (any if empty), or None (logged, counted)."""
+def read_wrench(
+    data: bytes, frame_id: str, ignored: IgnoredInput, reader: MessageReader, what: str = 'wrench'
+) -> Wrench | None:
+    """``data`` as a WrenchStamped in ``frame_id`` (any if empty), or None (logged, counted);
+    ``reader`` is the stream's (one per subscription)."""
     try:
-        wrench = decode_wrench(data)
+        wrench = decode_wrench(data, reader)
     except WireError as exc:
         ignored.warn(f'{what} malformed', f'ignored a {what}: {exc}')
         return None
@@ -59,6 +63,7 @@ class DesiredWrench:
         self._frame_id = frame_id
         self._force_axis = force_axis
         self._ignored = ignored
+        self._reader = MessageReader(layouts.WRENCH_STAMPED)
         # The accepted count when a wait for the desired force last timed out: no more waits
         # until it moves.
         self._timed_out_at: int | None = None
@@ -73,7 +78,7 @@ class DesiredWrench:
         )
 
     def _on_message(self, data: bytes) -> None:
-        wrench = read_wrench(data, self._frame_id, self._ignored, 'desired wrench')
+        wrench = read_wrench(data, self._frame_id, self._ignored, self._reader, 'desired wrench')
         if wrench is None:
             return
         force = project(self._force_axis, wrench.force)

@@ -1,4 +1,4 @@
-"""CDR for the graph's 1 kHz topics, one message at a time: fixed-layout encoders, decoders.
+"""CDR for the graph's 1 kHz topics, one message at a time: the fixed-layout encoders.
 
 rclpy converts a Python message to C and then to CDR on every publish, and back on every
 take: 15-20 us a message here, against about 2 us for the bytes alone. The hot topics are
@@ -6,23 +6,21 @@ therefore published and taken raw. The stage's wrench, joint state and clock mes
 have the same strings (frame_id, the joint's name), so their bytes have a fixed layout: each
 encoder builds them once from the layout table (``force_control.layouts``, which the
 vectorised bag decoder reads too) and writes the stamp and values in place. The controller's
-state has a fixed label too; its command (a Float64MultiArray whose label echoes a stamp) and
-the decoders walk the layout per message. Little-endian is written, both byte orders are read.
-No ROS imports: tests compare with rclpy's serializer and deserializer.
+state has a fixed label too; its command (a Float64MultiArray whose label echoes a stamp)
+is laid out per message. Little-endian is written; force_control.ros.wire_read reads both byte
+orders. No ROS imports: tests compare with rclpy's serializer and deserializer.
 """
 
 from __future__ import annotations
 
 import struct
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from force_control import layouts, protocol
 from force_control.errors import ForceControlError
 
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
-_BYTE_ORDERS = {b'\x00\x00': '>', b'\x00\x01': '<'}  # CDR big-endian, little-endian
 
 
 class WireError(ForceControlError):
@@ -189,168 +187,32 @@ class ControllerStateEncoder:
         return bytes(self._data)
 
 
-def decode_controller_state(data: bytes) -> tuple[float, ...]:
-    """A force_control_msgs/ControllerState as a row of protocol.STATE_FIELDS (stamp in s)."""
-    f = read_message(layouts.CONTROLLER_STATE, data)
-    f['stamp_s'] = f['stamp_ns'] / 1e9
-    return tuple(float(f[name]) for name in protocol.STATE_FIELDS)
-
-
 def encode_float64_array(label: str, values: Sequence[float]) -> bytes:
     """std_msgs/Float64MultiArray with one layout dimension ``label`` of len(values)."""
     return Float64ArrayEncoder(label, len(values)).encode(values)
 
 
-class _Reader:
-    """Reads a CDR message field by field; WireError on anything out of place."""
+class LabelledArrayEncoder:
+    """std_msgs/Float64MultiArray of ``size`` values whose one dimension's label changes from
+    message to message (a command's sample echo): one layout per label length, built once, the
+    label and the values written in place."""
 
-    def __init__(self, data: bytes, what: str) -> None:
-        self.data = data
-        self.what = what
-        self.order = _BYTE_ORDERS.get(bytes(data[:2])) if len(data) >= 4 else None
-        if self.order is None:
-            self.fail('not XCDR1 CDR (encapsulation header other than 00 00 or 00 01)')
-        self.pos = 4
+    _LABEL_AT = 12  # after the encapsulation, the dimension count and the label's length
 
-    def fail(self, why: str) -> None:
-        msg = f'malformed {self.what} ({len(self.data)} bytes): {why}'
-        raise WireError(msg)
+    def __init__(self, size: int) -> None:
+        self._size = size
+        self._format = f'<{size}d'
+        self._layouts: dict[int, tuple[bytearray, int]] = {}  # label length: (bytes, values' offset)
 
-    def read(self, fmt: str, count: int = 1) -> tuple[int | float, ...]:
-        size = struct.calcsize(fmt)
-        self.pos += -(self.pos - 4) % size
-        end = self.pos + size * count
-        if end > len(self.data):
-            self.fail(f'ends at byte {len(self.data)}, before byte {end}')
-        values = struct.unpack_from(f'{self.order}{count}{fmt}', self.data, self.pos)
-        self.pos = end
-        return values
-
-    def uint32(self) -> int:
-        return int(self.read('I')[0])
-
-    def string(self) -> str:
-        length = self.uint32()
-        end = self.pos + length
-        if length == 0 or end > len(self.data) or self.data[end - 1] != 0:
-            self.fail(f'a string of {length} bytes that does not fit or is not terminated')
-        try:
-            text = bytes(self.data[self.pos : end - 1]).decode()
-        except UnicodeDecodeError:
-            self.fail('a string that is not UTF-8')
-        self.pos = end
-        return text
-
-    def stamp_ns(self) -> int:
-        sec, nanosec = self.read('i'), self.read('I')
-        if not 0 <= int(nanosec[0]) < 1_000_000_000:
-            self.fail(f'nanosec {nanosec[0]} out of [0, 1e9)')
-        return int(sec[0]) * 1_000_000_000 + int(nanosec[0])
-
-    def count(self, per_item: int) -> int:
-        """A sequence length, checked against the bytes left (``per_item`` bytes at least each)."""
-        n = self.uint32()
-        if n * per_item > len(self.data) - self.pos:
-            self.fail(f'a sequence of {n} items in {len(self.data) - self.pos} bytes')
-        return n
-
-
-def read_message(type_name: str, data: bytes) -> dict[str, Any]:
-    """Every field of a fixed-layout message (``force_control.layouts``), by name.
-
-    Times come as integer ns, strings as str, sequences as tuples, dimensions as
-    (label, size, stride) tuples. WireError if the bytes are not such a message.
-    """
-    reader = _Reader(data, type_name.rsplit('/', 1)[-1])
-    fields: dict[str, Any] = {}
-    for name, kind in layouts.LAYOUTS[type_name]:
-        if kind == layouts.TIME:
-            fields[name] = reader.stamp_ns()
-        elif kind == layouts.STRING:
-            fields[name] = reader.string()
-        elif kind == layouts.STRINGS:
-            fields[name] = tuple(reader.string() for _ in range(reader.count(5)))
-        elif kind == layouts.FLOAT64:
-            fields[name] = float(reader.read('d')[0])
-        elif kind == layouts.FLOAT64S:
-            count = reader.count(8)
-            fields[name] = tuple(float(v) for v in reader.read('d', count)) if count else ()
-        elif kind == layouts.UINT32:
-            fields[name] = reader.uint32()
-        elif kind == layouts.UINT8:
-            fields[name] = int(reader.read('B')[0])
-        elif kind == layouts.DIMS:
-            dims = []
-            for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
-                label = reader.string()
-                size, stride = reader.read('I', 2)
-                dims.append((label, int(size), int(stride)))
-            fields[name] = tuple(dims)
-    return fields
-
-
-@dataclass(frozen=True)
-class Wrench:
-    """geometry_msgs/WrenchStamped as the controller reads it."""
-
-    stamp_ns: int
-    frame_id: str
-    force: tuple[float, float, float]
-    torque: tuple[float, float, float]
-
-
-def decode_wrench(data: bytes) -> Wrench:
-    f = read_message(layouts.WRENCH_STAMPED, data)
-    return Wrench(
-        f['stamp_ns'],
-        f['frame_id'],
-        (f['force_x'], f['force_y'], f['force_z']),
-        (f['torque_x'], f['torque_y'], f['torque_z']),
-    )
-
-
-@dataclass(frozen=True)
-class Twist:
-    """geometry_msgs/TwistStamped as the stage reads it."""
-
-    stamp_ns: int
-    frame_id: str
-    linear: tuple[float, float, float]
-    angular: tuple[float, float, float]
-
-
-def decode_twist(data: bytes) -> Twist:
-    f = read_message(layouts.TWIST_STAMPED, data)
-    return Twist(
-        f['stamp_ns'],
-        f['frame_id'],
-        (f['linear_x'], f['linear_y'], f['linear_z']),
-        (f['angular_x'], f['angular_y'], f['angular_z']),
-    )
-
-
-@dataclass(frozen=True)
-class JointStates:
-    """sensor_msgs/JointState as the controller reads it: names and positions."""
-
-    stamp_ns: int
-    names: tuple[str, ...]
-    positions: tuple[float, ...]
-
-
-def decode_joint_states(data: bytes) -> JointStates:
-    f = read_message(layouts.JOINT_STATE, data)
-    return JointStates(f['stamp_ns'], f['name'], f['position'])
-
-
-@dataclass(frozen=True)
-class Float64Array:
-    """std_msgs/Float64MultiArray: its dimensions' labels and its values."""
-
-    labels: tuple[str, ...]
-    values: tuple[float, ...]
-
-
-def decode_float64_array(data: bytes) -> Float64Array:
-    f = read_message(layouts.FLOAT64_MULTI_ARRAY, data)
-    return Float64Array(tuple(label for label, _, _ in f['dims']), f['data'])
+    def encode(self, label: str, values: Sequence[float]) -> bytes:
+        text = label.encode()
+        layout = self._layouts.get(len(text))
+        if layout is None:
+            built = _Builder(
+                layouts.FLOAT64_MULTI_ARRAY, {'dims': [(label, self._size, self._size)], 'data': self._size}
+            )
+            layout = self._layouts[len(text)] = (built.data, built.offsets.get('data', 0))
+        data, offset = layout
+        data[self._LABEL_AT : self._LABEL_AT + len(text)] = text
+        struct.pack_into(self._format, data, offset, *values)
+        return bytes(data)

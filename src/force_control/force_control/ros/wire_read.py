@@ -1,0 +1,297 @@
+"""Reading the graph's 1 kHz topics from their CDR, one message at a time.
+
+``read_message`` walks a fixed-layout message (``force_control.layouts``) field by field and
+checks each: bytes that are not the message are a WireError naming what is out of place. A
+``MessageReader`` reads a stream of one type the same way but faster: a stream usually keeps
+one layout (the same frame_id, the same joint names, a label of the same length), so it learns
+where each number, length and string of a message lies, as one struct, and unpacks a next
+message of that layout at once - 2 to 4 times less Python than the walk. Both byte orders are
+read. No ROS imports: tests compare with rclpy's deserializer.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from typing import Any, NoReturn
+
+from force_control import layouts, protocol
+from force_control.ros.wire import WireError
+
+_BYTE_ORDERS = {b'\x00\x00': '>', b'\x00\x01': '<'}  # CDR big-endian, little-endian
+
+# A read of a message: (offset, struct format, role). Role 'value' is a number of the message,
+# 'length' a string's length or a sequence's count, 'text' a string's bytes (its NUL included).
+Read = tuple[int, str, str]
+
+
+class _Reader:
+    """Reads a CDR message field by field; WireError on anything out of place. ``reads``, when
+    a list, gets every read in order: the layout a ``MessageReader`` learns."""
+
+    def __init__(self, data: bytes, what: str, reads: list[Read] | None = None) -> None:
+        self.data = data
+        self.what = what
+        self.reads = reads
+        self.order = _BYTE_ORDERS.get(bytes(data[:2])) if len(data) >= 4 else None
+        if self.order is None:
+            self.fail('not XCDR1 CDR (encapsulation header other than 00 00 or 00 01)')
+        self.pos = 4
+
+    def fail(self, why: str) -> NoReturn:
+        _fail(self.what, self.data, why)
+
+    def read(self, fmt: str, count: int = 1, role: str = 'value') -> tuple[Any, ...]:
+        size = struct.calcsize(fmt)
+        self.pos += -(self.pos - 4) % size
+        end = self.pos + size * count
+        if end > len(self.data):
+            self.fail(f'ends at byte {len(self.data)}, before byte {end}')
+        values = struct.unpack_from(f'{self.order}{count}{fmt}', self.data, self.pos)
+        if self.reads is not None and count:
+            self.reads.append((self.pos, f'{count}{fmt}', role))
+        self.pos = end
+        return values
+
+    def uint32(self, role: str = 'value') -> int:
+        return int(self.read('I', role=role)[0])
+
+    def string(self) -> str:
+        length = self.uint32('length')
+        end = self.pos + length
+        if length == 0 or end > len(self.data) or self.data[end - 1] != 0:
+            self.fail(f'a string of {length} bytes that does not fit or is not terminated')
+        if self.reads is not None:
+            self.reads.append((self.pos, f'{length}s', 'text'))
+        text = _text(self, bytes(self.data[self.pos : end - 1]))
+        self.pos = end
+        return text
+
+    def stamp_ns(self) -> int:
+        sec, nanosec = self.read('i')[0], self.read('I')[0]
+        return _stamp_ns(self, int(sec), int(nanosec))
+
+    def count(self, per_item: int) -> int:
+        """A sequence length, checked against the bytes left (``per_item`` bytes at least each)."""
+        n = self.uint32('length')
+        if n * per_item > len(self.data) - self.pos:
+            self.fail(f'a sequence of {n} items in {len(self.data) - self.pos} bytes')
+        return n
+
+
+class _Replay:
+    """``_Reader``'s reads of one message, replayed from the values a learned layout unpacked at
+    once (its lengths and counts checked equal to the learned ones by the caller)."""
+
+    def __init__(self, values: tuple[Any, ...], data: bytes, what: str) -> None:
+        self.values = values
+        self.data = data
+        self.what = what
+        self.next = 0
+
+    def fail(self, why: str) -> NoReturn:
+        _fail(self.what, self.data, why)
+
+    def read(self, fmt: str, count: int = 1, role: str = 'value') -> tuple[Any, ...]:
+        self.next += count
+        return self.values[self.next - count : self.next]
+
+    def uint32(self, role: str = 'value') -> int:
+        self.next += 1
+        return int(self.values[self.next - 1])
+
+    def string(self) -> str:
+        self.next += 2  # its length (the learned one), then its bytes
+        raw = self.values[self.next - 1]
+        if raw[-1] != 0:
+            self.fail(f'a string of {len(raw)} bytes that does not fit or is not terminated')
+        return _text(self, raw[:-1])
+
+    def stamp_ns(self) -> int:
+        self.next += 2
+        return _stamp_ns(self, int(self.values[self.next - 2]), int(self.values[self.next - 1]))
+
+    def count(self, per_item: int) -> int:
+        return self.uint32()
+
+
+def _fail(what: str, data: bytes, why: str) -> NoReturn:
+    msg = f'malformed {what} ({len(data)} bytes): {why}'
+    raise WireError(msg)
+
+
+def _stamp_ns(reader: _Reader | _Replay, sec: int, nanosec: int) -> int:
+    if not 0 <= nanosec < 1_000_000_000:
+        reader.fail(f'nanosec {nanosec} out of [0, 1e9)')
+    return sec * 1_000_000_000 + nanosec
+
+
+def _text(reader: _Reader | _Replay, raw: bytes) -> str:
+    try:
+        return raw.decode()
+    except UnicodeDecodeError:
+        reader.fail('a string that is not UTF-8')
+
+
+def read_message(type_name: str, data: bytes) -> dict[str, Any]:
+    """Every field of a fixed-layout message (``force_control.layouts``), by name.
+
+    Times come as integer ns, strings as str, sequences as tuples, dimensions as
+    (label, size, stride) tuples. WireError if the bytes are not such a message.
+    """
+    return _walk(type_name, _Reader(data, type_name.rsplit('/', 1)[-1]))
+
+
+def _walk(type_name: str, reader: _Reader | _Replay) -> dict[str, Any]:
+    """The fields of ``type_name``'s layout, read one after the other from ``reader``."""
+    fields: dict[str, Any] = {}
+    for name, kind in layouts.LAYOUTS[type_name]:
+        if kind == layouts.TIME:
+            fields[name] = reader.stamp_ns()
+        elif kind == layouts.STRING:
+            fields[name] = reader.string()
+        elif kind == layouts.STRINGS:
+            fields[name] = tuple(reader.string() for _ in range(reader.count(5)))
+        elif kind == layouts.FLOAT64:
+            fields[name] = float(reader.read('d')[0])
+        elif kind == layouts.FLOAT64S:
+            count = reader.count(8)
+            fields[name] = tuple(float(v) for v in reader.read('d', count)) if count else ()
+        elif kind == layouts.UINT32:
+            fields[name] = reader.uint32()
+        elif kind == layouts.UINT8:
+            fields[name] = int(reader.read('B')[0])
+        elif kind == layouts.DIMS:
+            dims = []
+            for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
+                label = reader.string()
+                size, stride = reader.read('I', 2)
+                dims.append((label, int(size), int(stride)))
+            fields[name] = tuple(dims)
+    return fields
+
+
+class MessageReader:
+    """``read_message`` for a stream of one type, fast while the messages keep one layout.
+
+    The first message is read field by field, and its layout learned. A next one of the same
+    length and encapsulation is unpacked at once by the learned struct; if its lengths and
+    counts are the learned ones it has that layout, and is read from the unpacked values (its
+    strings' terminators and text checked as field by field). Any other message is read field
+    by field, and its layout learned instead. The fields and errors are read_message's.
+    """
+
+    def __init__(self, type_name: str) -> None:
+        self.type_name = type_name
+        self._what = type_name.rsplit('/', 1)[-1]
+        self._size = -1  # the learned layout's message length (-1: none learned)
+        self._header = b''
+        self._struct = struct.Struct('')
+        self._lengths: tuple[int, ...] = ()  # where its lengths and counts are in the unpacked values
+        self._learned: tuple[int, ...] = ()  # ... and what they are
+
+    def read(self, data: bytes) -> dict[str, Any]:
+        if len(data) == self._size and data[:4] == self._header:
+            values = self._struct.unpack_from(data)
+            if tuple(values[i] for i in self._lengths) == self._learned:
+                return _walk(self.type_name, _Replay(values, data, self._what))
+        reads: list[Read] = []
+        reader = _Reader(data, self._what, reads)
+        fields = _walk(self.type_name, reader)
+        self._learn(data, reader.order or '<', reads)
+        return fields
+
+    def _learn(self, data: bytes, order: str, reads: list[Read]) -> None:
+        formats, pos, index = [order, '4x'], 4, 0  # after the encapsulation header
+        lengths = []
+        for offset, code, role in reads:
+            if offset > pos:
+                formats.append(f'{offset - pos}x')
+            formats.append(code)
+            if role == 'length':
+                lengths.append(index)
+            index += 1 if code.endswith('s') else int(code[:-1])
+            pos = offset + struct.calcsize(code)
+        self._struct = struct.Struct(''.join(formats))
+        values = self._struct.unpack_from(data)
+        self._lengths = tuple(lengths)
+        self._learned = tuple(values[i] for i in lengths)
+        self._header, self._size = bytes(data[:4]), len(data)
+
+
+def decode_controller_state(data: bytes) -> tuple[float, ...]:
+    """A force_control_msgs/ControllerState as a row of protocol.STATE_FIELDS (stamp in s)."""
+    f = read_message(layouts.CONTROLLER_STATE, data)
+    f['stamp_s'] = f['stamp_ns'] / 1e9
+    return tuple(float(f[name]) for name in protocol.STATE_FIELDS)
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """geometry_msgs/WrenchStamped as the controller reads it."""
+
+    stamp_ns: int
+    frame_id: str
+    force: tuple[float, float, float]
+    torque: tuple[float, float, float]
+
+
+def decode_wrench(data: bytes, reader: MessageReader | None = None) -> Wrench:
+    """``data`` as a WrenchStamped; through ``reader`` (of that type) when given."""
+    f = read_message(layouts.WRENCH_STAMPED, data) if reader is None else reader.read(data)
+    return Wrench(
+        f['stamp_ns'],
+        f['frame_id'],
+        (f['force_x'], f['force_y'], f['force_z']),
+        (f['torque_x'], f['torque_y'], f['torque_z']),
+    )
+
+
+@dataclass(frozen=True)
+class Twist:
+    """geometry_msgs/TwistStamped as the stage reads it."""
+
+    stamp_ns: int
+    frame_id: str
+    linear: tuple[float, float, float]
+    angular: tuple[float, float, float]
+
+
+def decode_twist(data: bytes, reader: MessageReader | None = None) -> Twist:
+    """``data`` as a TwistStamped; through ``reader`` (of that type) when given."""
+    f = read_message(layouts.TWIST_STAMPED, data) if reader is None else reader.read(data)
+    return Twist(
+        f['stamp_ns'],
+        f['frame_id'],
+        (f['linear_x'], f['linear_y'], f['linear_z']),
+        (f['angular_x'], f['angular_y'], f['angular_z']),
+    )
+
+
+@dataclass(frozen=True)
+class JointStates:
+    """sensor_msgs/JointState as the controller reads it: names and positions."""
+
+    stamp_ns: int
+    names: tuple[str, ...]
+    positions: tuple[float, ...]
+
+
+def decode_joint_states(data: bytes, reader: MessageReader | None = None) -> JointStates:
+    """``data`` as a JointState; through ``reader`` (of that type) when given."""
+    f = read_message(layouts.JOINT_STATE, data) if reader is None else reader.read(data)
+    return JointStates(f['stamp_ns'], f['name'], f['position'])
+
+
+@dataclass(frozen=True)
+class Float64Array:
+    """std_msgs/Float64MultiArray: its dimensions' labels and its values."""
+
+    labels: tuple[str, ...]
+    values: tuple[float, ...]
+
+
+def decode_float64_array(data: bytes, reader: MessageReader | None = None) -> Float64Array:
+    """``data`` as a Float64MultiArray; through ``reader`` (of that type) when given."""
+    f = read_message(layouts.FLOAT64_MULTI_ARRAY, data) if reader is None else reader.read(data)
+    return Float64Array(tuple(label for label, _, _ in f['dims']), f['data'])
