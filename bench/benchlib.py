@@ -1,11 +1,18 @@
-"""What the ROS benchmarks share: a private ROS domain, the spin mode, CPU from /proc."""
+"""What the ROS benchmarks share: a private ROS domain, the spin mode, CPU from /proc, the machine's floor."""
 
 from __future__ import annotations
 
 import os
+import re
+import shutil
+import subprocess
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from force_control.ros.loop import SPIN_ENV
 
@@ -32,3 +39,59 @@ def cpu_seconds(pid: int) -> float:
     """User + system CPU time of process ``pid`` so far (s)."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICKS_PER_S
+
+
+def thread_cpu_seconds(pid: int) -> dict[str, float]:
+    """User + system CPU time so far of each thread of process ``pid`` (s), by thread name
+    (threads of one name summed: Fast DDS names its threads by role, e.g. dds.shm.<port>)."""
+    out: dict[str, float] = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            name = (task / 'comm').read_text().strip()
+            fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:  # the thread ended meanwhile
+            continue
+        role = re.sub(r'\.\d+$', '', name)  # dds.shm.7411 and dds.shm.7413 are one role
+        out[role] = out.get(role, 0.0) + (int(fields[11]) + int(fields[12])) / TICKS_PER_S
+    return out
+
+
+def machine_floor(duration_s: float, period_us: int = 1000, fifo: int = 0) -> dict[str, Any]:
+    """The machine's own wake-up lateness, for the figures beside it: cyclictest (Debian's
+    rt-tests; a C thread, mlockall, ``period_us``, SCHED_FIFO ``fifo`` if not 0) for
+    ``duration_s`` when installed, else a bare Python sleeper on absolute deadlines (normal
+    scheduler) - ``source`` says which. Percentiles of the
+    lateness (us) and the share of wake-ups more than 1 ms late (%)."""
+    loops = max(1, round(duration_s * 1e6 / period_us))
+    if shutil.which('cyclictest'):
+        done = subprocess.run(
+            ['cyclictest', '-q', '-m', '-i', str(period_us), '-l', str(loops), '-h', '100000']
+            + (['-p', str(fifo)] if fifo else []),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        counts = np.zeros(100_001)
+        for line in done.stdout.splitlines():
+            parts = line.split()
+            if parts and parts[0].isdigit() and len(parts) >= 2:
+                counts[int(parts[0])] += int(parts[1])
+        lateness_us = np.repeat(np.arange(counts.size), counts.astype(int))
+        source = 'cyclictest' + (f' SCHED_FIFO {fifo}' if fifo else '')
+    else:
+        lateness = []
+        deadline = time.monotonic_ns() + period_us * 1000
+        for _ in range(loops):
+            time.sleep(max(0.0, (deadline - time.monotonic_ns()) / 1e9))
+            lateness.append((time.monotonic_ns() - deadline) / 1000)
+            deadline += period_us * 1000
+        lateness_us = np.array(lateness)
+        source = 'python sleeper'
+    return {
+        'source': source,
+        'seconds': duration_s,
+        'p50_us': float(np.percentile(lateness_us, 50)),
+        'p99_us': float(np.percentile(lateness_us, 99)),
+        'max_us': float(lateness_us.max()),
+        'late_over_1ms_pct': 100.0 * float(np.mean(lateness_us > 1000)),
+    }

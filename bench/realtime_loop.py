@@ -15,7 +15,12 @@ CAP_SYS_NICE). The baseline runs the same nodes spun by rclpy's executor
 Percentiles: the stage computes them per second; p50 is the median of those, p99 and max the
 worst second's.
 
-    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--no-baseline] [--json]
+The machine's floor is measured first, in the same run: cyclictest (rt-tests) when installed,
+else a bare Python sleeper; each configuration's late share is reported against it with the
+goals of the real-time work, and each node's CPU by thread (Fast DDS names its threads by role).
+
+    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--cpus S,C]
+                                            [--no-baseline] [--json]
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchlib import cpu_seconds, private_ros_environment, spin_mode
+from benchlib import cpu_seconds, machine_floor, private_ros_environment, spin_mode, thread_cpu_seconds
 from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control.bags import decode as cdr
@@ -44,13 +49,15 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 WRENCH = '/force_torque_sensor_broadcaster/wrench'
 
 
-def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -> dict[str, Any]:
+def run(
+    duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0, cpus: tuple[int, int] = (-1, -1)
+) -> dict[str, Any]:
     reports: list[dict[str, float]] = []
     name = f'{spin}_{time.time_ns()}'
     overlay = {
         'bag_recorder': {'output_dir': str(workdir), 'bag_name': name},
-        'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo},
-        'sim_stage': {'sched_priority': fifo},
+        'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo, 'cpu_affinity': cpus[1]},
+        'sim_stage': {'sched_priority': fifo, 'cpu_affinity': cpus[0]},
     }
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
     try:
@@ -77,11 +84,17 @@ def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -
             graph.spin_for(2.0)  # settle: the first seconds include start-up
             pids = {s.spec.name: s.process.pid for s in graph.started}
             before = {n: cpu_seconds(p) for n, p in pids.items()}
+            threads_before = {n: thread_cpu_seconds(p) for n, p in pids.items()}
             reports.clear()
             began = time.monotonic()
             graph.spin_for(duration_s)
             elapsed = time.monotonic() - began
             cpu = {n: 100.0 * (cpu_seconds(p) - before[n]) / elapsed for n, p in pids.items()}
+            threads = {}
+            for n, p in pids.items():
+                now = thread_cpu_seconds(p)
+                shares = {t: 100.0 * (c - threads_before[n].get(t, 0.0)) / elapsed for t, c in now.items()}
+                threads[n] = {t: round(v, 1) for t, v in sorted(shares.items(), key=lambda kv: -kv[1]) if v >= 0.5}
     finally:
         for hog in hogs:
             hog.kill()
@@ -107,7 +120,29 @@ def run(duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0) -
         'safe_stop': int(loop.get('controller_safe_stop', 0)),
         'peak_force_error_n': float(np.abs(run.column('df_n')).max()),
         'cpu_pct': {k: round(v, 1) for k, v in cpu.items()},
+        'thread_cpu_pct': threads,
     }
+
+
+# The goals of the real-time issue, checked against each configuration's figures.
+CPU_GOALS_PCT = {'sim_stage': 15.0, 'outer_force_controller': 15.0, 'bag_recorder': 10.0}
+LATE_GOAL_PCT = {'normal': 1.0, 'fifo': 0.5}
+LATENCY_P50_GOAL_MS = 0.3
+
+
+def goals(result: dict[str, Any], floor: dict[str, Any]) -> list[tuple[str, str, bool]]:
+    """(goal, measured, met) for one configuration, the late share against the floor of its scheduler."""
+    kind = 'fifo' if '+fifo' in result['spin'] else 'normal'
+    late, floor_late = result['late_pct'], floor['late_over_1ms_pct']
+    rows = [
+        (f'cpu {node} <= {goal:g} %', f'{result["cpu_pct"][node]:.1f} %', result['cpu_pct'][node] <= goal)
+        for node, goal in CPU_GOALS_PCT.items()
+    ]
+    rows.append((f'late <= {LATE_GOAL_PCT[kind]:g} %', f'{late:.2f} %', late <= LATE_GOAL_PCT[kind]))
+    rows.append((f'late <= 3x floor ({floor_late:.2f} %, {floor["source"]})', f'{late:.2f} %', late <= 3 * floor_late))
+    p50 = result['latency_p50_ms']
+    rows.append((f'latency p50 <= {LATENCY_P50_GOAL_MS:g} ms', f'{p50:.3f} ms', p50 <= LATENCY_P50_GOAL_MS))
+    return rows
 
 
 def main() -> int:
@@ -120,17 +155,27 @@ def main() -> int:
         default=0,
         help='also run the stage and controller under SCHED_FIFO with this priority (1-99; default 0: not)',
     )
+    parser.add_argument(
+        '--cpus',
+        default='',
+        help='STAGE,CONTROLLER: pin every thread of each to that CPU (their cpu_affinity; default: unpinned)',
+    )
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
     private_ros_environment()
+    floor_s = min(args.duration, 30.0)
+    floors = {'normal': machine_floor(floor_s)}
+    if args.fifo:
+        floors['fifo'] = machine_floor(floor_s, fifo=args.fifo)
     with tempfile.TemporaryDirectory() as workdir:
-        results = [run(args.duration, args.load, 'hot', Path(workdir))]
+        cpus = tuple(int(c) for c in args.cpus.split(',')) if args.cpus else (-1, -1)
+        results = [run(args.duration, args.load, 'hot', Path(workdir), cpus=cpus)]
         if args.fifo:
-            results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo))
+            results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo, cpus))
         if not args.no_baseline:
             results.append(run(args.duration, args.load, 'executor', Path(workdir)))
-    out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'results': results}
+    out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'floor': floors, 'results': results}
     if not args.no_baseline:  # the baseline's figure over each engineered one
         baseline = results[-1]
         out['ratios_vs_executor'] = {
@@ -159,6 +204,23 @@ def main() -> int:
             print(f'{key:<16}' + ''.join(f'{r[key]:>14.3f}' for r in results))
         for node in results[0]['cpu_pct']:
             print(f'{"cpu % " + node:<16}'[:16] + ''.join(f'{r["cpu_pct"][node]:>14.1f}' for r in results))
+        for result in results:
+            print(f'\n{result["spin"]}: CPU % by thread')
+            for node, shares in result['thread_cpu_pct'].items():
+                print(f'  {node:<24}' + '  '.join(f'{t} {v}' for t, v in shares.items()))
+        for kind, floor in floors.items():
+            print(
+                f'\nfloor ({kind}, {floor["source"]}, {floor["seconds"]:g} s): p50 {floor["p50_us"]:.0f} us, '
+                f'p99 {floor["p99_us"]:.0f} us, max {floor["max_us"]:.0f} us, '
+                f'{floor["late_over_1ms_pct"]:.2f} % of wake-ups more than 1 ms late'
+            )
+        for result in results:
+            if result['spin'].startswith('executor'):
+                continue
+            floor = floors['fifo' if '+fifo' in result['spin'] else 'normal']
+            print(f'\ngoals, {result["spin"]}:')
+            for goal, measured, met in goals(result, floor):
+                print(f'  {"met    " if met else "NOT met"}  {goal:<48} {measured}')
     return 0
 
 
