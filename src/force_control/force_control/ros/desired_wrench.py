@@ -85,10 +85,11 @@ class DesiredWrench:
         now_ns = self._node.get_clock().now().nanoseconds
         topic = self._core.topic
         was_live = topic.last_stamp_ns is not None and not topic.is_stale(now_ns)
+        accepted = topic.accepted
         reason = self._core.desired_force(wrench.stamp_ns, force, now_ns)
         if reason is not None:
             self._ignored.warn('desired', reason)
-        elif not was_live:
+        elif not was_live and topic.accepted > accepted:  # taken, not a repeat
             again = 'again' if topic.accepted > 1 else 'first message'
             self._node.get_logger().info(
                 f'desired force live ({again}): f_d = {force:.6g} N stamped {wrench.stamp_ns} ns on '

@@ -133,6 +133,6 @@ class LoopStats:
             'latency_p99_ms': _percentile_ms(self.latencies_ns, 99),
             'latency_max_ms': self.worst_latency_ns / 1e6 if self.latencies_ns else math.nan,
             'jitter_p99_ms': _percentile_ms([abs(j) for j in self.jitters_ns], 99),
-            # The latest tick: how long the sensor went silent (what a controller's stale watch sees).
+            # The window's latest tick: how long the sensor went silent (what a stale watch sees).
             'jitter_max_ms': max(self.jitters_ns) / 1e6 if self.jitters_ns else math.nan,
         }
