@@ -1,7 +1,8 @@
 """The bag recorder's ``~/status`` answer: the YAML mapping it writes and what a reader makes of it.
 
 The answer is one flow-style YAML mapping: the bag's path, the messages written per topic, the
-publishers the recorder has matched per topic and, once a write has failed, the error. A
+publishers the recorder has matched per topic, the publishing nodes that have proven the match
+on their side too (force_control.ros.writer_proof) and, once a write has failed, the error. A
 supervisor starts a lockstep stage paused and releases it once :func:`unmatched_topics` of that
 answer is empty, so the bag holds the run from its first sample.
 """
@@ -16,14 +17,20 @@ import yaml
 
 
 def status_message(
-    bag: Path, messages: Mapping[str, int], matched_publishers: Mapping[str, int], error: str | None
+    bag: Path,
+    messages: Mapping[str, int],
+    matched_publishers: Mapping[str, int],
+    error: str | None,
+    proven_nodes: Mapping[str, int] | None = None,
 ) -> str:
-    """The ``~/status`` text: ``bag``, ``messages`` and ``matched_publishers`` per topic, ``error`` if any."""
+    """The ``~/status`` text: ``bag``, ``messages``, ``matched_publishers`` and ``proven_nodes``
+    per topic, ``error`` if any."""
     return yaml.safe_dump(
         {
             'bag': str(bag),
             'messages': dict(messages),
             'matched_publishers': dict(matched_publishers),
+            'proven_nodes': dict(proven_nodes or {}),
             **({'error': error} if error else {}),
         },
         default_flow_style=True,
@@ -31,8 +38,18 @@ def status_message(
     ).strip()
 
 
-def unmatched_topics(status: dict[str, Any], publishers: dict[str, int]) -> list[str]:
+def unmatched_topics(
+    status: dict[str, Any], publishers: dict[str, int], publishing_nodes: dict[str, int] | None = None
+) -> list[str]:
     """The topics of ``publishers`` (topic -> publishers seen in the graph) that the recorder
-    whose ``~/status`` answered ``status`` (its parsed YAML) has not matched every publisher of yet."""
+    whose ``~/status`` answered ``status`` (its parsed YAML) has not matched every publisher of
+    yet - or, with ``publishing_nodes`` (topic -> the nodes publishing it), whose every
+    publishing node has not proven the match on its side yet."""
     matched = status.get('matched_publishers', {})
-    return [topic for topic, count in sorted(publishers.items()) if matched.get(topic, 0) < count]
+    proven = status.get('proven_nodes', {})
+    return [
+        topic
+        for topic, count in sorted(publishers.items())
+        if matched.get(topic, 0) < count
+        or (publishing_nodes is not None and proven.get(topic, 0) < publishing_nodes.get(topic, 0))
+    ]

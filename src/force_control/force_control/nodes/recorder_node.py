@@ -50,6 +50,7 @@ from force_control.ros.parameter_fetch import ParameterFetcher
 from force_control.ros.parameters import declare
 from force_control.ros.publisher_info import offered, reader_qos
 from force_control.ros.rclpy_internals import take
+from force_control.ros.writer_proof import WriterProof
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
@@ -69,6 +70,7 @@ class BagRecorder(Node):
         self.bag_path = bag_path(v.text('output_dir'), v.text('bag_name'), datetime.now())
         self._wanted = wanted_topics(v.text('topics'))
         self._parameter_fetcher = ParameterFetcher(self, self._on_parameters) if v.flag('record_parameters') else None
+        self._proof = WriterProof(self)
         self._topic_subscriptions: dict[str, Any] = {}  # topic -> its subscription, None if it cannot be recorded
         self._takers: list[tuple[Any, Any]] = []
         for topic, type_name in GRAPH_TOPICS.items():
@@ -99,6 +101,7 @@ class BagRecorder(Node):
         # rclpy calls a two-argument callback with the MessageInfo; its type hint does not say so.
         subscription = self.create_subscription(message_type, topic, on_message, qos, raw=True)  # type: ignore[arg-type]
         self._topic_subscriptions[topic] = subscription
+        self._proof.reader_made(topic)
         self._takers.append((subscription, on_message))
 
     def _discover(self) -> None:
@@ -115,6 +118,7 @@ class BagRecorder(Node):
                 self.get_logger().warn(f'not recording {topic}: {exc}')
         if self._parameter_fetcher is not None:
             self._parameter_fetcher.poll()
+        self._proof.poll()
 
     def _on_parameters(self, node: str, values: dict[str, Any]) -> None:
         try:
@@ -141,10 +145,14 @@ class BagRecorder(Node):
             if sub is not None
         }
 
+    def proven_nodes(self) -> dict[str, int]:
+        """Per recorded topic, the publishing nodes that have proven the match on their side."""
+        return {topic: self._proof.proven(topic) for topic in self.matched_publishers()}
+
     def _on_status(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True
         response.message = status_message(
-            self.bag_path, self._bag.counts(), self.matched_publishers(), self._bag.failure
+            self.bag_path, self._bag.counts(), self.matched_publishers(), self._bag.failure, self.proven_nodes()
         )
         return response
 

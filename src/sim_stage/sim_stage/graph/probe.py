@@ -133,9 +133,17 @@ class GraphProbe:
 
     def recorder_matched(self, topics: Sequence[str] | None = None) -> bool:
         """The recorder has matched every publisher the graph shows on ``topics`` (default: the
-        topics it records); with ``topics`` given, each must have a publisher."""
+        topics it records); with ``topics`` given (a run's data), each must have a publisher,
+        and every node publishing it must have proven the match on its side too."""
         status = self.recorder_status()
         publishers = self.publisher_counts(list(status['matched_publishers']) if topics is None else topics)
         if topics is not None and min(publishers.values(), default=0) == 0:
             return False
-        return not unmatched_topics(status, publishers)
+        nodes = None if topics is None else self.publishing_nodes(topics)
+        return not unmatched_topics(status, publishers, nodes)
+
+    def publishing_nodes(self, topics: Sequence[str]) -> dict[str, int]:
+        """How many nodes the graph shows publishing each topic."""
+        return {
+            t: len({(i.node_namespace, i.node_name) for i in self.node.get_publishers_info_by_topic(t)}) for t in topics
+        }

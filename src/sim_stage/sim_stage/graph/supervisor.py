@@ -142,6 +142,10 @@ class Supervisor:
             if recording:
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
         if self.mode == 'lockstep':
+            if recording:
+                # The recorder's side of each match is in; the publishers' side may not be yet,
+                # and a sample they publish before it is lost to the bag.
+                self.wait_until(self._publishers_proven, timeout_s, "the run's publishers to match the recorder")
             release: dict[str, Any] = {'paused': False}
             if self._paced:
                 self._dt_s = 1.0 / float(self.probe.get_parameters(STAGE, ['rate_hz'], timeout_s)[0])
@@ -274,6 +278,14 @@ class Supervisor:
 
     def _recorder_matched(self) -> bool:
         if self.probe.recorder_matched():
+            return True
+        self.spin_for(0.1)
+        return False
+
+    def _publishers_proven(self) -> bool:
+        """Every node publishing a per-sample topic has proven its match with the recorder."""
+        published = [t for t, n in self.probe.publisher_counts(PACED_TOPICS).items() if n > 0]
+        if self.probe.recorder_matched(published):
             return True
         self.spin_for(0.1)
         return False
