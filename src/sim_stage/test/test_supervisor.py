@@ -16,6 +16,7 @@ from pathlib import Path
 from hypothesis import given
 from hypothesis import strategies as st
 
+from force_control.bags.reader import open_bag
 from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.supervisor import Supervisor
 
@@ -60,6 +61,23 @@ def test_parameter_calls_reuse_one_client_per_node(tmp_path: Path) -> None:
             graph.set_parameters('outer_force_controller', {'k_f': 0.5})
         clients = graph.probe.node.clients
         assert len(list(clients)) <= 2 * 6, f'{len(list(clients))} clients after 40 calls'
+
+
+def test_a_lockstep_release_waits_only_for_the_topics_the_recorder_records(tmp_path: Path) -> None:
+    """The release waits until the nodes publishing the run's topics have proven their match
+    with the recorder; a recorder told to record one topic is waited for on that one alone."""
+    wrench = '/force_torque_sensor_broadcaster/wrench'
+    overlay = {
+        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'one', 'topics': wrench},
+        'sim_stage': {'hold_at_s': 0.2},
+    }
+    with Supervisor('lockstep', tmp_path / 'logs', overlay=overlay) as graph:
+        graph.start(timeout_s=60.0)
+        status = graph.probe.recorder_status()
+        assert list(status['matched_publishers']) == [wrench]
+        assert status['proven_nodes'] == {wrench: 1}, 'the stage proved its match before the release'
+        graph.wait_for_messages(wrench, 200, 60.0)
+    assert open_bag(tmp_path / 'bags' / 'one').topics[wrench].count == 200, 'from sample 0'
 
 
 STUBBORN_GRAPH = textwrap.dedent("""

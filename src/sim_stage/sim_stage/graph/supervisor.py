@@ -283,9 +283,14 @@ class Supervisor:
         return False
 
     def _publishers_proven(self) -> bool:
-        """Every node publishing a per-sample topic has proven its match with the recorder."""
-        published = [t for t, n in self.probe.publisher_counts(PACED_TOPICS).items() if n > 0]
-        if self.probe.recorder_matched(published):
+        """Every node publishing a per-sample topic the recorder records has proven its match with
+        it. A topic counts as published once either side sees a publisher (the probe's view of
+        the graph can lag the recorder's), and then needs a proof from at least one node."""
+        status = self.probe.recorder_status()
+        matched, proven = status['matched_publishers'], status.get('proven_nodes', {})
+        recorded = [t for t in PACED_TOPICS if t in matched]
+        nodes = self.probe.publishing_nodes(recorded)
+        if all(proven.get(t, 0) >= max(nodes[t], 1) for t in recorded if matched[t] or nodes[t]):
             return True
         self.spin_for(0.1)
         return False
