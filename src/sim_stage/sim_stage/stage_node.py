@@ -59,7 +59,7 @@ from sim_stage.lockstep import LockstepStatus, LockstepStepper
 from sim_stage.models.stage import LoopStats, Sample, Stage
 from sim_stage.params import NODE_NAME, STAGE_PARAMS
 from sim_stage.realtime_pacer import RealtimePacer
-from sim_stage.servo_input import Rejected, ServoInput
+from sim_stage.servo_input import Rejected
 from sim_stage.stage_config import StageConfig, stage_config
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
@@ -94,9 +94,7 @@ class StageNode(Node):
         self._wrench_wire = WrenchEncoder(
             self._frame_id, unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
         )
-        self._servo = ServoInput(
-            v.text('servo_interface'), v.text('twist.frame_id'), unit_axis('twist.axis', v.numbers('twist.axis'))
-        )
+        self._servo = config.servo  # checked by stage_config
         self._joint_wire = JointStateEncoder(self._joint_name)
         self._clock_wire = ClockEncoder()
         self.wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS, event_callbacks=events)
