@@ -22,6 +22,7 @@ PURE_MODULES = [
     'force_control.bags.repair',
     'force_control.bags.topics',
     'force_control.bags.writer',
+    'force_control.bags.mcap_writer',
     'force_control.cli.common',
     'force_control.config',
     'force_control.core.command',

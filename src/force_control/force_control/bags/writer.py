@@ -8,8 +8,6 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from mcap.writer import CompressionType, Writer
-
 from force_control.bags.format import (
     CHUNK_SIZE,
     LIBRARY,
@@ -20,6 +18,7 @@ from force_control.bags.format import (
     metadata_dict,
     write_metadata_yaml,
 )
+from force_control.bags.mcap_writer import McapWriter
 from force_control.bags.msgdefs import definition
 
 
@@ -32,7 +31,7 @@ class BagWriter:
     """
 
     def __init__(self, directory: Path, chunk_size: int = CHUNK_SIZE, compression: str = 'none') -> None:
-        kinds = {'none': CompressionType.NONE, 'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4}
+        kinds = {'none': '', 'zstd': 'zstd', 'lz4': 'lz4'}
         if compression not in kinds:
             msg = f'compression {compression!r} is not one of {", ".join(kinds)}'
             raise BagError(msg)
@@ -44,7 +43,7 @@ class BagWriter:
         self.name = directory.name
         self.mcap_path = directory / f'{self.name}_0.mcap'
         self._file: BinaryIO = open(self.mcap_path, 'wb')
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+        self._writer = McapWriter(self._file, chunk_size, kinds[compression])
         self._writer.start(profile='ros2', library=LIBRARY)
         self._topics: dict[str, TopicEntry] = {}
         self._schemas: dict[str, int] = {}
@@ -96,10 +95,12 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         """Append one serialised message (CDR bytes as received)."""
         entry = self._topics[topic]
-        with self._writing():
-            self._writer.add_message(
-                entry.channel_id, log_time=log_time_ns, data=data, publish_time=publish_time_ns, sequence=0
-            )
+        if self.failure is not None:
+            raise BagError(self.failure)
+        try:  # not _writing(): a context manager per message costs more than the write
+            self._writer.add_message(entry.channel_id, log_time_ns, data, publish_time_ns)
+        except OSError as exc:
+            raise self._failed(exc) from None
         entry.count += 1
         self._times.add(log_time_ns)
 
@@ -119,13 +120,17 @@ class BagWriter:
         try:
             yield
         except OSError as exc:
-            self.failure = (
-                f'{self.mcap_path}: cannot write ({exc.strerror or exc}); the bag ends at its last '
-                f'chunk on disk: `force_bag reindex {self.directory}` recovers it'
-            )
-            with contextlib.suppress(OSError):  # the same error again, from what is still buffered
-                self._file.close()
-            raise BagError(self.failure) from None
+            raise self._failed(exc) from None
+
+    def _failed(self, exc: OSError) -> BagError:
+        """End the bag at a failed write: the error to raise."""
+        self.failure = (
+            f'{self.mcap_path}: cannot write ({exc.strerror or exc}); the bag ends at its last '
+            f'chunk on disk: `force_bag reindex {self.directory}` recovers it'
+        )
+        with contextlib.suppress(OSError):  # the same error again, from what is still buffered
+            self._file.close()
+        return BagError(self.failure)
 
     def close(self) -> dict[str, Any]:
         """Finish the MCAP (summary, indexes) and write metadata.yaml; returns the metadata."""
@@ -136,7 +141,7 @@ class BagWriter:
         self._closed = True
         with self._writing():
             self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(metadata)})
-            self._writer.finish()  # type: ignore[no-untyped-call, unused-ignore]
+            self._writer.finish()
             self._file.flush()
             os.fsync(self._file.fileno())
             self._file.close()
