@@ -18,7 +18,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray
 
 from force_control.ros.rclpy_internals import (
@@ -26,6 +26,7 @@ from force_control.ros.rclpy_internals import (
     WaitSet,
     fire_timer,
     parameter_overrides,
+    raw_publisher,
     take,
     take_entered,
     wants_message_info,
@@ -86,6 +87,18 @@ def test_take_returns_each_waiting_message_once_raw_or_not_and_none_when_empty()
             entered = take_entered(typed.handle, typed.msg_type, False)
         assert entered is not None and list(entered[0].data) == [2.5]
         assert take(raw, raw=True) is None and take(typed, raw=False) is None
+
+
+def test_raw_publisher_publishes_the_bytes_as_publish_does() -> None:
+    with graph() as g:
+        publisher = g.probe.create_publisher(Float64MultiArray, 'pinned_raw', QOS)
+        subscription = g.probe.create_subscription(Float64MultiArray, 'pinned_raw', lambda m: None, QOS)
+        assert g.spin_until(lambda: publisher.get_subscription_count() == 1, 10.0)
+        raw_publisher(publisher)(serialize_message(Float64MultiArray(data=[3.5])))
+        deadline = time.monotonic() + 10.0
+        while (taken := take(subscription, raw=False)) is None and time.monotonic() < deadline:
+            pass
+        assert taken is not None and list(taken[0].data) == [3.5]
 
 
 def test_a_wait_set_over_one_subscription_wakes_when_it_has_a_message() -> None:

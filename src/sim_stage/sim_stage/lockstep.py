@@ -6,8 +6,8 @@ answer is stale), reports a controller that stops answering, free-runs at ``rate
 zero commands when there is none, and holds while ``paused`` or at ``hold_at_s``. After a
 release from ``paused`` it publishes nothing until each of the stage's data publishers has
 matched every subscription the graph shows for its topic, or ``RELEASE_MATCH_TIMEOUT_S`` has
-passed. It owns no ROS entities but its two timers: the node's executor calls it, and every
-method but the timers' and ``on_matched`` expects the caller to hold the node's lock.
+passed. It owns no ROS entities but its two timers: the node's callbacks call it, all in the
+node's one thread.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class LockstepStepper:
         self._free_timer = node.create_timer(node.stage.config.dt_s, self._free_run_tick)
         self._free_timer.cancel()
 
-    # -- what the node tells it (callers hold the lock) -----------------------------------------
+    # -- what the node tells it --------------------------------------------------------------
 
     def status(self) -> LockstepStatus:
         return LockstepStatus(self._stall_reported, self._free_running, self._paused, self._held)
@@ -112,10 +112,9 @@ class LockstepStepper:
 
     def on_matched(self) -> None:
         """A subscription matched (or left) one of the stage's publishers: the release wait may be over."""
-        with self._node.lock:
-            self._resume()
+        self._resume()
 
-    # -- stepping (callers hold the lock) -------------------------------------------------------
+    # -- stepping ----------------------------------------------------------------------------
 
     def _advance(self, command_m_per_s: float) -> None:
         self._node.stage.advance(command_m_per_s)
@@ -216,46 +215,45 @@ class LockstepStepper:
 
     def _watch(self) -> None:
         node = self._node
-        with node.lock:
-            if self._paused:
-                return
-            if self._deferred:
-                self._resume()
-                return
-            if self._free_running:
-                if self._controller_ready():
-                    self._free_running = False
-                    self._free_timer.cancel()
-                    node.get_logger().info('controller found: stepping in lockstep')
-                    self._advance(node.stage.rest_command())
-                    self._emit()
-                return
-            if self._awaiting is None and node.stage.index == 0:
-                if self._controller_ready():
-                    node.get_logger().info('controller found: stepping in lockstep')
-                    self._emit()
-                elif time.monotonic() - self._started_mono >= self._wait_for_controller_s:
-                    self._start_free_run('no controller')
-                return
-            if self._awaiting is None:
-                return
-            waited = time.monotonic() - self._awaiting_since
-            # Gone only if no commanding reader is left for a whole timeout: readers joining or
-            # leaving (a recorder, `ros2 topic echo`) must not break a deterministic run.
-            if self._controller_in_graph():
-                self._gone_since = None
-            elif self._gone_since is None:
-                self._gone_since = time.monotonic()
-            if self._gone_since is not None and time.monotonic() - self._gone_since >= self._lockstep_timeout_s:
-                self._awaiting = None
-                self._gone_since = None
-                self._start_free_run('the controller is gone')
-            elif waited >= self._lockstep_timeout_s and not self._stall_reported:
-                self._stall_reported = True
-                node.get_logger().warn(
-                    f'stalled: no command for sample {self._awaiting.index} '
-                    f'(t = {self._awaiting.stamp_ns / 1e9:.3f} s) after {waited:.1f} s'
-                )
+        if self._paused:
+            return
+        if self._deferred:
+            self._resume()
+            return
+        if self._free_running:
+            if self._controller_ready():
+                self._free_running = False
+                self._free_timer.cancel()
+                node.get_logger().info('controller found: stepping in lockstep')
+                self._advance(node.stage.rest_command())
+                self._emit()
+            return
+        if self._awaiting is None and node.stage.index == 0:
+            if self._controller_ready():
+                node.get_logger().info('controller found: stepping in lockstep')
+                self._emit()
+            elif time.monotonic() - self._started_mono >= self._wait_for_controller_s:
+                self._start_free_run('no controller')
+            return
+        if self._awaiting is None:
+            return
+        waited = time.monotonic() - self._awaiting_since
+        # Gone only if no commanding reader is left for a whole timeout: readers joining or
+        # leaving (a recorder, `ros2 topic echo`) must not break a deterministic run.
+        if self._controller_in_graph():
+            self._gone_since = None
+        elif self._gone_since is None:
+            self._gone_since = time.monotonic()
+        if self._gone_since is not None and time.monotonic() - self._gone_since >= self._lockstep_timeout_s:
+            self._awaiting = None
+            self._gone_since = None
+            self._start_free_run('the controller is gone')
+        elif waited >= self._lockstep_timeout_s and not self._stall_reported:
+            self._stall_reported = True
+            node.get_logger().warn(
+                f'stalled: no command for sample {self._awaiting.index} '
+                f'(t = {self._awaiting.stamp_ns / 1e9:.3f} s) after {waited:.1f} s'
+            )
 
     def _start_free_run(self, why: str) -> None:
         self._free_running = True
@@ -264,9 +262,8 @@ class LockstepStepper:
         self._free_timer.reset()
 
     def _free_run_tick(self) -> None:
-        with self._node.lock:
-            if not self._free_running or self._paused or not self._release_settled():
-                return
-            if self._current_published:
-                self._advance(self._node.stage.rest_command())
-            self._publish_current()
+        if not self._free_running or self._paused or not self._release_settled():
+            return
+        if self._current_published:
+            self._advance(self._node.stage.rest_command())
+        self._publish_current()

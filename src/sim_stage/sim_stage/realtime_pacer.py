@@ -1,20 +1,26 @@
-"""The stage's real-time pacer: a thread that ticks the stage on absolute wall-clock deadlines.
+"""The stage's real-time pacer: ticks the stage on absolute wall-clock deadlines, from a timer.
 
 ``RealtimePacer`` drives a ``StageNode`` in ``mode: realtime``. Sample n is taken and stamped
 at the wall-clock time of tick 0 plus n dt; at each tick the plant advances exactly dt under
 the newest command, and a command that has not arrived for the previous sample by then is
 counted late (it is applied at the next tick). With no command for ``command_timeout_ms`` the
-servo is commanded to rest, counted missing while a commander is attached. The thread and the
-node's executor share the node's lock: it guards the stage, the window's stats and the
-newest command.
+servo is commanded to rest, counted missing while a commander is attached.
+
+It runs in the node's own thread, on a steady-clock timer of period dt: one thread serves the
+ticks and the commands, so nothing is handed between threads (a pacing thread beside the
+executor cost a GIL hand-off per message, with Python's switch interval lowered to 0.1 ms to
+keep the ticks on time). The timer only wakes the pacer; the deadlines are its own, tick 0
+plus n dt on the monotonic clock, so a tick the timer served late is caught up at once (the
+plant still advances exactly dt per tick), however the spin loop served the timer.
 """
 
 from __future__ import annotations
 
-import sys
-import threading
 import time
 from typing import TYPE_CHECKING
+
+from rclpy.clock import Clock, ClockType
+from rclpy.timer import Timer
 
 if TYPE_CHECKING:
     from sim_stage.stage_node import StageNode
@@ -30,20 +36,26 @@ class RealtimePacer:
         self._echo: int | None = None  # the sample the newest command answers
         self._arrival_ns = 0  # monotonic
         self._answerable = False  # the current sample is one a command will echo
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._pace, name='sim_stage_pacing', daemon=True)
+        self._attached = False  # a commander's publisher is matched (see matched)
+        self._deadline_ns = 0  # monotonic, of the next tick (0: tick 0 is next)
+        self._timer: Timer | None = None
 
     def start(self) -> None:
-        # The pacing thread and the executor share the GIL: hand it over every 0.1 ms, not
-        # every 5 ms (Python's default), or a busy executor delays ticks by whole milliseconds.
-        sys.setswitchinterval(1e-4)
-        self._thread.start()
+        """Tick from the timer's first call on (the node spinning), not from now."""
+        period_s = self._node.stage.dt_ns / 1e9
+        self._timer = self._node.create_timer(period_s, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
 
-    # -- commands (callers hold the node's lock) ------------------------------------------------
+    def matched(self, publishers: int) -> None:
+        """The command subscription now matches ``publishers`` publishers (its matched event:
+        a graph query every tick cost more than the rest of the tick's bookkeeping)."""
+        self._attached = publishers > 0
+
+    # -- commands -------------------------------------------------------------------------------
 
     def hold(self, command_m_per_s: float, arrival_ns: int) -> None:
         """A command (m/s) that answers no sample (the controller's safe-stop zero): applied
@@ -57,45 +69,35 @@ class RealtimePacer:
         self._echo = index
         self._arrival_ns = arrival_ns
 
-    # -- the thread -------------------------------------------------------------------------------
+    # -- the ticks ------------------------------------------------------------------------------
 
-    def _pace(self) -> None:
-        """Tick on absolute deadlines: the plant always advances exactly dt per tick."""
-        try:
-            self._pace_until_stopped()
-        except Exception:  # a shutdown may race the last publish; anything else is a bug
-            if self._node.context.ok() and not self._stop.is_set():
-                raise
-
-    def _pace_until_stopped(self) -> None:
+    def _tick(self) -> None:
+        """Every tick that is due: the plant always advances exactly dt per tick."""
         node = self._node
         stage = node.stage
         period = stage.dt_ns
-        with node.lock:
-            # The ticks follow absolute deadlines from here: sample n is taken at the wall-clock
-            # time of tick 0 plus n dt, and stamped so.
+        now = time.monotonic_ns()
+        if self._deadline_ns == 0:
+            # Tick 0: the ticks follow absolute deadlines from here, and sample n is taken at
+            # the wall-clock time of tick 0 plus n dt, and stamped so.
             stage.restamp(node.get_clock().now().nanoseconds)
-            deadline = time.monotonic_ns() + period
+            self._deadline_ns = now + period
             self._publish_current()
-        while not self._stop.is_set():
-            delay = deadline - time.monotonic_ns()
-            if delay > 0:
-                time.sleep(delay / 1e9)
+            return
+        while now >= self._deadline_ns:
+            stats = node.stats
+            stats.jitters_ns.append(now - self._deadline_ns)
+            command = self._command_m_per_s
+            if self._attached and self._answerable and self._echo != stage.index:
+                stats.late += 1  # the answer to the last sample has not arrived
+            if now - self._arrival_ns > self._command_timeout_ns:
+                command = stage.rest_command()  # no controller, or one that stopped: bring the servo to rest
+                if self._attached:
+                    stats.missing += 1
+            stage.advance(command)
+            self._publish_current()
+            self._deadline_ns += period
             now = time.monotonic_ns()
-            attached = node.command_sub.get_publisher_count() > 0
-            with node.lock:
-                stats = node.stats
-                stats.jitters_ns.append(now - deadline)
-                command = self._command_m_per_s
-                if attached and self._answerable and self._echo != stage.index:
-                    stats.late += 1  # the answer to the last sample has not arrived
-                if now - self._arrival_ns > self._command_timeout_ns:
-                    command = stage.rest_command()  # no controller, or one that stopped: bring the servo to rest
-                    if attached:
-                        stats.missing += 1
-                stage.advance(command)
-                self._publish_current()
-            deadline += period
 
     def _publish_current(self) -> None:
         sample = self._node.publish_current()

@@ -7,11 +7,12 @@ Publishes ``force_torque_sensor_broadcaster/wrench`` (WrenchStamped, the contact
 m/s), ``forward_position_controller/commands`` (one element, m: a position servo) or
 ``servo_node/delta_twist_cmds`` (TwistStamped along ``twist.axis`` in ``twist.frame_id``).
 
-``mode: realtime``: a pacing thread ticks at ``rate_hz`` on absolute deadlines, and sample n
-is stamped with the wall-clock time of tick 0 plus n dt: the time it is taken. At each tick
-the plant advances exactly dt under the newest command, and a command that has not arrived
-for the previous sample by then is counted late (it is applied at the next tick). With no
-command for ``command_timeout_ms`` the servo is commanded to rest (sim_stage.realtime_pacer).
+``mode: realtime``: the node's own thread ticks at ``rate_hz`` on absolute deadlines
+(sim_stage.realtime_pacer), and sample n is stamped with the wall-clock time of tick 0 plus
+n dt: the time it is taken. At each tick the plant advances exactly dt under the newest
+command, and a command that has not arrived for the previous sample by then is counted late
+(it is applied at the next tick). With no command for ``command_timeout_ms`` the servo is
+commanded to rest.
 
 ``mode: lockstep``: publishes /clock and sample n, then advances only when the command that
 echoes sample n's stamp has arrived (see force_control.protocol), so runs are deterministic and
@@ -33,14 +34,18 @@ tick jitter p99.
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped, WrenchStamped
-from rclpy.event_handler import PublisherEventCallbacks, QoSPublisherMatchedInfo
+from rclpy.event_handler import (
+    PublisherEventCallbacks,
+    QoSPublisherMatchedInfo,
+    QoSSubscriptionMatchedInfo,
+    SubscriptionEventCallbacks,
+)
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -53,7 +58,8 @@ from force_control.paramspec import Values
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
-from force_control.ros.scheduling import apply_scheduling
+from force_control.ros.rclpy_internals import raw_publisher
+from force_control.ros.scheduling import schedule_process
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
 from sim_stage.models.stage import LoopStats, Sample, Stage
@@ -66,10 +72,10 @@ DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=Reliability
 
 
 class StageNode(Node):
-    """The stage node; ``close()`` stops its pacing thread.
+    """The stage node; ``close()`` stops its pacing.
 
-    The pacer (real time) or the stepper (lockstep) drives it: ``lock`` guards ``stage``,
-    ``stats`` and the driver's state, shared by the pacing thread and the executor's callbacks.
+    The pacer (real time) or the stepper (lockstep) drives it, from the node's callbacks: one
+    thread owns ``stage``, ``stats`` and the driver's state.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -80,8 +86,11 @@ class StageNode(Node):
         self._frame_id = v.text('frame_id')
         self._joint_name = v.text('joint_name')
         config = stage_config(values)
-        scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
-        self.lock = threading.Lock()
+        self._scheduling, refused = schedule_process(
+            v.integer('sched_priority'), v.integer('cpu_affinity'), v.integer('receive_priority')
+        )
+        if refused:
+            self.get_logger().warn(self._scheduling)
         self.stage = Stage(config)  # real time restamps it at the first tick
         warm = Stage(config)  # load the compiled kernels now, not on the first tick
         warm.sample()
@@ -105,12 +114,15 @@ class StageNode(Node):
         self.clock_pub = (
             self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS, event_callbacks=events) if lockstep else None
         )
+        self._publish_wrench, self._publish_joint = raw_publisher(self.wrench_pub), raw_publisher(self.joint_pub)
+        self._publish_clock = None if self.clock_pub is None else raw_publisher(self.clock_pub)
         self.command_sub = self.create_subscription(  # raw: decoded by sim_stage.servo_input
             TwistStamped if self._servo.interface == 'twist' else Float64MultiArray,
             protocol.COMMAND_TOPICS[self._servo.interface],
             self._on_command,
             DATA_QOS,
             raw=True,
+            event_callbacks=None if lockstep else SubscriptionEventCallbacks(matched=self._on_commander),
         )
 
         self.stats = LoopStats()
@@ -135,7 +147,7 @@ class StageNode(Node):
         self.get_logger().info(
             f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} velocity loop, '
             f'{self._servo.interface} commands on {protocol.COMMAND_TOPICS[self._servo.interface]}, '
-            f'k = {config.plant.stiffness_n_per_m:g} N/m' + (f'; {scheduling}' if scheduling else '')
+            f'k = {config.plant.stiffness_n_per_m:g} N/m; {self._scheduling}'
         )
 
     @property
@@ -146,19 +158,18 @@ class StageNode(Node):
     # -- parameters ---------------------------------------------------------------------------
 
     def _reconfigure(self, config: StageConfig, changed: set[str]) -> None:
-        with self.lock:
-            self.stage.reconfigure(config)
-            if self._lockstep is not None:
-                values = self._guard.values
-                self._lockstep.configure(
-                    bool(values['paused']),
-                    round(float(values['hold_at_s']) * 1e9),  # type: ignore[arg-type]
-                )
+        self.stage.reconfigure(config)
+        if self._lockstep is not None:
+            values = self._guard.values
+            self._lockstep.configure(
+                bool(values['paused']),
+                round(float(values['hold_at_s']) * 1e9),  # type: ignore[arg-type]
+            )
 
     # -- publishing ---------------------------------------------------------------------------
 
     def publish_current(self) -> Sample:
-        """Sample and publish the current state, once per index (callers hold ``lock``)."""
+        """Sample and publish the current state, once per index."""
         sample = self.stage.sample()
         self._publish(sample)
         self.stats.ticks += 1
@@ -168,7 +179,7 @@ class StageNode(Node):
         # Pre-laid-out CDR published raw (force_control.ros.wire): rclpy's per-message conversion was
         # most of a tick's time.
         # Joint state before wrench: once the controller can see sample n, all of it is out.
-        self.joint_pub.publish(
+        self._publish_joint(
             self._joint_wire.encode(sample.stamp_ns, sample.position_m, sample.velocity_m_per_s, sample.effort_n)
         )
         if not sample.dropped:
@@ -176,12 +187,12 @@ class StageNode(Node):
             self._published_mono_ns[sample.index] = time.monotonic_ns()
             if len(self._published_mono_ns) > 4096:
                 self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
-            self.wrench_pub.publish(wrench)
+            self._publish_wrench(wrench)
         # /clock last: the controller wakes for the wrench and answers while the clock follows
         # (its stale check takes the newer of clock and stamp). Measured in lockstep, 5 s runs
         # interleaved: 1.55x real time against 1.43x with the clock first (median of 3 each).
-        if self.clock_pub is not None:
-            self.clock_pub.publish(self._clock_wire.encode(sample.stamp_ns))
+        if self._publish_clock is not None:
+            self._publish_clock(self._clock_wire.encode(sample.stamp_ns))
 
     # -- commands -----------------------------------------------------------------------------
 
@@ -198,11 +209,10 @@ class StageNode(Node):
         if echo is None and command.labelled:
             # A command that answers no sample (the controller's safe stop): it sets what the
             # servo holds but is not the answer lockstep waits for.
-            with self.lock:
-                if self._pacer is not None:
-                    self._pacer.hold(command.value, arrival)
-                elif self._lockstep is not None:
-                    self._lockstep.hold(command.value)
+            if self._pacer is not None:
+                self._pacer.hold(command.value, arrival)
+            elif self._lockstep is not None:
+                self._lockstep.hold(command.value)
             return
         if echo is None and not self._unlabelled_warned:
             self._unlabelled_warned = True
@@ -210,14 +220,17 @@ class StageNode(Node):
                 'commands carry no sample echo: lockstep takes each as the answer to the '
                 'current sample and real time cannot measure latency'
             )
-        with self.lock:
-            index = None if echo is None else self.stage.index_of(echo)
-            if index is not None and index in self._published_mono_ns:
-                self.stats.latency(arrival - self._published_mono_ns[index])
-            if self._pacer is not None:
-                self._pacer.answer(command.value, index, arrival)
-            elif self._lockstep is not None:
-                self._lockstep.answer(command.value, index)
+        index = None if echo is None else self.stage.index_of(echo)
+        if index is not None and index in self._published_mono_ns:
+            self.stats.latency(arrival - self._published_mono_ns[index])
+        if self._pacer is not None:
+            self._pacer.answer(command.value, index, arrival)
+        elif self._lockstep is not None:
+            self._lockstep.answer(command.value, index)
+
+    def _on_commander(self, status: QoSSubscriptionMatchedInfo) -> None:
+        if self._pacer is not None:
+            self._pacer.matched(status.current_count)
 
     def _on_matched(self, _status: QoSPublisherMatchedInfo) -> None:
         if self._lockstep is not None:
@@ -226,10 +239,9 @@ class StageNode(Node):
     # -- diagnostics --------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
-        with self.lock:
-            stats, self.stats = self.stats, LoopStats()
-            index = self.stage.index
-            stalled, free, paused, held = LockstepStatus() if self._lockstep is None else self._lockstep.status()
+        stats, self.stats = self.stats, LoopStats()
+        index = self.stage.index
+        stalled, free, paused, held = LockstepStatus() if self._lockstep is None else self._lockstep.status()
         figures = stats.summary()
         level = DiagnosticStatus.OK
         message = f'{self._mode}: {figures["ticks"]} ticks'
@@ -252,6 +264,7 @@ class StageNode(Node):
             'paused': paused,
             'held': held,
             'ignored_messages': self.ignored.count,
+            'scheduling': self._scheduling,
         }
         self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
 

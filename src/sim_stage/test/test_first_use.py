@@ -52,20 +52,18 @@ def stops(states: list[tuple[float, ...]]) -> set[int]:
     return {int(s[FIELD['stop']]) for s in states}
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason='known (issue 17): under load the samples can stop reaching a just-started controller for '
-    '110 ms while the stage publishes on time, a spurious stale stop this test also catches',
-)
 def test_five_controller_starts_in_a_row_latch_no_stop(procs: Processes) -> None:
     """The stale watch arms on the first sample: a start is never a stale sensor.
 
     sensor_timeout_ms is 100 here, not 20: this is about the start (where the latch came 67 to
     184 ms after the first sample), and a shared machine can stall any process for 20 ms. A
-    fresh clone's full suite saw a stale stop twice more: once the stage reported no tick that
-    late, once it did not (the samples stopped reaching the controller for 110 ms mid-run, a
-    real-time margin that issue's work measures). A stop after the start window, or one the
-    stage's own silence explains, is not the start-up latch: that start is run again, once.
+    fresh clone's full suite saw a stale stop three times more: once the stage reported no tick
+    that late; twice the samples reached the controller 110 ms late while the stage published
+    on time. Reproduced beside busy loops, such gaps were the controller's receive thread
+    runnable but not running while its Python thread ran; the receive threads now run
+    SCHED_FIFO (force_control.ros.scheduling). A stop
+    after the start window, or one the stage's own silence explains, is not the start-up latch:
+    that start is run again, once.
     """
     start_stage(procs)
     with graph() as g:

@@ -39,12 +39,12 @@ zeroes the sensor bias from the last ``tare_samples`` readings, out of contact o
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
-from rclpy.clock import ROSClock
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -62,8 +62,8 @@ from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.matching import wait_for_writers
 from force_control.ros.parameters import ParameterGuard, declare
-from force_control.ros.rclpy_internals import take
-from force_control.ros.scheduling import apply_scheduling
+from force_control.ros.rclpy_internals import raw_publisher, take
+from force_control.ros.scheduling import schedule_process
 from force_control.ros.wire import ControllerStateEncoder
 from force_control.ros.wire_read import MessageReader
 from force_control_msgs.msg import ControllerState
@@ -82,7 +82,11 @@ class OuterForceController(Node):
         values = declare(self, CONTROLLER_PARAMS)
         config = controller_config(values)
         v = Values(values)
-        scheduling = apply_scheduling(v.integer('sched_priority'), v.integer('cpu_affinity'))
+        self._scheduling, refused = schedule_process(
+            v.integer('sched_priority'), v.integer('cpu_affinity'), v.integer('receive_priority')
+        )
+        if refused:
+            self.get_logger().warn(self._scheduling)
         self._frame_id = v.text('sensor_frame_id')
         self._force_axis = config.force_axis
         self._interface = config.command.interface
@@ -99,10 +103,11 @@ class OuterForceController(Node):
         # a replayed bag) every sample must be answered: reliable. In real time only the newest
         # matters, and a reliable reader that lost samples (its process stalled, its socket
         # overflowed) would hold every newer one back until the repair: best effort.
-        sim_time = bool(self.get_parameter('use_sim_time').value)
+        # use_sim_time is chosen at start-up only (force_control.ros.parameters refuses a live change).
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
         wrench_qos = QoSProfile(
             depth=protocol.DATA_HISTORY_DEPTH,
-            reliability=(ReliabilityPolicy.RELIABLE if sim_time else ReliabilityPolicy.BEST_EFFORT),
+            reliability=(ReliabilityPolicy.RELIABLE if self._sim_time else ReliabilityPolicy.BEST_EFFORT),
         )
         self._wrench_reader = MessageReader(layouts.WRENCH_STAMPED)
         self._wrench_sub = self.create_subscription(
@@ -115,6 +120,7 @@ class OuterForceController(Node):
             timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
             self._joint = JointPosition(self, v.text('position.joint_name'), timeout_ns, self._ignored.warn)
         self._state_pub = self.create_publisher(ControllerState, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
+        self._publish_state = raw_publisher(self._state_pub)
         self._outputs_matched = False  # the first sample's wait for them is over
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self._desired = DesiredWrench(self, self._core, self._frame_id, self._force_axis, self._ignored)
@@ -125,7 +131,7 @@ class OuterForceController(Node):
         self.get_logger().info(
             f'{config.law.controller} k_f = {config.law.k_f:g}, reference '
             f'{config.reference.type}; {self._interface} commands on {self._arm.topic}; waiting for '
-            f'{protocol.WRENCH_TOPIC}' + (f'; {scheduling}' if scheduling else '')
+            f'{protocol.WRENCH_TOPIC}; {self._scheduling}'
         )
 
     def _apply(self, config: ControllerConfig, changed: set[str]) -> None:
@@ -165,9 +171,8 @@ class OuterForceController(Node):
             self._serve(*late)
 
     def _serve(self, stamp: int, reading: float) -> None:
-        clock = self.get_clock()
         # Under sim time the stamps are that clock, and /clock (best effort) can lag the samples.
-        sim_time = isinstance(clock, ROSClock) and clock.ros_time_is_active
+        sim_time = self._sim_time
         if sim_time and not self._outputs_matched:
             self._outputs_matched = True
             outputs = (self._arm.publisher, self._state_pub)
@@ -176,7 +181,9 @@ class OuterForceController(Node):
                     f'{", ".join(unmatched)} had not matched every subscription after '
                     f'{OUTPUT_MATCH_TIMEOUT_S:g} s: answering anyway, those readers may miss the first samples'
                 )
-        now = clock.now().nanoseconds
+        # Without sim time the node clock is the system clock: read it without rclpy's Time object
+        # (a tenth of the cycle's Python under load).
+        now = self.get_clock().now().nanoseconds if sim_time else time.time_ns()
         position = math.nan
         if self._joint is not None:
             position = self._joint.for_sample(stamp, sim_time, now)
@@ -190,7 +197,7 @@ class OuterForceController(Node):
             return
         self._arm.send(stamp, answer.command)
         if answer.state is not None:
-            self._state_pub.publish(self._state_wire.encode(stamp, answer.state))
+            self._publish_state(self._state_wire.encode(stamp, answer.state))
 
     def _tell(self) -> None:
         """Log what the core noticed; a stop that latched is answered with zero at once."""
@@ -237,6 +244,7 @@ class OuterForceController(Node):
         status = self._core.status()
         values = dict(status.values)
         values['ignored_messages'] = self._ignored.count
+        values['scheduling'] = self._scheduling
         level, message = LEVELS[status.level], status.message
         if self._joint is not None and self._joint.refusal:
             level, message = DiagnosticStatus.ERROR, self._joint.refusal

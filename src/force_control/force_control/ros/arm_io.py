@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 
 from force_control import layouts, protocol
 from force_control.core.command import CommandParams
-from force_control.ros.rclpy_internals import take
+from force_control.ros.rclpy_internals import raw_publisher, take
 from force_control.ros.wire import LabelledArrayEncoder, TwistEncoder, WireError
 from force_control.ros.wire_read import MessageReader, decode_joint_states
 
@@ -48,20 +48,21 @@ class ArmOutput:
         self._array = LabelledArrayEncoder(1)
         kind = TwistStamped if self._twist is not None else Float64MultiArray
         self.publisher = node.create_publisher(kind, self.topic, DATA_QOS)
+        self._publish = raw_publisher(self.publisher)
 
     def send(self, stamp_ns: int, command: float) -> None:
         """The answer to the sample stamped ``stamp_ns`` (ns): m/s, or m for a position."""
         if self._twist is not None:
-            self.publisher.publish(self._twist.encode(stamp_ns, command))
+            self._publish(self._twist.encode(stamp_ns, command))
         else:
-            self.publisher.publish(self._array.encode(protocol.sample_echo(stamp_ns), [command]))
+            self._publish(self._array.encode(protocol.sample_echo(stamp_ns), [command]))
 
     def send_stop(self, command: float, last_stamp_ns: int) -> None:
         """The safe stop's command (zero velocity, or the held position), answering no sample."""
         if self._twist is not None:
-            self.publisher.publish(self._twist.encode(last_stamp_ns + 1, command))
+            self._publish(self._twist.encode(last_stamp_ns + 1, command))
         else:
-            self.publisher.publish(self._array.encode(SAFE_STOP_LABEL, [command]))
+            self._publish(self._array.encode(SAFE_STOP_LABEL, [command]))
 
 
 class JointPosition:

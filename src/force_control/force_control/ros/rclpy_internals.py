@@ -16,6 +16,10 @@ first, by name, instead of somewhere in the hot loop.
   the executor decides from the same attribute before calling it.
 - :func:`fire_timer`: mark a due timer as called, as the executor does before its callback,
   so the hot loop can run timers without spinning the executor.
+- :func:`raw_publisher`: a publisher's CDR publish without ``Publisher.publish``'s type check
+  and handle guard per message (half the call's cost: about 10 us a message under load, at
+  two messages a millisecond per node). The nodes publish only from their one thread and
+  destroy their publishers only with the node.
 - :func:`parameter_overrides`: the overrides (params files, ``-p``) a node was started with.
   rclpy keeps an override for a name that no one declares and says nothing; the nodes refuse
   such a name (a typo would otherwise run on the default), which needs the list.
@@ -24,11 +28,12 @@ first, by name, instead of somewhere in the hot loop.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
@@ -52,6 +57,12 @@ def take_entered(handle: Any, msg_type: Any, raw: bool) -> tuple[Any, Any] | Non
 def wants_message_info(subscription: Subscription) -> bool:
     """Whether the subscription's callback takes (message, message info)."""
     return bool(subscription._callback_type is Subscription.CallbackType.WithMessageInfo)
+
+
+def raw_publisher(publisher: Publisher) -> Callable[[bytes], None]:
+    """Publish CDR bytes on ``publisher`` (what ``publisher.publish(data)`` does for bytes)."""
+    publish: Callable[[bytes], None] = publisher.handle.publish_raw
+    return publish
 
 
 def fire_timer(timer: Timer) -> None:

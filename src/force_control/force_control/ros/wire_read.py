@@ -12,6 +12,7 @@ read. No ROS imports: tests compare with rclpy's deserializer.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NoReturn
 
@@ -144,31 +145,81 @@ def read_message(type_name: str, data: bytes) -> dict[str, Any]:
 
 def _walk(type_name: str, reader: _Reader | _Replay) -> dict[str, Any]:
     """The fields of ``type_name``'s layout, read one after the other from ``reader``."""
-    fields: dict[str, Any] = {}
-    for name, kind in layouts.LAYOUTS[type_name]:
-        if kind == layouts.TIME:
-            fields[name] = reader.stamp_ns()
-        elif kind == layouts.STRING:
-            fields[name] = reader.string()
-        elif kind == layouts.STRINGS:
-            fields[name] = tuple(reader.string() for _ in range(reader.count(5)))
-        elif kind == layouts.FLOAT64:
-            fields[name] = float(reader.read('d')[0])
-        elif kind == layouts.FLOAT64S:
-            count = reader.count(8)
-            fields[name] = tuple(float(v) for v in reader.read('d', count)) if count else ()
-        elif kind == layouts.UINT32:
-            fields[name] = reader.uint32()
-        elif kind == layouts.UINT8:
-            fields[name] = int(reader.read('B')[0])
-        elif kind == layouts.DIMS:
-            dims = []
-            for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
-                label = reader.string()
-                size, stride = reader.read('I', 2)
-                dims.append((label, int(size), int(stride)))
-            fields[name] = tuple(dims)
-    return fields
+    return {name: _read_field(kind, reader) for name, kind in layouts.LAYOUTS[type_name]}
+
+
+def _read_field(kind: str, reader: _Reader | _Replay) -> Any:
+    """One field of layout kind ``kind``, read next from ``reader``."""
+    if kind == layouts.TIME:
+        return reader.stamp_ns()
+    if kind == layouts.STRING:
+        return reader.string()
+    if kind == layouts.STRINGS:
+        return tuple(reader.string() for _ in range(reader.count(5)))
+    if kind == layouts.FLOAT64:
+        return float(reader.read('d')[0])
+    if kind == layouts.FLOAT64S:
+        count = reader.count(8)
+        return tuple(float(v) for v in reader.read('d', count)) if count else ()
+    if kind == layouts.UINT32:
+        return reader.uint32()
+    if kind == layouts.UINT8:
+        return int(reader.read('B')[0])
+    if kind == layouts.DIMS:
+        dims = []
+        for _ in range(reader.count(16)):  # a label (length + at least its NUL), size, stride
+            label = reader.string()
+            size, stride = reader.read('I', 2)
+            dims.append((label, int(size), int(stride)))
+        return tuple(dims)
+    msg = f'unknown layout kind {kind!r}'
+    raise ValueError(msg)
+
+
+# How a learned layout gets one field from the unpacked values (and the message, for errors).
+Getter = Callable[[tuple[Any, ...], bytes], Any]
+
+
+def _getter(kind: str, start: int, stop: int, what: str) -> Getter:
+    """The field of kind ``kind`` that lies in the unpacked values [start, stop) of a learned
+    layout, checked as ``_read_field`` checks it; the common kinds without a reader object."""
+    if kind == layouts.FLOAT64:
+        return lambda values, data: float(values[start])
+    if kind in (layouts.UINT32, layouts.UINT8):
+        return lambda values, data: int(values[start])
+    if kind == layouts.FLOAT64S:
+        return lambda values, data: tuple(values[start + 1 : stop])  # unpacked as floats already
+    if kind == layouts.TIME:
+
+        def stamp(values: tuple[Any, ...], data: bytes) -> int:
+            sec, nanosec = values[start], values[start + 1]
+            if not 0 <= nanosec < 1_000_000_000:
+                _fail(what, data, f'nanosec {nanosec} out of [0, 1e9)')
+            return int(sec) * 1_000_000_000 + int(nanosec)
+
+        return stamp
+    if kind == layouts.STRING:
+        known: dict[bytes, str] = {}  # a stream repeats its strings: decode each once
+
+        def string(values: tuple[Any, ...], data: bytes) -> str:
+            raw = values[start + 1]
+            text = known.get(raw)
+            if text is None:
+                replay = _Replay(values, data, what)
+                replay.next = start
+                text = replay.string()
+                if len(known) < 16:
+                    known[raw] = text
+            return text
+
+        return string
+
+    def replayed(values: tuple[Any, ...], data: bytes) -> Any:
+        replay = _Replay(values, data, what)
+        replay.next = start
+        return _read_field(kind, replay)
+
+    return replayed
 
 
 class MessageReader:
@@ -187,14 +238,15 @@ class MessageReader:
         self._size = -1  # the learned layout's message length (-1: none learned)
         self._header = b''
         self._struct = struct.Struct('')
-        self._lengths: tuple[int, ...] = ()  # where its lengths and counts are in the unpacked values
+        self._lengths: Callable[[tuple[Any, ...]], tuple[int, ...]] = lambda values: ()  # its lengths and counts
         self._learned: tuple[int, ...] = ()  # ... and what they are
+        self._plan: list[tuple[str, Getter]] = []  # each field from the unpacked values
 
     def read(self, data: bytes) -> dict[str, Any]:
         if len(data) == self._size and data[:4] == self._header:
             values = self._struct.unpack_from(data)
-            if tuple(values[i] for i in self._lengths) == self._learned:
-                return _walk(self.type_name, _Replay(values, data, self._what))
+            if self._lengths(values) == self._learned:
+                return {name: get(values, data) for name, get in self._plan}
         reads: list[Read] = []
         reader = _Reader(data, self._what, reads)
         fields = _walk(self.type_name, reader)
@@ -214,9 +266,16 @@ class MessageReader:
             pos = offset + struct.calcsize(code)
         self._struct = struct.Struct(''.join(formats))
         values = self._struct.unpack_from(data)
-        self._lengths = tuple(lengths)
-        self._learned = tuple(values[i] for i in lengths)
+        self._lengths = lambda values: tuple(values[i] for i in lengths)
+        self._learned = self._lengths(values)
         self._header, self._size = bytes(data[:4]), len(data)
+        # Where each field lies in the unpacked values: the walk over them says.
+        replay = _Replay(values, data, self._what)
+        self._plan = []
+        for name, kind in layouts.LAYOUTS[self.type_name]:
+            start = replay.next
+            _read_field(kind, replay)
+            self._plan.append((name, _getter(kind, start, replay.next, self._what)))
 
 
 def decode_controller_state(data: bytes) -> tuple[float, ...]:
