@@ -56,9 +56,11 @@ from force_control.ros.writer_proof import WriterProof
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
 # deeper queues (much deeper reader histories made matching with some writers unreliable).
 READER_DEPTH = 1000
-# How long the recorder sleeps when its queues are empty (s): READER_DEPTH samples at 1 kHz
+# How long the recorder sleeps between rounds of taking (s): READER_DEPTH samples at 1 kHz
 # last a second, so a few milliseconds of batching lose nothing.
 BATCH_PERIOD_S = 0.005
+# Messages one round takes at most before the executor is turned (its services, timers).
+TAKE_LIMIT = 10_000
 
 
 class BagRecorder(Node):
@@ -158,7 +160,7 @@ class BagRecorder(Node):
 
     # -- taking and finishing -----------------------------------------------------------------
 
-    def take_all(self, limit: int = 10_000) -> int:
+    def take_all(self, limit: int = TAKE_LIMIT) -> int:
         """Take and write every message waiting on every subscription, queue by queue.
 
         Much cheaper per message than an executor callback, and it empties each queue in turn,
@@ -223,9 +225,11 @@ def main(args: Sequence[str] | None = None) -> None:
         while not stop.is_set() and rclpy.ok():
             if baseline:
                 executor.spin_once(timeout_sec=0.1)
-            elif not node.take_all():
-                # Idle: wait a batch period instead of waking on every message - thousands of
-                # wake-ups a second would take the CPU the control loop needs.
+            elif node.take_all() < TAKE_LIMIT:
+                # Everything waiting is written: wait a batch period before the next round instead
+                # of going round again at once - at 1 kHz a round finds a message or two, and
+                # going round per message (and turning the executor each time) took a third of
+                # a core the control loop needs.
                 stop.wait(BATCH_PERIOD_S)
             executor.spin_once(timeout_sec=0.0)  # timers (discovery), services (status)
         node.drain(executor)

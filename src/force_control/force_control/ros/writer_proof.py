@@ -23,7 +23,9 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 PROOF_RESEND_S = 1.0
-PROOF_TIMEOUT_S = 10.0  # a node that never answers (no parameter services) is not asked again
+# A node that never answers (no parameter services) is not asked again after this long; a
+# heavily loaded machine once left every node of a lockstep graph unproven after 10 s.
+PROOF_TIMEOUT_S = 30.0
 
 
 @dataclass
