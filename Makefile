@@ -62,6 +62,8 @@ bench: $(MSGS)
 	$(BIN)/python bench/lockstep_throughput.py
 	$(BIN)/python bench/realtime_loop.py --duration 60
 	$(BIN)/python bench/recorder_throughput.py
+	$(BIN)/python bench/demo_runs.py --runs 20
+	$(BIN)/python bench/cli_beside_loop.py --duration 900
 
 clean:
 	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log

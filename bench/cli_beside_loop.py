@@ -197,6 +197,11 @@ def main() -> int:
             f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
             f'{TIMEOUT_MS:g} ms late ({result["floor_late_pct"]:.4f} %)'
         )
+        met = result['stale_stops'] == 0 and args.duration >= 900
+        print(
+            f'goal (15 minutes without a spurious stale-force stop): {"met" if met else "NOT met"}'
+            + ('' if args.duration >= 900 else f' (ran {args.duration:g} s, not 900)')
+        )
     return 0
 
 

@@ -31,6 +31,8 @@ from sim_stage.graph.supervisor import Supervisor
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
 
+# The real-time work's goals (x real time, median): one process per node, and composed.
+GOALS_X = {'processes': 3.0, 'composed': 10.0}
 CONFIGURATIONS = {'processes': ('hot', False), 'composed': ('hot', True), 'executor': ('executor', False)}
 
 
@@ -83,6 +85,9 @@ def main() -> int:
             )
         for configuration, ratio in out.get('speed_up_p50_vs_executor', {}).items():
             print(f'{configuration:<10} {ratio:.2f}x the executor baseline')
+        for configuration, goal in GOALS_X.items():
+            p50 = x[configuration]['p50']
+            print(f'goal {configuration} >= {goal:g}x real time: {"met" if p50 >= goal else "NOT met"} ({p50:.2f}x)')
     return 0
 
 

@@ -50,7 +50,13 @@ WRENCH = '/force_torque_sensor_broadcaster/wrench'
 
 
 def run(
-    duration_s: float, load: int, spin: str, workdir: Path, fifo: int = 0, cpus: tuple[int, int] = (-1, -1)
+    duration_s: float,
+    load: int,
+    spin: str,
+    workdir: Path,
+    fifo: int = 0,
+    cpus: tuple[int, int] = (-1, -1),
+    receive: int | None = None,
 ) -> dict[str, Any]:
     reports: list[dict[str, float]] = []
     name = f'{spin}_{time.time_ns()}'
@@ -59,6 +65,9 @@ def run(
         'outer_force_controller': {'sensor_timeout_ms': 1000.0, 'sched_priority': fifo, 'cpu_affinity': cpus[1]},
         'sim_stage': {'sched_priority': fifo, 'cpu_affinity': cpus[0]},
     }
+    if receive is not None:  # else the nodes' default
+        for node in ('outer_force_controller', 'sim_stage'):
+            overlay[node]['receive_priority'] = receive
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
     try:
         with (
@@ -76,7 +85,7 @@ def run(
                             {
                                 kv.key: float(kv.value)
                                 for kv in status.values
-                                if kv.key not in ('mode', 'paused', 'held')
+                                if kv.key not in ('mode', 'paused', 'held', 'scheduling')
                             }
                         )
 
@@ -106,7 +115,7 @@ def run(
     run = load_run(bag)
     ticks = sum(r['ticks'] for r in reports)
     return {
-        'spin': spin + (f'+fifo{fifo}' if fifo else ''),
+        'spin': spin + (f'+fifo{fifo}' if fifo else '') + ('' if receive is None else f'+recv{receive}'),
         'seconds': len(reports),
         'ticks': int(ticks),
         'latency_p50_ms': statistics.median(r['latency_p50_ms'] for r in reports),
@@ -160,6 +169,12 @@ def main() -> int:
         default='',
         help='STAGE,CONTROLLER: pin every thread of each to that CPU (their cpu_affinity; default: unpinned)',
     )
+    parser.add_argument(
+        '--receive-priority',
+        type=int,
+        default=None,
+        help="the stage's and the controller's receive_priority (default: theirs, 10; 0: the normal scheduler)",
+    )
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
@@ -170,9 +185,10 @@ def main() -> int:
         floors['fifo'] = machine_floor(floor_s, fifo=args.fifo)
     with tempfile.TemporaryDirectory() as workdir:
         cpus = tuple(int(c) for c in args.cpus.split(',')) if args.cpus else (-1, -1)
-        results = [run(args.duration, args.load, 'hot', Path(workdir), cpus=cpus)]
+        receive = args.receive_priority
+        results = [run(args.duration, args.load, 'hot', Path(workdir), cpus=cpus, receive=receive)]
         if args.fifo:
-            results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo, cpus))
+            results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo, cpus, receive))
         if not args.no_baseline:
             results.append(run(args.duration, args.load, 'executor', Path(workdir)))
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'floor': floors, 'results': results}
