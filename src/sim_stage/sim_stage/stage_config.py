@@ -32,6 +32,7 @@ class StageConfig:
     sensor: SensorParams
     dt_s: float
     servo: ServoInput = field(default_factory=ServoInput)
+    force_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # the sensor-frame axis of the force (unit)
 
     def servo_gain(self, controller: ControllerConfig) -> float:
         """What the servo makes of one unit of the controller's command: 1 (m/s or m), or for a
@@ -123,7 +124,7 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
         servo = ServoInput(
             v.text('servo_interface'), v.text('twist.frame_id'), unit_axis('twist.axis', v.numbers('twist.axis'))
         )
-        unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
+        force_axis = unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
     except ForceControlError as exc:
         msg = f'sim_stage parameters: {exc}'
         raise ParamsError(msg) from None
@@ -136,7 +137,7 @@ def stage_config(values: Mapping[str, object]) -> StageConfig:
         dropout_probability=v.number('sensor.dropout_probability'),
         seed=v.integer('sensor.seed'),
     )
-    return StageConfig(plant=plant, sensor=sensor, dt_s=1.0 / v.number('rate_hz'), servo=servo)
+    return StageConfig(plant=plant, sensor=sensor, dt_s=1.0 / v.number('rate_hz'), servo=servo, force_axis=force_axis)
 
 
 def load_stage(paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> StageConfig:

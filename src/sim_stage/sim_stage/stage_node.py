@@ -53,7 +53,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from force_control import protocol
-from force_control.core.command import unit_axis
 from force_control.paramspec import Values
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
@@ -100,9 +99,7 @@ class StageNode(Node):
         lockstep = self._mode == 'lockstep'
         # Lockstep's release wait re-checks the moment a subscription matches a data publisher.
         events = PublisherEventCallbacks(matched=self._on_matched) if lockstep else None
-        self._wrench_wire = WrenchEncoder(
-            self._frame_id, unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
-        )
+        self._wrench_wire = WrenchEncoder(self._frame_id, config.force_axis)
         self._servo = config.servo  # checked by stage_config
         self._joint_wire = JointStateEncoder(self._joint_name)
         self._clock_wire = ClockEncoder()
