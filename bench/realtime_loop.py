@@ -20,13 +20,18 @@ else a bare Python sleeper; each configuration's late share is reported against 
 goals of the real-time work, and each node's CPU by thread (Fast DDS names its threads by role).
 
     .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--cpus S,C]
-                                            [--no-baseline] [--json]
+                                            [--receive-priority P] [--composed] [--no-baseline] [--json]
+
+--composed adds the three nodes as one process (force_graph --mode realtime; messages take
+Fast DDS's intra-process path): a legitimate configuration for the simulated stage, though
+a real arm's controller runs as a process of its own, so the goals are the per-process ones.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -57,6 +62,7 @@ def run(
     fifo: int = 0,
     cpus: tuple[int, int] = (-1, -1),
     receive: int | None = None,
+    composed: bool = False,
 ) -> dict[str, Any]:
     reports: list[dict[str, float]] = []
     name = f'{spin}_{time.time_ns()}'
@@ -73,7 +79,11 @@ def run(
         with (
             spin_mode(spin),
             Supervisor(
-                'realtime', workdir / 'logs' / name, params_files=[CONFIG / 'sine_test.yaml'], overlay=overlay
+                'realtime',
+                workdir / 'logs' / name,
+                params_files=[CONFIG / 'sine_test.yaml'],
+                overlay=overlay,
+                composed=composed,
             ) as graph,
         ):
             graph.start()
@@ -115,7 +125,9 @@ def run(
     run = load_run(bag)
     ticks = sum(r['ticks'] for r in reports)
     return {
-        'spin': spin + (f'+fifo{fifo}' if fifo else '') + ('' if receive is None else f'+recv{receive}'),
+        'spin': ('composed' if composed else spin)
+        + (f'+fifo{fifo}' if fifo else '')
+        + ('' if receive is None else f'+recv{receive}'),
         'seconds': len(reports),
         'ticks': int(ticks),
         'latency_p50_ms': statistics.median(r['latency_p50_ms'] for r in reports),
@@ -143,9 +155,10 @@ def goals(result: dict[str, Any], floor: dict[str, Any]) -> list[tuple[str, str,
     """(goal, measured, met) for one configuration, the late share against the floor of its scheduler."""
     kind = 'fifo' if '+fifo' in result['spin'] else 'normal'
     late, floor_late = result['late_pct'], floor['late_over_1ms_pct']
-    rows = [
+    rows = [  # one process per node (composed: the goals are the processes')
         (f'cpu {node} <= {goal:g} %', f'{result["cpu_pct"][node]:.1f} %', result['cpu_pct'][node] <= goal)
         for node, goal in CPU_GOALS_PCT.items()
+        if node in result['cpu_pct']
     ]
     rows.append((f'late <= {LATE_GOAL_PCT[kind]:g} %', f'{late:.2f} %', late <= LATE_GOAL_PCT[kind]))
     rows.append((f'late <= 3x floor ({floor_late:.2f} %, {floor["source"]})', f'{late:.2f} %', late <= 3 * floor_late))
@@ -175,6 +188,9 @@ def main() -> int:
         default=None,
         help="the stage's and the controller's receive_priority (default: theirs, 10; 0: the normal scheduler)",
     )
+    parser.add_argument(
+        '--composed', action='store_true', help='also the three nodes as one process (force_graph), in real time'
+    )
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
@@ -189,6 +205,8 @@ def main() -> int:
         results = [run(args.duration, args.load, 'hot', Path(workdir), cpus=cpus, receive=receive)]
         if args.fifo:
             results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo, cpus, receive))
+        if args.composed:
+            results.append(run(args.duration, args.load, 'hot', Path(workdir), receive=receive, composed=True))
         if not args.no_baseline:
             results.append(run(args.duration, args.load, 'executor', Path(workdir)))
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'floor': floors, 'results': results}
@@ -218,8 +236,10 @@ def main() -> int:
         print(f'{"":<16}' + ''.join(f'{r["spin"]:>14}' for r in results))
         for key in keys:
             print(f'{key:<16}' + ''.join(f'{r[key]:>14.3f}' for r in results))
-        for node in results[0]['cpu_pct']:
-            print(f'{"cpu % " + node:<16}'[:16] + ''.join(f'{r["cpu_pct"][node]:>14.1f}' for r in results))
+        for node in dict.fromkeys(n for r in results for n in r['cpu_pct']):
+            print(
+                f'{"cpu % " + node:<16}'[:16] + ''.join(f'{r["cpu_pct"].get(node, math.nan):>14.1f}' for r in results)
+            )
         for result in results:
             print(f'\n{result["spin"]}: CPU % by thread')
             for node, shares in result['thread_cpu_pct'].items():
