@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchlib import private_ros_environment, spin_mode
+from benchlib import machine_floor, private_ros_environment, spin_mode
 
 from force_control.bags.analysis import STATE_TOPIC
 from sim_stage.graph.supervisor import Supervisor
@@ -66,6 +66,7 @@ def main() -> int:
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
     private_ros_environment()
+    floor = machine_floor(10.0)  # beside the figures: how loaded the machine is this run
     configurations = [c for c in CONFIGURATIONS if not (args.no_baseline and c == 'executor')]
     rates: dict[str, list[float]] = {c: [] for c in configurations}
     with tempfile.TemporaryDirectory() as workdir:
@@ -73,7 +74,7 @@ def main() -> int:
             for configuration in configurations:  # interleaved: all see the same machine
                 rates[configuration].append(once(args.simulated, configuration, Path(workdir)))
     x = {c: {'p50': statistics.median(r), 'min': min(r), 'max': max(r)} for c, r in rates.items()}
-    out: dict[str, Any] = {'simulated_s': args.simulated, 'repeats': args.repeats, 'x_real_time': x}
+    out: dict[str, Any] = {'simulated_s': args.simulated, 'repeats': args.repeats, 'x_real_time': x, 'floor': floor}
     if 'executor' in x:
         out['speed_up_p50_vs_executor'] = {c: x[c]['p50'] / x['executor']['p50'] for c in x if c != 'executor'}
     print(json.dumps(out))
@@ -85,6 +86,10 @@ def main() -> int:
             )
         for configuration, ratio in out.get('speed_up_p50_vs_executor', {}).items():
             print(f'{configuration:<10} {ratio:.2f}x the executor baseline')
+        print(
+            f'floor ({floor["source"]}, {floor["seconds"]:g} s): p50 {floor["p50_us"]:.0f} us, '
+            f'{floor["late_over_1ms_pct"]:.2f} % of wake-ups more than 1 ms late'
+        )
         for configuration, goal in GOALS_X.items():
             p50 = x[configuration]['p50']
             print(f'goal {configuration} >= {goal:g}x real time: {"met" if p50 >= goal else "NOT met"} ({p50:.2f}x)')
