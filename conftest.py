@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,6 +16,12 @@ from hypothesis import settings
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+
+# The tests press Ctrl-C on the tools they start, as a user does. A suite started in the
+# background by a non-interactive shell (`make test &` in a script) inherits SIGINT ignored,
+# and so would every tool it starts (Python leaves an ignored SIGINT ignored): undo that here.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 REPO = Path(__file__).resolve().parent
 CONFIG = REPO / 'config'

@@ -6,12 +6,14 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import IO
 
 from hypothesis import given
 from hypothesis import strategies as st
@@ -91,8 +93,8 @@ STUBBORN_GRAPH = textwrap.dedent("""
     ]
     for node in nodes:
         node.stdout.readline()  # SIGINT is ignored from here on
-    print(' '.join(str(n.pid) for n in nodes), flush=True)
-    try:
+    try:  # the test presses Ctrl-C once it has read the pids: from the print on
+        print(' '.join(str(n.pid) for n in nodes), flush=True)
         time.sleep(600)
     except KeyboardInterrupt:  # the first Ctrl-C: stop the graph, patiently
         print('stopping', flush=True)
@@ -107,9 +109,9 @@ def test_a_second_ctrl_c_while_the_graph_stops_hurries_the_rest_instead_of_leavi
     pids: list[int] = []
     try:
         assert tool.stdout is not None
-        pids = [int(p) for p in tool.stdout.readline().split()]
+        pids = [int(p) for p in line_within(tool.stdout, 60.0).split()]
         tool.send_signal(signal.SIGINT)
-        assert tool.stdout.readline() == 'stopping\n'
+        assert line_within(tool.stdout, 60.0) == 'stopping\n'
         time.sleep(0.5)  # into the first node's patient wait
         tool.send_signal(signal.SIGINT)
         assert tool.wait(timeout=120) != 0, 'the second Ctrl-C still ends the tool'
@@ -119,6 +121,12 @@ def test_a_second_ctrl_c_while_the_graph_stops_hurries_the_rest_instead_of_leavi
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(pid, signal.SIGKILL)
         tool.wait()
+
+
+def line_within(pipe: IO[str], timeout_s: float) -> str:
+    """The next line from ``pipe``, or '' if none comes within ``timeout_s`` (no hang)."""
+    ready, _, _ = select.select([pipe], [], [], timeout_s)
+    return pipe.readline() if ready else ''
 
 
 def alive(pid: int) -> bool:
