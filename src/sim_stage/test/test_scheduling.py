@@ -126,8 +126,7 @@ def test_receive_threads_refused_fifo_stay_normal_with_a_notice_not_an_error() -
     script = (
         'import rclpy\n'
         'from rclpy.node import Node\n'
-        'from force_control.ros.scheduling import own_process, raise_receive_threads, schedule_process\n'
-        'own_process()\n'
+        'from force_control.ros.scheduling import raise_receive_threads, schedule_process\n'
         'rclpy.init()\n'
         "node = Node('unprivileged')\n"
         'print(raise_receive_threads(10))\n'
@@ -154,29 +153,3 @@ def test_a_sched_priority_out_of_range_stops_the_node_naming_the_range(tmp_path:
         stage = group.start('sim_stage', '-p', 'sched_priority:=100', name='sim_stage')
         assert stage.wait(timeout=60) == 2
         assert "parameter 'sched_priority'" in group.log('sim_stage') and '[-1, 99]' in group.log('sim_stage')
-
-
-def test_a_real_time_node_built_inside_another_process_leaves_its_scheduling_alone() -> None:
-    """Auto is for a node's own process: a test process (or an application) that builds a
-    real-time stage stays on its scheduler, and so do the processes it starts afterwards."""
-    import rclpy
-    from rclpy.context import Context
-
-    from sim_stage.stage_node import StageNode
-
-    before = os.sched_getscheduler(0)
-    context = Context()
-    rclpy.init(context=context)
-    try:
-        node = StageNode(context=context)
-        try:
-            assert os.sched_getscheduler(0) == before
-            child = subprocess.run(
-                [sys.executable, '-c', 'import os; print(os.sched_getscheduler(0))'], capture_output=True, text=True
-            )
-            assert int(child.stdout) == before
-        finally:
-            node.close()
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)

@@ -26,7 +26,6 @@ from rclpy.timer import Timer
 from force_control.errors import ForceControlError
 from force_control.ros.network import ipv4_addresses, unreachable_warning
 from force_control.ros.rclpy_internals import RCLError, WaitSet, fire_timer, take_entered, wants_message_info
-from force_control.ros.scheduling import own_process
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
 # and for due timers at least this often: each look costs a call per entity.
@@ -189,7 +188,6 @@ def run_node(
     ``errors`` are configuration errors: one line on stderr, exit status 2.
     """
     init(name, args)
-    own_process()  # the node's own process: its default scheduling may make it real-time
     node: Node | None = None
     try:
         node = factory()

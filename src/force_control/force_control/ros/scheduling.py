@@ -10,10 +10,9 @@ controller's watch, finding none, latched a spurious stale stop.
 
 ``sched_priority`` (default -1, auto): every thread of the process under SCHED_FIFO priority
 20 when the node runs a real-time loop (the stage in ``mode: realtime``, the controller
-without ``use_sim_time``) in a process of its own (``own_process``) and that is permitted;
-the normal scheduler, with the same kind of notice, where it is not, and always under sim
-time (a lockstep graph runs as fast as its CPU allows, and a real-time class there would
-starve everything else). 0 is the normal
+without ``use_sim_time``) and that is permitted; the normal scheduler, with the same kind of
+notice, where it is not, and always under sim time (a lockstep graph runs as fast as its CPU
+allows, and a real-time class there would starve everything else). 0 is the normal
 scheduler; 1-99 that priority, and a node that is refused it says so and exits. On a shared
 machine the normal scheduler lets any busy process (the recorder, a compiler, another test)
 delay a tick by milliseconds; under SCHED_FIFO the stage and the controller run the moment
@@ -147,30 +146,16 @@ def raise_receive_threads(priority: int, process_priority: int = 0) -> str:
 
 # sched_priority -1 (auto): the priority of a real-time loop where SCHED_FIFO is permitted.
 AUTO_PRIORITY = 20
-_process_owned = False
-
-
-def own_process() -> None:
-    """Declare this process a node's own (its main: force_control.ros.loop.run_node, force_graph).
-
-    Only then does ``sched_priority`` -1 make the process real-time: a node built inside
-    another program (a test process, an application embedding it) leaves that program's
-    scheduling alone - every process the program started afterwards would inherit SCHED_FIFO,
-    and one busy loop among them would hold a CPU.
-    """
-    global _process_owned
-    _process_owned = True
 
 
 def schedule_process(sched_priority: int, cpu_affinity: int, receive_priority: int, realtime: bool) -> tuple[str, bool]:
     """The three scheduling parameters applied (once the node exists; ``realtime``: the node
-    runs a real-time loop, not sim time; auto applies only in a process declared the node's own
-    by :func:`own_process`): what the threads run under, for the log and
+    runs a real-time loop, not sim time): what the threads run under, for the log and
     /diagnostics, and whether SCHED_FIFO was refused where it was not demanded (a notice, not
     an error). ParamsError as :func:`apply_scheduling` for a priority that was demanded."""
     refused = False
     if sched_priority == -1:
-        priority = AUTO_PRIORITY if realtime and _process_owned else 0
+        priority = AUTO_PRIORITY if realtime else 0
         try:
             process = apply_scheduling(priority, cpu_affinity)
         except ParamsError:

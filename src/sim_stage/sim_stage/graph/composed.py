@@ -32,7 +32,6 @@ from rclpy.signals import SignalHandlerOptions
 from force_control.errors import ForceControlError
 from force_control.ros.loop import HotLoop, init, rcl_reason
 from force_control.ros.rclpy_internals import RCLError
-from force_control.ros.scheduling import own_process
 from sim_stage.errors import StageError
 from sim_stage.graph.spec import (
     MODES,
@@ -91,7 +90,6 @@ def parser() -> argparse.ArgumentParser:
 def run(specs: Sequence[LaunchNode], ros_args: Sequence[str]) -> None:
     """Build every node of ``specs``, serve them until SIGINT/SIGTERM, finish cleanly."""
     init(PROG, [PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    own_process()  # the graph's own process: a real-time stage's default scheduling applies to it
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
