@@ -7,11 +7,9 @@ publish of sample n to the arrival of command n), tick jitter, commands late for
 tick and missing; from /proc, the CPU of each node (percent of one core); and from the bag,
 samples the recorder lost, the samples the controller skipped behind newer ones, whether it
 latched a safe stop, and the largest force error |f - f_d| (under --load: the loop degrades
-visibly, and stays stable). The first configuration runs the stage and the controller on the
-normal scheduler (sched_priority 0; their receive threads under SCHED_FIFO, as by default);
---fifo P (default 20, as the nodes' own default where permitted; 0: not) adds, in the same
-run, the same loop with both under SCHED_FIFO priority P (needs root or CAP_SYS_NICE). The
-baseline runs the same nodes spun by rclpy's executor
+visibly, and stays stable). --fifo P adds, in the same run, the engineered loop with the stage
+and the controller under SCHED_FIFO priority P (their sched_priority parameter; needs root or
+CAP_SYS_NICE). The baseline runs the same nodes spun by rclpy's executor
 (FORCE_CONTROL_SPIN=executor) in the same run. --load N adds N busy-looping processes.
 
 Percentiles: the stage computes them per second; p50 is the median of those, p99 and max the
@@ -21,7 +19,7 @@ The machine's floor is measured first, in the same run: cyclictest (rt-tests) wh
 else a bare Python sleeper; each configuration's late share is reported against it with the
 goals of the real-time work, and each node's CPU by thread (Fast DDS names its threads by role).
 
-    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 20] [--cpus S,C]
+    .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--cpus S,C]
                                             [--receive-priority P] [--composed] [--no-baseline] [--json]
 
 --composed adds the three nodes as one process (force_graph --mode realtime; messages take
@@ -176,9 +174,8 @@ def main() -> int:
     parser.add_argument(
         '--fifo',
         type=int,
-        default=20,
-        help='also run the stage and controller under SCHED_FIFO with this priority, as their default '
-        'sched_priority does where permitted (1-99; default 20; 0: not)',
+        default=0,
+        help='also run the stage and controller under SCHED_FIFO with this priority (1-99; default 0: not)',
     )
     parser.add_argument(
         '--cpus',

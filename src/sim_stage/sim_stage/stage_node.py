@@ -86,10 +86,7 @@ class StageNode(Node):
         self._joint_name = v.text('joint_name')
         config = stage_config(values)
         self._scheduling, refused = schedule_process(
-            v.integer('sched_priority'),
-            v.integer('cpu_affinity'),
-            v.integer('receive_priority'),
-            realtime=v.text('mode') == 'realtime',
+            v.integer('sched_priority'), v.integer('cpu_affinity'), v.integer('receive_priority')
         )
         if refused:
             self.get_logger().warn(self._scheduling)

@@ -1,6 +1,5 @@
-"""sched_priority (auto: FIFO 20 for a real-time loop where permitted), cpu_affinity, receive_priority
-(the middleware's receive threads): applied to the threads they name, a notice where auto is
-refused, a clear refusal where a priority is demanded."""
+"""sched_priority and cpu_affinity: off by default, applied to every thread, refused clearly;
+receive_priority: the middleware's receive threads alone, by default, a notice where refused."""
 
 from __future__ import annotations
 
@@ -79,44 +78,21 @@ def policies_by_thread(pid: int) -> dict[str, int]:
     return policies
 
 
-def start_and_read_policies(group: Processes, *args: str) -> tuple[str, dict[str, int], dict[str, int]]:
-    """A stage started with ``args``: its log, and the policies of its receive threads and the rest."""
-    stage = group.start('sim_stage', *args, name='sim_stage')
-    deadline = time.monotonic() + 30
-    while 'receive threads' not in group.log('sim_stage') and time.monotonic() < deadline:
-        time.sleep(0.1)
-    policies = policies_by_thread(stage.pid)
-    receive = {n: p for n, p in policies.items() if RECEIVE_THREAD.fullmatch(n.split('#')[0])}
-    return group.log('sim_stage'), receive, {n: p for n, p in policies.items() if n not in receive}
-
-
-def test_by_default_a_real_time_stage_runs_fifo_20_with_its_receive_threads_one_above(tmp_path: Path) -> None:
+def test_by_default_only_the_receive_threads_run_fifo_and_the_log_says_so(tmp_path: Path) -> None:
     if not fifo_permitted():
         pytest.skip('SCHED_FIFO is not permitted on this machine')
     group: Processes
     with processes(tmp_path) as group:
-        log, receive, others = start_and_read_policies(group)
-        assert 'SCHED_FIFO priority 20; receive threads: SCHED_FIFO priority 21' in log, log
-        assert receive and set(receive.values()) == {SCHED_FIFO}
-        assert others and set(others.values()) == {SCHED_FIFO}, 'the Python thread and the rest too'
-
-
-def test_with_the_normal_scheduler_asked_only_the_receive_threads_run_fifo(tmp_path: Path) -> None:
-    if not fifo_permitted():
-        pytest.skip('SCHED_FIFO is not permitted on this machine')
-    group: Processes
-    with processes(tmp_path) as group:
-        log, receive, others = start_and_read_policies(group, '-p', 'sched_priority:=0')
-        assert 'receive threads: SCHED_FIFO priority 10' in log, log
-        assert receive and set(receive.values()) == {SCHED_FIFO}
+        stage = group.start('sim_stage', name='sim_stage')
+        deadline = time.monotonic() + 30
+        while 'receive threads' not in group.log('sim_stage') and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert 'receive threads: SCHED_FIFO priority 10' in group.log('sim_stage'), group.log('sim_stage')
+        policies = policies_by_thread(stage.pid)
+        receive = {n: p for n, p in policies.items() if RECEIVE_THREAD.fullmatch(n.split('#')[0])}
+        assert receive and set(receive.values()) == {SCHED_FIFO}, policies
+        others = {n: p for n, p in policies.items() if n not in receive}
         assert others and SCHED_FIFO not in others.values(), 'the Python thread and the rest stay normal'
-
-
-def test_a_lockstep_stage_stays_on_the_normal_scheduler_by_default(tmp_path: Path) -> None:
-    group: Processes
-    with processes(tmp_path) as group:
-        log, _, others = start_and_read_policies(group, '-p', 'mode:=lockstep')
-        assert others and SCHED_FIFO not in others.values(), log
 
 
 def test_receive_threads_refused_fifo_stay_normal_with_a_notice_not_an_error() -> None:
@@ -126,11 +102,10 @@ def test_receive_threads_refused_fifo_stay_normal_with_a_notice_not_an_error() -
     script = (
         'import rclpy\n'
         'from rclpy.node import Node\n'
-        'from force_control.ros.scheduling import raise_receive_threads, schedule_process\n'
+        'from force_control.ros.scheduling import raise_receive_threads\n'
         'rclpy.init()\n'
         "node = Node('unprivileged')\n"
         'print(raise_receive_threads(10))\n'
-        'print(schedule_process(-1, -1, 10, realtime=True))\n'
         'node.destroy_node()\n'
         'rclpy.try_shutdown()\n'
     )
@@ -142,14 +117,6 @@ def test_receive_threads_refused_fifo_stay_normal_with_a_notice_not_an_error() -
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    said, auto = done.stdout.strip().splitlines()[-2:]
+    said = done.stdout.strip().splitlines()[-1]
     assert said.startswith('receive threads: normal scheduler (SCHED_FIFO is not permitted'), said
     assert 'receive_priority' in said
-    assert auto.startswith("('normal scheduler (SCHED_FIFO is not permitted") and auto.endswith(', True)'), auto
-
-
-def test_a_sched_priority_out_of_range_stops_the_node_naming_the_range(tmp_path: Path) -> None:
-    with processes(tmp_path) as group:
-        stage = group.start('sim_stage', '-p', 'sched_priority:=100', name='sim_stage')
-        assert stage.wait(timeout=60) == 2
-        assert "parameter 'sched_priority'" in group.log('sim_stage') and '[-1, 99]' in group.log('sim_stage')

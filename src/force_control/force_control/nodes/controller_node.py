@@ -83,10 +83,7 @@ class OuterForceController(Node):
         config = controller_config(values)
         v = Values(values)
         self._scheduling, refused = schedule_process(
-            v.integer('sched_priority'),
-            v.integer('cpu_affinity'),
-            v.integer('receive_priority'),
-            realtime=not bool(self.get_parameter('use_sim_time').value),
+            v.integer('sched_priority'), v.integer('cpu_affinity'), v.integer('receive_priority')
         )
         if refused:
             self.get_logger().warn(self._scheduling)

@@ -8,18 +8,14 @@ loaded machine left a controller's receive thread runnable but not running for 5
 while its own Python thread ran, and the samples waited in shared memory while the
 controller's watch, finding none, latched a spurious stale stop.
 
-``sched_priority`` (default -1, auto): every thread of the process under SCHED_FIFO priority
-20 when the node runs a real-time loop (the stage in ``mode: realtime``, the controller
-without ``use_sim_time``) and that is permitted; the normal scheduler, with the same kind of
-notice, where it is not, and always under sim time (a lockstep graph runs as fast as its CPU
-allows, and a real-time class there would starve everything else). 0 is the normal
-scheduler; 1-99 that priority, and a node that is refused it says so and exits. On a shared
-machine the normal scheduler lets any busy process (the recorder, a compiler, another test)
-delay a tick by milliseconds; under SCHED_FIFO the stage and the controller run the moment
-they are woken (bench/realtime_loop.py shows the difference). Linux's real-time throttling
+``sched_priority``, off by default: every thread of the process. On a shared machine the
+normal scheduler lets any busy process (the recorder, a compiler, another test) delay a tick
+by milliseconds; under SCHED_FIFO the stage and the controller run the moment they are woken
+(bench/realtime_loop.py --fifo shows the difference). Linux's real-time throttling
 (kernel.sched_rt_runtime_us) still leaves the rest of the machine a share. Every thread of
 the process gets the policy - rclpy's and Fast DDS's threads exist before the node does -
-and threads started later inherit it; the receive threads run one above it.
+and threads started later inherit it. The receive threads stay above it when their priority
+is higher.
 No ROS imports.
 """
 
@@ -36,12 +32,10 @@ SCHEDULING_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sched_priority',
         int,
-        -1,
-        'SCHED_FIFO priority of every thread of this process: -1 (auto) 20 for a real-time loop where '
-        'permitted, else the normal scheduler with a notice; 0 the normal scheduler; 1-99 that priority '
-        '(needs root or CAP_SYS_NICE)',
+        0,
+        'SCHED_FIFO priority of every thread of this process (0: the normal scheduler); needs root or CAP_SYS_NICE',
         '',
-        -1,
+        0,
         99,
         read_only=True,
     ),
@@ -79,9 +73,6 @@ def apply_scheduling(priority: int, cpu_affinity: int) -> str:
     and the remedy if the system refuses.
     """
     done = []
-    if priority < 0:
-        msg = f"parameter 'sched_priority' = {priority}: expected -1 (auto), 0 or a priority in [1, 99]"
-        raise ParamsError(msg)
     if cpu_affinity >= 0:
         check_cpu(cpu_affinity)
         for thread in _threads():
@@ -120,19 +111,19 @@ def receive_threads() -> list[int]:
 
 
 def raise_receive_threads(priority: int, process_priority: int = 0) -> str:
-    """Run the middleware's receive threads under SCHED_FIFO ``priority`` - one above the
-    process's own ``process_priority`` if that is as high - once the node exists (its
-    participant's threads with it). 0 leaves them as the process.
+    """Run the middleware's receive threads under SCHED_FIFO ``priority`` (above the process's
+    own ``process_priority``, if that is higher); call it once the node exists (its
+    participant's threads with it).
 
-    Returns what the receive threads run under, for the log and /diagnostics, with the reason
-    when SCHED_FIFO is not permitted (that is no error: the loop runs, with less margin).
+    Returns what the receive threads run under, for the log and /diagnostics: the normal
+    scheduler when ``priority`` is 0, and with the reason when SCHED_FIFO is not permitted
+    (that is no error: the loop runs, with less margin).
     """
-    if priority == 0:
+    if priority == 0 or process_priority >= priority:
         return 'receive threads: as the process' if process_priority else 'receive threads: normal scheduler'
-    priority = min(99, max(priority, process_priority + 1)) if process_priority else priority
     threads = receive_threads()
     if not threads:
-        return 'receive threads: none found (not Fast DDS?), as the process'
+        return 'receive threads: none found (not Fast DDS?), normal scheduler'
     try:
         for thread in threads:
             os.sched_setscheduler(thread, os.SCHED_FIFO, os.sched_param(priority))
@@ -144,28 +135,10 @@ def raise_receive_threads(priority: int, process_priority: int = 0) -> str:
     return f'receive threads: SCHED_FIFO priority {priority} ({len(threads)})'
 
 
-# sched_priority -1 (auto): the priority of a real-time loop where SCHED_FIFO is permitted.
-AUTO_PRIORITY = 20
-
-
-def schedule_process(sched_priority: int, cpu_affinity: int, receive_priority: int, realtime: bool) -> tuple[str, bool]:
-    """The three scheduling parameters applied (once the node exists; ``realtime``: the node
-    runs a real-time loop, not sim time): what the threads run under, for the log and
-    /diagnostics, and whether SCHED_FIFO was refused where it was not demanded (a notice, not
-    an error). ParamsError as :func:`apply_scheduling` for a priority that was demanded."""
-    refused = False
-    if sched_priority == -1:
-        priority = AUTO_PRIORITY if realtime else 0
-        try:
-            process = apply_scheduling(priority, cpu_affinity)
-        except ParamsError:
-            priority, refused = 0, True
-            process = apply_scheduling(0, cpu_affinity)
-            refusal = 'normal scheduler (SCHED_FIFO is not permitted: root or CAP_SYS_NICE would be; 0 silences this)'
-            process = ', '.join(p for p in (process, refusal) if p)
-    else:
-        priority = sched_priority
-        process = apply_scheduling(priority, cpu_affinity)
-    receive = raise_receive_threads(receive_priority, priority)
-    refused = refused or 'not permitted' in receive
-    return '; '.join(part for part in (process, receive) if part), refused
+def schedule_process(sched_priority: int, cpu_affinity: int, receive_priority: int) -> tuple[str, bool]:
+    """The three scheduling parameters applied (once the node exists): what the threads run
+    under, for the log and /diagnostics, and whether SCHED_FIFO was refused for the receive
+    threads (a notice, not an error). ParamsError as :func:`apply_scheduling`."""
+    process = apply_scheduling(sched_priority, cpu_affinity)
+    receive = raise_receive_threads(receive_priority, sched_priority)
+    return '; '.join(part for part in (process, receive) if part), 'not permitted' in receive
