@@ -120,3 +120,10 @@ def test_receive_threads_refused_fifo_stay_normal_with_a_notice_not_an_error() -
     said = done.stdout.strip().splitlines()[-1]
     assert said.startswith('receive threads: normal scheduler (SCHED_FIFO is not permitted'), said
     assert 'receive_priority' in said
+
+
+def test_a_sched_priority_out_of_range_stops_the_node_naming_the_range(tmp_path: Path) -> None:
+    with processes(tmp_path) as group:
+        stage = group.start('sim_stage', '-p', 'sched_priority:=100', name='sim_stage')
+        assert stage.wait(timeout=60) == 2
+        assert "parameter 'sched_priority'" in group.log('sim_stage') and '[0, 99]' in group.log('sim_stage')
