@@ -194,9 +194,17 @@ def test_reset_over_the_force_limit_retracts_then_resumes_control(procs: Process
         g.spin_for(0.2)
         assert stopped(), 'the stop stays latched while nobody resets it'
         reason = int(states[-1][FIELD['stop']])
+        # Hold the stage while resetting: lockstep runs as fast as the nodes answer, and states
+        # published while this probe waits for the reset's answer could overflow its queue -
+        # the retraction's among them (one fresh-clone run found none).
+        (held,) = g.set_parameters('/sim_stage', {'paused': True})
+        assert held.successful, held.reason
+        g.spin_for(0.5)
+        mark = len(states)
         response = g.trigger('/outer_force_controller/reset')
         assert response.success and 'retracting' in response.message, response.message
-        mark = len(states)
+        (released,) = g.set_parameters('/sim_stage', {'paused': False})
+        assert released.successful, released.reason
         assert g.spin_until(lambda: len(states) > mark + 3000, 60.0), procs.log('controller')
     after = [s for s in states[mark:]]
     retracting = [d for d in after if int(d[FIELD['flags']]) & FLAG_RETRACTING]
