@@ -154,8 +154,10 @@ class Supervisor:
             if progress:
                 progress('graph ready: stage released')
 
-    def stop(self, timeout_s: float = 10.0) -> list[int | None]:
-        """Stop every started process, the data sources first and the recorder last."""
+    def stop(self, timeout_s: float = 30.0) -> list[int | None]:
+        """Stop every started process, the data sources first and the recorder last, each given
+        ``timeout_s`` to exit (a recorder drains and finishes its bag: on a loaded machine with
+        two graphs running it once needed more than 10 s, and was killed with its bag unfinished)."""
         sources = [s for s in self.started if s.spec.name != RECORDER]
         order = sources[::-1] + [s for s in self.started if s.spec.name == RECORDER]
         try:
