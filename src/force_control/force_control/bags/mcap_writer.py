@@ -107,13 +107,7 @@ class McapWriter:
     def add_message(
         self, channel_id: int, log_time_ns: int, data: bytes, publish_time_ns: int, sequence: int = 0
     ) -> None:
-        """One message record into the open chunk."""
-        if self._message_count == 0:
-            self._start_ns = log_time_ns
-        elif log_time_ns < self._start_ns:
-            self._start_ns = log_time_ns
-        if log_time_ns > self._end_ns:
-            self._end_ns = log_time_ns
+        """One message record into the open chunk (the file's time span follows from its chunks')."""
         self._message_count += 1
         self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + 1
         if self._chunk_messages == 0:
@@ -191,6 +185,9 @@ class McapWriter:
         times = struct.pack('<QQQI', self._chunk_start_ns, self._chunk_end_ns, len(records), zlib.crc32(records))
         chunk = _record(CHUNK, times + _string(self._compression) + struct.pack('<Q', len(data)) + data)
         chunk_offset = self._stream.tell()
+        first = not self._chunk_indexes
+        self._start_ns = self._chunk_start_ns if first else min(self._start_ns, self._chunk_start_ns)
+        self._end_ns = max(self._end_ns, self._chunk_end_ns)
         indexes = bytearray()
         index_offsets = bytearray()
         for channel_id, entries in self._indexes.items():
