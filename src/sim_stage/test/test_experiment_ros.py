@@ -23,6 +23,9 @@ SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 # The lockstep graph reproduces the offline simulator bit for bit (test_graph_processes), so the
 # two backends' metrics may differ only by float formatting: nothing at all, in practice.
 AGREEMENT_PCT_POINTS = 1e-9
+# A parameter from the command line, given to every run of the sweep alike: it reaches the
+# graph's nodes and the offline simulator the same way (the two still agree to 1e-9).
+OVERRIDES = ('-p', 'sim_stage.stiffness_n_per_m:=120.0')
 
 
 def short_sweep(directory: Path, frequencies: list[float], duration_s: float) -> Path:
@@ -62,7 +65,9 @@ def swept(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, Path
     directory = tmp_path_factory.mktemp('swept')
     experiment = short_sweep(directory, [1.0, 3.0], 3.0)
     out = directory / 'bags'
-    result = force_experiment('run', str(experiment), '--backend', 'ros', '--out', str(out), '--jobs', '2', '--json')
+    result = force_experiment(
+        'run', str(experiment), '--backend', 'ros', '--out', str(out), '--jobs', '2', '--json', *OVERRIDES
+    )
     assert result.returncode == 0, result.stderr
     assert not leftover_processes(out)
     yield experiment, out, json.loads(result.stdout)
@@ -72,13 +77,15 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
     swept: tuple[Path, Path, dict[str, object]],
 ) -> None:
     experiment, out, ros = swept
-    offline = json.loads(force_experiment('run', str(experiment), '--backend', 'offline', '--json').stdout)
+    offline = json.loads(force_experiment('run', str(experiment), '--backend', 'offline', '--json', *OVERRIDES).stdout)
     ros_cases = {c['case']: c for c in ros['cases']}  # type: ignore[attr-defined]
     off_cases = {c['case']: c for c in offline['cases']}
     assert set(ros_cases) == set(off_cases) and len(ros_cases) == 6
     for name, case in ros_cases.items():
         assert Path(case['bag']) == out / 'short_sweep' / name, 'analysed from its own bag'
         assert case['samples'] == 3000
+        stage = open_bag(Path(case['bag'])).run_parameters()['sim_stage']
+        assert stage['stiffness_n_per_m'] == 120.0, 'the -p value reached the stage'
         for metric in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final'):
             assert case[metric] == pytest.approx(off_cases[name][metric], abs=AGREEMENT_PCT_POINTS), (name, metric)
     for f in ('1', '3'):
@@ -94,7 +101,9 @@ def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(
     _, out, _ = swept
     composed = tmp_path / 'composed'
     only_3hz = short_sweep(tmp_path, [3.0], 3.0)
-    result = force_experiment('run', str(only_3hz), '--backend', 'ros', '--composed', '--out', str(composed))
+    result = force_experiment(
+        'run', str(only_3hz), '--backend', 'ros', '--composed', '--out', str(composed), *OVERRIDES
+    )
     assert result.returncode == 0, result.stderr
     assert not leftover_processes(composed)
     for case in ('spr_f3', 'ttc_f3', 'ttca_f3'):
@@ -119,7 +128,10 @@ def test_the_report_is_built_from_the_bags_alone(swept: tuple[Path, Path, dict[s
     record = yaml.safe_load(case_file.read_text())
     record['metrics']['peak_error_pct'] = 999.0
     case_file.write_text(yaml.safe_dump(record))
-    result = force_experiment('report', str(experiment), '--bags', str(out), '--out', str(tmp_path / 'report'))
+    report = ('report', str(experiment), '--bags', str(out), '--out', str(tmp_path / 'report'))
+    refused = force_experiment(*report)
+    assert refused.returncode == 2 and 'no finished bag' in refused.stderr, 'the bags were run with another stiffness'
+    result = force_experiment(*report, *OVERRIDES)
     assert result.returncode == 0, result.stderr
     text = (tmp_path / 'report' / 'report.md').read_text()
     assert '999' not in text

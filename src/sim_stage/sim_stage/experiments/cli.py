@@ -30,6 +30,7 @@ from force_control.cli.common import UsageError, run_cli
 from force_control.core.laws import CONTROLLERS
 from sim_stage.calibration import calibration_figures
 from sim_stage.experiments.offline_backend import run_offline
+from sim_stage.experiments.overrides import with_overrides
 from sim_stage.experiments.report import build_report, load_bags
 from sim_stage.experiments.spec import Experiment, available, load_experiment
 from sim_stage.experiments.sweep import sine_sweep, sweep_rows
@@ -63,8 +64,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and 0 < args.duration <= 1e5):
         msg = f'--duration {args.duration!r}: expected seconds in (0, 100000]'
         raise UsageError(msg)
-    experiment = sine_sweep(
-        args.params_file, _controllers(args.controllers), _frequencies(args.frequencies), args.duration
+    experiment = _adjusted(
+        sine_sweep(args.params_file, _controllers(args.controllers), _frequencies(args.frequencies), args.duration),
+        args,
     )
     cases = experiment.cases()
     dt_s = experiment.configs(cases[0])[0].dt_s
@@ -79,8 +81,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0 if all(fig.holds is not False for fig in figures) else 1
 
 
-def _experiment(args: argparse.Namespace) -> Experiment:
-    experiment = load_experiment(args.name)
+def _adjusted(experiment: Experiment, args: argparse.Namespace) -> Experiment:
+    """``experiment`` with the command line's -p, --sweep and --zip."""
+    return with_overrides(experiment, args.param, args.sweep, args.zip)
+
+
+def _experiment(args: argparse.Namespace, name: str) -> Experiment:
+    experiment = _adjusted(load_experiment(name), args)
     if args.duration is not None:
         if not (math.isfinite(args.duration) and 0 < args.duration <= 1e5):
             msg = f'--duration {args.duration!r}: expected seconds in (0, 100000]'
@@ -97,7 +104,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    experiment = _experiment(args)
+    experiment = _experiment(args, args.name)
     if args.jobs < 1 or args.jobs > 16:
         msg = f'--jobs {args.jobs}: expected 1 ... 16'
         raise UsageError(msg)
@@ -144,7 +151,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    path = build_report(args.names, args.bags, args.out)
+    path = build_report([_experiment(args, name) for name in args.names], args.bags, args.out)
     print(f'report: {path}')
     return 0
 
@@ -154,6 +161,39 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     run_demo(args.duration, args.out, args.name)
     return 0
+
+
+def _add_overrides(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group(
+        'parameters from the command line',
+        'NODE is sim_stage or outer_force_controller; values are typed as in a params file '
+        '(1 is an integer, a double needs 1.0) and checked before anything runs.',
+    )
+    group.add_argument(
+        '-p',
+        '--param',
+        action='append',
+        default=[],
+        metavar='NODE.PARAM:=VALUE',
+        help='set a parameter for every case (repeatable), e.g. -p outer_force_controller.k_f:=0.3',
+    )
+    group.add_argument(
+        '--sweep',
+        action='append',
+        default=[],
+        metavar='NODE.PARAM=V1,V2,...',
+        help="an axis of the product (repeatable); replaces the values of the experiment's own axis "
+        'for that parameter, e.g. --sweep outer_force_controller.k_f=0.1,0.2,0.5',
+    )
+    group.add_argument(
+        '--zip',
+        action='append',
+        default=[],
+        metavar='NODE.PARAM=V1,V2,...',
+        help='the --zip options together make one axis whose parameters take their i-th values '
+        'together (as many values each), e.g. --zip outer_force_controller.controller=ttc,ttca '
+        '--zip outer_force_controller.gamma_hat_initial=0.01,0.02',
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -201,6 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
         'one executor; several times faster), instead of one process per node',
     )
     run.add_argument('--json', action='store_true', help='print the results as one JSON object')
+    _add_overrides(run)
     run.set_defaults(run=_cmd_run)
     report = sub.add_parser(
         'report',
@@ -212,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument('names', nargs='+', help='experiment names')
     report.add_argument('--out', type=Path, required=True, help='directory for report.md and the figures')
     report.add_argument('--bags', type=Path, default=Path('bags'), help='where the bags are (default bags/)')
+    report.add_argument(
+        '--duration', type=float, default=None, help="simulated seconds per case, as given to run (default: the file's)"
+    )
+    _add_overrides(report)
     report.set_defaults(run=_cmd_report)
     demo = sub.add_parser(
         'demo',
@@ -251,6 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument('--duration', type=float, default=20.0, help='simulated seconds per case (default 20)')
     sweep.add_argument('--params-file', type=Path, action='append', default=[], help=params_help)
     sweep.add_argument('--json', action='store_true', help='print {"rows": [...]} as JSON instead of a table')
+    _add_overrides(sweep)
     sweep.set_defaults(run=_cmd_sweep)
     calibrate = sub.add_parser(
         'calibrate',

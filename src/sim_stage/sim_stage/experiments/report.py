@@ -22,7 +22,7 @@ from force_control.bags.reader import open_bag
 from force_control.cli.common import format_value
 from sim_stage.experiments.claims import evaluate, paper_column
 from sim_stage.experiments.offline_backend import offline_metrics
-from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished, load_experiment
+from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished
 from sim_stage.experiments.tables import RESULT_COLUMNS
 
 # Metrics compared between the backends, and shown in the table when a case has them.
@@ -49,7 +49,8 @@ def load_bags(bags_dir: Path, experiment: Experiment) -> tuple[list[Case], list[
     if missing:
         msg = (
             f'{experiment.name}: no finished bag for case(s) {", ".join(missing)} in '
-            f'{bags_dir / experiment.name}; run: force_experiment run {experiment.name} --backend ros'
+            f'{bags_dir / experiment.name} with these parameters and duration; run: force_experiment run '
+            f'{experiment.name} --backend ros (with the same -p, --sweep, --zip and --duration)'
         )
         raise ExperimentError(msg)
     bags = [open_bag(case_dir(bags_dir, experiment, c)) for c in cases]
@@ -154,9 +155,8 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
     return lines
 
 
-def build_report(names: Sequence[str], bags_dir: Path, out_dir: Path, config_dir: Path | None = None) -> Path:
-    """Write ``out_dir/report.md`` and its figures for the experiments ``names``."""
-    experiments = [load_experiment(name, config_dir) for name in names]
+def build_report(experiments: Sequence[Experiment], bags_dir: Path, out_dir: Path) -> Path:
+    """Write ``out_dir/report.md`` and its figures for ``experiments``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = [
         '# Implicit force control: the experiments of Roy & Whitcomb (2002) on our model',

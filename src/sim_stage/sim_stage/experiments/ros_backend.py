@@ -3,8 +3,9 @@
 Each case runs sim_stage in lockstep, outer_force_controller and bag_recorder (started by
 sim_stage.graph.supervisor) for exactly ``duration_s`` of simulated time (the stage holds at
 ``hold_at_s``), into the bag ``OUT/<experiment>/<case>/``; the metrics then come from that bag
-alone. A finished case leaves ``case.yaml`` beside its bag, written last: a rerun skips the
-cases that have one and redoes any other (an interrupted case's bag is complete, but short).
+alone. A finished case leaves ``case.yaml`` beside its bag, written last, with the parameters it
+ran with: a rerun skips the cases that have one for the same parameters and length, and redoes
+any other (an interrupted case's bag is complete, but short).
 With ``jobs`` > 1 cases run side by side, each graph on a ROS domain of its own; ``composed``
 runs each graph as one process (sim_stage.graph.composed).
 """
@@ -26,8 +27,8 @@ import yaml
 
 from force_control.bags.analysis import STATE_TOPIC, analyse
 from force_control.bags.reader import open_bag
-from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, finished
-from sim_stage.graph.processes import SupervisorError
+from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, case_record, finished
+from sim_stage.graph.processes import StalledError, SupervisorError
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
 
@@ -96,13 +97,7 @@ def run_case(
         msg = f'{case.name}: a node exited with status {codes} (logs in {logs})'
         raise SupervisorError(msg)
     result = analyse(open_bag(directory))
-    record = {
-        'experiment': experiment.name,
-        'case': case.name,
-        'coords': dict(case.coords),
-        'samples': steps,
-        'metrics': result,
-    }
+    record = {**case_record(experiment, case), 'metrics': result}
     temporary = directory / f'.{CASE_FILE}'
     temporary.write_text(yaml.safe_dump(record, sort_keys=False))
     temporary.replace(directory / CASE_FILE)
@@ -143,9 +138,24 @@ def run_ros(
                 last[0] = samples
                 progress.line(f'{case.name}: {samples * dt_s:.1f}/{experiment.duration_s:g} s')
 
+        # jobs > 1: a private domain per job, so that the graphs cannot hear each other
+        domain = base if jobs == 1 else (base + 1 + slot) % 233
         try:
-            # jobs > 1: a private domain per job, so that the graphs cannot hear each other
-            run_case(experiment, case, out_dir, base if jobs == 1 else (base + 1 + slot) % 233, on_samples, composed)
+            try:
+                run_case(experiment, case, out_dir, domain, on_samples, composed)
+            except StalledError as exc:
+                # Seen once so far, in a test suite on a loaded machine with --jobs 2: the
+                # recorder stopped receiving the stage's per-sample topics (not its diagnostics)
+                # while every node ran on. The case is run again once, its first logs kept.
+                logs = out_dir / experiment.name / '.logs'
+                shutil.rmtree(logs / f'{case.name}.stalled', ignore_errors=True)
+                if (logs / case.name).exists():
+                    (logs / case.name).rename(logs / f'{case.name}.stalled')
+                print(f'\n{case.name}: {exc}; running it again (once)', file=sys.stderr, flush=True)
+                with progress.lock:
+                    progress.simulated_s -= last[0] * dt_s
+                    last[0] = 0
+                run_case(experiment, case, out_dir, domain, on_samples, composed)
         finally:
             with progress.lock:
                 free.append(slot)

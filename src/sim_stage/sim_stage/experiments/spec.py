@@ -2,7 +2,8 @@
 
 An experiment file says which params files to start from, what to override for every case,
 how long each case runs and which parameters to sweep (the cases are the Cartesian product
-of the ``sweep`` axes). A user adds an experiment by writing such a file::
+of the ``sweep`` axes; a ``zip`` entry is one axis of several parameters whose values go
+together, pairwise). A user adds an experiment by writing such a file::
 
     description: TTC at 2 Hz for several force gains
     notes: why the results look as they do (Markdown, printed in the report)
@@ -15,6 +16,10 @@ of the ``sweep`` axes). A user adds an experiment by writing such a file::
       # An axis may set several parameters to each value (``param`` a list; ``label`` names it):
       # - {param: [sim_stage.servo_interface, outer_force_controller.command_interface],
       #    label: interface, values: [velocity, position]}
+      # Values that vary together (TTC with one gamma, TTCA from another initial estimate):
+      # - zip:
+      #     - {param: outer_force_controller.controller, label: '', values: [ttc, ttca]}
+      #     - {param: outer_force_controller.gamma_hat_initial, label: g, values: [0.01, 0.02]}
     report:
       figures:
         - {kind: metric_vs, metric: peak_error_pct, x: k_f}
@@ -23,7 +28,8 @@ of the ``sweep`` axes). A user adds an experiment by writing such a file::
       - {kind: below, metric: peak_error_pct, where: {k_f: 0.5}, value: 3.0,
          paper: {value: 2.5, bound: about}, text: at k_f = 0.5 below 3 % (the paper, about 2.5 %)}
 
-A case is named by its axis values (``label`` + value per axis, joined by ``_``: ``kf0.5``).
+A case is named by its axis values (``label`` + value per axis, joined by ``_``: ``kf0.5``);
+a zipped axis names it by each of its parameters' values.
 Every case's stage and controller configuration, and every claim's shape, is validated when
 the file is loaded, so a bad value is reported before anything runs. A claim's optional
 ``paper`` is the figure the paper reports for it (``about`` a value, or ``below`` it, in the
@@ -107,25 +113,32 @@ class Experiment:
     params_files: tuple[Path, ...]
     stage: Mapping[str, Any]
     controller: Mapping[str, Any]
-    axes: tuple[Axis, ...]
+    axes: tuple[tuple[Axis, ...], ...]  # the product's dimensions; the axes of one go together (zip)
     report: Mapping[str, Any] = field(default_factory=dict)
     claims: tuple[Mapping[str, Any], ...] = ()
     config_dir: Path = field(default_factory=default_config_dir)
     notes: str = ''  # Markdown the report prints under the description: what the results mean
 
     def cases(self) -> list[Case]:
-        """The Cartesian product of the axes, in file order (the first axis varies slowest)."""
+        """The Cartesian product of the axes, in file order (the first axis varies slowest); the
+        axes of a zip take their i-th values together."""
         cases = []
-        for values in itertools.product(*(axis.values for axis in self.axes)):
+        for picks in itertools.product(*(range(len(dimension[0].values)) for dimension in self.axes)):
             stage, controller = dict(self.stage), dict(self.controller)
             parts, coords = [], {}
-            for axis, value in zip(self.axes, values, strict=True):
-                for node, param in axis.targets:
-                    (stage if node == STAGE else controller)[param] = value
-                coords[axis.key] = value
-                parts.append(f'{axis.label}{value:g}' if isinstance(value, float) else f'{axis.label}{value}')
+            for dimension, i in zip(self.axes, picks, strict=True):
+                for axis in dimension:
+                    value = axis.values[i]
+                    for node, param in axis.targets:
+                        (stage if node == STAGE else controller)[param] = value
+                    coords[axis.key] = value
+                    parts.append(f'{axis.label}{value:g}' if isinstance(value, float) else f'{axis.label}{value}')
             cases.append(Case('_'.join(parts) or 'run', coords, stage, controller))
         return cases
+
+    def swept(self) -> dict[tuple[str, str], Axis]:
+        """Every (node, param) an axis sets, and the axis."""
+        return {target: axis for dimension in self.axes for axis in dimension for target in axis.targets}
 
     def node_params_files(self) -> dict[str, tuple[Path, ...]]:
         """Per node, the params files in the order the graph gets them (graph.yaml's, then ours)."""
@@ -152,8 +165,28 @@ def case_dir(out_dir: Path, experiment: Experiment, case: Case) -> Path:
     return out_dir / experiment.name / case.name
 
 
+def case_record(experiment: Experiment, case: Case) -> dict[str, Any]:
+    """What a finished case's CASE_FILE says it ran: its axis values, overrides and length."""
+    return {
+        'experiment': experiment.name,
+        'case': case.name,
+        'coords': dict(case.coords),
+        'samples': experiment.steps(experiment.configs(case)[0].dt_s),
+        'stage': dict(case.stage),
+        'controller': dict(case.controller),
+    }
+
+
 def finished(out_dir: Path, experiment: Experiment, case: Case) -> bool:
-    return (case_dir(out_dir, experiment, case) / CASE_FILE).is_file()
+    """The case's bag is complete and was run with the case's parameters and length (a run
+    with other ``-p`` values, or another ``--duration``, is not this case)."""
+    path = case_dir(out_dir, experiment, case) / CASE_FILE
+    try:
+        record = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False
+    expected = case_record(experiment, case)
+    return isinstance(record, dict) and all(record.get(key) == value for key, value in expected.items())
 
 
 def experiments_dir(config_dir: Path | None = None) -> Path:
@@ -207,6 +240,53 @@ def _claim(value: object, where: str) -> dict[str, Any]:
     return claim
 
 
+def parse_target(param: object, where: str) -> tuple[str, str]:
+    """``node.param`` as (node, param); the node is sim_stage or outer_force_controller."""
+    node, _, short = str(param).partition('.')
+    if node not in (STAGE, CONTROLLER) or not short:
+        msg = f'{where} = {param!r}: expected {STAGE}.<name> or {CONTROLLER}.<name>'
+        raise ExperimentError(msg)
+    return node, short
+
+
+def _axis(axis: Mapping[str, Any], where: str) -> Axis:
+    """One ``{param, label, values}`` entry of a file's sweep."""
+    given = axis.get('param', '')
+    names = given if isinstance(given, list) and given else [given]
+    targets = [parse_target(param, f'{where}.param') for param in names]
+    values = axis.get('values')
+    if not isinstance(values, list) or not values:
+        msg = f'{where}.values: expected a non-empty list'
+        raise ExperimentError(msg)
+    if len(targets) > 1 and not axis.get('label'):
+        msg = f'{where} sets {len(targets)} parameters: give it a label to name it by'
+        raise ExperimentError(msg)
+    (node, short), *also = targets
+    return Axis(node, short, str(axis.get('label', short.split('.')[-1])), tuple(values), tuple(also))
+
+
+def zipped_axes(axes: list[Axis], where: str) -> tuple[Axis, ...]:
+    """Axes whose values go together: as many values each."""
+    lengths = {len(axis.values) for axis in axes}
+    if len(lengths) > 1:
+        counts = ', '.join(f'{axis.node}.{axis.param}: {len(axis.values)}' for axis in axes)
+        msg = f'{where}: zipped axes need as many values each; got {counts}'
+        raise ExperimentError(msg)
+    return tuple(axes)
+
+
+def check_axes(experiment: Experiment) -> None:
+    """A parameter swept by two axes is an error (which axis would win?)."""
+    seen: set[tuple[str, str]] = set()
+    for dimension in experiment.axes:
+        for axis in dimension:
+            for node, param in axis.targets:
+                if (node, param) in seen:
+                    msg = f'{experiment.path}: {node}.{param} is swept by two axes'
+                    raise ExperimentError(msg)
+                seen.add((node, param))
+
+
 def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
     """Experiment ``name`` (a file name in config/experiments, or a path to a YAML file)."""
     config_dir = config_dir or default_config_dir()
@@ -246,29 +326,23 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
             msg = f'{path}: params file {entry!r} not found in {config_dir}'
             raise ExperimentError(msg)
         files.append(file)
-    axes = []
+    axes: list[tuple[Axis, ...]] = []
     for i, entry in enumerate(_list(doc.get('sweep'), f'{path}: sweep')):
-        axis = _mapping(entry, f'{path}: sweep[{i}]')
-        given = axis.get('param', '')
-        targets = []
-        for param in given if isinstance(given, list) and given else [given]:
-            node, _, short = str(param).partition('.')
-            if node not in (STAGE, CONTROLLER) or not short:
-                msg = (
-                    f'{path}: sweep[{i}].param = {given!r}: expected {STAGE}.<name> or {CONTROLLER}.<name>, '
-                    'or a list of them'
-                )
-                raise ExperimentError(msg)
-            targets.append((node, short))
-        values = axis.get('values')
-        if not isinstance(values, list) or not values:
-            msg = f'{path}: sweep[{i}].values: expected a non-empty list'
+        where = f'{path}: sweep[{i}]'
+        mapping = _mapping(entry, where)
+        if 'zip' not in mapping:
+            axes.append((_axis(mapping, where),))
+            continue
+        if set(mapping) != {'zip'}:
+            keys = ', '.join(sorted(map(str, mapping)))
+            msg = f'{where}: a zip entry has one key, zip (a list of axes); got {keys}'
             raise ExperimentError(msg)
-        if len(targets) > 1 and not axis.get('label'):
-            msg = f'{path}: sweep[{i}] sets {len(targets)} parameters: give it a label to name it by'
+        zipped = _list(mapping['zip'], f'{where}.zip')
+        if not zipped:
+            msg = f'{where}.zip: expected a non-empty list of axes'
             raise ExperimentError(msg)
-        (node, short), *also = targets
-        axes.append(Axis(node, short, str(axis.get('label', short.split('.')[-1])), tuple(values), tuple(also)))
+        members = [_axis(_mapping(a, f'{where}.zip[{j}]'), f'{where}.zip[{j}]') for j, a in enumerate(zipped)]
+        axes.append(zipped_axes(members, where))
     report = _mapping(doc.get('report'), f'{path}: report')
     for figure in _list(report.get('figures'), f'{path}: report.figures'):
         kind = _mapping(figure, f'{path}: report.figures').get('kind')
@@ -290,6 +364,13 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         claims=claims,
         config_dir=config_dir,
     )
+    return checked(experiment)
+
+
+def checked(experiment: Experiment) -> Experiment:
+    """``experiment`` once its axes, case names and every case's configuration are valid."""
+    path = experiment.path
+    check_axes(experiment)
     names = [case.name for case in experiment.cases()]
     for case_name in names:  # each names a directory of the run's output
         if not SAFE_CASE_NAME.fullmatch(case_name):

@@ -50,8 +50,8 @@ def sine_sweep(
         duration_s=duration_s,
         controller={**base.controller, 'reference.type': 'sine'},
         axes=(
-            Axis(CONTROLLER, 'controller', '', tuple(controllers)),
-            Axis(CONTROLLER, 'reference.frequency_hz', 'f', tuple(frequencies_hz)),
+            (Axis(CONTROLLER, 'controller', '', tuple(controllers)),),
+            (Axis(CONTROLLER, 'reference.frequency_hz', 'f', tuple(frequencies_hz)),),
         ),
     )
     for case in experiment.cases():
@@ -64,6 +64,10 @@ def sine_sweep(
 def sweep_rows(
     experiment: Experiment, progress: Callable[[int, int, float], None] | None = None
 ) -> list[dict[str, object]]:
-    """One row per case, offline: controller, frequency (Hz), peak and RMS error (%), final gamma_hat (m/N)."""
-    _, runs = run_offline(experiment, progress=progress)
-    return [{key: metrics[key] for key in ROW_KEYS} for metrics in map(run_metrics, runs)]
+    """One row per case, offline: its axis values, then controller, frequency (Hz), peak and
+    RMS error (%), final gamma_hat (m/N)."""
+    cases, runs = run_offline(experiment, progress=progress)
+    return [
+        {**case.coords, **{key: metrics[key] for key in ROW_KEYS}}
+        for case, metrics in zip(cases, map(run_metrics, runs), strict=True)
+    ]

@@ -60,13 +60,18 @@ def format_sweep(experiment: Experiment, rows: Sequence[Mapping[str, Any]]) -> s
         f'{experiment.duration_s:g} s per case (offline).',
         'Peak and RMS of f - f_d over the steady window, in % of the amplitude; paper = Roy & Whitcomb 2002.',
         '',
-        f'{"controller":<10} {"f (Hz)":>7} {"peak %":>8} {"rms %":>8} {"gamma_hat":>10}  paper',
-        '-' * 56,
     ]
+    # Axes of the command line's (--sweep, --zip) beside controller and frequency: a column each.
+    extra = [key for key in cases[0].coords if key not in ('controller', 'frequency_hz')]
+    widths = [max(len(key), *(len(format_value(c.coords[key])) for c in cases)) for key in extra]
+    head = ''.join(f'{key:<{w}} ' for key, w in zip(extra, widths, strict=True))
+    lines += [f'{head}{"controller":<10} {"f (Hz)":>7} {"peak %":>8} {"rms %":>8} {"gamma_hat":>10}  paper']
+    lines += ['-' * (56 + len(head))]
     for case, row in zip(cases, rows, strict=True):
+        values = ''.join(f'{format_value(case.coords[key]):<{w}} ' for key, w in zip(extra, widths, strict=True))
         lines.append(
             (
-                f'{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
+                f'{values}{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
                 f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  {paper_column(experiment, case)}'
             ).rstrip()
         )

@@ -80,6 +80,10 @@ class SupervisorError(ForceControlError):
     """A node of the graph could not be started, or died, or the graph never became ready."""
 
 
+class StalledError(SupervisorError):
+    """Every node ran on, but the recorder stopped receiving what the run waited for."""
+
+
 @dataclass
 class Started:
     spec: LaunchNode

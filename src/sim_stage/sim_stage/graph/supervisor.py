@@ -41,6 +41,7 @@ from rclpy.signals import SignalHandlerOptions
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe
 from sim_stage.graph.processes import (
+    StalledError,
     Started,
     SupervisorError,
     executable_path,
@@ -323,11 +324,15 @@ class Supervisor:
             if written >= count:
                 return
             if time.monotonic() > deadline:
+                counts = ', '.join(
+                    f'{t} {n} ({status["matched_publishers"].get(t, 0)} matched)'
+                    for t, n in sorted(status['messages'].items())
+                )
                 msg = (
                     f'gave up after {timeout_s:g} s: the recorder has {written} of {count} messages '
-                    f'on {topic} (logs in {self.log_dir})'
+                    f'on {topic}; it has written {counts} (logs in {self.log_dir})'
                 )
-                raise SupervisorError(msg)
+                raise StalledError(msg)
             self.check_alive()
             self.spin_for(poll_s)
 
