@@ -24,6 +24,9 @@ ROSDEP_KEYS = {
     'lz4': 'mcap-ros2-support',
     'zstandard': 'mcap-ros2-support',
 }
+# Modules imported only where installed, for an optional feature (the value says which); a
+# package.xml cannot say "optional", so they are no exec_depend.
+OPTIONAL = {'pyarrow': 'force_bag export --format parquet'}
 # ROS packages: the module is the package, and the package is its own key.
 ROS_PACKAGES = {
     'force_control',
@@ -66,7 +69,7 @@ def exec_depends(package: str) -> set[str]:
 
 @pytest.mark.parametrize('package', PACKAGES)
 def test_every_import_is_an_exec_depend(package: str) -> None:
-    modules = imported_modules(package) - set(sys.stdlib_module_names) - {'__future__', package}
+    modules = imported_modules(package) - set(sys.stdlib_module_names) - {'__future__', package} - set(OPTIONAL)
     unknown = modules - set(ROSDEP_KEYS) - ROS_PACKAGES
     assert not unknown, f'{package} imports {sorted(unknown)}: give each its rosdep key here'
     needed = {ROSDEP_KEYS.get(m, m) for m in modules}

@@ -12,9 +12,15 @@ sweep:
   - {param: outer_force_controller.alpha, label: alpha, values: [0.5, 1.0, 2.0, 5.0, 10.0]}
 report:
   figures:
-    - {kind: overlay, signal: gamma_hat_m_per_n, series: alpha, title: 'Compliance estimate per adaptive gain'}
+    - {kind: estimate, where: {alpha: [0.5, 2.0, 10.0]}, series: alpha,
+       title: 'Compliance estimate per adaptive gain, with its steady mean +- 5 % and the true 1/k'}
     - {kind: metric_vs, metric: peak_error_pct, x: alpha, title: 'Peak error (second half) vs adaptive gain'}
 claims:
-  - {kind: near, metric: gamma_hat_final, where: {alpha: [2.0, 5.0, 10.0]}, value: 0.0115075, tolerance: 0.0006,
+  # Against the true compliance of the stage's ground truth, 1/86.9 m/N.
+  - {kind: near, metric: gamma_hat_error_pct, where: {alpha: [2.0, 5.0, 10.0]}, value: 0.0, tolerance: 5.0,
      text: 'With enough adaptive gain gamma_hat converges to the true compliance (within 5 %)'}
-  - {kind: decreasing, metric: gamma_hat_convergence_s, across: alpha, text: A higher adaptive gain converges faster}
+  # Convergence time: from when on gamma_hat stays within 5 % of its own steady mean (the
+  # steady window's). Against the last sample, as before, the steady ripple (up to +-3.4 % at
+  # alpha 10) made it read "never" (39 s of 40) for the higher gains.
+  - {kind: decreasing, metric: gamma_hat_settle_5pct_s, across: alpha,
+     text: 'A higher adaptive gain converges faster (within 5 % of its steady mean)'}

@@ -10,9 +10,9 @@ sweep:
 report:
   figures:
     - {kind: time_series, title: 'Stiffness doubles at 5 s'}
-    - {kind: overlay, signal: gamma_hat_m_per_n, series: controller, title: 'Compliance estimate'}
+    - {kind: estimate, series: controller, title: 'Compliance estimate against the true 1/k'}
 claims:
   - {kind: less, metric: peak_error_pct, lower: {controller: ttca}, higher: {controller: ttc},
      text: After the change TTCA tracks better than TTC}
-  - {kind: near, metric: gamma_hat_final, where: {controller: ttca}, value: 0.00575375, tolerance: 0.0006,
-     text: "TTCA's estimate follows the new compliance (1/173.8 m/N, within 10 %)"}
+  - {kind: near, metric: gamma_hat_error_pct, where: {controller: ttca}, value: 0.0, tolerance: 10.0,
+     text: "TTCA's estimate follows the new compliance (1/173.8 m/N, within 10 %, from the stage's ground truth)"}

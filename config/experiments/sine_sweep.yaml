@@ -16,6 +16,8 @@ report:
     - {kind: time_series, where: {frequency_hz: 0.5}, title: 'Sine test at 0.5 Hz (paper Fig. 6)'}
     - {kind: metric_vs, metric: peak_error_pct, x: frequency_hz, series: controller,
        title: 'Peak force error vs reference frequency (paper Fig. 7)'}
+    - {kind: inner_loop, where: {controller: ttc, frequency_hz: 3.0}, series: controller,
+       title: 'TTC at 3 Hz: the velocity the law asks for, the axis velocity, the inner loop error'}
 claims:
   - {kind: less, metric: peak_error_pct, lower: {controller: [ttc, ttca]}, higher: {controller: spr},
      across: frequency_hz, text: TTC and TTCA beat SPR at every frequency}

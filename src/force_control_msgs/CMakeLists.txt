@@ -7,6 +7,7 @@ find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerState.msg"
+  "msg/StageTruth.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>force_control</exec_depend>
+  <exec_depend>force_control_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

@@ -37,10 +37,20 @@ FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
 TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 CONTROLLER_STATE = 'force_control_msgs/msg/ControllerState'
+STAGE_TRUTH = 'force_control_msgs/msg/StageTruth'
 
 Field = tuple[str, str]  # (name, kind)
 
 LAYOUTS: dict[str, tuple[Field, ...]] = {
+    STAGE_TRUTH: (
+        ('stamp_ns', TIME),
+        ('frame_id', STRING),
+        ('contact_force_n', FLOAT64),
+        ('position_m', FLOAT64),
+        ('velocity_m_per_s', FLOAT64),
+        ('velocity_reference_m_per_s', FLOAT64),
+        ('stiffness_n_per_m', FLOAT64),
+    ),
     WRENCH_STAMPED: (
         ('stamp_ns', TIME),
         ('frame_id', STRING),

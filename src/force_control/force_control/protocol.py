@@ -31,6 +31,10 @@ DESIRED_WRENCH_TOPIC = '~/desired_wrench'
 CONTROLLER_STATE_TOPIC = '~/state'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 CLOCK_TOPIC = '/clock'
+# A simulated stage's ground truth per sample (force_control_msgs/StageTruth): recorded and
+# analysed, never subscribed to by the controller.
+GROUND_TRUTH_TOPIC = '~/ground_truth'
+STAGE_TRUTH_TYPE = 'force_control_msgs/msg/StageTruth'
 
 # Reliable, and a writer history deep enough (about a second at 1 kHz) that a subscriber
 # which falls behind for a moment - a recorder on a loaded machine - catches up instead of

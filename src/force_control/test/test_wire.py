@@ -31,6 +31,7 @@ from force_control.ros.wire import (
     Float64ArrayEncoder,
     JointStateEncoder,
     LabelledArrayEncoder,
+    StageTruthEncoder,
     TwistEncoder,
     WireError,
     WrenchEncoder,
@@ -45,7 +46,7 @@ from force_control.ros.wire_read import (
     decode_wrench,
     read_message,
 )
-from force_control_msgs.msg import ControllerState
+from force_control_msgs.msg import ControllerState, StageTruth
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
 FLOATS = st.floats(allow_nan=False, width=64)
@@ -109,6 +110,16 @@ def test_controller_states_equal_rclpys_and_decode_to_their_row(
     assert deserialize_message(ours, ControllerState) == msg and len(ours) == -(-len(serialize_message(msg)) // 4) * 4
     row['stamp_s'] = stamp_ns / 1e9
     assert decode_controller_state(ours) == tuple(row[f] for f in STATE_FIELDS)
+
+
+@given(frame=NAMES, stamp_ns=STAMPS, values=st.lists(FLOATS, min_size=5, max_size=5))
+def test_stage_truths_equal_rclpys(frame: str, stamp_ns: int, values: list[float]) -> None:
+    ours = StageTruthEncoder(frame).encode(stamp_ns, *values)
+    fields = ('contact_force_n', 'position_m', 'velocity_m_per_s', 'velocity_reference_m_per_s', 'stiffness_n_per_m')
+    msg = StageTruth(**dict(zip(fields, values, strict=True)))
+    _stamped(msg, stamp_ns)
+    msg.header.frame_id = frame
+    assert deserialize_message(ours, StageTruth) == msg and len(ours) == -(-len(serialize_message(msg)) // 4) * 4
 
 
 @given(names=st.lists(NAMES, min_size=1, max_size=4, unique=True), stamp_ns=STAMPS, values=st.data())
@@ -244,7 +255,12 @@ def test_the_live_codec_and_the_bag_decoder_read_one_layout_table_alike(
     state = ControllerState(mode=2, flags=37, stop=4, t_s=1.5, command=-0.25, gamma_hat_m_per_n=0.0115)
     _stamped(state, stamp_ns)
     state.header.frame_id = 'ft_sensor'
+    truth = StageTruth(contact_force_n=0.3, position_m=-0.002, velocity_m_per_s=1e-3, velocity_reference_m_per_s=2e-3)
+    truth.stiffness_n_per_m = 86.9
+    _stamped(truth, stamp_ns)
+    truth.header.frame_id = 'ft_sensor'
     messages = {
+        layouts.STAGE_TRUTH: truth,
         layouts.CONTROLLER_STATE: state,
         layouts.TWIST_STAMPED: twist,
         layouts.WRENCH_STAMPED: wrench,

@@ -181,7 +181,7 @@ class LockstepStepper:
     def _unmatched_topics(self) -> list[str]:
         """The stage's data topics with fewer matched subscriptions than the graph shows."""
         node = self._node
-        publishers = [node.wrench_pub, node.joint_pub] + ([] if node.clock_pub is None else [node.clock_pub])
+        publishers = [node.wrench_pub, node.joint_pub] + [p for p in (node.clock_pub, node.truth_pub) if p is not None]
         return unmatched_writers(node, publishers)
 
     # -- the controller -----------------------------------------------------------------------

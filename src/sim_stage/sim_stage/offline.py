@@ -37,7 +37,7 @@ from force_control.core.reference import sampled
 from force_control.core.safety import StopReason, is_stale, reading_stop
 from sim_stage.models import plant_params
 from sim_stage.models import sensor as sensor_model
-from sim_stage.models.plant import contact_force, plant_step
+from sim_stage.models.plant import contact_force, motor_force_now, plant_step, servo_reference_now
 from sim_stage.models.sensor import SensorStreams, sensor_measure
 from sim_stage.scenario import Scenario, SimulationError, Trajectories, sample_times_s
 
@@ -77,6 +77,9 @@ def _run(
     out_gamma_hat: FloatArray,
     out_position: FloatArray,
     out_velocity: FloatArray,
+    out_effort: FloatArray,
+    out_reference: FloatArray,
+    out_stiffness: FloatArray,
     out_flags: npt.NDArray[np.int64],
     out_stop: npt.NDArray[np.int64],
 ) -> None:
@@ -115,6 +118,9 @@ def _run(
             out_gamma_hat[i, n] = ls[laws.S_GAMMA_HAT]
             out_position[i, n] = ps[plant_params.S_POSITION]
             out_velocity[i, n] = ps[plant_params.S_VELOCITY]
+            out_effort[i, n] = motor_force_now(pp, ps)
+            out_reference[i, n] = servo_reference_now(pp, ps)
+            out_stiffness[i, n] = k
             out_flags[i, n] = law_flags(ls)
             out_stop[i, n] = stop[i]
             plant_step(pp, ps, sent * servo_gain[i], k, dt_s)
@@ -174,7 +180,18 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
     stop = np.zeros(count, dtype=np.int64)
     out = {
         name: np.empty((count, steps))
-        for name in ('force', 'measured', 'command', 'arm', 'gamma_hat', 'position', 'velocity')
+        for name in (
+            'force',
+            'measured',
+            'command',
+            'arm',
+            'gamma_hat',
+            'position',
+            'velocity',
+            'effort',
+            'reference',
+            'stiffness',
+        )
     }
     flags = np.empty((count, steps), dtype=np.int64)
     out_stop = np.empty((count, steps), dtype=np.int64)
@@ -212,6 +229,9 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
             out['gamma_hat'],
             out['position'],
             out['velocity'],
+            out['effort'],
+            out['reference'],
+            out['stiffness'],
             flags,
             out_stop,
         )
@@ -229,6 +249,9 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         gamma_hat=out['gamma_hat'],
         position_m=out['position'],
         velocity_m_per_s=out['velocity'],
+        effort_n=out['effort'],
+        velocity_reference_m_per_s=out['reference'],
+        stiffness_n_per_m=out['stiffness'],
         flags=flags,
         stop=out_stop,
     )

@@ -39,6 +39,14 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('frame_id', str, 'ft_sensor', 'frame_id of the published wrench', read_only=True),
     ParamSpec('joint_name', str, 'axis', 'name of the joint in /joint_states', read_only=True),
     ParamSpec(
+        'publish_ground_truth',
+        bool,
+        True,
+        "publish each sample's ground truth (true contact force, position, velocity, the servo's "
+        'velocity reference, the stiffness) on ~/ground_truth, for recorders and analysis',
+        read_only=True,
+    ),
+    ParamSpec(
         'command_timeout_ms',
         float,
         50.0,

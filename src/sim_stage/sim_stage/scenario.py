@@ -77,6 +77,9 @@ class Trajectories:
     gamma_hat: FloatArray  # estimate after sample n
     position_m: FloatArray
     velocity_m_per_s: FloatArray
+    effort_n: FloatArray  # the servo's force at t_n, as the stage's joint state reports it
+    velocity_reference_m_per_s: FloatArray  # what the servo asked of its velocity loop at t_n
+    stiffness_n_per_m: FloatArray  # the environment's stiffness at t_n
     flags: npt.NDArray[np.int64]
     stop: npt.NDArray[np.int64]  # the latched safe stop's StopReason code, 0 running
 

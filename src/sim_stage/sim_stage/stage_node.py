@@ -59,7 +59,8 @@ from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
 from force_control.ros.scheduling import schedule_process
-from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
+from force_control.ros.wire import ClockEncoder, JointStateEncoder, StageTruthEncoder, WrenchEncoder
+from force_control_msgs.msg import StageTruth
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
 from sim_stage.models.stage import LoopStats, Sample, Stage
 from sim_stage.params import NODE_NAME, STAGE_PARAMS
@@ -113,6 +114,13 @@ class StageNode(Node):
         )
         self._publish_wrench, self._publish_joint = raw_publisher(self.wrench_pub), raw_publisher(self.joint_pub)
         self._publish_clock = None if self.clock_pub is None else raw_publisher(self.clock_pub)
+        self._truth_wire = StageTruthEncoder(self._frame_id)
+        self.truth_pub = (
+            self.create_publisher(StageTruth, protocol.GROUND_TRUTH_TOPIC, DATA_QOS, event_callbacks=events)
+            if v.flag('publish_ground_truth')
+            else None
+        )
+        self._publish_truth = None if self.truth_pub is None else raw_publisher(self.truth_pub)
         self.command_sub = self.create_subscription(  # raw: decoded by sim_stage.servo_input
             TwistStamped if self._servo.interface == 'twist' else Float64MultiArray,
             protocol.COMMAND_TOPICS[self._servo.interface],
@@ -190,6 +198,18 @@ class StageNode(Node):
         # interleaved: 1.55x real time against 1.43x with the clock first (median of 3 each).
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(sample.stamp_ns))
+        # The ground truth last: only recorders read it, never the controller.
+        if self._publish_truth is not None:
+            self._publish_truth(
+                self._truth_wire.encode(
+                    sample.stamp_ns,
+                    sample.force_n,
+                    sample.position_m,
+                    sample.velocity_m_per_s,
+                    sample.velocity_reference_m_per_s,
+                    sample.stiffness_n_per_m,
+                )
+            )
 
     # -- commands -----------------------------------------------------------------------------
 

@@ -44,7 +44,18 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
     rows = {
         name: np.empty((1, steps))
-        for name in ('force', 'measured', 'command', 'arm', 'gamma_hat', 'position', 'velocity')
+        for name in (
+            'force',
+            'measured',
+            'command',
+            'arm',
+            'gamma_hat',
+            'position',
+            'velocity',
+            'effort',
+            'reference',
+            'stiffness',
+        )
     }
     flags = np.empty((1, steps), dtype=np.int64)
     stop = np.empty((1, steps), dtype=np.int64)
@@ -70,6 +81,9 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         rows['gamma_hat'][0, n] = core.law.gamma_hat
         rows['position'][0, n] = plant.position_m
         rows['velocity'][0, n] = plant.velocity_m_per_s
+        rows['effort'][0, n] = plant.motor_force_n()
+        rows['reference'][0, n] = plant.velocity_reference_m_per_s()
+        rows['stiffness'][0, n] = plant.stiffness_n_per_m()
         flags[0, n] = core.law.flags
         stop[0, n] = core.stop
         plant.step(sent * scenario.servo_gain)
@@ -85,6 +99,9 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         gamma_hat=rows['gamma_hat'],
         position_m=rows['position'],
         velocity_m_per_s=rows['velocity'],
+        effort_n=rows['effort'],
+        velocity_reference_m_per_s=rows['reference'],
+        stiffness_n_per_m=rows['stiffness'],
         flags=flags,
         stop=stop,
     )

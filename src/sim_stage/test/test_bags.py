@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from conftest import CONFIG
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.analysis import STATE_TOPIC, TRUTH_FIELDS, analyse
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import qos_profile
 from force_control.bags.reader import open_bag, read_topics
@@ -270,7 +270,7 @@ def test_analyse_on_known_data_gives_the_exact_metrics(tmp_path: Path) -> None:
     assert result['window_start_s'] == pytest.approx(5.0)
     assert result['controller'] == 'ttc' and result['frequency_hz'] == 1.0 and result['k_f'] == 0.5
     assert result['samples'] == 10000 and result['duration_s'] == pytest.approx(9.999)
-    assert result['gamma_hat_final'] == 0.0125
+    assert result['gamma_hat_steady_mean'] == pytest.approx(0.0125, rel=1e-12)
     assert result['contact_events'] == 1
     assert result['safety_stops'] == ['over-force: |f| above force_limit_n']
 
@@ -295,7 +295,7 @@ def test_analyse_json_and_plot_and_compare_through_the_cli(tmp_path: Path) -> No
         for key in (
             'peak_error_pct',
             'rms_error_pct',
-            'gamma_hat_final',
+            'gamma_hat_steady_mean',
             'controller',
             'frequency_hz',
             'samples',
@@ -465,3 +465,82 @@ def test_the_fast_topic_reader_returns_exactly_the_mcap_readers_payloads(recorde
         payloads = [buffer.buffer[s:e].tobytes() for s, e in zip(buffer.starts, buffer.ends, strict=True)]
         assert payloads == slow[topic].payloads, topic
         assert buffer.log_time_ns.tolist() == slow[topic].log_time_ns
+
+
+def _stamp_ns(header: object) -> int:
+    stamp = header.stamp  # type: ignore[attr-defined]
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+@pytest.mark.parametrize('fmt', ['csv', 'npz'])
+def test_export_puts_every_signal_on_the_state_samples_as_rosbags_reads_them(
+    recorded: Path, tmp_path: Path, fmt: str
+) -> None:
+    out = tmp_path / f'series.{fmt}'
+    result = run_force_bag('export', str(recorded), '--format', fmt, '--out', str(out))
+    assert result.returncode == 0, result.stderr
+    if fmt == 'csv':
+        with out.open() as file:
+            names = file.readline().strip().split(',')
+            rows = [line.strip().split(',') for line in file]
+        columns = {name: [row[i] for row in rows] for i, name in enumerate(names)}
+        stamps = [int(v) for v in columns.pop('stamp_ns')]
+        values = {name: np.array(texts, dtype=np.float64) for name, texts in columns.items()}
+    else:
+        with np.load(out) as data:
+            stamps = [int(v) for v in data['stamp_ns']]
+            values = {name: data[name] for name in data.files if name != 'stamp_ns'}
+    assert list(values) == [
+        't_s', 'f_d_n', 'fd_dot_n_per_s', 'f_n', 'df_n', 'xd_dot_m_per_s', 'command_m_per_s',
+        'gamma_hat_m_per_n', 'mode', 'flags', 'stop',
+        *(f'wrench_{k}_{a}_{u}' for k, u in (('force', 'n'), ('torque', 'n_m')) for a in 'xyz'),
+        'joint_position_m', 'joint_velocity_m_per_s', 'joint_effort_n',
+        'truth_contact_force_n', 'truth_position_m', 'truth_velocity_m_per_s',
+        'truth_velocity_reference_m_per_s', 'truth_stiffness_n_per_m',
+    ]  # fmt: skip
+    expected: dict[str, dict[int, float]] = {name: {} for name in values}
+    with AnyReader([recorded]) as reader:
+        for connection, _, raw in reader.messages():
+            m = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == STATE_TOPIC:
+                row = {name: float(getattr(m, name)) for name in STATE_FIELDS if name not in ('stamp_s', 'command')}
+                row['command_m_per_s'] = float(m.command)
+            elif connection.topic == WRENCH:
+                w = m.wrench
+                row = {
+                    **{f'wrench_force_{a}_n': float(getattr(w.force, a)) for a in 'xyz'},
+                    **{f'wrench_torque_{a}_n_m': float(getattr(w.torque, a)) for a in 'xyz'},
+                }
+            elif connection.topic == '/sim_stage/ground_truth':
+                row = {f'truth_{name}': float(getattr(m, name)) for name in TRUTH_FIELDS}
+            elif connection.topic == '/joint_states':
+                row = {
+                    'joint_position_m': float(m.position[0]),
+                    'joint_velocity_m_per_s': float(m.velocity[0]),
+                    'joint_effort_n': float(m.effort[0]),
+                }
+            else:
+                continue
+            for name, value in row.items():
+                expected[name][_stamp_ns(m.header)] = value
+    assert len(stamps) == 2500 and stamps == sorted(expected['t_s'])
+    for name, column in values.items():
+        assert column.tolist() == [expected[name][s] for s in stamps], name  # exactly, not approximately
+
+
+def test_export_of_a_topic_it_does_not_know_is_refused(recorded: Path, tmp_path: Path) -> None:
+    result = run_force_bag('export', str(recorded), '--topics', '/clock', '--out', str(tmp_path / 'x.csv'))
+    assert result.returncode == 2 and "invalid choice: '/clock'" in result.stderr
+    assert not (tmp_path / 'x.csv').exists()
+
+
+def test_export_to_parquet_without_pyarrow_says_what_to_install(recorded: Path, tmp_path: Path) -> None:
+    try:  # pyarrow is optional
+        import pyarrow  # noqa: F401
+    except ImportError:
+        result = run_force_bag('export', str(recorded), '--format', 'parquet', '--out', str(tmp_path / 'x.parquet'))
+        assert result.returncode == 2 and 'parquet needs pyarrow (pip install pyarrow)' in result.stderr
+        assert not (tmp_path / 'x.parquet').exists()
+    else:
+        result = run_force_bag('export', str(recorded), '--format', 'parquet', '--out', str(tmp_path / 'x.parquet'))
+        assert result.returncode == 0 and (tmp_path / 'x.parquet').stat().st_size > 0

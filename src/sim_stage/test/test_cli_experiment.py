@@ -42,7 +42,7 @@ def test_sweep_json_has_one_row_per_case_with_the_documented_keys() -> None:
         ('ttca', 3.0),
     ]
     for row in rows:
-        assert {'controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final'} <= set(row)
+        assert {'controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_steady_mean'} <= set(row)
         assert 0 < row['rms_error_pct'] < row['peak_error_pct']
     assert rows[1]['peak_error_pct'] > rows[3]['peak_error_pct']
 
@@ -67,7 +67,7 @@ def test_sweep_is_the_sine_sweep_experiment_through_the_one_offline_path() -> No
     cases = {c['case']: c for c in json.loads(ran.stdout)['cases']}
     for row in json.loads(swept.stdout)['rows']:
         case = cases[f'ttc_f{row["frequency_hz"]:g}']
-        for key in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'window_start_s'):
+        for key in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_steady_mean', 'window_start_s'):
             assert row[key] == case[key], key
 
 

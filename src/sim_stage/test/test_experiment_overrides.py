@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -181,3 +182,33 @@ def test_a_stalled_case_is_run_again_once_and_its_first_logs_are_kept(
     with pytest.raises(StalledError, match='again'):
         ros_backend.run_ros(experiment, tmp_path)
     assert attempts == ['ttc_f1', 'ttc_f1'], 'once, not forever'
+
+
+def test_the_worked_example_sweeps_k_f_from_the_shell_and_its_script_plots_the_series(tmp_path: Path) -> None:
+    """doc/experiments.md's example, offline (the graph backend writes the same columns, to
+    1e-9: test_experiment_ros), and its plotting script as the doc prints it."""
+    text = (REPO / 'doc' / 'experiments.md').read_text(encoding='utf-8')
+    script = text.split('<!-- example:plot_kf -->\n```python\n', 1)[1].split('```\n<!-- /example -->', 1)[0]
+    assert len(script.strip().splitlines()) <= 13, 'a ten-line script (and its imports)'
+    sweep = [
+        *('--sweep', 'outer_force_controller.controller=ttc'),
+        *('--sweep', 'outer_force_controller.reference.frequency_hz=2.0'),
+        *('--sweep', 'outer_force_controller.k_f=0.1,0.3,0.5'),
+    ]
+    assert ' \\\n    '.join(' '.join(sweep[i : i + 2]) for i in range(0, 6, 2)) in text, 'the doc runs this sweep'
+    result = force_experiment('run', 'sine_sweep', '--duration', '10', *sweep, '--series', str(tmp_path / 'kf'))
+    assert result.returncode == 0, result.stderr
+    series = sorted((tmp_path / 'kf').glob('*.csv'))
+    assert [p.name for p in series] == ['ttc_f2_k_f0.1.csv', 'ttc_f2_k_f0.3.csv', 'ttc_f2_k_f0.5.csv']
+    (tmp_path / 'plot_kf.py').write_text(script)
+    plotted = subprocess.run(
+        [sys.executable, 'plot_kf.py', *map(str, series)],
+        cwd=tmp_path,
+        env={**os.environ, 'MPLBACKEND': 'Agg'},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert plotted.returncode == 0, plotted.stderr
+    assert (tmp_path / 'kf.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

@@ -11,6 +11,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -65,9 +66,11 @@ def swept(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, Path
     directory = tmp_path_factory.mktemp('swept')
     experiment = short_sweep(directory, [1.0, 3.0], 3.0)
     out = directory / 'bags'
+    series = directory / 'series'
     result = force_experiment(
-        'run', str(experiment), '--backend', 'ros', '--out', str(out), '--jobs', '2', '--json', *OVERRIDES
-    )
+        'run', str(experiment), '--backend', 'ros', '--out', str(out), '--jobs', '2', '--json', *OVERRIDES,
+        '--series', str(series / 'ros'), '--format', 'npz',
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert not leftover_processes(out)
     yield experiment, out, json.loads(result.stdout)
@@ -77,7 +80,12 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
     swept: tuple[Path, Path, dict[str, object]],
 ) -> None:
     experiment, out, ros = swept
-    offline = json.loads(force_experiment('run', str(experiment), '--backend', 'offline', '--json', *OVERRIDES).stdout)
+    series = experiment.parent / 'series'
+    offline_run = force_experiment(
+        'run', str(experiment), '--backend', 'offline', '--json', *OVERRIDES, '--series', str(series / 'offline'),
+        '--format', 'npz',
+    )  # fmt: skip
+    offline = json.loads(offline_run.stdout)
     ros_cases = {c['case']: c for c in ros['cases']}  # type: ignore[attr-defined]
     off_cases = {c['case']: c for c in offline['cases']}
     assert set(ros_cases) == set(off_cases) and len(ros_cases) == 6
@@ -86,8 +94,32 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
         assert case['samples'] == 3000
         stage = open_bag(Path(case['bag'])).run_parameters()['sim_stage']
         assert stage['stiffness_n_per_m'] == 120.0, 'the -p value reached the stage'
-        for metric in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final'):
+        metrics = [
+            'peak_error_pct',
+            'rms_error_pct',
+            'gamma_hat_steady_mean',
+            # the inner loop: the bag's /joint_states velocity, the offline plant's
+            'velocity_reference_peak_m_per_s',
+            'velocity_error_peak_pct',
+            'velocity_error_rms_pct',
+            'force_error_bound_ratio',
+            # the stage's ground truth: the bag's /sim_stage/ground_truth, the simulator's own
+            'true_peak_error_pct',
+            'true_rms_error_pct',
+            'gamma_hat_error_pct',
+            *(('gamma_hat_ripple_pct', 'gamma_hat_settle_5pct_s') if name.startswith('ttca') else ()),
+        ]
+        for metric in metrics:
             assert case[metric] == pytest.approx(off_cases[name][metric], abs=AGREEMENT_PCT_POINTS), (name, metric)
+        # The time series: the same columns, the same values (force_bag export of the bag, and
+        # the offline simulator's), so one script plots either.
+        with np.load(series / 'ros' / f'{name}.npz') as ros_series, np.load(series / 'offline' / f'{name}.npz') as off:
+            assert ros_series.files == off.files and {'joint_effort_n', 'truth_contact_force_n'} <= set(off.files)
+            assert ros_series['stamp_ns'].tolist() == off['stamp_ns'].tolist()
+            for column in ros_series.files:
+                np.testing.assert_allclose(
+                    ros_series[column], off[column], rtol=0, atol=1e-9, err_msg=f'{name} {column}'
+                )
     for f in ('1', '3'):
         assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttc_f{f}']['peak_error_pct']
         assert ros_cases[f'spr_f{f}']['peak_error_pct'] > ros_cases[f'ttca_f{f}']['peak_error_pct']
@@ -138,7 +170,11 @@ def test_the_report_is_built_from_the_bags_alone(swept: tuple[Path, Path, dict[s
     assert 'TTC and TTCA beat SPR at every frequency: holds in our model' in text
     assert 'Largest disagreement between the node graph and the offline simulator: 0 ' in text
     figures = sorted((tmp_path / 'report').glob('*.png'))
-    assert [p.name for p in figures] == ['short_sweep_1_time_series.png', 'short_sweep_2_metric_vs.png']
+    assert [p.name for p in figures] == [
+        'short_sweep_1_time_series.png',
+        'short_sweep_2_metric_vs.png',
+        'short_sweep_3_inner_loop.png',
+    ]
     for figure in figures:
         assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and f'({figure.name})' in text
 

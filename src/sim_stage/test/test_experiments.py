@@ -60,7 +60,7 @@ def test_a_claim_that_differs_from_the_paper_shows_the_papers_figure_beside_ours
     """The model has no structural modes, so TTC at 0.5 Hz is 0.53 %, well below the paper's ~2.5 %:
     the claim is only the paper's figure as a bound, and its sentence shows both numbers."""
     experiment = load_experiment('sine_sweep', CONFIG)
-    cases, runs = run_offline(experiment)
+    cases, runs, _ = run_offline(experiment)
     verdicts = [v for v in evaluate(experiment, cases, [run_metrics(r) for r in runs]) if 'TTC is at most' in v.text]
     assert len(verdicts) == 1 and verdicts[0].holds is True
     assert 'ttc_f0.5 0.53; claim < 2.5; paper ~2.5 %' in verdicts[0].sentence()

@@ -82,7 +82,16 @@ def test_batch_and_stepwise_trajectories_agree_to_1e_9() -> None:
     batch = simulate(SCENARIOS)
     for i, scenario in enumerate(SCENARIOS):
         single = simulate_stepwise(scenario)
-        for name in ('force_n', 'command_m_per_s', 'gamma_hat', 'position_m', 'velocity_m_per_s'):
+        for name in (
+            'force_n',
+            'command_m_per_s',
+            'gamma_hat',
+            'position_m',
+            'velocity_m_per_s',
+            'effort_n',
+            'velocity_reference_m_per_s',
+            'stiffness_n_per_m',
+        ):
             a = getattr(batch, name)[i]
             b = getattr(single, name)[0]
             assert np.max(np.abs(a - b)) <= 1e-9, (scenario.label, name)

@@ -32,7 +32,7 @@ CLAIMS = [(name, str(claim['text'])) for name in PAPER_EXPERIMENTS for claim in 
 def verdicts(name: str) -> dict[str, Verdict]:
     """Every claim's verdict for experiment ``name``, run offline once per test session."""
     experiment = load_experiment(name, CONFIG)
-    cases, runs = run_offline(experiment)
+    cases, runs, _ = run_offline(experiment)
     return {v.text: v for v in evaluate(experiment, cases, [run_metrics(run) for run in runs])}
 
 

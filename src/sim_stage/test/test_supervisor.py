@@ -82,6 +82,23 @@ def test_a_lockstep_release_waits_only_for_the_topics_the_recorder_records(tmp_p
     assert open_bag(tmp_path / 'bags' / 'one').topics[wrench].count == 200, 'from sample 0'
 
 
+def test_the_stage_ground_truth_is_recorded_by_default_and_the_controller_never_reads_it(tmp_path: Path) -> None:
+    truth, state = '/sim_stage/ground_truth', '/outer_force_controller/state'
+    overlay = {
+        'bag_recorder': {'output_dir': str(tmp_path / 'bags'), 'bag_name': 'truth'},
+        'sim_stage': {'hold_at_s': 0.3},
+    }
+    with Supervisor('lockstep', tmp_path / 'logs', overlay=overlay) as graph:
+        graph.start(timeout_s=60.0)
+        graph.wait_for_messages(state, 300, 60.0)
+        readers = {i.node_name for i in graph.probe.node.get_subscriptions_info_by_topic(truth)}
+        writers = {i.node_name for i in graph.probe.node.get_publishers_info_by_topic(truth)}
+    assert readers == {'bag_recorder'} and writers == {'sim_stage'}
+    bag = open_bag(tmp_path / 'bags' / 'truth')
+    assert bag.topics[truth].type_name == 'force_control_msgs/msg/StageTruth'
+    assert bag.topics[truth].count == bag.topics[state].count == 300, 'one per sample, from sample 0'
+
+
 STUBBORN_GRAPH = textwrap.dedent("""
     import signal, subprocess, sys, time
     from sim_stage.graph.processes import stop_processes

@@ -22,13 +22,24 @@ from force_control.bags.format import BagError
 from force_control.bags.reader import Bag, read_topics
 from force_control.config import controller_config
 from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
-from force_control.core.metrics import AnalysisError, step_metrics, tracking_errors
+from force_control.core.metrics import (
+    SETTLE_BAND,
+    AnalysisError,
+    estimate_metrics,
+    inner_loop_metrics,
+    steady_window,
+    step_metrics,
+    tracking_errors,
+)
 from force_control.core.reference import ReferenceParams
 from force_control.core.safety import stop_description
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME
 from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
 
 STATE_TOPIC = '/outer_force_controller/state'
+JOINT_TOPIC = '/joint_states'
+TRUTH_TOPIC = '/sim_stage/ground_truth'
+TRUTH_FIELDS = ('contact_force_n', 'position_m', 'velocity_m_per_s', 'velocity_reference_m_per_s', 'stiffness_n_per_m')
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 FloatArray = npt.NDArray[np.float64]
 
@@ -40,6 +51,11 @@ class RunData:
     state: FloatArray  # (cycles, fields), columns named by STATE_FIELDS
     reference: ReferenceParams
     parameters: dict[str, dict[str, Any]]
+    # The axis velocity at each row's sample (m/s, + pressing: press_direction times the one
+    # joint's velocity of /joint_states at the row's stamp; NaN where none), None if unknown.
+    velocity_m_per_s: FloatArray | None = None
+    # A simulated stage's ground truth at each row's sample (TRUTH_FIELDS), None if not recorded.
+    truth: dict[str, FloatArray] | None = None
 
     def column(self, name: str) -> FloatArray:
         values: FloatArray = self.state[:, FIELD[name]]
@@ -90,7 +106,44 @@ def load_run(bag: Bag) -> RunData:
     except Exception as exc:  # a bag from another version or a hand-made one: say which
         msg = f'{bag.directory}: its recorded controller parameters do not describe a reference ({exc})'
         raise BagError(msg) from None
-    return RunData(state, reference, parameters)
+    stamps_s = state[:, FIELD['stamp_s']]
+    return RunData(state, reference, parameters, _axis_velocity(bag, stamps_s, recorded), _truth(bag, stamps_s))
+
+
+def _truth(bag: Bag, stamps_s: FloatArray) -> dict[str, FloatArray] | None:
+    """The stage's ground truth at each state row's sample, if the bag has it."""
+    if TRUTH_TOPIC not in bag.topics or not bag.topics[TRUTH_TOPIC].count:
+        return None
+    fields = cdr.stage_truth(read_topic_buffers(bag, [TRUTH_TOPIC])[TRUTH_TOPIC])
+    stamps = fields['stamp_ns'].astype(np.int64) / 1e9
+    return {name: at_stamps(stamps_s, stamps, fields[name].astype(np.float64)) for name in TRUTH_FIELDS}
+
+
+def at_stamps(stamps_s: FloatArray, other_s: FloatArray, values: FloatArray) -> FloatArray:
+    """``values`` (one per ``other_s`` stamp) at each of ``stamps_s`` that also stamps one of
+    them, NaN elsewhere: topics joined on the sample stamp (both in s from the same ns)."""
+    result = np.full(stamps_s.shape, np.nan)
+    if not other_s.size:
+        return result
+    order = np.argsort(other_s, kind='stable')
+    other, ordered = other_s[order], values[order]
+    index = np.minimum(np.searchsorted(other, stamps_s), other.size - 1)
+    found = other[index] == stamps_s
+    result[found] = ordered[index[found]]
+    return result
+
+
+def _axis_velocity(bag: Bag, stamps_s: FloatArray, recorded: dict[str, Any]) -> FloatArray | None:
+    """The one joint's velocity at each state row's sample, along the law's axis."""
+    if JOINT_TOPIC not in bag.topics or not bag.topics[JOINT_TOPIC].count:
+        return None
+    joints = cdr.joint_state(read_topic_buffers(bag, [JOINT_TOPIC])[JOINT_TOPIC])
+    velocity = joints['velocity']
+    if velocity.ndim != 2 or velocity.shape[1] != 1:
+        return None  # an arm of several joints: no one joint is the force axis
+    direction = float(recorded.get('press_direction', 1))
+    stamps = joints['stamp_ns'].astype(np.int64) / 1e9
+    return direction * at_stamps(stamps_s, stamps, velocity[:, 0].astype(np.float64))
 
 
 def _contact_events(flags: FloatArray) -> int:
@@ -103,17 +156,6 @@ def _safety_stops(stop: FloatArray) -> list[str]:
     if stop.size and stop[0] != 0:
         starts = np.concatenate(([0], starts))
     return [stop_description(int(stop[i])) for i in starts]
-
-
-def _convergence_time(t: FloatArray, gamma_hat: FloatArray, tolerance: float = 0.02) -> float:
-    """First time after which gamma_hat stays within ``tolerance`` of its final value."""
-    final = gamma_hat[-1]
-    outside = np.nonzero(np.abs(gamma_hat - final) > tolerance * abs(final))[0]
-    if outside.size == 0:
-        return float(t[0])
-    if outside[-1] + 1 >= t.size:
-        return math.inf
-    return float(t[outside[-1] + 1])
 
 
 def loop_statistics(bag: Bag) -> dict[str, float]:
@@ -173,7 +215,6 @@ def run_metrics(run: RunData) -> dict[str, Any]:
         'k_f': recorded.get('k_f'),
         'duration_s': float(run.column('stamp_s')[-1] - run.column('stamp_s')[0]),
         'samples': int(t.size),
-        'gamma_hat_final': float(run.column('gamma_hat_m_per_n')[-1]),
         'contact_events': _contact_events(run.column('flags')),
         'safety_stops': _safety_stops(run.column('stop')),
     }
@@ -203,6 +244,71 @@ def run_metrics(run: RunData) -> dict[str, Any]:
                 steady_error_pct=None,
                 step_metric_note=str(exc),
             )
-    if controller == 'ttca':
-        result['gamma_hat_convergence_s'] = _convergence_time(t, run.column('gamma_hat_m_per_n'))
+    result.update(_estimate(run, controller))
+    result.update(_inner_loop(run, result['k_f']))
+    result.update(_true_force(run, result['gamma_hat_steady_mean']))
     return result
+
+
+def _true_force(run: RunData, gamma_hat_steady_mean: float | None) -> dict[str, Any]:
+    """With a simulated stage's ground truth: the errors of the true contact force (the
+    sensed one's are peak_error_pct and rms_error_pct), and gamma_hat's steady mean against
+    the true compliance 1/k over the same window."""
+    if run.truth is None:
+        return {}
+    t, desired = run.column('t_s'), run.column('f_d_n')
+    try:
+        errors = tracking_errors(t, run.truth['contact_force_n'], desired, run.reference)
+    except AnalysisError as exc:
+        return {'true_peak_error_pct': None, 'true_rms_error_pct': None, 'true_metric_note': str(exc)}
+    compliance = float(np.nanmean(1.0 / run.truth['stiffness_n_per_m'][steady_window(t, run.reference)]))
+    error = None if gamma_hat_steady_mean is None else (gamma_hat_steady_mean - compliance) / compliance * 100.0
+    return {
+        'true_peak_error_pct': errors.peak_error_pct,
+        'true_rms_error_pct': errors.rms_error_pct,
+        'true_compliance_m_per_n': compliance,
+        'gamma_hat_error_pct': error,
+    }
+
+
+def _estimate(run: RunData, controller: str) -> dict[str, Any]:
+    """gamma_hat over the steady window: the constant gamma of SPR and TTC, TTCA's estimate."""
+    t, gamma_hat = run.column('t_s'), run.column('gamma_hat_m_per_n')
+    band = f'gamma_hat_settle_{round(SETTLE_BAND * 100)}pct_s'
+    try:
+        estimate = estimate_metrics(t, gamma_hat, run.reference)
+    except AnalysisError as exc:
+        return {'gamma_hat_steady_mean': None, 'gamma_hat_metric_note': str(exc)}
+    if controller != 'ttca':
+        return {'gamma_hat_steady_mean': estimate.steady_mean_m_per_n}
+    return {
+        'gamma_hat_steady_mean': estimate.steady_mean_m_per_n,
+        'gamma_hat_ripple_pct': estimate.ripple_pct,
+        band: estimate.settle_s,
+    }
+
+
+INNER_LOOP_KEYS = (
+    'velocity_reference_peak_m_per_s',
+    'velocity_error_peak_pct',
+    'velocity_error_rms_pct',
+    'force_error_bound_ratio',
+)
+
+
+def _inner_loop(run: RunData, k_f: Any) -> dict[str, Any]:
+    """The inner loop's figures, where the run has the axis velocity and a force gain."""
+    if run.velocity_m_per_s is None or not isinstance(k_f, int | float) or not k_f > 0:
+        return {}
+    try:
+        loop = inner_loop_metrics(
+            run.column('t_s'),
+            run.column('xd_dot_m_per_s'),
+            run.velocity_m_per_s,
+            run.column('df_n'),
+            k_f,
+            run.reference,
+        )
+    except AnalysisError as exc:
+        return {**dict.fromkeys(INNER_LOOP_KEYS), 'inner_loop_metric_note': str(exc)}
+    return {key: getattr(loop, key) for key in INNER_LOOP_KEYS}

@@ -180,6 +180,11 @@ def controller_state(payloads: Messages) -> FloatArray:
     return rows
 
 
+def stage_truth(payloads: Messages) -> dict[str, npt.NDArray[np.generic]]:
+    """force_control_msgs/StageTruth -> stamp_ns and its five values."""
+    return decode(layouts.STAGE_TRUTH, payloads)
+
+
 def clock(payloads: Messages) -> IntArray:
     """rosgraph_msgs/Clock -> stamps (ns)."""
     stamps: IntArray = decode(layouts.CLOCK, payloads)['stamp_ns'].astype(np.int64, copy=False)

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from force_control.bags.analysis import RunData
+from force_control.core.metrics import SETTLE_BAND, AnalysisError, estimate_metrics, steady_window, velocity_error
 
 COLOURS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:olive')
 
@@ -80,6 +81,67 @@ def overlay(runs: Sequence[tuple[str, RunData]], signal: str, ylabel: str, path:
     axis.grid(True, alpha=0.3)
     axis.legend(fontsize='small')
     return _save(fig, path)
+
+
+def inner_loop(runs: Sequence[tuple[str, RunData]], path: Path, title: str) -> Path:
+    """Per run: the law's velocity xd_dot and the axis velocity over time, and the inner
+    loop's velocity error (core.metrics.velocity_error) with the steady window shaded."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for i, (label, run) in enumerate(runs):
+        if run.velocity_m_per_s is None:
+            continue
+        t, reference, velocity = run.column('t_s'), run.column('xd_dot_m_per_s'), run.velocity_m_per_s
+        colour = COLOURS[i % len(COLOURS)]
+        top.plot(t, reference * 1000.0, color=colour, linewidth=0.9, label=f'{label} $\\dot x_d$')
+        top.plot(t, velocity * 1000.0, color=colour, linewidth=0.7, linestyle='--', label=f'{label} $\\dot x$')
+        bottom.plot(t, velocity_error(reference, velocity) * 1000.0, color=colour, linewidth=0.8, label=label)
+    if runs:
+        _shade_window(bottom, runs[0][1])
+    top.set_ylabel('velocity (mm/s)')
+    top.set_title(title)
+    top.legend(loc='upper right', fontsize='small')
+    bottom.set_ylabel('velocity error (mm/s)')
+    bottom.set_xlabel('time (s)')
+    bottom.legend(loc='upper right', fontsize='small')
+    for axis in (top, bottom):
+        axis.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def estimate(runs: Sequence[tuple[str, RunData]], path: Path, title: str) -> Path:
+    """Per run: gamma_hat over time with its steady mean and the band of its settling time
+    (core.metrics.SETTLE_BAND), and the true compliance where the bag has the stage's truth."""
+    plt = _pyplot()
+    fig, axis = plt.subplots(figsize=(8, 4.5))
+    for i, (label, run) in enumerate(runs):
+        t, gamma_hat, colour = run.column('t_s'), run.column('gamma_hat_m_per_n'), COLOURS[i % len(COLOURS)]
+        axis.plot(t, gamma_hat * 1000.0, color=colour, linewidth=0.9, label=label)
+        try:
+            mean = estimate_metrics(t, gamma_hat, run.reference).steady_mean_m_per_n
+        except AnalysisError:
+            continue
+        axis.axhspan(
+            (1 - SETTLE_BAND) * mean * 1000.0, (1 + SETTLE_BAND) * mean * 1000.0, color=colour, alpha=0.12, linewidth=0
+        )
+        axis.axhline(mean * 1000.0, color=colour, linewidth=0.6, linestyle=':')
+        if run.truth is not None:
+            axis.plot(t, 1000.0 / run.truth['stiffness_n_per_m'], color=colour, linewidth=0.8, linestyle='--')
+    axis.set_xlabel('time (s)')
+    axis.set_ylabel('$\\hat\\gamma$ (mm/N); band: steady mean $\\pm$ ' + f'{SETTLE_BAND:.0%}; dashed: true $1/k$')
+    axis.set_title(title)
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize='small')
+    return _save(fig, path)
+
+
+def _shade_window(axis: Any, run: RunData) -> None:
+    t = run.column('t_s')
+    try:
+        window = steady_window(t, run.reference)
+    except AnalysisError:
+        return
+    axis.axvspan(float(t[window][0]), float(t[-1]), color='grey', alpha=0.12, linewidth=0, label='steady window')
 
 
 def metric_vs(

@@ -2,7 +2,7 @@
 
 The graph's topics (the wrench, joint states, every interface's commands, the desired wrench,
 the controller's state, /diagnostics,
-/clock and /parameter_events) are known before any publisher appears, so the recorder
+/clock, a simulated stage's ground truth and /parameter_events) are known before any publisher appears, so the recorder
 subscribes to them at start-up and misses nothing published after it is up; the ``topics``
 parameter, a comma-separated list, narrows or widens that set. Names are absolute here.
 """
@@ -22,6 +22,7 @@ GRAPH_TOPICS = {
     '/outer_force_controller/state': protocol.STATE_TYPE,
     protocol.DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     protocol.CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
+    '/sim_stage/ground_truth': protocol.STAGE_TRUTH_TYPE,
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
 }
 

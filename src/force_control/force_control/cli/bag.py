@@ -5,6 +5,7 @@
     force_bag compare BAG ... [--plot PNG]
     force_bag play BAG [--rate R] [--loop] [--clock [HZ]] [--topics T ...] [--start-offset S]
     force_bag reindex BAG
+    force_bag export BAG [--topics T ...] [--format csv|npz|parquet] [--out FILE]
 
 Errors are one line on stderr and exit status 2, never a traceback.
 """
@@ -20,7 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from force_control.bags import plots
+from force_control.bags import plots, series
 from force_control.bags.analysis import STATE_TOPIC, analyse, controller_of, load_run
 from force_control.bags.reader import Bag, open_bag, read_topics
 from force_control.bags.repair import reindex
@@ -94,7 +95,15 @@ def cmd_analyse(args: argparse.Namespace) -> int:
     return 0
 
 
-COMPARE_COLUMNS = ('controller', 'frequency_hz', 'k_f', 'samples', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final')
+COMPARE_COLUMNS = (
+    'controller',
+    'frequency_hz',
+    'k_f',
+    'samples',
+    'peak_error_pct',
+    'rms_error_pct',
+    'gamma_hat_steady_mean',
+)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -145,6 +154,17 @@ def cmd_reindex(args: argparse.Namespace) -> int:
     print(f'reindexed {args.bag}: {metadata["message_count"]} messages recovered')
     for topic, count in sorted(counts.items()):
         print(f'  {topic}: {count}')
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    series.require_format(args.format)
+    bag = open_bag(args.bag)
+    columns = series.bag_series(bag, args.topics or series.SERIES_TOPICS)
+    out = args.out or Path(f'{bag.directory.name}.{args.format}')
+    series.write_series(columns, out, args.format)
+    rows = len(next(iter(columns.values())))
+    print(f'exported {rows} rows x {len(columns)} columns to {out}: {", ".join(columns)}')
     return 0
 
 
@@ -208,6 +228,23 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument('--topics', nargs='+', help='only these topics')
     play.add_argument('--start-offset', type=float, default=0.0, help='skip the first S seconds')
     play.set_defaults(run=cmd_play)
+    ex = sub.add_parser(
+        'export',
+        help='every recorded signal on one time base, as CSV, .npz or Parquet',
+        description="One row per control cycle (the controller state's samples); the wrench and joint "
+        'state joined on their sample stamps; every column name ends with its unit '
+        '(force_control.bags.series lists them).',
+    )
+    ex.add_argument('bag', type=Path)
+    ex.add_argument(
+        '--topics',
+        nargs='+',
+        choices=series.SERIES_TOPICS,
+        help='only these topics beside the state (default: all of them the bag has)',
+    )
+    ex.add_argument('--format', choices=series.FORMATS, default='csv', help='default csv; parquet needs pyarrow')
+    ex.add_argument('--out', type=Path, help='the file (default BAGNAME.FORMAT here)')
+    ex.set_defaults(run=cmd_export)
     rx = sub.add_parser('reindex', help='rebuild a bag whose recorder died (keeps every intact chunk)')
     rx.add_argument('bag', type=Path)
     rx.set_defaults(run=cmd_reindex)

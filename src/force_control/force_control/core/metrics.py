@@ -10,6 +10,10 @@ Step responses: the time constant is the time from the step to 63.2 % of the cha
 time the last time the force is outside a 2 % band around the target, overshoot the largest
 excursion past the target (% of the step), steady error the mean offset over the last 20 % of
 the run (% of the step).
+
+The inner loop (``inner_loop_metrics``) and the compliance estimate (``estimate_metrics``)
+are measured over the same steady window: the velocity error against the law's velocity,
+and gamma_hat's steady mean, ripple and settling time (see each).
 """
 
 from __future__ import annotations
@@ -127,3 +131,94 @@ def step_metrics(time_s: FloatArray, force_n: FloatArray, ref: ReferenceParams) 
     tail = f[int(0.8 * f.size) :]
     steady = float(abs(np.mean(tail) - target) / scale * 100.0)
     return StepMetrics(time_constant, settling, overshoot, steady)
+
+
+@dataclass(frozen=True)
+class InnerLoopMetrics:
+    """How well the inner loop followed the law's velocity over the steady window.
+
+    The velocity error of sample n is the axis velocity at t_n+1 (along the force axis, +
+    pressing) minus the velocity xd_dot_n the law asked for over [t_n, t_n+1]: what the servo
+    made of the reference it held. DESIGN section 3: with |velocity error| <= M, TTC's steady
+    force error is at most M / k_f, so ``force_error_bound_ratio`` (peak |df| over M / k_f)
+    is at most about 1 where that theory applies (TTC, TTCA with a converged estimate).
+    """
+
+    velocity_reference_peak_m_per_s: float
+    velocity_error_peak_pct: float  # of the reference's peak
+    velocity_error_rms_pct: float
+    force_error_bound_ratio: float
+
+
+def velocity_error(xd_dot_m_per_s: FloatArray, velocity_m_per_s: FloatArray) -> FloatArray:
+    """Sample n's inner-loop velocity error: the velocity at t_n+1 minus xd_dot_n, the
+    velocity asked for over [t_n, t_n+1] (NaN for the last sample, which has no next one)."""
+    error = np.full(xd_dot_m_per_s.shape, np.nan)
+    error[:-1] = velocity_m_per_s[1:] - xd_dot_m_per_s[:-1]
+    return error
+
+
+def inner_loop_metrics(
+    time_s: FloatArray,
+    xd_dot_m_per_s: FloatArray,
+    velocity_m_per_s: FloatArray,
+    df_n: FloatArray,
+    k_f: float,
+    ref: ReferenceParams,
+    transient_s: float = 0.0,
+) -> InnerLoopMetrics:
+    """The inner loop's figures; samples whose velocity is unknown (NaN) are skipped."""
+    error = velocity_error(xd_dot_m_per_s, velocity_m_per_s)
+    mask = steady_window(time_s, ref, transient_s) & np.isfinite(error) & np.isfinite(df_n)
+    if not mask.any():
+        msg = 'no sample of the steady window has a measured velocity'
+        raise AnalysisError(msg)
+    peak_reference = float(np.max(np.abs(xd_dot_m_per_s[mask])))
+    if peak_reference == 0:
+        msg = 'the law asked for no velocity over the steady window'
+        raise AnalysisError(msg)
+    e = error[mask]
+    peak_error = float(np.max(np.abs(e)))
+    peak_df = float(np.max(np.abs(df_n[mask])))
+    return InnerLoopMetrics(
+        velocity_reference_peak_m_per_s=peak_reference,
+        velocity_error_peak_pct=peak_error / peak_reference * 100.0,
+        velocity_error_rms_pct=float(np.sqrt(np.mean(e * e))) / peak_reference * 100.0,
+        force_error_bound_ratio=peak_df / (peak_error / k_f) if peak_error > 0 else math.inf,
+    )
+
+
+# The band of the convergence time, in the metric's name: gamma_hat_settle_5pct_s.
+SETTLE_BAND = 0.05
+
+
+@dataclass(frozen=True)
+class EstimateMetrics:
+    """The compliance estimate over the steady window, and when it settled."""
+
+    steady_mean_m_per_n: float
+    ripple_pct: float  # +- half its peak-to-peak over the window, % of the mean
+    settle_s: float  # from then on within SETTLE_BAND of the steady mean (inf: it leaves the band)
+
+
+def estimate_metrics(
+    time_s: FloatArray, gamma_hat: FloatArray, ref: ReferenceParams, transient_s: float = 0.0
+) -> EstimateMetrics:
+    """gamma_hat's steady mean and ripple, and the first time after which it stays within
+    SETTLE_BAND of that mean to the end of the run (the time of its first sample if it never
+    left the band; inf if it is outside the band at the last sample)."""
+    window = steady_window(time_s, ref, transient_s)
+    steady = gamma_hat[window]
+    mean = float(np.mean(steady))
+    if mean == 0 or not math.isfinite(mean):
+        msg = f'gamma_hat has a steady mean of {mean!r}: no relative band'
+        raise AnalysisError(msg)
+    ripple = float((np.max(steady) - np.min(steady)) / 2.0 / abs(mean) * 100.0)
+    outside = np.nonzero(np.abs(gamma_hat - mean) > SETTLE_BAND * abs(mean))[0]
+    if outside.size == 0:
+        settle = float(time_s[0])
+    elif outside[-1] + 1 >= time_s.size:
+        settle = math.inf
+    else:
+        settle = float(time_s[outside[-1] + 1])
+    return EstimateMetrics(mean, ripple, settle)

@@ -187,6 +187,25 @@ class ControllerStateEncoder:
         return bytes(self._data)
 
 
+class StageTruthEncoder:
+    """force_control_msgs/StageTruth with a fixed frame_id: a sample's five true values."""
+
+    def __init__(self, frame_id: str) -> None:
+        built = _Builder(layouts.STAGE_TRUTH, {'frame_id': frame_id})
+        self._stamp, self._values = (
+            built.offsets['stamp_ns'],
+            built.offsets['contact_force_n'],
+        )  # five contiguous doubles
+        self._data = built.data
+
+    def encode(
+        self, stamp_ns: int, force_n: float, position_m: float, velocity: float, reference: float, stiffness: float
+    ) -> bytes:
+        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        struct.pack_into('<5d', self._data, self._values, force_n, position_m, velocity, reference, stiffness)
+        return bytes(self._data)
+
+
 def encode_float64_array(label: str, values: Sequence[float]) -> bytes:
     """std_msgs/Float64MultiArray with one layout dimension ``label`` of len(values)."""
     return Float64ArrayEncoder(label, len(values)).encode(values)

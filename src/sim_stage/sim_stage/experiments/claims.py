@@ -103,7 +103,7 @@ def _less(claim: Mapping[str, Any], text: str, cases: Sequence[Case], results: R
     ]
     if not margins:
         return Verdict(text, None, 'no pair of cases to compare')
-    return Verdict(text, min(margins) > 0, f'{len(margins)} pairs, smallest margin {min(margins):.3g} points')
+    return Verdict(text, min(margins) > 0, f'{metric}: {len(margins)} pairs, smallest margin {min(margins):.3g} points')
 
 
 def _value_claim(claim: Mapping[str, Any], text: str, cases: Sequence[Case], results: Results) -> Verdict:

@@ -26,13 +26,15 @@ from dataclasses import replace
 from pathlib import Path
 
 from force_control.bags.analysis import run_metrics
+from force_control.bags.reader import open_bag
+from force_control.bags.series import FORMATS, bag_series, require_format, write_series
 from force_control.cli.common import UsageError, run_cli
 from force_control.core.laws import CONTROLLERS
 from sim_stage.calibration import calibration_figures
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.overrides import with_overrides
 from sim_stage.experiments.report import build_report, load_bags
-from sim_stage.experiments.spec import Experiment, available, load_experiment
+from sim_stage.experiments.spec import Experiment, available, case_dir, load_experiment
 from sim_stage.experiments.sweep import sine_sweep, sweep_rows
 from sim_stage.experiments.tables import format_calibration, format_results, format_sweep, progress_printer
 from sim_stage.stage_config import load_stage
@@ -105,6 +107,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     experiment = _experiment(args, args.name)
+    if args.series is not None:
+        require_format(args.format)
     if args.jobs < 1 or args.jobs > 16:
         msg = f'--jobs {args.jobs}: expected 1 ... 16'
         raise UsageError(msg)
@@ -112,7 +116,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.backend == 'offline':
         cases = experiment.cases()
         progress = progress_printer(experiment.configs(cases[0])[0].dt_s, len(cases))
-        cases, runs = run_offline(experiment, progress=progress)
+        cases, runs, series = run_offline(experiment, progress=progress, series=args.series is not None)
         results = [run_metrics(run) for run in runs]
     else:
         from sim_stage.experiments.ros_backend import run_ros
@@ -128,6 +132,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 report=lambda line: print(line, file=sys.stderr),
             )
         cases, results, _ = load_bags(args.out, experiment)
+        if args.series is not None:
+            series = [bag_series(open_bag(case_dir(args.out, experiment, case))) for case in cases]
         simulated = len(ran) * experiment.duration_s
         wall = time.monotonic() - started
         print(
@@ -135,6 +141,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f'included); bags in {args.out / experiment.name}',
             file=sys.stderr,
         )
+    if args.series is not None:
+        for case, columns in zip(cases, series, strict=True):
+            write_series(columns, args.series / f'{case.name}.{args.format}', args.format)
+        print(f'time series of {len(cases)} case(s) in {args.series}/CASE.{args.format}', file=sys.stderr)
     if args.json:
         print(
             json.dumps(
@@ -241,6 +251,16 @@ def build_parser() -> argparse.ArgumentParser:
         'one executor; several times faster), instead of one process per node',
     )
     run.add_argument('--json', action='store_true', help='print the results as one JSON object')
+    run.add_argument(
+        '--series',
+        type=Path,
+        metavar='DIR',
+        help="also write each case's time series to DIR/CASE.FORMAT, the columns of force_bag export "
+        '(ros: exported from its bag)',
+    )
+    run.add_argument(
+        '--format', choices=FORMATS, default='csv', help='of --series (default csv; parquet needs pyarrow)'
+    )
     _add_overrides(run)
     run.set_defaults(run=_cmd_run)
     report = sub.add_parser(

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from force_control.bags.analysis import FIELD, RunData, run_metrics
+from force_control.bags.series import series_columns
 from force_control.core.laws import CONTROLLERS
 from force_control.protocol import STATE_FIELDS
 from sim_stage.experiments.spec import Case, Experiment
@@ -25,7 +26,8 @@ from sim_stage.scenario import Trajectories
 
 
 def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], reference: Any) -> RunData:
-    """Scenario ``i`` of ``tr`` laid out as the controller's state topic would carry it."""
+    """Scenario ``i`` of ``tr`` laid out as the controller's state topic would carry it, with
+    the axis velocity as a bag's /joint_states gives it (along the law's axis)."""
     sc = tr.scenarios[i]
     state = np.zeros((tr.time_s.size, len(STATE_FIELDS)))
     state[:, FIELD['stamp_s']] = tr.time_s
@@ -40,18 +42,48 @@ def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], referen
     state[:, FIELD['mode']] = CONTROLLERS.index(sc.law.controller)
     state[:, FIELD['flags']] = tr.flags[i]
     state[:, FIELD['stop']] = tr.stop[i]
-    return RunData(state, reference, {CONTROLLER: dict(controller)})
+    velocity = sc.command.press_direction * tr.velocity_m_per_s[i]
+    # The truth at the samples the controller answered, as a bag joins it on the state's rows.
+    answered = np.where(np.isfinite(tr.measured_n[i]), 1.0, np.nan)
+    truth = {
+        'contact_force_n': tr.force_n[i] * answered,
+        'position_m': tr.position_m[i] * answered,
+        'velocity_m_per_s': tr.velocity_m_per_s[i] * answered,
+        'velocity_reference_m_per_s': tr.velocity_reference_m_per_s[i] * answered,
+        'stiffness_n_per_m': tr.stiffness_n_per_m[i] * answered,
+    }
+    return RunData(state, reference, {CONTROLLER: dict(controller)}, velocity, truth)
+
+
+def offline_series(tr: Trajectories, i: int, run: RunData, force_axis: tuple[float, float, float]) -> dict[str, Any]:
+    """Scenario ``i`` as ``force_bag export`` writes a bag of the same run: the samples the
+    controller answered (not the dropped ones), the wrench and the joint state at each."""
+    answered = np.isfinite(tr.measured_n[i])
+    stamps = (np.arange(tr.time_s.size, dtype=np.int64) * tr.scenarios[i].dt_ns)[answered]
+    reading = tr.measured_n[i][answered]
+    zero = np.zeros_like(reading)
+    wrench = {f'force_{a}': reading * c if c else zero for a, c in zip('xyz', force_axis, strict=True)}
+    wrench |= {f'torque_{a}': zero for a in 'xyz'}
+    joints = {
+        'position': tr.position_m[i][answered, None],
+        'velocity': tr.velocity_m_per_s[i][answered, None],
+        'effort': tr.effort_n[i][answered, None],
+    }
+    interface = str(run.parameters[CONTROLLER]['command_interface'])
+    truth = None if run.truth is None else {name: values[answered] for name, values in run.truth.items()}
+    return series_columns(stamps, run.state[answered], interface, wrench, joints, truth)
 
 
 def run_offline(
-    experiment: Experiment, progress: Callable[[int, int, float], None] | None = None
-) -> tuple[list[Case], list[RunData]]:
-    """Every case through the vectorised simulator, in one batch.
+    experiment: Experiment, progress: Callable[[int, int, float], None] | None = None, series: bool = False
+) -> tuple[list[Case], list[RunData], list[dict[str, Any]]]:
+    """Every case through the vectorised simulator, in one batch; with ``series``, each case's
+    time series as ``force_bag export`` writes them (else an empty list).
 
     ``progress(done_steps, total_steps, elapsed_s)`` is called as the batch advances.
     """
     cases = experiment.cases()
-    scenarios, values = [], []
+    scenarios, values, axes = [], [], []
     for case in cases:
         stage, controller = experiment.configs(case)
         scenarios.append(stage.scenario(controller, experiment.duration_s, case.name))
@@ -61,8 +93,10 @@ def run_offline(
             'command_interface': controller.command.interface,
         }
         values.append((recorded, controller.reference))
+        axes.append(stage.force_axis)
     tr = simulate(scenarios, progress=progress)
-    return cases, [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]
+    runs = [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]
+    return cases, runs, [offline_series(tr, i, run, axes[i]) for i, run in enumerate(runs)] if series else []
 
 
 def offline_metrics(experiment: Experiment) -> list[dict[str, Any]]:

@@ -26,15 +26,20 @@ from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_d
 from sim_stage.experiments.tables import RESULT_COLUMNS
 
 # Metrics compared between the backends, and shown in the table when a case has them.
-COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'time_constant_s', 'steady_error_pct')
+COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_steady_mean', 'time_constant_s', 'steady_error_pct')
 LABELS = {
     'peak_error_pct': 'peak error (%)',
     'rms_error_pct': 'RMS error (%)',
     'time_constant_s': 'time constant (s)',
     'overshoot_pct': 'overshoot (%)',
     'steady_error_pct': 'steady error (%)',
-    'gamma_hat_final': 'final gamma_hat (m/N)',
-    'gamma_hat_convergence_s': 'gamma_hat settles (s)',
+    'true_peak_error_pct': 'peak error of the true force (%)',
+    'velocity_error_peak_pct': 'peak velocity error (% of the reference)',
+    'force_error_bound_ratio': 'peak error / (velocity error / k_f)',
+    'gamma_hat_steady_mean': 'steady mean of gamma_hat (m/N)',
+    'gamma_hat_error_pct': 'gamma_hat against the true 1/k (%)',
+    'gamma_hat_ripple_pct': 'gamma_hat ripple (+-% of its mean)',
+    'gamma_hat_settle_5pct_s': 'gamma_hat within 5 % of its steady mean (s)',
     'contact_events': 'contact events',
     'f_n': 'force (N)',
     'gamma_hat_m_per_n': 'gamma_hat (m/N)',
@@ -104,6 +109,10 @@ def figures(
             plots.force_and_error(
                 [(_label(cases[i], 'controller' if series is None else series), runs[i]) for i in chosen], path, title
             )
+        elif spec['kind'] == 'inner_loop':
+            plots.inner_loop([(_label(cases[i], series), runs[i]) for i in chosen], path, title)
+        elif spec['kind'] == 'estimate':
+            plots.estimate([(_label(cases[i], series), runs[i]) for i in chosen], path, title)
         elif spec['kind'] == 'overlay':
             signal = str(spec.get('signal', 'f_n'))
             plots.overlay(
@@ -139,7 +148,7 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
         lines += [experiment.notes.strip(), '']
     verdicts = evaluate(experiment, cases, results)
     if verdicts:
-        lines += [f'- {v.sentence()}' for v in verdicts] + ['']
+        lines += [f'- {v.sentence()}' for v in verdicts] + ['']  # each names the metric it used
     for title, path in figures(experiment, cases, results, runs, out_dir):
         lines += [f'![{title}]({path.name})', '']
     shown = [m for m in RESULT_COLUMNS if any(r.get(m) is not None for r in results)]

@@ -21,7 +21,7 @@ together, pairwise). A user adds an experiment by writing such a file::
       #     - {param: outer_force_controller.controller, label: '', values: [ttc, ttca]}
       #     - {param: outer_force_controller.gamma_hat_initial, label: g, values: [0.01, 0.02]}
     report:
-      figures:
+      figures:   # time_series, overlay (a state signal), metric_vs, inner_loop, estimate (gamma_hat)
         - {kind: metric_vs, metric: peak_error_pct, x: k_f}
     claims:
       - {kind: decreasing, metric: peak_error_pct, across: k_f, text: a higher gain tracks better}
@@ -57,7 +57,7 @@ from sim_stage.graph.spec import CONTROLLER, STAGE, default_config_dir, launch_n
 from sim_stage.stage_config import StageConfig, load_stage
 
 TOP_KEYS = {'description', 'notes', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
-FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs')
+FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs', 'inner_loop', 'estimate')
 SAFE_CASE_NAME = re.compile(r'[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,200}')
 CASE_FILE = 'case.yaml'  # written beside a case's bag once the case has finished
 CLAIM_KINDS = ('less', 'increasing', 'decreasing', 'near', 'below', 'above', 'ratio_at_least', 'first_order')

@@ -24,7 +24,7 @@ from sim_stage.graph.spec import CONTROLLER
 from sim_stage.stage_config import load_stage
 
 SINE_TEST = 'sine_sweep'  # the experiment the sweep varies
-ROW_KEYS = ('controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_final', 'window_start_s')
+ROW_KEYS = ('controller', 'frequency_hz', 'peak_error_pct', 'rms_error_pct', 'gamma_hat_steady_mean', 'window_start_s')
 
 
 def sine_sweep(
@@ -66,7 +66,7 @@ def sweep_rows(
 ) -> list[dict[str, object]]:
     """One row per case, offline: its axis values, then controller, frequency (Hz), peak and
     RMS error (%), final gamma_hat (m/N)."""
-    cases, runs = run_offline(experiment, progress=progress)
+    cases, runs, _ = run_offline(experiment, progress=progress)
     return [
         {**case.coords, **{key: metrics[key] for key in ROW_KEYS}}
         for case, metrics in zip(cases, map(run_metrics, runs), strict=True)

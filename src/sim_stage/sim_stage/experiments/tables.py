@@ -20,11 +20,16 @@ from sim_stage.experiments.spec import Case, Experiment
 RESULT_COLUMNS = (
     'peak_error_pct',
     'rms_error_pct',
+    'true_peak_error_pct',
     'time_constant_s',
     'overshoot_pct',
     'steady_error_pct',
-    'gamma_hat_final',
-    'gamma_hat_convergence_s',
+    'velocity_error_peak_pct',
+    'force_error_bound_ratio',
+    'gamma_hat_steady_mean',
+    'gamma_hat_error_pct',
+    'gamma_hat_ripple_pct',
+    'gamma_hat_settle_5pct_s',
     'contact_events',
 )
 
@@ -72,7 +77,7 @@ def format_sweep(experiment: Experiment, rows: Sequence[Mapping[str, Any]]) -> s
         lines.append(
             (
                 f'{values}{row["controller"]:<10} {row["frequency_hz"]:>7g} {row["peak_error_pct"]:>8.2f} '
-                f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_final"]:>10.5f}  {paper_column(experiment, case)}'
+                f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_steady_mean"]:>10.5f}  {paper_column(experiment, case)}'
             ).rstrip()
         )
     return '\n'.join(lines)

@@ -170,6 +170,22 @@ def _servo_at(p: FloatArray, s: FloatArray, left_s: float, position_m: float) ->
 
 
 @kernel
+def servo_reference_now(p: FloatArray, s: FloatArray) -> float:
+    """The velocity (m/s) the servo asks of its velocity loop in state ``s``, at the end of the
+    period of its held command: the held velocity, or a position servo's feed-forward plus its
+    correction toward the set-point."""
+    return _servo_at(p, s, 0.0, s[S_POSITION])
+
+
+@kernel
+def motor_force_now(p: FloatArray, s: FloatArray) -> float:
+    """The servo's force (N) in state ``s`` under its held command (0 for the exact loop)."""
+    if p[P_LOOP] == LOOP_EXACT:
+        return 0.0
+    return float(motor_force(p, s[S_VELOCITY], s[S_INTEGRAL], servo_reference_now(p, s))[0])
+
+
+@kernel
 def plant_step(p: FloatArray, s: FloatArray, command: float, stiffness_n_per_m: float, dt_s: float) -> None:
     """Advance the state ``s`` in place by ``dt_s`` under a held command.
 
@@ -279,12 +295,13 @@ class Plant:
         """The command that brings the servo to rest: zero velocity, or hold the set-point (m)."""
         return self.setpoint_m if self.params.servo_interface == 'position' else 0.0
 
+    def velocity_reference_m_per_s(self) -> float:
+        """What the servo asks of its velocity loop now (m/s), under the last command."""
+        return servo_reference_now(self._p, self._s)
+
     def motor_force_n(self) -> float:
         """The servo's force (N) now under the last command (0 for the exact loop)."""
-        if self.params.inner_loop == 'exact':
-            return 0.0
-        command = _servo_at(self._p, self._s, 0.0, self._s[S_POSITION])
-        return float(motor_force(self._p, self._s[S_VELOCITY], self._s[S_INTEGRAL], command)[0])
+        return motor_force_now(self._p, self._s)
 
     def step(self, command: float) -> None:
         """Hold ``command`` (m/s, or m for a position servo) for one period and advance to t + dt."""

@@ -29,6 +29,8 @@ class Sample:
     position_m: float
     velocity_m_per_s: float
     effort_n: float
+    velocity_reference_m_per_s: float = math.nan  # the servo's, at the sample (ground truth)
+    stiffness_n_per_m: float = math.nan
 
     @property
     def dropped(self) -> bool:
@@ -84,6 +86,8 @@ class Stage:
             self.plant.position_m,
             self.plant.velocity_m_per_s,
             self.plant.motor_force_n(),
+            self.plant.velocity_reference_m_per_s(),
+            self.plant.stiffness_n_per_m(),
         )
 
     def rest_command(self) -> float:
