@@ -39,7 +39,7 @@ from sim_stage.models import plant_params
 from sim_stage.models import sensor as sensor_model
 from sim_stage.models.plant import contact_force, motor_force_now, plant_step, servo_reference_now
 from sim_stage.models.sensor import SensorStreams, sensor_measure
-from sim_stage.scenario import Scenario, SimulationError, Trajectories, sample_times_s
+from sim_stage.scenario import RECORDS, Scenario, SimulationError, Trajectories, sample_times_s
 
 FloatArray = npt.NDArray[np.float64]
 _STALE = int(StopReason.STALE)
@@ -178,21 +178,7 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         [[s.limits.force_limit_n, s.limits.sensor_range_n, float(s.limits.sensor_timeout_ns)] for s in scenarios]
     )
     stop = np.zeros(count, dtype=np.int64)
-    out = {
-        name: np.empty((count, steps))
-        for name in (
-            'force',
-            'measured',
-            'command',
-            'arm',
-            'gamma_hat',
-            'position',
-            'velocity',
-            'effort',
-            'reference',
-            'stiffness',
-        )
-    }
+    out = {name: np.empty((count, steps)) for name in RECORDS}
     flags = np.empty((count, steps), dtype=np.int64)
     out_stop = np.empty((count, steps), dtype=np.int64)
     chunk = max(1, round(chunk_s / dt))

@@ -56,6 +56,22 @@ class Scenario:
         return round(self.dt_s * 1e9)
 
 
+# The per-sample float records a simulator fills, each (scenario, sample), before they become
+# the Trajectories' fields.
+RECORDS = (
+    'force',
+    'measured',
+    'command',
+    'arm',
+    'gamma_hat',
+    'position',
+    'velocity',
+    'effort',
+    'reference',
+    'stiffness',
+)
+
+
 def sample_times_s(steps: int, dt_ns: int) -> FloatArray:
     """t_n = n dt (s), computed from integer nanoseconds exactly as a node does from stamps."""
     times: FloatArray = np.arange(steps, dtype=np.int64) * dt_ns / 1e9

@@ -6,6 +6,9 @@ Publishes ``force_torque_sensor_broadcaster/wrench`` (WrenchStamped, the contact
 (sim_stage.servo_input): ``velocity_controller/commands`` (Float64MultiArray, one element,
 m/s), ``forward_position_controller/commands`` (one element, m: a position servo) or
 ``servo_node/delta_twist_cmds`` (TwistStamped along ``twist.axis`` in ``twist.frame_id``).
+Unless ``publish_ground_truth`` is false it also publishes each sample's ground truth on
+``~/ground_truth`` (force_control_msgs/StageTruth: the true contact force, position,
+velocity, the servo's velocity reference and the stiffness), for recorders and analysis.
 
 ``mode: realtime``: the node's own thread ticks at ``rate_hz`` on absolute deadlines
 (sim_stage.realtime_pacer), and sample n is stamped with the wall-clock time of tick 0 plus
@@ -21,7 +24,7 @@ as fast as the controller answers. A controller that stops answering is reported
 ``rate_hz`` with zero commands. While ``paused`` is true the stage holds before publishing
 the next sample: start paused, let every observer (a recorder) match, then set it false, and
 the bag holds the run from sample 0. On that release the stage itself waits, before its first
-sample, until each of its publishers (wrench, joint_states, /clock) has matched as many
+sample, until each of its publishers (wrench, joint_states, /clock, the truth) has matched as many
 subscriptions as the ROS graph shows on its topic - the writer's side of a DDS match can
 follow the reader's, and a sample published in between is lost to that reader - re-checking
 whenever a publisher matches, for at most 2 s (then it publishes and warns, naming the

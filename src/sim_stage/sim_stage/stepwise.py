@@ -18,7 +18,7 @@ from force_control.core.reference import sampled
 from force_control.protocol import STATE_FIELDS
 from sim_stage.models.plant import Plant
 from sim_stage.models.sensor import Sensor
-from sim_stage.scenario import Scenario, Trajectories, sample_times_s
+from sim_stage.scenario import RECORDS, Scenario, Trajectories, sample_times_s
 
 
 def simulate_stepwise(scenario: Scenario) -> Trajectories:
@@ -42,21 +42,7 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     )
     t = sample_times_s(steps, dt_ns)
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
-    rows = {
-        name: np.empty((1, steps))
-        for name in (
-            'force',
-            'measured',
-            'command',
-            'arm',
-            'gamma_hat',
-            'position',
-            'velocity',
-            'effort',
-            'reference',
-            'stiffness',
-        )
-    }
+    rows = {name: np.empty((1, steps)) for name in RECORDS}
     flags = np.empty((1, steps), dtype=np.int64)
     stop = np.empty((1, steps), dtype=np.int64)
     velocity_field = STATE_FIELDS.index('xd_dot_m_per_s')

@@ -29,8 +29,8 @@ class Sample:
     position_m: float
     velocity_m_per_s: float
     effort_n: float
-    velocity_reference_m_per_s: float = math.nan  # the servo's, at the sample (ground truth)
-    stiffness_n_per_m: float = math.nan
+    velocity_reference_m_per_s: float  # what the servo asks of its velocity loop (ground truth)
+    stiffness_n_per_m: float
 
     @property
     def dropped(self) -> bool:
