@@ -74,10 +74,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def format_analysis(result: dict[str, Any]) -> str:
     """One bag's metrics as ``force_bag analyse`` prints them."""
-    lines = [str(result['bag'])]
-    lines += [f'  {key:<24} {format_value(value)}' for key, value in result.items() if key not in ('bag', 'loop')]
-    lines += [f'  loop.{key:<19} {format_value(value)}' for key, value in result['loop'].items()]
-    return '\n'.join(lines)
+    rows = [(key, value) for key, value in result.items() if key not in ('bag', 'loop')]
+    rows += [(f'loop.{key}', value) for key, value in result['loop'].items()]
+    width = max((len(key) for key, _ in rows), default=0)
+    return '\n'.join([str(result['bag']), *(f'  {key:<{width}} {format_value(value)}' for key, value in rows)])
 
 
 def cmd_analyse(args: argparse.Namespace) -> int:
