@@ -26,7 +26,7 @@ from conftest import CONFIG
 from force_control.bags import decode as cdr
 from force_control.bags.analysis import STATE_TOPIC, analyse, load_run
 from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.reader import open_bag
+from force_control.bags.reader import open_bag, read_topics
 from sim_stage.graph.spec import CONTROLLER, RECORDER
 from sim_stage.graph.supervisor import Supervisor
 
@@ -69,11 +69,14 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert loop['late_commands'] >= 0.05 / 0.001 and loop['missing_commands'] >= 1
     assert loop['controller_skipped_samples'] >= 1
 
-    # The stall, as the recorder saw it: the longest time without a state (its receive times).
+    # The stall: the longest time without a state, by the controller's own write times (the
+    # bag's publish times). Not by the recorder's receive times: a recorder running more than
+    # the stall behind - once, in a loaded suite, 29 ms was its longest gap - takes its
+    # backlog right through it.
     run = load_run(bag)
-    states = read_topic_buffers(bag, [STATE_TOPIC])[STATE_TOPIC]
-    gap = int(np.argmax(np.diff(states.log_time_ns)))
-    assert (states.log_time_ns[gap + 1] - states.log_time_ns[gap]) / 1e9 >= 0.25
+    published = np.array(read_topics(bag, [STATE_TOPIC])[STATE_TOPIC].publish_time_ns, dtype=np.int64)
+    gap = int(np.argmax(np.diff(published)))
+    assert (published[gap + 1] - published[gap]) / 1e9 >= 0.25
     # In the stage's time, the samples no state answered around it. Where the stage ran on
     # through the stall, the servo came to rest in them (command_timeout_ms), not where the last
     # command left it; where the stage was held up too (the second outcome above), it ticked
@@ -97,7 +100,7 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert np.abs(run.column('f_n')).max() < 1.5
 
     # Back after ~/reset: running, and the force follows the reference again.
-    after_reset = states.log_time_ns > reset_at_ns + 1_000_000_000
+    after_reset = published > reset_at_ns + 1_000_000_000
     assert after_reset.sum() > 500
     assert np.all(stop[after_reset] == 0)
     assert np.abs(run.column('df_n')[after_reset]).max() < 0.05
