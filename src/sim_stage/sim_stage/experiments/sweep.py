@@ -65,7 +65,7 @@ def sweep_rows(
     experiment: Experiment, progress: Callable[[int, int, float], None] | None = None
 ) -> list[dict[str, object]]:
     """One row per case, offline: its axis values, then controller, frequency (Hz), peak and
-    RMS error (%), final gamma_hat (m/N)."""
+    RMS error (%), gamma_hat's steady mean (m/N)."""
     cases, runs, _ = run_offline(experiment, progress=progress)
     return [
         {**case.coords, **{key: metrics[key] for key in ROW_KEYS}}
