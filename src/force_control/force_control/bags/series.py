@@ -92,7 +92,8 @@ def bag_series(bag: Bag, topics: Iterable[str] = SERIES_TOPICS) -> dict[str, Col
     else:  # a bag from before ControllerState: the stamp as the state row carried it
         stamps = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
     stamps_s = stamps / 1e9
-    buffers = read_topic_buffers(bag, [t for t in topics if t in bag.topics and bag.topics[t].count])
+    wanted = [t for t in topics if t != TRUTH_TOPIC and t in bag.topics and bag.topics[t].count]
+    buffers = read_topic_buffers(bag, wanted)
 
     def joined(fields: Mapping[str, Column], names: Iterable[str]) -> dict[str, Column]:
         other = fields['stamp_ns'].astype(np.int64) / 1e9
@@ -113,7 +114,7 @@ def bag_series(bag: Bag, topics: Iterable[str] = SERIES_TOPICS) -> dict[str, Col
     joints = None
     if JOINT_TOPIC in buffers:
         joints = joined(cdr.joint_state(buffers[JOINT_TOPIC]), ('position', 'velocity', 'effort'))
-    truth = joined(cdr.stage_truth(buffers[TRUTH_TOPIC]), TRUTH_FIELDS) if TRUTH_TOPIC in buffers else None
+    truth = run.truth if TRUTH_TOPIC in topics else None  # load_run joined it on the same stamps
     interface = str(bag.run_parameters().get('outer_force_controller', {}).get('command_interface', 'velocity'))
     return series_columns(stamps, run.state, interface, wrench, joints, truth)
 
