@@ -5,7 +5,10 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+
+import pytest
 
 from conftest import REPO
 
@@ -58,22 +61,56 @@ def test_ruff_format_leaves_every_file_as_it_is() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_mypy_runs_as_configured_at_the_repository_root() -> None:
-    result = run(str(BIN / 'mypy'), '--no-error-summary')
+# The three mypy runs, started together (a module fixture): each is one CPU-bound process of
+# about 17 s, and the suite's runner has two cores.
+MYPY_RUNS = {
+    'as configured': ['--no-error-summary'],
+    'pure core': ['--strict', '--no-error-summary'],
+    'nodes': ['--strict', '--allow-untyped-calls', '--implicit-reexport', '--no-error-summary'],
+}
+
+
+@pytest.fixture(scope='module')
+def mypy() -> Iterator[dict[str, subprocess.CompletedProcess[str]]]:
+    pure = [arg for name in modules(ros=False) for arg in ('-m', name)]
+    nodes = [arg for name in modules(ros=True) for arg in ('-m', name)]
+    assert len(pure) >= 2 * 14 and len(nodes) >= 2 * 5
+    targets = {'as configured': [], 'pure core': pure, 'nodes': nodes}
+    started = {}
+    try:
+        for name, flags in MYPY_RUNS.items():
+            # Each its own cache: runs with other flags would invalidate each other's.
+            cache = ['--cache-dir', str(REPO / '.mypy_cache' / name.replace(' ', '_'))]
+            started[name] = subprocess.Popen(
+                [str(BIN / 'mypy'), *flags, *cache, *targets[name]],
+                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+        results = {}
+        for name, process in started.items():
+            out, err = process.communicate(timeout=600)
+            results[name] = subprocess.CompletedProcess(process.args, process.returncode, out, err)
+        yield results
+    finally:
+        for process in started.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+
+
+def test_mypy_runs_as_configured_at_the_repository_root(
+    mypy: dict[str, subprocess.CompletedProcess[str]],
+) -> None:
+    result = mypy['as configured']
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def test_mypy_is_strict_clean_on_the_pure_core() -> None:
-    pure = [arg for name in modules(ros=False) for arg in ('-m', name)]
-    assert len(pure) >= 2 * 14
-    strict = run(str(BIN / 'mypy'), '--strict', '--no-error-summary', *pure)
+def test_mypy_is_strict_clean_on_the_pure_core(mypy: dict[str, subprocess.CompletedProcess[str]]) -> None:
+    strict = mypy['pure core']
     assert strict.returncode == 0, strict.stdout + strict.stderr
 
 
-def test_mypy_is_strict_clean_on_the_nodes_but_for_rclpys_own_untyped_parts() -> None:
-    nodes = [arg for name in modules(ros=True) for arg in ('-m', name)]
-    assert len(nodes) >= 2 * 5
-    result = run(
-        str(BIN / 'mypy'), '--strict', '--allow-untyped-calls', '--implicit-reexport', '--no-error-summary', *nodes
-    )
+def test_mypy_is_strict_clean_on_the_nodes_but_for_rclpys_own_untyped_parts(
+    mypy: dict[str, subprocess.CompletedProcess[str]],
+) -> None:
+    result = mypy['nodes']
     assert result.returncode == 0, result.stdout + result.stderr

@@ -34,11 +34,13 @@ from force_control.bags.analysis import FIELD, STATE_TOPIC, analyse, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
 from force_control.core.safety import StopReason
+from force_control.protocol import WRENCH_TOPIC
 from force_control.ros.stamps import to_time
 from rosgraph import RELIABLE, graph, hear_each_other, processes
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
 
+WRENCH = '/' + WRENCH_TOPIC
 # Not the default 20 ms: this shared machine stalls a process that long now and then.
 REALTIME = {CONTROLLER: {'sensor_timeout_ms': 100.0}}
 
@@ -75,6 +77,9 @@ def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over
         overlay={**REALTIME, RECORDER: {'output_dir': str(tmp_path), 'bag_name': 'killed'}},
     ) as g:
         g.start()
+        # start() returns with the stage sampling, not only in the graph: its samples from here
+        # on are what the dead window below is measured in.
+        assert g.probe.publisher_counts([WRENCH])[WRENCH] == 1
         reports = diagnostics(g)
         g.spin_for(2.0)
         kill_ns = time.time_ns()  # real time: the samples are stamped with this clock

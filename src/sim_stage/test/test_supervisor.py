@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import IO
 
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -153,3 +154,43 @@ def alive(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return stat.rsplit(')', 1)[1].split()[0] != 'Z'
+
+
+HELD_NODE = textwrap.dedent("""
+    import signal, sys, time
+    from force_control.ros.loop import init
+    init('held', [])
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)  # as a node held in a C call answers neither
+
+    def held_here():
+        print('held', flush=True)
+        time.sleep(600)
+
+    held_here()
+""")
+
+
+def test_a_node_that_answers_no_signal_is_killed_with_its_stacks_in_its_log(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    from sim_stage.graph.processes import stop_process
+
+    log_path = tmp_path / 'held.log'
+    with open(log_path, 'wb') as log:
+        node = subprocess.Popen(
+            [sys.executable, '-c', HELD_NODE], stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+        )
+    try:
+        deadline = time.monotonic() + 120.0
+        while 'held' not in log_path.read_text() and time.monotonic() < deadline and node.poll() is None:
+            time.sleep(0.05)
+        assert stop_process(node, timeout_s=0.5) == -signal.SIGKILL
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(node.pid, signal.SIGKILL)
+        node.wait()
+    assert 'in held_here' in log_path.read_text(), 'the stack it was held in is in its log'
+    said = capfd.readouterr().err
+    assert f'process {node.pid} did not exit 0.5 s after SIGINT: sending SIGTERM' in said
+    assert f'process {node.pid} did not exit 5 s after SIGTERM: sending SIGKILL' in said

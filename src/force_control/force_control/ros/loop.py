@@ -7,9 +7,11 @@ and shut down.
 
 from __future__ import annotations
 
+import faulthandler
 import math
 import os
 import re
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -166,7 +168,11 @@ def rcl_reason(exc: Exception) -> str:
 def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
     """``rclpy.init``; bad ROS arguments (a params file rcl cannot parse) are one line on
     stderr and exit status 2, like every other configuration error. Warns when the static
-    peers on other hosts will not be able to reach this process (force_control.ros.network)."""
+    peers on other hosts will not be able to reach this process (force_control.ros.network).
+
+    SIGUSR1 prints every thread's Python stack to stderr (``kill -USR1 PID``): where a node that
+    does not answer Ctrl-C is held, and what a supervisor logs before it resorts to SIGKILL."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     try:
         rclpy.init(args=None if args is None else list(args), **kwargs)
     except RCLError as exc:

@@ -19,6 +19,7 @@ from rclpy.client import Client
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
 from force_control.bags.recorder_status import unmatched_topics
@@ -40,6 +41,16 @@ class GraphProbe:
     def in_graph(self, name: str) -> bool:
         """A node of that name is in the graph (any namespace)."""
         return any(n == name for n, _ in self.node.get_node_names_and_namespaces())
+
+    def wait_for_message(self, msg_type: Any, topic: str, timeout_s: float, what: str) -> None:
+        """Return once a message of ``topic`` arrives. The reader (best effort, so it matches any
+        publisher) lives only for the wait: a 1 kHz publisher pays for every reader it has."""
+        heard: list[bytes] = []
+        subscription = self.node.create_subscription(msg_type, topic, heard.append, qos_profile_sensor_data, raw=True)
+        try:
+            self._wait(lambda: bool(heard), timeout_s, what)
+        finally:
+            self.node.destroy_subscription(subscription)
 
     def publisher_counts(self, topics: Sequence[str]) -> dict[str, int]:
         """How many publishers the graph shows on each topic."""

@@ -24,21 +24,43 @@ import yaml
 from force_control.errors import ForceControlError
 from sim_stage.graph.spec import LaunchNode
 
+# Before SIGKILL: how long a node gets to print its threads' stacks on SIGUSR1 (s).
+STACKS_S = 1.0
+
 
 def stop_process(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> int | None:
     """Stop ``process`` (its whole process group): ``sig``, then SIGTERM and SIGKILL, each once
-    the one before went unanswered for ``timeout_s`` (the first) or 5 s. Its exit status."""
+    the one before went unanswered for ``timeout_s`` (the first) or 5 s. Its exit status.
+
+    Each escalation is a line on stderr; before SIGKILL the process is sent SIGUSR1, on which
+    every node prints its threads' stacks to its log (force_control.ros.loop.init): where it
+    was held is then on record."""
     escalation = [(sig, timeout_s)] + [(s, 5.0) for s in (signal.SIGTERM, signal.SIGKILL) if s != sig]
+    previous: tuple[int, float] | None = None
     for signum, wait_s in escalation:
         if process.poll() is not None:
             break
         try:
+            if previous is not None:
+                print(
+                    f'process {process.pid} did not exit {previous[1]:g} s after '
+                    f'{signal.Signals(previous[0]).name}: sending {signal.Signals(signum).name}',
+                    file=sys.stderr,
+                    flush=True,
+                )
+            if signum == signal.SIGKILL:
+                os.killpg(process.pid, signal.SIGUSR1)
+                try:
+                    process.wait(timeout=STACKS_S)
+                except subprocess.TimeoutExpired:
+                    pass
             os.killpg(process.pid, signum)
         except ProcessLookupError:
             break
         try:
             process.wait(timeout=wait_s)
         except subprocess.TimeoutExpired:
+            previous = (signum, wait_s)
             continue
     return process.poll()
 

@@ -26,6 +26,7 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -33,11 +34,13 @@ from types import TracebackType
 from typing import Any
 
 import rclpy
+from geometry_msgs.msg import WrenchStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from force_control.protocol import WRENCH_TOPIC
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe
 from sim_stage.graph.processes import (
@@ -142,6 +145,12 @@ class Supervisor:
                 self.wait_until(functools.partial(self.probe.in_graph, spec.name), timeout_s, f'{spec.name} to appear')
             if recording:
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
+        if self.mode == 'realtime' and any(s.name == STAGE for s in self.specs):
+            # A node is in the graph before its constructor is through (the stage loads its
+            # compiled kernels then, seconds on a loaded machine): running is its first sample.
+            self.probe.wait_for_message(WrenchStamped, WRENCH_TOPIC, timeout_s, "the stage's first sample")
+            if recording:  # and the publishers it made meanwhile matched, as above
+                self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
         if self.mode == 'lockstep':
             if recording:
                 # The recorder's side of each match is in; the publishers' side may not be yet,
@@ -162,10 +171,18 @@ class Supervisor:
         sources = [s for s in self.started if s.spec.name != RECORDER]
         order = sources[::-1] + [s for s in self.started if s.spec.name == RECORDER]
         try:
-            return stop_processes([s.process for s in order], timeout_s)
+            codes = stop_processes([s.process for s in order], timeout_s)
         finally:
             self.started = []
             self._close_probe()
+        for started, code in zip(order, codes, strict=True):
+            if code == -signal.SIGKILL:
+                print(
+                    f'{started.spec.name} had to be killed; the end of {started.log_path}:\n{started.log_tail(60)}',
+                    file=sys.stderr,
+                    flush=True,
+                )
+        return codes
 
     def _started(self, name: str) -> Started:
         found = next((s for s in self.started if s.spec.name == name), None)
