@@ -7,8 +7,9 @@ from dataclasses import replace
 
 import pytest
 
-from force_control.core.controller import Answer, ControllerConfig, ControllerCore
+from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.laws import LawParams
+from force_control.core.outputs import Answer
 from force_control.core.reference import ReferenceParams
 from force_control.core.safety import FLAG_RETRACTING, SafetyLimits, StopReason, stop_description
 from force_control.protocol import STATE_FIELDS

@@ -42,6 +42,7 @@ TRUTH_TOPIC = '/sim_stage/ground_truth'
 TRUTH_FIELDS = ('contact_force_n', 'position_m', 'velocity_m_per_s', 'velocity_reference_m_per_s', 'stiffness_n_per_m')
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 FloatArray = npt.NDArray[np.float64]
+IntArray = cdr.IntArray
 
 
 @dataclass(frozen=True)
@@ -56,18 +57,22 @@ class RunData:
     velocity_m_per_s: FloatArray | None = None
     # A simulated stage's ground truth at each row's sample (TRUTH_FIELDS), None if not recorded.
     truth: dict[str, FloatArray] | None = None
+    # Each row's sample stamp in ns, exact where the bag has it (None for a run not from a bag).
+    stamp_ns: IntArray | None = None
 
     def column(self, name: str) -> FloatArray:
         values: FloatArray = self.state[:, FIELD[name]]
         return values
 
 
-def _state_rows(bag: Bag, messages: cdr.Messages) -> FloatArray:
-    """The state topic's messages as rows of STATE_FIELDS: a ControllerState, or the
-    Float64MultiArray of bags recorded before it (their missing 'command' column is NaN)."""
+def _state_rows(bag: Bag, messages: cdr.Messages) -> tuple[FloatArray, IntArray]:
+    """The state topic's messages as rows of STATE_FIELDS, and their stamps in ns: a
+    ControllerState, or the Float64MultiArray of bags recorded before it (their missing
+    'command' column is NaN, their stamp the row's, rounded to ns)."""
     type_name = bag.topics[STATE_TOPIC].type_name
     if type_name == STATE_TYPE:
-        return cdr.controller_state(messages)
+        fields = cdr.decode(STATE_TYPE, messages)
+        return cdr.controller_state_rows(fields), fields['stamp_ns'].astype(np.int64)
     if type_name != LEGACY_STATE_TYPE:
         msg = f'{bag.directory}: {STATE_TOPIC} is a {type_name}, expected {STATE_TYPE}'
         raise BagError(msg)
@@ -78,7 +83,7 @@ def _state_rows(bag: Bag, messages: cdr.Messages) -> FloatArray:
     state = np.full((legacy.shape[0], len(STATE_FIELDS)), np.nan)
     for i, name in enumerate(LEGACY_STATE_FIELDS):
         state[:, FIELD[name]] = legacy[:, i]
-    return state
+    return state, np.round(state[:, FIELD['stamp_s']] * 1e9).astype(np.int64)
 
 
 def load_run(bag: Bag) -> RunData:
@@ -90,7 +95,7 @@ def load_run(bag: Bag) -> RunData:
     if not len(messages):
         msg = f'{bag.directory}: {STATE_TOPIC} has no messages'
         raise BagError(msg)
-    state = _state_rows(bag, messages)
+    state, stamps_ns = _state_rows(bag, messages)
     parameters = bag.run_parameters()
     if NODE_NAME not in parameters:
         msg = (
@@ -107,7 +112,8 @@ def load_run(bag: Bag) -> RunData:
         msg = f'{bag.directory}: its recorded controller parameters do not describe a reference ({exc})'
         raise BagError(msg) from None
     stamps_s = state[:, FIELD['stamp_s']]
-    return RunData(state, reference, parameters, _axis_velocity(bag, stamps_s, recorded), _truth(bag, stamps_s))
+    velocity = _axis_velocity(bag, stamps_s, recorded)
+    return RunData(state, reference, parameters, velocity, _truth(bag, stamps_s), stamps_ns)
 
 
 def _truth(bag: Bag, stamps_s: FloatArray) -> dict[str, FloatArray] | None:

@@ -12,7 +12,7 @@ aligned to their size relative to the end of that header.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -174,9 +174,13 @@ def float64_multi_array(payloads: Messages) -> FloatArray:
 def controller_state(payloads: Messages) -> FloatArray:
     """force_control_msgs/ControllerState -> (messages, len(STATE_FIELDS)), columns in
     ``force_control.protocol.STATE_FIELDS`` order (the stamp in s)."""
-    fields = decode(layouts.CONTROLLER_STATE, payloads)
-    fields['stamp_s'] = fields['stamp_ns'].astype(np.int64) / 1e9
-    rows: FloatArray = np.stack([fields[name].astype(np.float64) for name in STATE_FIELDS], axis=1)
+    return controller_state_rows(decode(layouts.CONTROLLER_STATE, payloads))
+
+
+def controller_state_rows(fields: Mapping[str, npt.NDArray[np.generic]]) -> FloatArray:
+    """:func:`controller_state` from the decoded fields (whose exact ``stamp_ns`` a caller may keep)."""
+    columns = {**fields, 'stamp_s': fields['stamp_ns'].astype(np.int64) / 1e9}
+    rows: FloatArray = np.stack([columns[name].astype(np.float64) for name in STATE_FIELDS], axis=1)
     return rows
 
 

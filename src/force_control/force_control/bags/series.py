@@ -31,11 +31,11 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import FIELD, JOINT_TOPIC, STATE_TOPIC, TRUTH_FIELDS, TRUTH_TOPIC, at_stamps, load_run
+from force_control.bags.analysis import FIELD, JOINT_TOPIC, TRUTH_FIELDS, TRUTH_TOPIC, at_stamps, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import BagError
 from force_control.bags.reader import Bag
-from force_control.protocol import STATE_FIELDS, STATE_TYPE
+from force_control.protocol import STATE_FIELDS
 
 WRENCH_TOPIC = '/force_torque_sensor_broadcaster/wrench'
 FORMATS = ('csv', 'npz', 'parquet')
@@ -86,11 +86,8 @@ def bag_series(bag: Bag, topics: Iterable[str] = SERIES_TOPICS) -> dict[str, Col
         msg = f'cannot export {", ".join(unknown)}: the per-sample topics are {", ".join(SERIES_TOPICS)}'
         raise BagError(msg)
     run = load_run(bag)
-    if bag.topics[STATE_TOPIC].type_name == STATE_TYPE:
-        buffer = read_topic_buffers(bag, [STATE_TOPIC])[STATE_TOPIC]
-        stamps = cdr.decode(STATE_TYPE, buffer)['stamp_ns'].astype(np.int64)
-    else:  # a bag from before ControllerState: the stamp as the state row carried it
-        stamps = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
+    assert run.stamp_ns is not None  # a run from a bag has them
+    stamps = run.stamp_ns
     stamps_s = stamps / 1e9
     wanted = [t for t in topics if t != TRUTH_TOPIC and t in bag.topics and bag.topics[t].count]
     buffers = read_topic_buffers(bag, wanted)

@@ -1,24 +1,20 @@
-"""The controller core: the law behind the safety watchdog, the time base, tare and reset (pure).
+"""The controller core: the law behind the safe stop, the time base, tare and reset (pure).
 
 What ``outer_force_controller`` does with a force reading, without ROS (as control_toolbox's
 ``Pid`` is to ``PidROS``): the node decodes a wrench, calls :meth:`ControllerCore.sample` with
 its stamp (integer ns), the axial force (N) and the node clock (ns), and publishes what comes
-back - the velocity command and one row of ``force_control.protocol.STATE_FIELDS``. The
-offline simulator's step-by-step loop drives this same class, and its compiled loop calls the
-same ``force_control.core.safety`` kernels, so a simulated run stops where the
-graph would.
+back (force_control.core.outputs) - the arm's command and one row of
+``force_control.protocol.STATE_FIELDS``. The offline simulator's step-by-step loop drives this
+same class, and its compiled loop calls the same ``force_control.core.safety`` kernels, so a
+simulated run stops where the graph would.
 
-Safety: a stale force (no sample within ``sensor_timeout_ns``), a non-finite reading, a reading
-at the sensor range or one above ``force_limit_n`` latches a safe stop (:class:`StopReason`):
-zero velocity until :meth:`reset`. A reset while the force is still over the limit retracts the
-axis at ``retract_speed_m_per_s`` until the reading is inside the limits (then the law and the
-reference restart); still over after ``retract_timeout_ns``, the stop latches again.
+Safety: the stop, its retraction and the staleness watch are force_control.core.stop_latch's;
+every reading is checked there, whatever its stamp: one verdict per sample serves the latch
+and the retraction alike.
 
 Time base (force_control.core.timebase): the reference runs on the samples' stamps; a repeated
 stamp is ignored, one stamped before the last is answered with the command already held, and a
-new time base restarts the law and the reference. Every reading is safety-checked whatever its
-stamp: one :func:`~force_control.core.safety.reading_stop` verdict per sample serves the latch
-and the retraction alike.
+new time base restarts the law and the reference.
 
 What the node must say or do is left in :attr:`ControllerCore.notices` (no logging here).
 """
@@ -31,15 +27,10 @@ from dataclasses import dataclass, field
 
 from force_control.core.command import ArmCommand, CommandParams
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
+from force_control.core.outputs import Answer, Notice, Status
 from force_control.core.reference import Reference, ReferenceParams
-from force_control.core.safety import (
-    FLAG_RETRACTING,
-    SafetyLimits,
-    StopReason,
-    is_stale,
-    reading_stop,
-    reading_stop_detail,
-)
+from force_control.core.safety import FLAG_RETRACTING, SafetyLimits, StopReason
+from force_control.core.stop_latch import StopLatch
 from force_control.core.timebase import Arrival, TimeBase
 from force_control.core.topic_reference import TopicReference, TopicReferenceParams
 
@@ -61,36 +52,6 @@ class ControllerConfig:
     force_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
 
-@dataclass(frozen=True)
-class Answer:
-    """What one sample is answered with: the arm's command, and the state row if it was controlled.
-
-    ``command``: in the command interface's unit (force_control.core.command): m/s for a
-    velocity or a twist, m for a position.
-    """
-
-    command: float
-    state: tuple[float, ...] | None
-
-
-@dataclass(frozen=True)
-class Notice:
-    """Something the node should tell: ``level`` info, warn, ignored (throttled per ``kind``) or stop."""
-
-    level: str
-    text: str
-    kind: str = ''
-
-
-@dataclass(frozen=True)
-class Status:
-    """The core's health for /diagnostics: ``level`` ok, warn or error."""
-
-    level: str
-    message: str
-    values: dict[str, object]
-
-
 class ControllerCore:
     """One axis's force controller: construct, then feed it samples (see the module docstring)."""
 
@@ -107,17 +68,10 @@ class ControllerCore:
         self.notices: list[Notice] = []
         self._time_base = TimeBase(self._limits.sensor_timeout_ns, config.period_s)
         self._last_command = 0.0  # the arm's, in its interface's unit
-        self._last_sample_clock_ns: int | None = None  # the clock when the last sample came
-        self._bias_n = 0.0
-        self._stop = StopReason.RUNNING
-        self._stop_detail = ''
-        self._retract_since_ns: int | None = None  # the stamp a retraction began at
-        self._last_reading_n = math.nan
+        self._latch = StopLatch(self._limits, self.notices, self._hold, self._restart_control)
         self._last_error_n = math.nan
         self.samples = 0
         self.skipped = 0  # samples taken behind a newer one (real time, after a stall)
-        self._last_watch_ns: int | None = None
-        self._graced = False  # the last watch was let off (see watch)
 
     # -- configuration ----------------------------------------------------------------------
 
@@ -131,7 +85,7 @@ class ControllerCore:
 
     @property
     def stop(self) -> StopReason:
-        return self._stop
+        return self._latch.reason
 
     @property
     def topic(self) -> TopicReference:
@@ -190,7 +144,7 @@ class ControllerCore:
         """A sample taken behind a newer one: safety-checked, not controlled."""
         self.samples += 1
         self.skipped += 1
-        self._judge(reading_n)
+        self._latch.judge(reading_n)
 
     def sample(
         self,
@@ -210,7 +164,8 @@ class ControllerCore:
             self._last_position_m = position_m
         # Every reading is the sensor's, whatever its stamp says: a non-finite or over-limit one
         # latches the stop even when its stamp keeps it from being controlled.
-        verdict = self._judge(reading_n)
+        latch = self._latch
+        verdict = latch.judge(reading_n)
         time_base = self._time_base
         last = time_base.last_ns
         arrival = time_base.arrive(stamp_ns)
@@ -239,25 +194,24 @@ class ControllerCore:
             )
             self._restart()
         self.samples += 1
-        self._last_sample_clock_ns = max(clock_ns, stamp_ns) if sim_time else clock_ns
-        self._last_reading_n = reading_n
+        latch.arrived(max(clock_ns, stamp_ns) if sim_time else clock_ns, reading_n)
         if verdict != StopReason.NON_FINITE and not self._law.in_contact:
             self._tare_window.append(reading_n)
         t = time_base.time_s
         desired, rate = self._topic.sample(clock_ns) if self._config.use_topic else self._reference.sample(t)
-        force = reading_n - self._bias_n
-        if self._retract_since_ns is not None:
-            velocity = self._retract(stamp_ns, reading_n, verdict)
-        elif self._stop:
+        force = reading_n - latch.bias_n
+        if latch.retracting:
+            velocity = latch.retract(stamp_ns, reading_n, verdict)
+        elif latch.reason:
             velocity = 0.0
         else:
             velocity = self._law.step(force, desired, rate, time_base.since_s)
             self._last_error_n = force - desired
-        command = self._arm.step(velocity, self._last_position_m, self._latched)
+        command = self._arm.step(velocity, self._last_position_m, latch.latched)
         self._law.set_lead_limited(self._arm.lead_limited)
         self._last_command = command
         law = self._law
-        flags = law.flags | (FLAG_RETRACTING if self._retract_since_ns is not None else 0)
+        flags = law.flags | (FLAG_RETRACTING if latch.retracting else 0)
         state = (
             stamp_ns / 1e9,
             t,
@@ -270,7 +224,7 @@ class ControllerCore:
             law.gamma_hat,
             float(CONTROLLERS.index(law.params.controller)),
             float(flags),
-            float(self._stop),
+            float(latch.reason),
         )
         return Answer(command, state)
 
@@ -278,6 +232,18 @@ class ControllerCore:
         """The law, and the arm's position reference, start afresh (the reference's time base is the caller's)."""
         self._law.reset()
         self._arm.restart()
+
+    def _restart_control(self) -> None:
+        """After a stop: the law, the arm's position reference and the reference's time base start afresh."""
+        self._restart()
+        self._time_base.restart()
+
+    def _hold(self) -> str:
+        """Command the arm's safe stop; what it is told while the stop is latched, in words."""
+        self._last_command = self._arm.step(0.0, self._last_position_m, True)
+        if self._config.command.interface == 'position':
+            return f'holding the joint at {self._last_command:.6g} m, its position when the stop latched'
+        return 'commanding zero velocity'
 
     def desired_force(self, stamp_ns: int, force_n: float, clock_ns: int) -> str | None:
         """One ~/desired_wrench message (its force along the axis, N): None if taken, else why not."""
@@ -287,122 +253,15 @@ class ControllerCore:
         """The staleness check, every :attr:`watch_period_ns` of the node clock.
 
         ``found_sample``: a sample was waiting when the check began (it has been served since).
-        True: the stop is latched and the held zero should be published again.
+        True: the stop is latched and the held command should be published again.
         """
-        if found_sample:
-            # A sample waiting now is a live sensor, whatever serving it cost: the check is made
-            # at the time it was found (a process's first serve can take a hundred milliseconds).
-            stalled = self._graced = False
-        else:
-            # This check itself late by whole periods: the process was not running (descheduled,
-            # stopped). Its DDS threads were not either, so samples may still be on their way:
-            # judge at the next check, not now - once; a process that never runs on time still stops.
-            late = self._last_watch_ns is not None and now_ns - self._last_watch_ns > 2 * self.watch_period_ns
-            stalled = self._graced = late and not self._graced
-        self._last_watch_ns = now_ns
-        if self._latched:
-            return True
-        last = self._last_sample_clock_ns
-        if not found_sample and last is not None and not stalled:
-            if is_stale(last, now_ns, self._limits.sensor_timeout_ns):
-                self._latch(StopReason.STALE, f'last sample {(now_ns - last) / 1e6:.1f} ms ago')
-        return False
-
-    # -- safety -----------------------------------------------------------------------------
-
-    @property
-    def _latched(self) -> bool:
-        """Stopped, and not retracting: zero velocity until reset."""
-        return bool(self._stop) and self._retract_since_ns is None
-
-    def _verdict(self, reading_n: float) -> int:
-        """The stop ``reading_n`` (N) calls for, a StopReason code (0: none)."""
-        limits = self._limits
-        return reading_stop(limits.force_limit_n, limits.sensor_range_n, self._bias_n, reading_n)
-
-    def _judge(self, reading_n: float) -> int:
-        """The sample's one verdict on ``reading_n`` (N): latched here unless moot, returned for the rest."""
-        verdict = self._verdict(reading_n)
-        # While retracting, an over-limit reading is what is being left; a non-finite one ends it.
-        if verdict and not self._latched and (verdict == StopReason.NON_FINITE or self._retract_since_ns is None):
-            self._latch(StopReason(verdict), reading_stop_detail(verdict, reading_n, self._bias_n, self._limits))
-        return verdict
-
-    def _latch(self, reason: StopReason, detail: str) -> None:
-        if self._latched:
-            return
-        self._retract_since_ns = None  # a stale or non-finite force ends a retraction too
-        self._stop = reason
-        self._stop_detail = detail
-        self._last_command = self._arm.step(0.0, self._last_position_m, True)  # the held stop
-        self.notices.append(
-            Notice('stop', f'safe stop: {reason.description} ({detail}); {self._holding()} until ~/reset')
-        )
-
-    def _holding(self) -> str:
-        """What the arm is told while the stop is latched, in words."""
-        if self._config.command.interface == 'position':
-            return f'holding the joint at {self._last_command:.6g} m, its position when the stop latched'
-        return 'commanding zero velocity'
-
-    def _retract(self, stamp_ns: int, reading_n: float, verdict: int) -> float:
-        """The command of one sample of the retraction (m/s): away from the surface.
-
-        ``verdict``: the sample's, from :meth:`_judge` (over-range, over-force or none). The
-        law's convention: a positive xd_dot presses harder. Inside the limits: zero for this
-        sample, and the law and the reference start afresh at the next.
-        """
-        assert self._retract_since_ns is not None
-        if not verdict:
-            self._retract_since_ns = None
-            self._stop = StopReason.RUNNING
-            self._stop_detail = ''
-            self._restart()
-            self._time_base.restart()
-            message = f'retracted: reading {reading_n:.6g} N is inside the limits; control resumes'
-            self.notices.append(Notice('info', message))
-            return 0.0
-        timeout_ns = self._limits.retract_timeout_ns
-        if stamp_ns - self._retract_since_ns > timeout_ns:
-            self._retract_since_ns = None
-            self._stop = StopReason.RUNNING
-            detail = reading_stop_detail(verdict, reading_n, self._bias_n, self._limits)
-            self._latch(
-                StopReason(verdict), f'{detail}, still after retracting for {timeout_ns / 1e9:g} s (retract_timeout_s)'
-            )
-            return 0.0
-        return -self._limits.retract_speed_m_per_s
+        return self._latch.watch(now_ns, found_sample, self.watch_period_ns)
 
     # -- requests ---------------------------------------------------------------------------
 
     def reset(self, now_ns: int) -> tuple[bool, str]:
         """Clear a latched stop (or start a retraction); whether it was done, and why."""
-        last = self._last_sample_clock_ns
-        if last is not None and is_stale(last, now_ns, self._limits.sensor_timeout_ns):
-            return False, 'not reset: the force is still stale (no recent sample)'
-        if self._retract_since_ns is not None:
-            return True, 'retracting already; control resumes once the force is inside the limits'
-        if self._stop and not math.isfinite(self._last_reading_n):
-            return False, f'not reset: the last reading is {self._last_reading_n} (not finite)'
-        verdict = self._verdict(self._last_reading_n) if self._stop else 0
-        if verdict and self._time_base.last_ns is not None:
-            # Still pressing too hard: a plain reset would latch again at the next sample.
-            self._retract_since_ns = self._time_base.last_ns
-            detail = reading_stop_detail(verdict, self._last_reading_n, self._bias_n, self._limits)
-            message = (
-                f'retracting at {self._limits.retract_speed_m_per_s:g} m/s (retract_speed_m_per_s) until the '
-                f'force is inside the limits ({detail}); control resumes then'
-            )
-            self.notices.append(Notice('info', message))
-            return True, message
-        was = self._stop.description
-        self._stop = StopReason.RUNNING
-        self._stop_detail = ''
-        self._restart()
-        self._time_base.restart()
-        message = f'reset (was: {was}); the law and the reference restart at the next sample'
-        self.notices.append(Notice('info', message))
-        return True, message
+        return self._latch.reset(now_ns, self._time_base.last_ns)
 
     def tare(self) -> tuple[bool, str]:
         """Zero the sensor bias from the last readings out of contact; whether it was done, and why."""
@@ -411,25 +270,25 @@ class ControllerCore:
             return False, 'not tared: in contact; tare only off the surface'
         if len(window) < (window.maxlen or 1):
             return False, f'not tared: {len(window)} readings out of contact so far, need {window.maxlen}'
-        self._bias_n = sum(window) / len(window)
-        message = f'tared: bias {self._bias_n:.6g} N'
+        self._latch.bias_n = sum(window) / len(window)
+        message = f'tared: bias {self._latch.bias_n:.6g} N'
         self.notices.append(Notice('info', message))
         return True, message
 
     def status(self) -> Status:
         """The state for /diagnostics."""
-        law = self._law
-        if self._retract_since_ns is not None:
+        law, latch = self._law, self._latch
+        if latch.retracting:
             level = 'warn'
             message = (
                 f'retracting at {self._limits.retract_speed_m_per_s:g} m/s from a safe stop: '
-                f'{self._stop.description} ({self._stop_detail})'
+                f'{latch.reason.description} ({latch.detail})'
             )
-        elif self._stop:
-            level, message = 'error', f'safe stop: {self._stop.description} ({self._stop_detail})'
+        elif latch.reason:
+            level, message = 'error', f'safe stop: {latch.reason.description} ({latch.detail})'
         elif self.samples == 0:
             level, message = 'warn', 'no force samples yet'
-        elif self._config.use_topic and self._topic.is_stale(self._last_sample_clock_ns or 0):
+        elif self._config.use_topic and self._topic.is_stale(latch.last_sample_clock_ns or 0):
             level = 'warn'
             message = (
                 f'desired force stale: holding f_d = {self._topic.value_n:.6g} N with fd_dot = 0 '
@@ -452,8 +311,8 @@ class ControllerCore:
             'samples': self.samples,
             'skipped_samples': self.skipped,
             'force_error_n': self._last_error_n,
-            'bias_n': self._bias_n,
-            'safe_stop': int(self._stop),
+            'bias_n': latch.bias_n,
+            'safe_stop': int(latch.reason),
             'command_interface': self._config.command.interface,
             'lead_limited_commands': self._arm.lead_limited_count,
             'reference': 'topic' if self._config.use_topic else self._config.reference.type,
