@@ -212,7 +212,8 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
 
         for _ in range(40):  # a 40 ms burst: stale, the stop latches
             tick(None)
-        assert safe_stop_commands() >= 1
+        # Once the controller's clock has followed (a loaded machine runs it behind the test).
+        assert g.spin_until(lambda: safe_stop_commands() >= 1, 10.0)
         run(10)
         assert stops()[-1] == StopReason.STALE and states[-1][FIELD['xd_dot_m_per_s']] == 0.0
         assert g.trigger('outer_force_controller/reset').success
@@ -230,7 +231,7 @@ def test_dropout_bursts_and_spikes_are_ridden_through_or_stop_the_axis_as_config
             advance()
             sensor.publish(wrench(stuck, 0.3))
             g.spin_for(0.01)
-        assert safe_stop_commands() > latched
+        assert g.spin_until(lambda: safe_stop_commands() > latched, 10.0), 'a repeated stamp is no live sensor'
         run(10)
         assert stops()[-1] == StopReason.STALE
     log = procs.log('controller')

@@ -252,7 +252,8 @@ class ControllerCore:
     def watch(self, now_ns: int, found_sample: bool) -> bool:
         """The staleness check, every :attr:`watch_period_ns` of the node clock.
 
-        ``found_sample``: a sample was waiting when the check began (it has been served since).
+        ``found_sample``: a new sample (not a repeated stamp) was waiting when the check began
+        (it has been served since).
         True: the stop is latched and the held command should be published again.
         """
         return self._latch.watch(now_ns, found_sample, self.watch_period_ns)

@@ -216,9 +216,12 @@ class OuterForceController(Node):
     def _watch_sensor(self) -> None:
         now = self.get_clock().now().nanoseconds
         waiting = self._take_wrench()
+        served = self._core.samples
         if waiting is not None:
             self._on_wrench(waiting)
-        if self._core.watch(now, waiting is not None):
+        # Only a new sample is a live sensor: one repeating its last stamp, waiting at every
+        # check on a loaded machine, must still latch the stale stop.
+        if self._core.watch(now, self._core.samples > served):
             self._send_stop()
         self._tell()
 

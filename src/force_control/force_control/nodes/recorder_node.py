@@ -22,9 +22,7 @@ still taken so the graph is never held up, the process exits with status 1 when 
 from __future__ import annotations
 
 import os
-import signal
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from datetime import datetime
@@ -44,7 +42,7 @@ from force_control.bags.topics import GRAPH_TOPICS, wanted_topics
 from force_control.errors import ForceControlError
 from force_control.paramspec import Values
 from force_control.recorder_params import RECORDER_NODE_NAME, RECORDER_PARAMS
-from force_control.ros.loop import SPIN_ENV, init
+from force_control.ros.loop import SPIN_ENV, StopRequest, init
 from force_control.ros.message_types import message_class
 from force_control.ros.parameter_fetch import ParameterFetcher
 from force_control.ros.parameters import declare
@@ -213,9 +211,8 @@ def main(args: Sequence[str] | None = None) -> None:
     subscriptions had received but the node had not yet written; this main drains first.
     """
     init(RECORDER_NODE_NAME, args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    stop = StopRequest()
+    stop.install()
     node: BagRecorder | None = None
     try:
         node = BagRecorder()
@@ -230,7 +227,7 @@ def main(args: Sequence[str] | None = None) -> None:
                 # of going round again at once - at 1 kHz a round finds a message or two, and
                 # going round per message (and turning the executor each time) took a third of
                 # a core the control loop needs.
-                stop.wait(BATCH_PERIOD_S)
+                time.sleep(BATCH_PERIOD_S)
             executor.spin_once(timeout_sec=0.0)  # timers (discovery), services (status)
         node.drain(executor)
     except ForceControlError as exc:

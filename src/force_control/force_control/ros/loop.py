@@ -165,6 +165,29 @@ def rcl_reason(exc: Exception) -> str:
     return _C_LOCATION.sub('', str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
 
 
+class StopRequest:
+    """Set by SIGINT or SIGTERM once :meth:`install` ed: for a main that drains before it stops.
+
+    A plain attribute on purpose. A handler calling ``threading.Event.set`` deadlocks when the
+    signal lands while the main thread holds that event's lock - inside its own ``Event.wait``
+    - since Python runs handlers on the main thread: a recorder then answered neither SIGINT
+    nor SIGTERM until SIGKILL (its stacks showed ``set`` called from within ``wait``).
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def install(self) -> None:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._handle)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.requested = True
+
+    def is_set(self) -> bool:
+        return self.requested
+
+
 def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
     """``rclpy.init``; bad ROS arguments (a params file rcl cannot parse) are one line on
     stderr and exit status 2, like every other configuration error. Warns when the static

@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
-import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -30,7 +28,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from force_control.errors import ForceControlError
-from force_control.ros.loop import HotLoop, init, rcl_reason
+from force_control.ros.loop import HotLoop, StopRequest, init, rcl_reason
 from force_control.ros.rclpy_internals import RCLError
 from sim_stage.errors import StageError
 from sim_stage.graph.spec import (
@@ -90,9 +88,8 @@ def parser() -> argparse.ArgumentParser:
 def run(specs: Sequence[LaunchNode], ros_args: Sequence[str]) -> None:
     """Build every node of ``specs``, serve them until SIGINT/SIGTERM, finish cleanly."""
     init(PROG, [PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+    stop = StopRequest()
+    stop.install()
     nodes: dict[str, Node] = {}
     executor = SingleThreadedExecutor()
     try:
