@@ -64,6 +64,7 @@ def test_colcon_build_installs_the_packages_and_their_executables(install: Path,
     assert (install / 'sim_stage' / 'share' / 'sim_stage' / 'config' / 'sine_test.yaml').is_file()
     assert (install / 'sim_stage' / 'share' / 'sim_stage' / 'launch' / 'force_graph.launch.py').is_file()
     assert (install / 'force_control' / 'share' / 'force_control' / 'config' / 'outer_force_controller.yaml').is_file()
+    assert (install / 'force_control' / 'share' / 'force_control' / 'config' / 'fastdds_udp_data.xml').is_file()
     for package, names in EXECUTABLES.items():
         for name in names:
             assert os.access(install / package / 'lib' / package / name, os.X_OK), name

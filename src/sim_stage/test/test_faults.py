@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
@@ -69,7 +70,12 @@ def back_in_contact(graph: Supervisor, reports: list[DiagnosticArray], timeout_s
         graph.spin_for(0.1)
 
 
-def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over(tmp_path: Path) -> None:
+def test_a_killed_controller_leaves_the_servo_at_rest_until_a_new_one_takes_over(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Its data over UDP, as doc/reliability.md advises where a node may be killed and restarted:
+    # over Fast DDS's shared memory about one restart in 85 here never heard the stage.
+    monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', str(CONFIG / 'fastdds_udp_data.xml'))
     with Supervisor(
         'realtime',
         tmp_path / 'logs',
