@@ -121,8 +121,8 @@ def run(
     bag = open_bag(workdir / name)
     stamps = cdr.wrench_stamped(read_topic_buffers(bag, [WRENCH])[WRENCH])['stamp_ns']
     gaps = np.diff(stamps) // 1_000_000 - 1
-    loop = loop_statistics(bag)
     run = load_run(bag)
+    loop = loop_statistics(bag, float(run.column('stamp_s')[-1]))
     ticks = sum(r['ticks'] for r in reports)
     return {
         'spin': ('composed' if composed else spin)

@@ -8,11 +8,13 @@ import shutil
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
@@ -29,6 +31,7 @@ from force_control.bags.format import qos_profile
 from force_control.bags.reader import open_bag, read_topics
 from force_control.bags.writer import BagWriter
 from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
+from force_control.ros.stamps import to_time
 from force_control.ros.wire import ControllerStateEncoder
 from rosgraph import Processes, graph, processes, write_params
 
@@ -221,13 +224,26 @@ def synthetic_bag(
     stop_at: int | None = None,
     contact_from: int = 0,
     legacy: bool = False,
+    reports: Sequence[tuple[float, int]] = (),
 ) -> Path:
-    """A bag holding only the controller state of a known run, and its parameters.
+    """A bag holding only the controller state of a known run (stamps 100 s to 109.999 s), and
+    its parameters.
 
     ``legacy``: the state as bags before force_control_msgs hold it, a Float64MultiArray.
+    ``reports``: the controller's /diagnostics, (stamp in s, its safe_stop code) each.
     """
     writer = BagWriter(directory)
     writer.add_topic(STATE_TOPIC, LEGACY_STATE_TYPE if legacy else STATE_TYPE, [qos_profile()])
+    if reports:
+        writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', [qos_profile()])
+    for stamp_s, code in reports:
+        array = DiagnosticArray()
+        array.header.stamp = to_time(round(stamp_s * 1e9))
+        status = DiagnosticStatus(name='outer_force_controller', message='')
+        status.values = [KeyValue(key='safe_stop', value=str(code))]
+        array.status = [status]
+        log_ns = round(stamp_s * 1e9)
+        writer.write('/diagnostics', bytes(serialize_message(array)), log_ns, log_ns)
     encoder = ControllerStateEncoder('ft_sensor')
     writer.set_custom_data(
         'parameters/outer_force_controller',
@@ -273,6 +289,17 @@ def test_analyse_on_known_data_gives_the_exact_metrics(tmp_path: Path) -> None:
     assert result['gamma_hat_steady_mean'] == pytest.approx(0.0125, rel=1e-12)
     assert result['contact_events'] == 1
     assert result['safety_stops'] == ['over-force: |f| above force_limit_n']
+
+
+def test_the_loop_statistics_take_the_controllers_stop_reports_of_the_run_not_of_its_teardown(
+    tmp_path: Path,
+) -> None:
+    # The stage stops first at the end of a run: the controller's stale stop after its last
+    # state (109.999 s) is the teardown's; a stop it reported during the run counts.
+    teardown = analyse(open_bag(synthetic_bag(tmp_path / 'teardown', reports=[(105.0, 0), (110.4, 1)])))
+    assert teardown['loop']['controller_safe_stop'] == 0
+    during = analyse(open_bag(synthetic_bag(tmp_path / 'during', reports=[(105.0, 4), (110.4, 1)])))
+    assert during['loop']['controller_safe_stop'] == 4
 
 
 def test_an_older_bag_whose_state_is_a_float64_multi_array_is_analysed_alike(tmp_path: Path) -> None:

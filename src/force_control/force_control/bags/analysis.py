@@ -164,9 +164,13 @@ def _safety_stops(stop: FloatArray) -> list[str]:
     return [stop_description(int(stop[i])) for i in starts]
 
 
-def loop_statistics(bag: Bag) -> dict[str, float]:
+def loop_statistics(bag: Bag, until_s: float = math.inf) -> dict[str, float]:
     """The stage's per-second loop reports summed (counts) or worst-cased (latencies), and the
-    controller's own: samples it skipped behind newer ones, and the worst safe-stop code."""
+    controller's own: samples it skipped behind newer ones, and the worst safe-stop code.
+
+    The controller's reports count up to ``until_s`` (its last state's stamp, s): after it the
+    stage has gone (stopped first at the end of a run) and the stale stop that follows is the
+    teardown's, not the run's. A stop during the run is in the states anyway."""
     if '/diagnostics' not in bag.topics:
         return {}
     from rosbags.typesys import Stores, get_typestore  # only the ~1 Hz diagnostics need it
@@ -175,8 +179,9 @@ def loop_statistics(bag: Bag) -> dict[str, float]:
     totals: dict[str, float] = {}
     for payload in read_topics(bag, ['/diagnostics'])['/diagnostics'].payloads:
         array: Any = store.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
+        reported_s = array.header.stamp.sec + array.header.stamp.nanosec * 1e-9
         for status in array.status:
-            if status.name == 'outer_force_controller':
+            if status.name == 'outer_force_controller' and reported_s <= until_s:
                 for kv in status.values:
                     if kv.key in ('skipped_samples', 'safe_stop'):  # a running count, a code
                         key = f'controller_{kv.key}'
@@ -197,7 +202,9 @@ def loop_statistics(bag: Bag) -> dict[str, float]:
 
 def analyse(bag: Bag, run: RunData | None = None) -> dict[str, Any]:
     """Every metric of one bag as a JSON-ready dict (``run``: its state, if loaded already)."""
-    return {'bag': str(bag.directory), **run_metrics(run or load_run(bag)), 'loop': loop_statistics(bag)}
+    run = run or load_run(bag)
+    until_s = float(run.column('stamp_s')[-1])
+    return {'bag': str(bag.directory), **run_metrics(run), 'loop': loop_statistics(bag, until_s)}
 
 
 def controller_of(run: RunData) -> str:
