@@ -40,7 +40,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from force_control.bags.analysis import STATE_TOPIC
 from force_control.protocol import WRENCH_TOPIC
+from force_control_msgs.msg import ControllerState
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe
 from sim_stage.graph.processes import (
@@ -52,7 +54,7 @@ from sim_stage.graph.processes import (
     stop_processes,
     write_overlay,
 )
-from sim_stage.graph.spec import RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
+from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
 
@@ -149,6 +151,9 @@ class Supervisor:
             # A node is in the graph before its constructor is through (the stage loads its
             # compiled kernels then, seconds on a loaded machine): running is its first sample.
             self.probe.wait_for_message(WrenchStamped, WRENCH_TOPIC, timeout_s, "the stage's first sample")
+            if any(s.name == CONTROLLER for s in self.specs):
+                # And the loop closed: the controller's match with the stage once took 2.6 s.
+                self.probe.wait_for_message(ControllerState, STATE_TOPIC, timeout_s, "the controller's first state")
             if recording:  # and the publishers it made meanwhile matched, as above
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
         if self.mode == 'lockstep':
