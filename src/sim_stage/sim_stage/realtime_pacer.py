@@ -1,7 +1,7 @@
 """The stage's real-time pacer: ticks the stage on absolute wall-clock deadlines, from a timer.
 
 ``RealtimePacer`` drives a ``StageNode`` in ``mode: realtime``. Sample n is taken and stamped
-at the wall-clock time of tick 0 plus n dt; at each tick the plant advances exactly dt under
+at the wall-clock time of tick 0 plus n dt, on the timer's grid; at each tick the plant advances exactly dt under
 the newest command, and a command that has not arrived for the previous sample by then is
 counted late (it is applied at the next tick). With no command for ``command_timeout_ms`` the
 servo is commanded to rest, counted missing while a commander is attached.
@@ -10,8 +10,9 @@ It runs in the node's own thread, on a steady-clock timer of period dt: one thre
 ticks and the commands, so nothing is handed between threads (a pacing thread beside the
 executor cost a GIL hand-off per message, with Python's switch interval lowered to 0.1 ms to
 keep the ticks on time). The timer only wakes the pacer; the deadlines are its own, tick 0
-plus n dt on the monotonic clock, so a tick the timer served late is caught up at once (the
-plant still advances exactly dt per tick), however the spin loop served the timer.
+plus n dt on the monotonic clock and on the timer's grid (each wake-up is at or after its
+deadline), so a tick the timer served late is caught up at once (the plant still advances
+exactly dt per tick), however the spin loop served the timer.
 """
 
 from __future__ import annotations
@@ -78,10 +79,11 @@ class RealtimePacer:
         period = stage.dt_ns
         now = time.monotonic_ns()
         if self._deadline_ns == 0:
-            # Tick 0: the ticks follow absolute deadlines from here, and sample n is taken at
-            # the wall-clock time of tick 0 plus n dt, and stamped so.
-            stage.restamp(node.get_clock().now().nanoseconds)
-            self._deadline_ns = now + period
+            # Tick 0: the ticks follow absolute deadlines on the timer's grid from here, and
+            # sample n is taken at the grid's time of tick 0 plus n dt, and stamped so.
+            until = self._until_next_wake(period)
+            stage.restamp(node.get_clock().now().nanoseconds - (period - until))
+            self._deadline_ns = now + until
             self._publish_current()
             return
         while now >= self._deadline_ns:
@@ -102,3 +104,15 @@ class RealtimePacer:
     def _publish_current(self) -> None:
         sample = self._node.publish_current()
         self._answerable = not sample.dropped and self._node.commands_echo_samples
+
+    def _until_next_wake(self, period_ns: int) -> int:
+        """ns from now until the timer is next due: the deadlines follow the timer's own grid.
+
+        Deadlines one period after tick 0's wake-up sat behind the timer's grid by that wake-up's
+        delay, so every later wake-up that came sooner after its due time found no tick due and
+        left it to the next one, a period late; and when one came later again, two ticks ran
+        back to back and the second counted the answer to the first late.
+        """
+        assert self._timer is not None
+        until = self._timer.time_until_next_call()  # negative if it is overdue already
+        return period_ns if until is None else until

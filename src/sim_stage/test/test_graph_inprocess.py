@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rclpy.parameter import Parameter
@@ -186,6 +188,18 @@ def test_a_realtime_stage_refuses_to_pause_and_says_why() -> None:
         assert not result.successful
         assert "paused = True needs mode 'lockstep'" in result.reason
         assert g.get_parameters('sim_stage', ['paused']) == [False]
+
+
+def test_a_realtime_stage_keeps_its_deadlines_on_its_timer_s_grid() -> None:
+    # Every wake-up of the timer must find its tick due: a deadline one period after tick 0's
+    # wake-up (which comes after the timer's due time) lies behind the timer's next due time,
+    # and a wake-up sooner after it than tick 0's left its tick a whole period late.
+    with graph() as g:
+        stage = g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', {})))
+        pacer = stage._pacer
+        assert g.spin_until(lambda: pacer._deadline_ns != 0, 30.0), 'tick 0'
+        next_due_ns = time.monotonic_ns() + pacer._timer.time_until_next_call()
+        assert pacer._deadline_ns <= next_due_ns
 
 
 def test_hold_at_s_ends_a_lockstep_run_after_exactly_that_many_samples() -> None:
