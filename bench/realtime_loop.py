@@ -48,6 +48,7 @@ from force_control.bags import decode as cdr
 from force_control.bags.analysis import load_run, loop_statistics
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
+from sim_stage.graph.processes import SupervisorError
 from sim_stage.graph.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
@@ -202,15 +203,27 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as workdir:
         cpus = tuple(int(c) for c in args.cpus.split(',')) if args.cpus else (-1, -1)
         receive = args.receive_priority
-        results = [run(args.duration, args.load, 'hot', Path(workdir), cpus=cpus, receive=receive)]
+        configurations: list[tuple[str, dict[str, Any]]] = [('as shipped', {'cpus': cpus, 'receive': receive})]
         if args.fifo:
-            results.append(run(args.duration, args.load, 'hot', Path(workdir), args.fifo, cpus, receive))
+            configurations.append((f'SCHED_FIFO {args.fifo}', {'fifo': args.fifo, 'cpus': cpus, 'receive': receive}))
         if args.composed:
-            results.append(run(args.duration, args.load, 'hot', Path(workdir), receive=receive, composed=True))
+            configurations.append(('composed', {'receive': receive, 'composed': True}))
+        results: list[dict[str, Any]] = []
+        failed: dict[str, str] = {}
+        for label, options in configurations:
+            print(f'{label}: {args.duration:g} s ...', file=sys.stderr, flush=True)
+            results.append(run(args.duration, args.load, 'hot', Path(workdir), **options))
         if not args.no_baseline:
-            results.append(run(args.duration, args.load, 'executor', Path(workdir)))
+            print(f'executor baseline: {args.duration:g} s ...', file=sys.stderr, flush=True)
+            try:
+                results.append(run(args.duration, args.load, 'executor', Path(workdir)))
+            except SupervisorError as exc:  # its recorder's executor can be too busy to answer
+                failed['executor'] = str(exc)
+                print(f'executor baseline did not start: {exc}', file=sys.stderr, flush=True)
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'floor': floors, 'results': results}
-    if not args.no_baseline:  # the baseline's figure over each engineered one
+    if failed:
+        out['failed'] = failed
+    if not args.no_baseline and not failed:  # the baseline's figure over each engineered one
         baseline = results[-1]
         out['ratios_vs_executor'] = {
             r['spin']: {
@@ -257,6 +270,8 @@ def main() -> int:
             print(f'\ngoals, {result["spin"]}:')
             for goal, measured, met in goals(result, floor):
                 print(f'  {"met    " if met else "NOT met"}  {goal:<48} {measured}')
+        for spin, reason in failed.items():
+            print(f'\n{spin} baseline: not measured, {reason}')
     return 0
 
 
