@@ -9,15 +9,18 @@ and so does this). Every latched stale-force stop is counted and reset, as an op
 
 Beside it, in the same run, the machine's own floor for that timeout: how many wake-ups of a
 1 ms periodic C thread (cyclictest, Debian's rt-tests, when installed) or else of this
-script's own Python sleeper thread came more than sensor_timeout_ms late.
+script's own Python sleeper thread came more than sensor_timeout_ms late. Each stop also names
+the command under way and the stage's own worst tick delay that second: at or past the timeout,
+the stage itself stalled (its publishes blocked), not the samples' way to the controller.
 
-    .venv/bin/python bench/cli_beside_loop.py [--duration 900] [--no-record] [--pause 0] [--json]
+    .venv/bin/python bench/cli_beside_loop.py [--duration 900] [--no-record] [--pause 0] [--keep DIR] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import shutil
 import subprocess
@@ -25,6 +28,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +40,7 @@ from sim_stage.graph.supervisor import Supervisor
 REPO = Path(__file__).resolve().parents[1]
 CLI_LIKE = REPO / 'src' / 'sim_stage' / 'test' / 'cli_like.py'
 CONTROLLER = 'outer_force_controller'
+STAGE_LOOP = 'sim_stage: loop'  # the stage's per-second loop report on /diagnostics
 TIMEOUT_MS = 20.0  # the controller's default sensor_timeout_ms
 # What a user types in the third shell, round robin.
 COMMANDS = [
@@ -113,25 +118,29 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
     with Supervisor('realtime', workdir / 'logs', overlay=overlay, record=record) as graph:
         graph.start()
         latest: dict[str, Any] = {}
+        stage_delays: deque[float] = deque(maxlen=3)  # the stage's worst tick delay (ms) of its last reports
 
         def on_diagnostics(msg: DiagnosticArray) -> None:
             for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
                 if status.name == CONTROLLER:
-                    latest.update(
-                        message=status.message,
-                        stop=int(next((kv.value for kv in status.values if kv.key == 'safe_stop'), '0')),
-                    )
+                    latest.update(message=status.message, stop=int(values.get('safe_stop', '0')))
+                elif status.name == STAGE_LOOP and 'jitter_max_ms' in values:
+                    stage_delays.append(float(values['jitter_max_ms']))
 
         graph.probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
         graph.spin_for(2.0)
         kind, floor = start_floor(duration_s)
         began = time.monotonic()
         caller: subprocess.Popen[bytes] | None = None
+        verb: list[str] = []
+        called = began
         while time.monotonic() - began < duration_s:
             if caller is None:
                 verb = COMMANDS[commands % len(COMMANDS)]
                 if verb[-1] == '/bag_recorder/status' and not record:
                     verb = COMMANDS[0]
+                called = time.monotonic()
                 caller = subprocess.Popen(
                     [sys.executable, str(CLI_LIKE), *verb],
                     env=graph.env,
@@ -146,17 +155,36 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
             graph.spin_for(0.05)
             if latest.get('stop'):
                 at = time.monotonic() - began
-                stops.append({'at_s': round(at, 1), 'why': latest['message']})
-                print(f'[{at:7.1f} s] {latest["message"]}', file=sys.stderr, flush=True)
+                # The command under way then, and how long since it started (its start-up or its call).
+                during = f'{" ".join(verb[:2])}, started {time.monotonic() - called:.1f} s before'
+                graph.spin_for(1.2)  # the stage's report of the second the stop fell in
+                # The stage's own worst tick delay then: past the timeout, the stage itself (its
+                # publishes) stalled; below it, the samples stalled on their way.
+                delay = max(stage_delays, default=math.nan)
+                stops.append(
+                    {'at_s': round(at, 1), 'why': latest['message'], 'during': during, 'stage_delay_ms': delay}
+                )
+                print(
+                    f"[{at:7.1f} s] {latest['message']} ({during}; the stage's worst tick delay {delay:.1f} ms)",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 latest.clear()
                 graph.wait_until(lambda: graph.trigger(f'/{CONTROLLER}/reset')[0], 30.0, 'a reset')
                 graph.spin_for(1.5)  # the next report shows the reset
                 latest.clear()
         if caller is not None:
-            caller.wait(timeout=30)
+            try:
+                caller.wait(timeout=30)
+            except subprocess.TimeoutExpired:  # a command that hangs is a failed one, and is stopped
+                caller.kill()
+                caller.wait()
+            commands += 1
+            failures += caller.returncode != 0
         floor_figures = finish_floor(kind, floor)
     stale = [s for s in stops if 'stale' in s['why']]
     return {
+        'stage_stalled': sum(s['stage_delay_ms'] >= TIMEOUT_MS for s in stale),
         'duration_s': duration_s,
         'record': record,
         'cli_commands': commands,
@@ -181,17 +209,23 @@ def main() -> int:
         default=0.0,
         help='seconds between one command and the next (default 0: one after another)',
     )
+    parser.add_argument('--keep', type=Path, default=None, help="keep the run's bag and the nodes' logs in this folder")
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
     private_ros_environment()
-    with tempfile.TemporaryDirectory() as workdir:
-        result = run(args.duration, not args.no_record, args.pause, Path(workdir))
+    if args.keep is not None:
+        args.keep.mkdir(parents=True, exist_ok=True)
+        result = run(args.duration, not args.no_record, args.pause, args.keep)
+    else:
+        with tempfile.TemporaryDirectory() as workdir:
+            result = run(args.duration, not args.no_record, args.pause, Path(workdir))
     print(json.dumps(result))
     if not args.json:
         print(
             f'{result["cli_commands"]} CLI-like commands in {args.duration:g} s ({result["cli_failures"]} failed); '
             f'stale-force stops: {result["stale_stops"]} ({result["stale_stops_per_15_min"]:.1f} per 15 min), '
-            f'other stops: {result["other_stops"]}'
+            f'other stops: {result["other_stops"]}; in {result["stage_stalled"]} of the stale stops the stage '
+            f'itself ticked {TIMEOUT_MS:g} ms or more late'
         )
         print(
             f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
