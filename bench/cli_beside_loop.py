@@ -184,12 +184,12 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
         floor_figures = finish_floor(kind, floor)
     stale = [s for s in stops if 'stale' in s['why']]
     return {
-        'stage_stalled': sum(s['stage_delay_ms'] >= TIMEOUT_MS for s in stale),
         'duration_s': duration_s,
         'record': record,
         'cli_commands': commands,
         'cli_failures': failures,
         'stale_stops': len(stale),
+        'stage_stalled': sum(s['stage_delay_ms'] >= TIMEOUT_MS for s in stale),  # of the stale stops
         'other_stops': len(stops) - len(stale),
         'stale_stops_per_15_min': len(stale) * 900.0 / duration_s,
         'stops': stops,
