@@ -40,8 +40,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from force_control.bags.analysis import STATE_TOPIC
-from force_control.protocol import CLOCK_TOPIC, GROUND_TRUTH_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC
+from force_control.bags.analysis import JOINT_TOPIC, STATE_TOPIC, TRUTH_TOPIC
+from force_control.protocol import CLOCK_TOPIC, WRENCH_TOPIC
 from force_control_msgs.msg import ControllerState
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe
@@ -158,13 +158,16 @@ class Supervisor:
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
         if self.mode == 'lockstep':
             if recording:
-                # A node is in the graph before its constructor is through, and while its writers
-                # are not, the checks below pass for want of anything to check: first wait for
-                # the writers of each started node, then for the recorder's side of each match,
-                # and then for the publishers' side - a sample published before it is lost.
-                expected = self._lockstep_writers(timeout_s)
-                self.wait_until(lambda: self._writers_seen(expected), timeout_s, "the nodes' publishers to appear")
-                self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
+                # A node is in the graph before its constructor is through, and until its writers
+                # are, the checks pass for want of a publisher to check: so first the topics the
+                # started nodes always publish, each with a publisher matched and proven, then
+                # every other one as far as it shows - a sample published before is lost.
+                always = self._always_published(timeout_s)
+                if always:  # (a recorder of other topics only has nothing to wait for here)
+                    matched = functools.partial(self._recorder_matched, always)
+                    self.wait_until(
+                        matched, timeout_s, "the recorder to match the nodes' publishers of " + ', '.join(always)
+                    )
                 self.wait_until(self._publishers_proven, timeout_s, "the run's publishers to match the recorder")
             release: dict[str, Any] = {'paused': False}
             if self._paced:
@@ -306,31 +309,23 @@ class Supervisor:
         response = self.probe.trigger(service, timeout_s)
         return bool(response.success), str(response.message)
 
-    def _recorder_matched(self) -> bool:
-        if self.probe.recorder_matched():
+    def _recorder_matched(self, topics: Sequence[str] | None = None) -> bool:
+        if self.probe.recorder_matched(topics):
             return True
         self.spin_for(0.1)
         return False
 
-    def _lockstep_writers(self, timeout_s: float) -> dict[str, set[str]]:
-        """The per-sample topics each started node of a lockstep graph always publishes."""
-        expected: dict[str, set[str]] = {}
+    def _always_published(self, timeout_s: float) -> list[str]:
+        """The recorded per-sample topics the started nodes of a lockstep graph always publish."""
+        topics = []
         if any(s.name == STAGE for s in self.specs):
-            stage = {'/' + WRENCH_TOPIC, '/' + JOINT_STATES_TOPIC, CLOCK_TOPIC}
+            topics += ['/' + WRENCH_TOPIC, JOINT_TOPIC, CLOCK_TOPIC]
             if self.probe.get_parameters(STAGE, ['publish_ground_truth'], timeout_s)[0]:
-                stage.add(f'/{STAGE}/{GROUND_TRUTH_TOPIC.removeprefix("~/")}')
-            expected[STAGE] = stage
+                topics.append(TRUTH_TOPIC)
         if any(s.name == CONTROLLER for s in self.specs):
-            expected[CONTROLLER] = {STATE_TOPIC}
-        return expected
-
-    def _writers_seen(self, expected: Mapping[str, set[str]]) -> bool:
-        for node, topics in expected.items():
-            seen = {topic for topic, _ in self.probe.node.get_publisher_names_and_types_by_node(node, '/')}
-            if not topics <= seen:
-                self.spin_for(0.1)
-                return False
-        return True
+            topics.append(STATE_TOPIC)
+        recorded = self.probe.recorder_status()['matched_publishers']
+        return [t for t in topics if t in recorded]
 
     def _publishers_proven(self) -> bool:
         """Every node publishing a per-sample topic the recorder records has proven its match with
