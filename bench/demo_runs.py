@@ -27,8 +27,8 @@ from typing import Any
 
 from benchlib import machine_floor, private_ros_environment
 
-from force_control.bags.analysis import analyse
-from force_control.bags.reader import Bag, open_bag, read_topics
+from force_control.bags.analysis import analyse, diagnostic_statuses
+from force_control.bags.reader import Bag, open_bag
 
 BIN = Path(sys.executable).parent
 PEAK_GOAL_PCT = 1.0
@@ -37,19 +37,13 @@ PEAK_GOAL_PCT = 1.0
 def stop_report(bag: Bag) -> dict[str, Any]:
     """The controller's first safe-stop message on the bag's /diagnostics, and the stage's worst
     tick delay (ms) reported in the same second or the next."""
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
     reason, stopped_s, delays = None, math.inf, []
-    for payload in read_topics(bag, ['/diagnostics'])['/diagnostics'].payloads:
-        array: Any = store.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
-        reported_s = array.header.stamp.sec + array.header.stamp.nanosec * 1e-9
-        for status in array.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if status.name == 'outer_force_controller' and reason is None and values.get('safe_stop', '0') != '0':
-                reason, stopped_s = status.message, reported_s
-            elif status.name == 'sim_stage: loop' and 'jitter_max_ms' in values:
-                delays.append((reported_s, float(values['jitter_max_ms'])))
+    for reported_s, status in diagnostic_statuses(bag):
+        values = {kv.key: kv.value for kv in status.values}
+        if status.name == 'outer_force_controller' and reason is None and values.get('safe_stop', '0') != '0':
+            reason, stopped_s = status.message, reported_s
+        elif status.name == 'sim_stage: loop' and 'jitter_max_ms' in values:
+            delays.append((reported_s, float(values['jitter_max_ms'])))
     around = [ms for at_s, ms in delays if stopped_s - 1.0 <= at_s <= stopped_s + 1.0]
     return {'stop_reason': reason, 'stage_worst_tick_delay_ms': max(around, default=None)}
 

@@ -10,6 +10,7 @@ Decoding is vectorised (force_control.bags.decode); the metrics are force_contro
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -164,6 +165,20 @@ def _safety_stops(stop: FloatArray) -> list[str]:
     return [stop_description(int(stop[i])) for i in starts]
 
 
+def diagnostic_statuses(bag: Bag) -> Iterator[tuple[float, Any]]:
+    """Every status on the bag's ``/diagnostics``, in order, with its report's stamp (s)."""
+    if '/diagnostics' not in bag.topics:
+        return
+    from rosbags.typesys import Stores, get_typestore  # only the ~1 Hz diagnostics need it
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for payload in read_topics(bag, ['/diagnostics'])['/diagnostics'].payloads:
+        array: Any = store.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
+        reported_s = array.header.stamp.sec + array.header.stamp.nanosec * 1e-9
+        for status in array.status:
+            yield reported_s, status
+
+
 def loop_statistics(bag: Bag, until_s: float = math.inf) -> dict[str, float]:
     """The stage's per-second loop reports summed (counts) or worst-cased (latencies), and the
     controller's own: samples it skipped behind newer ones, and the worst safe-stop code.
@@ -171,32 +186,24 @@ def loop_statistics(bag: Bag, until_s: float = math.inf) -> dict[str, float]:
     The controller's reports count up to ``until_s`` (its last state's stamp, s): after it the
     stage has gone (stopped first at the end of a run) and the stale stop that follows is the
     teardown's, not the run's. A stop during the run is in the states anyway."""
-    if '/diagnostics' not in bag.topics:
-        return {}
-    from rosbags.typesys import Stores, get_typestore  # only the ~1 Hz diagnostics need it
-
-    store = get_typestore(Stores.ROS2_JAZZY)
     totals: dict[str, float] = {}
-    for payload in read_topics(bag, ['/diagnostics'])['/diagnostics'].payloads:
-        array: Any = store.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
-        reported_s = array.header.stamp.sec + array.header.stamp.nanosec * 1e-9
-        for status in array.status:
-            if status.name == 'outer_force_controller' and reported_s <= until_s:
-                for kv in status.values:
-                    if kv.key in ('skipped_samples', 'safe_stop'):  # a running count, a code
-                        key = f'controller_{kv.key}'
-                        totals[key] = max(totals.get(key, 0.0), float(kv.value))
-            if status.name != 'sim_stage: loop':
-                continue
+    for reported_s, status in diagnostic_statuses(bag):
+        if status.name == 'outer_force_controller' and reported_s <= until_s:
             for kv in status.values:
-                try:
-                    value = float(kv.value)
-                except ValueError:
-                    continue
-                if kv.key in ('ticks', 'late_commands', 'missing_commands', 'stale_commands'):
-                    totals[kv.key] = totals.get(kv.key, 0.0) + value
-                elif kv.key.endswith('_ms') and math.isfinite(value):
-                    totals[f'worst_{kv.key}'] = max(totals.get(f'worst_{kv.key}', 0.0), value)
+                if kv.key in ('skipped_samples', 'safe_stop'):  # a running count, a code
+                    key = f'controller_{kv.key}'
+                    totals[key] = max(totals.get(key, 0.0), float(kv.value))
+        if status.name != 'sim_stage: loop':
+            continue
+        for kv in status.values:
+            try:
+                value = float(kv.value)
+            except ValueError:
+                continue
+            if kv.key in ('ticks', 'late_commands', 'missing_commands', 'stale_commands'):
+                totals[kv.key] = totals.get(kv.key, 0.0) + value
+            elif kv.key.endswith('_ms') and math.isfinite(value):
+                totals[f'worst_{kv.key}'] = max(totals.get(f'worst_{kv.key}', 0.0), value)
     return totals
 
 
