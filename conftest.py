@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
+import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -42,3 +45,58 @@ def procs(tmp_path: Path) -> Iterator[Any]:
 
     with processes(tmp_path) as group:
         yield group
+
+
+# A hung test fails after pyproject's `timeout` (pytest-timeout: SIGALRM raises in the test, so
+# its fixtures still stop what it started). That needs the main thread back in Python; a hang
+# inside a C call (a DDS call that never returns) is caught here instead, BACKSTOP_S later: every
+# thread's stack is printed and the run ends at once, rather than silently when CI's own limit
+# runs out. What the run had started is then killed by test/reaper.py.
+BACKSTOP_S = 120.0
+STDERR_FD = 2  # the terminal's stderr, duplicated at start (pytest captures fd 2 while a test runs)
+REAPER: subprocess.Popen[bytes] | None = None
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    global STDERR_FD, REAPER
+    STDERR_FD = os.dup(2)
+    REAPER = subprocess.Popen(
+        [sys.executable, str(REPO / 'test' / 'reaper.py'), str(os.getpid())], stdin=subprocess.PIPE
+    )
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if REAPER is not None and REAPER.stdin is not None:
+        REAPER.stdin.close()
+        REAPER.wait(timeout=30)
+
+
+def give_up(test: str, after_s: float) -> None:
+    os.write(STDERR_FD, f'\n{test} still running {after_s:g} s after it started; the stacks, then the end\n'.encode())
+    faulthandler.dump_traceback(file=STDERR_FD, all_threads=True)
+    os._exit(3)
+
+
+@pytest.fixture(autouse=True)
+def hang_backstop(request: pytest.FixtureRequest) -> Iterator[None]:
+    if not request.config.pluginmanager.hasplugin('timeout'):  # pytest-timeout missing: no timeouts
+        yield
+        return
+    marker = request.node.get_closest_marker('timeout')
+    option = request.config.getoption('timeout')  # --timeout, else pyproject's
+    timeout_s = float(marker.args[0] if marker else option if option is not None else request.config.getini('timeout'))
+    if timeout_s <= 0:  # no timeout asked for (--timeout 0): none here either
+        yield
+        return
+    after_s = timeout_s + BACKSTOP_S
+    # A Python thread needs the GIL, which a C call may hold while it hangs; faulthandler's own
+    # watchdog does not, and ends the run a little later if the thread never got to.
+    timer = threading.Timer(after_s, give_up, (request.node.nodeid, after_s))
+    timer.daemon = True
+    timer.start()
+    faulthandler.dump_traceback_later(after_s + 30.0, exit=True, file=STDERR_FD)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        timer.cancel()

@@ -19,6 +19,7 @@ Each prints one line and exits 0 on success, 1 on failure (timeouts included).
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -48,6 +49,7 @@ def call(node: Node, service_type: type, name: str, request: object) -> object |
 
 def main(argv: list[str]) -> int:
     verb, *args = argv
+    faulthandler.register(signal.SIGUSR1)  # a process that hangs prints where, as the nodes do
     if verb == 'daemon':
         rclpy.init()
         domain = os.environ.get('ROS_DOMAIN_ID', '0')

@@ -184,6 +184,7 @@ def soak_graph(tmp_path: Path) -> Iterator[tuple[Supervisor, Path, ControllerCon
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3 * SOAK_S + 600)  # at worst most of an hour per simulated hour, and the start
 def test_an_hour_of_ttca_on_a_random_multisine_stays_bounded_complete_and_flat_in_memory(
     soak_graph: tuple[Supervisor, Path, ControllerConfig, StageConfig],
 ) -> None:
