@@ -30,10 +30,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.analysis import analyse
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import qos_profile
 from force_control.bags.reader import open_bag
+from force_control.bags.run import STATE_TOPIC
 from force_control.bags.writer import BagWriter
 from force_control.protocol import STATE_TYPE, sample_echo
 from force_control_msgs.msg import ControllerState

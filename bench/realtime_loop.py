@@ -45,9 +45,10 @@ from benchlib import cpu_seconds, machine_floor, private_ros_environment, spin_m
 from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import load_run, loop_statistics
+from force_control.bags.analysis import loop_statistics
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
+from force_control.bags.run import load_run
 from sim_stage.graph.processes import SupervisorError
 from sim_stage.graph.supervisor import Supervisor
 

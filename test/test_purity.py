@@ -20,6 +20,7 @@ PURE_MODULES = [
     'force_control.bags.recorder_status',
     'force_control.bags.recording',
     'force_control.bags.repair',
+    'force_control.bags.run',
     'force_control.bags.topics',
     'force_control.bags.writer',
     'force_control.bags.mcap_writer',

@@ -25,10 +25,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from conftest import CONFIG
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import STATE_TOPIC, TRUTH_FIELDS, analyse
+from force_control.bags.analysis import analyse
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import qos_profile
 from force_control.bags.reader import open_bag, read_topics
+from force_control.bags.run import STATE_TOPIC, TRUTH_FIELDS
 from force_control.bags.writer import BagWriter
 from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
 from force_control.ros.stamps import to_time

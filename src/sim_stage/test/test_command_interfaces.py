@@ -19,9 +19,9 @@ from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG, REPO
-from force_control.bags.analysis import FIELD, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.reader import open_bag
+from force_control.bags.run import FIELD, load_run
 from force_control.protocol import COMMAND_TOPICS
 from force_control.ros.wire_read import decode_float64_array, decode_twist
 from rosgraph import Processes, graph

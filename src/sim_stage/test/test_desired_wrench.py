@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray, Header
 from test_bad_messages import wrench
 
 from conftest import CONFIG
-from force_control.bags.analysis import FIELD
+from force_control.bags.run import FIELD
 from force_control.core.metrics import tracking_errors
 from force_control.core.reference import ReferenceParams, sampled
 from force_control.ros.stamps import to_time

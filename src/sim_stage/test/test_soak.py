@@ -37,9 +37,9 @@ import pytest
 from conftest import CONFIG
 from force_control import protocol
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import FIELD, STATE_TOPIC
 from force_control.bags.chunks import iter_topic_buffers
 from force_control.bags.reader import Bag, open_bag
+from force_control.bags.run import FIELD, STATE_TOPIC
 from force_control.config import load_controller
 from force_control.core.controller import ControllerConfig
 from force_control.core.reference import evaluate

@@ -49,8 +49,9 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import FIELD, STATE_TOPIC, analyse
+from force_control.bags.analysis import analyse
 from force_control.bags.reader import open_bag, read_topics
+from force_control.bags.run import FIELD, STATE_TOPIC
 from force_control.config import load_controller
 from force_control.protocol import sample_echo
 from rosgraph import BIN, Processes, graph, processes, write_params

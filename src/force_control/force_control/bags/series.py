@@ -30,14 +30,15 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from force_control import protocol
 from force_control.bags import decode as cdr
-from force_control.bags.analysis import FIELD, JOINT_TOPIC, TRUTH_FIELDS, TRUTH_TOPIC, at_stamps, load_run
 from force_control.bags.chunks import read_topic_buffers
 from force_control.bags.format import BagError
 from force_control.bags.reader import Bag
+from force_control.bags.run import FIELD, JOINT_TOPIC, TRUTH_FIELDS, TRUTH_TOPIC, at_stamps, load_run
 from force_control.protocol import STATE_FIELDS
 
-WRENCH_TOPIC = '/force_torque_sensor_broadcaster/wrench'
+WRENCH_TOPIC = '/' + protocol.WRENCH_TOPIC
 FORMATS = ('csv', 'npz', 'parquet')
 # The topics an export joins by default, beside the state (the time base).
 SERIES_TOPICS = (WRENCH_TOPIC, JOINT_TOPIC, TRUTH_TOPIC)

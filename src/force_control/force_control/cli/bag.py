@@ -22,9 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from force_control.bags import plots, series
-from force_control.bags.analysis import STATE_TOPIC, analyse, controller_of, load_run
+from force_control.bags.analysis import analyse, controller_of
 from force_control.bags.reader import Bag, open_bag, read_topics
 from force_control.bags.repair import reindex
+from force_control.bags.run import STATE_TOPIC, load_run
 from force_control.cli.common import UsageError, format_value, run_cli
 
 

@@ -13,8 +13,9 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from force_control.bags.analysis import STATE_TOPIC, analyse
+from force_control.bags.analysis import analyse
 from force_control.bags.reader import open_bag
+from force_control.bags.run import STATE_TOPIC
 from force_control.cli.bag import format_analysis, plot_run
 from force_control.cli.common import UsageError
 from sim_stage.graph.processes import stop_on_sigterm

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from force_control.bags.analysis import FIELD, RunData, run_metrics
+from force_control.bags.analysis import run_metrics
+from force_control.bags.run import FIELD, RunData
 from force_control.bags.series import series_columns
 from force_control.core.laws import CONTROLLERS
 from force_control.protocol import STATE_FIELDS
