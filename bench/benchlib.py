@@ -1,4 +1,4 @@
-"""What the ROS benchmarks share: a private ROS domain, the spin mode, CPU from /proc, the machine's floor."""
+"""What the ROS benchmarks share: a private ROS domain, their main, the spin mode, CPU from /proc, the floor."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -15,14 +16,28 @@ from typing import Any
 import numpy as np
 
 from force_control.ros.loop import SPIN_ENV
+from sim_stage.graph.processes import stop_on_sigterm
 
 TICKS_PER_S = os.sysconf('SC_CLK_TCK')
 
 
 def private_ros_environment() -> None:
-    """DDS stays on this machine, on a domain of this run's own (unless the caller chose one)."""
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    """DDS stays on this machine, whatever the caller's shell says, on a domain of this run's
+    own (unless the caller chose one)."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+
+
+def run_main(main: Callable[[], int]) -> None:
+    """Exit with ``main()``'s status; SIGTERM (``kill``, a timeout) counts as Ctrl-C, so either
+    way the graph, the hogs and the floor it started are stopped on the way out (status 130)."""
+    with stop_on_sigterm():
+        try:
+            status = main()
+        except KeyboardInterrupt:
+            print('interrupted: what the bench started is stopped', file=sys.stderr)
+            status = 130
+    sys.exit(status)
 
 
 @contextmanager

@@ -32,7 +32,7 @@ from collections import deque
 from pathlib import Path
 from typing import Any
 
-from benchlib import private_ros_environment
+from benchlib import private_ros_environment, run_main
 from diagnostic_msgs.msg import DiagnosticArray
 
 from sim_stage.graph.supervisor import Supervisor
@@ -90,6 +90,16 @@ def start_floor(duration_s: float) -> tuple[str, Any]:
     return 'python sleeper', sleeper
 
 
+def stop_floor(kind: str, floor: Any) -> None:
+    """End the floor's measurement early, its figures dropped."""
+    if kind == 'cyclictest':
+        floor.kill()
+        floor.wait()
+    else:
+        floor.stop.set()
+        floor.join(timeout=2)
+
+
 def finish_floor(kind: str, floor: Any) -> dict[str, Any]:
     if kind == 'cyclictest':
         try:
@@ -106,8 +116,7 @@ def finish_floor(kind: str, floor: Any) -> dict[str, Any]:
             'late': int(over[1]) if over else 0,
             'max_late_ms': int(worst[1]) / 1000 if worst else float('nan'),
         }
-    floor.stop.set()
-    floor.join(timeout=2)
+    stop_floor(kind, floor)
     return {'floor': kind, 'wakeups': floor.wakeups, 'late': floor.late}
 
 
@@ -131,56 +140,63 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
         graph.probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
         graph.spin_for(2.0)
         kind, floor = start_floor(duration_s)
-        began = time.monotonic()
         caller: subprocess.Popen[bytes] | None = None
-        verb: list[str] = []
-        called = began
-        while time.monotonic() - began < duration_s:
-            if caller is None:
-                verb = COMMANDS[commands % len(COMMANDS)]
-                if verb[-1] == '/bag_recorder/status' and not record:
-                    verb = COMMANDS[0]
-                called = time.monotonic()
-                caller = subprocess.Popen(
-                    [sys.executable, str(CLI_LIKE), *verb],
-                    env=graph.env,
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.DEVNULL,
-                )
-            elif caller.poll() is not None:
+        try:
+            began = time.monotonic()
+            verb: list[str] = []
+            called = began
+            while time.monotonic() - began < duration_s:
+                if caller is None:
+                    verb = COMMANDS[commands % len(COMMANDS)]
+                    if verb[-1] == '/bag_recorder/status' and not record:
+                        verb = COMMANDS[0]
+                    called = time.monotonic()
+                    caller = subprocess.Popen(
+                        [sys.executable, str(CLI_LIKE), *verb],
+                        env=graph.env,
+                        stdout=subprocess.DEVNULL,
+                        stderr=subprocess.DEVNULL,
+                    )
+                elif caller.poll() is not None:
+                    commands += 1
+                    failures += caller.returncode != 0
+                    caller = None
+                    graph.spin_for(pause_s)
+                graph.spin_for(0.05)
+                if latest.get('stop'):
+                    at = time.monotonic() - began
+                    # The command under way then, and how long since it started (its start-up or its call).
+                    during = f'{" ".join(verb[:2])}, started {time.monotonic() - called:.1f} s before'
+                    graph.spin_for(1.2)  # the stage's report of the second the stop fell in
+                    # The stage's own worst tick delay then: past the timeout, the stage itself (its
+                    # publishes) stalled; below it, the samples stalled on their way.
+                    delay = max(stage_delays, default=math.nan)
+                    stops.append(
+                        {'at_s': round(at, 1), 'why': latest['message'], 'during': during, 'stage_delay_ms': delay}
+                    )
+                    print(
+                        f"[{at:7.1f} s] {latest['message']} ({during}; the stage's worst tick delay {delay:.1f} ms)",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    latest.clear()
+                    graph.wait_until(lambda: graph.trigger(f'/{CONTROLLER}/reset')[0], 30.0, 'a reset')
+                    graph.spin_for(1.5)  # the next report shows the reset
+                    latest.clear()
+            if caller is not None:
+                try:
+                    caller.wait(timeout=30)
+                except subprocess.TimeoutExpired:  # a command that hangs is a failed one, and is stopped
+                    caller.kill()
+                    caller.wait()
                 commands += 1
                 failures += caller.returncode != 0
-                caller = None
-                graph.spin_for(pause_s)
-            graph.spin_for(0.05)
-            if latest.get('stop'):
-                at = time.monotonic() - began
-                # The command under way then, and how long since it started (its start-up or its call).
-                during = f'{" ".join(verb[:2])}, started {time.monotonic() - called:.1f} s before'
-                graph.spin_for(1.2)  # the stage's report of the second the stop fell in
-                # The stage's own worst tick delay then: past the timeout, the stage itself (its
-                # publishes) stalled; below it, the samples stalled on their way.
-                delay = max(stage_delays, default=math.nan)
-                stops.append(
-                    {'at_s': round(at, 1), 'why': latest['message'], 'during': during, 'stage_delay_ms': delay}
-                )
-                print(
-                    f"[{at:7.1f} s] {latest['message']} ({during}; the stage's worst tick delay {delay:.1f} ms)",
-                    file=sys.stderr,
-                    flush=True,
-                )
-                latest.clear()
-                graph.wait_until(lambda: graph.trigger(f'/{CONTROLLER}/reset')[0], 30.0, 'a reset')
-                graph.spin_for(1.5)  # the next report shows the reset
-                latest.clear()
-        if caller is not None:
-            try:
-                caller.wait(timeout=30)
-            except subprocess.TimeoutExpired:  # a command that hangs is a failed one, and is stopped
+        except BaseException:  # interrupted (Ctrl-C, SIGTERM): the command under way and the floor go too
+            if caller is not None and caller.poll() is None:
                 caller.kill()
                 caller.wait()
-            commands += 1
-            failures += caller.returncode != 0
+            stop_floor(kind, floor)
+            raise
         floor_figures = finish_floor(kind, floor)
     stale = [s for s in stops if 'stale' in s['why']]
     return {
@@ -240,4 +256,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchlib import machine_floor, private_ros_environment
+from benchlib import machine_floor, private_ros_environment, run_main
 
 from force_control.bags.analysis import analyse, diagnostic_statuses
 from force_control.bags.reader import Bag, open_bag
@@ -130,4 +130,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

@@ -17,13 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from benchlib import machine_floor, private_ros_environment, spin_mode
+from benchlib import machine_floor, private_ros_environment, run_main, spin_mode
 
 from force_control.bags.run import STATE_TOPIC
 from sim_stage.graph.supervisor import Supervisor
@@ -97,4 +96,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from benchlib import cpu_seconds, machine_floor, private_ros_environment, spin_mode, thread_cpu_seconds
+from benchlib import cpu_seconds, machine_floor, private_ros_environment, run_main, spin_mode, thread_cpu_seconds
 from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control.bags import decode as cdr
@@ -277,4 +277,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

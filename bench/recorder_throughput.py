@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from benchlib import cpu_seconds, private_ros_environment
+from benchlib import cpu_seconds, private_ros_environment, run_main
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -181,4 +181,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)
