@@ -1,4 +1,5 @@
-"""Test-wide set-up: ROS traffic stays on this machine, on a domain private to this run."""
+"""Test-wide set-up: ROS traffic stays on this machine, on a domain private to this run; a hung
+test fails instead of hanging the run, and nothing the run started outlives it."""
 
 from __future__ import annotations
 
