@@ -80,10 +80,12 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
                 g.spin_for(0.1)
             if caller.poll() is None:
                 # Past its own timeouts, so held inside its own rclpy or DDS calls, which no node
-                # of ours can cause. A user would Ctrl-C it; its stacks go to its log first. Its
-                # time counts neither as time beside nor in a CPU window.
+                # of ours can cause. A user would Ctrl-C it. Its time counts neither as time beside
+                # nor in a CPU window. Its stacks to its log first: SIGTERM would end it unprinted.
+                caller.send_signal(signal.SIGUSR1)
+                g.spin_for(1.0)
                 procs.stop(caller)
-                hung.append(procs.log(f'cli_{count}'))
+                hung.append(f'{" ".join(verbs[count % len(verbs)])}:\n{procs.log(f"cli_{count}")}')
                 started += time.monotonic() - called
                 window_start, window_cpu = time.monotonic(), cpu_seconds(recorder.pid)
             else:
