@@ -45,7 +45,9 @@ def descendants(pid: int) -> dict[int, str]:
 
 
 def main(run_pid: int) -> int:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the user's Ctrl-C is for the run, not for its reaper
+    # Ctrl-C, or a SIGTERM to the whole group, is for the run: the reaper's work starts when it ends.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     seen: dict[int, str] = {}
     while not select.select([sys.stdin], [], [], POLL_S)[0]:
         seen.update(descendants(run_pid))
@@ -57,8 +59,9 @@ def main(run_pid: int) -> int:
         fields = stat_fields(pid)
         if fields is not None and fields[19] == started and fields[0] != 'Z':
             try:
+                name = Path(f'/proc/{pid}/comm').read_text(encoding='utf-8').strip()
                 os.kill(pid, signal.SIGKILL)
-                killed.append(f'{pid} ({Path(f"/proc/{pid}/comm").read_text(encoding="utf-8").strip()})')
+                killed.append(f'{pid} ({name})')
             except OSError:
                 pass
     if killed:
