@@ -17,6 +17,7 @@ import math
 import shutil
 import signal
 import subprocess
+import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -110,12 +111,16 @@ def time_limit(seconds: int) -> Iterator[None]:
         raise HungError(f'ran over {seconds} s')
 
     previous = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(seconds)
+    # The same timer as the test's own timeout (pytest-timeout): its time left is set back after.
+    outer_s, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+    started = time.monotonic()
     try:
         yield
     finally:
-        signal.alarm(0)
+        signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+        if outer_s:
+            signal.setitimer(signal.ITIMER_REAL, max(outer_s - (time.monotonic() - started), 0.001))
 
 
 def force_bag(*args: str) -> tuple[int, str]:
