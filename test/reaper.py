@@ -17,31 +17,52 @@ import select
 import signal
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 POLL_S = 0.5
 
 
-def stat_fields(pid: int | str) -> list[str] | None:
-    """The fields of /proc/PID/stat after the command (field 4, the parent, is [1]), or None."""
-    try:
-        return Path(f'/proc/{pid}/stat').read_text(encoding='ascii').rsplit(')', 1)[1].split()
-    except OSError:
-        return None
+class Process(NamedTuple):
+    parent: int
+    started: str  # clock ticks since boot: with the pid, which process this is
+    state: str  # 'Z': a zombie, already dead
 
 
-def descendants(pid: int) -> dict[int, str]:
-    """Every live process below ``pid``, with its start time (clock ticks since boot)."""
-    children: dict[int, list[tuple[int, str]]] = {}
+def processes() -> dict[int, Process]:
+    """Every process on the machine, from one pass over /proc."""
+    table = {}
     for entry in os.listdir('/proc'):
-        if entry.isdigit() and (fields := stat_fields(entry)) is not None:
-            children.setdefault(int(fields[1]), []).append((int(entry), fields[19]))
+        if entry.isdigit():
+            try:
+                stat = Path(f'/proc/{entry}/stat').read_text(encoding='ascii')
+            except OSError:  # gone meanwhile
+                continue
+            fields = stat.rsplit(')', 1)[1].split()  # after the command, which may hold anything
+            table[int(entry)] = Process(int(fields[1]), fields[19], fields[0])
+    return table
+
+
+def descendants(table: dict[int, Process], pid: int) -> dict[int, str]:
+    """Every process of ``table`` below ``pid``, with its start time."""
+    children: dict[int, list[int]] = {}
+    for child, process in table.items():
+        children.setdefault(process.parent, []).append(child)
     found: dict[int, str] = {}
     queue = list(children.get(pid, []))
     while queue:
-        child, started = queue.pop()
-        found[child] = started
+        child = queue.pop()
+        found[child] = table[child].started
         queue.extend(children.get(child, []))
     return found
+
+
+def alive(table: dict[int, Process], seen: dict[int, str]) -> dict[int, str]:
+    """The noted processes still running: same pid, same start time, not a zombie."""
+    return {
+        pid: started
+        for pid, started in seen.items()
+        if pid in table and table[pid].started == started and table[pid].state != 'Z'
+    }
 
 
 def main(run_pid: int) -> int:
@@ -49,21 +70,22 @@ def main(run_pid: int) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     seen: dict[int, str] = {}
-    while not select.select([sys.stdin], [], [], POLL_S)[0]:
-        seen.update(descendants(run_pid))
-        seen = {pid: started for pid, started in seen.items() if stat_fields(pid) is not None}
-    seen.update(descendants(run_pid))  # the run may still be there, closing: its last ones too
+    while True:
+        closed = bool(select.select([sys.stdin], [], [], POLL_S)[0])
+        # Once more after the pipe closed: the run may still be there, closing, with its last ones.
+        table = processes()
+        seen = alive(table, {**seen, **descendants(table, run_pid)})
+        if closed:
+            break
     seen.pop(os.getpid(), None)
     killed = []
-    for pid, started in seen.items():
-        fields = stat_fields(pid)
-        if fields is not None and fields[19] == started and fields[0] != 'Z':
-            try:
-                name = Path(f'/proc/{pid}/comm').read_text(encoding='utf-8').strip()
-                os.kill(pid, signal.SIGKILL)
-                killed.append(f'{pid} ({name})')
-            except OSError:
-                pass
+    for pid in seen:
+        try:
+            name = Path(f'/proc/{pid}/comm').read_text(encoding='utf-8').strip()
+            os.kill(pid, signal.SIGKILL)
+            killed.append(f'{pid} ({name})')
+        except OSError:
+            pass
     if killed:
         print(f'reaper: killed {len(killed)} processes the test run left running: {", ".join(killed)}', file=sys.stderr)
     return 0
