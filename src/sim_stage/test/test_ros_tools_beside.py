@@ -74,7 +74,8 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
         count = 0
         hung: list[str] = []
         while time.monotonic() - started < BESIDE_S:
-            caller = cli(procs, f'cli_{count}', *verbs[count % len(verbs)])
+            verb = verbs[count % len(verbs)]
+            caller = cli(procs, f'cli_{count}', *verb)
             called = time.monotonic()
             while caller.poll() is None and time.monotonic() - called < CALLER_S:
                 g.spin_for(0.1)
@@ -85,7 +86,7 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
                 caller.send_signal(signal.SIGUSR1)
                 g.spin_for(1.0)
                 procs.stop(caller)
-                hung.append(f'{" ".join(verbs[count % len(verbs)])}:\n{procs.log(f"cli_{count}")}')
+                hung.append(f'{" ".join(verb)}:\n{procs.log(f"cli_{count}")}')
                 started += time.monotonic() - called
                 window_start, window_cpu = time.monotonic(), cpu_seconds(recorder.pid)
             else:
