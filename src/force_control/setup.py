@@ -9,7 +9,16 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['config/outer_force_controller.yaml', 'config/fastdds_udp_data.xml']),
+        (
+            'share/' + package_name + '/config',
+            [
+                'config/outer_force_controller.yaml',
+                'config/arm_velocity.yaml',
+                'config/arm_position.yaml',
+                'config/arm_moveit_servo.yaml',
+                'config/fastdds_udp_data.xml',
+            ],
+        ),
     ],
     install_requires=['setuptools'],
     extras_require={'test': ['pytest']},  # colcon test runs the package's test/ with pytest

@@ -32,7 +32,8 @@ topics). ``hold_at_s`` holds the same way at a sample time: a run of exactly
 ``hold_at_s / dt`` samples (sim_stage.lockstep).
 
 Per second on /diagnostics: ticks, late/missing commands, command latency p50/p99/max,
-tick jitter p99.
+tick jitter p99, and how many nodes publish its commands (``commanders``; more than one is a
+warning naming them: the stage follows every one).
 """
 
 from __future__ import annotations
@@ -57,11 +58,13 @@ from std_msgs.msg import Float64MultiArray
 
 from force_control import protocol
 from force_control.paramspec import Values
+from force_control.ros.commanders import publisher_names
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
 from force_control.ros.scheduling import schedule_process
+from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, StageTruthEncoder, WrenchEncoder
 from force_control_msgs.msg import StageTruth
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
@@ -276,6 +279,10 @@ class StageNode(Node):
         elif figures['late_commands'] or figures['missing_commands']:
             level = DiagnosticStatus.WARN
             message += f', {figures["late_commands"]} late commands'
+        commanders = publisher_names(self, self.command_sub.topic_name)
+        if len(commanders) > 1:
+            level = DiagnosticStatus.WARN
+            message += f'; {len(commanders)} commanders on {self.command_sub.topic_name}: {", ".join(commanders)}'
         values = {
             **figures,
             'sample': index,
@@ -285,6 +292,7 @@ class StageNode(Node):
             'held': held,
             'ignored_messages': self.ignored.count,
             'scheduling': self._scheduling,
+            'commanders': len(commanders),
         }
         self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
 
@@ -293,8 +301,31 @@ class StageNode(Node):
             self._pacer.close()
 
 
+USAGE = NodeUsage(
+    executable=NODE_NAME,
+    package='sim_stage',
+    summary=(
+        'The simulated axis and its force sensor at 1 kHz (rate_hz): mode realtime paces it on the\n'
+        'wall clock, mode lockstep advances one step per answered sample and publishes /clock.\n'
+        'It takes the command of its servo_interface (velocity, position or twist).'
+    ),
+    topics=(
+        ('publishes', protocol.WRENCH_TOPIC, 'geometry_msgs/WrenchStamped'),
+        ('publishes', protocol.JOINT_STATES_TOPIC, 'sensor_msgs/JointState'),
+        ('publishes', protocol.GROUND_TRUTH_TOPIC, 'force_control_msgs/StageTruth (publish_ground_truth)'),
+        ('publishes', protocol.CLOCK_TOPIC, 'rosgraph_msgs/Clock (mode lockstep)'),
+        ('publishes', protocol.DIAGNOSTICS_TOPIC, 'diagnostic_msgs/DiagnosticArray'),
+        ('subscribes', protocol.COMMAND_TOPIC, 'std_msgs/Float64MultiArray (servo_interface velocity)'),
+        ('subscribes', protocol.POSITION_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (servo_interface position)'),
+        ('subscribes', protocol.TWIST_COMMAND_TOPIC, 'geometry_msgs/TwistStamped (servo_interface twist)'),
+    ),
+    params_files=('jhu_stage.yaml', 'sine_test.yaml'),
+    example=f'{NODE_NAME} --ros-args --params-file jhu_stage.yaml -p initial_force_n:=0.3',
+)
+
+
 def main(args: Sequence[str] | None = None) -> None:
-    run_node(StageNode, NODE_NAME, args)
+    run_node(StageNode, USAGE, args)
 
 
 if __name__ == '__main__':

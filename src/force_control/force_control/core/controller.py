@@ -107,6 +107,15 @@ class ControllerCore:
         position measured when it latched)."""
         return self._last_command
 
+    def exit_command(self, measured_m: float = math.nan) -> float | None:
+        """The command to leave the arm with when the controller ends: zero velocity (velocity,
+        twist), or for the position interface the joint's measured position (m: ``measured_m``,
+        else the last sample's) - None if no position was ever measured, so none can be held."""
+        if self._config.command.interface != 'position':
+            return 0.0
+        position = measured_m if math.isfinite(measured_m) else self._last_position_m
+        return position if math.isfinite(position) else None
+
     @property
     def watch_period_ns(self) -> int:
         """How often :meth:`watch` should be called (ns): a quarter of the timeout, at least 1 ms."""
@@ -244,6 +253,10 @@ class ControllerCore:
         if self._config.command.interface == 'position':
             return f'holding the joint at {self._last_command:.6g} m, its position when the stop latched'
         return 'commanding zero velocity'
+
+    def latch(self, reason: StopReason, detail: str) -> None:
+        """Latch the safe stop for a reason the node found itself (another commander): as for a reading."""
+        self._latch.latch(reason, detail)
 
     def desired_force(self, stamp_ns: int, force_n: float, clock_ns: int) -> str | None:
         """One ~/desired_wrench message (its force along the axis, N): None if taken, else why not."""

@@ -36,6 +36,8 @@ class StopReason(enum.IntEnum):
     NON_FINITE = _NON_FINITE
     OVER_RANGE = _OVER_RANGE
     OVER_FORCE = _OVER_FORCE
+    # Not a reading: another node publishes the arm's commands too (the node sees it on the graph).
+    OTHER_COMMANDER = 5
 
     @property
     def description(self) -> str:
@@ -49,6 +51,7 @@ _DESCRIPTIONS = {
     StopReason.NON_FINITE: 'non-finite force reading',
     StopReason.OVER_RANGE: 'force reading at the sensor range (over-range)',
     StopReason.OVER_FORCE: 'over-force: |f| above force_limit_n',
+    StopReason.OTHER_COMMANDER: 'another node publishes the arm commands too',
 }
 
 

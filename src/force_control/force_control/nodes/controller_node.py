@@ -29,10 +29,13 @@ changes nothing.
 
 Safety: a stale force (none within ``sensor_timeout_ms``), a non-finite reading, a reading at
 the sensor range or above ``force_limit_n`` latches a safe stop: zero velocity from then on,
-the reason on /diagnostics and in the log, until ``~/reset`` (std_srvs/Trigger). A reset while
+the reason on /diagnostics and in the log, until ``~/reset`` (std_srvs/Trigger). So does
+another node publishing on the command topic (force_control.ros.commanders): two commanders
+fight; a reset is refused while it is there. A reset while
 the force is still over the limit retracts the axis at ``retract_speed_m_per_s`` until the force
 is inside the limits, then control resumes (``stop`` holds the reason meanwhile, ``flags`` has
-FLAG_RETRACTING). The stale watch arms on the first sample. ``~/tare``
+FLAG_RETRACTING). The stale watch arms on the first sample. However the node ends (Ctrl-C,
+SIGTERM, an error), its last command is the safe one (``close``). ``~/tare``
 zeroes the sensor bias from the last ``tare_samples`` readings, out of contact only.
 """
 
@@ -45,6 +48,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -53,10 +57,12 @@ from force_control import layouts, protocol
 from force_control.config import controller_config
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
+from force_control.core.safety import StopReason
 from force_control.errors import ForceControlError
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME
 from force_control.paramspec import Values
 from force_control.ros.arm_io import ArmOutput, JointPosition
+from force_control.ros.commanders import COMMANDER_CHECK_S, other_commanders
 from force_control.ros.desired_wrench import DesiredWrench, read_wrench
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
@@ -64,10 +70,13 @@ from force_control.ros.matching import wait_for_writers
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher, take
 from force_control.ros.scheduling import schedule_process
+from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ControllerStateEncoder
 from force_control.ros.wire_read import MessageReader
 from force_control_msgs.msg import ControllerState
 
+# At exit, how long the safe command may take to be acknowledged by every subscriber (wall s).
+EXIT_ACK_TIMEOUT_S = 1.0
 # Under sim time, how long the first sample waits for the outputs' matches (wall s).
 OUTPUT_MATCH_TIMEOUT_S = 2.0
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
@@ -128,6 +137,7 @@ class OuterForceController(Node):
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_timer(self._core.watch_period_ns / 1e9, self._watch_sensor)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(COMMANDER_CHECK_S, self._watch_commanders)
         self.get_logger().info(
             f'{config.law.controller} k_f = {config.law.k_f:g}, reference '
             f'{config.reference.type}; {self._interface} commands on {self._arm.topic}; waiting for '
@@ -225,14 +235,51 @@ class OuterForceController(Node):
             self._send_stop()
         self._tell()
 
-    def _send_stop(self) -> None:
+    def _watch_commanders(self) -> None:
+        others = other_commanders(self, self._arm.publisher.topic_name)
+        if others and self._core.stop != StopReason.OTHER_COMMANDER:
+            self._core.latch(
+                StopReason.OTHER_COMMANDER, f'{", ".join(others)} also publishing on {self._arm.publisher.topic_name}'
+            )
+            self._tell()
+
+    def _send_stop(self, command: float | None = None) -> None:
         last = self._core.last_stamp_ns
-        self._arm.send_stop(self._core.held_command, self.get_clock().now().nanoseconds if last is None else last)
+        held = self._core.held_command if command is None else command
+        self._arm.send_stop(held, self.get_clock().now().nanoseconds if last is None else last)
+
+    def close(self) -> None:
+        """Leave the arm safe before the node goes, however it ends (force_control.ros.loop.run_node):
+        a ros2_control velocity controller keeps its last command, so the last one sent must be
+        zero velocity, a zero twist or the measured joint position - and delivered, not queued."""
+        measured = self._joint.position_m if self._joint is not None else math.nan
+        command = self._core.exit_command(measured)
+        if command is None:
+            self.get_logger().error('exiting with no joint position ever measured: no position to hold, none sent')
+            return
+        if not self.context.ok():
+            self.get_logger().error('exiting after the ROS context shut down: the safe command could not be sent')
+            return
+        self._send_stop(command)
+        delivered = self._arm.publisher.wait_for_all_acked(Duration(seconds=EXIT_ACK_TIMEOUT_S))
+        unit = 'm' if self._interface == 'position' else 'm/s'
+        log = self.get_logger().info if delivered else self.get_logger().warn
+        log(
+            f'exiting: sent the safe command ({command:.6g} {unit}) on {self._arm.topic}'
+            + ('' if delivered else f', not acknowledged by every subscriber within {EXIT_ACK_TIMEOUT_S:g} s'),
+        )
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self._joint is not None and self._joint.refusal:
             self._joint.retry()
             response.success, response.message = True, 'the position interface waits for a joint state again'
+            return response
+        others = other_commanders(self, self._arm.publisher.topic_name)
+        if others:
+            response.success = False
+            response.message = (
+                f'not reset: {", ".join(others)} also publishing on {self._arm.publisher.topic_name}; stop it first'
+            )
             return response
         response.success, response.message = self._core.reset(self.get_clock().now().nanoseconds)
         self._tell()
@@ -254,8 +301,33 @@ class OuterForceController(Node):
         self._diag_pub.publish(make_diagnostics(self, NODE_NAME, level, message, values))
 
 
+USAGE = NodeUsage(
+    executable=NODE_NAME,
+    package='force_control',
+    summary=(
+        'The outer force loop (Roy & Whitcomb SPR, TTC, TTCA) around a position- or velocity-controlled\n'
+        "arm: one law step per wrench sample, the command on the command_interface's topic.\n"
+        'Services: ~/reset (clears a safe stop), ~/tare (zeroes the sensor bias out of contact).\n'
+        'On exit (Ctrl-C, SIGTERM, an error) it sends the safe command first: zero velocity, a zero\n'
+        'twist, or the measured joint position.'
+    ),
+    topics=(
+        ('subscribes', protocol.WRENCH_TOPIC, 'geometry_msgs/WrenchStamped'),
+        ('subscribes', protocol.JOINT_STATES_TOPIC, 'sensor_msgs/JointState (command_interface position)'),
+        ('subscribes', protocol.DESIRED_WRENCH_TOPIC, 'geometry_msgs/WrenchStamped (reference.type topic)'),
+        ('publishes', protocol.COMMAND_TOPIC, 'std_msgs/Float64MultiArray (command_interface velocity)'),
+        ('publishes', protocol.POSITION_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (command_interface position)'),
+        ('publishes', protocol.TWIST_COMMAND_TOPIC, 'geometry_msgs/TwistStamped (command_interface twist)'),
+        ('publishes', protocol.CONTROLLER_STATE_TOPIC, 'force_control_msgs/ControllerState'),
+        ('publishes', protocol.DIAGNOSTICS_TOPIC, 'diagnostic_msgs/DiagnosticArray'),
+    ),
+    params_files=('outer_force_controller.yaml', 'arm_velocity.yaml', 'arm_position.yaml', 'arm_moveit_servo.yaml'),
+    example=f'{NODE_NAME} --ros-args --params-file outer_force_controller.yaml -p controller:=ttc',
+)
+
+
 def main(args: Sequence[str] | None = None) -> None:
-    run_node(OuterForceController, NODE_NAME, args)
+    run_node(OuterForceController, USAGE, args)
 
 
 if __name__ == '__main__':

@@ -12,7 +12,8 @@ The bag is ``output_dir/bag_name/`` (``bag_name`` defaults to ``rosbag2_<date>-<
 ``~/status`` (std_srvs/Trigger) answers, as a YAML mapping, the bag's path, the messages
 written per topic and the publishers matched per topic: a supervisor starts a lockstep stage
 paused and releases it once the recorder has matched every publisher, so the bag holds the
-run from its first sample. Ctrl-C or SIGTERM finishes the bag completely; after a SIGKILL,
+run from its first sample. Ctrl-C or SIGTERM writes what has arrived and finishes the bag at
+once (a second signal changes nothing); after a SIGKILL,
 ``force_bag reindex`` recovers every message up to the last completed chunk. A write that
 fails (a full disk) ends the bag there: the error is logged and in ``~/status``, messages are
 still taken so the graph is never held up, the process exits with status 1 when stopped, and
@@ -29,25 +30,24 @@ from datetime import datetime
 from typing import Any
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from force_control.bags.format import BagError
 from force_control.bags.recorder_status import status_message
 from force_control.bags.recording import Offered, Recording, bag_path
 from force_control.bags.topics import GRAPH_TOPICS, wanted_topics
-from force_control.errors import ForceControlError
 from force_control.paramspec import Values
 from force_control.recorder_params import RECORDER_NODE_NAME, RECORDER_PARAMS
-from force_control.ros.loop import SPIN_ENV, StopRequest, init
+from force_control.ros.loop import SPIN_ENV, StopRequest, run_node
 from force_control.ros.message_types import message_class
 from force_control.ros.parameter_fetch import ParameterFetcher
 from force_control.ros.parameters import declare
 from force_control.ros.publisher_info import offered, reader_qos
 from force_control.ros.rclpy_internals import take
+from force_control.ros.usage import NodeUsage
 from force_control.ros.writer_proof import WriterProof
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
@@ -200,43 +200,58 @@ class BagRecorder(Node):
                 quiet_since = time.monotonic()
 
     def close(self) -> None:
-        # After a signal the context is gone and the logger cannot reach /rosout: say it plainly.
         print(f'[{RECORDER_NODE_NAME}] {self._bag.close()}', file=sys.stderr, flush=True)
+
+    def exit_status(self) -> int:
+        """1 if a write failed (the bag ended early), else 0."""
+        return 0 if self._bag.failure is None else 1
+
+
+USAGE = NodeUsage(
+    executable=RECORDER_NODE_NAME,
+    package='force_control',
+    summary=(
+        "Records the graph's topics into a rosbag2 MCAP bag (output_dir/bag_name/, default\n"
+        "rosbag2_<date>-<time>), the CDR bytes as they arrive, with each node's parameters.\n"
+        'Ctrl-C or SIGTERM writes what has arrived and closes the bag at once, as ros2 bag record does.\n'
+        'Service ~/status: the bag, messages per topic, publishers matched.'
+    ),
+    topics=(
+        *(('records', topic, type_name) for topic, type_name in GRAPH_TOPICS.items()),
+        ('records', '(topics)', 'any other topic named in the topics parameter, once it has a publisher'),
+    ),
+    example=f'{RECORDER_NODE_NAME} --ros-args -p output_dir:=bags -p bag_name:=run1',
+)
+
+
+def record(node: BagRecorder, executor: Executor, stop: StopRequest) -> None:
+    """Record until ``stop``; then write what has arrived and return (``close()`` finishes the bag).
+
+    What has arrived is what DDS holds for the recorder when the signal comes: one more round of
+    taking, no waiting for quiet - a running graph is never quiet, and ``ros2 bag record`` stops
+    at once. A supervisor that stops the whole graph stops the recorder last, once what the other
+    nodes sent has been written (sim_stage.graph.supervisor); in one process, composed, the
+    supervisor calls :meth:`BagRecorder.drain` itself.
+    """
+    baseline = os.environ.get(SPIN_ENV) == 'executor'  # one callback per message: the benchmarks'
+    while not stop.is_set() and rclpy.ok():
+        if baseline:
+            executor.spin_once(timeout_sec=0.1)
+        elif node.take_all() < TAKE_LIMIT:
+            # Everything waiting is written: wait a batch period before the next round instead
+            # of going round again at once - at 1 kHz a round finds a message or two, and
+            # going round per message (and turning the executor each time) took a third of
+            # a core the control loop needs.
+            time.sleep(BATCH_PERIOD_S)
+        executor.spin_once(timeout_sec=0.0)  # timers (discovery), services (status)
+    while node.take_all() == TAKE_LIMIT:
+        pass
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    """Record until SIGINT/SIGTERM, then take every message DDS still holds, then finish the bag.
+    """Record until SIGINT/SIGTERM, write what has arrived, finish the bag; status 1 if a write failed."""
+    run_node(BagRecorder, USAGE, args, serve=record)
 
-    rclpy's own signal handling would shut the context down at once and drop what the
-    subscriptions had received but the node had not yet written; this main drains first.
-    """
-    init(RECORDER_NODE_NAME, args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopRequest()
-    stop.install()
-    node: BagRecorder | None = None
-    try:
-        node = BagRecorder()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        baseline = os.environ.get(SPIN_ENV) == 'executor'  # one callback per message: the benchmarks'
-        while not stop.is_set() and rclpy.ok():
-            if baseline:
-                executor.spin_once(timeout_sec=0.1)
-            elif node.take_all() < TAKE_LIMIT:
-                # Everything waiting is written: wait a batch period before the next round instead
-                # of going round again at once - at 1 kHz a round finds a message or two, and
-                # going round per message (and turning the executor each time) took a third of
-                # a core the control loop needs.
-                time.sleep(BATCH_PERIOD_S)
-            executor.spin_once(timeout_sec=0.0)  # timers (discovery), services (status)
-        node.drain(executor)
-    except ForceControlError as exc:
-        print(f'{RECORDER_NODE_NAME}: error: {exc}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if node is not None and node.failure is not None:
-        raise SystemExit(1)
+
+if __name__ == '__main__':
+    main()

@@ -1,8 +1,10 @@
-"""The Jazzy node main, shared by every node of both packages.
+"""The Jazzy node main, shared by every node of both packages, and the hot loop that spins them.
 
-init, spin in a try, stop quietly on Ctrl-C, SIGTERM or an external shutdown, turn a
-configuration error into one line on stderr and exit status 2, and always destroy the node
-and shut down.
+``run_node``: ``--help`` without starting anything; init with the signals our own (a signal
+only asks the loop to stop, however many come); spin; on every way out - Ctrl-C, SIGTERM, a
+configuration error (one line on stderr, exit status 2), an exception in a callback - let the
+node finish its work with the context still up (``close()``: the controller's safe command,
+the recorder's bag), then destroy it and shut down.
 """
 
 from __future__ import annotations
@@ -22,12 +24,15 @@ import rclpy
 import rclpy.logging
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
 from force_control.errors import ForceControlError
 from force_control.ros.network import ipv4_addresses, unreachable_warning
+from force_control.ros.params_files import misspelt_sections
 from force_control.ros.rclpy_internals import RCLError, WaitSet, fire_timer, take_entered, wants_message_info
+from force_control.ros.usage import NodeUsage, help_text, wants_help
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
 # and for due timers at least this often: each look costs a call per entity.
@@ -60,26 +65,6 @@ class HotLoop:
         self._context = self._nodes[0].context
 
     def run(self) -> None:
-        try:
-            self._run()
-        except Exception:
-            # SIGINT/SIGTERM shut the context down from a signal handler, which can land inside
-            # an rclpy call of this loop and surface as that call's error: that is the shutdown.
-            deadline = time.monotonic() + 1.0
-            while self._context.ok() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            if self._context.ok():
-                raise
-
-    def _entities(self) -> tuple[list[Subscription], list[Any], list[Any], list[Timer]]:
-        return (
-            [s for n in self._nodes for s in n.subscriptions],
-            [s for n in self._nodes for s in n.services],
-            [c for n in self._nodes for c in n.clients],
-            [t for n in self._nodes for t in n.timers],
-        )
-
-    def _run(self) -> None:
         context = self._context
         assert context.handle is not None
         while context.ok() and not self._stop():
@@ -89,6 +74,14 @@ class HotLoop:
                 for entity in (*entities[0], *entities[1], *entities[2]):
                     handles.enter_context(entity.handle)
                 self._serve(entities)
+
+    def _entities(self) -> tuple[list[Subscription], list[Any], list[Any], list[Timer]]:
+        return (
+            [s for n in self._nodes for s in n.subscriptions],
+            [s for n in self._nodes for s in n.services],
+            [c for n in self._nodes for c in n.clients],
+            [t for n in self._nodes for t in n.timers],
+        )
 
     def _serve(self, entities: tuple[list[Subscription], list[Any], list[Any], list[Timer]]) -> None:
         """Serve one set of entities until it changes, the stop or the shutdown."""
@@ -166,7 +159,14 @@ def rcl_reason(exc: Exception) -> str:
 
 
 class StopRequest:
-    """Set by SIGINT or SIGTERM once :meth:`install` ed: for a main that drains before it stops.
+    """Set by SIGINT or SIGTERM once :meth:`install` ed: the nodes' mains stop on it themselves.
+
+    rclpy's own handler shuts the context down inside the signal, so nothing can be published
+    after it - not the safe command a velocity-controlled arm needs, since a ros2_control
+    JointGroupVelocityController keeps its last command - and raises KeyboardInterrupt wherever
+    the main thread is, a second Ctrl-C (a terminal and ``ros2 launch`` both send one) inside
+    ``destroy_node``. This handler only asks: every later signal asks again, and the main ends
+    its loop, sends what it must and shuts down with the context alive.
 
     A plain attribute on purpose. A handler calling ``threading.Event.set`` deadlocks when the
     signal lands while the main thread holds that event's lock - inside its own ``Event.wait``
@@ -206,40 +206,61 @@ def init(name: str, args: Sequence[str] | None = None, **kwargs: Any) -> None:
         rclpy.logging.get_logger(name).warning(warning)
 
 
+def spin(node: Node, executor: Executor, stop: StopRequest) -> None:
+    """Serve ``node`` until ``stop`` (the HotLoop, or rclpy's executor for the benchmarks' baseline)."""
+    if os.environ.get(SPIN_ENV, 'hot') == 'executor':
+        while not stop.is_set() and node.context.ok():
+            executor.spin_once(timeout_sec=0.05)
+    else:
+        HotLoop([node], executor, stop=stop.is_set).run()
+
+
 def run_node(
     factory: Callable[[], Node],
-    name: str,
+    usage: NodeUsage,
     args: Sequence[str] | None = None,
     errors: tuple[type[Exception], ...] = (ForceControlError,),
+    serve: Callable[[Any, Executor, StopRequest], None] = spin,
 ) -> None:
-    """Run the node ``factory()`` makes until shutdown (SIGINT and SIGTERM included).
+    """Run the node ``factory()`` makes until SIGINT or SIGTERM; ``--help`` prints ``usage``.
 
-    ``errors`` are configuration errors: one line on stderr, exit status 2.
+    Whatever ends the loop - a signal (one or more), a configuration error (``errors``: one
+    line on stderr, exit status 2), an exception in a callback (its traceback, status 1) - the
+    node's ``close()`` runs first, with the context still up (the controller sends its safe
+    command there), then it is destroyed and rclpy shut down. A signal is a clean exit: 0,
+    or the node's ``exit_status()`` if it has one.
     """
-    init(name, args)
+    argv = list(sys.argv if args is None else args)
+    name = usage.executable
+    if wants_help(argv):
+        print(help_text(usage))
+        raise SystemExit(0)
+    init(name, argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    stop.install()
     node: Node | None = None
+    status = 0
     try:
         node = factory()
+        for line in misspelt_sections(argv, node.get_fully_qualified_name()):
+            node.get_logger().warn(line)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        if os.environ.get(SPIN_ENV, 'hot') == 'executor':
-            executor.spin()  # the plain rclpy way: the benchmarks' baseline
-        else:
-            HotLoop([node], executor).run()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        serve(node, executor, stop)
+    except ExternalShutdownException:
         pass
     except errors as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
-        raise SystemExit(2) from None
-    except Exception:
-        # A signal shuts the context down under a running callback, whose publish then fails:
-        # that is the shutdown, not an error. Anything while the context is alive is.
-        if rclpy.ok():
-            raise
+        status = 2
     finally:
         if node is not None:
             close = getattr(node, 'close', None)
             if callable(close):
                 close()
+            exit_status = getattr(node, 'exit_status', None)
+            if callable(exit_status) and not status:
+                status = exit_status()
             node.destroy_node()
         rclpy.try_shutdown()
+    if status:
+        raise SystemExit(status)

@@ -179,16 +179,26 @@ class Supervisor:
 
     def stop(self, timeout_s: float = 30.0) -> list[int | None]:
         """Stop every started process, the data sources first and the recorder last, each given
-        ``timeout_s`` to exit (a recorder drains and finishes its bag: on a loaded machine with
-        two graphs running it once needed more than 10 s, and was killed with its bag unfinished)."""
-        sources = [s for s in self.started if s.spec.name != RECORDER]
-        order = sources[::-1] + [s for s in self.started if s.spec.name == RECORDER]
+        ``timeout_s`` to exit (on a loaded machine with two graphs running a recorder once
+        needed more than 10 s to finish its bag, and was killed with it unfinished).
+
+        A recorder writes what has arrived when its signal comes and stops (as ``ros2 bag
+        record`` does): before it is signalled, what the sources sent is given time to arrive
+        (:meth:`_recorder_settled`)."""
+        sources = [s for s in self.started if s.spec.name != RECORDER][::-1]
+        recorders = [s for s in self.started if s.spec.name == RECORDER]
+        codes: list[int | None] = []
         try:
-            codes = stop_processes([s.process for s in order], timeout_s)
+            codes += stop_processes([s.process for s in sources], timeout_s)
+            self.started = recorders  # the sources' exits are no failure (check_alive)
+            if recorders and sources:
+                self._recorder_settled()
         finally:
+            codes += stop_processes([s.process for s in recorders], timeout_s)
+            order = sources + recorders
             self.started = []
             self._close_probe()
-        for started, code in zip(order, codes, strict=True):
+        for started, code in zip(order, codes, strict=False):
             if code == -signal.SIGKILL:
                 print(
                     f'{started.spec.name} had to be killed; the end of {started.log_path}:\n{started.log_tail(60)}',
@@ -196,6 +206,22 @@ class Supervisor:
                     flush=True,
                 )
         return codes
+
+    def _recorder_settled(self, quiet_s: float = 0.5, limit_s: float = 5.0) -> None:
+        """Wait until the recorder's counts have not moved for ``quiet_s`` (``limit_s`` at most):
+        its sources are down, so what they sent has then been written. Best effort: a recorder
+        that does not answer is stopped all the same."""
+        deadline = time.monotonic() + limit_s
+        try:
+            counts = self.probe.recorder_status(timeout_s=limit_s)['messages']
+            quiet_since = time.monotonic()
+            while time.monotonic() - quiet_since < quiet_s and time.monotonic() < deadline:
+                self.spin_for(0.1)
+                now = self.probe.recorder_status(timeout_s=limit_s)['messages']
+                if now != counts:
+                    counts, quiet_since = now, time.monotonic()
+        except SupervisorError as exc:
+            print(f'the recorder did not report its counts before it was stopped: {exc}', file=sys.stderr, flush=True)
 
     def _started(self, name: str) -> Started:
         found = next((s for s in self.started if s.spec.name == name), None)
