@@ -14,6 +14,7 @@ SERVICE std_srvs/srv/Trigger`` and exits 1 when the service answers success = fa
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -42,6 +43,27 @@ def call(node: Node, service: str, timeout_s: float) -> int:
     response = _wait(node, client.call_async(Trigger.Request()), timeout_s)
     print(response.message, file=sys.stdout if response.success else sys.stderr)
     return 0 if response.success else 1
+
+
+# rclpy's own range check runs before the node's and words it its way.
+_RCLPY_RANGE = re.compile(
+    r'^Parameter (?P<name>\S+) out of range\.? Min: (?P<min>\S+), Max: (?P<max>\S+), value: (?P<value>\S+)$'
+)
+
+
+def rejection(node: Node, client: AsyncParameterClient, args: argparse.Namespace, reason: str) -> str:
+    """The node's reason for refusing a value; rclpy's range refusal in the nodes' own words
+    (the value, then what is accepted, as the node's descriptor says it)."""
+    found = _RCLPY_RANGE.match(reason)
+    if found is None:
+        return reason
+    accepted = f'[{found["min"]}, {found["max"]}]'
+    try:
+        described = _wait(node, client.describe_parameters([args.name]), args.timeout).descriptors[0]
+        accepted = described.additional_constraints or accepted
+    except TimeoutError:
+        pass
+    return f'{found["name"]} = {found["value"]} is out of range; accepted: {accepted}'
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
             result = _wait(node, client.set_parameters([Parameter(args.name, value=value)]), args.timeout)
             outcome = result.results[0]
             if not outcome.successful:
-                print(f'force_param: rejected: {outcome.reason}', file=sys.stderr)
+                print(f'force_param: rejected: {rejection(node, client, args, outcome.reason)}', file=sys.stderr)
                 return 1
             print(f'set {args.name} = {value!r}')
         return 0

@@ -51,7 +51,10 @@ class TopicReferenceParams:
     """The desired-force topic's filter and watchdog (s, ns, N)."""
 
     rate_time_constant_s: float = 0.02  # time constant of the first-order filter on fd_dot
-    timeout_ns: int = 100_000_000  # stale after no accepted message for this long (node clock)
+    # Stale after no accepted message for this long (node clock): five periods of a 10 Hz task
+    # node, the slowest a task node should publish at (doc/running.md) - one lost or late message
+    # is not a stale feed, a task node that died is one within half a second.
+    timeout_ns: int = 500_000_000
     initial_n: float = 0.0  # f_d before the first message
 
     def __post_init__(self) -> None:

@@ -8,11 +8,13 @@ topic is live: a lockstep stage publishes sample n's /clock right after its wren
 node on sim time answers that clock with its desired force for t_n, so a lockstep run with a
 task node is as deterministic as one with the generator. A wait that times out is not repeated
 until the task node's next message: a dead one costs one wait, a slow one is waited for again.
-The log says when the feed goes live (the first message, or the first after it went stale).
+The log says when the feed goes live: the first message, then, throttled, the first after it
+went stale, with how many times it did.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 from geometry_msgs.msg import WrenchStamped
@@ -27,6 +29,9 @@ from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.rclpy_internals import take
 from force_control.ros.wire import WireError
 from force_control.ros.wire_read import MessageReader, Wrench, decode_wrench
+
+# The "desired force live again" line at most this often (s).
+LIVE_LOG_PERIOD_S = 10.0
 
 
 def read_wrench(
@@ -67,6 +72,8 @@ class DesiredWrench:
         # The accepted count when a wait for the desired force last timed out: no more waits
         # until it moves.
         self._timed_out_at: int | None = None
+        self._logged_at = -math.inf  # monotonic s of the last "live" line
+        self._gaps = 0  # stale gaps the feed came back from since that line
         # Best effort matches a task node's reliable and best-effort publishers alike; a lost
         # message is the last value held a sample longer.
         self._sub = node.create_subscription(
@@ -90,11 +97,28 @@ class DesiredWrench:
         if reason is not None:
             self._ignored.warn('desired', reason)
         elif not was_live and topic.accepted > accepted:  # taken, not a repeat
-            again = 'again' if topic.accepted > 1 else 'first message'
-            self._node.get_logger().info(
-                f'desired force live ({again}): f_d = {force:.6g} N stamped {wrench.stamp_ns} ns on '
-                f'{self._sub.topic_name}'
+            self._live_again(force, wrench.stamp_ns)
+
+    def _live_again(self, force_n: float, stamp_ns: int) -> None:
+        """Say that the feed is live: the first time, then at most once per LIVE_LOG_PERIOD_S with
+        the gaps since - a task node publishing slower than the timeout flaps at its own rate."""
+        self._gaps += 1
+        now = time.monotonic()
+        first = self._core.topic.accepted == 1
+        if not first and now - self._logged_at < LIVE_LOG_PERIOD_S:
+            return
+        timeout_s = self._core.config.topic.timeout_ns / 1e9
+        if first:
+            what = 'first message'
+        else:
+            what = (
+                f'again; {self._gaps} gaps longer than reference.topic_timeout_s = {timeout_s:g} s since the last '
+                f'such line: publish faster than every {timeout_s:g} s, or raise the timeout'
             )
+        self._node.get_logger().info(
+            f'desired force live ({what}): f_d = {force_n:.6g} N stamped {stamp_ns} ns on {self._sub.topic_name}'
+        )
+        self._logged_at, self._gaps = now, 0
 
     def wait_for(self, stamp_ns: int, now_ns: int) -> None:
         """Under sim time: wait for the desired force stamped ``stamp_ns`` - while the topic is live."""

@@ -73,8 +73,13 @@ def plain(value: Any) -> ParamValue:
 def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
     """Declare every row on ``node`` (overrides from --params-file/-p apply); return the values."""
     values: dict[str, ParamValue] = {}
+    overrides = parameter_overrides(node)
     for spec in table:
         default = spec.default
+        # `-p k_f:=1` is an integer to rcl: taken as the float it exactly is, as a live set is.
+        given = overrides.get(spec.name)
+        if given is not None:
+            overrides[spec.name] = as_declared(spec, given)
         try:
             if spec.kind is list:
                 # rclpy types a parameter by its default, and an empty list's as a byte array
@@ -98,7 +103,6 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
         values[spec.name] = [] if value is None and spec.kind is list else value  # `name: []` is "not set"
     # rclpy keeps an override (params file, -p) for a name nobody declares and says nothing: a
     # typo would run on the default. rclpy's own parameters (use_sim_time, ...) are declared.
-    overrides = parameter_overrides(node)
     for name in sorted(overrides):
         if not node.has_parameter(name) and not name.startswith('qos_overrides.'):
             raise ParamsError(unknown_parameter(f'{node.get_name()} (params file or -p)', name, values))
@@ -106,11 +110,14 @@ def declare(node: Node, table: Iterable[ParamSpec]) -> dict[str, ParamValue]:
 
 
 def _number(value: object) -> float | None:
-    """``value`` as a float if it is a number or a string that reads as one, else None."""
+    """``value`` as a float if it is a number or a string that reads as one, else None; an
+    integer only if the float is exactly it (not 2**53 + 1)."""
     if isinstance(value, bool):
         return None
-    if isinstance(value, int | float):
-        return float(value)
+    if isinstance(value, int):
+        return float(value) if int(float(value)) == value else None
+    if isinstance(value, float):
+        return value
     if isinstance(value, str):
         try:
             return float(value)
@@ -120,7 +127,8 @@ def _number(value: object) -> float | None:
 
 
 def as_declared(spec: ParamSpec, parameter: Parameter) -> Parameter:
-    """``parameter`` in the type its row declares, where the CLI's typing got it wrong.
+    """``parameter`` in the type its row declares, where the CLI's typing got it wrong (a live set,
+    and at start-up a params file's or ``-p``'s value).
 
     ``ros2 param set NODE x 1e-06`` and ``ros2 param load`` of a ``ros2 param dump`` type a value
     by reading its text as YAML 1.1, where ``1e-06`` (no decimal point) is a string, ``1`` an

@@ -28,7 +28,7 @@ first, by name, instead of somewhere in the hot loop.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -71,9 +71,10 @@ def fire_timer(timer: Timer) -> None:
         timer.handle.call_timer()
 
 
-def parameter_overrides(node: Node) -> Mapping[str, Any]:
-    """The parameter overrides ``node`` was started with, by name (declared or not)."""
-    overrides: Mapping[str, Any] = getattr(node, '_parameter_overrides', {})
+def parameter_overrides(node: Node) -> dict[str, Any]:
+    """The parameter overrides ``node`` was started with, by name (declared or not): rclpy's own
+    dict, which a declaration reads its value from (a value put here is the one declared)."""
+    overrides: dict[str, Any] = getattr(node, '_parameter_overrides', {})
     return overrides
 
 

@@ -135,6 +135,7 @@ def launch_nodes(
 ) -> list[LaunchNode]:
     """What to start for ``mode``: each node with its params files, then the run's own ones.
 
+    Every params file must be readable YAML (:func:`check_params_file`), or nothing starts.
     ``config_dir`` holds graph.yaml; each node's files are looked up in
     ``package_config(package)`` (an installed package's share/<package>/config; by default
     found from an installed ``config_dir``) or in ``config_dir`` (the source tree's config/,
@@ -145,7 +146,7 @@ def launch_nodes(
         raise GraphSpecError(msg)
     nodes = load_graph(config_dir / 'graph.yaml') if nodes is None else nodes
     package_config = package_config or installed_package_config(config_dir)
-    return [
+    launched = [
         LaunchNode(
             name=node.name,
             package=node.package,
@@ -161,3 +162,20 @@ def launch_nodes(
         )
         for node in nodes
     ]
+    for path in dict.fromkeys(p for node in launched for p in node.params_files):
+        check_params_file(path)
+    return launched
+
+
+def check_params_file(path: Path) -> None:
+    """GraphSpecError naming ``path`` unless it is a readable YAML file: refused before anything
+    starts, as a node refuses it (exit status 2), not passed on for every node to skip."""
+    try:
+        yaml.safe_load(Path(path).read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        msg = f'params file {path}: cannot be read ({reason}); nothing was started'
+        raise GraphSpecError(msg) from None
+    except yaml.YAMLError as exc:
+        msg = f'params file {path}: not YAML ({str(exc).splitlines()[0]}); nothing was started'
+        raise GraphSpecError(msg) from None
