@@ -9,7 +9,8 @@ Usage (after sourcing a workspace that has force_control and sim_stage installed
 Arguments: ``mode`` (realtime | lockstep, default realtime): in lockstep each node also gets
 graph.yaml's ``lockstep_parameters`` (the stage's ``mode: lockstep``, the controller's
 ``use_sim_time``); ``params_file`` (default: none) is passed to
-every node after the graph's own params files, so its values win; ``record`` (true | false,
+every node after the graph's own params files, so its values win - a missing, unreadable or
+non-YAML params file stops the launch before any node starts, naming the path; ``record`` (true | false,
 default true) starts the bag_recorder or leaves it out.
 
 The node list comes from sim_stage.graph.spec.launch_nodes, the same function the

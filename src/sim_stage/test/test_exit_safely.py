@@ -82,9 +82,7 @@ WAYS = {
 
 
 @pytest.mark.parametrize('way', list(WAYS))
-def test_the_last_velocity_command_is_zero_however_the_controller_ends(
-    procs: Processes, way: str
-) -> None:
+def test_the_last_velocity_command_is_zero_however_the_controller_ends(procs: Processes, way: str) -> None:
     sig, fault, status = WAYS[way]
     with graph() as g:
         commands = collect_commands(g, 'velocity')

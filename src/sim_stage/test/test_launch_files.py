@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from conftest import CONFIG, REPO
-from sim_stage.graph.spec import RECORDER, STAGE, LaunchNode, launch_nodes, load_graph
+from sim_stage.graph.spec import RECORDER, STAGE, GraphSpecError, LaunchNode, launch_nodes, load_graph
 from sim_stage.graph.supervisor import Supervisor
 
 PACKAGE = REPO / 'src' / 'sim_stage'
@@ -233,6 +233,22 @@ def test_launch_file_starts_what_the_supervisor_starts(
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
 def test_launch_file_defaults_are_realtime_recording_and_no_extra_params_file(path: Path) -> None:
     assert launched(path, {}) == launch_nodes('realtime', SHARE_CONFIG, package_config=package_config)
+
+
+@pytest.mark.usefixtures('ros_launch')
+@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize('content', [None, b'\xff\xfe', b'a: [1, 2'], ids=['missing', 'not-utf8', 'not-yaml'])
+def test_launch_file_refuses_a_bad_params_file_before_starting_anything(
+    path: Path, content: bytes | None, tmp_path: Path
+) -> None:
+    """``params_file:=/nonexistent.yaml`` ran the whole graph on its defaults after three warnings."""
+    bad = tmp_path / 'given.yaml'
+    if content is not None:
+        bad.write_bytes(content)
+    with pytest.raises(GraphSpecError, match=f'params file {bad}: .*nothing was started'):
+        launched(path, {'params_file': str(bad)})
+    with pytest.raises(GraphSpecError, match=f'params file {bad}'):
+        Supervisor('realtime', tmp_path, params_files=[bad])
 
 
 def test_graph_names_the_three_nodes_and_only_installed_console_scripts() -> None:

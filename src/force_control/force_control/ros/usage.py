@@ -42,8 +42,8 @@ def config_path(package: str, name: str) -> Path:
         from ament_index_python.packages import get_package_share_directory
 
         return Path(get_package_share_directory(package)) / 'config' / name
-    except (ImportError, LookupError, ValueError):  # not installed: PackageNotFoundError is a KeyError
-        return Path(__file__).resolve().parents[2] / 'config' / name  # src/<package>/config
+    except (ImportError, LookupError, ValueError, OSError):  # not installed (no AMENT_PREFIX_PATH, or not in it)
+        return Path(__file__).resolve().parents[3] / package / 'config' / name  # src/<package>/config
 
 
 def help_text(usage: NodeUsage) -> str:
