@@ -1,8 +1,9 @@
 """The controller node with a fault of the kind that ends it, for the exit tests.
 
-``python faulty_controller.py config|crash --ros-args ...`` runs the real outer_force_controller
-through its real main (force_control.ros.loop.run_node), except that its 500th controlled
-sample raises: ``config``, a ForceControlError (a configuration error found after the loop
+``python faulty_controller.py config|crash TRIGGER --ros-args ...`` runs the real
+outer_force_controller through its real main (force_control.ros.loop.run_node), except that
+the first sample it controls once the file TRIGGER exists raises (the test makes the file once
+it sees the loop running, so the fault comes mid-run however slow the machine): ``config``, a ForceControlError (a configuration error found after the loop
 started: exit status 2); ``crash``, a RuntimeError (a bug in a callback: a traceback, status 1).
 Whatever ends it, its last command must be the safe one.
 """
@@ -10,24 +11,27 @@ Whatever ends it, its last command must be the safe one.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Any
 
 from force_control.errors import ForceControlError
 from force_control.nodes.controller_node import USAGE, OuterForceController
 from force_control.ros.loop import run_node
 
-FAULT_AT_SAMPLE = 500
+# How often a sample looks for the trigger file (every this many samples).
+LOOK_EVERY = 50
 
 
 def main() -> None:
     fault = sys.argv.pop(1)
+    trigger = Path(sys.argv.pop(1))
     errors = {'config': ForceControlError, 'crash': RuntimeError}
 
     class Faulty(OuterForceController):
         def _serve(self, stamp: int, reading: float) -> None:
             super()._serve(stamp, reading)
-            if self._core.samples == FAULT_AT_SAMPLE:
-                msg = f'injected {fault} fault at sample {FAULT_AT_SAMPLE}'
+            if self._core.samples % LOOK_EVERY == 0 and trigger.exists():
+                msg = f'injected {fault} fault at sample {self._core.samples}'
                 raise errors[fault](msg)
 
     def make(**kwargs: Any) -> OuterForceController:

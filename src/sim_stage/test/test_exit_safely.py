@@ -43,10 +43,12 @@ def start_stage(procs: Processes, interface: str = 'velocity') -> subprocess.Pop
     return procs.start('sim_stage', *FILES, '-p', f'servo_interface:={interface}', name='stage')
 
 
-def start_controller(procs: Processes, interface: str = 'velocity', fault: str = '') -> subprocess.Popen[bytes]:
+def start_controller(
+    procs: Processes, interface: str = 'velocity', fault: str = '', trigger: Path | None = None
+) -> subprocess.Popen[bytes]:
     args = ('--ros-args', *FILES, *CONTROLLER_ARGS, '-p', f'command_interface:={interface}')
     if fault:
-        argv = [sys.executable, str(HERE / 'faulty_controller.py'), fault, *args]
+        argv = [sys.executable, str(HERE / 'faulty_controller.py'), fault, str(trigger), *args]
         return procs.spawn(argv, 'controller', dict(os.environ))
     return procs.start('outer_force_controller', *args[1:], name='controller')
 
@@ -82,22 +84,27 @@ WAYS = {
 
 
 @pytest.mark.parametrize('way', list(WAYS))
-def test_the_last_velocity_command_is_zero_however_the_controller_ends(procs: Processes, way: str) -> None:
+def test_the_last_velocity_command_is_zero_however_the_controller_ends(
+    procs: Processes, way: str, tmp_path: Path
+) -> None:
     sig, fault, status = WAYS[way]
+    trigger = tmp_path / 'fault'
     with graph() as g:
         commands = collect_commands(g, 'velocity')
         start_stage(procs)
-        controller = start_controller(procs, fault=fault)
+        controller = start_controller(procs, fault=fault, trigger=trigger)
         assert g.spin_until(moving(commands), 90.0), procs.log('controller')
         if sig is not None:
             os.killpg(controller.pid, sig)
+        else:
+            trigger.touch()
         assert wait_exit(g, controller) == status, procs.log('controller')
     last = commands[-1]
     assert is_safe_stop(last) and last.data.tolist() == [0.0], (last, procs.log('controller'))
     log = procs.log('controller')
     assert 'exiting: sent the safe command (0 m/s)' in log, log
     if fault == 'config':
-        assert 'outer_force_controller: error: injected config fault' in log and 'Traceback' not in log
+        assert 'outer_force_controller: error: injected config fault at sample' in log and 'Traceback' not in log
     elif fault == 'crash':
         assert 'RuntimeError: injected crash fault' in log
     else:

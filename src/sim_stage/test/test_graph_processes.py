@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 from sensor_msgs.msg import JointState
 
 from conftest import CONFIG
@@ -264,6 +266,33 @@ def test_a_bad_params_file_stops_the_node_with_one_line_naming_the_key(procs: Pr
     assert 'gamma_max = 5e-05 must be finite and >= gamma_min = 0.0001' in procs.log('outer_force_controller')
 
 
+def test_an_integer_for_a_float_parameter_starts_and_a_misspelt_section_is_named(
+    procs: Processes, tmp_path: Path
+) -> None:
+    """``-p k_f:=1`` was refused at start-up though ``ros2 param set`` takes it live; a params
+    file section for ``/outer_force_contoller`` ran the controller on its defaults, silently."""
+    typo = write_params(tmp_path / 'typo.yaml', {'outer_force_contoller': {'alpha': 7.0}, 'sim_stage': {}})
+    with graph() as g:
+        process = procs.start('outer_force_controller', '--params-file', str(typo), '-p', 'k_f:=1', name='controller')
+        assert g.spin_until(lambda: 'waiting for' in procs.log('controller') or process.poll() is not None, 60.0)
+        assert process.poll() is None, procs.log('controller')
+        client = g.probe.create_client(GetParameters, '/outer_force_controller/get_parameters')
+        assert client.wait_for_service(timeout_sec=30.0)
+        future = client.call_async(GetParameters.Request(names=['k_f', 'alpha']))
+        assert g.spin_until(future.done, 30.0)
+        k_f, alpha = future.result().values
+        assert (k_f.type, k_f.double_value) == (ParameterType.PARAMETER_DOUBLE, 1.0)
+        assert alpha.double_value != 7.0, 'the misspelt section is not applied'
+    assert procs.stop(process) == 0
+    log = procs.log('controller')
+    warning = (
+        f"params file {typo}: section 'outer_force_contoller' matches no node and looks like a misspelling "
+        'of this node, /outer_force_controller: none of its parameters are applied'
+    )
+    assert log.count(warning) == 1, log
+    assert "section 'sim_stage'" not in log, "another node's section is not a misspelling"
+
+
 def test_force_param_sets_gets_and_reports_rejections_like_ros2_param(procs: Processes, tmp_path: Path) -> None:
     with graph() as g:
         states = g.collect_states(STATE)
@@ -291,6 +320,12 @@ def test_force_param_sets_gets_and_reports_rejections_like_ros2_param(procs: Pro
     rejected = force_param('set', '/outer_force_controller', 'controller', 'pid')
     assert rejected.returncode == 1
     assert "'pid' is not one of 'spr', 'ttc', 'ttca'" in rejected.stderr
+    out_of_range = force_param('set', '/outer_force_controller', 'k_f', '-1')
+    assert out_of_range.returncode == 1
+    # What the README shows, not rclpy's own wording of its range check.
+    assert out_of_range.stderr.strip() == (
+        'force_param: rejected: k_f = -1.0 is out of range; accepted: a finite number in [1e-09, 100]'
+    )
     described = force_param('describe', '/sim_stage', 'mass_kg')
     assert 'accepted: a finite number in [0.001, 100000]' in described.stdout
     listed = force_param('list', '/sim_stage').stdout.split()
