@@ -138,7 +138,8 @@ def test_the_position_interface_exits_holding_the_measured_joint_position(procs:
         joints = g.collect(JointState, '/joint_states')
         start_stage(procs, 'position')
         controller = start_controller(procs, 'position')
-        assert g.spin_until(lambda: len(commands) > 300, 90.0), procs.log('controller')
+        # Both topics matched: on a loaded machine one endpoint's discovery can trail another's.
+        assert g.spin_until(lambda: len(commands) > 300 and len(joints) > 0, 90.0), procs.log('controller')
         os.killpg(controller.pid, signal.SIGINT)
         assert wait_exit(g, controller) == 0, procs.log('controller')
     last = commands[-1]
@@ -171,34 +172,39 @@ def test_two_sigints_to_the_process_group_stop_every_node_cleanly(procs: Process
     SIGINT: every node exits 0 with no traceback, the controller's last command is the safe one,
     the bag is complete."""
     environment = dict(os.environ)
-    with graph() as g:
-        commands = collect_commands(g, 'velocity')
-        stage = start_stage(procs)  # the group's leader, as a shell's job
-        group: list[subprocess.Popen[bytes]] = [stage]
+    group: list[subprocess.Popen[bytes]] = []
 
-        def join(executable: str, name: str, *args: str) -> subprocess.Popen[bytes]:
-            with open(procs.log_dir / f'{name}.log', 'wb') as log:
-                process = subprocess.Popen(
-                    [str(BIN / executable), '--ros-args', *args],
-                    stdout=log,
-                    stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL,
-                    process_group=stage.pid,
-                    env=environment,
-                )
-            procs.started.append(process)
-            group.append(process)
-            return process
+    def join(executable: str, name: str, *args: str) -> subprocess.Popen[bytes]:
+        """One node of the group: the first leads it (a shell's job), the rest join it."""
+        with open(procs.log_dir / f'{name}.log', 'wb') as log:
+            process = subprocess.Popen(
+                [str(BIN / executable), '--ros-args', *args],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                process_group=group[0].pid if group else 0,
+                env=environment,
+            )
+        procs.started.append(process)
+        group.append(process)
+        return process
 
-        join('outer_force_controller', 'controller', *FILES, *CONTROLLER_ARGS)
-        join('bag_recorder', 'recorder', '-p', f'output_dir:={tmp_path}', '-p', 'bag_name:=group')
-        assert g.spin_until(moving(commands), 90.0), procs.log('controller')
-        g.spin_for(1.0)
-        os.killpg(stage.pid, signal.SIGINT)
-        time.sleep(0.2)
-        os.killpg(stage.pid, signal.SIGINT)
-        assert g.spin_until(lambda: all(p.poll() is not None for p in group), 60.0), 'a node did not exit'
-        g.spin_for(0.5)
+    try:
+        with graph() as g:
+            commands = collect_commands(g, 'velocity')
+            stage = join('sim_stage', 'stage', *FILES)
+            join('outer_force_controller', 'controller', *FILES, *CONTROLLER_ARGS)
+            join('bag_recorder', 'recorder', '-p', f'output_dir:={tmp_path}', '-p', 'bag_name:=group')
+            assert g.spin_until(moving(commands), 90.0), procs.log('controller')
+            g.spin_for(1.0)
+            os.killpg(stage.pid, signal.SIGINT)
+            time.sleep(0.2)
+            os.killpg(stage.pid, signal.SIGINT)
+            assert g.spin_until(lambda: all(p.poll() is not None for p in group), 60.0), 'a node did not exit'
+            g.spin_for(0.5)
+    finally:  # procs stops a group by its leader, which may be gone: the members go too
+        if any(p.poll() is None for p in group):
+            os.killpg(group[0].pid, signal.SIGKILL)
     for name, process in zip(('stage', 'controller', 'recorder'), group, strict=True):
         log = procs.log(name)
         assert process.returncode == 0 and 'Traceback' not in log, (name, process.returncode, log)

@@ -75,7 +75,11 @@ from force_control.ros.wire import ControllerStateEncoder
 from force_control.ros.wire_read import MessageReader
 from force_control_msgs.msg import ControllerState
 
-# At exit, how long the safe command may take to be acknowledged by every subscriber (wall s).
+# At exit, how long to wait for every subscriber to acknowledge the safe command (wall s). The
+# sample itself is on the wire within milliseconds (the wait also covers an asynchronous
+# publication mode's send), but Fast DDS acknowledges on its writer's heartbeat, by default
+# every 3 s (measured 0-2.7 s): a ros2_control arm or MoveIt Servo has it long before the ack,
+# and an exit should not take seconds, so the wait is bounded and an unconfirmed one is said.
 EXIT_ACK_TIMEOUT_S = 1.0
 # Under sim time, how long the first sample waits for the outputs' matches (wall s).
 OUTPUT_MATCH_TIMEOUT_S = 2.0
@@ -261,12 +265,16 @@ class OuterForceController(Node):
             self.get_logger().error('exiting after the ROS context shut down: the safe command could not be sent')
             return
         self._send_stop(command)
-        delivered = self._arm.publisher.wait_for_all_acked(Duration(seconds=EXIT_ACK_TIMEOUT_S))
+        readers = self._arm.publisher.get_subscription_count()
+        acked = self._arm.publisher.wait_for_all_acked(Duration(seconds=EXIT_ACK_TIMEOUT_S))
         unit = 'm' if self._interface == 'position' else 'm/s'
-        log = self.get_logger().info if delivered else self.get_logger().warn
-        log(
-            f'exiting: sent the safe command ({command:.6g} {unit}) on {self._arm.topic}'
-            + ('' if delivered else f', not acknowledged by every subscriber within {EXIT_ACK_TIMEOUT_S:g} s'),
+        self.get_logger().info(
+            f'exiting: sent the safe command ({command:.6g} {unit}) on {self._arm.topic} to {readers} subscriber(s)'
+            + (
+                ', acknowledged'
+                if acked
+                else f'; not yet acknowledged after {EXIT_ACK_TIMEOUT_S:g} s (DDS acknowledges on its heartbeat)'
+            ),
         )
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
