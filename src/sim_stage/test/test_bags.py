@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -366,6 +368,40 @@ def test_sigint_and_sigterm_leave_a_complete_bag(procs: Processes, tmp_path: Pat
     bag_dir = record_graph(procs, tmp_path, f'stopped{int(sig)}', 300, stop_recorder=sig)
     bag = open_bag(bag_dir)
     assert sum(len(d.payloads) for d in read_topics(bag).values()) == bag.message_count > 0
+
+
+def test_ctrl_c_beside_a_running_graph_closes_the_bag_at_once_with_what_had_arrived(
+    procs: Processes, tmp_path: Path
+) -> None:
+    """The recorder waited up to 5 s for a running graph to go quiet, which it never does, and
+    recorded on past the Ctrl-C. Now it takes what DDS holds once more and closes the bag, as
+    ``ros2 bag record`` does, with no "still arriving" wait; the bag is complete and without
+    holes. The time it took is printed (a figure, not a bound: the machine is shared)."""
+    params = write_params(tmp_path / 'rec.yaml', {'sim_stage': {'initial_force_n': 0.3}})
+    files = [arg for f in (*FILES, params) for arg in ('--params-file', str(f))]
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, WRENCH)
+        procs.start('sim_stage', *files, name='stage')
+        procs.start('outer_force_controller', *files, '-p', 'sensor_timeout_ms:=1000.0', name='controller')
+        out = ('-p', f'output_dir:={tmp_path / "bags"}', '-p', 'bag_name:=live')
+        recorder = procs.start('bag_recorder', *out, name='recorder')
+        assert g.spin_until(lambda: g.recorded_samples((WRENCH,)) >= 2000, 120.0), procs.log('recorder')
+        signalled = time.monotonic()
+        os.killpg(recorder.pid, signal.SIGINT)
+        assert g.spin_until(lambda: recorder.poll() is not None, 60.0), procs.log('recorder')
+        took = time.monotonic() - signalled
+        published = len(wrenches)
+        assert recorder.returncode == 0, procs.log('recorder')
+    print(f'recorder exited {took:.3f} s after SIGINT; {published} wrenches published in all', file=sys.stderr)
+    log = procs.log('recorder')
+    assert 'still arriving' not in log and 'Traceback' not in log, log
+    bag = open_bag(tmp_path / 'bags' / 'live')
+    data = read_topics(bag)  # CRC-checked
+    assert sum(len(d.payloads) for d in data.values()) == bag.message_count
+    stamps = cdr.wrench_stamped(data[WRENCH].payloads)['stamp_ns']
+    assert len(stamps) >= 2000 and (np.diff(stamps) == 1_000_000).all(), 'what arrived, without holes'
+    # The graph ran on: the bag ends while the stage still publishes, not when it went quiet.
+    assert procs.started[0].poll() is None, 'the stage outlived the recording'
 
 
 def test_a_sigkilled_recorder_loses_at_most_the_last_chunk_and_reindex_recovers_the_rest(

@@ -174,3 +174,55 @@ def test_a_position_interface_that_never_hears_its_joint_refuses_to_start(procs:
     log = procs.log('controller')
     assert sum("no joint state for 'elbow'" in line for line in log.splitlines()) == 1, log
     assert 'Traceback' not in log
+
+
+def test_a_task_node_at_10_hz_keeps_the_feed_live_and_the_log_quiet(procs: Processes) -> None:
+    """At the default ``reference.topic_timeout_s`` (0.1 s, one period of 10 Hz) a 10 Hz task
+    node flapped: 19 stale events and about 30 "live (again)" lines in 6 s. The default is now
+    five periods of it, and the line is throttled. A real-time graph; this test's probe is the
+    task node, publishing every 0.1 s of its own wall clock for 6 s."""
+    files = [a for f in FILES for a in ('--params-file', str(f))]
+    procs.start('sim_stage', *files, name='stage')
+    controller = procs.start(
+        'outer_force_controller',
+        *files,
+        '-p',
+        'reference.type:=topic',
+        '-p',
+        'sensor_timeout_ms:=1000.0',
+        name='controller',
+    )
+    with graph() as g:
+        desired = g.probe.create_publisher(WrenchStamped, 'outer_force_controller/desired_wrench', RELIABLE)
+        diagnostics = g.collect(DiagnosticArray, '/diagnostics')
+        states = g.collect_states('outer_force_controller/state')
+        assert g.spin_until(lambda: len(states) > 100 and desired.get_subscription_count() > 0, 60.0)
+        sent: list[float] = []
+
+        def publish() -> None:
+            message = WrenchStamped(header=Header(frame_id='ft_sensor', stamp=g.probe.get_clock().now().to_msg()))
+            message.wrench.force.z = 0.3 + 0.05 * math.sin(len(sent))
+            desired.publish(message)
+            sent.append(time.monotonic())
+
+        g.probe.create_timer(0.1, publish)
+        g.spin_until(lambda: len(sent) >= 60, 60.0)
+        diagnostics.clear()  # the count while the task node still publishes
+        assert g.spin_until(lambda: stale_events(diagnostics) is not None, 10.0)
+        events = stale_events(diagnostics)
+        assert controller.poll() is None, procs.log('controller')
+    # The probe's own stalls (a loaded machine) are gaps the controller rightly calls stale;
+    # none else.
+    stalls = int(np.sum(np.diff(sent) > 0.4))
+    assert events is not None and events <= stalls, (events, stalls, np.diff(sent).max())
+    live = [line for line in procs.log('controller').splitlines() if 'desired force live' in line]
+    assert len(live) <= 2, live
+
+
+def stale_events(diagnostics: list[DiagnosticArray]) -> int | None:
+    for array in diagnostics:
+        for status in array.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'desired_wrench_stale_events' in values:
+                return int(values['desired_wrench_stale_events'])
+    return None

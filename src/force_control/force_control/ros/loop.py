@@ -262,5 +262,9 @@ def run_node(
                 status = exit_status()
             node.destroy_node()
         rclpy.try_shutdown()
+        # The work is done; what is left is the interpreter's exit, which puts back the default
+        # handlers: a second Ctrl-C then (a terminal's and launch's come 0.2 s apart) would kill
+        # the process with -SIGINT. Ignored from here on; SIGTERM still ends a hung exit.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     if status:
         raise SystemExit(status)
