@@ -2,7 +2,7 @@
 specs, CI runs the README's test command, the README stays short and every link resolves.
 
 Run this file directly to rewrite the parameter tables from the specs:
-    .venv/bin/python test/test_readme.py
+    PYTHONPATH=. .venv/bin/python test/test_readme.py
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def render(text: str) -> str:
 
 def test_the_parameter_tables_match_the_specs() -> None:
     text = PARAMETERS.read_text(encoding='utf-8')
-    assert render(text) == text, 'doc/parameters.md tables are stale: run .venv/bin/python test/test_readme.py'
+    assert render(text) == text, 'doc/parameters.md tables are stale: run PYTHONPATH=. .venv/bin/python test/test_readme.py'
 
 
 def quick_start_commands() -> list[str]:
