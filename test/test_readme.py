@@ -30,7 +30,9 @@ def render(text: str) -> str:
 
 def test_the_parameter_tables_match_the_specs() -> None:
     text = PARAMETERS.read_text(encoding='utf-8')
-    assert render(text) == text, 'doc/parameters.md tables are stale: run PYTHONPATH=. .venv/bin/python test/test_readme.py'
+    assert render(text) == text, (
+        'doc/parameters.md tables are stale: run PYTHONPATH=. .venv/bin/python test/test_readme.py'
+    )
 
 
 def quick_start_commands() -> list[str]:

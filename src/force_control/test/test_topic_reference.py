@@ -260,5 +260,5 @@ def test_params_validation_errors_name_the_field_the_value_and_the_range(
 
 
 def test_default_params_are_valid_and_a_zero_time_constant_is_accepted() -> None:
-    assert TopicReferenceParams() == TopicReferenceParams(0.02, 100_000_000, 0.0)
+    assert TopicReferenceParams() == TopicReferenceParams(0.02, 500_000_000, 0.0)
     assert TopicReferenceParams(rate_time_constant_s=0.0).rate_time_constant_s == 0.0

@@ -27,6 +27,7 @@ uint8 STOP_STALE=1              # no wrench sample within sensor_timeout_ms
 uint8 STOP_NON_FINITE=2         # non-finite force reading
 uint8 STOP_OVER_RANGE=3         # force reading at the sensor range
 uint8 STOP_OVER_FORCE=4         # |f| above force_limit_n
+uint8 STOP_OTHER_COMMANDER=5    # another node publishes the arm commands too
 
 std_msgs/Header header          # stamp: the wrench sample this cycle answers; frame_id: the sensor frame
 float64 t_s                     # reference time: stamp minus the reference's time origin

@@ -54,6 +54,7 @@ from force_control.bags.reader import open_bag, read_topics
 from force_control.bags.run import FIELD, STATE_TOPIC
 from force_control.config import load_controller
 from force_control.protocol import sample_echo
+from force_control.ros.arm_io import SAFE_STOP_LABEL
 from rosgraph import BIN, Processes, graph, processes, write_params
 from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s, paced_topics
 from sim_stage.offline import simulate
@@ -238,7 +239,8 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     assert set(report['nodes']) == NODES, 'the three nodes and the helper, and no one else'
 
     bag = open_bag(tmp_path / 'bags' / 'two_hosts')
-    assert {t: bag.topics[t].count for t in RUN_TOPICS} == dict.fromkeys(RUN_TOPICS, SAMPLES)
+    # One command more than samples: the controller's safe command as it exits.
+    assert {t: bag.topics[t].count for t in RUN_TOPICS} == {**dict.fromkeys(RUN_TOPICS, SAMPLES), COMMANDS: SAMPLES + 1}
     data = read_topics(bag, RUN_TOPICS)
     stamps = [n * 1_000_000 for n in range(SAMPLES)]
     wrench = cdr.wrench_stamped(data[WRENCH].payloads)
@@ -248,7 +250,8 @@ def test_a_lockstep_run_across_a_network_link_closes_the_loop_and_is_recorded_wh
     assert joints['stamp_ns'].tolist() == stamps
     state = cdr.controller_state(data[STATE_TOPIC].payloads)
     assert np.round(state[:, FIELD['stamp_s']] * 1000).astype(int).tolist() == list(range(SAMPLES))
-    commands = [deserialize_message(raw, Float64MultiArray) for raw in data[COMMANDS].payloads]
+    *commands, exit_command = [deserialize_message(raw, Float64MultiArray) for raw in data[COMMANDS].payloads]
+    assert (exit_command.layout.dim[0].label, list(exit_command.data)) == (SAFE_STOP_LABEL, [0.0])
     assert [c.layout.dim[0].label for c in commands] == [sample_echo(s) for s in stamps], 'command n answers sample n'
     assert np.array_equal([c.data[0] for c in commands], state[:, FIELD['xd_dot_m_per_s']])
 

@@ -62,7 +62,7 @@ from force_control.errors import ForceControlError
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME
 from force_control.paramspec import Values
 from force_control.ros.arm_io import ArmOutput, JointPosition
-from force_control.ros.commanders import COMMANDER_CHECK_S, other_commanders
+from force_control.ros.commanders import COMMANDER_CHECK_S, describe, other_commanders, unnamed
 from force_control.ros.desired_wrench import DesiredWrench, read_wrench
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
@@ -141,6 +141,7 @@ class OuterForceController(Node):
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_timer(self._core.watch_period_ns / 1e9, self._watch_sensor)
         self.create_timer(1.0, self._publish_diagnostics)
+        self._commanders_named = True  # the other commanders of the latched stop were named
         self.create_timer(COMMANDER_CHECK_S, self._watch_commanders)
         self.get_logger().info(
             f'{config.law.controller} k_f = {config.law.k_f:g}, reference '
@@ -240,12 +241,18 @@ class OuterForceController(Node):
         self._tell()
 
     def _watch_commanders(self) -> None:
-        others = other_commanders(self, self._arm.publisher.topic_name)
-        if others and self._core.stop != StopReason.OTHER_COMMANDER:
-            self._core.latch(
-                StopReason.OTHER_COMMANDER, f'{", ".join(others)} also publishing on {self._arm.publisher.topic_name}'
-            )
+        topic = self._arm.publisher.topic_name
+        others = other_commanders(self, topic)
+        if not others:
+            return
+        if self._core.stop != StopReason.OTHER_COMMANDER:
+            # At once, named or not: a fight on the arm does not wait for the graph's names.
+            self._core.latch(StopReason.OTHER_COMMANDER, f'{describe(others)} also publishing on {topic}')
+            self._commanders_named = not unnamed(others)
             self._tell()
+        elif not self._commanders_named and not unnamed(others):
+            self._commanders_named = True
+            self.get_logger().error(f'the other commander: {describe(others)} also publishing on {topic}')
 
     def _send_stop(self, command: float | None = None) -> None:
         last = self._core.last_stamp_ns
@@ -286,7 +293,7 @@ class OuterForceController(Node):
         if others:
             response.success = False
             response.message = (
-                f'not reset: {", ".join(others)} also publishing on {self._arm.publisher.topic_name}; stop it first'
+                f'not reset: {describe(others)} also publishing on {self._arm.publisher.topic_name}; stop it first'
             )
             return response
         response.success, response.message = self._core.reset(self.get_clock().now().nanoseconds)

@@ -11,6 +11,19 @@ from rclpy.node import Node
 
 # How often the controller looks (s): a graph query is cheap, a fight must end within a moment.
 COMMANDER_CHECK_S = 0.2
+# What rmw reports for an endpoint whose participant's node names have not arrived yet: the
+# publisher is seen a moment before its node is known.
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
+def unnamed(names: list[str]) -> bool:
+    """Some of ``names`` (publisher_names) are of nodes the graph does not know by name yet."""
+    return any(UNKNOWN_NODE in name for name in names)
+
+
+def describe(names: list[str]) -> str:
+    """``names`` for a log line, a not yet known one said as such."""
+    return ', '.join('a node not yet named in the graph' if UNKNOWN_NODE in name else name for name in names)
 
 
 def publisher_names(node: Node, topic: str) -> list[str]:
