@@ -82,11 +82,15 @@ class ParamSpec:
         if not _is_number(value) or (self.kind is int and not isinstance(value, int)):
             msg = f'{where} = {value!r} is not {self.accepted()}'
             raise ParamsError(msg)
-        if self.kind is float and isinstance(value, int):
-            # ROS types a YAML 1 as an integer and refuses it for a double parameter: so do we.
-            msg = f'{where} = {value!r} is an integer; write {float(value)!r} ({self.accepted()})'
-            raise ParamsError(msg)
         numeric = cast(float, value)
+        if self.kind is float and isinstance(value, int):
+            # ROS types a YAML 1 as an integer; the nodes take it as the float it exactly is
+            # (force_control.ros.parameters.declare), and so does every offline tool.
+            exact = exact_float(value)
+            if exact is None:
+                msg = f'{where} = {value!r} is an integer no double holds exactly ({self.accepted()})'
+                raise ParamsError(msg)
+            numeric = exact
         number = int(numeric) if self.kind is int else float(numeric)
         if not math.isfinite(number):
             msg = f'{where} = {value!r} is not {self.accepted()}'
@@ -119,6 +123,12 @@ def require_number(
     noun = 'a finite number' if finite else 'a number'
     msg = f'{name} = {value!r} must be {noun} in {bracket}{minimum:g}, {maximum:g}]'
     raise error(msg)
+
+
+def exact_float(value: int) -> float | None:
+    """The float that is exactly the integer ``value``, or None (2**53 + 1 has none)."""
+    as_float = float(value)
+    return as_float if int(as_float) == value else None
 
 
 def _is_number(value: object) -> bool:

@@ -102,7 +102,7 @@ def test_zipped_axes_of_different_lengths_are_refused(tmp_path: Path) -> None:
     ('args', 'message'),
     [
         (['-p', 'outer_force_controller.kf:=0.3'], "unknown parameter 'kf' (did you mean 'k_f'?)"),
-        (['-p', f'{KF}:=1'], "parameter 'k_f' = 1 is an integer; write 1.0 (a finite number in [1e-09, 100])"),
+        (['-p', f'{KF}:=101'], "parameter 'k_f' = 101 is out of range: expected a finite number in [1e-09, 100]"),
         (['-p', f'{KF}:=-0.3'], "parameter 'k_f' = -0.3 is out of range: expected a finite number in [1e-09, 100]"),
         (['-p', f'{KF}=0.3'], 'expected node.param:=value'),
         (['-p', 'planner.k_f:=0.3'], "'planner.k_f': expected sim_stage.<name> or outer_force_controller.<name>"),
@@ -123,11 +123,11 @@ def test_a_bad_override_is_one_line_naming_it_and_exit_2(
 
 
 def test_the_installed_tool_refuses_a_bad_override_the_same_way() -> None:
-    result = force_experiment('run', 'sine_sweep', '-p', f'{KF}:=1')
+    result = force_experiment('run', 'sine_sweep', '-p', f'{KF}:=101')
     assert result.returncode == 2 and result.stdout == ''
     assert result.stderr.strip() == (
-        "force_experiment: error: -p 'outer_force_controller.k_f:=1': parameter 'k_f' = 1 is an integer; "
-        'write 1.0 (a finite number in [1e-09, 100])'
+        "force_experiment: error: -p 'outer_force_controller.k_f:=101': parameter 'k_f' = 101 is out of range: "
+        'expected a finite number in [1e-09, 100]'
     )
 
 

@@ -78,6 +78,15 @@ def test_bad_controller_params_files_name_the_key_and_the_accepted_range(
         load_controller([write(tmp_path, body)])
 
 
+def test_an_integer_for_a_double_loads_as_that_number_as_the_node_takes_it(tmp_path: Path) -> None:
+    """``k_f: 1`` starts the node (force_control.ros.parameters.declare); offline it loads alike."""
+    config = load_controller([write(tmp_path, 'outer_force_controller:\n  ros__parameters:\n    k_f: 1\n')])
+    assert config.law.k_f == 1.0 and isinstance(config.law.k_f, float)
+    spec = next(s for s in CONTROLLER_PARAMS if s.name == 'k_f')
+    with pytest.raises(ParamsError, match='no double holds exactly'):
+        spec.check(2**53 + 1)
+
+
 @pytest.mark.parametrize(
     ('body', 'expected'),
     [

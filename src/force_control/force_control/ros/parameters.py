@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from force_control.errors import ForceControlError, ParamsError
-from force_control.paramspec import ParamSpec, ParamValue, unknown_parameter
+from force_control.paramspec import ParamSpec, ParamValue, exact_float, unknown_parameter
 from force_control.ros.rclpy_internals import parameter_overrides
 
 _TYPES = {
@@ -115,7 +115,7 @@ def _number(value: object) -> float | None:
     if isinstance(value, bool):
         return None
     if isinstance(value, int):
-        return float(value) if int(float(value)) == value else None
+        return exact_float(value)
     if isinstance(value, float):
         return value
     if isinstance(value, str):

@@ -177,7 +177,8 @@ def _add_overrides(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         'parameters from the command line',
         'NODE is sim_stage or outer_force_controller; values are typed as in a params file '
-        '(1 is an integer, a double needs 1.0) and checked before anything runs.',
+        '(an integer for a double is taken as that number, as the nodes take it) and checked '
+        'before anything runs.',
     )
     group.add_argument(
         '-p',
