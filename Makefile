@@ -21,11 +21,11 @@ export ROS_DOMAIN_ID ?= 42
 
 venv: $(MSGS)
 
-$(STAMP): requirements.txt src/force_control/setup.py src/sim_stage/setup.py
+$(STAMP): requirements.txt src/force_control/setup.py src/force_control_bags/setup.py src/sim_stage/setup.py
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps \
-		--no-build-isolation --use-pep517 -e src/sim_stage -e src/force_control
+		--no-build-isolation --use-pep517 -e src/sim_stage -e src/force_control_bags -e src/force_control
 	@touch $(STAMP)
 
 # The venv's prefix comes first, before any prefix the caller's environment already names (an

@@ -4,7 +4,7 @@ Writes a synthetic bag of the whole graph at 1 kHz (wrench, joint states, comman
 state, clock: five messages per sample, as the recorder writes them), then measures on the
 same bag, in the same run:
 
-* vectorised: read the four fixed-layout topics and decode them with force_control.bags.decode;
+* vectorised: read the four fixed-layout topics and decode them with force_control_bags.decode;
 * rosbags: AnyReader + deserialize per message, the usual way;
 * analyse: the whole ``force_bag analyse`` of the bag.
 
@@ -29,14 +29,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from force_control.bags import decode as cdr
-from force_control.bags.analysis import analyse
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.format import qos_profile
-from force_control.bags.reader import open_bag
-from force_control.bags.run import STATE_TOPIC
-from force_control.bags.writer import BagWriter
 from force_control.protocol import STATE_TYPE, sample_echo
+from force_control_bags import decode as cdr
+from force_control_bags.analysis import analyse
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.format import qos_profile
+from force_control_bags.reader import open_bag
+from force_control_bags.run import STATE_TOPIC
+from force_control_bags.writer import BagWriter
 from force_control_msgs.msg import ControllerState
 
 TOPICS = {

@@ -27,8 +27,8 @@ from typing import Any
 
 from benchlib import machine_floor, private_ros_environment, run_main
 
-from force_control.bags.analysis import analyse, diagnostic_statuses
-from force_control.bags.reader import Bag, open_bag
+from force_control_bags.analysis import analyse, diagnostic_statuses
+from force_control_bags.reader import Bag, open_bag
 
 BIN = Path(sys.executable).parent
 PEAK_GOAL_PCT = 1.0

@@ -24,7 +24,7 @@ from typing import Any
 
 from benchlib import machine_floor, private_ros_environment, run_main, spin_mode
 
-from force_control.bags.run import STATE_TOPIC
+from force_control_bags.run import STATE_TOPIC
 from sim_stage.graph.supervisor import Supervisor
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'

@@ -44,11 +44,11 @@ import numpy as np
 from benchlib import cpu_seconds, machine_floor, private_ros_environment, run_main, spin_mode, thread_cpu_seconds
 from diagnostic_msgs.msg import DiagnosticArray
 
-from force_control.bags import decode as cdr
-from force_control.bags.analysis import loop_statistics
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.reader import open_bag
-from force_control.bags.run import load_run
+from force_control_bags import decode as cdr
+from force_control_bags.analysis import loop_statistics
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.reader import open_bag
+from force_control_bags.run import load_run
 from sim_stage.graph.processes import SupervisorError
 from sim_stage.graph.supervisor import Supervisor
 

@@ -34,12 +34,12 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from force_control.bags import decode as cdr
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.reader import open_bag
 from force_control.protocol import DATA_HISTORY_DEPTH
 from force_control.ros.loop import SPIN_ENV
 from force_control.ros.wire import JointStateEncoder
+from force_control_bags import decode as cdr
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.reader import open_bag
 
 TOPIC = '/joint_states'
 

@@ -5,7 +5,7 @@
 # lockstep_parameters: what the node is also given when the graph runs in lockstep.
 nodes:
   - name: bag_recorder
-    package: force_control
+    package: force_control_bags
     executable: bag_recorder
     params_files: []
   - name: outer_force_controller

@@ -17,8 +17,11 @@ from rosgraph import graph, processes
 COLCON = Path(sys.prefix) / 'bin' / 'colcon'
 EXECUTABLES = {
     'sim_stage': ['sim_stage', 'force_experiment', 'force_graph'],
-    'force_control': ['outer_force_controller', 'bag_recorder', 'force_bag', 'force_param'],
+    'force_control': ['outer_force_controller', 'force_param'],
+    'force_control_bags': ['bag_recorder', 'force_bag'],
 }
+# What an arm's force_control must do without: the bench, and the bag side with its stack.
+NOT_ON_THE_ARM = ('sim_stage', 'force_control_bags', 'matplotlib', 'rosbags', 'mcap')
 
 
 def colcon_build(base: Path, *options: str) -> subprocess.CompletedProcess[str]:
@@ -52,11 +55,12 @@ def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
     build = colcon_build(base)
     assert 'Finished <<< sim_stage' in build.stdout
     assert 'Finished <<< force_control' in build.stdout
+    assert 'Finished <<< force_control_bags' in build.stdout
     return base / 'install'
 
 
 def test_colcon_build_installs_the_packages_and_their_executables(install: Path, tmp_path: Path) -> None:
-    for package in ('sim_stage', 'force_control'):
+    for package in EXECUTABLES:
         share = install / package / 'share'
         assert (share / 'ament_index' / 'resource_index' / 'packages' / package).is_file()
         assert (share / package / 'package.xml').is_file()
@@ -116,31 +120,35 @@ def test_installed_nodes_start_and_answer_as_ros2_run_would_run_them(install: Pa
 
 
 def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simulator(tmp_path: Path) -> None:
-    """`colcon build` of a workspace holding force_control alone, then its two nodes with sim_stage unimportable
-    (a package of that name that refuses to import comes first on PYTHONPATH)."""
+    """`colcon build` of a workspace holding force_control alone, then its node with the bench, the
+    bag package and the bag stack unimportable (for each, a package of that name that refuses to
+    import comes first on PYTHONPATH: this machine has them installed, an arm need not)."""
     base = tmp_path / 'alone'
     colcon_build(base, '--base-paths', str(REPO / 'src' / 'force_control'))
     install = base / 'install'
-    assert not (install / 'sim_stage').exists()
-    shadow = tmp_path / 'shadow' / 'sim_stage'
-    shadow.mkdir(parents=True)
-    (shadow / '__init__.py').write_text("raise ImportError('sim_stage is not installed here')\n", encoding='utf-8')
+    assert sorted(p.name for p in install.iterdir() if p.is_dir()) == ['force_control']
+    shadows = tmp_path / 'shadow'
+    for name in NOT_ON_THE_ARM:
+        (shadows / name).mkdir(parents=True)
+        (shadows / name / '__init__.py').write_text(f"raise ImportError('{name} is not installed here')\n")
     site = [str(p) for p in sorted(install.glob('*/lib/python3*/site-packages'))]
-    env = {'PYTHONPATH': os.pathsep.join([str(shadow.parent), *site])}
+    env = {'PYTHONPATH': os.pathsep.join([str(shadows), *site])}
     bin_dir = install / 'force_control' / 'lib' / 'force_control'
     config = install / 'force_control' / 'share' / 'force_control' / 'config' / 'outer_force_controller.yaml'
     with processes(tmp_path) as procs, graph() as g:
         controller = procs.start('outer_force_controller', '--params-file', str(config), bin_dir=bin_dir, env=env)
-        recorder = procs.start('bag_recorder', '-p', f'output_dir:={tmp_path / "bags"}', bin_dir=bin_dir, env=env)
-        for node in ('outer_force_controller', 'bag_recorder'):
-            assert g.spin_until(lambda node=node: node in g.probe.get_node_names(), 60.0), procs.log(
-                'outer_force_controller'
-            ) + procs.log('bag_recorder')
+        assert g.spin_until(lambda: 'outer_force_controller' in g.probe.get_node_names(), 60.0), procs.log(
+            'outer_force_controller'
+        )
         assert g.get_parameters('outer_force_controller', ['controller']) == ['ttca']
-        assert g.get_parameters('bag_recorder', ['record_parameters']) == [True]
-        assert procs.stop(controller) == 0 and procs.stop(recorder) == 0
-    for name in ('outer_force_controller', 'bag_recorder'):
-        assert 'sim_stage' not in procs.log(name), procs.log(name)
+        got = subprocess.run(
+            [str(bin_dir / 'force_param'), 'get', '/outer_force_controller', 'k_f'],
+            env={**os.environ, **env}, capture_output=True, text=True, timeout=120, check=False,
+        )  # fmt: skip
+        assert got.returncode == 0 and got.stdout.strip() == '0.5', got.stdout + got.stderr
+        assert procs.stop(controller) == 0
+    log = procs.log('outer_force_controller')
+    assert 'Traceback' not in log and 'not installed here' not in log, log
 
     # `colcon test` there runs the package's own tests, sim_stage still unimportable.
     tested = subprocess.run(

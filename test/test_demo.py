@@ -17,9 +17,9 @@ from pathlib import Path
 from test_experiment_ros import leftover_processes
 
 from conftest import REPO
-from force_control.bags.analysis import analyse
-from force_control.bags.reader import open_bag
-from force_control.bags.run import STATE_TOPIC
+from force_control_bags.analysis import analyse
+from force_control_bags.reader import open_bag
+from force_control_bags.run import STATE_TOPIC
 
 
 def fresh_clone(target: Path) -> Path:

@@ -16,8 +16,8 @@ from typing import Any
 import pytest
 
 from conftest import REPO
-from force_control.bags import msgdefs
 from force_control.core import laws, safety
+from force_control_bags import msgdefs
 
 PACKAGE = 'force_control_msgs'
 TYPE_NAME = f'{PACKAGE}/msg/ControllerState'

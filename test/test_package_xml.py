@@ -27,9 +27,13 @@ ROSDEP_KEYS = {
 # Modules imported only where installed, for an optional feature (the value says which); a
 # package.xml cannot say "optional", so they are no exec_depend.
 OPTIONAL = {'pyarrow': 'force_bag export --format parquet'}
+# Imported by name at run time, not by an import statement: the recorder and the player load
+# each recorded type's class (force_control_bags.ros.message_types), the controller's state among them.
+DYNAMIC = {'force_control_bags': {'force_control_msgs'}}
 # ROS packages: the module is the package, and the package is its own key.
 ROS_PACKAGES = {
     'force_control',
+    'force_control_bags',
     'force_control_msgs',
     'rclpy',
     'std_msgs',
@@ -46,7 +50,7 @@ ROS_PACKAGES = {
 }
 # The ament_python packages whose code is scanned (force_control_msgs, ament_cmake, has none:
 # test/test_msgs_package.py checks its package.xml).
-PACKAGES = ('force_control', 'sim_stage')
+PACKAGES = ('force_control', 'force_control_bags', 'sim_stage')
 
 
 def imported_modules(package: str) -> set[str]:
@@ -78,12 +82,30 @@ def test_every_import_is_an_exec_depend(package: str) -> None:
     assert not missing, f'{package}/package.xml lacks exec_depend on {sorted(missing)}'
 
 
+@pytest.mark.parametrize('package', PACKAGES)
+def test_every_exec_depend_is_imported(package: str) -> None:
+    """Exactly what the code imports: a dependency left behind by a move (the bag stack in the
+    controller's package) would make every arm install it."""
+    modules = imported_modules(package) - set(sys.stdlib_module_names) - {'__future__', package} - set(OPTIONAL)
+    needed = {ROSDEP_KEYS.get(m, m) for m in modules} | DYNAMIC.get(package, set())
+    extra = exec_depends(package) - needed
+    assert not extra, f'{package}/package.xml declares {sorted(extra)}, which nothing in it imports'
+
+
 def test_the_imports_are_found_at_all() -> None:
     """The scan itself sees the imports it must (a scan that found nothing would pass above)."""
-    assert {'rclpy', 'numpy', 'mcap', 'geometry_msgs'} <= imported_modules('force_control')
+    assert {'rclpy', 'numpy', 'geometry_msgs'} <= imported_modules('force_control')
+    assert {'rclpy', 'mcap', 'matplotlib', 'force_control'} <= imported_modules('force_control_bags')
     assert {'rclpy', 'numpy', 'launch_ros', 'force_control'} <= imported_modules('sim_stage')
 
 
+def test_the_controller_package_carries_no_bag_stack() -> None:
+    """An arm installs force_control alone: the recorder, the bag format and the plots are
+    force_control_bags', with matplotlib, rosbags and mcap."""
+    assert not imported_modules('force_control') & {'force_control_bags', 'matplotlib', 'rosbags', 'mcap'}
+
+
 def test_the_bench_depends_on_the_product() -> None:
-    assert 'force_control' in exec_depends('sim_stage')
-    assert 'sim_stage' not in exec_depends('force_control')
+    assert {'force_control', 'force_control_bags'} <= exec_depends('sim_stage')
+    assert 'sim_stage' not in exec_depends('force_control') | exec_depends('force_control_bags')
+    assert 'force_control_bags' not in exec_depends('force_control')

@@ -8,8 +8,8 @@ import re
 import pytest
 
 from conftest import REPO
-from force_control.bags.format import BagError
-from force_control.ros.message_types import message_class
+from force_control_bags.format import BagError
+from force_control_bags.ros.message_types import message_class
 
 SOURCES = sorted((REPO / 'src').rglob('*.py')) + sorted((REPO / 'bench').glob('*.py'))
 FORBIDDEN = re.compile(

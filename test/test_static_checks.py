@@ -21,10 +21,10 @@ ROS_IMPORT = (
 
 
 def modules(ros: bool) -> list[str]:
-    """The modules of both packages that use rclpy, directly or through another (ros=True), or not."""
+    """The modules of the three packages that use rclpy, directly or through another (ros=True), or not."""
     imports: dict[str, set[str]] = {}
     direct: set[str] = set()
-    for package in ('sim_stage', 'force_control'):
+    for package in ('sim_stage', 'force_control', 'force_control_bags'):
         root = REPO / 'src' / package
         for path in sorted((root / package).rglob('*.py')):
             if path.stem == '__init__':

@@ -3,7 +3,7 @@
 <package format="3">
   <name>force_control</name>
   <version>0.1.0</version>
-  <description>Implicit force control for position/velocity-controlled robots (Roy and Whitcomb 2002): the SPR, TTC and adaptive TTC laws, the outer_force_controller and bag_recorder nodes, the MCAP bag format and its tools. Runs without the simulator.</description>
+  <description>Implicit force control for position/velocity-controlled robots (Roy and Whitcomb 2002): the SPR, TTC and adaptive TTC laws, the outer_force_controller node and its ROS plumbing. Runs without the simulator and without the bag tooling (force_control_bags).</description>
   <maintainer email="maintainers@force-control.invalid">force_control maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,15 +16,10 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>force_control_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- rosdistro has no key for the mcap library alone: this pip key installs it (and its codecs) -->
-  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -25,14 +25,12 @@ setup(
     zip_safe=True,
     maintainer='force_control maintainers',
     maintainer_email='maintainers@force-control.invalid',
-    description='Implicit force control (SPR, TTC, TTCA): the controller and recorder nodes, bags and their tools.',
+    description='Implicit force control (SPR, TTC, TTCA): the controller node, its laws and its ROS plumbing.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'outer_force_controller = force_control.nodes.controller_node:main',
             'force_param = force_control.cli.param:main',
-            'bag_recorder = force_control.nodes.recorder_node:main',
-            'force_bag = force_control.cli.bag:main',
         ],
     },
 )

@@ -1,7 +1,7 @@
 """The byte layouts of the graph's fixed-layout messages, in one table (no ROS).
 
 Both CDR codecs read this table: the live per-message encoders and decoders
-(``force_control.ros.wire``) and the vectorised bag decoder (``force_control.bags.decode``).
+(``force_control.ros.wire``) and the vectorised bag decoder (``force_control_bags.decode``).
 A layout lists a message's fields in order, each with its kind:
 
 ========  =====================================================================

@@ -33,7 +33,7 @@ from rclpy.node import Node
 from rclpy.parameter import get_parameter_value, parameter_value_to_python
 from std_srvs.srv import Trigger
 
-from force_control.ros.message_types import message_class
+from force_control_bags.ros.message_types import message_class
 
 TIMEOUT_S = 10.0
 

@@ -21,10 +21,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from force_control.bags.run import FIELD
 from force_control.core.safety import StopReason
 from force_control.protocol import parse_sample_echo, sample_echo
 from force_control.ros.stamps import to_time
+from force_control_bags.run import FIELD
 from rosgraph import RELIABLE, Processes, graph, hear_each_other
 
 NAMESPACES = ('clean', 'dirty')

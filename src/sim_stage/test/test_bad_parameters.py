@@ -17,10 +17,10 @@ import pytest
 from rclpy.parameter import Parameter
 
 from force_control.nodes.controller_node import OuterForceController
-from force_control.nodes.recorder_node import BagRecorder
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import ParamSpec
-from force_control.recorder_params import RECORDER_PARAMS
+from force_control_bags.recorder_node import BagRecorder
+from force_control_bags.recorder_params import RECORDER_PARAMS
 from rosgraph import Graph, graph
 from sim_stage.params import STAGE_PARAMS
 from sim_stage.stage_node import StageNode

@@ -26,16 +26,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from conftest import CONFIG
-from force_control.bags import decode as cdr
-from force_control.bags.analysis import analyse
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.format import qos_profile
-from force_control.bags.reader import open_bag, read_topics
-from force_control.bags.run import STATE_TOPIC, TRUTH_FIELDS
-from force_control.bags.writer import BagWriter
 from force_control.protocol import LEGACY_STATE_FIELDS, LEGACY_STATE_TYPE, STATE_FIELDS, STATE_TYPE
 from force_control.ros.stamps import to_time
 from force_control.ros.wire import ControllerStateEncoder
+from force_control_bags import decode as cdr
+from force_control_bags.analysis import analyse
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.format import qos_profile
+from force_control_bags.reader import open_bag, read_topics
+from force_control_bags.run import STATE_TOPIC, TRUTH_FIELDS
+from force_control_bags.writer import BagWriter
 from rosgraph import Processes, graph, processes, write_params
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']

@@ -19,11 +19,11 @@ from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG, REPO
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.reader import open_bag
-from force_control.bags.run import FIELD, load_run
 from force_control.protocol import COMMAND_TOPICS
 from force_control.ros.wire_read import decode_float64_array, decode_twist
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.reader import open_bag
+from force_control_bags.run import FIELD, load_run
 from rosgraph import Processes, graph
 from sim_stage.experiments.spec import load_experiment
 from sim_stage.offline import simulate

@@ -23,10 +23,10 @@ from std_msgs.msg import Float64MultiArray, Header
 from test_bad_messages import wrench
 
 from conftest import CONFIG
-from force_control.bags.run import FIELD
 from force_control.core.metrics import tracking_errors
 from force_control.core.reference import ReferenceParams, sampled
 from force_control.ros.stamps import to_time
+from force_control_bags.run import FIELD
 from rosgraph import RELIABLE, Processes, graph, hear_each_other, write_params
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']

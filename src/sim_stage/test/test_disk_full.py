@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG
-from force_control.bags.reader import open_bag
-from force_control.bags.repair import reindex
-from force_control.bags.run import load_run
 from force_control.protocol import STATE_FIELDS
 from force_control.ros.wire_read import decode_controller_state
+from force_control_bags.reader import open_bag
+from force_control_bags.repair import reindex
+from force_control_bags.run import load_run
 from force_control_msgs.msg import ControllerState
 from rosgraph import RELIABLE
 from sim_stage.graph.spec import CONTROLLER, RECORDER

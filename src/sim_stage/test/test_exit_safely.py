@@ -28,9 +28,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.bags.reader import open_bag
 from force_control.protocol import COMMAND_TOPICS, WRENCH_TOPIC
 from force_control.ros.arm_io import SAFE_STOP_LABEL
+from force_control_bags.reader import open_bag
 from rosgraph import BIN, Graph, Processes, graph
 
 FILES = ('--params-file', str(CONFIG / 'jhu_stage.yaml'), '--params-file', str(CONFIG / 'sine_test.yaml'))

@@ -16,9 +16,9 @@ import pytest
 import yaml
 
 from conftest import REPO
-from force_control.bags.chunks import TopicBuffer, read_topic_buffers
-from force_control.bags.reader import open_bag
-from force_control.bags.run import STATE_TOPIC
+from force_control_bags.chunks import TopicBuffer, read_topic_buffers
+from force_control_bags.reader import open_bag
+from force_control_bags.run import STATE_TOPIC
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 # The lockstep graph reproduces the offline simulator bit for bit (test_graph_processes), so the

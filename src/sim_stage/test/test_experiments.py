@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from conftest import CONFIG, REPO
-from force_control.bags.analysis import run_metrics
+from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.claims import EVALUATORS, evaluate, evaluate_claim, paper_column
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.spec import CLAIM_KINDS, Case, ExperimentError, available, load_experiment

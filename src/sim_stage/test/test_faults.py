@@ -30,14 +30,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG
-from force_control.bags import decode as cdr
-from force_control.bags.analysis import analyse
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.reader import open_bag
-from force_control.bags.run import FIELD, STATE_TOPIC, load_run
 from force_control.core.safety import StopReason
 from force_control.protocol import WRENCH_TOPIC
 from force_control.ros.stamps import to_time
+from force_control_bags import decode as cdr
+from force_control_bags.analysis import analyse
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.reader import open_bag
+from force_control_bags.run import FIELD, STATE_TOPIC, load_run
 from rosgraph import RELIABLE, graph, hear_each_other, processes
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor

@@ -17,7 +17,7 @@ from functools import cache
 import pytest
 
 from conftest import CONFIG
-from force_control.bags.analysis import run_metrics
+from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.claims import Verdict, evaluate
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.spec import available, load_experiment

@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from conftest import CONFIG
-from force_control.bags import decode as cdr
-from force_control.bags.analysis import analyse
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.reader import open_bag, read_topics
-from force_control.bags.run import STATE_TOPIC, load_run
+from force_control_bags import decode as cdr
+from force_control_bags.analysis import analyse
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.reader import open_bag, read_topics
+from force_control_bags.run import STATE_TOPIC, load_run
 from sim_stage.graph.spec import CONTROLLER, RECORDER
 from sim_stage.graph.supervisor import Supervisor
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from conftest import CONFIG
-from force_control.bags import decode as cdr
-from force_control.bags.reader import open_bag, read_topics
+from force_control_bags import decode as cdr
+from force_control_bags.reader import open_bag, read_topics
 from rosgraph import Processes, graph, write_params
 
 CLI_LIKE = Path(__file__).with_name('cli_like.py')

@@ -36,13 +36,13 @@ import pytest
 
 from conftest import CONFIG
 from force_control import protocol
-from force_control.bags import decode as cdr
-from force_control.bags.chunks import iter_topic_buffers
-from force_control.bags.reader import Bag, open_bag
-from force_control.bags.run import FIELD, STATE_TOPIC
 from force_control.config import load_controller
 from force_control.core.controller import ControllerConfig
 from force_control.core.reference import evaluate
+from force_control_bags import decode as cdr
+from force_control_bags.chunks import iter_topic_buffers
+from force_control_bags.reader import Bag, open_bag
+from force_control_bags.run import FIELD, STATE_TOPIC
 from sim_stage.graph.pacing import paced_topics
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor

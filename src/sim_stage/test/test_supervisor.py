@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from force_control.bags.reader import open_bag
+from force_control_bags.reader import open_bag
 from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.supervisor import Supervisor
 

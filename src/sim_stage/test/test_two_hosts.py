@@ -48,13 +48,13 @@ import pytest
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
-from force_control.bags import decode as cdr
-from force_control.bags.analysis import analyse
-from force_control.bags.reader import open_bag, read_topics
-from force_control.bags.run import FIELD, STATE_TOPIC
 from force_control.config import load_controller
 from force_control.protocol import sample_echo
 from force_control.ros.arm_io import SAFE_STOP_LABEL
+from force_control_bags import decode as cdr
+from force_control_bags.analysis import analyse
+from force_control_bags.reader import open_bag, read_topics
+from force_control_bags.run import FIELD, STATE_TOPIC
 from rosgraph import BIN, Processes, graph, processes, write_params
 from sim_stage.graph.pacing import RECORDER_WINDOW, next_hold_s, paced_topics
 from sim_stage.offline import simulate

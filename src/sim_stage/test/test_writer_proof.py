@@ -12,8 +12,8 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from force_control.bags.recorder_status import unmatched_topics
-from force_control.nodes.recorder_node import BagRecorder
+from force_control_bags.recorder_node import BagRecorder
+from force_control_bags.recorder_status import unmatched_topics
 from rosgraph import RELIABLE, graph
 
 TOPIC = '/proof_topic'

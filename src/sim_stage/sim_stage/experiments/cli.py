@@ -25,11 +25,11 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from force_control.bags.analysis import run_metrics
-from force_control.bags.reader import open_bag
-from force_control.bags.series import FORMATS, bag_series, require_format, write_series
 from force_control.cli.common import UsageError, run_cli
 from force_control.core.laws import CONTROLLERS
+from force_control_bags.analysis import run_metrics
+from force_control_bags.reader import open_bag
+from force_control_bags.series import FORMATS, bag_series, require_format, write_series
 from sim_stage.calibration import calibration_figures
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.overrides import with_overrides

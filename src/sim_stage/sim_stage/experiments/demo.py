@@ -13,11 +13,11 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from force_control.bags.analysis import analyse
-from force_control.bags.reader import open_bag
-from force_control.bags.run import STATE_TOPIC
-from force_control.cli.bag import format_analysis, plot_run
 from force_control.cli.common import UsageError
+from force_control_bags.analysis import analyse
+from force_control_bags.bag_cli import format_analysis, plot_run
+from force_control_bags.reader import open_bag
+from force_control_bags.run import STATE_TOPIC
 from sim_stage.graph.processes import stop_on_sigterm
 from sim_stage.graph.spec import CONTROLLER, RECORDER, default_config_dir
 from sim_stage.graph.supervisor import Supervisor

@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from force_control.bags.analysis import run_metrics
-from force_control.bags.run import FIELD, RunData
-from force_control.bags.series import series_columns
 from force_control.core.laws import CONTROLLERS
 from force_control.protocol import STATE_FIELDS
+from force_control_bags.analysis import run_metrics
+from force_control_bags.run import FIELD, RunData
+from force_control_bags.series import series_columns
 from sim_stage.experiments.spec import Case, Experiment
 from sim_stage.graph.spec import CONTROLLER
 from sim_stage.offline import simulate

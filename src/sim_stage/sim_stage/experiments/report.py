@@ -16,11 +16,11 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from force_control.bags import plots
-from force_control.bags.analysis import analyse
-from force_control.bags.reader import open_bag
-from force_control.bags.run import RunData, load_run
 from force_control.cli.common import format_value
+from force_control_bags import plots
+from force_control_bags.analysis import analyse
+from force_control_bags.reader import open_bag
+from force_control_bags.run import RunData, load_run
 from sim_stage.experiments.claims import evaluate, paper_column
 from sim_stage.experiments.offline_backend import offline_metrics
 from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished

@@ -25,9 +25,9 @@ from typing import Any
 
 import yaml
 
-from force_control.bags.analysis import analyse
-from force_control.bags.reader import open_bag
-from force_control.bags.run import STATE_TOPIC
+from force_control_bags.analysis import analyse
+from force_control_bags.reader import open_bag
+from force_control_bags.run import STATE_TOPIC
 from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, case_record, finished
 from sim_stage.graph.processes import StalledError, SupervisorError
 from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from force_control.bags.analysis import run_metrics
 from force_control.config import load_controller
 from force_control.core.metrics import reference_scale_n, steady_window
+from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.spec import Axis, Experiment, load_experiment
 from sim_stage.graph.spec import CONTROLLER

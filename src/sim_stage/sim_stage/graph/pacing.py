@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from force_control import protocol
-from force_control.bags.topics import GRAPH_TOPICS
+from force_control_bags.topics import GRAPH_TOPICS
 
 # Lockstep: the stage runs at most this many samples ahead of what the recorder has written -
 # well inside the recorder's queues (READER_DEPTH, DATA_HISTORY_DEPTH: 1000).

@@ -22,8 +22,8 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
-from force_control.bags.recorder_status import unmatched_topics
-from force_control.recorder_params import RECORDER_NODE_NAME
+from force_control_bags.recorder_params import RECORDER_NODE_NAME
+from force_control_bags.recorder_status import unmatched_topics
 
 # wait(predicate, timeout_s, what): return once predicate() holds, raise after timeout_s.
 Wait = Callable[[Callable[[], bool], float, str], None]

@@ -40,8 +40,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from force_control.bags.run import JOINT_TOPIC, STATE_TOPIC, TRUTH_TOPIC
 from force_control.protocol import CLOCK_TOPIC, WRENCH_TOPIC
+from force_control_bags.run import JOINT_TOPIC, STATE_TOPIC, TRUTH_TOPIC
 from force_control_msgs.msg import ControllerState
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe

@@ -13,7 +13,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from force_control.bags.format import (
+from force_control_bags.format import (
     CHUNK_SIZE,
     LIBRARY,
     BagError,
@@ -23,7 +23,7 @@ from force_control.bags.format import (
     metadata_dict,
     write_metadata_yaml,
 )
-from force_control.bags.reader import READ_ERRORS
+from force_control_bags.reader import READ_ERRORS
 
 
 def _records(path: Path) -> Iterator[Any]:

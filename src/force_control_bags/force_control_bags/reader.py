@@ -13,7 +13,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Schema
 
-from force_control.bags.format import BagError
+from force_control_bags.format import BagError
 
 
 @dataclass(frozen=True)

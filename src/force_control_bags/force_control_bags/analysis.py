@@ -1,6 +1,6 @@
 """Metrics of a recorded run, from its bag alone (no ROS): what ``force_bag analyse`` prints.
 
-The run's data is force_control.bags.run's: the controller's state rows, the reference its
+The run's data is force_control_bags.run's: the controller's state rows, the reference its
 recorded parameters describe, the axis velocity and the ground truth on the same stamps. The
 stage's and the controller's /diagnostics carry the loop figures. The metrics themselves are
 force_control.core.metrics's.
@@ -14,8 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from force_control.bags.reader import Bag, read_topics
-from force_control.bags.run import FloatArray, RunData, load_run
 from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
 from force_control.core.metrics import (
     SETTLE_BAND,
@@ -28,6 +26,8 @@ from force_control.core.metrics import (
 )
 from force_control.core.safety import stop_description
 from force_control.params import NODE_NAME
+from force_control_bags.reader import Bag, read_topics
+from force_control_bags.run import FloatArray, RunData, load_run
 
 
 def _contact_events(flags: FloatArray) -> int:

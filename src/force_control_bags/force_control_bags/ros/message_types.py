@@ -11,7 +11,7 @@ import importlib
 import re
 from typing import Any
 
-from force_control.bags.format import BagError
+from force_control_bags.format import BagError
 
 MESSAGE_TYPE = re.compile(r'([a-z][a-z0-9_]*)/msg/([A-Z][A-Za-z0-9]*)')
 

@@ -5,7 +5,7 @@ time, f_d, f, df, xd_dot, the arm's command, gamma_hat, mode, flags, stop: a Con
 or the Float64MultiArray of older bags); the bag's recorded parameters say which law, gains
 and reference produced it. The axis velocity (/joint_states) and a simulated stage's ground
 truth are joined onto the state's rows by the sample stamp. Decoding is vectorised
-(force_control.bags.decode).
+(force_control_bags.decode).
 """
 
 from __future__ import annotations
@@ -16,10 +16,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from force_control.bags import decode as cdr
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.format import BagError
-from force_control.bags.reader import Bag
 from force_control.config import controller_config
 from force_control.core.reference import ReferenceParams
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME
@@ -30,6 +26,10 @@ from force_control.protocol import (
     STATE_FIELDS,
     STATE_TYPE,
 )
+from force_control_bags import decode as cdr
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.format import BagError
+from force_control_bags.reader import Bag
 
 STATE_TOPIC = f'/{NODE_NAME}/state'
 JOINT_TOPIC = '/' + JOINT_STATES_TOPIC

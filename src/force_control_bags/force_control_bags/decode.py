@@ -19,9 +19,9 @@ import numpy.typing as npt
 from numpy.lib.stride_tricks import as_strided
 
 from force_control import layouts
-from force_control.bags.chunks import TopicBuffer
 from force_control.errors import ForceControlError
 from force_control.protocol import STATE_FIELDS
+from force_control_bags.chunks import TopicBuffer
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

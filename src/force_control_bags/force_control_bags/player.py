@@ -18,11 +18,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from force_control.bags.reader import Bag, TopicData
 from force_control.protocol import MATCH_SETTLE_S
 from force_control.ros.matching import wait_for_writers
-from force_control.ros.message_types import message_class
 from force_control.ros.stamps import to_time
+from force_control_bags.reader import Bag, TopicData
+from force_control_bags.ros.message_types import message_class
 
 
 def qos_from_metadata(profiles: list[dict[str, Any]]) -> QoSProfile:

@@ -8,7 +8,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from force_control.bags.format import (
+from force_control_bags.format import (
     CHUNK_SIZE,
     LIBRARY,
     BagError,
@@ -18,8 +18,8 @@ from force_control.bags.format import (
     metadata_dict,
     write_metadata_yaml,
 )
-from force_control.bags.mcap_writer import McapWriter
-from force_control.bags.msgdefs import definition
+from force_control_bags.mcap_writer import McapWriter
+from force_control_bags.msgdefs import definition
 
 
 class BagWriter:

@@ -1,7 +1,7 @@
 """The figures of force_bag and the experiment report, in the paper's style (matplotlib, PNG).
 
 No ROS: every figure is drawn from runs laid out as the controller's state topic
-(force_control.bags.run.RunData) or from per-case metrics.
+(force_control_bags.run.RunData) or from per-case metrics.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from force_control.bags.run import RunData
 from force_control.core.metrics import SETTLE_BAND, AnalysisError, estimate_metrics, steady_window, velocity_error
+from force_control_bags.run import RunData
 
 COLOURS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:olive')
 

@@ -2,7 +2,7 @@
 
 The answer is one flow-style YAML mapping: the bag's path, the messages written per topic, the
 publishers the recorder has matched per topic, the publishing nodes that have proven the match
-on their side too (force_control.ros.writer_proof) and, once a write has failed, the error. A
+on their side too (force_control_bags.ros.writer_proof) and, once a write has failed, the error. A
 supervisor starts a lockstep stage paused and releases it once :func:`unmatched_topics` of that
 answer is empty, so the bag holds the run from its first sample.
 """

@@ -14,8 +14,8 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
-from force_control.bags.format import qos_profile
-from force_control.bags.recording import Offered
+from force_control_bags.format import qos_profile
+from force_control_bags.recording import Offered
 
 
 def _duration(value: Any) -> dict[str, int]:

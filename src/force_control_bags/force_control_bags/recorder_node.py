@@ -35,20 +35,20 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from force_control.bags.format import BagError
-from force_control.bags.recorder_status import status_message
-from force_control.bags.recording import Offered, Recording, bag_path
-from force_control.bags.topics import GRAPH_TOPICS, wanted_topics
 from force_control.paramspec import Values
-from force_control.recorder_params import RECORDER_NODE_NAME, RECORDER_PARAMS
 from force_control.ros.loop import SPIN_ENV, StopRequest, run_node
-from force_control.ros.message_types import message_class
-from force_control.ros.parameter_fetch import ParameterFetcher
 from force_control.ros.parameters import declare
-from force_control.ros.publisher_info import offered, reader_qos
 from force_control.ros.rclpy_internals import take
 from force_control.ros.usage import NodeUsage
-from force_control.ros.writer_proof import WriterProof
+from force_control_bags.format import BagError
+from force_control_bags.recorder_params import RECORDER_NODE_NAME, RECORDER_PARAMS
+from force_control_bags.recorder_status import status_message
+from force_control_bags.recording import Offered, Recording, bag_path
+from force_control_bags.ros.message_types import message_class
+from force_control_bags.ros.parameter_fetch import ParameterFetcher
+from force_control_bags.ros.publisher_info import offered, reader_qos
+from force_control_bags.ros.writer_proof import WriterProof
+from force_control_bags.topics import GRAPH_TOPICS, wanted_topics
 
 # Samples DDS holds for the recorder until it takes them; as deep as the graph's writer
 # histories. The recorder keeps up by taking every queue dry each turn (take_all), not by
@@ -209,7 +209,7 @@ class BagRecorder(Node):
 
 USAGE = NodeUsage(
     executable=RECORDER_NODE_NAME,
-    package='force_control',
+    package='force_control_bags',
     summary=(
         "Records the graph's topics into a rosbag2 MCAP bag (output_dir/bag_name/, default\n"
         "rosbag2_<date>-<time>), the CDR bytes as they arrive, with each node's parameters.\n"

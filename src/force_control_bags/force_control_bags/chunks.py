@@ -2,7 +2,7 @@
 
 A hand-written reader of MCAP chunks and their message indexes (the mcap library yields one
 message object at a time, which costs more than the decoding): the payloads of one topic end
-up in one byte buffer with an offset array, ready for ``force_control.bags.decode``.
+up in one byte buffer with an offset array, ready for ``force_control_bags.decode``.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import numpy as np
 import numpy.typing as npt
 from mcap.reader import make_reader
 
-from force_control.bags.format import BagError
-from force_control.bags.reader import READ_ERRORS, Bag, check_channel, damaged, require_topics
+from force_control_bags.format import BagError
+from force_control_bags.reader import READ_ERRORS, Bag, check_channel, damaged, require_topics
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ from typing import Any
 
 import yaml
 
-from force_control.bags.format import BagError
-from force_control.bags.writer import BagWriter
+from force_control_bags.format import BagError
+from force_control_bags.writer import BagWriter
 
 # What a topic's publishers offer, as a bag records it: their QoS profiles in rosbag2's form and
 # their common RIHS01 type hash ('' if none or several).

@@ -31,12 +31,12 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control import protocol
-from force_control.bags import decode as cdr
-from force_control.bags.chunks import read_topic_buffers
-from force_control.bags.format import BagError
-from force_control.bags.reader import Bag
-from force_control.bags.run import FIELD, JOINT_TOPIC, TRUTH_FIELDS, TRUTH_TOPIC, at_stamps, load_run
 from force_control.protocol import STATE_FIELDS
+from force_control_bags import decode as cdr
+from force_control_bags.chunks import read_topic_buffers
+from force_control_bags.format import BagError
+from force_control_bags.reader import Bag
+from force_control_bags.run import FIELD, JOINT_TOPIC, TRUTH_FIELDS, TRUTH_TOPIC, at_stamps, load_run
 
 WRENCH_TOPIC = '/' + protocol.WRENCH_TOPIC
 FORMATS = ('csv', 'npz', 'parquet')

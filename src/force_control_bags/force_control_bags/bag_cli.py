@@ -21,12 +21,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from force_control.bags import plots, series
-from force_control.bags.analysis import analyse, controller_of
-from force_control.bags.reader import Bag, open_bag, read_topics
-from force_control.bags.repair import reindex
-from force_control.bags.run import STATE_TOPIC, load_run
 from force_control.cli.common import UsageError, format_value, run_cli
+from force_control_bags import plots, series
+from force_control_bags.analysis import analyse, controller_of
+from force_control_bags.reader import Bag, open_bag, read_topics
+from force_control_bags.repair import reindex
+from force_control_bags.run import STATE_TOPIC, load_run
 
 
 def _when(ns: int) -> str:
@@ -170,7 +170,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    from force_control.nodes.player import play
+    from force_control_bags.player import play
 
     if not (math.isfinite(args.rate) and args.rate > 0):
         msg = f'--rate {args.rate!r}: expected a positive number'
@@ -234,7 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
         help='every recorded signal on one time base, as CSV, .npz or Parquet',
         description="One row per control cycle (the controller state's samples); the wrench and joint "
         'state joined on their sample stamps; every column name ends with its unit '
-        '(force_control.bags.series lists them).',
+        '(force_control_bags.series lists them).',
     )
     ex.add_argument('bag', type=Path)
     ex.add_argument(
