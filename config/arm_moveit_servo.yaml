@@ -1,17 +1,1 @@
-# An arm driven through MoveIt Servo's Cartesian twist input (it turns twists into joint
-# commands for a position- or velocity-controlled arm).
-# Usage (with Servo running and switched to twist commands, see doc/real_arms.md):
-#   ros2 run force_control outer_force_controller --ros-args \
-#       --params-file config/outer_force_controller.yaml --params-file config/arm_moveit_servo.yaml
-# Reads /force_torque_sensor_broadcaster/wrench; sends geometry_msgs/TwistStamped on
-# /servo_node/delta_twist_cmds (Servo's cartesian_command_in_topic), linear velocity along
-# twist.axis of twist.frame_id, the other five components zero, stamped with the wrench sample.
-outer_force_controller:
-  ros__parameters:
-    command_interface: twist
-    twist.frame_id: ft_sensor       # a frame Servo can transform (here the sensor's own)
-    twist.axis: [0.0, 0.0, 1.0]     # the tool's approach direction in twist.frame_id
-    press_direction: 1              # +1: moving along twist.axis presses harder
-    sensor_frame_id: ft_sensor
-    force_axis: [0.0, 0.0, 1.0]     # with twist.frame_id the sensor frame: the same axis
-    velocity_limit_m_per_s: 0.05
+../src/force_control/config/arm_moveit_servo.yaml

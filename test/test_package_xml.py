@@ -109,3 +109,22 @@ def test_the_bench_depends_on_the_product() -> None:
     assert {'force_control', 'force_control_bags'} <= exec_depends('sim_stage')
     assert 'sim_stage' not in exec_depends('force_control') | exec_depends('force_control_bags')
     assert 'force_control_bags' not in exec_depends('force_control')
+
+
+@pytest.mark.parametrize('package', ['force_control', 'sim_stage'])
+def test_each_package_holds_its_configuration_itself(package: str) -> None:
+    """A package copied alone into a workspace keeps its params files: they are its own files,
+    not links to the repository's config/ (which links to them instead, for the README's
+    commands)."""
+    config = REPO / 'src' / package / 'config'
+    assert config.is_dir() and not config.is_symlink()
+    files = [p for p in config.rglob('*') if not p.is_dir()]
+    assert files and not [p for p in files if p.is_symlink()], [p for p in files if p.is_symlink()]
+
+
+def test_the_repositorys_config_links_every_packages_files() -> None:
+    linked = {p.name: p.resolve() for p in (REPO / 'config').iterdir()}
+    owned = {
+        p.name: p for package in ('force_control', 'sim_stage') for p in (REPO / 'src' / package / 'config').iterdir()
+    }
+    assert linked == owned

@@ -35,11 +35,12 @@ from force_control.core.jit import kernel
 from force_control.core.laws import law_flags, law_step
 from force_control.core.reference import sampled
 from force_control.core.safety import StopReason, is_stale, reading_stop
+from force_control.core.timebase import sample_times_s
 from sim_stage.models import plant_params
 from sim_stage.models import sensor as sensor_model
 from sim_stage.models.plant import contact_force, motor_force_now, plant_step, servo_reference_now
 from sim_stage.models.sensor import SensorStreams, sensor_measure
-from sim_stage.scenario import RECORDS, Scenario, SimulationError, Trajectories, sample_times_s
+from sim_stage.scenario import RECORDS, Scenario, SimulationError, Trajectories
 
 FloatArray = npt.NDArray[np.float64]
 _STALE = int(StopReason.STALE)

@@ -3,8 +3,9 @@
 A scenario is a law, a reference, a plant and a sensor, run for a duration at a fixed step;
 its trajectories are the per-sample records (force, reading, commands, estimate, state, flags,
 safe stop) that the vectorised ``simulate`` (sim_stage.offline) and the step-by-step
-``simulate_stepwise`` (sim_stage.stepwise) both return. ``sample_times_s`` is the time base
-they share, and ``SimulationError`` is what they raise for a scenario set they cannot run.
+``simulate_stepwise`` (sim_stage.stepwise) both return, on the node's own time base
+(force_control.core.timebase.sample_times_s); ``SimulationError`` is what they raise for a
+scenario set they cannot run.
 """
 
 from __future__ import annotations
@@ -70,12 +71,6 @@ RECORDS = (
     'reference',
     'stiffness',
 )
-
-
-def sample_times_s(steps: int, dt_ns: int) -> FloatArray:
-    """t_n = n dt (s), computed from integer nanoseconds exactly as a node does from stamps."""
-    times: FloatArray = np.arange(steps, dtype=np.int64) * dt_ns / 1e9
-    return times
 
 
 @dataclass(frozen=True)

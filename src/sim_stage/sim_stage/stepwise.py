@@ -15,10 +15,11 @@ import numpy as np
 
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.reference import sampled
+from force_control.core.timebase import sample_times_s
 from force_control.protocol import STATE_FIELDS
 from sim_stage.models.plant import Plant
 from sim_stage.models.sensor import Sensor
-from sim_stage.scenario import RECORDS, Scenario, Trajectories, sample_times_s
+from sim_stage.scenario import RECORDS, Scenario, Trajectories
 
 
 def simulate_stepwise(scenario: Scenario) -> Trajectories:

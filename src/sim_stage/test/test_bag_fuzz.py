@@ -30,10 +30,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.writer import Writer
 
-from force_control.cli import bag as cli_bag
 from force_control.params import CONTROLLER_PARAMS
 from force_control.protocol import STATE_FIELDS, STATE_TYPE, sample_echo
 from force_control.ros.wire import ControllerStateEncoder, JointStateEncoder, WrenchEncoder, encode_float64_array
+from force_control_bags import bag_cli as cli_bag
 from force_control_bags.format import qos_profile
 from force_control_bags.writer import BagWriter
 from rosgraph import BIN

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import enum
 
+import numpy as np
+import numpy.typing as npt
+
 
 class Arrival(enum.Enum):
     """What its stamp makes of a sample."""
@@ -61,3 +64,11 @@ class TimeBase:
             self._origin_ns = stamp_ns
         self.time_s = (stamp_ns - self._origin_ns) / 1e9
         return arrival
+
+
+def sample_times_s(steps: int, dt_ns: int) -> npt.NDArray[np.float64]:
+    """The reference times (s) of ``steps`` samples ``dt_ns`` apart from t = 0, each exactly as
+    :meth:`TimeBase.arrive` computes it from integer stamps: (n dt_ns) / 1e9. The offline
+    simulators run on these, so that they and a node agree to the bit."""
+    times: npt.NDArray[np.float64] = np.arange(steps, dtype=np.int64) * dt_ns / 1e9
+    return times

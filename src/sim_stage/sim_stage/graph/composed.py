@@ -46,7 +46,7 @@ PROG = 'force_graph'
 NODE_CLASSES = {
     ('sim_stage', 'sim_stage'): 'sim_stage.stage_node:StageNode',
     ('force_control', 'outer_force_controller'): 'force_control.nodes.controller_node:OuterForceController',
-    ('force_control', 'bag_recorder'): 'force_control_bags.recorder_node:BagRecorder',
+    ('force_control_bags', 'bag_recorder'): 'force_control_bags.recorder_node:BagRecorder',
 }
 
 

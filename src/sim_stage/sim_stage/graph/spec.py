@@ -72,8 +72,13 @@ def default_config_dir() -> Path:
 
 
 def installed_package_config(config_dir: Path) -> Callable[[str], Path] | None:
-    """For an installed ``config_dir`` (share/sim_stage/config), where each package's
-    params files are (share/<package>/config); None for the source tree's config/."""
+    """Where each package's params files are for ``config_dir``: beside an installed one
+    (share/sim_stage/config: share/<package>/config), or beside the source tree's own
+    (src/sim_stage/config: src/<package>/config); None for a directory that holds every
+    package's files itself (the repository's config/)."""
+    if config_dir.parent.name == 'sim_stage' and config_dir.parents[1].name == 'src':
+        source = config_dir.parents[1]
+        return lambda package: source / package / 'config'
     if len(config_dir.parts) < 3 or config_dir.parts[-3] != 'share':
         return None
     share = config_dir.parents[1]
@@ -138,8 +143,8 @@ def launch_nodes(
     Every params file must be readable YAML (:func:`check_params_file`), or nothing starts.
     ``config_dir`` holds graph.yaml; each node's files are looked up in
     ``package_config(package)`` (an installed package's share/<package>/config; by default
-    found from an installed ``config_dir``) or in ``config_dir`` (the source tree's config/,
-    which holds every package's files).
+    found from ``config_dir``, :func:`installed_package_config`) or in ``config_dir`` itself
+    (the repository's config/, which links every package's files).
     """
     if mode not in MODES:
         msg = f'mode {mode!r}: expected one of {", ".join(MODES)}'

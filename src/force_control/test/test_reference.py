@@ -11,7 +11,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import CONFIG
 from force_control.config import load_controller
 from force_control.core.reference import (
     MAX_COMPONENTS,
@@ -22,8 +21,10 @@ from force_control.core.reference import (
     feedforward_rate,
     sampled,
 )
+from force_control.core.timebase import sample_times_s
 from force_control.errors import ParamsError
-from sim_stage.scenario import sample_times_s
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'  # the package's own, as installed
 
 SMOOTH_TYPES = ('constant', 'ramp', 'sine', 'chirp', 'min_jerk')
 

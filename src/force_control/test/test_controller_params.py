@@ -1,21 +1,20 @@
-"""Parameter tables and params files: defaults, overlays, and every kind of bad value."""
+"""The controller's parameter table and the tables' machinery (force_control.paramspec): params
+files, overlays, every kind of bad value, and the values the ROS tools' typing sends."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import CONFIG
 from force_control.config import load_controller
 from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import markdown_table, read_params_file
-from sim_stage.params import STAGE_PARAMS
-from sim_stage.stage_config import load_stage
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'  # the package's own, as installed
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -38,9 +37,10 @@ def test_later_files_override_earlier_ones_and_wildcard_applies(tmp_path: Path) 
     assert config.reference.frequency_hz == 2.0  # nested keys flatten to reference.frequency_hz
 
 
-def test_shipped_config_files_are_valid() -> None:
-    for path in sorted(CONFIG.glob('*.yaml')):
-        load_stage([path])
+def test_the_packages_params_files_are_valid() -> None:
+    files = sorted(CONFIG.glob('*.yaml'))
+    assert {p.name for p in files} >= {'outer_force_controller.yaml', 'arm_velocity.yaml'}
+    for path in files:
         load_controller([path])
 
 
@@ -87,57 +87,25 @@ def test_an_integer_for_a_double_loads_as_that_number_as_the_node_takes_it(tmp_p
         spec.check(2**53 + 1)
 
 
-@pytest.mark.parametrize(
-    ('body', 'expected'),
-    [
-        ('sim_stage:\n  ros__parameters:\n    mass_kg: 0.0\n', "'mass_kg' = 0.0 is out of range"),
-        ('sim_stage:\n  ros__parameters:\n    inner_loop: pid\n', "'inner_loop' = 'pid' is not one of"),
-        ('sim_stage:\n  ros__parameters:\n    sensor.bits: 16.5\n', "'sensor.bits' = 16.5 is not an integer"),
-        ('sim_stage:\n  ros__parameters:\n    backdrivable: 1\n', "'backdrivable' = 1 is not true or false"),
-        ('sim_stage:\n  ros__parameters:\n    stiffness_schedule: [1.0]\n', 'must hold pairs'),
-        (
-            'sim_stage:\n  ros__parameters:\n    coulomb_n: 2.0\n    stiction_n: 1.0\n',
-            'stiction_n = 1.0 must be >= coulomb_n',
-        ),
-        (
-            'sim_stage:\n  ros__parameters:\n    initial_force_n: 0.3\n    initial_gap_m: 0.001\n',
-            'both pressing and off the surface',
-        ),
-    ],
-)
-def test_bad_stage_params_files_name_the_key(tmp_path: Path, body: str, expected: str) -> None:
-    with pytest.raises(ParamsError, match=expected):
-        load_stage([write(tmp_path, body)])
-
-
 def test_missing_file_is_reported_with_its_path(tmp_path: Path) -> None:
     with pytest.raises(ParamsError, match='cannot read params file'):
-        read_params_file(tmp_path / 'nope.yaml', 'sim_stage')
+        read_params_file(tmp_path / 'nope.yaml', 'outer_force_controller')
 
 
 def test_every_parameter_default_passes_its_own_check() -> None:
-    for spec in (*STAGE_PARAMS, *CONTROLLER_PARAMS):
+    for spec in CONTROLLER_PARAMS:
         assert spec.check(spec.default) == spec.default
         assert spec.doc
 
 
 def test_markdown_table_lists_every_parameter_with_its_range() -> None:
-    table = markdown_table(STAGE_PARAMS)
-    for spec in STAGE_PARAMS:
-        assert f'`{spec.name}`' in table
-    assert '[1e-09, 100]' in markdown_table(CONTROLLER_PARAMS)
+    table = markdown_table(CONTROLLER_PARAMS)
+    assert all(f'`{spec.name}`' in table for spec in CONTROLLER_PARAMS)
+    assert '[1e-09, 100]' in table
 
 
-def test_initial_force_places_the_stage_in_contact_at_rest() -> None:
-    stage = load_stage(overrides={'initial_force_n': 0.3})
-    assert stage.plant.initial_position_m == pytest.approx(0.3 / 86.9)
-    off = load_stage(overrides={'initial_gap_m': 0.001})
-    assert off.plant.initial_position_m == -0.001
-    assert math.isclose(load_stage().plant.initial_position_m, 0.0)
-
-
-FLOAT_ROW = next(s for s in STAGE_PARAMS if s.name == 'stick_velocity_m_per_s')
-LIST_ROW = next(s for s in STAGE_PARAMS if s.name == 'stiffness_schedule')
+FLOAT_ROW = next(s for s in CONTROLLER_PARAMS if s.name == 'alpha')
+LIST_ROW = next(s for s in CONTROLLER_PARAMS if s.name == 'force_axis')
 
 
 def cli_typed(name: str, value: object) -> object:
@@ -177,16 +145,3 @@ def test_values_that_are_no_number_are_left_for_rclpy_to_refuse() -> None:
         assert as_declared(FLOAT_ROW, parameter) is parameter  # type: ignore[arg-type]
     parameter = cli_typed(LIST_ROW.name, '[1.0, x]')
     assert as_declared(LIST_ROW, parameter) is parameter  # type: ignore[arg-type]
-
-
-def test_the_offline_scenario_refuses_a_controller_the_stages_servo_cannot_take_naming_both_sides() -> None:
-    twist_stage = load_stage(overrides={'servo_interface': 'twist', 'twist.frame_id': 'tool0'})
-    with pytest.raises(ParamsError, match=r"command_interface 'velocity' .* servo_interface is 'twist'"):
-        twist_stage.scenario(load_controller(), 1.0)
-    other_frame = load_controller(overrides={'command_interface': 'twist', 'twist.frame_id': 'ft_sensor'})
-    with pytest.raises(ParamsError, match=r"frame 'ft_sensor' but the stage takes them in 'tool0'"):
-        twist_stage.scenario(other_frame, 1.0)
-    tilted = load_controller(
-        overrides={'command_interface': 'twist', 'twist.frame_id': 'tool0', 'twist.axis': [0.0, 0.6, 0.8]}
-    )
-    assert twist_stage.scenario(tilted, 1.0).servo_gain == pytest.approx(0.8)  # the axes' cosine

@@ -1,0 +1,15 @@
+# A ros2_control arm whose joint takes velocities: one joint of a JointGroupVelocityController
+# (velocity_controllers/JointGroupVelocityController), the paper's case and today's default.
+# Usage (the controller's topics below, remap with -r if yours differ):
+#   ros2 run force_control outer_force_controller --ros-args \
+#       --params-file config/outer_force_controller.yaml --params-file config/arm_velocity.yaml
+# Reads /force_torque_sensor_broadcaster/wrench; sends std_msgs/Float64MultiArray [m/s] on
+# /velocity_controller/commands. doc/real_arms.md explains each value.
+outer_force_controller:
+  ros__parameters:
+    command_interface: velocity
+    sensor_frame_id: ft_sensor      # the frame_id your force_torque_sensor_broadcaster stamps
+    force_axis: [0.0, 0.0, 1.0]     # sensor-frame axis on which pressing harder reads larger
+    press_direction: 1              # +1: a positive joint velocity presses harder; -1: a negative one
+    velocity_limit_m_per_s: 0.05    # the law's clamp: keep it well inside the joint's limits
+    servo.inner_loop: p             # your velocity loop (pi: give servo.* so that k_f is checked)
