@@ -58,12 +58,15 @@ def test_the_report_and_the_sweep_take_the_papers_figures_from_the_claims() -> N
 
 def test_a_claim_that_differs_from_the_paper_shows_the_papers_figure_beside_ours() -> None:
     """The model has no structural modes, so TTC at 0.5 Hz is 0.53 %, well below the paper's ~2.5 %:
-    the claim is only the paper's figure as a bound, and its sentence shows both numbers."""
+    the model's band (the paper's figure as a bound) is met, and the verdict against the paper
+    says it is not reproduced, with both numbers and why."""
     experiment = load_experiment('sine_sweep', CONFIG)
     cases, runs, _ = run_offline(experiment)
-    verdicts = [v for v in evaluate(experiment, cases, [run_metrics(r) for r in runs]) if 'TTC is at most' in v.text]
-    assert len(verdicts) == 1 and verdicts[0].holds is True
-    assert 'ttc_f0.5 0.53; claim < 2.5; paper ~2.5 %' in verdicts[0].sentence()
+    verdicts = [v for v in evaluate(experiment, cases, [run_metrics(r) for r in runs]) if 'TTC is about' in v.text]
+    assert len(verdicts) == 1 and verdicts[0].holds is True and verdicts[0].reproduced is False
+    sentence = verdicts[0].sentence()
+    assert sentence.startswith('TTC is about +-2.5 % at 0.5 Hz: not reproduced (paper ~2.5 %, ours 0.53 %; ')
+    assert 'structural modes' in sentence and "the model's own band met: peak_error_pct ttc_f0.5 0.53" in sentence
 
 
 def test_every_claim_kind_of_the_file_format_has_a_meaning() -> None:
@@ -91,11 +94,34 @@ def test_above_holds_when_every_selected_case_is_strictly_above_the_value(values
 def test_a_paper_figure_is_named_in_the_verdict_in_the_claim_metrics_unit() -> None:
     claim = {'kind': 'below', 'metric': 'time_constant_s', 'value': 0.1, 'paper': {'value': 0.05, 'bound': 'about'}}
     verdict = evaluate_claim(claim, _cases(0.5), [{'time_constant_s': 0.04}])
-    assert verdict.holds is True
-    assert (
-        verdict.sentence()
-        == 'below time_constant_s: holds in our model (time_constant_s k0.5 0.04; claim < 0.1; paper ~0.05 s).'
+    assert verdict.holds is True and verdict.reproduced is False
+    assert verdict.sentence() == (
+        'below time_constant_s: not reproduced (paper ~0.05 s, ours 0.04 s; '
+        "the model's own band met: time_constant_s k0.5 0.04; claim < 0.1)."
     )
+
+
+@pytest.mark.parametrize(
+    ('paper', 'values', 'reproduced'),
+    [
+        ({'value': 10.0, 'bound': 'about'}, [9.0, 11.0], True),  # within a tenth of the figure
+        ({'value': 10.0, 'bound': 'about'}, [7.4], False),
+        ({'value': 10.0, 'bound': 'below'}, [9.9], True),
+        ({'value': 10.0, 'bound': 'below'}, [11.5, 9.0], False),
+        ({'stated': 'a higher gain is faster'}, [9.0, 11.0], True),  # the claim itself: it holds
+        (None, [9.0, 11.0], None),  # ours: compared with nothing
+    ],
+)
+def test_the_verdict_compares_with_the_paper_not_with_the_models_band(
+    paper: dict[str, object] | None, values: list[float], reproduced: bool | None
+) -> None:
+    claim: dict[str, object] = {'kind': 'near', 'value': 10.0, 'tolerance': 5.0, 'where': {}, 'text': 'x'}
+    if paper is not None:
+        claim['paper'] = paper
+    verdict = evaluate_claim(claim, _cases(*range(len(values))), [{'peak_error_pct': v} for v in values])
+    assert verdict.holds is True  # every value is inside the model's 10 +- 5
+    assert verdict.reproduced is reproduced
+    assert verdict.status == {True: 'holds', False: 'not reproduced', None: 'holds in the model'}[reproduced]
 
 
 def test_a_user_experiment_needs_only_a_yaml_file(tmp_path: Path) -> None:
@@ -150,6 +176,12 @@ def test_a_user_experiment_needs_only_a_yaml_file(tmp_path: Path) -> None:
         ),
         ({'claims': [{'kind': 'below', 'value': 2, 'paper': {'value': 'ten', 'bound': 'about'}}]}, 'claims[0].paper'),
         ({'claims': [{'kind': 'below', 'value': 2, 'paper': '~10 %'}]}, 'claims[0].paper: expected a mapping'),
+        (
+            {'claims': [{'kind': 'less', 'lower': {}, 'higher': {}, 'paper': {'value': 2, 'bound': 'about'}}]},
+            "claims[0].paper: a figure belongs to a claim about each case's value",
+        ),
+        ({'claims': [{'kind': 'below', 'value': 2, 'paper': {'stated': ' '}}]}, 'or {stated: <what the paper says>}'),
+        ({'claims': [{'kind': 'below', 'value': 2, 'why': 3}]}, 'claims[0].why = 3: expected a sentence'),
     ],
 )
 def test_a_bad_experiment_file_says_what_is_wrong_before_anything_runs(

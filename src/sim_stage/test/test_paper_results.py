@@ -7,20 +7,27 @@ and its text says why where the model differs from the paper (e.g. SPR at 0.5 Hz
 the model's exact-tracking value, against the paper's ~10 %; TTC there is far below the
 paper's ~2.5 %, as the model has no structural modes). This runs every experiment that
 carries a paper figure through the offline backend and checks each of its claims with the
-same ``evaluate`` the report uses: one test per claim.
+same ``evaluate`` the report uses: one test per claim (the model's band, a regression check),
+and regenerates the claims tables of doc/experiments.md from that run, which say what the paper
+comparison is. Run this file directly to rewrite them:
+    PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_paper_results.py
 """
 
 from __future__ import annotations
 
+import re
 from functools import cache
 
 import pytest
 
-from conftest import CONFIG
+from conftest import CONFIG, REPO
 from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.claims import Verdict, evaluate
 from sim_stage.experiments.offline_backend import run_offline
 from sim_stage.experiments.spec import available, load_experiment
+from sim_stage.experiments.tables import markdown_claims
+
+EXPERIMENTS_DOC = REPO / 'doc' / 'experiments.md'
 
 PAPER_EXPERIMENTS = [
     name for name in available(CONFIG) if any('paper' in claim for claim in load_experiment(name, CONFIG).claims)
@@ -45,3 +52,34 @@ def test_the_sine_test_and_the_step_experiment_carry_the_papers_figures() -> Non
 def test_the_claim_holds_in_our_model(experiment: str, text: str) -> None:
     verdict = verdicts(experiment)[text]
     assert verdict.holds is True, verdict.sentence()
+
+
+def render(text: str) -> str:
+    """``text`` (doc/experiments.md) with each claims table made anew from an offline run."""
+    for name in PAPER_EXPERIMENTS:
+        pattern = re.compile(rf'(<!-- claims:{name} -->\n).*?(<!-- /claims -->)', re.S)
+        table = markdown_claims(list(verdicts(name).values()))
+        text, count = pattern.subn(lambda m, body=table: m.group(1) + body + '\n' + m.group(2), text)
+        assert count == 1, f'doc/experiments.md has no claims table for {name}'
+    return text
+
+
+def test_the_documented_claims_tables_are_what_the_code_computes() -> None:
+    text = EXPERIMENTS_DOC.read_text(encoding='utf-8')
+    assert render(text) == text, (
+        'doc/experiments.md claims tables are stale: run '
+        'PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_paper_results.py'
+    )
+
+
+def test_a_figure_the_model_misses_is_not_reproduced_even_inside_the_models_band() -> None:
+    """The model's band is a regression check: SPR at 0.5 Hz is 7.4 %, inside its 5 ... 15 %
+    band, and not the paper's ~10 %."""
+    verdict = verdicts('sine_sweep')['SPR is about +-10 % at 0.5 Hz']
+    assert verdict.holds is True and verdict.reproduced is False and verdict.status == 'not reproduced'
+    assert 'paper ~10 %, ours 7.43 %' in verdict.sentence()
+
+
+if __name__ == '__main__':
+    EXPERIMENTS_DOC.write_text(render(EXPERIMENTS_DOC.read_text(encoding='utf-8')), encoding='utf-8')
+    print(f'updated {EXPERIMENTS_DOC}')

@@ -22,11 +22,14 @@ report:
     - {kind: metric_vs, metric: time_constant_s, x: k_f, title: 'Time constant vs force gain'}
 claims:
   - {kind: first_order, where: {}, stiffness_n_per_m: 86.9, tolerance_pct: 10.0, max_k_f: 0.2,
+     paper: {stated: 'first-order responses, tau close to 1/(k k_f)'},
      text: 'The responses are first order with tau close to 1/(k k_f) (k_f <= 0.2)'}
   - {kind: below, metric: overshoot_pct, where: {k_f: [0.025, 0.05, 0.075, 0.1, 0.2]}, value: 1.0,
+     paper: {stated: first-order responses},
      text: "They do not overshoot (< 1 %) while 1/(k k_f) is much longer than the inner loop's 14 ms (k_f <= 0.2)"}
-  - {kind: decreasing, metric: time_constant_s, across: k_f, text: A higher force gain responds faster}
-  - {kind: above, metric: overshoot_pct, where: {k_f: 0.5}, value: 1.0,
+  - {kind: decreasing, metric: time_constant_s, across: k_f, paper: {stated: faster with k_f},
+     text: A higher force gain responds faster}
+  - {kind: above, metric: overshoot_pct, where: {k_f: 0.5}, value: 1.0, paper: {stated: a small initial oscillation},
      text: "At k_f = 0.5 (1/(k k_f) = 23 ms, near the inner loop's 14 ms) the response overshoots (> 1 %), the
        paper's small initial oscillation (which it puts down to torque-velocity saturation)"}
   - {kind: below, metric: steady_error_pct, where: {k_f: 0.5}, value: 0.3, paper: {value: 0.3, bound: below},

@@ -32,8 +32,11 @@ A case is named by its axis values (``label`` + value per axis, joined by ``_``:
 a zipped axis names it by each of its parameters' values.
 Every case's stage and controller configuration, and every claim's shape, is validated when
 the file is loaded, so a bad value is reported before anything runs. A claim's optional
-``paper`` is the figure the paper reports for it (``about`` a value, or ``below`` it, in the
-claim metric's unit); the claim's own band is what our model is expected to meet. What the
+``paper`` says the claim is the paper's: the figure it reports (``about`` a value, or ``below``
+it, in the claim metric's unit) or ``{stated: ...}``, a statement without a figure; its
+optional ``why`` says why the model differs from the paper, where it does. The claim's own band
+is what our model is expected to meet; the verdict compares with the paper
+(sim_stage.experiments.claims). What the
 claim kinds mean is sim_stage.experiments.claims; the backends are
 sim_stage.experiments.offline_backend and sim_stage.experiments.ros_backend. No ROS imports.
 """
@@ -63,6 +66,7 @@ CASE_FILE = 'case.yaml'  # written beside a case's bag once the case has finishe
 CLAIM_KINDS = ('less', 'increasing', 'decreasing', 'near', 'below', 'above', 'ratio_at_least', 'first_order')
 CLAIM_SELECTORS = ('where', 'lower', 'higher', 'numerator', 'denominator')  # each a mapping: coordinate -> value(s)
 PAPER_BOUNDS = ('about', 'below')  # the paper's figure is approximate, or an upper bound
+VALUE_CLAIM_KINDS = ('near', 'below', 'above')  # the claims a paper figure can go with
 
 
 class ExperimentError(ForceControlError):
@@ -227,16 +231,30 @@ def _claim(value: object, where: str) -> dict[str, Any]:
     if 'paper' in claim:
         paper = _mapping(claim['paper'], f'{where}.paper')
         figure = paper.get('value')
-        if (
+        if set(paper) == {'stated'} and isinstance(paper['stated'], str) and paper['stated'].strip():
+            pass  # the paper says so, without a figure: the claim itself is the paper's statement
+        elif (
             set(paper) != {'value', 'bound'}
             or paper['bound'] not in PAPER_BOUNDS
             or isinstance(figure, bool)
             or not isinstance(figure, int | float)
             or not math.isfinite(figure)
         ):
-            msg = f'{where}.paper = {paper!r}: expected {{value: <number>, bound: {" | ".join(PAPER_BOUNDS)}}}'
+            msg = (
+                f'{where}.paper = {paper!r}: expected {{value: <number>, bound: {" | ".join(PAPER_BOUNDS)}}} '
+                'or {stated: <what the paper says>}'
+            )
+            raise ExperimentError(msg)
+        elif claim['kind'] not in VALUE_CLAIM_KINDS:
+            msg = (
+                f"{where}.paper: a figure belongs to a claim about each case's value "
+                f'({", ".join(VALUE_CLAIM_KINDS)}), not to a {claim["kind"]!r} claim; give {{stated: ...}}'
+            )
             raise ExperimentError(msg)
         claim['paper'] = paper
+    if 'why' in claim and not isinstance(claim['why'], str):
+        msg = f'{where}.why = {claim["why"]!r}: expected a sentence saying why the model differs from the paper'
+        raise ExperimentError(msg)
     return claim
 
 

@@ -14,7 +14,7 @@ from typing import Any
 
 from force_control.cli.common import format_value
 from sim_stage.calibration import Figure
-from sim_stage.experiments.claims import evaluate, paper_column
+from sim_stage.experiments.claims import Verdict, evaluate, paper_column
 from sim_stage.experiments.spec import Case, Experiment
 
 RESULT_COLUMNS = (
@@ -109,4 +109,16 @@ def format_calibration(figures: Sequence[Figure]) -> str:
     for fig in figures:
         verdict = 'info' if fig.holds is None else 'yes' if fig.holds else 'NO'
         lines.append(f'{fig.name:<48} {fig.model:>10.4g} {fig.unit:<5} {verdict:<6} {fig.paper}')
+    return '\n'.join(lines)
+
+
+def markdown_claims(verdicts: Sequence[Verdict]) -> str:
+    """The claims of an experiment as a Markdown table (doc/experiments.md is made of these): what
+    the paper says, our figures, the verdict against the paper, and the model's own band."""
+    band = {True: 'met', False: 'NOT met', None: 'undecided'}
+    lines = ["| claim | paper | ours | verdict | model's band |", '|---|---|---|---|---|']
+    for v in verdicts:
+        verdict = f'{v.status}: {v.why}' if v.why and v.reproduced is False else v.status
+        paper = v.paper.removeprefix('stated: ') + (' (stated)' if v.paper.startswith('stated: ') else '')
+        lines.append(f'| {v.text} | {paper or "(our claim)"} | {v.ours} | {verdict} | {band[v.holds]} |')
     return '\n'.join(lines)
