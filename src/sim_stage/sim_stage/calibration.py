@@ -25,6 +25,9 @@ from sim_stage.stage_config import StageConfig
 PAPER_VELOCITY_ERROR_2HZ = 0.17
 PAPER_VELOCITY_ERROR_0_5HZ_MAX = 0.05
 PAPER_VELOCITY_SWING_2HZ_M_PER_S = 0.035
+# "About" a figure read off the paper's plots: within this fraction of it (a plot with a few
+# gridlines is read to about a tenth of the value). Claims and calibration judge alike.
+PAPER_ABOUT_TOLERANCE = 0.1
 PAPER_RESOLUTION_N = 64e-6
 PAPER_STEP_ERROR_PCT_MAX = 0.3
 PAPER_POSITION_BANDWIDTH_HZ = 20.0
@@ -72,13 +75,29 @@ def derived_mass_kg(k_v_ns_per_m: float, frequency_hz: float, relative_error: fl
 
 @dataclass(frozen=True)
 class Figure:
-    """One calibration figure: the paper's claim, the model's value, and whether it holds."""
+    """One calibration figure: the paper's claim, the model's value, and whether it holds.
+
+    ``fit``: the model's value was set from this very figure (the mass from the 2 Hz velocity
+    error, the force limit from the saturation the paper reports, ...), so meeting it checks
+    the derivation, not the model: it is a "fit", not a result. The others are independent
+    checks of the calibrated model."""
 
     name: str
     paper: str
     model: float
     unit: str
     holds: bool | None  # None: reported for information, not a calibration target
+    fit: bool = False
+
+    @property
+    def verdict(self) -> str:
+        """'fit' (set from this figure, and still meeting it; 'NOT fit' if not), 'holds' or 'not
+        reproduced' (an independent check, against the paper's statement), 'info'."""
+        if self.holds is None:
+            return 'info'
+        if self.fit:
+            return 'fit' if self.holds else 'NOT fit'
+        return 'holds' if self.holds else 'not reproduced'
 
 
 def inner_loop_velocity_error(stage: StageConfig, frequency_hz: float, amplitude_m_per_s: float) -> float:
@@ -180,6 +199,7 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
             plant.mass_kg,
             'kg',
             abs(plant.mass_kg - mass) <= 0.01 * mass,
+            fit=True,
         ),
         Figure(
             'servo velocity error at 0.5 Hz',
@@ -194,13 +214,14 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
             error_2 * 100,
             '%',
             abs(error_2 - PAPER_VELOCITY_ERROR_2HZ) <= 0.02,
+            fit=True,
         ),
         Figure(
             'velocity reference swing at 2 Hz (TTC, k_f 0.5)',
             'about +-0.035 m/s',
             swing_2,
             'm/s',
-            abs(swing_2 - PAPER_VELOCITY_SWING_2HZ_M_PER_S) <= 0.2 * PAPER_VELOCITY_SWING_2HZ_M_PER_S,
+            abs(swing_2 - PAPER_VELOCITY_SWING_2HZ_M_PER_S) <= PAPER_ABOUT_TOLERANCE * PAPER_VELOCITY_SWING_2HZ_M_PER_S,
         ),
         Figure(
             'sensor resolution',
@@ -208,6 +229,7 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
             stage.sensor.resolution_n * 1e6,
             'uN',
             abs(stage.sensor.resolution_n - PAPER_RESOLUTION_N) <= 0.1 * PAPER_RESOLUTION_N,
+            fit=True,
         ),
         Figure(
             'steady error of the 0.5 N step at k_f 0.5',
@@ -222,14 +244,18 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
             float(saturated_05),
             'bool',
             saturated_05,
+            fit=True,
         ),
-        Figure('... but not at k_f 0.2', 'not reported (implied)', float(saturated_02), 'bool', not saturated_02),
+        Figure(
+            '... but not at k_f 0.2', 'not reported (implied)', float(saturated_02), 'bool', not saturated_02, fit=True
+        ),
         Figure(
             'position gain from the 20 Hz position bandwidth',
             f'k_p = {k_p:.2f} 1/s (closed form, 3 dB at 20 Hz)',
             plant.k_p_per_s,
             '1/s',
             abs(plant.k_p_per_s - k_p) <= 0.01 * k_p,
+            fit=True,
         ),
         Figure(
             'position servo gain at 20 Hz (simulated)',

@@ -1,11 +1,18 @@
-"""config/jhu_stage.yaml still means what its comments say: re-derive every calibrated figure."""
+"""config/jhu_stage.yaml still means what its comments say: re-derive every calibrated figure,
+and doc/design.md shows what `force_experiment calibrate` prints. Run this file directly to
+rewrite that table:
+    PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_calibration.py
+"""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
-from conftest import CONFIG
+from conftest import CONFIG, REPO
 from sim_stage.calibration import calibration_figures, derived_mass_kg
+from sim_stage.experiments.tables import format_calibration
 from sim_stage.stage_config import load_stage
 
 
@@ -17,13 +24,14 @@ def test_mass_is_the_one_the_2_hz_velocity_error_implies() -> None:
     assert stage.dt_s == 1e-3
 
 
-def test_every_calibration_figure_of_the_paper_holds_in_the_model() -> None:
+def test_every_figure_the_calibration_was_set_from_is_still_reproduced() -> None:
     figures = calibration_figures(load_stage([CONFIG / 'jhu_stage.yaml']))
-    failing = [f'{f.name}: model {f.model:.4g} {f.unit}, paper {f.paper}' for f in figures if f.holds is False]
-    assert not failing
-    names = {f.name for f in figures}
-    assert 'servo velocity error at 0.5 Hz' in names
-    assert 'servo velocity error at 2 Hz' in names
+    lost = [f'{f.name}: model {f.model:.4g} {f.unit}, paper {f.paper}' for f in figures if f.fit and not f.holds]
+    assert not lost
+    fits = {f.name for f in figures if f.fit}
+    assert {'mass derived from the 2 Hz velocity error', 'servo velocity error at 2 Hz'} <= fits
+    # The independent checks are the model's results, reported as they come (doc/experiments.md).
+    assert 'servo velocity error at 0.5 Hz' in {f.name for f in figures if not f.fit and f.holds is not None}
 
 
 def test_a_miscalibrated_stage_is_caught() -> None:
@@ -35,3 +43,29 @@ def test_a_miscalibrated_stage_is_caught() -> None:
 
 def test_the_defaults_of_the_stage_table_are_the_calibrated_stage() -> None:
     assert load_stage() == load_stage([CONFIG / 'jhu_stage.yaml'])
+
+
+DESIGN = REPO / 'doc' / 'design.md'
+
+
+def render(text: str) -> str:
+    table = format_calibration(calibration_figures(load_stage([CONFIG / 'jhu_stage.yaml'])))
+    block = f'```\n{table}\n```'
+    text, count = re.subn(
+        r'(<!-- calibrate -->\n).*?(<!-- /calibrate -->)', lambda m: f'{m[1]}{block}\n{m[2]}', text, flags=re.S
+    )
+    assert count == 1, 'doc/design.md has no calibrate section'
+    return text
+
+
+def test_the_documented_calibration_table_is_what_calibrate_prints() -> None:
+    text = DESIGN.read_text(encoding='utf-8')
+    assert render(text) == text, (
+        'doc/design.md calibration table is stale: run '
+        'PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_calibration.py'
+    )
+
+
+if __name__ == '__main__':
+    DESIGN.write_text(render(DESIGN.read_text(encoding='utf-8')), encoding='utf-8')
+    print(f'updated {DESIGN}')

@@ -6,7 +6,7 @@ that is the paper's says so with ``paper:``: the figure it reports (``{value, bo
 value, or below it) or ``{stated: ...}`` for a statement without a figure; the experiment files
 are the one place the paper's outer-loop figures live. The verdict compares with the paper:
 "holds" only where the paper's statement is met - below its bound, or about its value (within
-ABOUT_TOLERANCE of it), or, for a statement, the claim itself - and "not reproduced" otherwise,
+PAPER_ABOUT_TOLERANCE of it), or, for a statement, the claim itself - and "not reproduced" otherwise,
 with both figures and the claim's ``why``, even where the model's own band is met. A claim
 without ``paper:`` is ours, and holds or not "in the model". Kinds (``metric`` defaults to
 ``peak_error_pct``):
@@ -31,12 +31,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from sim_stage.calibration import PAPER_ABOUT_TOLERANCE
 from sim_stage.experiments.spec import VALUE_CLAIM_KINDS, Case, Experiment
 
 Results = Sequence[Mapping[str, Any]]
-# "About" a figure read off the paper's plots: within this fraction of it. The paper's figures
-# come from plots with a few gridlines, so a reading is good to about a tenth of its value.
-ABOUT_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -57,7 +55,7 @@ class PaperFigure:
             return None
         if self.bound == 'below':
             return all(v < self.value for v in values)
-        return all(abs(v - self.value) <= ABOUT_TOLERANCE * abs(self.value) for v in values)
+        return all(abs(v - self.value) <= PAPER_ABOUT_TOLERANCE * abs(self.value) for v in values)
 
 
 def _unit(metric: str) -> str:

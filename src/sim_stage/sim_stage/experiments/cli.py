@@ -80,7 +80,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     figures = calibration_figures(load_stage(args.params_file))
     print(format_calibration(figures))
-    return 0 if all(fig.holds is not False for fig in figures) else 1
+    return 0 if all(fig.holds is not False for fig in figures if fig.fit) else 1
 
 
 def _adjusted(experiment: Experiment, args: argparse.Namespace) -> Experiment:

@@ -56,7 +56,8 @@ def progress_printer(dt_s: float, cases: int) -> Callable[[int, int, float], Non
 
 def format_sweep(experiment: Experiment, rows: Sequence[Mapping[str, Any]]) -> str:
     """The sine sweep (one row per case of ``experiment``) as an aligned text table under a
-    header naming the test, with the paper's figure where its claims carry one."""
+    header naming the test, with the paper's figure where its claims carry one, then the
+    verdict against the paper of each of its claims these cases decide."""
     cases = experiment.cases()
     law, ref = (config := experiment.configs(cases[0])[1]).law, config.reference
     lines = [
@@ -80,6 +81,10 @@ def format_sweep(experiment: Experiment, rows: Sequence[Mapping[str, Any]]) -> s
                 f'{row["rms_error_pct"]:>8.2f} {row["gamma_hat_steady_mean"]:>10.5f}  {paper_column(experiment, case)}'
             ).rstrip()
         )
+    # Against the paper: each of its claims these cases decide.
+    decided = [v for v in evaluate(experiment, cases, rows) if v.paper and v.holds is not None]
+    if decided:
+        lines += ['', *(f'- {v.sentence()}' for v in decided)]
     return '\n'.join(lines)
 
 
@@ -105,10 +110,15 @@ def format_results(
 
 def format_calibration(figures: Sequence[Figure]) -> str:
     """``force_experiment calibrate``'s table: each figure of the model beside the paper's."""
-    lines = [f'{"figure":<48} {"model":>10} {"unit":<5} {"holds":<6} paper', '-' * 100]
+    lines = [f'{"figure":<48} {"model":>10} {"unit":<5} {"verdict":<14} paper', '-' * 108]
     for fig in figures:
-        verdict = 'info' if fig.holds is None else 'yes' if fig.holds else 'NO'
-        lines.append(f'{fig.name:<48} {fig.model:>10.4g} {fig.unit:<5} {verdict:<6} {fig.paper}')
+        lines.append(f'{fig.name:<48} {fig.model:>10.4g} {fig.unit:<5} {fig.verdict:<14} {fig.paper}')
+    lines += [
+        '',
+        'fit: the model was set from this figure (the derivation still reproduces it); holds / not reproduced:',
+        "an independent check of the calibrated model against the paper's statement ('about' = within 10 %);",
+        'info: reported, not a target. Exit status 1 if a fit is lost (the stage no longer is the calibrated one).',
+    ]
     return '\n'.join(lines)
 
 
