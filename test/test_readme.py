@@ -40,6 +40,15 @@ def quick_start_commands() -> list[str]:
     return [line.split('#')[0].strip() for line in block.splitlines()[1:] if line.strip()]
 
 
+def test_the_documented_count_of_bad_parameter_values_is_the_tests_own() -> None:
+    from test_bad_parameters import CASES
+
+    text = (REPO / 'doc' / 'testing.md').read_text(encoding='utf-8')
+    found = re.search(r'every parameter of every node refused \((\d+)\s+cases', text)
+    assert found is not None, 'doc/testing.md no longer counts the bad parameter values'
+    assert int(found[1]) == len(CASES), f'doc/testing.md says {found[1]} cases; the test has {len(CASES)}'
+
+
 def test_ci_runs_exactly_the_readme_test_command() -> None:
     commands = quick_start_commands()
     assert commands == ['make demo', 'make test']
