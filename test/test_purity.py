@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import textwrap
 
 from test_static_checks import modules
+
+from conftest import REPO
 
 # Written out, so that a module which starts importing ROS fails here instead of leaving the list.
 PURE_MODULES = [
@@ -115,3 +118,18 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
 def test_the_list_of_pure_modules_is_every_module_without_ros_imports() -> None:
     """A new pure module joins the list; one that gains a ROS import fails the test above first."""
     assert sorted(PURE_MODULES) == modules(ros=False)
+
+
+def test_the_design_tables_pure_label_is_only_on_pure_modules() -> None:
+    """doc/design.md's "Who owns what": a row ending "(pure)" names only modules of the list."""
+    package = ''
+    labelled: list[str] = []
+    for line in (REPO / 'doc' / 'design.md').read_text(encoding='utf-8').splitlines():
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        if not line.startswith('| ') or len(cells) < 3 or cells[0] == 'package':
+            continue
+        package = cells[0] or package
+        if cells[2].endswith('(pure)'):
+            labelled += [f'{package}.{m.replace("/", ".")}' for m in re.findall(r'`([\w/]+)`', cells[1])]
+    assert len(labelled) > 30, 'the table was not found'
+    assert not sorted(set(labelled) - set(PURE_MODULES))

@@ -111,7 +111,7 @@ def lockstep_run(procs: Processes, tmp_path: Path, steps: int, tag: str) -> dict
         }
 
 
-def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under_load(
+def test_lockstep_graph_reproduces_the_offline_trajectory_to_the_last_bit_even_under_load(
     procs: Processes, tmp_path: Path
 ) -> None:
     steps = 3000
@@ -129,10 +129,10 @@ def test_lockstep_graph_reproduces_the_offline_trajectory_bit_for_bit_even_under
     stage = load_stage(FILES, overrides={'initial_force_n': 0.3})
     config = load_controller(FILES, overrides={'controller': 'ttca', 'reference.frequency_hz': 1.0})
     offline = simulate([stage.scenario(config, steps * stage.dt_s)])
-    assert np.max(np.abs(first['reading'] - offline.measured_n[0])) <= 1e-9
-    true_force = 86.9 * np.maximum(first['position'], 0.0)
-    assert np.max(np.abs(true_force - offline.force_n[0])) <= 1e-9
-    assert np.max(np.abs(first['state'][:, FIELD['xd_dot_m_per_s']] - offline.command_m_per_s[0])) <= 1e-9
+    # To the last bit: the graph runs the offline simulator's very kernels on the same numbers.
+    assert np.array_equal(first['reading'], offline.measured_n[0]), 'the sensor readings'
+    assert np.array_equal(first['position'], offline.position_m[0]), 'the axis positions'
+    assert np.array_equal(first['state'][:, FIELD['xd_dot_m_per_s']], offline.command_m_per_s[0]), 'the commands'
     state = first['state']
     graph_peak = tracking_errors(
         offline.time_s, state[:, FIELD['f_n']], state[:, FIELD['f_d_n']], config.reference
