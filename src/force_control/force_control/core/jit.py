@@ -7,35 +7,50 @@ scenarios and steps. Set ``NUMBA_DISABLE_JIT=1`` to run them as plain Python (de
 coverage).
 
 Compiled code is cached on disk. numba invalidates a cached function only when its own
-source file changes, not when a kernel it calls from another file does, so the cache lives in
-a directory named after a hash of every source file of the packages that hold kernels: any
-edit starts a fresh cache instead of reusing stale machine code. Those packages are this one
-and every installed package that registers itself under the entry-point group
-``force_control.kernels`` (the simulator's kernels call the laws'), so this module names none
-of the packages that depend on it.
+source file changes, not when a kernel it calls from another file does; so the project's
+kernels - and only they: numba's settings for anything else in the process are left alone -
+get a cache locator of their own (:class:`KernelCacheLocator`), whose source stamp is a hash
+of every kernel source file (the files that define kernels and the project modules they
+import), made once, when the first kernel is compiled: any edit of one of them recompiles.
+The packages with kernels are this one and every installed package that registers itself
+under the entry-point group ``force_control.kernels`` (the simulator's kernels call the
+laws'), so this module names none of the packages that depend on it. The cache is
+``$NUMBA_CACHE_DIR`` if set, else ``~/.cache/force_control/numba``.
+
+The locator subclasses numba's (``numba.core.caching``, not public API; numba is pinned in
+requirements.txt and src/force_control/test/test_jit.py holds it to what this relies on).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 import importlib.util
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar, cast
+from typing import Any, TypeVar, cast
+
+import numba
+from numba.core import caching
 
 KERNEL_GROUP = 'force_control.kernels'
+# A project import inside a kernel package: ``from pkg.mod import ...`` or ``import pkg.mod``.
+_IMPORT = re.compile(r'^\s*(?:from\s+([\w.]+)\s+import|import\s+([\w.]+))', re.M)
 
 
-def kernel_packages() -> list[str]:
+@functools.cache
+def kernel_packages() -> tuple[str, ...]:
     """This package and those registered in the ``force_control.kernels`` entry-point group."""
     registered = {entry.value for entry in importlib.metadata.entry_points(group=KERNEL_GROUP)}
-    return sorted({__name__.split('.')[0], *registered})
+    return tuple(sorted({__name__.split('.')[0], *registered}))
 
 
-def _source_digest() -> str:
-    digest = hashlib.sha256()
+def _package_files() -> dict[str, Path]:
+    """Every module of the kernel packages, by dotted name."""
+    files: dict[str, Path] = {}
     for name in kernel_packages():
         try:
             spec = importlib.util.find_spec(name)
@@ -45,30 +60,72 @@ def _source_digest() -> str:
             continue
         for root in spec.submodule_search_locations:
             for path in sorted(Path(root).rglob('*.py')):
-                digest.update(path.name.encode())
-                digest.update(path.read_bytes())
+                parts = path.relative_to(root).with_suffix('').parts
+                files['.'.join((name, *parts)).removesuffix('.__init__')] = path
+    return files
+
+
+def kernel_sources() -> list[Path]:
+    """The files that define kernels (they use this module) and the project modules they
+    import, transitively: what a kernel's machine code can depend on."""
+    files = _package_files()
+    texts = {name: path.read_text(encoding='utf-8') for name, path in files.items()}
+    todo = [name for name, text in texts.items() if re.search(r'^@kernel\b', text, re.M)]
+    seen: set[str] = set()
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for found in _IMPORT.finditer(texts[name]):
+            module = found[1] or found[2]
+            todo += [m for m in (module, module.rpartition('.')[0]) if m in texts and m not in seen]
+    return sorted(files[name] for name in seen)
+
+
+@functools.cache
+def kernel_digest() -> str:
+    """A hash of every kernel source (:func:`kernel_sources`): the kernels' cache stamp."""
+    digest = hashlib.sha256()
+    for path in kernel_sources():
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
-def _cache_dir() -> str:
-    digest = _source_digest()
-    chosen = os.environ.get('NUMBA_CACHE_DIR', '')
-    if os.path.basename(chosen) == digest:  # already keyed (inherited from a parent process)
-        return chosen
-    base = chosen or os.path.join(
-        os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache'),
-        'force_control',
-        'numba',
+def cache_base() -> str:
+    """Where the kernels are cached: $NUMBA_CACHE_DIR if set, else the user's cache."""
+    return os.environ.get('NUMBA_CACHE_DIR') or os.path.join(
+        os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache'), 'force_control', 'numba'
     )
-    return os.path.join(base, digest)
 
 
-os.environ['NUMBA_CACHE_DIR'] = _cache_dir()
+class KernelCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+    """numba's cache locator for the project's kernels only: stamped with :func:`kernel_digest`,
+    so that an edit of any kernel source, not only the function's own file, recompiles."""
 
-import numba  # noqa: E402  (must see NUMBA_CACHE_DIR)
-from numba.core import config as _numba_config  # noqa: E402
+    def __init__(self, py_func: Any, py_file: str) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        subpath = self.get_suitable_cache_subpath(py_file)  # type: ignore[no-untyped-call, unused-ignore]
+        self._cache_path = os.path.join(cache_base(), subpath)
 
-_numba_config.reload_config()  # type: ignore[no-untyped-call, unused-ignore]
+    def get_cache_path(self) -> str:
+        return self._cache_path
+
+    def get_source_stamp(self) -> str:
+        return kernel_digest()
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> KernelCacheLocator | None:
+        if str(getattr(py_func, '__module__', '')).split('.')[0] not in kernel_packages():
+            return None  # not ours: numba's own locators, as configured
+        locator: KernelCacheLocator | None = super().from_function(py_func, py_file)  # type: ignore[no-untyped-call, unused-ignore]
+        return locator
+
+
+if KernelCacheLocator not in caching.CacheImpl._locator_classes:
+    caching.CacheImpl._locator_classes.insert(0, KernelCacheLocator)
 
 F = TypeVar('F', bound=Callable[..., object])
 
