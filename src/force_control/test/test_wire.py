@@ -38,11 +38,11 @@ from force_control.ros.wire import (
 )
 from force_control.ros.wire_read import (
     MessageReader,
+    StampedVectors,
     decode_controller_state,
     decode_float64_array,
     decode_joint_states,
-    decode_twist,
-    decode_wrench,
+    decode_stamped_vectors,
     read_message,
 )
 from force_control_msgs.msg import ControllerState, StageTruth
@@ -84,7 +84,7 @@ def test_wrenches_and_twists_along_an_axis_equal_rclpys(
     assert deserialize_message(ours, WrenchStamped) == wrench and len(ours) == len(serialize_message(wrench))
     ours = TwistEncoder(frame, axis).encode(stamp_ns, value)
     assert deserialize_message(ours, TwistStamped) == twist and len(ours) == len(serialize_message(twist))
-    decoded = decode_twist(ours)
+    decoded = decode_stamped_vectors(layouts.TWIST_STAMPED, ours)
     assert (decoded.stamp_ns, decoded.frame_id, decoded.linear) == (stamp_ns, frame, tuple(along))
 
 
@@ -168,9 +168,9 @@ def test_wrench_decodes_what_rclpy_serialized(frame: str, stamp_ns: int, values:
     msg.header.frame_id = frame
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = values[:3]
     msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = values[3:]
-    wrench = decode_wrench(serialize_message(msg))
+    wrench = decode_wrench6(serialize_message(msg))
     assert (wrench.stamp_ns, wrench.frame_id) == (stamp_ns, frame)
-    assert [struct.pack('<d', v) for v in (*wrench.force, *wrench.torque)] == [struct.pack('<d', v) for v in values]
+    assert [struct.pack('<d', v) for v in (*wrench.linear, *wrench.angular)] == [struct.pack('<d', v) for v in values]
 
 
 @given(labels=st.lists(NAMES, max_size=3), values=st.lists(ANY_FLOATS, max_size=12))
@@ -195,8 +195,8 @@ def test_float64_array_bytes_equal_rclpys(label: str, values: list[float]) -> No
 
 def test_big_endian_cdr_is_read_too() -> None:
     body = struct.pack('>iI', 3, 5) + struct.pack('>I', 2) + b'f\x00' + b'\x00' * 2 + struct.pack('>6d', *range(6))
-    wrench = decode_wrench(b'\x00\x00\x00\x00' + body)
-    assert (wrench.stamp_ns, wrench.frame_id, wrench.force[2]) == (3_000_000_005, 'f', 2.0)
+    wrench = decode_wrench6(b'\x00\x00\x00\x00' + body)
+    assert (wrench.stamp_ns, wrench.frame_id, wrench.linear[2]) == (3_000_000_005, 'f', 2.0)
 
 
 @given(cut=st.integers(min_value=0, max_value=79))
@@ -204,7 +204,7 @@ def test_a_truncated_message_is_a_wire_error(cut: int) -> None:
     wrench = WrenchEncoder('ft_sensor').encode(1_000_000, 0.25)
     command = encode_float64_array('sample_ns=1000000', [0.5])
     with pytest.raises(WireError, match='malformed'):
-        decode_wrench(wrench[: cut % len(wrench)])
+        decode_wrench6(wrench[: cut % len(wrench)])
     with pytest.raises(WireError, match='malformed'):
         decode_float64_array(command[: cut % len(command)])
 
@@ -212,7 +212,7 @@ def test_a_truncated_message_is_a_wire_error(cut: int) -> None:
 @given(junk=st.binary(max_size=96))
 def test_foreign_bytes_decode_or_are_a_wire_error(junk: bytes) -> None:
     for data in (junk, b'\x00\x01\x00\x00' + junk):  # nothing but WireError may escape
-        for decode in (decode_wrench, decode_float64_array):
+        for decode in (decode_wrench6, decode_float64_array):
             try:
                 decode(data)
             except WireError:
@@ -221,10 +221,14 @@ def test_foreign_bytes_decode_or_are_a_wire_error(junk: bytes) -> None:
 
 def test_a_wire_error_says_what_is_wrong() -> None:
     with pytest.raises(WireError, match=r'WrenchStamped \(3 bytes\).*encapsulation'):
-        decode_wrench(b'\x00\x01\x00')
+        decode_wrench6(b'\x00\x01\x00')
     with pytest.raises(WireError, match=r'Float64MultiArray.*sequence of 1000000 items'):
         decode_float64_array(b'\x00\x01\x00\x00' + struct.pack('<II', 0, 0) + struct.pack('<I', 1_000_000))
     assert math.isnan(decode_float64_array(encode_float64_array('x', [math.nan])).values[0])
+
+
+def decode_wrench6(data: bytes) -> StampedVectors:
+    return decode_stamped_vectors(layouts.WRENCH_STAMPED, data)
 
 
 def _joint_state(stamp_ns: int, names: list[str], values: list[float]) -> JointState:

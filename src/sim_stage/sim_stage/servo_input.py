@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from force_control import layouts, protocol
 from force_control.core.command import project
 from force_control.ros.wire import WireError
-from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_twist
+from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_stamped_vectors
 
 SERVO_INTERFACES = ('velocity', 'position', 'twist')
 UNITS = {'velocity': 'm/s', 'position': 'm', 'twist': 'm/s'}
@@ -93,7 +93,7 @@ class ServoInput:
 
     def _twist(self, data: bytes) -> Command:
         try:
-            twist = decode_twist(data, self._twists)
+            twist = decode_stamped_vectors(layouts.TWIST_STAMPED, data, self._twists)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a twist: {exc}') from None
         if twist.frame_id != self.twist_frame_id:

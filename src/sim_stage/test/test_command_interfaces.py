@@ -19,8 +19,9 @@ from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import Float64MultiArray
 
 from conftest import CONFIG, REPO
+from force_control import layouts
 from force_control.protocol import COMMAND_TOPICS
-from force_control.ros.wire_read import decode_float64_array, decode_twist
+from force_control.ros.wire_read import decode_float64_array, decode_stamped_vectors
 from force_control_bags.chunks import read_topic_buffers
 from force_control_bags.reader import open_bag
 from force_control_bags.run import FIELD, load_run
@@ -64,7 +65,7 @@ def commands(bag_dir: Path, interface: str) -> np.ndarray:
     buffer = read_topic_buffers(open_bag(bag_dir), [topic])[topic]
     payloads = [buffer.buffer[a:b].tobytes() for a, b in zip(buffer.starts, buffer.ends, strict=True)]
     if interface == 'twist':
-        return np.array([decode_twist(p).linear[2] for p in payloads])
+        return np.array([decode_stamped_vectors(layouts.TWIST_STAMPED, p).linear[2] for p in payloads])
     return np.array([decode_float64_array(p).values[0] for p in payloads])
 
 

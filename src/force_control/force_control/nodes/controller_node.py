@@ -161,7 +161,7 @@ class OuterForceController(Node):
     def _decode(self, data: bytes) -> tuple[int, float] | None:
         """A wrench sample's stamp and axial force, or None (logged) if it is not one."""
         wrench = read_wrench(data, self._frame_id, self._ignored, self._wrench_reader)
-        return None if wrench is None else (wrench.stamp_ns, project(self._force_axis, wrench.force))
+        return None if wrench is None else (wrench.stamp_ns, project(self._force_axis, wrench.linear))
 
     def _on_wrench(self, data: bytes) -> None:
         # Behind (the process was descheduled): every waiting reading is safety-checked, but

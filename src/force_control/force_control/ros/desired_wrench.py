@@ -28,7 +28,7 @@ from force_control.ros.arm_io import SAMPLE_INPUT_WAIT_S
 from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.rclpy_internals import take
 from force_control.ros.wire import WireError
-from force_control.ros.wire_read import MessageReader, Wrench, decode_wrench
+from force_control.ros.wire_read import MessageReader, StampedVectors, decode_stamped_vectors
 
 # The "desired force live again" line at most this often (s).
 LIVE_LOG_PERIOD_S = 10.0
@@ -36,11 +36,11 @@ LIVE_LOG_PERIOD_S = 10.0
 
 def read_wrench(
     data: bytes, frame_id: str, ignored: IgnoredInput, reader: MessageReader, what: str = 'wrench'
-) -> Wrench | None:
+) -> StampedVectors | None:
     """``data`` as a WrenchStamped in ``frame_id`` (any if empty), or None (logged, counted);
     ``reader`` is the stream's (one per subscription)."""
     try:
-        wrench = decode_wrench(data, reader)
+        wrench = decode_stamped_vectors(layouts.WRENCH_STAMPED, data, reader)
     except WireError as exc:
         ignored.warn(f'{what} malformed', f'ignored a {what}: {exc}')
         return None
@@ -88,7 +88,7 @@ class DesiredWrench:
         wrench = read_wrench(data, self._frame_id, self._ignored, self._reader, 'desired wrench')
         if wrench is None:
             return
-        force = project(self._force_axis, wrench.force)
+        force = project(self._force_axis, wrench.linear)
         now_ns = self._node.get_clock().now().nanoseconds
         topic = self._core.topic
         was_live = topic.last_stamp_ns is not None and not topic.is_stale(now_ns)

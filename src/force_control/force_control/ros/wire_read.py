@@ -286,29 +286,9 @@ def decode_controller_state(data: bytes) -> tuple[float, ...]:
 
 
 @dataclass(frozen=True)
-class Wrench:
-    """geometry_msgs/WrenchStamped as the controller reads it."""
-
-    stamp_ns: int
-    frame_id: str
-    force: tuple[float, float, float]
-    torque: tuple[float, float, float]
-
-
-def decode_wrench(data: bytes, reader: MessageReader | None = None) -> Wrench:
-    """``data`` as a WrenchStamped; through ``reader`` (of that type) when given."""
-    f = read_message(layouts.WRENCH_STAMPED, data) if reader is None else reader.read(data)
-    return Wrench(
-        f['stamp_ns'],
-        f['frame_id'],
-        (f['force_x'], f['force_y'], f['force_z']),
-        (f['torque_x'], f['torque_y'], f['torque_z']),
-    )
-
-
-@dataclass(frozen=True)
-class Twist:
-    """geometry_msgs/TwistStamped as the stage reads it."""
+class StampedVectors:
+    """A stamped six-vector: geometry_msgs/WrenchStamped (``linear`` the force, ``angular`` the
+    torque) or TwistStamped (the linear and the angular velocity), as the nodes read them."""
 
     stamp_ns: int
     frame_id: str
@@ -316,14 +296,19 @@ class Twist:
     angular: tuple[float, float, float]
 
 
-def decode_twist(data: bytes, reader: MessageReader | None = None) -> Twist:
-    """``data`` as a TwistStamped; through ``reader`` (of that type) when given."""
-    f = read_message(layouts.TWIST_STAMPED, data) if reader is None else reader.read(data)
-    return Twist(
+# Each stamped six-vector type's two vector fields, linear part first (force_control.layouts).
+SIX_VECTOR_FIELDS = {layouts.WRENCH_STAMPED: ('force', 'torque'), layouts.TWIST_STAMPED: ('linear', 'angular')}
+
+
+def decode_stamped_vectors(type_name: str, data: bytes, reader: MessageReader | None = None) -> StampedVectors:
+    """``data`` as a ``type_name`` of SIX_VECTOR_FIELDS; through ``reader`` (of that type) when given."""
+    f = read_message(type_name, data) if reader is None else reader.read(data)
+    linear, angular = SIX_VECTOR_FIELDS[type_name]
+    return StampedVectors(
         f['stamp_ns'],
         f['frame_id'],
-        (f['linear_x'], f['linear_y'], f['linear_z']),
-        (f['angular_x'], f['angular_y'], f['angular_z']),
+        (f[f'{linear}_x'], f[f'{linear}_y'], f[f'{linear}_z']),
+        (f[f'{angular}_x'], f[f'{angular}_y'], f[f'{angular}_z']),
     )
 
 
