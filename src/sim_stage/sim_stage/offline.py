@@ -40,7 +40,7 @@ from sim_stage.models import plant_params
 from sim_stage.models import sensor as sensor_model
 from sim_stage.models.plant import contact_force, motor_force_now, plant_step, servo_reference_now
 from sim_stage.models.sensor import SensorStreams, sensor_measure
-from sim_stage.scenario import RECORDS, Scenario, SimulationError, Trajectories
+from sim_stage.scenario import Scenario, SimulationError, Trajectories, empty_records
 
 FloatArray = npt.NDArray[np.float64]
 _STALE = int(StopReason.STALE)
@@ -179,7 +179,7 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         [[s.limits.force_limit_n, s.limits.sensor_range_n, float(s.limits.sensor_timeout_ns)] for s in scenarios]
     )
     stop = np.zeros(count, dtype=np.int64)
-    out = {name: np.empty((count, steps)) for name in RECORDS}
+    out = empty_records(count, steps)
     flags = np.empty((count, steps), dtype=np.int64)
     out_stop = np.empty((count, steps), dtype=np.int64)
     chunk = max(1, round(chunk_s / dt))
@@ -224,21 +224,4 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
         )
         if progress is not None:
             progress(last, steps, time.perf_counter() - started)
-    return Trajectories(
-        scenarios=tuple(scenarios),
-        time_s=t,
-        force_n=out['force'],
-        measured_n=out['measured'],
-        desired_n=desired,
-        desired_rate_n_per_s=rate,
-        command_m_per_s=out['command'],
-        arm_command=out['arm'],
-        gamma_hat=out['gamma_hat'],
-        position_m=out['position'],
-        velocity_m_per_s=out['velocity'],
-        effort_n=out['effort'],
-        velocity_reference_m_per_s=out['reference'],
-        stiffness_n_per_m=out['stiffness'],
-        flags=flags,
-        stop=out_stop,
-    )
+    return Trajectories.from_records(tuple(scenarios), t, out, desired, rate, flags, out_stop)

@@ -10,6 +10,7 @@ scenario set they cannot run.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,20 +58,25 @@ class Scenario:
         return round(self.dt_s * 1e9)
 
 
-# The per-sample float records a simulator fills, each (scenario, sample), before they become
-# the Trajectories' fields.
-RECORDS = (
-    'force',
-    'measured',
-    'command',
-    'arm',
-    'gamma_hat',
-    'position',
-    'velocity',
-    'effort',
-    'reference',
-    'stiffness',
-)
+# The per-sample float records a simulator fills, each (scenario, sample), and the
+# Trajectories field each becomes (Trajectories.from_records).
+RECORDS = {
+    'force': 'force_n',
+    'measured': 'measured_n',
+    'command': 'command_m_per_s',
+    'arm': 'arm_command',
+    'gamma_hat': 'gamma_hat',
+    'position': 'position_m',
+    'velocity': 'velocity_m_per_s',
+    'effort': 'effort_n',
+    'reference': 'velocity_reference_m_per_s',
+    'stiffness': 'stiffness_n_per_m',
+}
+
+
+def empty_records(scenarios: int, steps: int) -> dict[str, FloatArray]:
+    """One (scenario, sample) array per record, for a simulator to fill."""
+    return {name: np.empty((scenarios, steps)) for name in RECORDS}
 
 
 @dataclass(frozen=True)
@@ -93,6 +99,30 @@ class Trajectories:
     stiffness_n_per_m: FloatArray  # the environment's stiffness at t_n
     flags: npt.NDArray[np.int64]
     stop: npt.NDArray[np.int64]  # the latched safe stop's StopReason code, 0 running
+
+    @classmethod
+    def from_records(
+        cls,
+        scenarios: tuple[Scenario, ...],
+        time_s: FloatArray,
+        records: Mapping[str, FloatArray],
+        desired_n: FloatArray,
+        desired_rate_n_per_s: FloatArray,
+        flags: npt.NDArray[np.int64],
+        stop: npt.NDArray[np.int64],
+    ) -> Trajectories:
+        """The trajectories of a simulator's filled ``records`` (:func:`empty_records`): both
+        simulators build theirs here, so they cannot name a record differently."""
+        fields = {field_name: records[name] for name, field_name in RECORDS.items()}
+        return cls(
+            scenarios=scenarios,
+            time_s=time_s,
+            desired_n=desired_n,
+            desired_rate_n_per_s=desired_rate_n_per_s,
+            flags=flags,
+            stop=stop,
+            **fields,
+        )
 
     @property
     def force_error_n(self) -> FloatArray:

@@ -19,7 +19,7 @@ from force_control.core.timebase import sample_times_s
 from force_control.protocol import STATE_FIELDS
 from sim_stage.models.plant import Plant
 from sim_stage.models.sensor import Sensor
-from sim_stage.scenario import RECORDS, Scenario, Trajectories
+from sim_stage.scenario import Scenario, Trajectories, empty_records
 
 
 def simulate_stepwise(scenario: Scenario) -> Trajectories:
@@ -43,7 +43,7 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     )
     t = sample_times_s(steps, dt_ns)
     desired, rate = sampled(scenario.reference, t, dt, scenario.feedforward)
-    rows = {name: np.empty((1, steps)) for name in RECORDS}
+    rows = empty_records(1, steps)
     flags = np.empty((1, steps), dtype=np.int64)
     stop = np.empty((1, steps), dtype=np.int64)
     velocity_field = STATE_FIELDS.index('xd_dot_m_per_s')
@@ -74,21 +74,4 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         flags[0, n] = core.law.flags
         stop[0, n] = core.stop
         plant.step(sent * scenario.servo_gain)
-    return Trajectories(
-        scenarios=(scenario,),
-        time_s=t,
-        force_n=rows['force'],
-        measured_n=rows['measured'],
-        desired_n=desired[None, :],
-        desired_rate_n_per_s=rate[None, :],
-        command_m_per_s=rows['command'],
-        arm_command=rows['arm'],
-        gamma_hat=rows['gamma_hat'],
-        position_m=rows['position'],
-        velocity_m_per_s=rows['velocity'],
-        effort_n=rows['effort'],
-        velocity_reference_m_per_s=rows['reference'],
-        stiffness_n_per_m=rows['stiffness'],
-        flags=flags,
-        stop=stop,
-    )
+    return Trajectories.from_records((scenario,), t, rows, desired[None, :], rate[None, :], flags, stop)
