@@ -108,6 +108,13 @@ def check_force_gain(v: Values, law: LawParams) -> None:
     """
     if v.text('servo.inner_loop') != 'pi' or law.gamma <= 0:
         return
+    missing = [name for name in ('servo.mass_kg', 'servo.k_v_ns_per_m') if not v.number(name) > 0]
+    if missing:
+        msg = (
+            f"servo.inner_loop = 'pi' checks k_f against the PI servo's stability limit, which needs "
+            f'{" and ".join(missing)} (0: not given); accepted: each > 0, or servo.inner_loop unknown (no check)'
+        )
+        raise ParamsError(msg)
     limit = pi_force_gain_limit(
         v.number('servo.mass_kg'),
         v.number('servo.k_v_ns_per_m'),

@@ -225,18 +225,37 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
     ),
     ParamSpec('tare_samples', int, LIMITS.tare_samples, 'readings averaged by ~/tare', '', 1, 100000, read_only=True),
+    # What the controller is told of the inner loop it drives: nothing by default (an arm's own),
+    # so no check; the stage's params file (config/jhu_stage.yaml) says what the simulated one is.
     ParamSpec(
         'servo.inner_loop',
         str,
-        'p',
-        'the inner velocity loop this controller drives (pi: k_f is limited for stability; unknown: no check)',
+        'unknown',
+        'the inner velocity loop this controller drives (pi: k_f is checked against its stability limit, '
+        'from servo.mass_kg, servo.k_v_ns_per_m and servo.k_i_n_per_m; unknown: no check)',
         choices=('p', 'pi', 'exact', 'unknown'),
         read_only=True,
     ),
     ParamSpec(
-        'servo.mass_kg', float, 412.0, 'moving mass of the servoed axis (PI check)', 'kg', 1e-6, 1e6, read_only=True
+        'servo.mass_kg',
+        float,
+        0.0,
+        'moving mass of the servoed axis (PI check; 0: not given)',
+        'kg',
+        0.0,
+        1e6,
+        read_only=True,
     ),
-    ParamSpec('servo.k_v_ns_per_m', float, 30000.0, 'velocity loop gain (PI check)', 'N s/m', 0.0, 1e9, read_only=True),
+    ParamSpec(
+        'servo.k_v_ns_per_m',
+        float,
+        0.0,
+        'velocity loop gain (PI check; 0: not given)',
+        'N s/m',
+        0.0,
+        1e9,
+        read_only=True,
+    ),
     ParamSpec(
         'servo.k_i_n_per_m', float, 0.0, 'velocity loop integral gain (PI check)', 'N/m', 0.0, 1e12, read_only=True
     ),

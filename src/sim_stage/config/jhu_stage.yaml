@@ -50,3 +50,13 @@ sim_stage:
     sensor.latency_samples: 0  # paper: force measurement to actuator command < 1 ms
     sensor.bias_n: 0.0
     sensor.dropout_probability: 0.0
+# What the controller is told of the servo it drives (its servo.* parameters, the PI check of
+# k_f): the stage's own figures above, which the product does not know by itself. A test holds
+# them equal to the stage's.
+outer_force_controller:
+  ros__parameters:
+    servo.inner_loop: p
+    servo.mass_kg: 412.0
+    servo.k_v_ns_per_m: 30000.0
+    servo.k_i_n_per_m: 0.0
+    servo.backdrivable: true

@@ -96,7 +96,13 @@ def test_lockstep_stage_free_runs_without_a_controller_and_reports_a_stalled_one
 
 
 def test_controller_refuses_a_k_f_above_the_pi_servo_limit() -> None:
-    servo = {'servo.inner_loop': 'pi', 'servo.k_i_n_per_m': 4e6, 'k_f': 1.0}
+    servo = {
+        'servo.inner_loop': 'pi',
+        'servo.mass_kg': 412.0,
+        'servo.k_v_ns_per_m': 30000.0,
+        'servo.k_i_n_per_m': 4e6,
+        'k_f': 1.0,
+    }
     with graph() as g:
         g.add(
             OuterForceController(

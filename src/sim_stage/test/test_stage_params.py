@@ -11,6 +11,7 @@ import pytest
 from conftest import CONFIG
 from force_control.config import load_controller
 from force_control.errors import ParamsError
+from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import markdown_table
 from sim_stage.params import STAGE_PARAMS
 from sim_stage.stage_config import load_stage
@@ -82,3 +83,19 @@ def test_the_offline_scenario_refuses_a_controller_the_stages_servo_cannot_take_
         overrides={'command_interface': 'twist', 'twist.frame_id': 'tool0', 'twist.axis': [0.0, 0.6, 0.8]}
     )
     assert twist_stage.scenario(tilted, 1.0).servo_gain == pytest.approx(0.8)  # the axes' cosine
+
+
+def test_the_stage_file_tells_the_controller_the_stages_own_servo() -> None:
+    """The product knows nothing of the simulated servo; config/jhu_stage.yaml tells the
+    controller (servo.*, for the PI check of k_f) exactly what the stage is."""
+    from force_control.paramspec import load
+
+    stage = load_stage([CONFIG / 'jhu_stage.yaml']).plant
+    told = load(CONTROLLER_PARAMS, 'outer_force_controller', [CONFIG / 'jhu_stage.yaml'])
+    assert told['servo.inner_loop'] == stage.inner_loop
+    assert (told['servo.mass_kg'], told['servo.k_v_ns_per_m']) == (stage.mass_kg, stage.k_v_ns_per_m)
+    assert (told['servo.k_i_n_per_m'], told['servo.backdrivable']) == (stage.k_i_n_per_m, stage.backdrivable)
+    defaults = {spec.name: spec.default for spec in CONTROLLER_PARAMS if spec.name.startswith('servo.')}
+    assert (
+        defaults['servo.inner_loop'] == 'unknown' and defaults['servo.mass_kg'] == defaults['servo.k_v_ns_per_m'] == 0
+    )
