@@ -167,7 +167,8 @@ def test_the_report_is_built_from_the_bags_alone(swept: tuple[Path, Path, dict[s
     assert result.returncode == 0, result.stderr
     text = (tmp_path / 'report' / 'report.md').read_text()
     assert '999' not in text
-    assert 'TTC and TTCA beat SPR at every frequency: holds in our model' in text
+    assert "| claim | paper | ours | verdict | model's band |" in text, 'the verdicts against the paper'
+    assert 'TTC and TTCA beat SPR at every frequency: holds (paper stated: at every frequency' in text
     assert 'Largest disagreement between the node graph and the offline simulator: 0 ' in text
     figures = sorted((tmp_path / 'report').glob('*.png'))
     assert [p.name for p in figures] == [

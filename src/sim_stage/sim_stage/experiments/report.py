@@ -24,7 +24,7 @@ from force_control_bags.run import RunData, load_run
 from sim_stage.experiments.claims import evaluate, paper_column
 from sim_stage.experiments.offline_backend import offline_metrics
 from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished
-from sim_stage.experiments.tables import RESULT_COLUMNS
+from sim_stage.experiments.tables import RESULT_COLUMNS, markdown_claims
 
 # Metrics compared between the backends, and shown in the table when a case has them.
 COMPARED = ('peak_error_pct', 'rms_error_pct', 'gamma_hat_steady_mean', 'time_constant_s', 'steady_error_pct')
@@ -148,8 +148,8 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
     if experiment.notes:
         lines += [experiment.notes.strip(), '']
     verdicts = evaluate(experiment, cases, results)
-    if verdicts:
-        lines += [f'- {v.sentence()}' for v in verdicts] + ['']  # each names the metric it used
+    if verdicts:  # the verdicts against the paper, as doc/experiments.md shows them; then how each was decided
+        lines += [markdown_claims(verdicts), '', *(f'- {v.sentence()}' for v in verdicts), '']
     for title, path in figures(experiment, cases, results, runs, out_dir):
         lines += [f'![{title}]({path.name})', '']
     shown = [m for m in RESULT_COLUMNS if any(r.get(m) is not None for r in results)]
@@ -173,7 +173,10 @@ def build_report(experiments: Sequence[Experiment], bags_dir: Path, out_dir: Pat
         '',
         f'Generated {datetime.now(tz=UTC):%Y-%m-%d %H:%M} UTC from the bags in `{bags_dir}` '
         "(every number below is computed from the recorded controller state). The paper's "
-        'figures are read off its plots; "holds" means our calibrated model reproduces the claim.',
+        'figures are read off its plots. A verdict compares with the paper: "holds" only where its '
+        'statement is met (below its bound, or within 10 % of an "about" figure), else "not reproduced", '
+        "with the reason; the model's own band beside it is a regression check. A claim of ours says "
+        '"in the model".',
         '',
     ]
     for experiment in experiments:
