@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import faulthandler
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -29,6 +30,16 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 
 REPO = Path(__file__).resolve().parent
 CONFIG = REPO / 'config'
+
+
+def generated_section(text: str, opening: str, closing: str, body: str, where: str) -> str:
+    """``text`` with what stands between the marker lines ``<!-- opening -->`` and ``<!-- closing -->``
+    replaced by ``body``: the documents' generated parts (a test compares, ``__main__`` rewrites)."""
+    pattern = re.compile(rf'(<!-- {re.escape(opening)} -->\n).*?(<!-- {re.escape(closing)} -->)', re.S)
+    text, count = pattern.subn(lambda m: m[1] + body + '\n' + m[2], text)
+    assert count == 1, f'{where} has no <!-- {opening} --> section'
+    return text
+
 
 # Property tests explore new examples on every local run; CI replays a fixed set so that a
 # submission's verdict does not depend on luck. `CI=true make test` shows what CI will see.

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from conftest import REPO
+from conftest import REPO, generated_section
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import markdown_table
 from sim_stage.params import STAGE_PARAMS
@@ -21,10 +21,7 @@ TABLES = {'outer_force_controller': CONTROLLER_PARAMS, 'sim_stage': STAGE_PARAMS
 
 def render(text: str) -> str:
     for node, table in TABLES.items():
-        pattern = re.compile(rf'(<!-- params:{node} -->\n).*?(<!-- /params -->)', re.S)
-        rendered = markdown_table(table)
-        text, count = pattern.subn(lambda m, body=rendered: m.group(1) + body + '\n' + m.group(2), text)
-        assert count == 1, f'doc/parameters.md has no params section for {node}'
+        text = generated_section(text, f'params:{node}', '/params', markdown_table(table), 'doc/parameters.md')
     return text
 
 

@@ -6,11 +6,9 @@ rewrite that table:
 
 from __future__ import annotations
 
-import re
-
 import pytest
 
-from conftest import CONFIG, REPO
+from conftest import CONFIG, REPO, generated_section
 from sim_stage.calibration import calibration_figures, derived_mass_kg
 from sim_stage.experiments.tables import format_calibration
 from sim_stage.stage_config import load_stage
@@ -50,12 +48,7 @@ DESIGN = REPO / 'doc' / 'design.md'
 
 def render(text: str) -> str:
     table = format_calibration(calibration_figures(load_stage([CONFIG / 'jhu_stage.yaml'])))
-    block = f'```\n{table}\n```'
-    text, count = re.subn(
-        r'(<!-- calibrate -->\n).*?(<!-- /calibrate -->)', lambda m: f'{m[1]}{block}\n{m[2]}', text, flags=re.S
-    )
-    assert count == 1, 'doc/design.md has no calibrate section'
-    return text
+    return generated_section(text, 'calibrate', '/calibrate', f'```\n{table}\n```', 'doc/design.md')
 
 
 def test_the_documented_calibration_table_is_what_calibrate_prints() -> None:

@@ -15,12 +15,11 @@ comparison is. Run this file directly to rewrite them:
 
 from __future__ import annotations
 
-import re
 from functools import cache
 
 import pytest
 
-from conftest import CONFIG, REPO
+from conftest import CONFIG, REPO, generated_section
 from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.claims import Verdict, evaluate
 from sim_stage.experiments.offline_backend import run_offline
@@ -57,10 +56,8 @@ def test_the_claim_holds_in_our_model(experiment: str, text: str) -> None:
 def render(text: str) -> str:
     """``text`` (doc/experiments.md) with each claims table made anew from an offline run."""
     for name in PAPER_EXPERIMENTS:
-        pattern = re.compile(rf'(<!-- claims:{name} -->\n).*?(<!-- /claims -->)', re.S)
         table = markdown_claims(list(verdicts(name).values()))
-        text, count = pattern.subn(lambda m, body=table: m.group(1) + body + '\n' + m.group(2), text)
-        assert count == 1, f'doc/experiments.md has no claims table for {name}'
+        text = generated_section(text, f'claims:{name}', '/claims', table, 'doc/experiments.md')
     return text
 
 
