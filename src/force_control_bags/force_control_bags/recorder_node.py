@@ -42,7 +42,7 @@ from force_control.ros.rclpy_internals import take
 from force_control.ros.usage import NodeUsage
 from force_control_bags.format import BagError
 from force_control_bags.recorder_params import RECORDER_NODE_NAME, RECORDER_PARAMS
-from force_control_bags.recorder_status import status_message
+from force_control_bags.recorder_status import status_message, wait_until_quiet
 from force_control_bags.recording import Offered, Recording, bag_path
 from force_control_bags.ros.message_types import message_class
 from force_control_bags.ros.parameter_fetch import ParameterFetcher
@@ -132,11 +132,6 @@ class BagRecorder(Node):
 
     # -- status -------------------------------------------------------------------------------
 
-    @property
-    def failure(self) -> str | None:
-        """Why the bag ended early (a write failed), or None."""
-        return self._bag.failure
-
     def matched_publishers(self) -> dict[str, int]:
         """Per recorded topic, the publishers this recorder's subscription has matched."""
         return {
@@ -178,26 +173,18 @@ class BagRecorder(Node):
         """Write what has arrived but is not yet written, until nothing new comes for ``quiet_s``
         - for ``limit_s`` at most: a publisher that goes on (the recorder was stopped before the
         graph) must not keep it from finishing the bag before a supervisor loses patience."""
-        deadline = time.monotonic() + limit_s
-        quiet_since = time.monotonic()
-        written = self._bag.message_count()
-        counts = self._bag.counts()
-        while time.monotonic() - quiet_since < quiet_s:
-            if time.monotonic() > deadline:
-                still = sorted(t for t, n in self._bag.counts().items() if n != counts.get(t))
-                print(
-                    f'[{RECORDER_NODE_NAME}] stopped: messages still arriving after {limit_s:g} s on '
-                    + ', '.join(still),
-                    file=sys.stderr,
-                    flush=True,
-                )
-                return
+
+        def step() -> None:
             self.take_all()
             executor.spin_once(timeout_sec=0.01)
-            now_written = self._bag.message_count()
-            if now_written != written:
-                written = now_written
-                quiet_since = time.monotonic()
+
+        still = wait_until_quiet(self._bag.counts, step, quiet_s, limit_s)
+        if still:
+            print(
+                f'[{RECORDER_NODE_NAME}] stopped: messages still arriving after {limit_s:g} s on ' + ', '.join(still),
+                file=sys.stderr,
+                flush=True,
+            )
 
     def close(self) -> None:
         print(f'[{RECORDER_NODE_NAME}] {self._bag.close()}', file=sys.stderr, flush=True)

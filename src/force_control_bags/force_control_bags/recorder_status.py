@@ -4,12 +4,14 @@ The answer is one flow-style YAML mapping: the bag's path, the messages written 
 publishers the recorder has matched per topic, the publishing nodes that have proven the match
 on their side too (force_control_bags.ros.writer_proof) and, once a write has failed, the error. A
 supervisor starts a lockstep stage paused and releases it once :func:`unmatched_topics` of that
-answer is empty, so the bag holds the run from its first sample.
+answer is empty, so the bag holds the run from its first sample. :func:`wait_until_quiet` is
+the wait for a recorder's counts to stop moving, from inside (composed) or outside (supervisor).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -53,3 +55,21 @@ def unmatched_topics(
         if matched.get(topic, 0) < count
         or (publishing_nodes is not None and proven.get(topic, 0) < publishing_nodes.get(topic, 0))
     ]
+
+
+def wait_until_quiet(
+    counts: Callable[[], Mapping[str, int]], step: Callable[[], object], quiet_s: float, limit_s: float
+) -> list[str]:
+    """Call ``step`` until ``counts()`` (messages written per topic) has not moved for ``quiet_s``,
+    ``limit_s`` at most: the topics still moving when it gave up, [] once quiet."""
+    deadline = time.monotonic() + limit_s
+    start = last = dict(counts())
+    quiet_since = time.monotonic()
+    while time.monotonic() - quiet_since < quiet_s:
+        if time.monotonic() > deadline:
+            return sorted(topic for topic, n in last.items() if n != start.get(topic))
+        step()
+        now = dict(counts())
+        if now != last:
+            last, quiet_since = now, time.monotonic()
+    return []

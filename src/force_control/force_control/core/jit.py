@@ -23,12 +23,12 @@ requirements.txt and src/force_control/test/test_jit.py holds it to what this re
 
 from __future__ import annotations
 
+import ast
 import functools
 import hashlib
 import importlib.metadata
 import importlib.util
 import os
-import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
@@ -37,8 +37,6 @@ import numba
 from numba.core import caching
 
 KERNEL_GROUP = 'force_control.kernels'
-# A project import inside a kernel package: ``from pkg.mod import ...`` or ``import pkg.mod``.
-_IMPORT = re.compile(r'^\s*(?:from\s+([\w.]+)\s+import|import\s+([\w.]+))', re.M)
 
 
 @functools.cache
@@ -69,18 +67,41 @@ def kernel_sources() -> list[Path]:
     """The files that define kernels (they use this module) and the project modules they
     import, transitively: what a kernel's machine code can depend on."""
     files = _package_files()
-    texts = {name: path.read_text(encoding='utf-8') for name, path in files.items()}
-    todo = [name for name, text in texts.items() if re.search(r'^@kernel\b', text, re.M)]
+    trees = {name: ast.parse(path.read_text(encoding='utf-8')) for name, path in files.items()}
+    todo = [
+        name
+        for name, tree in trees.items()
+        if any(_is_kernel(d) for node in tree.body if isinstance(node, ast.FunctionDef) for d in node.decorator_list)
+    ]
     seen: set[str] = set()
     while todo:
         name = todo.pop()
         if name in seen:
             continue
         seen.add(name)
-        for found in _IMPORT.finditer(texts[name]):
-            module = found[1] or found[2]
-            todo += [m for m in (module, module.rpartition('.')[0]) if m in texts and m not in seen]
+        todo += [m for m in _imported(trees[name]) if m in trees and m not in seen]
     return sorted(files[name] for name in seen)
+
+
+def _is_kernel(decorator: ast.expr) -> bool:
+    return isinstance(decorator, ast.Name) and decorator.id == 'kernel'
+
+
+def _imported(tree: ast.Module) -> set[str]:
+    """The modules ``tree`` imports by absolute name: ``import a.b``, ``from a.b import c`` (a.b,
+    and a.b.c in case c is a module), with their parent packages."""
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names |= {node.module, *(f'{node.module}.{alias.name}' for alias in node.names)}
+    return names | {parent for name in names for parent in _parents(name)}
+
+
+def _parents(name: str) -> list[str]:
+    parts = name.split('.')
+    return ['.'.join(parts[:i]) for i in range(1, len(parts))]
 
 
 @functools.cache

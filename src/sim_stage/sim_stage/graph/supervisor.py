@@ -41,6 +41,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from force_control.protocol import CLOCK_TOPIC, WRENCH_TOPIC
+from force_control_bags.recorder_status import wait_until_quiet
 from force_control_bags.run import JOINT_TOPIC, STATE_TOPIC, TRUTH_TOPIC
 from force_control_msgs.msg import ControllerState
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
@@ -198,7 +199,7 @@ class Supervisor:
             order = sources + recorders
             self.started = []
             self._close_probe()
-        for started, code in zip(order, codes, strict=False):
+        for started, code in zip(order, codes, strict=True):
             if code == -signal.SIGKILL:
                 print(
                     f'{started.spec.name} had to be killed; the end of {started.log_path}:\n{started.log_tail(60)}',
@@ -211,15 +212,13 @@ class Supervisor:
         """Wait until the recorder's counts have not moved for ``quiet_s`` (``limit_s`` at most):
         its sources are down, so what they sent has then been written. Best effort: a recorder
         that does not answer is stopped all the same."""
-        deadline = time.monotonic() + limit_s
         try:
-            counts = self.probe.recorder_status(timeout_s=limit_s)['messages']
-            quiet_since = time.monotonic()
-            while time.monotonic() - quiet_since < quiet_s and time.monotonic() < deadline:
-                self.spin_for(0.1)
-                now = self.probe.recorder_status(timeout_s=limit_s)['messages']
-                if now != counts:
-                    counts, quiet_since = now, time.monotonic()
+            wait_until_quiet(
+                lambda: self.probe.recorder_status(timeout_s=limit_s)['messages'],
+                lambda: self.spin_for(0.1),
+                quiet_s,
+                limit_s,
+            )
         except SupervisorError as exc:
             print(f'the recorder did not report its counts before it was stopped: {exc}', file=sys.stderr, flush=True)
 
