@@ -42,6 +42,7 @@ PURE_MODULES = [
     'force_control.core.stop_latch',
     'force_control.core.timebase',
     'force_control.core.topic_reference',
+    'force_control.core.vector',
     'force_control.errors',
     'force_control.layouts',
     'force_control.params',
@@ -100,11 +101,10 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         import importlib
         for module in {PURE_MODULES!r}:
             importlib.import_module(module)
-        from force_control.core.laws import LawParams
+        from force_control.config import DEFAULTS
         from sim_stage.offline import simulate
         from sim_stage.scenario import Scenario
-        from force_control.core.reference import ReferenceParams
-        tr = simulate([Scenario(law=LawParams(), reference=ReferenceParams(), duration_s=0.5)])
+        tr = simulate([Scenario(law=DEFAULTS.law, reference=DEFAULTS.reference, duration_s=0.5)])
         assert tr.force_n.shape == (1, 500)
         leaked = sorted(m for m in sys.modules if m.split('.')[0] in {BLOCKED!r} and sys.modules[m] is not None)
         assert not leaked, leaked

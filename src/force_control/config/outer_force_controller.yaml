@@ -3,8 +3,11 @@
 #
 # Every default is in the parameter table (doc/parameters.md, `ros2 param describe`), and the
 # defaults are the paper's sine test with the adaptive law: TTCA, k_f = 0.5 m/(N s),
-# alpha = 1.0, gamma = gamma_hat_initial = 1/86.9 m/N, f_d(t) = 0.3 + 0.2 sin(2 pi 0.5 t) N.
-# Set here only what your arm changes, with a comment saying why, for example:
+# alpha = 1.0, f_d(t) = 0.3 + 0.2 sin(2 pi 0.5 t) N - but no environment is assumed: gamma = 0
+# (TTC feeds nothing forward) and TTCA's estimate starts at gamma_min, the stiffest. What the
+# controller knows of your arm's servo and environment goes here (the simulated stage's:
+# config/jhu_stage.yaml). Set only what your arm changes, with a comment saying why, for example:
+#   gamma: 0.001                 # the fixture's spring, 1000 N/m
 #   force_limit_n: 1.0           # the fixture's load cell is rated for 1 N
 #   sensor_frame_id: tool0_ft    # our driver's frame
 outer_force_controller:

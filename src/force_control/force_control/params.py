@@ -1,120 +1,169 @@
-"""The outer_force_controller parameter table.
+"""The outer_force_controller parameter table: the one place each of its parameters is written.
 
-One row per ROS parameter of the ``outer_force_controller`` node, each default read from the
-core's frozen parameters; the offline simulator reads the same table, so a params file means
-the same thing to both. force_control.config turns a set of values into the core's
-ControllerConfig.
+One row per ROS parameter of the ``outer_force_controller`` node: its default, bounds,
+documentation and the field of the core's ControllerConfig it fills (force_control.paramspec).
+The node declares the rows, the offline simulator and the docs read them, and
+force_control.config builds the configuration from them and adds the cross-parameter checks.
+No number of the simulated stage is here: what the controller knows of a particular axis
+(its servo, its environment's compliance) comes from that axis's params file.
 """
 
 from __future__ import annotations
 
-from force_control.core.command import COMMAND_INTERFACES, CommandParams
-from force_control.core.controller import ControllerConfig
-from force_control.core.laws import CONTROLLERS, LawParams
-from force_control.core.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES, ReferenceParams
-from force_control.core.safety import SafetyLimits
-from force_control.core.topic_reference import TopicReferenceParams
-from force_control.paramspec import ParamSpec
+from collections.abc import Callable
+
+from force_control.core.command import COMMAND_INTERFACES, unit_axis
+from force_control.core.laws import CONTROLLERS
+from force_control.core.reference import FEEDFORWARD_MODES, MAX_COMPONENTS, REFERENCE_TYPES
+from force_control.paramspec import Fill, ParamSpec
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 
 NODE_NAME = 'outer_force_controller'
-
-# Every default is defined once, in the core's frozen parameters; the table reads them.
-LAW = LawParams()
-REFERENCE = ReferenceParams()
-LIMITS = SafetyLimits()
-COMMAND = CommandParams()
-CONTROLLER = ControllerConfig(LAW, REFERENCE)
-TOPIC = TopicReferenceParams()
 # reference.type: the generator's trajectories, or the desired force from ~/desired_wrench.
 TOPIC_REFERENCE = 'topic'
+
+
+def _ns(seconds: float) -> int:
+    return round(seconds * 1e9)
+
+
+def _ms_ns(milliseconds: float) -> int:
+    return round(milliseconds * 1e6)
+
+
+def _unit(name: str) -> Callable[[list[float]], tuple[float, float, float]]:
+    """The converter of a unit-vector row (refuses a non-unit one, naming the row)."""
+    return lambda values: unit_axis(name, values)
+
 
 CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'controller',
         str,
-        LAW.controller,
+        'ttca',
         'force law: integral set-point regulator, trajectory tracking, or adaptive trajectory tracking',
         choices=CONTROLLERS,
+        fills=('law.controller',),
     ),
-    ParamSpec('k_f', float, LAW.k_f, 'force feedback gain', 'm/(N s)', 1e-9, 100.0),
-    ParamSpec('alpha', float, LAW.alpha, 'adaptation gain of TTCA', 'm/N^3', 0.0, 1e6),
-    ParamSpec('gamma', float, LAW.gamma, 'known environment compliance 1/k (TTC)', 'm/N', 0.0, 1e3),
-    ParamSpec('gamma_hat_initial', float, LAW.gamma_hat_initial, 'initial compliance estimate (TTCA)', 'm/N', 0.0, 1e3),
-    ParamSpec('gamma_min', float, LAW.gamma_min, 'lower projection bound of the estimate', 'm/N', 0.0, 1e3),
-    ParamSpec('gamma_max', float, LAW.gamma_max, 'upper projection bound of the estimate', 'm/N', 0.0, 1e3),
-    ParamSpec('contact_threshold_n', float, LAW.contact_threshold_n, 'contact is made above this force', 'N', 0.0, 1e3),
+    ParamSpec('k_f', float, 0.5, 'force feedback gain', 'm/(N s)', 1e-9, 100.0, fills=('law.k_f',)),
+    ParamSpec('alpha', float, 1.0, 'adaptation gain of TTCA', 'm/N^3', 0.0, 1e6, fills=('law.alpha',)),
+    # The environment's compliance is a property of the site, not of the controller: none is
+    # assumed (TTC feeds nothing forward, TTCA starts from the stiffest estimate, the least
+    # feed-forward), and an axis's params file says what it knows (config/jhu_stage.yaml).
+    ParamSpec(
+        'gamma',
+        float,
+        0.0,
+        'known environment compliance 1/k (TTC); 0: none known, so TTC feeds nothing forward',
+        'm/N',
+        0.0,
+        1e3,
+        fills=('law.gamma',),
+    ),
+    ParamSpec(
+        'gamma_hat_initial',
+        float,
+        1e-4,
+        'initial compliance estimate (TTCA), in [gamma_min, gamma_max]',
+        'm/N',
+        0.0,
+        1e3,
+        fills=('law.gamma_hat_initial',),
+    ),
+    ParamSpec(
+        'gamma_min', float, 1e-4, 'lower projection bound of the estimate', 'm/N', 0.0, 1e3, fills=('law.gamma_min',)
+    ),
+    ParamSpec(
+        'gamma_max', float, 1.0, 'upper projection bound of the estimate', 'm/N', 0.0, 1e3, fills=('law.gamma_max',)
+    ),
+    ParamSpec(
+        'contact_threshold_n',
+        float,
+        0.02,
+        'contact is made above this force',
+        'N',
+        0.0,
+        1e3,
+        fills=('law.contact_threshold_n',),
+    ),
     ParamSpec(
         'contact_hysteresis_n',
         float,
-        LAW.contact_hysteresis_n,
+        0.01,
         'contact is lost below threshold minus this',
         'N',
         0.0,
         1e3,
+        fills=('law.contact_hysteresis_n',),
     ),
     ParamSpec(
         'excitation_threshold_n_per_s',
         float,
-        LAW.excitation_threshold_n_per_s,
+        1e-3,
         'adaptation freezes while |fd_dot| is below this',
         'N/s',
         0.0,
         1e6,
+        fills=('law.excitation_threshold_n_per_s',),
     ),
     ParamSpec(
         'blend_time_s',
         float,
-        LAW.blend_time_s,
+        0.05,
         'time over which the feed-forward blends in or out (contact, switches)',
         's',
         0.0,
         10.0,
+        fills=('law.blend_time_s',),
     ),
     ParamSpec(
         'velocity_limit_m_per_s',
         float,
-        LAW.velocity_limit_m_per_s,
+        0.5,
         'velocity command clamp (freezes adaptation while active)',
         'm/s',
         1e-9,
         100.0,
         read_only=True,
+        fills=('law.velocity_limit_m_per_s',),
     ),
     ParamSpec(
         'force_limit_n',
         float,
-        LIMITS.force_limit_n,
+        1.5,
         'over-force: a reading with |f| above this latches the safe stop',
         'N',
         1e-6,
         1e5,
         read_only=True,
+        fills=('limits.force_limit_n',),
     ),
     ParamSpec(
         'sensor_range_n',
         float,
-        LIMITS.sensor_range_n,
+        2.0,
         "the sensor's full scale: a reading at it is over-range and latches the safe stop",
         'N',
         1e-6,
         1e5,
         read_only=True,
+        fills=('limits.sensor_range_n',),
     ),
     ParamSpec(
         'sensor_timeout_ms',
         float,
-        LIMITS.sensor_timeout_ns / 1e6,
+        20.0,
         'stale force: no sample for this long latches the safe stop (node clock: sim time under use_sim_time)',
         'ms',
         0.1,
         1e5,
         read_only=True,
+        fills=(Fill('limits.sensor_timeout_ns', _ms_ns), Fill('law.adapt_max_interval_s', lambda ms: ms / 1000.0)),
     ),
     ParamSpec(
         'retract_speed_m_per_s',
         float,
-        LIMITS.retract_speed_m_per_s,
+        0.005,
         'recovery: after ~/reset from an over-force or '
         'over-range stop with the force still over the limit, the axis moves away from the surface '
         'at this speed until the force is inside the limits, then control resumes',
@@ -122,16 +171,18 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         1e-9,
         100.0,
         read_only=True,
+        fills=('limits.retract_speed_m_per_s',),
     ),
     ParamSpec(
         'retract_timeout_s',
         float,
-        LIMITS.retract_timeout_ns / 1e9,
+        10.0,
         'recovery: still over the limit after retracting this long, the stop latches again',
         's',
         1e-3,
         1e4,
         read_only=True,
+        fills=(Fill('limits.retract_timeout_ns', _ns),),
     ),
     ParamSpec(
         'sensor_frame_id',
@@ -149,26 +200,29 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         '(choose its sign so that pressing harder reads larger)',
         '1',
         read_only=True,
+        fills=(Fill('force_axis', _unit('force_axis')),),
     ),
     ParamSpec(
         'command_interface',
         str,
-        COMMAND.interface,
+        'velocity',
         'what the arm takes: velocity (Float64MultiArray, one joint, m/s, on velocity_controller/commands), '
         'position (Float64MultiArray, one joint, m, on forward_position_controller/commands) or twist '
         '(TwistStamped along twist.axis in twist.frame_id, on servo_node/delta_twist_cmds)',
         choices=COMMAND_INTERFACES,
         read_only=True,
+        fills=('command.interface',),
     ),
     ParamSpec(
         'press_direction',
         int,
-        COMMAND.press_direction,
+        1,
         'the sign (1 or -1) of the joint or twist-axis motion that increases the contact force',
         '',
         -1,
         1,
         read_only=True,
+        fills=('command.press_direction',),
     ),
     ParamSpec(
         'position.joint_name',
@@ -180,13 +234,14 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'position.max_lead_m',
         float,
-        COMMAND.max_lead_m,
+        0.002,
         'position interface: the reference never leads the measured position by more than this '
         '(pulled back, adaptation frozen, counted)',
         'm',
         1e-9,
         10.0,
         read_only=True,
+        fills=('command.max_lead_m',),
     ),
     ParamSpec(
         'position.joint_state_timeout_s',
@@ -202,29 +257,42 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'twist.frame_id',
         str,
-        COMMAND.twist_frame_id,
+        'ft_sensor',
         "twist interface: the twist's frame_id (MoveIt Servo: a frame it knows, e.g. the end effector's)",
         read_only=True,
+        fills=('command.twist_frame_id',),
     ),
     ParamSpec(
         'twist.axis',
         list,
-        list(COMMAND.twist_axis),
+        [0.0, 0.0, 1.0],
         'twist interface: unit vector in twist.frame_id along which the linear velocity is sent',
         '1',
         read_only=True,
+        fills=(Fill('command.twist_axis', _unit('twist.axis')),),
     ),
     ParamSpec(
         'sample_rate_hz',
         float,
-        1.0 / CONTROLLER.period_s,
+        1000.0,
         "nominal force sample rate: the feed-forward horizon and the first sample's period",
         'Hz',
         1.0,
         1e5,
         read_only=True,
+        fills=(Fill('period_s', lambda hz: 1.0 / hz),),
     ),
-    ParamSpec('tare_samples', int, LIMITS.tare_samples, 'readings averaged by ~/tare', '', 1, 100000, read_only=True),
+    ParamSpec(
+        'tare_samples',
+        int,
+        100,
+        'readings averaged by ~/tare',
+        '',
+        1,
+        100000,
+        read_only=True,
+        fills=('limits.tare_samples',),
+    ),
     # What the controller is told of the inner loop it drives: nothing by default (an arm's own),
     # so no check; the stage's params file (config/jhu_stage.yaml) says what the simulated one is.
     ParamSpec(
@@ -232,7 +300,7 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         str,
         'unknown',
         'the inner velocity loop this controller drives (pi: k_f is checked against its stability limit, '
-        'from servo.mass_kg, servo.k_v_ns_per_m and servo.k_i_n_per_m; unknown: no check)',
+        'from servo.mass_kg, servo.k_v_ns_per_m, servo.k_i_n_per_m and k = 1/gamma; unknown: no check)',
         choices=('p', 'pi', 'exact', 'unknown'),
         read_only=True,
     ),
@@ -265,82 +333,128 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'feedforward',
         str,
-        CONTROLLER.feedforward,
+        'secant',
         'fd_dot fed forward: mean slope over the hold interval, or the analytic derivative',
         choices=FEEDFORWARD_MODES,
+        fills=('feedforward',),
     ),
     ParamSpec(
         'reference.type',
         str,
-        REFERENCE.type,
+        'sine',
         'desired force trajectory, or topic: the force of ~/desired_wrench (WrenchStamped in sensor_frame_id, '
         'projected on force_axis)',
         choices=(*REFERENCE_TYPES, TOPIC_REFERENCE),
+        fills=(
+            Fill('reference.type', lambda kind: 'constant' if kind == TOPIC_REFERENCE else kind),
+            Fill('use_topic', lambda kind: kind == TOPIC_REFERENCE),
+        ),
     ),
+    # Five periods of a 10 Hz task node, the slowest a task node should publish at
+    # (doc/running.md): one lost or late message is not a stale feed, a task node that died is
+    # one within half a second.
     ParamSpec(
         'reference.topic_timeout_s',
         float,
-        TOPIC.timeout_ns / 1e9,
+        0.5,
         'topic: with no ~/desired_wrench this long the reference is stale: its last value is held with fd_dot = 0',
         's',
         1e-3,
         1e4,
         read_only=True,
+        fills=(Fill('topic.timeout_ns', _ns),),
     ),
     ParamSpec(
         'reference.rate_time_constant_s',
         float,
-        TOPIC.rate_time_constant_s,
+        0.02,
         "topic: time constant of the first-order filter on the messages' difference quotient, which is fd_dot",
         's',
         0.0,
         10.0,
         read_only=True,
+        fills=('topic.rate_time_constant_s',),
     ),
-    ParamSpec('reference.offset_n', float, REFERENCE.offset_n, 'force before the start, and the mean', 'N', -1e4, 1e4),
+    ParamSpec(
+        'reference.offset_n',
+        float,
+        0.3,
+        'force before the start, and the mean',
+        'N',
+        -1e4,
+        1e4,
+        fills=('reference.offset_n', 'topic.initial_n'),
+    ),
     ParamSpec(
         'reference.amplitude_n',
         float,
-        REFERENCE.amplitude_n,
+        0.2,
         'amplitude (sine/chirp), bound of the sum (multisine) or size (step, ramp, min_jerk)',
         'N',
         -1e4,
         1e4,
+        fills=('reference.amplitude_n',),
     ),
     ParamSpec(
         'reference.frequency_hz',
         float,
-        REFERENCE.frequency_hz,
+        0.5,
         'frequency (sine), start frequency (chirp), lowest frequency (multisine)',
         'Hz',
         0.0,
         500.0,
+        fills=('reference.frequency_hz',),
     ),
     ParamSpec(
         'reference.frequency_end_hz',
         float,
-        REFERENCE.frequency_end_hz,
+        3.0,
         'end frequency (chirp), highest frequency (multisine)',
         'Hz',
         0.0,
         500.0,
+        fills=('reference.frequency_end_hz',),
     ),
-    ParamSpec('reference.start_time_s', float, REFERENCE.start_time_s, 'time the trajectory starts', 's', 0.0, 1e7),
     ParamSpec(
-        'reference.duration_s', float, REFERENCE.duration_s, 'duration of ramp, min_jerk and chirp', 's', 1e-6, 1e7
+        'reference.start_time_s',
+        float,
+        0.0,
+        'time the trajectory starts',
+        's',
+        0.0,
+        1e7,
+        fills=('reference.start_time_s',),
+    ),
+    ParamSpec(
+        'reference.duration_s',
+        float,
+        1.0,
+        'duration of ramp, min_jerk and chirp',
+        's',
+        1e-6,
+        1e7,
+        fills=('reference.duration_s',),
     ),
     ParamSpec(
         'reference.components',
         int,
-        REFERENCE.components,
+        5,
         'number of sines (multisine): frequencies '
         'log-spaced from frequency_hz to frequency_end_hz, each of amplitude_n / components',
         '',
         1,
         MAX_COMPONENTS,
+        fills=('reference.components',),
     ),
     ParamSpec(
-        'reference.seed', int, REFERENCE.seed, "seed of the multisine's phases (uniform in [0, 2 pi))", '', 0, 2**63 - 1
+        'reference.seed',
+        int,
+        0,
+        "seed of the multisine's phases (uniform in [0, 2 pi))",
+        '',
+        0,
+        2**63 - 1,
+        fills=('reference.seed',),
     ),
     *SCHEDULING_PARAMS,
 )

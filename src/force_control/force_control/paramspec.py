@@ -1,30 +1,51 @@
-"""Parameter spec tables: one row per ROS parameter, shared by the nodes and the YAML loaders.
+"""Parameter tables: one row per ROS parameter, the one place a parameter is written.
 
-A node declares its ROS parameters from its table (type, default, range, read_only,
-description), and the offline tools validate a ``--params-file`` against the same table, so
-a value that a node would reject is rejected offline with the same reason. This module is
-pure (no rclpy); sim_stage builds its own tables with it.
+A row has the shape of a generate_parameter_library entry (name, type, default, description,
+unit, bounds or choices, read-only: ``gpl_yaml`` writes a table in that library's YAML) plus
+``fills``: the field(s) of the node's frozen configuration its value becomes, each with a
+converter where the unit or form differs. A node declares its ROS parameters from its rows,
+the offline tools validate a ``--params-file`` against the same rows, and
+:meth:`Table.build` turns a value set into the configuration generically: the rows' own
+checks, then the construction (every field of the configuration filled by exactly one row),
+then the table's cross-parameter checks - the only validation there is, so a value a node
+would reject is rejected offline with the same reason. Why a Python table and not a YAML
+file: rows refer to the core's constants (the law names, the maximum multisine size) and
+converters, mypy checks them, and the compiled kernels' cache stamp hashes Python sources.
+This module is pure (no rclpy); sim_stage builds its own tables with it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
-from collections.abc import Iterable, Mapping
+import typing
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
+from typing import Any, Generic, TypeVar, cast
 
 import yaml
 
-from force_control.errors import ParamsError
+from force_control.errors import ForceControlError, ParamsError
 
 ParamValue = bool | int | float | str | list[float]
+Config = TypeVar('Config')
+
+
+@dataclass(frozen=True)
+class Fill:
+    """Where a row's value goes: a dotted field path of the configuration (``law.k_f``), and
+    the converter from the parameter's unit or form to the field's (None: the value itself)."""
+
+    path: str
+    convert: Callable[[Any], object] | None = None
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name, type, default, accepted range or choices, and its documentation."""
+    """One parameter: name, type, default, accepted range or choices, its documentation, and
+    the configuration fields it fills (none: the node reads it by name, or a check does)."""
 
     name: str
     kind: type  # bool, int, float, str or list (a list of floats)
@@ -35,6 +56,12 @@ class ParamSpec:
     maximum: float | None = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    fills: tuple[str | Fill, ...] = ()
+
+    def targets(self) -> Iterator[Fill]:
+        """The fields this row fills, each as a Fill."""
+        for target in self.fills:
+            yield target if isinstance(target, Fill) else Fill(target)
 
     def accepted(self) -> str:
         """Say in words which values are accepted (used in every error message)."""
@@ -273,3 +300,117 @@ class Values:
             msg = f'parameter {name!r} = {value!r} is not a list of numbers'
             raise ParamsError(msg)
         return [float(x) for x in value]
+
+
+Check = Callable[[Any, Values], None]
+
+
+@dataclass(frozen=True)
+class Table(Generic[Config]):
+    """A node's parameter rows, the frozen configuration they build, and its cross-parameter checks.
+
+    ``root`` is a frozen dataclass whose fields are filled by the rows (nested dataclass fields
+    by dotted paths); each check takes the built configuration and the validated values and
+    raises ParamsError naming what is wrong and what is accepted.
+    """
+
+    node: str
+    rows: tuple[ParamSpec, ...]
+    root: type[Config]
+    checks: tuple[Check, ...] = ()
+
+    def build(self, values: Mapping[str, object]) -> Config:
+        """The configuration of a value set: the rows' checks, construction, then the cross checks."""
+        source = f'{self.node} parameters'
+        checked = validate(self.rows, values, source)
+        try:
+            config = construct(self.root, self.rows, checked)
+        except ForceControlError as exc:  # a converter's refusal (a non-unit axis, say)
+            msg = f'{source}: {exc}'
+            raise ParamsError(msg) from None
+        given = Values(checked)
+        for check in self.checks:
+            check(config, given)
+        return config
+
+    def load(self, paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> Config:
+        """The configuration from the defaults, params files (in order) and explicit overrides."""
+        values: dict[str, object] = dict(load(self.rows, self.node, paths))
+        values.update(overrides or {})
+        return self.build(values)
+
+    def defaults(self) -> Config:
+        """The configuration every row's default gives."""
+        return self.build({})
+
+
+def construct(root: type[Config], rows: Iterable[ParamSpec], values: Mapping[str, ParamValue]) -> Config:
+    """``root`` built from validated ``values``: each field from the row that fills it.
+
+    A field no row fills, one filled twice and a path no field has are errors of the table
+    (TypeError), found the first time it builds.
+    """
+    targets: dict[str, object] = {}
+    for spec in rows:
+        for fill in spec.targets():
+            if fill.path in targets:
+                msg = f'two rows fill {fill.path!r} (the second: {spec.name!r})'
+                raise TypeError(msg)
+            value = values[spec.name]
+            targets[fill.path] = value if fill.convert is None else fill.convert(value)
+    used: set[str] = set()
+    config = _construct(root, '', targets, used)
+    if unknown := sorted(set(targets) - used):
+        msg = f'{root.__name__} has no field {unknown[0]!r} for a row to fill'
+        raise TypeError(msg)
+    return config
+
+
+def _construct(cls: type[Config], prefix: str, targets: Mapping[str, object], used: set[str]) -> Config:
+    hints = typing.get_type_hints(cls)
+    fields: dict[str, object] = {}
+    for item in dataclasses.fields(cast(Any, cls)):
+        path = prefix + item.name
+        kind = hints[item.name]
+        if path in targets:
+            fields[item.name] = targets[path]
+            used.add(path)
+        elif dataclasses.is_dataclass(kind) and isinstance(kind, type):
+            fields[item.name] = _construct(kind, f'{path}.', targets, used)
+        else:
+            msg = f'no row fills {cls.__name__}.{item.name} ({path!r})'
+            raise TypeError(msg)
+    return cls(**fields)
+
+
+_GPL_TYPES = {bool: 'bool', int: 'int', float: 'double', str: 'string', list: 'double_array'}
+
+
+def gpl_yaml(table: Table[Any]) -> str:
+    """The rows as generate_parameter_library's YAML (``<node>: {name: {type, default_value, ...}}``),
+    nested by the dots of the names, as that library writes a parameter struct."""
+    tree: dict[str, Any] = {}
+    for spec in table.rows:
+        entry: dict[str, Any] = {
+            'type': _GPL_TYPES[spec.kind],
+            'default_value': spec.default,
+            'description': spec.doc + (f' [{spec.unit}]' if spec.unit else ''),
+            'read_only': spec.read_only,
+        }
+        validators: dict[str, Any] = {}
+        if spec.choices:
+            validators['one_of<>'] = [list(spec.choices)]
+        elif spec.minimum is not None and spec.maximum is not None:
+            validators['bounds<>'] = [spec.minimum, spec.maximum]
+        elif spec.minimum is not None:
+            validators['gt_eq<>'] = [spec.minimum]
+        elif spec.maximum is not None:
+            validators['lt_eq<>'] = [spec.maximum]
+        if validators:
+            entry['validation'] = validators
+        *groups, leaf = spec.name.split('.')
+        node = tree
+        for group in groups:
+            node = node.setdefault(group, {})
+        node[leaf] = entry
+    return yaml.safe_dump({table.node: tree}, sort_keys=False, width=120)

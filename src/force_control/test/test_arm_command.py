@@ -4,16 +4,16 @@ lead bound, the safe stop's hold, the force axis; and the core driving a stalled
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from force_control.config import load_controller
-from force_control.core.command import ArmCommand, CommandParams, project, unit_axis
-from force_control.core.controller import ControllerConfig, ControllerCore
-from force_control.core.laws import FLAG_ADAPTING, FLAG_BLENDING, FLAG_LEAD_LIMITED, LawParams
-from force_control.core.reference import ReferenceParams
+from force_control.config import DEFAULTS, load_controller
+from force_control.core.command import ArmCommand, project, unit_axis
+from force_control.core.controller import ControllerCore
+from force_control.core.laws import FLAG_ADAPTING, FLAG_BLENDING, FLAG_LEAD_LIMITED
 from force_control.errors import ParamsError
 from force_control.protocol import STATE_FIELDS
 
@@ -25,17 +25,17 @@ MS = 1_000_000
 @pytest.mark.parametrize('interface', ['velocity', 'twist'])
 @pytest.mark.parametrize('direction', [1, -1])
 def test_a_velocity_or_twist_speed_is_the_laws_velocity_in_the_arms_direction(interface: str, direction: int) -> None:
-    arm = ArmCommand(CommandParams(interface=interface, press_direction=direction), PERIOD)
+    arm = ArmCommand(replace(DEFAULTS.command, interface=interface, press_direction=direction), PERIOD)
     assert arm.step(0.25, math.nan, False) == direction * 0.25
     assert arm.step(0.25, math.nan, True) == 0.0  # the safe stop: zero velocity
 
 
 def test_the_position_reference_starts_at_the_measured_position_and_integrates_the_velocity() -> None:
-    arm = ArmCommand(CommandParams(interface='position'), PERIOD)
+    arm = ArmCommand(replace(DEFAULTS.command, interface='position'), PERIOD)
     assert arm.step(0.01, 0.5, False) == pytest.approx(0.5 + 0.01 * PERIOD)
     # It integrates its own reference, not the measured position (a servo lagging by a little).
     assert arm.step(0.01, 0.5, False) == pytest.approx(0.5 + 0.02 * PERIOD)
-    arm = ArmCommand(CommandParams(interface='position', press_direction=-1), PERIOD)
+    arm = ArmCommand(replace(DEFAULTS.command, interface='position', press_direction=-1), PERIOD)
     assert arm.step(0.01, 0.5, False) == pytest.approx(0.5 - 0.01 * PERIOD)
 
 
@@ -50,7 +50,7 @@ def test_the_position_reference_starts_at_the_measured_position_and_integrates_t
 def test_the_position_reference_never_leads_the_measured_position_by_more_than_the_bound(
     steps: list[tuple[float, float, bool]], bound: float
 ) -> None:
-    arm = ArmCommand(CommandParams(interface='position', max_lead_m=bound), PERIOD)
+    arm = ArmCommand(replace(DEFAULTS.command, interface='position', max_lead_m=bound), PERIOD)
     held: float | None = None
     for velocity, measured, stopped in steps:
         command = arm.step(velocity, measured, stopped)
@@ -63,7 +63,7 @@ def test_the_position_reference_never_leads_the_measured_position_by_more_than_t
 
 
 def test_a_blocked_joint_pulls_the_reference_back_and_counts_it() -> None:
-    arm = ArmCommand(CommandParams(interface='position', max_lead_m=1e-4), PERIOD)
+    arm = ArmCommand(replace(DEFAULTS.command, interface='position', max_lead_m=1e-4), PERIOD)
     # 50 um a sample against a joint at rest: the third sample would lead by 150 um.
     limited = []
     for _ in range(10):
@@ -76,7 +76,7 @@ def test_a_blocked_joint_pulls_the_reference_back_and_counts_it() -> None:
 
 
 def test_after_a_stop_the_reference_resumes_from_the_measured_position() -> None:
-    arm = ArmCommand(CommandParams(interface='position'), PERIOD)
+    arm = ArmCommand(replace(DEFAULTS.command, interface='position'), PERIOD)
     arm.step(0.01, 0.2, False)
     assert arm.step(0.0, 0.25, True) == 0.25 and arm.step(0.0, 0.3, True) == 0.25
     assert arm.step(0.01, 0.3, False) == pytest.approx(0.3 + 0.01 * PERIOD)
@@ -117,10 +117,11 @@ def test_the_controller_parameters_refuse_an_interface_they_cannot_serve(
 
 
 def test_the_core_freezes_the_adaptation_while_a_stalled_arm_holds_the_reference_back() -> None:
-    config = ControllerConfig(
-        law=LawParams(controller='ttca', k_f=0.5, alpha=1.0, contact_threshold_n=0.02),
-        reference=ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5),
-        command=CommandParams(interface='position', max_lead_m=1e-5),
+    config = replace(
+        DEFAULTS,
+        law=replace(DEFAULTS.law, controller='ttca', k_f=0.5, alpha=1.0, contact_threshold_n=0.02),
+        reference=replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5),
+        command=replace(DEFAULTS.command, interface='position', max_lead_m=1e-5),
     )
     core = ControllerCore(config)
     # The arm never moves: at rest pressing 0.1 N, at position 0.
@@ -141,7 +142,11 @@ def test_the_core_freezes_the_adaptation_while_a_stalled_arm_holds_the_reference
 
 def test_a_safe_stop_on_the_position_interface_holds_the_joint_where_it_latched() -> None:
     core = ControllerCore(
-        ControllerConfig(LawParams(controller='spr'), ReferenceParams(), command=CommandParams('position'))
+        replace(
+            DEFAULTS,
+            law=replace(DEFAULTS.law, controller='spr'),
+            command=replace(DEFAULTS.command, interface='position'),
+        )
     )
     core.sample(MS, 0.2, MS, position_m=0.01)
     answer = core.sample(2 * MS, 1.9, 2 * MS, position_m=0.0125)  # over force_limit_n
@@ -154,16 +159,16 @@ def test_a_safe_stop_on_the_position_interface_holds_the_joint_where_it_latched(
 def test_switching_between_the_generator_and_the_topic_is_bumpless() -> None:
     """A switch of reference.type to topic (and back) restarts the reference and blends the
     feed-forward in, like every reference change: the command steps by the feedback alone."""
-    sine = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
-    law = LawParams(controller='ttc', k_f=0.5, blend_time_s=0.05)
-    generator = ControllerConfig(law=law, reference=sine)
+    sine = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
+    law = replace(DEFAULTS.law, controller='ttc', k_f=0.5, blend_time_s=0.05)
+    generator = replace(DEFAULTS, law=law, reference=sine)
     core = ControllerCore(generator)
     for n in range(1, 600):
         t = n * MS
         core.desired_force(t, 0.35, t)  # the task node already publishes
         last = core.sample(t, 0.3, t)
     assert last is not None and last.state is not None
-    topic = ControllerConfig(law=law, reference=sine, use_topic=True)
+    topic = replace(DEFAULTS, law=law, reference=sine, use_topic=True)
     core.configure(topic)
     core.desired_force(600 * MS, 0.35, 600 * MS)
     switched = core.sample(600 * MS, 0.3, 600 * MS)

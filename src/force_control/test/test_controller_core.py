@@ -7,19 +7,19 @@ from dataclasses import replace
 
 import pytest
 
+from force_control.config import DEFAULTS
 from force_control.core.controller import ControllerConfig, ControllerCore
-from force_control.core.laws import LawParams
 from force_control.core.outputs import Answer
-from force_control.core.reference import ReferenceParams
-from force_control.core.safety import FLAG_RETRACTING, SafetyLimits, StopReason, stop_description
+from force_control.core.safety import FLAG_RETRACTING, StopReason, stop_description
 from force_control.protocol import STATE_FIELDS
 
 FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 MS = 1_000_000
-LIMITS = SafetyLimits(sensor_timeout_ns=20 * MS, retract_timeout_ns=1_000 * MS, tare_samples=5)
-CONFIG = ControllerConfig(
-    law=LawParams(controller='spr', k_f=0.5),
-    reference=ReferenceParams(type='constant', offset_n=0.3),
+LIMITS = replace(DEFAULTS.limits, sensor_timeout_ns=20 * MS, retract_timeout_ns=1_000 * MS, tare_samples=5)
+CONFIG = replace(
+    DEFAULTS,
+    law=replace(DEFAULTS.law, controller='spr', k_f=0.5),
+    reference=replace(DEFAULTS.reference, type='constant', offset_n=0.3),
     limits=LIMITS,
 )
 
@@ -207,7 +207,7 @@ def test_two_samples_far_back_in_a_row_are_a_new_time_base() -> None:
 
 
 def test_tare_takes_the_mean_out_of_contact_and_is_refused_in_contact() -> None:
-    axis = Axis(replace(CONFIG, reference=ReferenceParams(type='constant', offset_n=0.0)))
+    axis = Axis(replace(CONFIG, reference=replace(DEFAULTS.reference, type='constant', offset_n=0.0)))
     assert axis.core.tare() == (False, 'not tared: 0 readings out of contact so far, need 5')
     for reading in (0.004, 0.006, 0.005, 0.004, 0.006):
         axis.send(reading)
@@ -225,7 +225,7 @@ def test_a_new_reference_restarts_its_time_origin() -> None:
     axis = Axis()
     for _ in range(10):
         axis.send(0.25)
-    axis.core.configure(replace(CONFIG, reference=ReferenceParams(type='constant', offset_n=0.4)))
+    axis.core.configure(replace(CONFIG, reference=replace(DEFAULTS.reference, type='constant', offset_n=0.4)))
     answer = axis.send(0.25)
     assert answer.state is not None and answer.state[FIELD['t_s']] == 0.0 and answer.state[FIELD['f_d_n']] == 0.4
 

@@ -148,9 +148,18 @@ def test_values_that_are_no_number_are_left_for_rclpy_to_refuse() -> None:
 
 
 def test_a_pi_check_without_the_servos_figures_is_refused_naming_them() -> None:
-    with pytest.raises(ParamsError, match=r"servo.inner_loop = 'pi' .* needs servo.mass_kg and servo.k_v_ns_per_m"):
+    needs = r"servo.inner_loop = 'pi' .* needs servo.mass_kg and servo.k_v_ns_per_m and gamma \(0: not given\)"
+    with pytest.raises(ParamsError, match=needs):
         load_controller(overrides={'servo.inner_loop': 'pi'})
-    given = {'servo.inner_loop': 'pi', 'servo.mass_kg': 412.0, 'servo.k_v_ns_per_m': 30000.0, 'servo.k_i_n_per_m': 4e6}
+    given = {
+        'servo.inner_loop': 'pi',
+        'servo.mass_kg': 412.0,
+        'servo.k_v_ns_per_m': 30000.0,
+        'servo.k_i_n_per_m': 4e6,
+        'gamma': 1 / 86.9,
+    }
+    with pytest.raises(ParamsError, match=r'needs gamma \(0: not given\)'):
+        load_controller(overrides={**given, 'gamma': 0.0})
     with pytest.raises(ParamsError, match='the stability limit of the PI servo'):
         load_controller(overrides={**given, 'k_f': 2.0})
     assert load_controller(overrides={**given, 'k_f': 1.8}).law.k_f == 1.8

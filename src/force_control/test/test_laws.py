@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import pytest
 
+from force_control.config import DEFAULTS, controller_config
 from force_control.core.laws import (
     FLAG_ADAPTING,
     FLAG_BLENDING,
@@ -15,15 +16,16 @@ from force_control.core.laws import (
     FLAG_SATURATED,
     ForceLaw,
     LawError,
-    LawParams,
 )
+from force_control.errors import ParamsError
 
 DT = 1e-3
-GAMMA = 1.0 / 86.9
+GAMMA = 1.0 / 86.9  # the paper's environment: the known compliance and the estimate's start
+PAPER_LAW = replace(DEFAULTS.law, gamma=GAMMA, gamma_hat_initial=GAMMA)
 
 
 def law(controller: str, **changes: object) -> ForceLaw:
-    params = replace(LawParams(controller=controller, blend_time_s=0.0), **changes)  # type: ignore[arg-type]
+    params = replace(PAPER_LAW, **{'controller': controller, 'blend_time_s': 0.0, **changes})  # type: ignore[arg-type]
     return ForceLaw(params)
 
 
@@ -85,7 +87,7 @@ def test_contact_mode_has_hysteresis() -> None:
 
 
 def test_adaptation_is_frozen_out_of_contact_without_excitation_and_for_other_laws() -> None:
-    initial = LawParams().gamma_hat_initial
+    initial = PAPER_LAW.gamma_hat_initial
     ttca = law('ttca', excitation_threshold_n_per_s=0.01)
     for _ in range(3):
         ttca.step(0.0, 0.3, 3.0, DT)  # out of contact
@@ -127,7 +129,7 @@ def test_velocity_clamp_sets_the_flag_and_freezes_adaptation() -> None:
     ('start', 'end'), [('spr', 'ttc'), ('ttc', 'spr'), ('ttc', 'ttca'), ('spr', 'ttca'), ('ttca', 'spr')]
 )
 def test_switching_law_while_running_has_no_jump_in_command(start: str, end: str) -> None:
-    params = LawParams(controller=start, blend_time_s=0.05, gamma_hat_initial=0.02)
+    params = replace(PAPER_LAW, controller=start, blend_time_s=0.05, gamma_hat_initial=0.02)
     f = ForceLaw(params)
     f.step(0.3, 0.3, 0.0, DT)
     for _ in range(100):
@@ -173,7 +175,7 @@ def test_non_finite_inputs_raise_naming_the_input(bad: float, position: int) -> 
 
 
 @pytest.mark.parametrize(
-    ('changes', 'named'),
+    ('values', 'named'),
     [
         ({'controller': 'pid'}, 'controller'),
         ({'k_f': -0.1}, 'k_f'),
@@ -183,13 +185,14 @@ def test_non_finite_inputs_raise_naming_the_input(bad: float, position: int) -> 
         ({'gamma_hat_initial': 2.0}, 'gamma_hat_initial'),
         ({'contact_hysteresis_n': 0.5}, 'contact_hysteresis_n'),
         ({'velocity_limit_m_per_s': 0.0}, 'velocity_limit'),
-        ({'adapt_max_interval_s': 0.0}, 'adapt_max_interval_s'),
-        ({'adapt_max_interval_s': math.nan}, 'adapt_max_interval_s'),
+        ({'sensor_timeout_ms': 0.0}, 'sensor_timeout_ms'),  # the adaptation's longest interval
+        ({'sensor_timeout_ms': math.nan}, 'sensor_timeout_ms'),
     ],
 )
-def test_invalid_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
-    with pytest.raises(LawError, match=named):
-        replace(LawParams(), **changes)  # type: ignore[arg-type]
+def test_invalid_law_parameters_are_refused_naming_them(values: dict[str, object], named: str) -> None:
+    """Bounds by the rows, the estimate's bounds and the hysteresis by the cross checks: once, at the boundary."""
+    with pytest.raises(ParamsError, match=named):
+        controller_config(values)
 
 
 def test_reset_returns_to_the_initial_state() -> None:
@@ -198,7 +201,7 @@ def test_reset_returns_to_the_initial_state() -> None:
         ttca.step(0.4, 0.3, 3.0, DT)
     ttca.reset()
     assert not ttca.in_contact
-    assert ttca.gamma_hat == LawParams().gamma_hat_initial
+    assert ttca.gamma_hat == PAPER_LAW.gamma_hat_initial
     assert ttca.flags == 0
     assert ttca.step(0.0, 0.3, 3.0, DT) == pytest.approx(0.5 * 0.3)
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from force_control.config import DEFAULTS
 from force_control.core.metrics import (
     SETTLE_BAND,
     AnalysisError,
@@ -15,9 +17,8 @@ from force_control.core.metrics import (
     steady_window,
     velocity_error,
 )
-from force_control.core.reference import ReferenceParams
 
-SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
+SINE = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
 T = np.arange(10_000) * 1e-3  # 10 s at 1 kHz: the window is the last 5 whole periods
 
 

@@ -4,6 +4,7 @@ the multisine's bound and seeding; the node's scalar path and the offline arrays
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from force_control.config import load_controller
+from force_control.config import DEFAULTS, controller_config, load_controller
 from force_control.core.reference import (
     MAX_COMPONENTS,
     Reference,
@@ -62,7 +63,8 @@ def test_analytic_derivatives_match_finite_differences(
     start: float,
     duration: float,
 ) -> None:
-    ref = ReferenceParams(
+    ref = replace(
+        DEFAULTS.reference,
         type=kind,
         offset_n=offset,
         amplitude_n=amplitude,
@@ -79,7 +81,7 @@ def test_analytic_derivatives_match_finite_differences(
 
 
 def test_sine_is_offset_plus_amplitude_sine_from_the_start_time() -> None:
-    ref = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=2.0, start_time_s=1.0)
+    ref = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=2.0, start_time_s=1.0)
     f, df, _ = evaluate(ref, np.array([0.5, 1.0, 1.125, 1.25]))
     np.testing.assert_allclose(f, [0.3, 0.3, 0.5, 0.3], atol=1e-15)
     assert df[0] == 0.0
@@ -88,14 +90,14 @@ def test_sine_is_offset_plus_amplitude_sine_from_the_start_time() -> None:
 
 def test_step_ramp_and_min_jerk_reach_offset_plus_amplitude() -> None:
     for kind in ('step', 'ramp', 'min_jerk'):
-        ref = ReferenceParams(type=kind, offset_n=0.1, amplitude_n=0.5, start_time_s=1.0, duration_s=2.0)
+        ref = replace(DEFAULTS.reference, type=kind, offset_n=0.1, amplitude_n=0.5, start_time_s=1.0, duration_s=2.0)
         f, df, _ = evaluate(ref, np.array([0.0, 3.5]))
         np.testing.assert_allclose(f, [0.1, 0.6])
         np.testing.assert_allclose(df, [0.0, 0.0])
 
 
 def test_min_jerk_starts_and_ends_at_rest_with_zero_acceleration() -> None:
-    ref = ReferenceParams(type='min_jerk', offset_n=0.0, amplitude_n=1.0, duration_s=2.0)
+    ref = replace(DEFAULTS.reference, type='min_jerk', offset_n=0.0, amplitude_n=1.0, duration_s=2.0)
     _, df, ddf = evaluate(ref, np.array([0.0, 2.0]))
     np.testing.assert_allclose(df, 0.0, atol=1e-15)
     np.testing.assert_allclose(ddf, 0.0, atol=1e-12)
@@ -104,8 +106,14 @@ def test_min_jerk_starts_and_ends_at_rest_with_zero_acceleration() -> None:
 
 
 def test_chirp_frequency_sweeps_linearly_then_holds() -> None:
-    ref = ReferenceParams(
-        type='chirp', offset_n=0.0, amplitude_n=1.0, frequency_hz=1.0, frequency_end_hz=3.0, duration_s=4.0
+    ref = replace(
+        DEFAULTS.reference,
+        type='chirp',
+        offset_n=0.0,
+        amplitude_n=1.0,
+        frequency_hz=1.0,
+        frequency_end_hz=3.0,
+        duration_s=4.0,
     )
     t = np.linspace(0, 8, 800001)
     f, df, _ = evaluate(ref, t)
@@ -120,7 +128,7 @@ def test_chirp_frequency_sweeps_linearly_then_holds() -> None:
 @settings(max_examples=30, deadline=None)
 @given(frequency=st.floats(0.1, 5), t0=st.floats(0, 10))
 def test_secant_rate_integrates_to_the_exact_increment(frequency: float, t0: float) -> None:
-    ref = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=frequency)
+    ref = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=frequency)
     dt = 1e-3
     t = t0 + np.arange(100) * dt
     rate = feedforward_rate(ref, t, dt, 'secant')
@@ -132,7 +140,7 @@ def test_secant_rate_integrates_to_the_exact_increment(frequency: float, t0: flo
 
 
 def test_a_step_is_never_fed_forward() -> None:
-    ref = ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=1.0)
+    ref = replace(DEFAULTS.reference, type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=1.0)
     t = np.array([0.999, 0.9995, 1.0])
     assert np.all(feedforward_rate(ref, t, 1e-3, 'secant') == 0.0)
 
@@ -148,7 +156,7 @@ def multisine(**changes: object) -> ReferenceParams:
         'seed': 0,
         **changes,
     }
-    return ReferenceParams(**values)  # type: ignore[arg-type]
+    return replace(DEFAULTS.reference, **values)  # type: ignore[arg-type]
 
 
 @settings(max_examples=40, deadline=None)
@@ -233,8 +241,8 @@ def test_multisine_same_seed_same_trajectory_other_seed_another() -> None:
     [
         multisine(seed=11),
         multisine(components=16, frequency_end_hz=5.0, start_time_s=0.25),
-        ReferenceParams(type='sine', frequency_hz=1.5),
-        ReferenceParams(type='chirp', duration_s=3.0),
+        replace(DEFAULTS.reference, type='sine', frequency_hz=1.5),
+        replace(DEFAULTS.reference, type='chirp', duration_s=3.0),
     ],
     ids=['multisine', 'multisine16_delayed', 'sine', 'chirp'],
 )
@@ -270,23 +278,23 @@ def test_a_multisine_jump_at_its_start_is_not_fed_forward() -> None:
 
 
 @pytest.mark.parametrize(
-    ('changes', 'named'),
+    ('values', 'named'),
     [
-        ({'type': 'square'}, 'type'),
-        ({'frequency_hz': -1.0}, 'frequency_hz'),
-        ({'offset_n': math.nan}, 'offset_n'),
-        ({'duration_s': 0.0}, 'duration_s'),
-        ({'components': 0}, 'components'),
-        ({'components': MAX_COMPONENTS + 1}, 'components'),
-        ({'components': 2.5}, 'components'),
-        ({'seed': -1}, 'seed'),
-        ({'type': 'multisine', 'frequency_hz': 0.0}, 'frequency_hz'),
-        ({'type': 'multisine', 'frequency_end_hz': 0.0}, 'frequency_end_hz'),
+        ({'reference.type': 'square'}, 'type'),
+        ({'reference.frequency_hz': -1.0}, 'frequency_hz'),
+        ({'reference.offset_n': math.nan}, 'offset_n'),
+        ({'reference.duration_s': 0.0}, 'duration_s'),
+        ({'reference.components': 0}, 'components'),
+        ({'reference.components': MAX_COMPONENTS + 1}, 'components'),
+        ({'reference.components': 2.5}, 'components'),
+        ({'reference.seed': -1}, 'seed'),
+        ({'reference.type': 'multisine', 'reference.frequency_hz': 0.0}, 'frequency_hz'),
+        ({'reference.type': 'multisine', 'reference.frequency_end_hz': 0.0}, 'frequency_end_hz'),
     ],
 )
-def test_invalid_references_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
-    with pytest.raises(ReferenceError, match=named):
-        ReferenceParams(**changes)  # type: ignore[arg-type]
+def test_invalid_references_are_refused_naming_the_parameter(values: dict[str, object], named: str) -> None:
+    with pytest.raises(ParamsError, match=rf'reference\.{named}'):
+        controller_config(values)
 
 
 def test_multisine_parameters_reach_the_reference_from_a_params_file_and_bad_ones_are_refused(tmp_path: Path) -> None:
@@ -305,4 +313,4 @@ def test_multisine_parameters_reach_the_reference_from_a_params_file_and_bad_one
 
 def test_unknown_feedforward_mode_is_rejected() -> None:
     with pytest.raises(ReferenceError, match='feedforward mode'):
-        feedforward_rate(ReferenceParams(), 0.0, 1e-3, 'euler')
+        feedforward_rate(DEFAULTS.reference, 0.0, 1e-3, 'euler')

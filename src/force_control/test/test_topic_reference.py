@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import cmath
 import math
+from dataclasses import replace
 
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from force_control.config import DEFAULTS, controller_config
 from force_control.core.topic_reference import TopicReference, TopicReferenceParams
 from force_control.errors import ParamsError
+from force_control.params import CONTROLLER_PARAMS
 
 PERIOD_NS = 1_000_000  # 1 kHz
 DT = PERIOD_NS / 1e9
@@ -19,7 +22,8 @@ TIMEOUT_NS = 100_000_000
 
 
 def topic(**changes: float) -> TopicReference:
-    return TopicReference(TopicReferenceParams(**changes))  # type: ignore[arg-type]
+    """A topic reference of the node's defaults, starting from f_d = 0 unless told otherwise."""
+    return TopicReference(replace(DEFAULTS.topic, **{'initial_n': 0.0, **changes}))  # type: ignore[arg-type]
 
 
 def first_order_responses(frequency_hz: float, tau_s: float, dt_s: float) -> tuple[complex, complex]:
@@ -236,29 +240,28 @@ def test_a_repeat_of_the_last_accepted_message_is_no_error_and_changes_nothing(
 
 
 @pytest.mark.parametrize(
-    ('field', 'value', 'accepted_range'),
+    ('name', 'value'),
     [
-        ('rate_time_constant_s', -0.001, '[0, inf]'),
-        ('rate_time_constant_s', math.nan, '[0, inf]'),
-        ('rate_time_constant_s', math.inf, '[0, inf]'),
-        ('timeout_ns', 0, '[1, inf)'),
-        ('timeout_ns', -5, '[1, inf)'),
-        ('timeout_ns', 1.5e8, '[1, inf)'),
-        ('timeout_ns', True, '[1, inf)'),
-        ('initial_n', math.nan, '[-inf, inf]'),
-        ('initial_n', -math.inf, '[-inf, inf]'),
+        ('reference.rate_time_constant_s', -0.001),
+        ('reference.rate_time_constant_s', math.nan),
+        ('reference.rate_time_constant_s', math.inf),
+        ('reference.topic_timeout_s', 0.0),
+        ('reference.topic_timeout_s', -5.0),
+        ('reference.topic_timeout_s', True),
+        ('reference.offset_n', math.nan),
+        ('reference.offset_n', -math.inf),
     ],
 )
-def test_params_validation_errors_name_the_field_the_value_and_the_range(
-    field: str, value: float, accepted_range: str
-) -> None:
+def test_a_bad_topic_parameter_is_refused_naming_it_the_value_and_the_range(name: str, value: float) -> None:
     with pytest.raises(ParamsError) as raised:
-        TopicReferenceParams(**{field: value})  # type: ignore[arg-type]
+        controller_config({name: value})
     message = str(raised.value)
-    assert f'topic_reference.{field} = {value!r}' in message
-    assert accepted_range in message
+    assert f'{name!r} = {value!r}' in message
+    assert next(spec for spec in CONTROLLER_PARAMS if spec.name == name).accepted() in message
 
 
-def test_default_params_are_valid_and_a_zero_time_constant_is_accepted() -> None:
-    assert TopicReferenceParams() == TopicReferenceParams(0.02, 500_000_000, 0.0)
-    assert TopicReferenceParams(rate_time_constant_s=0.0).rate_time_constant_s == 0.0
+def test_the_topic_reference_is_built_from_its_rows_and_a_zero_time_constant_is_accepted() -> None:
+    config = controller_config(
+        {'reference.rate_time_constant_s': 0.0, 'reference.topic_timeout_s': 0.25, 'reference.offset_n': 0.4}
+    )
+    assert config.topic == TopicReferenceParams(rate_time_constant_s=0.0, timeout_ns=250_000_000, initial_n=0.4)

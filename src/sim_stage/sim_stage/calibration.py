@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from force_control.config import DEFAULTS
 from force_control.core.laws import LawParams
 from force_control.core.metrics import steady_window, step_metrics
 from force_control.core.reference import ReferenceParams
@@ -162,9 +163,9 @@ def calibration_figures(stage: StageConfig) -> list[Figure]:
     """Simulate the paper's inner-loop checks on ``stage`` and report each figure."""
     plant = stage.plant
     gamma = 1.0 / plant.stiffness_n_per_m
-    ttc = LawParams(controller='ttc', k_f=0.5, gamma=gamma, gamma_hat_initial=gamma)
-    sine_2hz = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=2.0)
-    step_ref = ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.5)
+    ttc = replace(DEFAULTS.law, controller='ttc', k_f=0.5, gamma=gamma, gamma_hat_initial=gamma)
+    sine_2hz = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=2.0)
+    step_ref = replace(DEFAULTS.reference, type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.5)
 
     def case(law: LawParams, reference: ReferenceParams, plant: PlantParams) -> Scenario:
         return Scenario(

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from force_control.config import DEFAULTS
 from force_control.core.command import CommandParams
 from force_control.core.laws import LawParams
 from force_control.core.reference import ReferenceParams
@@ -42,9 +43,9 @@ class Scenario:
     duration_s: float = 20.0
     dt_s: float = 1e-3
     feedforward: str = 'secant'
-    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    limits: SafetyLimits = DEFAULTS.limits
     label: str = ''
-    command: CommandParams = field(default_factory=CommandParams)
+    command: CommandParams = DEFAULTS.command
     servo_gain: float = 1.0  # what the servo makes of a unit command (a twist: the axes' cosine)
 
     @property

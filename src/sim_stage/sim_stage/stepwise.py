@@ -10,10 +10,12 @@ path that exists to prove the compiled ``simulate`` (sim_stage.offline) computes
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
-from force_control.core.controller import ControllerConfig, ControllerCore
+from force_control.config import DEFAULTS
+from force_control.core.controller import ControllerCore
 from force_control.core.reference import sampled
 from force_control.core.timebase import sample_times_s
 from force_control.protocol import STATE_FIELDS
@@ -32,11 +34,12 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     plant = Plant(scenario.plant, dt)
     sensor = Sensor(scenario.sensor)
     core = ControllerCore(
-        ControllerConfig(
-            scenario.law,
-            scenario.reference,
-            scenario.feedforward,
-            scenario.limits,
+        replace(
+            DEFAULTS,
+            law=scenario.law,
+            reference=scenario.reference,
+            feedforward=scenario.feedforward,
+            limits=scenario.limits,
             period_s=dt,
             command=scenario.command,
         )

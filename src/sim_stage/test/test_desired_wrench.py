@@ -12,6 +12,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,14 +24,15 @@ from std_msgs.msg import Float64MultiArray, Header
 from test_bad_messages import wrench
 
 from conftest import CONFIG
+from force_control.config import DEFAULTS
 from force_control.core.metrics import tracking_errors
-from force_control.core.reference import ReferenceParams, sampled
+from force_control.core.reference import sampled
 from force_control.ros.stamps import to_time
 from force_control_bags.run import FIELD
 from rosgraph import RELIABLE, Processes, graph, hear_each_other, write_params
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
-SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
+SINE = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
 STEPS = 6000  # three periods: two after the start-up transient
 START_NS = 60_000_000_000  # the seconds before it are hear_each_other's
 TASK_NODE = Path(__file__).with_name('task_node.py')

@@ -7,9 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from force_control.core.laws import LawParams
-from force_control.core.reference import ReferenceParams
-from force_control.core.safety import SafetyLimits, StopReason
+from force_control.config import DEFAULTS
+from force_control.core.safety import StopReason
 from sim_stage.models.plant_params import PlantParams
 from sim_stage.models.sensor import SensorParams
 from sim_stage.offline import simulate
@@ -25,18 +24,18 @@ STAGE = PlantParams(
     no_load_speed_m_per_s=1.0,
     initial_position_m=0.3 / K,
 )
-SINE = ReferenceParams(type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
+SINE = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
 
 SCENARIOS = [
     Scenario(
-        law=LawParams(controller='ttca', gamma_hat_initial=0.02),
+        law=replace(DEFAULTS.law, controller='ttca', gamma_hat_initial=0.02),
         reference=SINE,
         plant=STAGE,
         duration_s=3.0,
         label='ttca, friction, noise',
     ),
     Scenario(
-        law=LawParams(controller='spr'),
+        law=replace(DEFAULTS.law, controller='spr'),
         reference=replace(SINE, frequency_hz=3.0),
         plant=replace(STAGE, inner_loop='pi', k_i_n_per_m=2e5),
         sensor=SensorParams(latency_samples=3, dropout_probability=0.05, seed=9),
@@ -44,34 +43,36 @@ SCENARIOS = [
         label='spr, PI loop, latency, dropouts',
     ),
     Scenario(
-        law=LawParams(controller='ttc'),
-        reference=ReferenceParams(type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.2),
+        law=replace(DEFAULTS.law, controller='ttc'),
+        reference=replace(DEFAULTS.reference, type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.2),
         plant=replace(STAGE, initial_position_m=-0.001, stiffness_schedule=((1.5, 300.0),)),
         sensor=SensorParams(bias_n=0.01, seed=4),
         duration_s=3.0,
         label='ttc, off the surface, stiffness step, bias',
     ),
     Scenario(
-        law=LawParams(controller='ttca'),
-        reference=ReferenceParams(type='chirp', duration_s=2.0),
+        law=replace(DEFAULTS.law, controller='ttca'),
+        reference=replace(DEFAULTS.reference, type='chirp', duration_s=2.0),
         plant=replace(STAGE, inner_loop='exact'),
         duration_s=3.0,
         feedforward='analytic',
         label='ttca, exact loop, chirp, analytic feed-forward',
     ),
     Scenario(
-        law=LawParams(controller='ttc'),
-        reference=ReferenceParams(type='ramp', offset_n=0.3, amplitude_n=1.5, start_time_s=0.5, duration_s=1.0),
+        law=replace(DEFAULTS.law, controller='ttc'),
+        reference=replace(
+            DEFAULTS.reference, type='ramp', offset_n=0.3, amplitude_n=1.5, start_time_s=0.5, duration_s=1.0
+        ),
         plant=STAGE,
         duration_s=3.0,
         label='ttc, ramp past the force limit: over-force stop',
     ),
     Scenario(
-        law=LawParams(controller='spr'),
+        law=replace(DEFAULTS.law, controller='spr'),
         reference=SINE,
         plant=STAGE,
         sensor=SensorParams(dropout_probability=0.3, seed=2),
-        limits=SafetyLimits(sensor_timeout_ns=3_000_000),
+        limits=replace(DEFAULTS.limits, sensor_timeout_ns=3_000_000),
         duration_s=3.0,
         label='spr, dropouts longer than the sensor timeout: stale stop',
     ),
@@ -116,7 +117,7 @@ def test_offline_runs_latch_the_safe_stop_where_the_controller_core_would(label:
     assert np.all(tr.command_m_per_s[0, first:] == 0.0)
     assert np.all(stop[:first] == 0) and np.any(tr.command_m_per_s[0, :first] != 0.0)
     if reason == StopReason.OVER_FORCE:
-        assert abs(tr.measured_n[0, first]) > SafetyLimits().force_limit_n >= abs(tr.measured_n[0, first - 1])
+        assert abs(tr.measured_n[0, first]) > DEFAULTS.limits.force_limit_n >= abs(tr.measured_n[0, first - 1])
 
 
 def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:
@@ -127,7 +128,7 @@ def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:
 
 def test_command_computed_from_sample_n_is_applied_over_n_to_n_plus_1() -> None:
     scenario = Scenario(
-        law=LawParams(controller='spr', k_f=0.5),
+        law=replace(DEFAULTS.law, controller='spr', k_f=0.5),
         reference=SINE,
         plant=PlantParams(inner_loop='exact', initial_position_m=0.3 / K),
         sensor=SensorParams(noise_std_n=0.0, bits=0),

@@ -85,9 +85,9 @@ def test_the_offline_scenario_refuses_a_controller_the_stages_servo_cannot_take_
     assert twist_stage.scenario(tilted, 1.0).servo_gain == pytest.approx(0.8)  # the axes' cosine
 
 
-def test_the_stage_file_tells_the_controller_the_stages_own_servo() -> None:
-    """The product knows nothing of the simulated servo; config/jhu_stage.yaml tells the
-    controller (servo.*, for the PI check of k_f) exactly what the stage is."""
+def test_the_stage_file_tells_the_controller_the_stages_own_servo_and_environment() -> None:
+    """The product knows nothing of the simulated servo or its environment; config/jhu_stage.yaml
+    tells the controller (servo.*, for the PI check of k_f; gamma) exactly what the stage is."""
     from force_control.paramspec import load
 
     stage = load_stage([CONFIG / 'jhu_stage.yaml']).plant
@@ -95,7 +95,9 @@ def test_the_stage_file_tells_the_controller_the_stages_own_servo() -> None:
     assert told['servo.inner_loop'] == stage.inner_loop
     assert (told['servo.mass_kg'], told['servo.k_v_ns_per_m']) == (stage.mass_kg, stage.k_v_ns_per_m)
     assert (told['servo.k_i_n_per_m'], told['servo.backdrivable']) == (stage.k_i_n_per_m, stage.backdrivable)
-    defaults = {spec.name: spec.default for spec in CONTROLLER_PARAMS if spec.name.startswith('servo.')}
+    assert told['gamma'] == told['gamma_hat_initial'] == 1.0 / stage.stiffness_n_per_m
+    defaults = {spec.name: spec.default for spec in CONTROLLER_PARAMS}
     assert (
         defaults['servo.inner_loop'] == 'unknown' and defaults['servo.mass_kg'] == defaults['servo.k_v_ns_per_m'] == 0
     )
+    assert defaults['gamma'] == 0.0 and defaults['gamma_hat_initial'] == defaults['gamma_min']

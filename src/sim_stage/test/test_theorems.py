@@ -14,7 +14,8 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from force_control.core.laws import ForceLaw, LawParams
+from force_control.config import DEFAULTS
+from force_control.core.laws import ForceLaw
 from force_control.core.reference import ReferenceParams, evaluate, feedforward_rate
 from force_control.core.servo import pi_force_gain_limit
 from sim_stage.models.plant import Plant
@@ -30,7 +31,7 @@ FAST = settings(max_examples=25, deadline=None)
 
 
 def sine(offset: float, amplitude: float, frequency: float) -> ReferenceParams:
-    return ReferenceParams(type='sine', offset_n=offset, amplitude_n=amplitude, frequency_hz=frequency)
+    return replace(DEFAULTS.reference, type='sine', offset_n=offset, amplitude_n=amplitude, frequency_hz=frequency)
 
 
 def preloaded(plant: PlantParams, force_n: float) -> PlantParams:
@@ -55,7 +56,8 @@ def test_exact_tracking_ttc_and_ttca_drive_df_below_1e_6_within_20_s_and_spr_doe
     # alpha (A w)^2 / (2 k_f) per second; ask for e^-16 of it by t = 15 s.
     assume(alpha * (amplitude * w) ** 2 / (2 * k_f) * 15.0 > 16.0)
     ref = sine(0.3, amplitude, frequency)
-    base = LawParams(
+    base = replace(
+        DEFAULTS.law,
         k_f=k_f,
         alpha=alpha,
         gamma=gamma,
@@ -88,7 +90,7 @@ def test_bounded_velocity_error_m_keeps_ttc_error_within_m_over_k_f(
 ) -> None:
     dt = 1e-3
     ref = sine(0.5, 0.2, frequency)
-    law = ForceLaw(LawParams(controller='ttc', k_f=k_f, gamma=1.0 / K, blend_time_s=0.0))
+    law = ForceLaw(replace(DEFAULTS.law, controller='ttc', k_f=k_f, gamma=1.0 / K, blend_time_s=0.0))
     plant = Plant(preloaded(EXACT_LOOP, 0.5), dt)
     rng = np.random.default_rng(seed)
     disturbance = rng.uniform(-bound, bound, 10000)  # the inner loop's velocity error
@@ -123,7 +125,8 @@ def test_ttca_lyapunov_function_never_increases_and_gamma_hat_stays_bounded(
     amplitude = 0.2
     peak_rate = amplitude * 2 * math.pi * frequency
     assume(2 * K * alpha * (peak_rate * dt) ** 2 <= 1 - (1 - K * k_f * dt) ** 2)
-    law = LawParams(
+    law = replace(
+        DEFAULTS.law,
         controller='ttca',
         k_f=k_f,
         alpha=alpha,
@@ -177,8 +180,8 @@ def test_every_k_f_is_stable_under_a_p_velocity_loop(k_f: float, backdrivable: b
     dt = whole_ns(min(1e-3, 0.2 / (K * k_f), 0.2 * m / kv))
     duration = min(60.0, 12.0 / rate)
     plant = preloaded(PlantParams(mass_kg=m, k_v_ns_per_m=kv, backdrivable=backdrivable), 0.3)
-    law = LawParams(controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
-    ref = ReferenceParams(type='constant', offset_n=0.35)
+    law = replace(DEFAULTS.law, controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
+    ref = replace(DEFAULTS.reference, type='constant', offset_n=0.35)
     tr = simulate([Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)])
     # A backdrivable P servo holds the contact force with a velocity error, so the loop settles
     # at df* = -f_d / (1 + k_v k_f) rather than 0: stability means converging to it.
@@ -205,7 +208,7 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
     plant = preloaded(
         PlantParams(mass_kg=mass, k_v_ns_per_m=kv, inner_loop='pi', k_i_n_per_m=ki, backdrivable=backdrivable), 0.3
     )
-    ref = ReferenceParams(type='constant', offset_n=0.35)
+    ref = replace(DEFAULTS.reference, type='constant', offset_n=0.35)
     scenarios, spans = [], []
     for factor in (0.9, 1.1):
         k_f = factor * limit
@@ -219,7 +222,7 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
     duration = min(spans)
     peaks = []
     for k_f, dt in scenarios:
-        law = LawParams(controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
+        law = replace(DEFAULTS.law, controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
         tr = simulate(
             [Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)]
         )

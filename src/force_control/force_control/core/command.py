@@ -27,25 +27,19 @@ The per-sample maths is one numba kernel (``command_step``) over float64 vectors
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from force_control.core.jit import kernel
+from force_control.core.vector import CHOICES, pack, slots
 from force_control.errors import ParamsError
 
 FloatArray = npt.NDArray[np.float64]
 
 COMMAND_INTERFACES = ('velocity', 'position', 'twist')
 VELOCITY, POSITION, TWIST = 0, 1, 2
-
-# Layout of the float64 parameter vector.
-P_INTERFACE = 0
-P_DIRECTION = 1
-P_MAX_LEAD = 2
-P_PERIOD = 3
-N_PARAMS = 4
 
 # Layout of the float64 state vector (position interface).
 S_REFERENCE = 0  # x_ref of the last command (m)
@@ -96,34 +90,33 @@ def project(axis: tuple[float, float, float], vector: tuple[float, float, float]
 
 @dataclass(frozen=True)
 class CommandParams:
-    """How the law's velocity is sent to the arm (see the module docstring; SI units)."""
+    """How the law's velocity is sent to the arm (see the module docstring; SI units).
 
-    interface: str = 'velocity'
-    press_direction: int = 1
-    max_lead_m: float = 0.002
-    twist_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    twist_frame_id: str = 'ft_sensor'  # the frame the twist is in (its header's frame_id)
+    No defaults and no checks here: the outer_force_controller table (force_control.params)
+    holds each one's default and bounds, and force_control.config its cross checks.
+    """
 
-    def __post_init__(self) -> None:
-        if self.interface not in COMMAND_INTERFACES:
-            msg = f'command_interface = {self.interface!r} is not one of {", ".join(COMMAND_INTERFACES)}'
-            raise ParamsError(msg)
-        if self.press_direction not in (1, -1):
-            msg = f'press_direction = {self.press_direction!r}; accepted: 1 or -1'
-            raise ParamsError(msg)
-        if not (self.max_lead_m > 0 and math.isfinite(self.max_lead_m)):
-            msg = f'max_lead_m = {self.max_lead_m!r}; accepted: a finite number > 0 (m)'
-            raise ParamsError(msg)
-        unit_axis('twist_axis', self.twist_axis)
+    interface: str = field(metadata={CHOICES: COMMAND_INTERFACES})
+    press_direction: int
+    max_lead_m: float
+    twist_axis: tuple[float, float, float]
+    twist_frame_id: str  # the frame the twist is in (its header's frame_id)
 
     def to_array(self, period_s: float) -> FloatArray:
         """The parameter vector in the kernel's layout; ``period_s`` the nominal sample period (s)."""
-        p = np.zeros(N_PARAMS)
-        p[P_INTERFACE] = COMMAND_INTERFACES.index(self.interface)
-        p[P_DIRECTION] = self.press_direction
-        p[P_MAX_LEAD] = self.max_lead_m
+        p = pack(self, N_PARAMS)
         p[P_PERIOD] = period_s
         return p
+
+
+# The slots of the parameter vector: one per scalar field, in order (force_control.core.vector),
+# then the nominal sample period.
+_SLOT = slots(CommandParams)
+P_INTERFACE = _SLOT['interface']
+P_DIRECTION = _SLOT['press_direction']
+P_MAX_LEAD = _SLOT['max_lead_m']
+P_PERIOD = len(_SLOT)
+N_PARAMS = P_PERIOD + 1
 
 
 def initial_state() -> FloatArray:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from force_control.core.command import ArmCommand, CommandParams
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
@@ -37,19 +37,23 @@ from force_control.core.topic_reference import TopicReference, TopicReferencePar
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The law, the reference and the feed-forward mode of one controller set-up, and its limits."""
+    """The law, the reference and the feed-forward mode of one controller set-up, and its limits.
+
+    Built by force_control.config from the parameter rows (force_control.params), which hold
+    every default; code that needs a variant starts from force_control.config.DEFAULTS.
+    """
 
     law: LawParams
     reference: ReferenceParams
-    feedforward: str = 'secant'
-    limits: SafetyLimits = field(default_factory=SafetyLimits)
-    period_s: float = 1e-3  # nominal sample period: the feed-forward horizon, the first sample's interval
-    command: CommandParams = field(default_factory=CommandParams)
+    feedforward: str
+    limits: SafetyLimits
+    period_s: float  # nominal sample period: the feed-forward horizon, the first sample's interval
+    command: CommandParams
     # The desired force from ~/desired_wrench instead of ``reference`` (reference.type topic).
-    use_topic: bool = False
-    topic: TopicReferenceParams = field(default_factory=TopicReferenceParams)
+    use_topic: bool
+    topic: TopicReferenceParams
     # The unit vector of the sensor frame the wrench's force is projected on (read-only).
-    force_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    force_axis: tuple[float, float, float]
 
 
 class ControllerCore:

@@ -34,34 +34,19 @@ single-step ``ForceLaw`` and, unchanged, by the vectorised offline simulator.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from force_control.core.jit import kernel
+from force_control.core.vector import CHOICES, pack, slots
 from force_control.errors import ForceControlError
-from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
 CONTROLLERS = ('spr', 'ttc', 'ttca')
 SPR, TTC, TTCA = 0, 1, 2
-
-# Layout of the float64 parameter vector.
-P_CONTROLLER = 0
-P_KF = 1
-P_ALPHA = 2
-P_GAMMA = 3
-P_GAMMA_MIN = 4
-P_GAMMA_MAX = 5
-P_CONTACT_THRESHOLD = 6
-P_CONTACT_HYSTERESIS = 7
-P_EXCITATION = 8
-P_BLEND_TIME = 9
-P_VELOCITY_LIMIT = 10
-P_ADAPT_MAX_INTERVAL = 11
-N_PARAMS = 12
 
 # Layout of the float64 state vector.
 S_GAMMA_HAT = 0
@@ -87,79 +72,35 @@ FLAG_LEAD_LIMITED = 32  # (16 is the safety watchdog's FLAG_RETRACTING)
 
 
 class LawError(ForceControlError, ValueError):
-    """Invalid law parameters or a non-finite input to ``step``."""
+    """A non-finite input to ``step``."""
 
 
 @dataclass(frozen=True)
 class LawParams:
-    """Parameters of one force law (SI units: m/(N s), m/N, N, N/s, s, m/s)."""
+    """Parameters of one force law (SI units: m/(N s), m/N, N, N/s, s, m/s).
 
-    controller: str = 'ttca'
-    k_f: float = 0.5
-    alpha: float = 1.0
-    gamma: float = 1.0 / 86.9
-    gamma_hat_initial: float = 1.0 / 86.9
-    gamma_min: float = 1e-4
-    gamma_max: float = 1.0
-    contact_threshold_n: float = 0.02
-    contact_hysteresis_n: float = 0.01
-    excitation_threshold_n_per_s: float = 1e-3
-    blend_time_s: float = 0.05
-    velocity_limit_m_per_s: float = 0.5
+    No defaults and no checks here: the outer_force_controller table (force_control.params)
+    holds each one's default and bounds, and force_control.config its cross checks.
+    """
+
+    controller: str = field(metadata={CHOICES: CONTROLLERS})
+    k_f: float
+    alpha: float
+    gamma: float
+    gamma_hat_initial: float
+    gamma_min: float
+    gamma_max: float
+    contact_threshold_n: float
+    contact_hysteresis_n: float
+    excitation_threshold_n_per_s: float
+    blend_time_s: float
+    velocity_limit_m_per_s: float
     # TTCA adapts over a sample interval no longer than this (s): a longer one is a stall of the
     # loop, over which no command was held, not evidence of the compliance (the node: sensor_timeout_ms).
-    adapt_max_interval_s: float = math.inf
-
-    def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            msg = f'controller {self.controller!r} is not one of {", ".join(CONTROLLERS)}'
-            raise LawError(msg)
-        for name in ('k_f', 'velocity_limit_m_per_s'):
-            require_number(name, getattr(self, name), LawError, minimum=0.0, exclusive_minimum=True)
-        if not self.adapt_max_interval_s > 0:  # inf allowed: no limit
-            msg = f'adapt_max_interval_s = {self.adapt_max_interval_s!r} must be > 0'
-            raise LawError(msg)
-        for name in (
-            'alpha',
-            'gamma',
-            'gamma_min',
-            'contact_threshold_n',
-            'contact_hysteresis_n',
-            'excitation_threshold_n_per_s',
-            'blend_time_s',
-        ):
-            require_number(name, getattr(self, name), LawError, minimum=0.0)
-        if not (math.isfinite(self.gamma_max) and self.gamma_max >= self.gamma_min):
-            msg = f'gamma_max = {self.gamma_max!r} must be finite and >= gamma_min = {self.gamma_min!r}'
-            raise LawError(msg)
-        if not (math.isfinite(self.gamma_hat_initial) and self.gamma_min <= self.gamma_hat_initial <= self.gamma_max):
-            msg = (
-                f'gamma_hat_initial = {self.gamma_hat_initial!r} must lie in '
-                f'[gamma_min, gamma_max] = [{self.gamma_min!r}, {self.gamma_max!r}]'
-            )
-            raise LawError(msg)
-        if self.contact_hysteresis_n > self.contact_threshold_n:
-            msg = (
-                f'contact_hysteresis_n = {self.contact_hysteresis_n!r} must not exceed '
-                f'contact_threshold_n = {self.contact_threshold_n!r}'
-            )
-            raise LawError(msg)
+    adapt_max_interval_s: float
 
     def to_array(self) -> FloatArray:
-        p = np.zeros(N_PARAMS)
-        p[P_CONTROLLER] = CONTROLLERS.index(self.controller)
-        p[P_KF] = self.k_f
-        p[P_ALPHA] = self.alpha
-        p[P_GAMMA] = self.gamma
-        p[P_GAMMA_MIN] = self.gamma_min
-        p[P_GAMMA_MAX] = self.gamma_max
-        p[P_CONTACT_THRESHOLD] = self.contact_threshold_n
-        p[P_CONTACT_HYSTERESIS] = self.contact_hysteresis_n
-        p[P_EXCITATION] = self.excitation_threshold_n_per_s
-        p[P_BLEND_TIME] = self.blend_time_s
-        p[P_VELOCITY_LIMIT] = self.velocity_limit_m_per_s
-        p[P_ADAPT_MAX_INTERVAL] = self.adapt_max_interval_s
-        return p
+        return pack(self)
 
     def initial_state(self) -> FloatArray:
         """State at reset: out of contact, no feed-forward, gamma_hat at its initial value."""
@@ -167,6 +108,22 @@ class LawParams:
         s[S_GAMMA_HAT] = self.gamma_hat_initial
         s[S_BLEND] = 1.0
         return s
+
+
+# The slots of the parameter vector (force_control.core.vector: one per field, in order).
+_SLOT = slots(LawParams)
+P_CONTROLLER = _SLOT['controller']
+P_KF = _SLOT['k_f']
+P_ALPHA = _SLOT['alpha']
+P_GAMMA = _SLOT['gamma']
+P_GAMMA_MIN = _SLOT['gamma_min']
+P_GAMMA_MAX = _SLOT['gamma_max']
+P_CONTACT_THRESHOLD = _SLOT['contact_threshold_n']
+P_CONTACT_HYSTERESIS = _SLOT['contact_hysteresis_n']
+P_EXCITATION = _SLOT['excitation_threshold_n_per_s']
+P_BLEND_TIME = _SLOT['blend_time_s']
+P_VELOCITY_LIMIT = _SLOT['velocity_limit_m_per_s']
+P_ADAPT_MAX_INTERVAL = _SLOT['adapt_max_interval_s']
 
 
 @kernel
@@ -267,7 +224,9 @@ def law_flags(s: FloatArray) -> int:
 class ForceLaw:
     """One of SPR/TTC/TTCA with its state; ``step`` once per force sample.
 
-    >>> law = ForceLaw(LawParams(controller='spr', k_f=0.5))
+    >>> from dataclasses import replace
+    >>> from force_control.config import DEFAULTS
+    >>> law = ForceLaw(replace(DEFAULTS.law, controller='spr', k_f=0.5))
     >>> law.step(force_n=0.25, desired_n=0.5, desired_rate_n_per_s=0.0, dt_s=0.001)
     0.125
     """

@@ -31,14 +31,14 @@ bit-identical values, which array and scalar NumPy transcendentals would not gua
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from force_control.core.jit import kernel
+from force_control.core.vector import CHOICES, pack, slots
 from force_control.errors import ForceControlError
-from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -46,58 +46,30 @@ REFERENCE_TYPES = ('constant', 'step', 'ramp', 'sine', 'chirp', 'min_jerk', 'mul
 CONSTANT, STEP, RAMP, SINE, CHIRP, MIN_JERK, MULTISINE = range(7)
 MAX_COMPONENTS = 16  # sines of a multisine
 
-# Layout of the float64 parameter vector handed to the kernels.
-P_TYPE = 0
-P_OFFSET = 1
-P_AMPLITUDE = 2
-P_FREQUENCY = 3
-P_FREQUENCY_END = 4
-P_START = 5
-P_DURATION = 6
-P_COMPONENTS = 7
-P_MS_FREQUENCY = 8  # MAX_COMPONENTS slots: the multisine's frequencies (Hz)
-P_MS_PHASE = P_MS_FREQUENCY + MAX_COMPONENTS  # MAX_COMPONENTS slots: its phases (rad)
-N_PARAMS = P_MS_PHASE + MAX_COMPONENTS
 FEEDFORWARD_MODES = ('secant', 'analytic')
 
 
 class ReferenceError(ForceControlError, ValueError):
-    """A reference parameter is invalid."""
+    """An unknown feed-forward mode."""
 
 
 @dataclass(frozen=True)
 class ReferenceParams:
-    """A desired-force trajectory (N, s, Hz)."""
+    """A desired-force trajectory (N, s, Hz).
 
-    type: str = 'sine'
-    offset_n: float = 0.3
-    amplitude_n: float = 0.2
-    frequency_hz: float = 0.5
-    frequency_end_hz: float = 3.0
-    start_time_s: float = 0.0
-    duration_s: float = 1.0
-    components: int = 5
-    seed: int = 0
+    No defaults and no checks here: the outer_force_controller table (force_control.params)
+    holds each one's default and bounds, and force_control.config its cross checks.
+    """
 
-    def __post_init__(self) -> None:
-        if self.type not in REFERENCE_TYPES:
-            msg = f'reference.type {self.type!r} is not one of {", ".join(REFERENCE_TYPES)}'
-            raise ReferenceError(msg)
-        for name in ('offset_n', 'amplitude_n', 'start_time_s'):
-            require_number(f'reference.{name}', getattr(self, name), ReferenceError)
-        for name in ('frequency_hz', 'frequency_end_hz'):
-            require_number(f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0)
-        require_number('reference.duration_s', self.duration_s, ReferenceError, minimum=0.0, exclusive_minimum=True)
-        for name, minimum, maximum in (('components', 1, MAX_COMPONENTS), ('seed', 0, 2**63 - 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or not minimum <= value <= maximum:
-                msg = f'reference.{name} = {value!r} must be an integer in [{minimum}, {maximum}]'
-                raise ReferenceError(msg)
-        if self.type == 'multisine':
-            for name in ('frequency_hz', 'frequency_end_hz'):
-                require_number(
-                    f'reference.{name}', getattr(self, name), ReferenceError, minimum=0.0, exclusive_minimum=True
-                )
+    type: str = field(metadata={CHOICES: REFERENCE_TYPES})
+    offset_n: float
+    amplitude_n: float
+    frequency_hz: float
+    frequency_end_hz: float
+    start_time_s: float
+    duration_s: float
+    components: int
+    seed: int
 
     @property
     def period_s(self) -> float:
@@ -114,20 +86,28 @@ class ReferenceParams:
 
     def to_array(self) -> FloatArray:
         """The parameter vector in the kernels' layout."""
-        p = np.zeros(N_PARAMS)
-        p[P_TYPE] = REFERENCE_TYPES.index(self.type)
-        p[P_OFFSET] = self.offset_n
-        p[P_AMPLITUDE] = self.amplitude_n
-        p[P_FREQUENCY] = self.frequency_hz
-        p[P_FREQUENCY_END] = self.frequency_end_hz
-        p[P_START] = self.start_time_s
-        p[P_DURATION] = self.duration_s
-        p[P_COMPONENTS] = self.components
+        p = pack(self, N_PARAMS)
         if self.type == 'multisine':
             frequencies, phases = self.multisine_components()
             p[P_MS_FREQUENCY : P_MS_FREQUENCY + self.components] = frequencies
             p[P_MS_PHASE : P_MS_PHASE + self.components] = phases
         return p
+
+
+# The slots of the parameter vector: one per field, in order (force_control.core.vector), then
+# the multisine's frequencies and phases.
+_SLOT = slots(ReferenceParams)
+P_TYPE = _SLOT['type']
+P_OFFSET = _SLOT['offset_n']
+P_AMPLITUDE = _SLOT['amplitude_n']
+P_FREQUENCY = _SLOT['frequency_hz']
+P_FREQUENCY_END = _SLOT['frequency_end_hz']
+P_START = _SLOT['start_time_s']
+P_DURATION = _SLOT['duration_s']
+P_COMPONENTS = _SLOT['components']
+P_MS_FREQUENCY = len(_SLOT)  # MAX_COMPONENTS slots: the multisine's frequencies (Hz)
+P_MS_PHASE = P_MS_FREQUENCY + MAX_COMPONENTS  # MAX_COMPONENTS slots: its phases (rad)
+N_PARAMS = P_MS_PHASE + MAX_COMPONENTS
 
 
 @kernel

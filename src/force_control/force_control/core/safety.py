@@ -95,11 +95,11 @@ def is_stale(last_sample_ns: int, now_ns: int, timeout_ns: int) -> bool:
 
 @dataclass(frozen=True)
 class SafetyLimits:
-    """The watchdog's limits (read-only on the node)."""
+    """The watchdog's limits (read-only on the node; the defaults are force_control.params's)."""
 
-    force_limit_n: float = 1.5
-    sensor_range_n: float = 2.0
-    sensor_timeout_ns: int = 20_000_000
-    retract_speed_m_per_s: float = 0.005
-    retract_timeout_ns: int = 10_000_000_000
-    tare_samples: int = 100
+    force_limit_n: float
+    sensor_range_n: float
+    sensor_timeout_ns: int
+    retract_speed_m_per_s: float
+    retract_timeout_ns: int
+    tare_samples: int

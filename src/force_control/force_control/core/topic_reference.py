@@ -42,35 +42,22 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from force_control.errors import ParamsError
-from force_control.paramspec import require_number
-
 
 @dataclass(frozen=True)
 class TopicReferenceParams:
-    """The desired-force topic's filter and watchdog (s, ns, N)."""
+    """The desired-force topic's filter and watchdog (s, ns, N; the defaults and bounds are
+    force_control.params's)."""
 
-    rate_time_constant_s: float = 0.02  # time constant of the first-order filter on fd_dot
-    # Stale after no accepted message for this long (node clock): five periods of a 10 Hz task
-    # node, the slowest a task node should publish at (doc/running.md) - one lost or late message
-    # is not a stale feed, a task node that died is one within half a second.
-    timeout_ns: int = 500_000_000
-    initial_n: float = 0.0  # f_d before the first message
-
-    def __post_init__(self) -> None:
-        require_number('topic_reference.rate_time_constant_s', self.rate_time_constant_s, ParamsError, minimum=0.0)
-        timeout = self.timeout_ns
-        if isinstance(timeout, bool) or not isinstance(timeout, int) or timeout <= 0:
-            msg = f'topic_reference.timeout_ns = {timeout!r} must be an integer in [1, inf) ns'
-            raise ParamsError(msg)
-        require_number('topic_reference.initial_n', self.initial_n, ParamsError)
+    rate_time_constant_s: float  # time constant of the first-order filter on fd_dot
+    timeout_ns: int  # stale after no accepted message for this long (node clock)
+    initial_n: float  # f_d before the first message
 
 
 class TopicReference:
     """The desired force from a topic: :meth:`receive` per message, :meth:`sample` per cycle."""
 
-    def __init__(self, params: TopicReferenceParams | None = None) -> None:
-        self.params = params if params is not None else TopicReferenceParams()
+    def __init__(self, params: TopicReferenceParams) -> None:
+        self.params = params
         self.reset()
 
     def reset(self) -> None:
