@@ -36,10 +36,15 @@ Config = TypeVar('Config')
 @dataclass(frozen=True)
 class Fill:
     """Where a row's value goes: a dotted field path of the configuration (``law.k_f``), and
-    the converter from the parameter's unit or form to the field's (None: the value itself)."""
+    the converter from the parameter's unit or form to the field's (None: the value itself).
+
+    ``uses``: other rows whose values the converter takes after this row's (a field that
+    depends on several parameters, such as where the stage starts).
+    """
 
     path: str
-    convert: Callable[[Any], object] | None = None
+    convert: Callable[..., object] | None = None
+    uses: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -347,8 +352,9 @@ class Table(Generic[Config]):
 def construct(root: type[Config], rows: Iterable[ParamSpec], values: Mapping[str, ParamValue]) -> Config:
     """``root`` built from validated ``values``: each field from the row that fills it.
 
-    A field no row fills, one filled twice and a path no field has are errors of the table
-    (TypeError), found the first time it builds.
+    A field no row fills keeps its dataclass default; one without a default that no row
+    fills, a field filled twice and a path no field has are errors of the table (TypeError),
+    found the first time it builds.
     """
     targets: dict[str, object] = {}
     for spec in rows:
@@ -357,7 +363,8 @@ def construct(root: type[Config], rows: Iterable[ParamSpec], values: Mapping[str
                 msg = f'two rows fill {fill.path!r} (the second: {spec.name!r})'
                 raise TypeError(msg)
             value = values[spec.name]
-            targets[fill.path] = value if fill.convert is None else fill.convert(value)
+            used_values = (values[name] for name in fill.uses)
+            targets[fill.path] = value if fill.convert is None else fill.convert(value, *used_values)
     used: set[str] = set()
     config = _construct(root, '', targets, used)
     if unknown := sorted(set(targets) - used):
@@ -375,9 +382,13 @@ def _construct(cls: type[Config], prefix: str, targets: Mapping[str, object], us
         if path in targets:
             fields[item.name] = targets[path]
             used.add(path)
-        elif dataclasses.is_dataclass(kind) and isinstance(kind, type):
+        elif (
+            dataclasses.is_dataclass(kind)
+            and isinstance(kind, type)
+            and any(target.startswith(f'{path}.') for target in targets)
+        ):
             fields[item.name] = _construct(kind, f'{path}.', targets, used)
-        else:
+        elif item.default is dataclasses.MISSING and item.default_factory is dataclasses.MISSING:
             msg = f'no row fills {cls.__name__}.{item.name} ({path!r})'
             raise TypeError(msg)
     return cls(**fields)

@@ -3,18 +3,23 @@ files, overlays, every kind of bad value, and the values the ROS tools' typing s
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import yaml
 from hypothesis import given
 from hypothesis import strategies as st
 
-from force_control.config import load_controller
+from force_control.config import CONTROLLER, load_controller
+from force_control.core.controller import ControllerConfig
 from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS
-from force_control.paramspec import markdown_table, read_params_file
+from force_control.paramspec import construct, gpl_yaml, markdown_table, read_params_file
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'  # the package's own, as installed
+ROWS = {spec.name: spec for spec in CONTROLLER_PARAMS}
+DEFAULT_VALUES = {spec.name: spec.default for spec in CONTROLLER_PARAMS}
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -163,3 +168,43 @@ def test_a_pi_check_without_the_servos_figures_is_refused_naming_them() -> None:
     with pytest.raises(ParamsError, match='the stability limit of the PI servo'):
         load_controller(overrides={**given, 'k_f': 2.0})
     assert load_controller(overrides={**given, 'k_f': 1.8}).law.k_f == 1.8
+
+
+def test_every_field_of_the_configuration_is_filled_by_exactly_one_row() -> None:
+    """The table is the one source: a field no row fills, a field two rows fill and a path no
+    field has are each refused when the table builds (found by this test, not by a user)."""
+    without_k_f = tuple(spec for spec in CONTROLLER_PARAMS if spec.name != 'k_f')
+    with pytest.raises(TypeError, match=r"no row fills LawParams\.k_f \('law\.k_f'\)"):
+        construct(ControllerConfig, without_k_f, DEFAULT_VALUES)
+    twice = (*CONTROLLER_PARAMS, replace(ROWS['alpha'], name='alpha_again'))
+    with pytest.raises(TypeError, match=r"two rows fill 'law\.alpha' \(the second: 'alpha_again'\)"):
+        construct(ControllerConfig, twice, {**DEFAULT_VALUES, 'alpha_again': 1.0})
+    astray = (*CONTROLLER_PARAMS, replace(ROWS['alpha'], name='beta', fills=('law.beta',)))
+    with pytest.raises(TypeError, match=r"ControllerConfig has no field 'law\.beta'"):
+        construct(ControllerConfig, astray, {**DEFAULT_VALUES, 'beta': 1.0})
+    # Each filled field holds its row's default through the row's converter.
+    config = CONTROLLER.defaults()
+    for spec in CONTROLLER_PARAMS:
+        for fill in spec.targets():
+            value: object = config
+            for part in fill.path.split('.'):
+                value = getattr(value, part)
+            uses = [DEFAULT_VALUES[name] for name in fill.uses]
+            assert value == (spec.default if fill.convert is None else fill.convert(spec.default, *uses)), fill.path
+
+
+def test_the_rows_written_as_generate_parameter_librarys_yaml_keep_every_row() -> None:
+    tree = yaml.safe_load(gpl_yaml(CONTROLLER))
+    assert list(tree) == ['outer_force_controller']
+    types = {bool: 'bool', int: 'int', float: 'double', str: 'string', list: 'double_array'}
+    for spec in CONTROLLER_PARAMS:
+        entry = tree['outer_force_controller']
+        for part in spec.name.split('.'):
+            entry = entry[part]
+        assert entry['type'] == types[spec.kind] and entry['default_value'] == spec.default, spec.name
+        assert entry['read_only'] == spec.read_only and entry['description'].startswith(spec.doc)
+        validation = entry.get('validation', {})
+        if spec.choices:
+            assert validation == {'one_of<>': [list(spec.choices)]}
+        elif spec.minimum is not None and spec.maximum is not None:
+            assert validation == {'bounds<>': [spec.minimum, spec.maximum]}

@@ -8,9 +8,10 @@ sensor models.
 
 from __future__ import annotations
 
-from force_control.paramspec import ParamSpec
+from force_control.core.command import unit_axis
+from force_control.paramspec import Fill, ParamSpec
 from force_control.ros.scheduling import SCHEDULING_PARAMS
-from sim_stage.models.plant_params import INNER_LOOPS, PlantParams
+from sim_stage.models.plant_params import INNER_LOOPS, PlantParams, schedule_from_flat
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
 from sim_stage.servo_input import SERVO_INTERFACES
 
@@ -25,6 +26,17 @@ SENSOR = SensorParams()
 
 MODES = ('realtime', 'lockstep')
 
+
+def start_position(initial_force_n: float, surface_m: float, stiffness_n_per_m: float, gap_m: float) -> float:
+    """Where the axis starts (m): pressed into the surface by ``initial_force_n``, or ``gap_m`` off it.
+
+    (A force on no stiffness is refused by stage_config's checks; here it starts at the surface.)
+    """
+    if initial_force_n > 0 and stiffness_n_per_m > 0:
+        return surface_m + initial_force_n / stiffness_n_per_m
+    return surface_m - gap_m
+
+
 STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'mode',
@@ -35,7 +47,17 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         choices=MODES,
         read_only=True,
     ),
-    ParamSpec('rate_hz', float, 1000.0, 'servo and sample rate; dt = 1/rate_hz', 'Hz', 10.0, 10000.0, read_only=True),
+    ParamSpec(
+        'rate_hz',
+        float,
+        1000.0,
+        'servo and sample rate; dt = 1/rate_hz',
+        'Hz',
+        10.0,
+        10000.0,
+        read_only=True,
+        fills=(Fill('dt_s', lambda hz: 1.0 / hz),),
+    ),
     ParamSpec('frame_id', str, 'ft_sensor', 'frame_id of the published wrench', read_only=True),
     ParamSpec('joint_name', str, 'axis', 'name of the joint in /joint_states', read_only=True),
     ParamSpec(
@@ -102,6 +124,10 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'velocity feed-forward around the velocity loop) or twist (TwistStamped on servo_node/delta_twist_cmds)',
         choices=SERVO_INTERFACES,
         read_only=True,
+        fills=(
+            'servo.interface',
+            Fill('plant.servo_interface', lambda kind: 'position' if kind == 'position' else 'velocity'),
+        ),
     ),
     ParamSpec(
         'position.k_p_per_s',
@@ -111,8 +137,16 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         '1/s',
         0.0,
         1e6,
+        fills=('plant.k_p_per_s',),
     ),
-    ParamSpec('twist.frame_id', str, 'ft_sensor', 'twist servo: the frame a twist must be in', read_only=True),
+    ParamSpec(
+        'twist.frame_id',
+        str,
+        'ft_sensor',
+        'twist servo: the frame a twist must be in',
+        read_only=True,
+        fills=('servo.twist_frame_id',),
+    ),
     ParamSpec(
         'twist.axis',
         list,
@@ -120,8 +154,9 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         "twist servo: the stage's axis in twist.frame_id (unit vector)",
         '1',
         read_only=True,
+        fills=(Fill('servo.twist_axis', lambda values: unit_axis('twist.axis', values)),),
     ),
-    ParamSpec('mass_kg', float, PLANT.mass_kg, 'moving mass of the axis', 'kg', 1e-3, 1e5),
+    ParamSpec('mass_kg', float, PLANT.mass_kg, 'moving mass of the axis', 'kg', 1e-3, 1e5, fills=('plant.mass_kg',)),
     ParamSpec(
         'inner_loop',
         str,
@@ -129,16 +164,69 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'inner velocity servo: P, PI, or exact tracking',
         choices=INNER_LOOPS,
         read_only=True,
+        fills=('plant.inner_loop',),
     ),
-    ParamSpec('k_v_ns_per_m', float, PLANT.k_v_ns_per_m, 'velocity loop gain', 'N s/m', 0.0, 1e8),
-    ParamSpec('k_i_n_per_m', float, PLANT.k_i_n_per_m, 'velocity loop integral gain (PI only)', 'N/m', 0.0, 1e12),
-    ParamSpec('force_limit_n', float, 5000.0, 'peak motor force (torque-speed line at rest)', 'N', 1e-3, 1e7),
     ParamSpec(
-        'no_load_speed_m_per_s', float, 1.0, 'speed at which the available motor force falls to zero', 'm/s', 1e-4, 1e3
+        'k_v_ns_per_m',
+        float,
+        PLANT.k_v_ns_per_m,
+        'velocity loop gain',
+        'N s/m',
+        0.0,
+        1e8,
+        fills=('plant.k_v_ns_per_m',),
     ),
-    ParamSpec('command_limit_m_per_s', float, 1.0, 'servo clips the velocity command to +-this', 'm/s', 1e-6, 1e3),
-    ParamSpec('coulomb_n', float, 0.5, 'Coulomb (sliding) friction', 'N', 0.0, 1e5),
-    ParamSpec('stiction_n', float, 0.8, 'break-away (static) friction, >= coulomb_n', 'N', 0.0, 1e5),
+    ParamSpec(
+        'k_i_n_per_m',
+        float,
+        PLANT.k_i_n_per_m,
+        'velocity loop integral gain (PI only)',
+        'N/m',
+        0.0,
+        1e12,
+        fills=('plant.k_i_n_per_m',),
+    ),
+    ParamSpec(
+        'force_limit_n',
+        float,
+        5000.0,
+        'peak motor force (torque-speed line at rest)',
+        'N',
+        1e-3,
+        1e7,
+        fills=('plant.force_limit_n',),
+    ),
+    ParamSpec(
+        'no_load_speed_m_per_s',
+        float,
+        1.0,
+        'speed at which the available motor force falls to zero',
+        'm/s',
+        1e-4,
+        1e3,
+        fills=('plant.no_load_speed_m_per_s',),
+    ),
+    ParamSpec(
+        'command_limit_m_per_s',
+        float,
+        1.0,
+        'servo clips the velocity command to +-this',
+        'm/s',
+        1e-6,
+        1e3,
+        fills=('plant.command_limit_m_per_s',),
+    ),
+    ParamSpec('coulomb_n', float, 0.5, 'Coulomb (sliding) friction', 'N', 0.0, 1e5, fills=('plant.coulomb_n',)),
+    ParamSpec(
+        'stiction_n',
+        float,
+        0.8,
+        'break-away (static) friction, >= coulomb_n',
+        'N',
+        0.0,
+        1e5,
+        fills=('plant.stiction_n',),
+    ),
     ParamSpec(
         'stribeck_velocity_m_per_s',
         float,
@@ -147,8 +235,11 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'm/s',
         1e-9,
         10.0,
+        fills=('plant.stribeck_velocity_m_per_s',),
     ),
-    ParamSpec('viscous_ns_per_m', float, 50.0, 'viscous friction', 'N s/m', 0.0, 1e6),
+    ParamSpec(
+        'viscous_ns_per_m', float, 50.0, 'viscous friction', 'N s/m', 0.0, 1e6, fills=('plant.viscous_ns_per_m',)
+    ),
     ParamSpec(
         'stick_velocity_m_per_s',
         float,
@@ -157,6 +248,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'm/s',
         1e-12,
         1e-2,
+        fills=('plant.stick_velocity_m_per_s',),
     ),
     ParamSpec(
         'surface_position_m',
@@ -167,6 +259,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         -10.0,
         10.0,
         read_only=True,
+        fills=('plant.surface_position_m',),
     ),
     ParamSpec(
         'stiffness_n_per_m',
@@ -176,6 +269,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'N/m',
         0.0,
         1e9,
+        fills=('plant.stiffness_n_per_m',),
     ),
     ParamSpec(
         'stiffness_schedule',
@@ -184,6 +278,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'stiffness steps in time as flat pairs [t0_s, k0_n_per_m, t1_s, k1_n_per_m, ...]',
         's, N/m',
         read_only=True,
+        fills=(Fill('plant.stiffness_schedule', schedule_from_flat),),
     ),
     ParamSpec(
         'backdrivable',
@@ -191,9 +286,34 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         PLANT.backdrivable,
         "whether the contact force acts on the axis (false: the paper's assumption B1)",
         read_only=True,
+        fills=('plant.backdrivable',),
     ),
-    ParamSpec('substeps', int, PLANT.substeps, 'Runge-Kutta substeps per servo period', '', 1, 1000, read_only=True),
-    ParamSpec('initial_force_n', float, 0.0, 'start at rest pressing with this force', 'N', 0.0, 1e4, read_only=True),
+    ParamSpec(
+        'substeps',
+        int,
+        PLANT.substeps,
+        'Runge-Kutta substeps per servo period',
+        '',
+        1,
+        1000,
+        read_only=True,
+        fills=('plant.substeps',),
+    ),
+    ParamSpec(
+        'initial_force_n',
+        float,
+        0.0,
+        'start at rest pressing with this force',
+        'N',
+        0.0,
+        1e4,
+        read_only=True,
+        fills=(
+            Fill(
+                'plant.initial_position_m', start_position, ('surface_position_m', 'stiffness_n_per_m', 'initial_gap_m')
+            ),
+        ),
+    ),
     ParamSpec(
         'initial_gap_m',
         float,
@@ -212,12 +332,42 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         'the other way up reads it along [0, 0, -1])',
         '1',
         read_only=True,
+        fills=(Fill('force_axis', lambda values: unit_axis('sensor.force_axis', values)),),
     ),
-    ParamSpec('sensor.noise_std_n', float, SENSOR.noise_std_n, 'sensor noise standard deviation', 'N', 0.0, 10.0),
-    ParamSpec('sensor.bias_n', float, SENSOR.bias_n, 'sensor bias (tare it out)', 'N', -100.0, 100.0),
-    ParamSpec('sensor.range_n', float, SENSOR.range_n, 'sensor full scale, +-', 'N', 1e-6, 1e5, read_only=True),
     ParamSpec(
-        'sensor.bits', int, SENSOR.bits, 'converter resolution over the range (0: none)', 'bit', 0, 32, read_only=True
+        'sensor.noise_std_n',
+        float,
+        SENSOR.noise_std_n,
+        'sensor noise standard deviation',
+        'N',
+        0.0,
+        10.0,
+        fills=('sensor.noise_std_n',),
+    ),
+    ParamSpec(
+        'sensor.bias_n', float, SENSOR.bias_n, 'sensor bias (tare it out)', 'N', -100.0, 100.0, fills=('sensor.bias_n',)
+    ),
+    ParamSpec(
+        'sensor.range_n',
+        float,
+        SENSOR.range_n,
+        'sensor full scale, +-',
+        'N',
+        1e-6,
+        1e5,
+        read_only=True,
+        fills=('sensor.range_n',),
+    ),
+    ParamSpec(
+        'sensor.bits',
+        int,
+        SENSOR.bits,
+        'converter resolution over the range (0: none)',
+        'bit',
+        0,
+        32,
+        read_only=True,
+        fills=('sensor.bits',),
     ),
     ParamSpec(
         'sensor.latency_samples',
@@ -228,12 +378,28 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         0,
         MAX_LATENCY_SAMPLES,
         read_only=True,
+        fills=('sensor.latency_samples',),
     ),
     ParamSpec(
-        'sensor.dropout_probability', float, SENSOR.dropout_probability, 'chance that a sample is lost', '', 0.0, 1.0
+        'sensor.dropout_probability',
+        float,
+        SENSOR.dropout_probability,
+        'chance that a sample is lost',
+        '',
+        0.0,
+        1.0,
+        fills=('sensor.dropout_probability',),
     ),
     ParamSpec(
-        'sensor.seed', int, SENSOR.seed, 'seed of the noise and dropout streams', '', 0, 2**63 - 1, read_only=True
+        'sensor.seed',
+        int,
+        SENSOR.seed,
+        'seed of the noise and dropout streams',
+        '',
+        0,
+        2**63 - 1,
+        read_only=True,
+        fills=('sensor.seed',),
     ),
     *SCHEDULING_PARAMS,
 )

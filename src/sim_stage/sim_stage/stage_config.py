@@ -1,10 +1,11 @@
 """The stage's configuration: a parameter set of the ``sim_stage`` table turned into models.
 
-``stage_config`` validates a parameter set against ``STAGE_PARAMS`` (sim_stage.params),
-cross-checks it and builds the frozen ``StageConfig`` (plant, sensor, step, servo input) that
-the stage node and the offline simulator build the stage from; ``load_stage`` does the same
-from defaults, params files and overrides, and ``StageConfig.scenario`` gives the closed loop
-a lockstep graph of the stage and a controller runs, for the offline simulator.
+``STAGE`` builds the frozen ``StageConfig`` (plant, sensor, step, servo input) that the stage
+node and the offline simulator build the stage from, generically from the rows of
+``STAGE_PARAMS`` (sim_stage.params: each names the field it fills), then cross-checks it;
+``stage_config`` and ``load_stage`` are its two entries (a value set; defaults, params files
+and overrides), and ``StageConfig.scenario`` gives the closed loop a lockstep graph of the
+stage and a controller runs, for the offline simulator.
 """
 
 from __future__ import annotations
@@ -13,11 +14,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from force_control.core.command import project, unit_axis
+from force_control.core.command import project
 from force_control.core.controller import ControllerConfig
-from force_control.errors import ForceControlError, ParamsError
-from force_control.paramspec import Values, load, validate
-from sim_stage.models.plant_params import PlantParams, schedule_from_flat
+from force_control.errors import ParamsError
+from force_control.paramspec import Table, Values
+from sim_stage.models.plant_params import PlantParams
 from sim_stage.models.sensor import SensorParams
 from sim_stage.params import NODE_NAME, STAGE_PARAMS
 from sim_stage.scenario import Scenario
@@ -77,71 +78,37 @@ class StageConfig:
         )
 
 
-def stage_config(values: Mapping[str, object]) -> StageConfig:
-    """Build the plant and sensor models from a parameter set (validated, cross-checked)."""
-    v = Values(validate(STAGE_PARAMS, values, 'sim_stage parameters'))
-    initial_force = v.number('initial_force_n')
-    initial_gap = v.number('initial_gap_m')
+def check_start(config: StageConfig, v: Values) -> None:
+    """The stage starts either pressing or off the surface, and pressing needs a stiffness."""
+    initial_force, initial_gap = v.number('initial_force_n'), v.number('initial_gap_m')
     if initial_force > 0 and initial_gap > 0:
         msg = (
             f'initial_force_n = {initial_force!r} and initial_gap_m = {initial_gap!r}: '
             'a stage cannot start both pressing and off the surface; set one to 0'
         )
         raise ParamsError(msg)
-    for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
-        if holds and v.text('mode') != 'lockstep':
-            msg = f"{name} = {values[name]!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
-            raise ParamsError(msg)
-    stiffness = v.number('stiffness_n_per_m')
-    surface = v.number('surface_position_m')
-    if initial_force > 0 and stiffness <= 0:
+    if initial_force > 0 and config.plant.stiffness_n_per_m <= 0:
         msg = f'initial_force_n = {initial_force!r} needs stiffness_n_per_m > 0'
         raise ParamsError(msg)
-    start = surface + initial_force / stiffness if initial_force > 0 else surface - initial_gap
-    plant = PlantParams(
-        mass_kg=v.number('mass_kg'),
-        inner_loop=v.text('inner_loop'),
-        k_v_ns_per_m=v.number('k_v_ns_per_m'),
-        k_i_n_per_m=v.number('k_i_n_per_m'),
-        force_limit_n=v.number('force_limit_n'),
-        no_load_speed_m_per_s=v.number('no_load_speed_m_per_s'),
-        command_limit_m_per_s=v.number('command_limit_m_per_s'),
-        coulomb_n=v.number('coulomb_n'),
-        stiction_n=v.number('stiction_n'),
-        stribeck_velocity_m_per_s=v.number('stribeck_velocity_m_per_s'),
-        viscous_ns_per_m=v.number('viscous_ns_per_m'),
-        stick_velocity_m_per_s=v.number('stick_velocity_m_per_s'),
-        surface_position_m=surface,
-        stiffness_n_per_m=stiffness,
-        stiffness_schedule=schedule_from_flat(v.numbers('stiffness_schedule')),
-        backdrivable=v.flag('backdrivable'),
-        substeps=v.integer('substeps'),
-        initial_position_m=start,
-        servo_interface='position' if v.text('servo_interface') == 'position' else 'velocity',
-        k_p_per_s=v.number('position.k_p_per_s'),
-    )
-    try:
-        servo = ServoInput(
-            v.text('servo_interface'), v.text('twist.frame_id'), unit_axis('twist.axis', v.numbers('twist.axis'))
-        )
-        force_axis = unit_axis('sensor.force_axis', v.numbers('sensor.force_axis'))
-    except ForceControlError as exc:
-        msg = f'sim_stage parameters: {exc}'
-        raise ParamsError(msg) from None
-    sensor = SensorParams(
-        noise_std_n=v.number('sensor.noise_std_n'),
-        bias_n=v.number('sensor.bias_n'),
-        range_n=v.number('sensor.range_n'),
-        bits=v.integer('sensor.bits'),
-        latency_samples=v.integer('sensor.latency_samples'),
-        dropout_probability=v.number('sensor.dropout_probability'),
-        seed=v.integer('sensor.seed'),
-    )
-    return StageConfig(plant=plant, sensor=sensor, dt_s=1.0 / v.number('rate_hz'), servo=servo, force_axis=force_axis)
+
+
+def check_holds(_: StageConfig, v: Values) -> None:
+    """A pause or a hold waits for nobody in real time: lockstep only."""
+    for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
+        if holds and v.text('mode') != 'lockstep':
+            value = v.flag(name) if name == 'paused' else v.number(name)
+            msg = f"{name} = {value!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
+            raise ParamsError(msg)
+
+
+STAGE: Table[StageConfig] = Table(NODE_NAME, STAGE_PARAMS, StageConfig, (check_start, check_holds))
+
+
+def stage_config(values: Mapping[str, object]) -> StageConfig:
+    """Build the plant and sensor models from a parameter set (validated, cross-checked)."""
+    return STAGE.build(values)
 
 
 def load_stage(paths: Iterable[Path] = (), overrides: Mapping[str, object] | None = None) -> StageConfig:
     """Stage config from defaults, params files (in order) and explicit overrides."""
-    values: dict[str, object] = dict(load(STAGE_PARAMS, NODE_NAME, paths))
-    values.update(overrides or {})
-    return stage_config(values)
+    return STAGE.load(paths, overrides)

@@ -54,13 +54,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from force_control import layouts, protocol
-from force_control.config import controller_config
+from force_control.config import CONTROLLER
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.safety import StopReason
 from force_control.errors import ForceControlError
-from force_control.params import CONTROLLER_PARAMS, NODE_NAME
-from force_control.paramspec import Values
+from force_control.params import NODE_NAME
+from force_control.paramspec import Table, Values
 from force_control.ros.arm_io import ArmOutput, JointPosition
 from force_control.ros.commanders import COMMANDER_CHECK_S, describe, other_commanders, unnamed
 from force_control.ros.desired_wrench import DesiredWrench, read_wrench
@@ -90,10 +90,12 @@ LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': Dia
 class OuterForceController(Node):
     """The controller node: wrench bytes in, the core's command and state out."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, table: Table[ControllerConfig] = CONTROLLER, **kwargs: Any) -> None:
+        """``table``: the parameter rows and the configuration they build (force_control.config's;
+        a table extended by rows of a user's own, with a configuration that holds their fields)."""
         super().__init__(NODE_NAME, **kwargs)
-        values = declare(self, CONTROLLER_PARAMS)
-        config = controller_config(values)
+        values = declare(self, table.rows)
+        config = table.build(values)
         v = Values(values)
         self._scheduling, refused = schedule_process(
             v.integer('sched_priority'), v.integer('cpu_affinity'), v.integer('receive_priority')
@@ -106,9 +108,7 @@ class OuterForceController(Node):
         self._ignored = IgnoredInput(self)
         self._core = ControllerCore(config)
         self._core.warm_up()
-        self._guard = ParameterGuard(
-            self, CONTROLLER_PARAMS, values, controller_config, self._apply, errors=(ForceControlError,)
-        )
+        self._guard = ParameterGuard(self, table.rows, values, table.build, self._apply, errors=(ForceControlError,))
 
         # The subscription first: a lockstep stage starts once it sees the command publisher.
         # Raw: the wrench is read from its CDR bytes and commands and state are written as CDR
@@ -148,6 +148,11 @@ class OuterForceController(Node):
             f'{config.reference.type}; {self._interface} commands on {self._arm.topic}; waiting for '
             f'{protocol.WRENCH_TOPIC}; {self._scheduling}'
         )
+
+    @property
+    def config(self) -> ControllerConfig:
+        """The configuration the controller runs with now (live changes included)."""
+        return self._core.config
 
     def _apply(self, config: ControllerConfig, changed: set[str]) -> None:
         self._core.configure(config)
