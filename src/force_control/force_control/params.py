@@ -142,7 +142,8 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         'sensor_range_n',
         float,
         2.0,
-        "the sensor's full scale: a reading at it is over-range and latches the safe stop",
+        "the sensor's full scale: a reading at it is over-range and latches the safe stop "
+        "(the default is low on purpose: set your sensor's, or an arm stops at its first firm contact)",
         'N',
         1e-6,
         1e5,

@@ -51,13 +51,14 @@ sim_stage:
     sensor.bias_n: 0.0
     sensor.dropout_probability: 0.0
 # What the controller is told of the axis it drives - the servo (its servo.* parameters, the PI
-# check of k_f) and the environment's compliance (gamma = 1/k, TTC's feed-forward, and where
-# TTCA's estimate starts): the stage's own figures above, which the product does not know by
-# itself. A test holds them equal to the stage's.
+# check of k_f), the environment's compliance (gamma = 1/k, TTC's feed-forward, and where
+# TTCA's estimate starts) and the sensor's range: the stage's own figures above, which the
+# product does not know by itself. A test holds them equal to the stage's.
 outer_force_controller:
   ros__parameters:
     gamma: 0.01150747986191024              # 1/86.9 m/N, the environment above
     gamma_hat_initial: 0.01150747986191024
+    sensor_range_n: 2.0                     # the sensor above (the product's default is as low)
     servo.inner_loop: p
     servo.mass_kg: 412.0
     servo.k_v_ns_per_m: 30000.0

@@ -96,6 +96,7 @@ def test_the_stage_file_tells_the_controller_the_stages_own_servo_and_environmen
     assert (told['servo.mass_kg'], told['servo.k_v_ns_per_m']) == (stage.mass_kg, stage.k_v_ns_per_m)
     assert (told['servo.k_i_n_per_m'], told['servo.backdrivable']) == (stage.k_i_n_per_m, stage.backdrivable)
     assert told['gamma'] == told['gamma_hat_initial'] == 1.0 / stage.stiffness_n_per_m
+    assert told['sensor_range_n'] == load_stage([CONFIG / 'jhu_stage.yaml']).sensor.range_n
     defaults = {spec.name: spec.default for spec in CONTROLLER_PARAMS}
     assert (
         defaults['servo.inner_loop'] == 'unknown' and defaults['servo.mass_kg'] == defaults['servo.k_v_ns_per_m'] == 0

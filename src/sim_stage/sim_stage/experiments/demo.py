@@ -72,6 +72,6 @@ Look at it:   .venv/bin/force_bag info {bag_dir}
               .venv/bin/force_bag analyse {bag_dir} --plot fig6.png
 Run the nodes yourself (three shells; see README "Running the nodes"):
   .venv/bin/sim_stage --ros-args --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
-  .venv/bin/outer_force_controller --ros-args --params-file config/outer_force_controller.yaml
+  .venv/bin/outer_force_controller --ros-args --params-file config/jhu_stage.yaml --params-file config/sine_test.yaml
   .venv/bin/force_param set /outer_force_controller controller ttc
 On a full ROS 2 install: ros2 launch sim_stage force_graph.launch.py""")
