@@ -145,8 +145,8 @@ def require_number(
 ) -> None:
     """Raise ``error`` naming ``name``, ``value`` and the accepted range unless value is in it.
 
-    The dataclasses of the pure core validate themselves with this, so a bad value is caught
-    with the same kind of message whether it came from a params file, a node or Python.
+    The stage's models (built outside a node too) validate themselves with this, with the same
+    kind of message a row's check gives.
     """
     low_ok = value > minimum if exclusive_minimum else value >= minimum
     if low_ok and value <= maximum and (math.isfinite(value) or not finite):
@@ -266,7 +266,7 @@ def markdown_table(table: Iterable[ParamSpec]) -> str:
 
 
 class Values:
-    """Typed read access to a validated parameter set (what the converters to dataclasses use)."""
+    """Typed read access to a validated parameter set (what the cross checks and the nodes read)."""
 
     def __init__(self, values: Mapping[str, ParamValue]) -> None:
         self._values = dict(values)
