@@ -23,6 +23,8 @@ ROSDEP_KEYS = {
     'mcap': 'mcap-ros2-support',
     'lz4': 'mcap-ros2-support',
     'zstandard': 'mcap-ros2-support',
+    'mujoco': 'python3-mujoco-pip',
+    'pinocchio': 'pinocchio',
 }
 # Modules imported only where installed, for an optional feature (the value says which); a
 # package.xml cannot say "optional", so they are no exec_depend.

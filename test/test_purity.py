@@ -56,6 +56,8 @@ PURE_MODULES = [
     'force_control.ros.usage',
     'force_control.ros.wire',
     'force_control.ros.wire_read',
+    'sim_stage.arm.description',
+    'sim_stage.arm.model',
     'sim_stage.calibration',
     'sim_stage.errors',
     'sim_stage.experiments.claims',

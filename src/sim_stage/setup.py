@@ -13,7 +13,10 @@ setup(
         ('share/' + package_name, ['package.xml']),
         (
             'share/' + package_name + '/config',
-            glob('config/jhu_stage.yaml') + glob('config/sine_test.yaml') + glob('config/graph.yaml'),
+            glob('config/jhu_stage.yaml')
+            + glob('config/sine_test.yaml')
+            + glob('config/graph.yaml')
+            + glob('config/sim_arm.urdf'),
         ),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),

@@ -1,0 +1,193 @@
+"""The simulated arm's MuJoCo model: the URDF, its servos, the spring-mounted plate and the flange sensor (pure).
+
+:func:`build` loads the arm's URDF into MuJoCo (``mujoco.MjSpec``) and adds what a URDF cannot say:
+
+* the joint servos of a ros2_control position-controlled arm: per joint a position actuator
+  (gain k_p) and a velocity actuator (gain k_v), so the torque is
+  ``k_p (q_ref - q) + k_v (qd_ff - qd)`` - a position loop with velocity feed-forward - with
+  the arm's own weight compensated (every body's ``gravcomp``: the joints carry it, as the
+  arm's controller does, so the flange still feels the tool's weight). The gains give each
+  joint the bandwidth ``servo_bandwidth_hz`` at ``servo_damping_ratio`` on the joint-space
+  inertia of the home pose: k_p = M_ii w^2, k_v = 2 zeta M_ii w.
+* the environment: MuJoCo's contact stiffness is not a stiffness in N/m, so the tool presses
+  on a plate mounted on a slide joint of known stiffness and damping along its normal, its
+  weight compensated so that the spring is at rest until touched. The tool's ball and the
+  plate touch through a stiff, damped contact (``contact_time_constant_s``, much faster than
+  the spring), with friction ``friction``. The plate's pose is a parameter: a table or a wall.
+* the flange sensor: a site at ``tool0`` with MuJoCo force and torque sensors, which give the
+  force and torque the tool (the child) exerts on the flange, in the site's frame.
+
+Units SI; angles rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from sim_stage.arm.description import FLANGE, TOOL_TIP
+
+FloatArray = npt.NDArray[np.float64]
+
+PLATE = 'plate'
+PLATE_JOINT = 'plate_spring'
+PLATE_GEOM = 'plate_surface'
+SENSOR_SITE = 'ft_site'
+FORCE_SENSOR = 'ft_force'
+TORQUE_SENSOR = 'ft_torque'
+PLATE_HALF_SIZE_M = (0.2, 0.2, 0.01)
+# UR's tool-down pose: the tool along -z of the base, above the base's front.
+HOME_RAD = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+
+
+@dataclass(frozen=True)
+class ArmModelParams:
+    """The physics of the simulated arm and its plate (SI units)."""
+
+    timestep_s: float = 0.0005
+    servo_bandwidth_hz: float = 20.0
+    servo_damping_ratio: float = 1.0
+    plate_stiffness_n_per_m: float = 1e4
+    plate_damping_ns_per_m: float = 50.0
+    plate_mass_kg: float = 1.0
+    # The plate's surface: a point on it (the centre) and its outward normal (unit), in the base frame.
+    plate_position_m: tuple[float, float, float] = (-0.4919, -0.1333, 0.3739)
+    plate_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    friction: float = 0.3
+    contact_time_constant_s: float = 0.001
+    home_rad: tuple[float, ...] = HOME_RAD
+
+
+def _quat_z_to(normal: FloatArray) -> FloatArray:
+    """The quaternion (w, x, y, z) turning +z onto the unit ``normal``."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, normal)
+    sine, cosine = float(np.linalg.norm(axis)), float(np.dot(z, normal))
+    if sine < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0]) if cosine > 0 else np.array([0.0, 1.0, 0.0, 0.0])
+    angle = math.atan2(sine, cosine)
+    return np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis / sine)])
+
+
+def build(urdf_text: str, params: ArmModelParams) -> mujoco.MjModel:
+    """The arm's MuJoCo model (see the module docstring)."""
+    spec = mujoco.MjSpec.from_string(urdf_text)
+    spec.option.timestep = params.timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    joints = [joint.name for joint in spec.joints]
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+    for geom in spec.geoms:  # the tool's ball is the URDF's only collision geometry
+        geom.contype, geom.conaffinity = 1, 1
+        geom.friction = [params.friction, 0.005, 0.0001]
+        geom.solref = [params.contact_time_constant_s, 1.0]
+    spec.body(FLANGE).add_site(name=SENSOR_SITE)
+    spec.add_sensor(
+        name=FORCE_SENSOR, type=mujoco.mjtSensor.mjSENS_FORCE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=SENSOR_SITE
+    )
+    spec.add_sensor(
+        name=TORQUE_SENSOR, type=mujoco.mjtSensor.mjSENS_TORQUE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=SENSOR_SITE
+    )
+    normal = np.array(params.plate_normal, dtype=float)
+    normal /= np.linalg.norm(normal)
+    # The body's origin is on the surface; the box lies behind it along -normal.
+    plate = spec.worldbody.add_body(name=PLATE, pos=list(params.plate_position_m), quat=list(_quat_z_to(normal)))
+    plate.gravcomp = 1.0
+    plate.add_joint(
+        name=PLATE_JOINT,
+        type=mujoco.mjtJoint.mjJNT_SLIDE,
+        axis=[0.0, 0.0, 1.0],
+        stiffness=params.plate_stiffness_n_per_m,
+        damping=params.plate_damping_ns_per_m,
+    )
+    half = PLATE_HALF_SIZE_M
+    box = plate.add_geom(
+        name=PLATE_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(half),
+        pos=[0.0, 0.0, -half[2]],
+        mass=params.plate_mass_kg,
+    )
+    box.contype, box.conaffinity = 1, 1
+    box.friction = [params.friction, 0.005, 0.0001]
+    box.solref = [params.contact_time_constant_s, 1.0]
+    for name in joints:
+        spec.add_actuator(name=f'{name}_position', target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        spec.add_actuator(name=f'{name}_velocity', target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    model = spec.compile()
+    _tune_servos(model, joints, params)
+    return model
+
+
+def _tune_servos(model: mujoco.MjModel, joints: list[str], params: ArmModelParams) -> None:
+    """Set each joint's k_p and k_v from its joint-space inertia at home (see the module docstring)."""
+    data = mujoco.MjData(model)
+    data.qpos[: len(joints)] = params.home_rad
+    mujoco.mj_forward(model, data)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    w = 2.0 * math.pi * params.servo_bandwidth_hz
+    for name in joints:
+        dof = model.joint(name).dofadr[0]
+        k_p = inertia[dof, dof] * w * w
+        k_v = 2.0 * params.servo_damping_ratio * inertia[dof, dof] * w
+        position, velocity = model.actuator(f'{name}_position').id, model.actuator(f'{name}_velocity').id
+        model.actuator_gainprm[position, 0], model.actuator_biasprm[position, :3] = k_p, (0.0, -k_p, 0.0)
+        model.actuator_gainprm[velocity, 0], model.actuator_biasprm[velocity, :3] = k_v, (0.0, 0.0, -k_v)
+        model.actuator_biastype[position] = model.actuator_biastype[velocity] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_gaintype[position] = model.actuator_gaintype[velocity] = mujoco.mjtGain.mjGAIN_FIXED
+
+
+@dataclass(frozen=True)
+class Indices:
+    """Where the arm's pieces are in a built model: the joints' qpos/qvel slots, the actuators,
+    the plate's slide, the sensors' data and the bodies."""
+
+    joints: tuple[str, ...]
+    qpos: npt.NDArray[np.int64]
+    qvel: npt.NDArray[np.int64]
+    position_actuators: npt.NDArray[np.int64]
+    velocity_actuators: npt.NDArray[np.int64]
+    plate_qpos: int
+    force: slice
+    torque: slice
+    flange: int
+    tip: int
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> Indices:
+        joints = tuple(
+            model.joint(i).name for i in range(model.njnt) if model.joint(i).type[0] == mujoco.mjtJoint.mjJNT_HINGE
+        )
+
+        def adr(name: str) -> slice:
+            sensor = model.sensor(name)
+            return slice(int(sensor.adr[0]), int(sensor.adr[0]) + int(sensor.dim[0]))
+
+        return cls(
+            joints=joints,
+            qpos=np.array([model.joint(j).qposadr[0] for j in joints]),
+            qvel=np.array([model.joint(j).dofadr[0] for j in joints]),
+            position_actuators=np.array([model.actuator(f'{j}_position').id for j in joints]),
+            velocity_actuators=np.array([model.actuator(f'{j}_velocity').id for j in joints]),
+            plate_qpos=int(model.joint(PLATE_JOINT).qposadr[0]),
+            force=adr(FORCE_SENSOR),
+            torque=adr(TORQUE_SENSOR),
+            flange=int(model.body(FLANGE).id),
+            tip=int(model.body(TOOL_TIP).id),
+        )
+
+
+def flange_reading(data: mujoco.MjData, at: Indices) -> tuple[FloatArray, FloatArray]:
+    """The flange sensor's raw force (N) and torque (N m) in tool0: what the flange exerts on the
+    tool (its weight, inertia and the contact), before the tare and the sign of a published wrench."""
+    return data.sensordata[at.force].copy(), data.sensordata[at.torque].copy()
+
+
+def spring_force_n(model: mujoco.MjModel, data: mujoco.MjData, at: Indices) -> float:
+    """The plate spring's force along the plate's normal (N, positive when pushed in)."""
+    return -float(model.jnt_stiffness[model.joint(PLATE_JOINT).id]) * float(data.qpos[at.plate_qpos])
