@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim_stage.errors import StageError
 from sim_stage.models.plant import Plant
 from sim_stage.models.sensor import Sensor
+from sim_stage.models.ticks import Ticks
 from sim_stage.stage_config import StageConfig
 
 
@@ -42,8 +42,8 @@ class Stage:
 
     def __init__(self, config: StageConfig, start_ns: int = 0) -> None:
         self.config = config
-        self.dt_ns = round(config.dt_s * 1e9)
-        self.start_ns = start_ns
+        self.ticks = Ticks(round(config.dt_s * 1e9), start_ns)
+        self.dt_ns = self.ticks.dt_ns
         self.plant = Plant(config.plant, config.dt_s)
         self.sensor = Sensor(config.sensor)
         self.command = self.plant.rest_command()  # held over the last step: m/s, or m (position servo)
@@ -54,25 +54,15 @@ class Stage:
         return self.plant.steps
 
     def stamp_ns(self, index: int) -> int:
-        return self.start_ns + index * self.dt_ns
+        return self.ticks.stamp_ns(index)
 
     def restamp(self, start_ns: int) -> None:
-        """Stamp sample n ``start_ns + n dt`` from now on; before the first sample only.
-
-        Real time: the wall clock at the first tick, so that each sample carries the time it
-        was taken, not the time the node was built.
-        """
-        if self.index != 0:
-            msg = f'restamp at sample {self.index}: only before the first sample'
-            raise StageError(msg)
-        self.start_ns = start_ns
+        """Stamp sample n ``start_ns + n dt`` from now on; before the first sample only."""
+        self.ticks.restamp(self.index, start_ns)
 
     def index_of(self, stamp_ns: int) -> int | None:
         """The sample index of a stamp, or None if the stamp is not one of this stage's ticks."""
-        offset = stamp_ns - self.start_ns
-        if offset < 0 or offset % self.dt_ns:
-            return None
-        return offset // self.dt_ns
+        return self.ticks.index_of(stamp_ns)
 
     def sample(self) -> Sample:
         """Measure sample n (call once per n: it draws the sensor's random numbers)."""

@@ -1,0 +1,240 @@
+"""The simulated arm as its node runs it, without ROS: MuJoCo stepped per sample, and its commands (pure).
+
+``Arm.sample()`` measures sample n (the joints, the flange's wrench, the ground truth);
+``Arm.advance(command)`` holds a command of the arm's ``interface`` over [t_n, t_n+1] and moves
+to n + 1, as ``sim_stage.models.stage.Stage`` does for the axis, so the stage's real-time pacer
+and lockstep stepper drive either.
+
+The commands, one value per joint in the URDF's order (ros2_control's forward command
+controllers), or a twist:
+
+* ``joint_positions`` (rad): the set-point the joint servos hold at t_n+1; in between they
+  move to it linearly from the last one (a driver's interpolation), with its rate fed forward
+  as the velocity.
+* ``joint_velocities`` (rad/s): integrated over the period into the set-point, and fed forward.
+* ``twist`` (m/s, rad/s: linear then angular, of tool0 in the base frame): the simulation's
+  stand-in for MoveIt Servo, not a servo to use - joint velocities by the damped least-squares
+  inverse of tool0's Jacobian, ``qd = J^T (J J^T + lambda^2 I)^-1 twist``, then as velocities.
+
+Each set-point is kept inside the joints' position limits and each step's rate inside their
+velocity limits (the URDF's): a command past one is clipped there and counted
+(``limited_commands``), as a driver refuses to move a joint past its limits. A command that is
+not finite, or of the wrong length, is refused by the node before it gets here.
+
+The flange sensor publishes what the environment exerts on the tool in tool0: MuJoCo's sensor
+gives what the flange exerts on the tool (the tool's weight and inertia and the contact), so the
+published wrench is minus that, less the reading at the start pose, which holds only the tool's
+weight (the tare a real cell is given at start); each of its six components then goes through
+the stage's sensor model (bias, seeded noise, range, converter, dropouts).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from sim_stage.arm.model import ArmModelParams, Indices, build, flange_reading, spring_force_n
+from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams, SensorStreams, sensor_measure
+from sim_stage.models.ticks import Ticks
+
+FloatArray = npt.NDArray[np.float64]
+
+INTERFACES = ('joint_positions', 'joint_velocities', 'twist')
+_BLOCK = 4096
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """The simulated arm: its URDF, physics, sample rate, command interface and flange sensor."""
+
+    urdf: str
+    model: ArmModelParams = field(default_factory=ArmModelParams)
+    rate_hz: float = 500.0
+    interface: str = 'joint_positions'
+    twist_damping: float = 0.05  # lambda of the damped least squares (m, rad)
+    force_sensor: SensorParams = field(default_factory=lambda: SensorParams(noise_std_n=0.05, range_n=200.0, bits=16))
+    torque_sensor: SensorParams = field(
+        default_factory=lambda: SensorParams(noise_std_n=0.002, range_n=10.0, bits=16, seed=1)
+    )
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class ArmSample:
+    """One sample of the arm (SI units; the wrench is NaN when the sample dropped out)."""
+
+    index: int
+    stamp_ns: int
+    positions_rad: FloatArray
+    velocities_rad_per_s: FloatArray
+    efforts_n_m: FloatArray
+    force_n: FloatArray  # the published wrench: the environment's force on the tool, in tool0
+    torque_n_m: FloatArray
+    true_force_n: FloatArray  # the same without the sensor model (the ground truth)
+    spring_force_n: float  # the plate's spring, along its normal (positive: pushed in)
+    tip_m: FloatArray  # the tool tip in the base frame
+
+    @property
+    def dropped(self) -> bool:
+        return bool(np.isnan(self.force_n[0]))
+
+
+class WrenchSensor:
+    """The stage's sensor model on each of a wrench's six components; a dropout drops all six.
+
+    The force's components draw their noise from the force sensor's seed, the torque's from the
+    torque sensor's, and the dropouts from the force sensor's (its ``dropout_probability``).
+    """
+
+    def __init__(self, force: SensorParams, torque: SensorParams) -> None:
+        self._params = [force.to_array()] * 3 + [torque.to_array()] * 3
+        self._dropout = force.dropout_probability
+        self._streams = (SensorStreams(force.seed), SensorStreams(torque.seed))
+        self._history = np.zeros((6, MAX_LATENCY_SAMPLES + 1))
+        self._normals = np.empty((6, 0))
+        self._uniforms = np.empty(0)
+        self.samples = 0
+
+    def measure(self, wrench: FloatArray) -> FloatArray:
+        """The six readings of this sample's true wrench (force N, torque N m); NaN if it dropped out."""
+        index = self.samples % _BLOCK
+        if index == 0:
+            forces, self._uniforms = self._streams[0].draw(3 * _BLOCK)
+            torques, _ = self._streams[1].draw(3 * _BLOCK)
+            self._normals = np.concatenate([forces.reshape(3, _BLOCK), torques.reshape(3, _BLOCK)])
+        reading = np.empty(6)
+        for axis in range(6):  # never dropped here (uniform 1): the latency line takes every sample
+            reading[axis] = sensor_measure(
+                self._params[axis],
+                self._history[axis],
+                self.samples,
+                float(wrench[axis]),
+                self._normals[axis, index],
+                1.0,
+            )
+        self.samples += 1
+        if self._uniforms[index] < self._dropout:
+            reading[:] = math.nan
+        return reading
+
+
+class Arm:
+    """The arm stepped at a fixed period; stamps are ``start_ns + n dt_ns``."""
+
+    def __init__(self, config: ArmConfig, start_ns: int = 0) -> None:
+        if config.interface not in INTERFACES:
+            msg = f'interface {config.interface!r} is not one of {", ".join(INTERFACES)}'
+            raise ValueError(msg)
+        self.config = config
+        self.ticks = Ticks(round(config.dt_s * 1e9), start_ns)
+        self.dt_ns = self.ticks.dt_ns
+        self.model = build(config.urdf, config.model)
+        self.data = mujoco.MjData(self.model)
+        self.at = Indices.of(self.model)
+        self.substeps = max(1, round(config.dt_s / config.model.timestep_s))
+        home = np.array(config.model.home_rad, dtype=float)
+        self.data.qpos[self.at.qpos] = home
+        self.data.ctrl[self.at.position_actuators] = home
+        mujoco.mj_forward(self.model, self.data)
+        self._tare = flange_reading(self.data, self.at)
+        limits = self.model.jnt_range[[self.model.joint(j).id for j in self.at.joints]]
+        self.lower_rad, self.upper_rad = limits[:, 0].copy(), limits[:, 1].copy()
+        self.velocity_limit_rad_per_s = np.full(len(self.at.joints), math.pi)
+        self.setpoint_rad = home.copy()
+        self.limited_commands = 0
+        self.steps = 0
+        self.sensor = WrenchSensor(config.force_sensor, config.torque_sensor)
+        self._jacobian = np.zeros((6, self.model.nv))
+
+    @property
+    def index(self) -> int:
+        """n: the index of the current state (and of the next sample)."""
+        return self.steps
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return self.at.joints
+
+    def stamp_ns(self, index: int) -> int:
+        return self.ticks.stamp_ns(index)
+
+    def restamp(self, start_ns: int) -> None:
+        self.ticks.restamp(self.index, start_ns)
+
+    def index_of(self, stamp_ns: int) -> int | None:
+        return self.ticks.index_of(stamp_ns)
+
+    # -- sampling ---------------------------------------------------------------------------
+
+    def true_wrench(self) -> FloatArray:
+        """What the environment exerts on the tool now, in tool0 (N, N m): the tared flange reading, negated."""
+        force, torque = flange_reading(self.data, self.at)
+        return -np.concatenate([force - self._tare[0], torque - self._tare[1]])
+
+    def sample(self) -> ArmSample:
+        """Measure sample n (call once per n: it draws the sensor's random numbers)."""
+        truth = self.true_wrench()
+        reading = self.sensor.measure(truth)
+        at, data = self.at, self.data
+        efforts = data.actuator_force[at.position_actuators] + data.actuator_force[at.velocity_actuators]
+        return ArmSample(
+            self.index,
+            self.stamp_ns(self.index),
+            data.qpos[at.qpos].copy(),
+            data.qvel[at.qvel].copy(),
+            efforts,
+            reading[:3],
+            reading[3:],
+            truth[:3],
+            spring_force_n(self.model, data, at),
+            data.xpos[at.tip].copy(),
+        )
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def rest_command(self) -> FloatArray:
+        """The command that holds the arm: its set-point (positions) or zero (velocities, twist)."""
+        if self.config.interface == 'joint_positions':
+            return self.setpoint_rad.copy()
+        return np.zeros(6)
+
+    def joint_velocities_for(self, twist: FloatArray) -> FloatArray:
+        """The damped least-squares joint velocities for a twist of tool0 (linear, angular; base frame)."""
+        at = self.at
+        mujoco.mj_jacBody(self.model, self.data, self._jacobian[:3], self._jacobian[3:], at.flange)
+        jacobian = self._jacobian[:, at.qvel]
+        damping = self.config.twist_damping**2 * np.eye(6)
+        rates: FloatArray = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damping, twist)
+        return rates
+
+    def advance(self, command: FloatArray) -> None:
+        """Hold ``command`` over [t_n, t_n+1] and move to n + 1 (see the module docstring)."""
+        dt = self.config.dt_s
+        values = np.asarray(command, dtype=float)
+        if self.config.interface == 'joint_positions':
+            target = values
+        else:
+            rates = self.joint_velocities_for(values) if self.config.interface == 'twist' else values
+            target = self.setpoint_rad + rates * dt
+        clipped = np.clip(target, self.lower_rad, self.upper_rad)
+        step = np.clip(
+            clipped - self.setpoint_rad, -self.velocity_limit_rad_per_s * dt, self.velocity_limit_rad_per_s * dt
+        )
+        if not np.array_equal(self.setpoint_rad + step, target):
+            self.limited_commands += 1
+        start = self.setpoint_rad
+        rate = step / dt
+        at, data = self.at, self.data
+        data.ctrl[at.velocity_actuators] = rate
+        for k in range(1, self.substeps + 1):
+            data.ctrl[at.position_actuators] = start + step * (k / self.substeps)
+            mujoco.mj_step(self.model, data)
+        self.setpoint_rad = start + step
+        self.steps += 1

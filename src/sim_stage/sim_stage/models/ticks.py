@@ -1,0 +1,38 @@
+"""The sample times of a simulated device (pure): sample n is stamped ``start_ns + n dt_ns``.
+
+Shared by the 1-D stage and the arm, so that both answer the same questions the same way
+(which stamp is which sample, when the stamps may still move).
+"""
+
+from __future__ import annotations
+
+from sim_stage.errors import StageError
+
+
+class Ticks:
+    """The stamps of a fixed-period sample stream."""
+
+    def __init__(self, dt_ns: int, start_ns: int = 0) -> None:
+        self.dt_ns = dt_ns
+        self.start_ns = start_ns
+
+    def stamp_ns(self, index: int) -> int:
+        return self.start_ns + index * self.dt_ns
+
+    def restamp(self, index: int, start_ns: int) -> None:
+        """Stamp sample n ``start_ns + n dt`` from now on; only before the first sample (``index`` 0).
+
+        Real time: the wall clock at the first tick, so that each sample carries the time it
+        was taken, not the time the node was built.
+        """
+        if index != 0:
+            msg = f'restamp at sample {index}: only before the first sample'
+            raise StageError(msg)
+        self.start_ns = start_ns
+
+    def index_of(self, stamp_ns: int) -> int | None:
+        """The sample index of a stamp, or None if the stamp is not one of these ticks."""
+        offset = stamp_ns - self.start_ns
+        if offset < 0 or offset % self.dt_ns:
+            return None
+        return offset // self.dt_ns

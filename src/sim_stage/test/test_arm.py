@@ -1,0 +1,98 @@
+"""The simulated arm stepped as its node steps it (sim_stage.arm.arm): its three command
+interfaces, the joint limits, the flange wrench's tare, sign and sensor model, its time base."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.errors import StageError
+from sim_stage.models.sensor import SensorParams
+
+URDF = (Path(__file__).resolve().parents[1] / 'config' / 'sim_arm.urdf').read_text(encoding='utf-8')
+DOWN = np.array([0.0, 0.0, -0.005, 0.0, 0.0, 0.0])  # 5 mm/s down, in the base frame
+
+
+def press(interface: str, seconds: float = 2.0) -> tuple[Arm, object]:
+    """Move the tool down onto the plate (2 mm below the tip) through ``interface``."""
+    arm = Arm(ArmConfig(urdf=URDF, interface=interface))
+    sample = arm.sample()
+    for _ in range(round(seconds * arm.config.rate_hz)):
+        if interface == 'twist':
+            command = DOWN
+        else:
+            rates = arm.joint_velocities_for(DOWN)
+            command = rates if interface == 'joint_velocities' else arm.rest_command() + rates * arm.config.dt_s
+        arm.advance(command)
+        sample = arm.sample()
+    return arm, sample
+
+
+def test_at_the_start_the_tool_is_tared_and_out_of_contact() -> None:
+    arm = Arm(ArmConfig(urdf=URDF))
+    assert np.abs(arm.true_wrench()).max() < 1e-9
+    sample = arm.sample()
+    assert np.abs(sample.force_n).max() < 0.5 and sample.spring_force_n == 0.0
+
+
+@pytest.mark.parametrize('interface', ['joint_positions', 'joint_velocities', 'twist'])
+def test_pressing_down_the_published_force_is_the_plates_push_along_tool0s_minus_z(interface: str) -> None:
+    """tool0's z points down: the plate pushes the tool up, which the wrench says as -z (the
+    environment's force on the tool, in tool0), as large as the spring's force once at rest."""
+    arm, sample = press(interface)
+    assert sample.spring_force_n > 20.0
+    assert -sample.true_force_n[2] == pytest.approx(sample.spring_force_n, rel=0.02)
+    assert -sample.force_n[2] == pytest.approx(sample.spring_force_n, rel=0.02)
+    assert arm.limited_commands == 0
+
+
+def test_the_three_interfaces_move_the_arm_alike_for_the_same_joint_rates() -> None:
+    samples = [press(interface, 0.5)[1] for interface in ('joint_positions', 'joint_velocities', 'twist')]
+    for other in samples[1:]:
+        assert np.allclose(other.positions_rad, samples[0].positions_rad, atol=1e-12)
+
+
+def test_a_command_past_a_joint_limit_is_clipped_there_and_counted() -> None:
+    arm = Arm(ArmConfig(urdf=URDF))
+    past = arm.rest_command()
+    past[5] = arm.upper_rad[5] + 1.0
+    for _ in range(3):
+        arm.advance(past)
+    # Each step moves at most the velocity limit's worth, and never past the limit.
+    assert arm.setpoint_rad[5] == pytest.approx(arm.config.model.home_rad[5] + 3 * math.pi / arm.config.rate_hz)
+    assert arm.limited_commands == 3
+    fast = Arm(ArmConfig(urdf=URDF, interface='joint_velocities'))
+    fast.advance(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 10.0]))
+    assert fast.setpoint_rad[5] - fast.config.model.home_rad[5] == pytest.approx(math.pi / fast.config.rate_hz)
+    assert fast.limited_commands == 1
+
+
+def test_the_same_configuration_gives_the_same_run_and_a_dropout_drops_the_whole_wrench() -> None:
+    lossy = SensorParams(noise_std_n=0.05, range_n=200.0, bits=16, dropout_probability=0.2, seed=4)
+    config = ArmConfig(urdf=URDF, force_sensor=lossy)
+    runs = []
+    for _ in range(2):
+        arm = Arm(config)
+        readings = []
+        for _ in range(200):
+            arm.advance(arm.rest_command())
+            sample = arm.sample()
+            readings.append(np.concatenate([sample.force_n, sample.torque_n_m]))
+        runs.append(np.array(readings))
+    assert np.array_equal(runs[0], runs[1], equal_nan=True)
+    dropped = np.isnan(runs[0])
+    assert dropped.any() and np.array_equal(dropped.all(axis=1), dropped.any(axis=1))
+
+
+def test_the_stamps_are_the_ticks_and_move_only_before_the_first_sample() -> None:
+    arm = Arm(replace(ArmConfig(urdf=URDF), rate_hz=1000.0), start_ns=5_000)
+    assert arm.stamp_ns(3) == 3_005_000 and arm.index_of(3_005_000) == 3 and arm.index_of(3_005_001) is None
+    arm.restamp(7_000)
+    arm.advance(arm.rest_command())
+    with pytest.raises(StageError, match='restamp at sample 1'):
+        arm.restamp(0)
