@@ -143,6 +143,28 @@ def test_joint_state_bytes_equal_rclpys(name: str, stamp_ns: int, values: tuple[
     assert deserialize_message(ours, JointState) == msg and len(ours) == len(serialize_message(msg))
 
 
+@given(names=st.lists(NAMES, min_size=1, max_size=7), stamp_ns=STAMPS, data=st.data())
+def test_an_arms_joint_states_bytes_equal_rclpys(names: list[str], stamp_ns: int, data: st.DataObject) -> None:
+    count = len(names)
+    values = [data.draw(st.lists(FLOATS, min_size=count, max_size=count)) for _ in range(3)]
+    msg = JointState()
+    _stamped(msg, stamp_ns)
+    msg.name, msg.position, msg.velocity, msg.effort = names, *values
+    ours = JointStateEncoder(names).encode_joints(stamp_ns, *values)
+    assert deserialize_message(ours, JointState) == msg and len(ours) == len(serialize_message(msg))
+
+
+@given(frame=NAMES, stamp_ns=STAMPS, wrench=st.lists(FLOATS, min_size=6, max_size=6))
+def test_a_whole_wrench_bytes_equal_rclpys(frame: str, stamp_ns: int, wrench: list[float]) -> None:
+    msg = WrenchStamped()
+    _stamped(msg, stamp_ns)
+    msg.header.frame_id = frame
+    force, torque = msg.wrench.force, msg.wrench.torque
+    force.x, force.y, force.z, torque.x, torque.y, torque.z = wrench
+    ours = WrenchEncoder(frame).encode_wrench(stamp_ns, wrench[:3], wrench[3:])
+    assert deserialize_message(ours, WrenchStamped) == msg and len(ours) == len(serialize_message(msg))
+
+
 @given(stamp_ns=STAMPS)
 def test_clock_bytes_equal_rclpys(stamp_ns: int) -> None:
     msg = Clock()

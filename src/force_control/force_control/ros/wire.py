@@ -102,6 +102,12 @@ class WrenchEncoder:
         struct.pack_into('<3d', self._data, self._force, *_along(self._axis, force_n))
         return bytes(self._data)
 
+    def encode_wrench(self, stamp_ns: int, force_n: Sequence[float], torque_n_m: Sequence[float]) -> bytes:
+        """A whole wrench (a flange sensor's): force then torque, each three components of the frame."""
+        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        struct.pack_into('<6d', self._data, self._force, *force_n, *torque_n_m)  # torque follows force
+        return bytes(self._data)
+
 
 class TwistEncoder:
     """geometry_msgs/TwistStamped with a fixed frame_id: a linear velocity along a fixed unit axis."""
@@ -120,18 +126,32 @@ class TwistEncoder:
 
 
 class JointStateEncoder:
-    """sensor_msgs/JointState of one named joint: position, velocity, effort."""
+    """sensor_msgs/JointState of named joints (one, or an arm's in its URDF's order): position,
+    velocity, effort of each."""
 
-    def __init__(self, joint_name: str) -> None:
-        built = _Builder(layouts.JOINT_STATE, {'name': [joint_name], 'position': 1, 'velocity': 1, 'effort': 1})
+    def __init__(self, joint_names: str | Sequence[str]) -> None:
+        names = [joint_names] if isinstance(joint_names, str) else list(joint_names)
+        count = len(names)
+        built = _Builder(layouts.JOINT_STATE, {'name': names, 'position': count, 'velocity': count, 'effort': count})
         self._stamp = built.offsets['stamp_ns']
         self._values = [built.offsets[name] for name in ('position', 'velocity', 'effort')]
+        self._format = f'<{count}d'
         self._data = built.data
 
     def encode(self, stamp_ns: int, position_m: float, velocity_m_per_s: float, effort_n: float) -> bytes:
+        """One joint's state."""
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         for offset, value in zip(self._values, (position_m, velocity_m_per_s, effort_n), strict=True):
             struct.pack_into('<d', self._data, offset, value)
+        return bytes(self._data)
+
+    def encode_joints(
+        self, stamp_ns: int, positions: Sequence[float], velocities: Sequence[float], efforts: Sequence[float]
+    ) -> bytes:
+        """Every joint's state, in the names' order."""
+        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        for offset, values in zip(self._values, (positions, velocities, efforts), strict=True):
+            struct.pack_into(self._format, self._data, offset, *values)
         return bytes(self._data)
 
 
