@@ -4,11 +4,13 @@ project(force_control_msgs)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ArmTruth.msg"
   "msg/ControllerState.msg"
   "msg/StageTruth.msg"
-  DEPENDENCIES std_msgs
+  DEPENDENCIES std_msgs geometry_msgs
 )
 
 # The ROS 2 PyPI wheels (which the Makefile's venv uses instead of a ROS install) export their

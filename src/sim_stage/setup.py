@@ -31,6 +31,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_stage = sim_stage.stage_node:main',
+            'sim_arm = sim_stage.arm.node:main',
             'force_experiment = sim_stage.experiments.cli:main',
             'force_graph = sim_stage.graph.composed:main',
         ],

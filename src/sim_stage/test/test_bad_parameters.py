@@ -22,11 +22,18 @@ from force_control.paramspec import ParamSpec
 from force_control_bags.recorder_node import BagRecorder
 from force_control_bags.recorder_params import RECORDER_PARAMS
 from rosgraph import Graph, graph
+from sim_stage.arm.node import ArmNode
+from sim_stage.arm.params import ARM_PARAMS
 from sim_stage.params import STAGE_PARAMS
 from sim_stage.stage_node import StageNode
 
 WRONG_TYPE: dict[type, Any] = {bool: 'yes', int: 'seven', float: 'seven', str: 7.5, list: 'seven'}
-TABLES = {'sim_stage': STAGE_PARAMS, 'outer_force_controller': CONTROLLER_PARAMS, 'bag_recorder': RECORDER_PARAMS}
+TABLES = {
+    'sim_stage': STAGE_PARAMS,
+    'outer_force_controller': CONTROLLER_PARAMS,
+    'bag_recorder': RECORDER_PARAMS,
+    'sim_arm': ARM_PARAMS,
+}
 
 
 def bad_values(spec: ParamSpec) -> list[tuple[str, Any]]:
@@ -60,6 +67,12 @@ def nodes(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
             )
         )
         g.add(OuterForceController(context=g.context))
+        g.add(
+            ArmNode(
+                context=g.context,
+                parameter_overrides=[Parameter('mode', value='lockstep'), Parameter('paused', value=True)],
+            )
+        )
         g.add(
             BagRecorder(
                 context=g.context,

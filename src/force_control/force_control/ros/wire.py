@@ -14,7 +14,7 @@ orders. No ROS imports: tests compare with rclpy's serializer and deserializer.
 from __future__ import annotations
 
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from force_control import layouts, protocol
@@ -102,7 +102,7 @@ class WrenchEncoder:
         struct.pack_into('<3d', self._data, self._force, *_along(self._axis, force_n))
         return bytes(self._data)
 
-    def encode_wrench(self, stamp_ns: int, force_n: Sequence[float], torque_n_m: Sequence[float]) -> bytes:
+    def encode_wrench(self, stamp_ns: int, force_n: Iterable[float], torque_n_m: Iterable[float]) -> bytes:
         """A whole wrench (a flange sensor's): force then torque, each three components of the frame."""
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         struct.pack_into('<6d', self._data, self._force, *force_n, *torque_n_m)  # torque follows force
@@ -146,7 +146,7 @@ class JointStateEncoder:
         return bytes(self._data)
 
     def encode_joints(
-        self, stamp_ns: int, positions: Sequence[float], velocities: Sequence[float], efforts: Sequence[float]
+        self, stamp_ns: int, positions: Iterable[float], velocities: Iterable[float], efforts: Iterable[float]
     ) -> bytes:
         """Every joint's state, in the names' order."""
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))

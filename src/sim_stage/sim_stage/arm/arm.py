@@ -78,6 +78,7 @@ class ArmSample:
     force_n: FloatArray  # the published wrench: the environment's force on the tool, in tool0
     torque_n_m: FloatArray
     true_force_n: FloatArray  # the same without the sensor model (the ground truth)
+    true_torque_n_m: FloatArray
     spring_force_n: float  # the plate's spring, along its normal (positive: pushed in)
     tip_m: FloatArray  # the tool tip in the base frame
 
@@ -193,9 +194,15 @@ class Arm:
             reading[:3],
             reading[3:],
             truth[:3],
+            truth[3:],
             spring_force_n(self.model, data, at),
             data.xpos[at.tip].copy(),
         )
+
+    def flange_rotation(self) -> FloatArray:
+        """tool0's orientation in the base frame now (its columns: tool0's axes)."""
+        rotation: FloatArray = self.data.xmat[self.at.flange].reshape(3, 3).copy()
+        return rotation
 
     # -- commands ---------------------------------------------------------------------------
 

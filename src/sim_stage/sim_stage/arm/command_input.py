@@ -1,0 +1,88 @@
+"""What the simulated arm takes (pure): a command message of its interface, checked and decoded.
+
+``joint_positions`` and ``joint_velocities``: a std_msgs/Float64MultiArray of one finite value
+per joint, in the URDF's order (rad, rad/s), as ros2_control's forward command controllers
+take; ``twist``: a geometry_msgs/TwistStamped of tool0, in the base frame or in tool0 itself
+(turned into the base frame with tool0's pose at the sample), as MoveIt Servo takes. A
+command of another size, not finite or in another frame is rejected with a reason and moves
+nothing. Which sample a command answers is said as for the stage (sim_stage.servo_input): an
+array's label carries the sample echo, a twist's stamp is the sample's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control import layouts, protocol
+from force_control.ros.wire import WireError
+from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_stamped_vectors
+from sim_stage.servo_input import Rejected
+
+FloatArray = npt.NDArray[np.float64]
+UNITS = {'joint_positions': 'rad', 'joint_velocities': 'rad/s'}
+
+
+@dataclass(frozen=True)
+class ArmCommand:
+    """A command the arm takes: one value per joint (or the twist's six, base frame), and the sample it answers."""
+
+    values: FloatArray
+    echo: int | None
+    labelled: bool
+
+
+@dataclass(frozen=True)
+class ArmCommandInput:
+    """The arm's command interface: which message, its size, and the frames a twist may be in."""
+
+    interface: str
+    joints: int
+    base_frame: str
+    flange_frame: str
+    _arrays: MessageReader = field(
+        default_factory=lambda: MessageReader(layouts.FLOAT64_MULTI_ARRAY), compare=False, repr=False
+    )
+    _twists: MessageReader = field(
+        default_factory=lambda: MessageReader(layouts.TWIST_STAMPED), compare=False, repr=False
+    )
+
+    def decode(self, data: bytes, flange_rotation: FloatArray) -> ArmCommand:
+        """The command in ``data`` (CDR bytes), or :class:`Rejected`; ``flange_rotation``: tool0 in the base."""
+        if self.interface == 'twist':
+            return self._twist(data, flange_rotation)
+        what, unit = f'{self.interface} command', UNITS[self.interface]
+        try:
+            msg = decode_float64_array(data, self._arrays)
+        except WireError as exc:
+            raise Rejected('malformed', f'ignored a {what}: {exc}') from None
+        if len(msg.values) != self.joints:
+            raise Rejected(
+                'size',
+                f'ignored a {what} with {len(msg.values)} elements: expected {self.joints}, one per joint ({unit})',
+            )
+        values = np.array(msg.values, dtype=float)
+        if not np.all(np.isfinite(values)):
+            raise Rejected('non-finite', f'ignored a {what} of {list(msg.values)} {unit}: expected finite values')
+        label = msg.labels[0] if msg.labels else ''
+        return ArmCommand(values, protocol.parse_sample_echo(label), bool(label))
+
+    def _twist(self, data: bytes, flange_rotation: FloatArray) -> ArmCommand:
+        try:
+            twist = decode_stamped_vectors(layouts.TWIST_STAMPED, data, self._twists)
+        except WireError as exc:
+            raise Rejected('malformed', f'ignored a twist: {exc}') from None
+        if twist.frame_id not in (self.base_frame, self.flange_frame):
+            raise Rejected(
+                'frame',
+                f'ignored a twist in frame {twist.frame_id!r}: expected {self.base_frame!r} or {self.flange_frame!r}',
+            )
+        components = np.array([*twist.linear, *twist.angular], dtype=float)
+        if not all(math.isfinite(c) for c in components):
+            raise Rejected('non-finite', f'ignored a twist with a non-finite component: {list(components)}')
+        if twist.frame_id == self.flange_frame:
+            components = np.concatenate([flange_rotation @ components[:3], flange_rotation @ components[3:]])
+        return ArmCommand(components, twist.stamp_ns, True)

@@ -1,0 +1,299 @@
+"""The ``sim_arm`` node: a simulated 6-joint position-controlled arm with a flange force/torque sensor.
+
+Publishes, every sample (``rate_hz``, 500 Hz by default as a UR e-series driver):
+``joint_states`` (every joint, the URDF's order), ``force_torque_sensor_broadcaster/wrench``
+(WrenchStamped in ``frame_id`` tool0: the environment's force and torque on the tool, the tool's
+weight tared at start) and, unless ``publish_ground_truth`` is false, ``~/ground_truth``
+(force_control_msgs/ArmTruth). Once, transient local as robot_state_publisher does:
+``/robot_description`` (std_msgs/String, the URDF MuJoCo loaded). It takes the command of its
+``servo_interface`` (sim_stage.arm.command_input): ``forward_position_controller/commands``,
+``forward_velocity_controller/commands`` (Float64MultiArray, one value per joint) or
+``servo_node/delta_twist_cmds`` (TwistStamped).
+
+Pacing is the stage's: ``mode: realtime`` ticks on absolute wall-clock deadlines and holds the
+set-point when no command came for ``command_timeout_ms``; ``mode: lockstep`` publishes /clock
+and sample n, then steps when the command echoing sample n's stamp has arrived
+(sim_stage.realtime_pacer, sim_stage.lockstep). Per second on /diagnostics: the stage's loop
+figures, plus the commands clipped at a joint limit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rclpy.event_handler import (
+    PublisherEventCallbacks,
+    QoSPublisherMatchedInfo,
+    QoSSubscriptionMatchedInfo,
+    SubscriptionEventCallbacks,
+)
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from force_control import protocol
+from force_control.paramspec import Values
+from force_control.ros.commanders import publisher_names
+from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
+from force_control.ros.loop import run_node
+from force_control.ros.parameters import ParameterGuard, declare
+from force_control.ros.rclpy_internals import raw_publisher
+from force_control.ros.scheduling import schedule_process
+from force_control.ros.usage import NodeUsage
+from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
+from force_control_msgs.msg import ArmTruth
+from sim_stage.arm.arm import Arm, ArmConfig, ArmSample
+from sim_stage.arm.command_input import ArmCommandInput
+from sim_stage.arm.params import ARM, NODE_NAME
+from sim_stage.lockstep import LockstepStatus, LockstepStepper
+from sim_stage.models.stage import LoopStats
+from sim_stage.realtime_pacer import RealtimePacer
+from sim_stage.servo_input import Rejected
+
+DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+# robot_state_publisher's: a late subscriber still gets the description.
+DESCRIPTION_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+class ArmNode(Node):
+    """The arm node; ``close()`` stops its pacing. ``stage`` is the arm, as the pacers call it."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare(self, ARM.rows)
+        v = Values(values)
+        self._mode = v.text('mode')
+        config = ARM.build(values)
+        self._scheduling, refused = schedule_process(
+            v.integer('sched_priority'), v.integer('cpu_affinity'), v.integer('receive_priority')
+        )
+        if refused:
+            self.get_logger().warn(self._scheduling)
+        self.stage = Arm(config)
+        self._guard = ParameterGuard(self, ARM.rows, values, ARM.build, self._reconfigure)
+        arm = self.stage
+        self._input = ArmCommandInput(config.interface, len(arm.joints), v.text('base_frame'), v.text('frame_id'))
+
+        lockstep = self._mode == 'lockstep'
+        events = PublisherEventCallbacks(matched=self._on_matched) if lockstep else None
+        self._description_pub = self.create_publisher(String, protocol.ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS)
+        self._description_pub.publish(String(data=config.urdf))
+        self._wrench_wire = WrenchEncoder(v.text('frame_id'))
+        self._joint_wire = JointStateEncoder(arm.joints)
+        self._clock_wire = ClockEncoder()
+        self.wrench_pub = self.create_publisher(WrenchStamped, protocol.WRENCH_TOPIC, DATA_QOS, event_callbacks=events)
+        self.joint_pub = self.create_publisher(
+            JointState, protocol.JOINT_STATES_TOPIC, DATA_QOS, event_callbacks=events
+        )
+        self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
+        self.clock_pub = (
+            self.create_publisher(Clock, protocol.CLOCK_TOPIC, DATA_QOS, event_callbacks=events) if lockstep else None
+        )
+        self._publish_wrench, self._publish_joint = raw_publisher(self.wrench_pub), raw_publisher(self.joint_pub)
+        self._publish_clock = None if self.clock_pub is None else raw_publisher(self.clock_pub)
+        self.truth_pub = (
+            self.create_publisher(ArmTruth, protocol.GROUND_TRUTH_TOPIC, DATA_QOS, event_callbacks=events)
+            if v.flag('publish_ground_truth')
+            else None
+        )
+        self._truth = ArmTruth()
+        self._truth.header.frame_id = v.text('frame_id')
+        self._truth.plate_stiffness_n_per_m = config.model.plate_stiffness_n_per_m
+        topic = protocol.ARM_COMMAND_TOPICS[config.interface]
+        self.command_sub = self.create_subscription(
+            TwistStamped if config.interface == 'twist' else Float64MultiArray,
+            topic,
+            self._on_command,
+            DATA_QOS,
+            raw=True,
+            event_callbacks=None if lockstep else SubscriptionEventCallbacks(matched=self._on_commander),
+        )
+        self.stats = LoopStats()
+        self._published_mono_ns: dict[int, int] = {}
+        self._unlabelled_warned = False
+        self.ignored = IgnoredInput(self)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._pacer: RealtimePacer | None = None
+        self._lockstep: LockstepStepper | None = None
+        if lockstep:
+            self._lockstep = LockstepStepper(
+                self,  # type: ignore[arg-type]
+                v.flag('paused'),
+                round(v.number('hold_at_s') * 1e9),
+                v.number('lockstep_timeout_s'),
+                v.number('wait_for_controller_s'),
+            )
+        else:
+            self._pacer = RealtimePacer(self, round(v.number('command_timeout_ms') * 1e6))  # type: ignore[arg-type]
+            self._pacer.start()
+        self.get_logger().info(
+            f'{self._mode} at {config.rate_hz:g} Hz, {len(arm.joints)} joints, {config.interface} commands on '
+            f'{topic}, plate k = {config.model.plate_stiffness_n_per_m:g} N/m; {self._scheduling}'
+        )
+
+    @property
+    def commands_echo_samples(self) -> bool:
+        """Every command so far has carried a sample echo (the controller says what it answers)."""
+        return not self._unlabelled_warned
+
+    def _reconfigure(self, config: ArmConfig, changed: set[str]) -> None:
+        if self._lockstep is not None:
+            values = self._guard.values
+            self._lockstep.configure(bool(values['paused']), round(float(values['hold_at_s']) * 1e9))  # type: ignore[arg-type]
+
+    # -- publishing ---------------------------------------------------------------------------
+
+    def publish_current(self) -> ArmSample:
+        """Sample and publish the current state, once per index."""
+        sample = self.stage.sample()
+        self._publish(sample)
+        self.stats.ticks += 1
+        return sample
+
+    def _publish(self, sample: ArmSample) -> None:
+        stamp = sample.stamp_ns
+        self._publish_joint(
+            self._joint_wire.encode_joints(stamp, sample.positions_rad, sample.velocities_rad_per_s, sample.efforts_n_m)
+        )
+        if not sample.dropped:
+            self._published_mono_ns[sample.index] = time.monotonic_ns()
+            if len(self._published_mono_ns) > 4096:
+                self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
+            self._publish_wrench(self._wrench_wire.encode_wrench(stamp, sample.force_n, sample.torque_n_m))
+        if self._publish_clock is not None:
+            self._publish_clock(self._clock_wire.encode(stamp))
+        if self.truth_pub is not None:
+            truth = self._truth
+            truth.header.stamp.sec, truth.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            force, torque = truth.contact_force_n, truth.contact_torque_n_m
+            force.x, force.y, force.z = (float(x) for x in sample.true_force_n)
+            torque.x, torque.y, torque.z = (float(x) for x in sample.true_torque_n_m)
+            truth.spring_force_n = sample.spring_force_n
+            tip = truth.tip_position_m
+            tip.x, tip.y, tip.z = (float(x) for x in sample.tip_m)
+            truth.joint_setpoints_rad = [float(x) for x in self.stage.setpoint_rad]
+            truth.limited_commands = self.stage.limited_commands
+            self.truth_pub.publish(truth)
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def _on_command(self, data: bytes) -> None:
+        arrival = time.monotonic_ns()
+        arm = self.stage
+        try:
+            command = self._input.decode(data, arm.flange_rotation())
+        except Rejected as rejected:
+            self.ignored.warn(rejected.kind, rejected.reason)
+            return
+        echo = command.echo
+        if self._input.interface == 'twist' and echo is not None and arm.index_of(echo) is None:
+            echo = None  # stamped at no sample's time: the controller's safe stop
+        if echo is None and command.labelled:
+            if self._pacer is not None:
+                self._pacer.hold(command.values, arrival)  # type: ignore[arg-type]
+            elif self._lockstep is not None:
+                self._lockstep.hold(command.values)  # type: ignore[arg-type]
+            return
+        if echo is None and not self._unlabelled_warned:
+            self._unlabelled_warned = True
+            self.get_logger().warn(
+                'commands carry no sample echo: lockstep takes each as the answer to the '
+                'current sample and real time cannot measure latency'
+            )
+        index = None if echo is None else arm.index_of(echo)
+        if index is not None and index in self._published_mono_ns:
+            self.stats.latency(arrival - self._published_mono_ns[index])
+        if self._pacer is not None:
+            self._pacer.answer(command.values, index, arrival)  # type: ignore[arg-type]
+        elif self._lockstep is not None:
+            self._lockstep.answer(command.values, index)  # type: ignore[arg-type]
+
+    def _on_commander(self, status: QoSSubscriptionMatchedInfo) -> None:
+        if self._pacer is not None:
+            self._pacer.matched(status.current_count)
+
+    def _on_matched(self, _status: QoSPublisherMatchedInfo) -> None:
+        if self._lockstep is not None:
+            self._lockstep.on_matched()
+
+    # -- diagnostics --------------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        stats, self.stats = self.stats, LoopStats()
+        arm = self.stage
+        stalled, free, paused, held = LockstepStatus() if self._lockstep is None else self._lockstep.status()
+        figures = stats.summary()
+        level = DiagnosticStatus.OK
+        message = f'{self._mode}: {figures["ticks"]} ticks'
+        if stalled:
+            level, message = DiagnosticStatus.WARN, 'stalled: waiting for the controller'
+        elif paused:
+            message += ', paused'
+        elif held:
+            message += ', holding (hold_at_s)'
+        elif free:
+            message += ', free-running (no controller)'
+        elif figures['late_commands'] or figures['missing_commands']:
+            level = DiagnosticStatus.WARN
+            message += f', {figures["late_commands"]} late commands'
+        commanders = publisher_names(self, self.command_sub.topic_name)
+        if len(commanders) > 1:
+            level = DiagnosticStatus.WARN
+            message += f'; {len(commanders)} commanders on {self.command_sub.topic_name}: {", ".join(commanders)}'
+        values = {
+            **figures,
+            'sample': arm.index,
+            'sim_time_s': arm.stamp_ns(arm.index) / 1e9,
+            'mode': self._mode,
+            'paused': paused,
+            'held': held,
+            'ignored_messages': self.ignored.count,
+            'limited_commands': arm.limited_commands,
+            'scheduling': self._scheduling,
+            'commanders': len(commanders),
+        }
+        self._diag_pub.publish(make_diagnostics(self, 'sim_arm: loop', level, message, values))
+
+    def close(self) -> None:
+        if self._pacer is not None:
+            self._pacer.close()
+
+
+USAGE = NodeUsage(
+    executable=NODE_NAME,
+    package='sim_stage',
+    summary=(
+        'A simulated 6-joint position-controlled arm (MuJoCo; a UR5e-class URDF) with a flange\n'
+        'force/torque sensor, pressing on a spring-mounted plate, at 500 Hz (rate_hz): mode realtime\n'
+        'paces it on the wall clock, mode lockstep advances one step per answered sample.'
+    ),
+    topics=(
+        ('publishes', protocol.ROBOT_DESCRIPTION_TOPIC, 'std_msgs/String (transient local)'),
+        ('publishes', protocol.WRENCH_TOPIC, 'geometry_msgs/WrenchStamped (tool0)'),
+        ('publishes', protocol.JOINT_STATES_TOPIC, 'sensor_msgs/JointState (every joint)'),
+        ('publishes', protocol.GROUND_TRUTH_TOPIC, 'force_control_msgs/ArmTruth (publish_ground_truth)'),
+        ('publishes', protocol.CLOCK_TOPIC, 'rosgraph_msgs/Clock (mode lockstep)'),
+        ('publishes', protocol.DIAGNOSTICS_TOPIC, 'diagnostic_msgs/DiagnosticArray'),
+        ('subscribes', protocol.POSITION_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (joint_positions)'),
+        ('subscribes', protocol.JOINT_VELOCITIES_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (joint_velocities)'),
+        ('subscribes', protocol.TWIST_COMMAND_TOPIC, 'geometry_msgs/TwistStamped (twist)'),
+    ),
+    params_files=(),
+    example=f'{NODE_NAME} --ros-args -p mode:=lockstep -p servo_interface:=joint_velocities',
+)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    run_node(ArmNode, USAGE, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,115 @@
+"""The sim_arm node in its own process, driven the way a ros2_control arm is: every joint's
+command on the forward controllers' topics, labelled with the sample it answers (lockstep).
+
+A commander node in the test answers each wrench with constant joint velocities that move the
+tool down onto the plate; the arm's topics are read as a user's tools read them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from force_control import protocol
+from force_control_msgs.msg import ArmTruth
+from rosgraph import Processes, graph, processes
+from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.description import joint_names
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+URDF = (CONFIG / 'sim_arm.urdf').read_text(encoding='utf-8')
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+DOWN = np.array([0.0, 0.0, -0.01, 0.0, 0.0, 0.0])  # 10 mm/s down, base frame
+
+
+class Commander(Node):
+    """Answers each wrench with ``rates`` (rad/s) on forward_velocity_controller/commands, or
+    with ``bad`` once, first, if given."""
+
+    def __init__(self, context: object, rates: np.ndarray, bad: list[float] | None = None) -> None:
+        super().__init__('commander', context=context)
+        self._rates = [float(r) for r in rates]
+        self._bad = bad
+        self.pub = self.create_publisher(Float64MultiArray, protocol.JOINT_VELOCITIES_COMMAND_TOPIC, RELIABLE)
+        self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._answer, RELIABLE)
+        self.answered = 0
+
+    def _answer(self, wrench: WrenchStamped) -> None:
+        stamp = wrench.header.stamp.sec * 1_000_000_000 + wrench.header.stamp.nanosec
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=protocol.sample_echo(stamp), size=6, stride=6)]
+        if self._bad is not None:
+            bad, self._bad = self._bad, None
+            self.pub.publish(Float64MultiArray(layout=msg.layout, data=bad))
+        msg.data = self._rates
+        self.pub.publish(msg)
+        self.answered += 1
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    with processes(tmp_path) as group:
+        yield group
+
+
+def start_arm(procs: Processes, *args: str) -> None:
+    procs.start('sim_arm', '-p', 'mode:=lockstep', '-p', 'servo_interface:=joint_velocities', *args, name='arm')
+
+
+def test_the_arm_presses_on_the_plate_and_its_wrench_says_the_springs_force(procs: Processes) -> None:
+    rates = Arm(ArmConfig(urdf=URDF)).joint_velocities_for(DOWN)  # at home: straight down, for a while
+    start_arm(procs, '-p', 'wait_for_controller_s:=30.0')
+    with graph() as g:
+        wrenches = g.collect(WrenchStamped, protocol.WRENCH_TOPIC, RELIABLE)
+        joints = g.collect(JointState, protocol.JOINT_STATES_TOPIC, RELIABLE)
+        truths = g.collect(ArmTruth, '/sim_arm/ground_truth', RELIABLE)
+        diagnostics = g.collect(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC)
+        commander = g.add(Commander(g.context, rates, bad=[0.1] * 5))
+        assert g.spin_until(lambda: commander.answered >= 500, 120.0), procs.log('arm')
+        # Latched: a subscriber that comes after the description was published still gets it.
+        late = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        description = g.collect(String, protocol.ROBOT_DESCRIPTION_TOPIC, late)
+        assert g.spin_until(lambda: bool(description), 10.0)
+        assert g.spin_until(lambda: any(status_value(d, 'ignored_messages') for d in diagnostics), 10.0)
+    assert description[0].data == URDF
+    assert tuple(joints[-1].name) == joint_names() and len(joints[-1].position) == 6
+    assert wrenches[-1].header.frame_id == 'tool0'
+    # 500 samples at 500 Hz and 10 mm/s: 10 mm down onto a plate 2 mm below the tip.
+    truth = {stamp_of(t.header): t for t in truths}
+    wrench = next(w for w in reversed(wrenches) if stamp_of(w.header) in truth)
+    true = truth[stamp_of(wrench.header)]
+    assert true.spring_force_n > 20.0
+    # The plate pushes the tool up: -z of tool0, which points down; the wrench is the truth
+    # through the sensor model (noise 0.05 N, a 6 mN converter step).
+    assert -true.contact_force_n.z == pytest.approx(true.spring_force_n, rel=0.1)
+    assert wrench.wrench.force.z == pytest.approx(true.contact_force_n.z, abs=0.5)
+    assert 'ignored a joint_velocities command with 5 elements: expected 6' in procs.log('arm')
+
+
+def stamp_of(header: object) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec  # type: ignore[attr-defined]
+
+
+def status_value(array: DiagnosticArray, key: str) -> float:
+    for status in array.status:
+        if status.name == 'sim_arm: loop':
+            for pair in status.values:
+                if pair.key == key:
+                    return float(pair.value)
+    return 0.0
+
+
+def test_a_missing_urdf_refuses_to_start_with_one_line(procs: Processes, tmp_path: Path) -> None:
+    process = procs.start('sim_arm', '-p', f'robot_description_file:={tmp_path / "none.urdf"}', name='arm')
+    assert process.wait(timeout=60) == 2
+    log = procs.log('arm')
+    assert 'robot_description_file' in log and 'cannot be read' in log and 'Traceback' not in log
