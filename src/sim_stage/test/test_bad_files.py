@@ -37,7 +37,12 @@ FILES: dict[str, tuple[bytes, str]] = {  # name -> (contents, what the error say
     ),
     'type': (b'{node}:\n  ros__parameters:\n    {param}: [true, false]\n', "parameter '{param}': Trying to set"),
 }
-A_PARAM = {'sim_stage': 'mass_kg', 'outer_force_controller': 'k_f', 'bag_recorder': 'discovery_period_s'}
+A_PARAM = {
+    'sim_stage': 'mass_kg',
+    'outer_force_controller': 'k_f',
+    'bag_recorder': 'discovery_period_s',
+    'sim_arm': 'plate.stiffness_n_per_m',
+}
 
 
 def test_every_node_refuses_a_malformed_params_file_in_one_line(procs: Processes, tmp_path: Path) -> None:
