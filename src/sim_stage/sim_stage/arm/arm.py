@@ -38,6 +38,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_stage.arm.model import ArmModelParams, Indices, build, flange_reading, spring_force_n
+from sim_stage.errors import StageError
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams, SensorStreams, sensor_measure
 from sim_stage.models.ticks import Ticks
 
@@ -132,7 +133,7 @@ class Arm:
     def __init__(self, config: ArmConfig, start_ns: int = 0) -> None:
         if config.interface not in INTERFACES:
             msg = f'interface {config.interface!r} is not one of {", ".join(INTERFACES)}'
-            raise ValueError(msg)
+            raise StageError(msg)
         self.config = config
         self.ticks = Ticks(round(config.dt_s * 1e9), start_ns)
         self.dt_ns = self.ticks.dt_ns

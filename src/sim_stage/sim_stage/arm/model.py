@@ -15,7 +15,8 @@
   plate touch through a stiff, damped contact (``contact_time_constant_s``, much faster than
   the spring), with friction ``friction``. The plate's pose is a parameter: a table or a wall.
 * the flange sensor: a site at ``tool0`` with MuJoCo force and torque sensors, which give the
-  force and torque the tool (the child) exerts on the flange, in the site's frame.
+  force and torque the flange exerts on the tool (the body the site is on), in the site's
+  frame - at rest, the tool's weight held up (test_arm_model pins the sign and the frame).
 
 Units SI; angles rad.
 """

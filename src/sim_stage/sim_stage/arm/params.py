@@ -2,7 +2,8 @@
 ArmConfig the rows build (force_control.paramspec.Table).
 
 The physics defaults are the model's own (sim_stage.arm.model.ArmModelParams) and the sensor's
-a 6-axis cell of +-200 N and +-10 N m; every row is read-only (the model is compiled once).
+a 6-axis cell of +-200 N and +-10 N m; every row but ``paused`` and ``hold_at_s`` is read-only
+(the model is compiled once, at start).
 """
 
 from __future__ import annotations
