@@ -6,9 +6,10 @@ unit, bounds or choices, read-only: ``gpl_yaml`` writes a table in that library'
 converter where the unit or form differs. A node declares its ROS parameters from its rows,
 the offline tools validate a ``--params-file`` against the same rows, and
 :meth:`Table.build` turns a value set into the configuration generically: the rows' own
-checks, then the construction (every field of the configuration filled by exactly one row),
-then the table's cross-parameter checks - the only validation there is, so a value a node
-would reject is rejected offline with the same reason. Why a Python table and not a YAML
+checks, then the construction (every field of the configuration filled by exactly one row, or
+left at its dataclass default where it has one), then the table's cross-parameter checks -
+the only validation there is, so a value a node would reject is rejected offline with the
+same reason. Why a Python table and not a YAML
 file: rows refer to the core's constants (the law names, the maximum multisine size) and
 converters, mypy checks them, and the compiled kernels' cache stamp hashes Python sources.
 This module is pure (no rclpy); sim_stage builds its own tables with it.
