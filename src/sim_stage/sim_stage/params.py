@@ -9,7 +9,8 @@ sensor models.
 from __future__ import annotations
 
 from force_control.core.command import unit_axis
-from force_control.paramspec import Fill, ParamSpec
+from force_control.errors import ParamsError
+from force_control.paramspec import Fill, ParamSpec, Values
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 from sim_stage.models.plant_params import INNER_LOOPS, PlantParams, schedule_from_flat
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
@@ -25,6 +26,15 @@ PLANT = PlantParams()
 SENSOR = SensorParams()
 
 MODES = ('realtime', 'lockstep')
+
+
+def check_holds(_: object, v: Values) -> None:
+    """A pause or a hold waits for nobody in real time: lockstep only (the stage's and the arm's check)."""
+    for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
+        if holds and v.text('mode') != 'lockstep':
+            value = v.flag(name) if name == 'paused' else v.number(name)
+            msg = f"{name} = {value!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
+            raise ParamsError(msg)
 
 
 def start_position(initial_force_n: float, surface_m: float, stiffness_n_per_m: float, gap_m: float) -> float:

@@ -20,7 +20,7 @@ from force_control.errors import ParamsError
 from force_control.paramspec import Table, Values
 from sim_stage.models.plant_params import PlantParams
 from sim_stage.models.sensor import SensorParams
-from sim_stage.params import NODE_NAME, STAGE_PARAMS
+from sim_stage.params import NODE_NAME, STAGE_PARAMS, check_holds
 from sim_stage.scenario import Scenario
 from sim_stage.servo_input import ServoInput
 
@@ -90,15 +90,6 @@ def check_start(config: StageConfig, v: Values) -> None:
     if initial_force > 0 and config.plant.stiffness_n_per_m <= 0:
         msg = f'initial_force_n = {initial_force!r} needs stiffness_n_per_m > 0'
         raise ParamsError(msg)
-
-
-def check_holds(_: StageConfig, v: Values) -> None:
-    """A pause or a hold waits for nobody in real time: lockstep only."""
-    for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
-        if holds and v.text('mode') != 'lockstep':
-            value = v.flag(name) if name == 'paused' else v.number(name)
-            msg = f"{name} = {value!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
-            raise ParamsError(msg)
 
 
 STAGE: Table[StageConfig] = Table(NODE_NAME, STAGE_PARAMS, StageConfig, (check_start, check_holds))

@@ -19,7 +19,7 @@ from sim_stage.arm.description import BASE_LINK, FLANGE
 from sim_stage.arm.model import HOME_RAD, ArmModelParams
 from sim_stage.graph.spec import default_config_dir
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES
-from sim_stage.params import MODES
+from sim_stage.params import MODES, check_holds
 
 NODE_NAME = 'sim_arm'
 URDF_FILE = 'sim_arm.urdf'
@@ -340,15 +340,6 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     *_sensor_rows('sensor.torque', 'torque_sensor', 'N m', TORQUE.noise_std_n, TORQUE.range_n, TORQUE.seed),
     *SCHEDULING_PARAMS,
 )
-
-
-def check_holds(_: ArmConfig, v: Values) -> None:
-    """A pause or a hold waits for nobody in real time: lockstep only."""
-    for name, holds in (('paused', v.flag('paused')), ('hold_at_s', v.number('hold_at_s') > 0)):
-        if holds and v.text('mode') != 'lockstep':
-            value = v.flag(name) if name == 'paused' else v.number(name)
-            msg = f"{name} = {value!r} needs mode 'lockstep' (mode is {v.text('mode')!r}): real time cannot wait"
-            raise ParamsError(msg)
 
 
 def check_home(config: ArmConfig, _: Values) -> None:
