@@ -160,4 +160,7 @@ def test_force_control_alone_builds_installs_and_runs_its_nodes_without_the_simu
     suite = ET.parse(base / 'build' / 'force_control' / 'pytest.xml').getroot().find('testsuite')
     assert suite is not None, tested.stdout
     counts = {key: int(suite.get(key, '0')) for key in ('tests', 'failures', 'errors')}
-    assert counts['tests'] >= 80 and counts['failures'] == counts['errors'] == 0, (counts, tested.stdout)
+    failed = [
+        c.get('name') for c in suite.iter('testcase') if c.find('failure') is not None or c.find('error') is not None
+    ]
+    assert counts['tests'] >= 80 and counts['failures'] == counts['errors'] == 0, (counts, failed, tested.stdout)

@@ -31,7 +31,8 @@ ROSDEP_KEYS = {
 OPTIONAL = {'pyarrow': 'force_bag export --format parquet'}
 # Imported by name at run time, not by an import statement: the recorder and the player load
 # each recorded type's class (force_control_bags.ros.message_types), the controller's state among them.
-DYNAMIC = {'force_control_bags': {'force_control_msgs'}}
+# numba's np.linalg (the joint interfaces' kernel) loads scipy's LAPACK when it compiles.
+DYNAMIC = {'force_control_bags': {'force_control_msgs'}, 'force_control': {'python3-scipy'}}
 # ROS packages: the module is the package, and the package is its own key.
 ROS_PACKAGES = {
     'force_control',

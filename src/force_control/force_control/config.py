@@ -13,6 +13,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from force_control.core.controller import ControllerConfig
+from force_control.core.joint_command import JOINT_INTERFACES
 from force_control.core.servo import pi_force_gain_limit
 from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME
@@ -51,10 +52,15 @@ def check_reference(config: ControllerConfig, _: Values) -> None:
                 _refuse(f'reference.{name} = {value!r} must be a finite number in (0, inf] for a multisine')
 
 
-def check_command(config: ControllerConfig, _: Values) -> None:
-    """The press direction is a sign."""
+def check_command(config: ControllerConfig, v: Values) -> None:
+    """The press direction is a sign; the joint interfaces' chain ends at a named sensor frame."""
     if config.command.press_direction not in (1, -1):
         _refuse(f'press_direction = {config.command.press_direction!r}; accepted: 1 or -1')
+    if config.command.interface in JOINT_INTERFACES and not v.text('sensor_frame_id'):
+        _refuse(
+            f"command_interface = {config.command.interface!r} needs sensor_frame_id, the sensor's frame in the "
+            "arm's URDF (the force axis turns with it); accepted: a frame name, not ''"
+        )
 
 
 def check_retract_speed(config: ControllerConfig, _: Values) -> None:

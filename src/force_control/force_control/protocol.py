@@ -25,11 +25,17 @@ JOINT_STATES_TOPIC = 'joint_states'
 COMMAND_TOPIC = 'velocity_controller/commands'
 POSITION_COMMAND_TOPIC = 'forward_position_controller/commands'  # ros2_control's forward position controller
 TWIST_COMMAND_TOPIC = 'servo_node/delta_twist_cmds'  # MoveIt Servo's Cartesian twist input
-# The topic each command_interface publishes on (force_control.core.command.COMMAND_INTERFACES).
-COMMAND_TOPICS = {'velocity': COMMAND_TOPIC, 'position': POSITION_COMMAND_TOPIC, 'twist': TWIST_COMMAND_TOPIC}
 # An N-joint ros2_control arm's forward command controllers (one value per joint, in the URDF's
 # order), and MoveIt Servo's twist input.
 JOINT_VELOCITIES_COMMAND_TOPIC = 'forward_velocity_controller/commands'
+# The topic each command_interface publishes on (force_control.core.command.COMMAND_INTERFACES).
+COMMAND_TOPICS = {
+    'velocity': COMMAND_TOPIC,
+    'position': POSITION_COMMAND_TOPIC,
+    'twist': TWIST_COMMAND_TOPIC,
+    'joint_positions': POSITION_COMMAND_TOPIC,
+    'joint_velocities': JOINT_VELOCITIES_COMMAND_TOPIC,
+}
 ARM_COMMAND_TOPICS = {
     'joint_positions': POSITION_COMMAND_TOPIC,
     'joint_velocities': JOINT_VELOCITIES_COMMAND_TOPIC,

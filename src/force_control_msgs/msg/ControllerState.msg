@@ -19,7 +19,7 @@ uint32 FLAG_SATURATED=2         # the command is clamped at the velocity limit
 uint32 FLAG_ADAPTING=4          # TTCA is updating gamma_hat this cycle
 uint32 FLAG_BLENDING=8          # the feed-forward is blending after a switch (bumpless)
 uint32 FLAG_RETRACTING=16       # retracting from the surface after a reset from a force stop
-uint32 FLAG_LEAD_LIMITED=32     # a position command was pulled back to its lead bound
+uint32 FLAG_LEAD_LIMITED=32     # a position command was pulled back to its lead bound (joint interfaces: or scaled to the joint velocity limits)
 
 # stop: the latched safe-stop reason (force_control.core.safety.StopReason)
 uint8 STOP_RUNNING=0            # running
@@ -28,6 +28,8 @@ uint8 STOP_NON_FINITE=2         # non-finite force reading
 uint8 STOP_OVER_RANGE=3         # force reading at the sensor range
 uint8 STOP_OVER_FORCE=4         # |f| above force_limit_n
 uint8 STOP_OTHER_COMMANDER=5    # another node publishes the arm commands too
+uint8 STOP_SINGULAR=6           # the arm near a singularity (joint interfaces)
+uint8 STOP_JOINT_LIMIT=7        # a joint at its position limit (joint interfaces)
 
 std_msgs/Header header          # stamp: the wrench sample this cycle answers; frame_id: the sensor frame
 float64 t_s                     # reference time: stamp minus the reference's time origin
@@ -36,7 +38,7 @@ float64 fd_dot_n_per_s          # the desired force rate the feed-forward used
 float64 f_n                     # measured force along force_axis (after tare)
 float64 df_n                    # force error f - f_d
 float64 xd_dot_m_per_s          # the law's velocity (+: pressing harder)
-float64 command                 # what the arm was sent: m/s (velocity, twist) or m (position)
+float64 command                 # what the arm was sent: m/s (velocity, twist, and the joint interfaces' speed along the axis) or m (position)
 float64 gamma_hat_m_per_n       # compliance estimate
 uint8 mode                      # 0 spr, 1 ttc, 2 ttca (MODE_*)
 uint32 flags                    # FLAG_* bits (force_control.core.laws, safety)

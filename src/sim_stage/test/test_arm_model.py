@@ -12,6 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from force_control.core.chain import Chain
+from sim_stage.arm.arm import Arm, ArmConfig
 from sim_stage.arm.description import FLANGE, TOOL_MASS_KG, TOOL_TIP, UR5E, dh_transform, joint_names, urdf
 from sim_stage.arm.model import HOME_RAD, ArmModelParams, Indices, build, flange_reading, spring_force_n
 
@@ -148,3 +150,18 @@ def test_the_joint_servos_hold_the_arm_against_gravity(home: tuple[mujoco.MjMode
     assert np.abs(data.qpos[at.qpos] - HOME_RAD).max() < 1e-9
     # The tip: 0.1 m of rod and the ball's 12 mm below the flange.
     assert data.xpos[at.tip][2] == pytest.approx(dh_forward(np.array(HOME_RAD))[2, 3] - 0.112, abs=1e-6)
+
+
+def test_pinocchios_chain_of_the_urdf_is_mujocos_arm() -> None:
+    """The controller's kinematics (pinocchio) and the simulation's (MuJoCo) read the same URDF
+    alike: tool0's pose at home and at random poses, to 1e-9."""
+    arm = Arm(ArmConfig(urdf=URDF))
+    chain = Chain(URDF, 'base_link', 'tool0')
+    assert chain.joint_names == arm.joints
+    rng = np.random.default_rng(3)
+    for q in (np.array(HOME_RAD), np.array(HOME_RAD) + rng.uniform(-0.5, 0.5, 6)):
+        arm.data.qpos[arm.at.qpos] = q
+        mujoco.mj_kinematics(arm.model, arm.data)
+        chain.update(q)
+        assert np.allclose(chain.position, arm.data.xpos[arm.at.flange], atol=1e-9)
+        assert np.allclose(chain.rotation, arm.flange_rotation(), atol=1e-9)

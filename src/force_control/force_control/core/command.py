@@ -8,6 +8,8 @@ sign of the arm's motion that increases the contact force: the arm's velocity is
 * ``velocity``: v itself, a joint velocity (ros2_control JointGroupVelocityController).
 * ``twist``: v along a unit axis of a Cartesian frame (MoveIt Servo, a Cartesian velocity
   controller); the node writes the six components, this module only the speed.
+* ``joint_positions``, ``joint_velocities``: v as for ``velocity``, the speed of the sensor frame
+  along the force axis, which force_control.core.joint_command turns into every joint's command.
 * ``position``: a joint position reference x_ref for a position-controlled joint (ros2_control
   forward position controller). It integrates v over the nominal sample period from the
   measured joint position when the loop starts or resumes,
@@ -38,7 +40,9 @@ from force_control.errors import ParamsError
 
 FloatArray = npt.NDArray[np.float64]
 
-COMMAND_INTERFACES = ('velocity', 'position', 'twist')
+# The 1-D interfaces, then the joint interfaces of an N-joint arm (force_control.core.joint_command),
+# for which this module makes the velocity along the force axis (as for ``velocity``).
+COMMAND_INTERFACES = ('velocity', 'position', 'twist', 'joint_positions', 'joint_velocities')
 VELOCITY, POSITION, TWIST = 0, 1, 2
 
 # Layout of the float64 state vector (position interface).

@@ -25,7 +25,11 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
+
 from force_control.core.command import ArmCommand, CommandParams
+from force_control.core.joint_command import JOINT_INTERFACES, JointCommand, JointSpaceParams
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
 from force_control.core.outputs import Answer, Notice, Status
 from force_control.core.reference import Reference, ReferenceParams
@@ -54,6 +58,7 @@ class ControllerConfig:
     topic: TopicReferenceParams
     # The unit vector of the sensor frame the wrench's force is projected on (read-only).
     force_axis: tuple[float, float, float]
+    arm: JointSpaceParams  # the joint interfaces' kinematics settings
 
 
 class ControllerCore:
@@ -68,6 +73,11 @@ class ControllerCore:
         # Always fed, so that a switch to reference.type topic finds the feed already fresh.
         self._topic = TopicReference(config.topic)
         self._last_position_m = math.nan  # the joint position of the last sample (position interface)
+        # The joint interfaces: their kinematics (attached once the robot description is in), the
+        # joints measured at the last sample, and the last joint command sent.
+        self._joints: JointCommand | None = None
+        self._last_joints: npt.NDArray[np.float64] | None = None
+        self._last_joint_command: npt.NDArray[np.float64] | None = None
         self._tare_window: deque[float] = deque(maxlen=self._limits.tare_samples)
         self.notices: list[Notice] = []
         self._time_base = TimeBase(self._limits.sensor_timeout_ns, config.period_s)
@@ -101,6 +111,19 @@ class ControllerCore:
         return self._arm
 
     @property
+    def joints(self) -> JointCommand | None:
+        """The joint interfaces' command (None before :meth:`attach`, and on the 1-D interfaces)."""
+        return self._joints
+
+    def attach(self, joints: JointCommand) -> None:
+        """The joint interfaces' kinematics, once the arm's description is known: samples need it."""
+        if self._config.command.interface not in JOINT_INTERFACES:
+            msg = f'command_interface {self._config.command.interface!r} takes no joint command'
+            raise ValueError(msg)
+        self._joints = joints
+        self._last_joint_command = joints.held
+
+    @property
     def last_stamp_ns(self) -> int | None:
         """The stamp of the last controlled sample (ns), None before the first."""
         return self._time_base.last_ns
@@ -110,6 +133,19 @@ class ControllerCore:
         """The command the arm holds now: while stopped, the safe stop's (zero velocity, or the
         position measured when it latched)."""
         return self._last_command
+
+    @property
+    def held_joints(self) -> npt.NDArray[np.float64] | None:
+        """The joint interfaces' command the arm holds now (None before :meth:`attach`)."""
+        return None if self._last_joint_command is None else self._last_joint_command.copy()
+
+    def exit_joints(self, measured_rad: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64] | None:
+        """The joint interfaces' command to leave the arm with: zero velocities, or the joints'
+        measured positions (``measured_rad``, else the last sample's); None if there is none."""
+        if self._joints is None:
+            return None
+        measured = measured_rad if measured_rad is not None else self._last_joints
+        return self._joints.exit_command(np.full(self._joints.joints, math.nan) if measured is None else measured)
 
     def exit_command(self, measured_m: float = math.nan) -> float | None:
         """The command to leave the arm with when the controller ends: zero velocity (velocity,
@@ -166,15 +202,20 @@ class ControllerCore:
         clock_ns: int,
         sim_time: bool = False,
         position_m: float = math.nan,
+        joints_rad: npt.NDArray[np.float64] | None = None,
     ) -> Answer | None:
         """One reading (N) stamped ``stamp_ns``, arrived at ``clock_ns`` (node clock, ns).
 
         ``sim_time``: the clock is simulated, and may lag the stamps (judge staleness by the
         newer). ``position_m``: the joint's measured position (m), which the position interface
-        integrates from. None: the sample is ignored (a repeated stamp) and needs no answer.
+        integrates from. ``joints_rad``: the arm's measured joints (rad, the chain's order), which
+        the joint interfaces need (after :meth:`attach`). None: the sample is ignored (a repeated
+        stamp) and needs no answer.
         """
         if math.isfinite(position_m):
             self._last_position_m = position_m
+        if joints_rad is not None:
+            self._last_joints = joints_rad
         # Every reading is the sensor's, whatever its stamp says: a non-finite or over-limit one
         # latches the stop even when its stamp keeps it from being controlled.
         latch = self._latch
@@ -197,7 +238,7 @@ class ControllerCore:
                     'back',
                 )
             )
-            return Answer(self._last_command, None)
+            return Answer(self._last_command, None, self.held_joints)
         if arrival is Arrival.NEW_BASE:
             self.notices.append(
                 Notice(
@@ -221,7 +262,13 @@ class ControllerCore:
             velocity = self._law.step(force, desired, rate, time_base.since_s)
             self._last_error_n = force - desired
         command = self._arm.step(velocity, self._last_position_m, latch.latched)
-        self._law.set_lead_limited(self._arm.lead_limited)
+        limited = self._arm.lead_limited
+        joint_command = None
+        if self._joints is not None:
+            joint_command = self._joint_step(command)
+            limited = limited or self._joints.limited
+            command = self._last_command if latch.latched else command
+        self._law.set_lead_limited(limited)
         self._last_command = command
         law = self._law
         flags = law.flags | (FLAG_RETRACTING if latch.retracting else 0)
@@ -239,12 +286,28 @@ class ControllerCore:
             float(flags),
             float(latch.reason),
         )
-        return Answer(command, state)
+        return Answer(command, state, joint_command)
+
+    def _joint_step(self, speed: float) -> npt.NDArray[np.float64]:
+        """Every joint's command for the speed along the force axis; a fault latches the stop."""
+        joints = self._joints
+        assert joints is not None
+        if self._last_joints is None:
+            msg = 'a joint interface sample without the measured joints (joints_rad)'
+            raise ValueError(msg)
+        command = joints.step(speed, self._last_joints, self._latch.latched)
+        if joints.fault is not None:
+            self._latch.latch(joints.fault.reason, joints.fault.detail)
+            command = joints.held
+        self._last_joint_command = command
+        return command
 
     def _restart(self) -> None:
         """The law, and the arm's position reference, start afresh (the reference's time base is the caller's)."""
         self._law.reset()
         self._arm.restart()
+        if self._joints is not None:
+            self._joints.restart()
 
     def _restart_control(self) -> None:
         """After a stop: the law, the arm's position reference and the reference's time base start afresh."""
@@ -254,6 +317,12 @@ class ControllerCore:
     def _hold(self) -> str:
         """Command the arm's safe stop; what it is told while the stop is latched, in words."""
         self._last_command = self._arm.step(0.0, self._last_position_m, True)
+        if self._joints is not None:
+            measured = self._last_joints if self._last_joints is not None else np.full(self._joints.joints, math.nan)
+            self._last_joint_command = self._joints.hold(measured)
+            if self._config.command.interface == 'joint_positions':
+                return 'holding the joints at their positions when the stop latched'
+            return 'commanding zero joint velocities'
         if self._config.command.interface == 'position':
             return f'holding the joint at {self._last_command:.6g} m, its position when the stop latched'
         return 'commanding zero velocity'
@@ -318,6 +387,12 @@ class ControllerCore:
                 f'position reference held {self._config.command.max_lead_m:g} m ahead of the joint '
                 '(max_lead_m): the joint is not following; adaptation frozen'
             )
+        elif self._joints is not None and self._joints.limited:
+            level = 'warn'
+            message = (
+                f'joint command bounded (the joints {self._config.command.max_lead_m:g} m behind at the tool, '
+                'or a joint at its velocity limit): the arm is not following; adaptation frozen'
+            )
         else:
             level = 'ok'
             message = f'{law.params.controller} {"in contact" if law.in_contact else "approaching"}'
@@ -332,9 +407,13 @@ class ControllerCore:
             'bias_n': latch.bias_n,
             'safe_stop': int(latch.reason),
             'command_interface': self._config.command.interface,
-            'lead_limited_commands': self._arm.lead_limited_count,
+            'lead_limited_commands': self._arm.lead_limited_count
+            + (0 if self._joints is None else self._joints.lead_limited_count),
             'reference': 'topic' if self._config.use_topic else self._config.reference.type,
             'desired_wrench_messages': self._topic.accepted,
             'desired_wrench_stale_events': self._topic.stale_events,
         }
+        if self._joints is not None:
+            values['velocity_limited_commands'] = self._joints.velocity_limited_count
+            values['manipulability'] = self._joints.manipulability
         return Status(level, message, values)

@@ -8,17 +8,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
+
 
 @dataclass(frozen=True)
 class Answer:
     """What one sample is answered with: the arm's command, and the state row if it was controlled.
 
     ``command``: in the command interface's unit (force_control.core.command): m/s for a
-    velocity or a twist, m for a position.
+    velocity or a twist, m for a position; for the joint interfaces the speed along the force
+    axis, and ``joints`` the command of every joint (rad or rad/s, in the chain's order).
     """
 
     command: float
     state: tuple[float, ...] | None
+    joints: npt.NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,9 @@ class StopReason(enum.IntEnum):
     OVER_FORCE = _OVER_FORCE
     # Not a reading: another node publishes the arm's commands too (the node sees it on the graph).
     OTHER_COMMANDER = 5
+    # Not a reading: the arm's pose (the joint interfaces, force_control.core.joint_command).
+    SINGULAR = 6
+    JOINT_LIMIT = 7
 
     @property
     def description(self) -> str:
@@ -52,6 +55,8 @@ _DESCRIPTIONS = {
     StopReason.OVER_RANGE: 'force reading at the sensor range (over-range)',
     StopReason.OVER_FORCE: 'over-force: |f| above force_limit_n',
     StopReason.OTHER_COMMANDER: 'another node publishes the arm commands too',
+    StopReason.SINGULAR: 'near a singularity: manipulability below arm.min_manipulability',
+    StopReason.JOINT_LIMIT: 'a joint at its position limit (within arm.joint_limit_margin_rad)',
 }
 
 

@@ -46,6 +46,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.duration import Duration
@@ -55,13 +56,15 @@ from std_srvs.srv import Trigger
 
 from force_control import layouts, protocol
 from force_control.config import CONTROLLER
+from force_control.core.chain import Chain, ChainError
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
+from force_control.core.joint_command import JOINT_INTERFACES, JointCommand
 from force_control.core.safety import StopReason
 from force_control.errors import ForceControlError
 from force_control.params import NODE_NAME
 from force_control.paramspec import Table, Values
-from force_control.ros.arm_io import ArmOutput, JointPosition
+from force_control.ros.arm_io import ArmOutput, JointStates, RobotDescription
 from force_control.ros.commanders import COMMANDER_CHECK_S, describe, other_commanders, unnamed
 from force_control.ros.desired_wrench import DesiredWrench, read_wrench
 from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
@@ -128,10 +131,22 @@ class OuterForceController(Node):
         )
         self._state_wire = ControllerStateEncoder(self._frame_id)
         self._arm = ArmOutput(self, config.command)
-        self._joint: JointPosition | None = None
+        # The joints the command is made from: one (position), or the chain's (joint interfaces).
+        self._joints: JointStates | None = None
+        self._description: RobotDescription | None = None
+        timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
         if self._interface == 'position':
-            timeout_ns = round(v.number('position.joint_state_timeout_s') * 1e9)
-            self._joint = JointPosition(self, v.text('position.joint_name'), timeout_ns, self._ignored.warn)
+            name = v.text('position.joint_name')
+            self._joints = JointStates(self, (name,), 'position.joint_name', timeout_ns, self._ignored.warn)
+        elif self._interface in JOINT_INTERFACES:
+            source = f'the chain from arm.base_frame to sensor_frame_id = {self._frame_id!r}'
+            self._joints = JointStates(self, (), source, timeout_ns, self._ignored.warn)
+            self._description = RobotDescription(
+                self,
+                v.text('arm.robot_description_file'),
+                round(v.number('arm.robot_description_timeout_s') * 1e9),
+                self._on_urdf,
+            )
         self._state_pub = self.create_publisher(ControllerState, protocol.CONTROLLER_STATE_TOPIC, DATA_QOS)
         self._publish_state = raw_publisher(self._state_pub)
         self._outputs_matched = False  # the first sample's wait for them is over
@@ -143,6 +158,8 @@ class OuterForceController(Node):
         self.create_timer(1.0, self._publish_diagnostics)
         self._commanders_named = True  # the other commanders of the latched stop were named
         self.create_timer(COMMANDER_CHECK_S, self._watch_commanders)
+        if self._description is not None:
+            self._description.start()
         self.get_logger().info(
             f'{config.law.controller} k_f = {config.law.k_f:g}, reference '
             f'{config.reference.type}; {self._interface} commands on {self._arm.topic}; waiting for '
@@ -156,6 +173,35 @@ class OuterForceController(Node):
 
     def _apply(self, config: ControllerConfig, changed: set[str]) -> None:
         self._core.configure(config)
+
+    def _on_urdf(self, urdf: str) -> None:
+        """The joint interfaces' arm: its chain from the URDF, or a refusal that says why not."""
+        assert self._description is not None and self._joints is not None
+        config = self._core.config
+        if self._core.joints is not None:
+            if urdf == self._core.joints.chain.urdf:
+                return
+            self._description.refuse(
+                f'a new robot description on {self._description.source} while running: '
+                'the joint interfaces keep the first one (restart the controller for the new arm)'
+            )
+            return
+        try:
+            chain = Chain(urdf, config.arm.base_frame, self._frame_id)
+            joints = JointCommand(
+                config.arm, chain, self._interface, config.force_axis, config.command.max_lead_m, config.period_s
+            )
+        except ChainError as exc:
+            self._description.refuse(f'{exc} ({self._description.source}): the loop is not running')
+            return
+        joints.warm_up()
+        self._core.attach(joints)
+        self._joints.expect(chain.joint_names)
+        self._arm.resize(chain.joints)
+        self.get_logger().info(
+            f'{self._interface}: {chain.joints} joints from {chain.base_frame} to {chain.tip_frame} '
+            f'({", ".join(chain.joint_names)}), from {self._description.source}'
+        )
 
     # -- the control cycle --------------------------------------------------------------------
 
@@ -205,17 +251,24 @@ class OuterForceController(Node):
         # (a tenth of the cycle's Python under load).
         now = self.get_clock().now().nanoseconds if sim_time else time.time_ns()
         position = math.nan
-        if self._joint is not None:
-            position = self._joint.for_sample(stamp, sim_time, now)
-            if math.isnan(position):
+        joints = None
+        if self._joints is not None:
+            if self._description is not None and self._core.joints is None:
+                return  # no chain yet: the description refuses the loop after its timeout
+            measured = self._joints.for_sample(stamp, sim_time)
+            if measured is None:
                 return
+            if self._description is None:
+                position = float(measured[0])
+            else:
+                joints = measured
         if sim_time and self._core.config.use_topic:
             self._desired.wait_for(stamp, now)
-        answer = self._core.sample(stamp, reading, now, sim_time, position)
+        answer = self._core.sample(stamp, reading, now, sim_time, position, joints)
         self._tell()
         if answer is None:
             return
-        self._arm.send(stamp, answer.command)
+        self._arm.send(stamp, answer.command, answer.joints)
         if answer.state is not None:
             self._publish_state(self._state_wire.encode(stamp, answer.state))
 
@@ -259,29 +312,43 @@ class OuterForceController(Node):
             self._commanders_named = True
             self.get_logger().error(f'the other commander: {describe(others)} also publishing on {topic}')
 
-    def _send_stop(self, command: float | None = None) -> None:
+    def _send_stop(self, command: float | None = None, joints: np.ndarray | None = None) -> None:
         last = self._core.last_stamp_ns
         held = self._core.held_command if command is None else command
-        self._arm.send_stop(held, self.get_clock().now().nanoseconds if last is None else last)
+        if self._description is not None:
+            joints = self._core.held_joints if joints is None else joints
+            if joints is None:
+                return  # no arm known yet: nothing was ever sent
+        self._arm.send_stop(held, self.get_clock().now().nanoseconds if last is None else last, joints)
 
     def close(self) -> None:
         """Leave the arm safe before the node goes, however it ends (force_control.ros.loop.run_node):
         a ros2_control velocity controller keeps its last command, so the last one sent must be
         zero velocity, a zero twist or the measured joint position - and delivered, not queued."""
-        measured = self._joint.position_m if self._joint is not None else math.nan
-        command = self._core.exit_command(measured)
+        joints = None
+        if self._description is not None:
+            measured_joints = self._joints.positions if self._joints is not None and self._joints.stamp_ns else None
+            joints = self._core.exit_joints(measured_joints)
+            command: float | None = 0.0 if joints is not None else None
+            said = '' if joints is None else '[' + ', '.join(f'{value:.6g}' for value in joints) + ']'
+        else:
+            measured = float(self._joints.positions[0]) if self._joints is not None else math.nan
+            command = self._core.exit_command(measured)
+            said = '' if command is None else f'{command:.6g}'
         if command is None:
-            self.get_logger().error('exiting with no joint position ever measured: no position to hold, none sent')
+            self.get_logger().error(
+                'exiting with no joint position ever measured (or no arm known): no command to hold, none sent'
+            )
             return
         if not self.context.ok():
             self.get_logger().error('exiting after the ROS context shut down: the safe command could not be sent')
             return
-        self._send_stop(command)
+        self._send_stop(command, joints)
         readers = self._arm.publisher.get_subscription_count()
         acked = self._arm.publisher.wait_for_all_acked(Duration(seconds=EXIT_ACK_TIMEOUT_S))
-        unit = 'm' if self._interface == 'position' else 'm/s'
+        unit = {'position': 'm', 'joint_positions': 'rad', 'joint_velocities': 'rad/s'}.get(self._interface, 'm/s')
         self.get_logger().info(
-            f'exiting: sent the safe command ({command:.6g} {unit}) on {self._arm.topic} to {readers} subscriber(s)'
+            f'exiting: sent the safe command ({said} {unit}) on {self._arm.topic} to {readers} subscriber(s)'
             + (
                 ', acknowledged'
                 if acked
@@ -290,9 +357,9 @@ class OuterForceController(Node):
         )
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if self._joint is not None and self._joint.refusal:
-            self._joint.retry()
-            response.success, response.message = True, 'the position interface waits for a joint state again'
+        if self._joints is not None and self._joints.refusal:
+            self._joints.retry()
+            response.success, response.message = True, 'the loop waits for a joint state again'
             return response
         others = other_commanders(self, self._arm.publisher.topic_name)
         if others:
@@ -316,8 +383,9 @@ class OuterForceController(Node):
         values['ignored_messages'] = self._ignored.count
         values['scheduling'] = self._scheduling
         level, message = LEVELS[status.level], status.message
-        if self._joint is not None and self._joint.refusal:
-            level, message = DiagnosticStatus.ERROR, self._joint.refusal
+        refusal = next((a.refusal for a in (self._description, self._joints) if a is not None and a.refusal), '')
+        if refusal:
+            level, message = DiagnosticStatus.ERROR, refusal
         self._diag_pub.publish(make_diagnostics(self, NODE_NAME, level, message, values))
 
 

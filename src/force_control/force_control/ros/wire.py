@@ -243,7 +243,7 @@ class LabelledArrayEncoder:
         self._format = f'<{size}d'
         self._layouts: dict[int, tuple[bytearray, int]] = {}  # label length: (bytes, values' offset)
 
-    def encode(self, label: str, values: Sequence[float]) -> bytes:
+    def encode(self, label: str, values: Iterable[float]) -> bytes:
         text = label.encode()
         layout = self._layouts.get(len(text))
         if layout is None:

@@ -59,7 +59,10 @@ class ArmModelParams:
     plate_position_m: tuple[float, float, float] = (-0.4919, -0.1333, 0.3739)
     plate_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
     friction: float = 0.3
-    contact_time_constant_s: float = 0.001
+    # Eight timesteps: at two (1 ms) the tool's contact chattered while it slid (a 0.5 mm slip
+    # threw the contact force between 0.4 and 20 N in consecutive samples, the spring's steady at
+    # 8 N); at eight it is still far stiffer than the plate's spring.
+    contact_time_constant_s: float = 0.004
     home_rad: tuple[float, ...] = HOME_RAD
 
 

@@ -318,7 +318,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         'contact.time_constant_s',
         float,
         MODEL.contact_time_constant_s,
-        "the tool's contact: MuJoCo's time constant (stiff against the spring)",
+        "the tool's contact: MuJoCo's time constant (stiff against the spring; below about 4 timesteps it chatters)",
         's',
         1e-4,
         0.1,

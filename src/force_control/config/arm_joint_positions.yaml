@@ -1,0 +1,33 @@
+# A 6-joint ros2_control arm taking joint positions (a UR, a KUKA, a Franka): every joint of its
+# forward position controller (position_controllers/JointGroupPositionController, or
+# forward_command_controller on position interfaces), the controller making the joint commands
+# itself from the URDF (pinocchio): no MoveIt Servo in between. Values for a UR-class arm with a
+# 6-axis cell at tool0 pressing on a 1e4 N/m surface, as sim_arm simulates it.
+# Usage:
+#   ros2 run force_control outer_force_controller --ros-args \
+#       --params-file config/outer_force_controller.yaml --params-file config/arm_joint_positions.yaml
+# Reads /force_torque_sensor_broadcaster/wrench, /joint_states (joint_state_broadcaster) and
+# /robot_description (robot_state_publisher, transient local); sends std_msgs/Float64MultiArray
+# [rad], one per joint of the chain base_link -> tool0 in the URDF's order, on
+# /forward_position_controller/commands. doc/real_arms.md explains each value.
+outer_force_controller:
+  ros__parameters:
+    command_interface: joint_positions
+    sample_rate_hz: 500.0           # the arm's: a UR e-series driver's 500 Hz
+    sensor_frame_id: tool0          # the wrench's frame_id, and the URDF frame the force axis turns with
+    arm.base_frame: base_link       # the chain's start: the arm's fixed base in the URDF
+    force_axis: [0.0, 0.0, -1.0]    # the surface pushes the tool back along -z of tool0 (z points out of the flange)
+    press_direction: -1             # moving along -force_axis (out of the flange) presses harder
+    position.max_lead_m: 0.002      # the joints' reference never leads them by more than 2 mm at the tool
+    velocity_limit_m_per_s: 0.05
+    k_f: 0.002                      # k k_f = 20 1/s on 1e4 N/m: well inside a 20 Hz joint servo's bandwidth
+    gamma: 0.0001                   # the surface's compliance, 1/(1e4 N/m); TTC's feed-forward
+    gamma_hat_initial: 0.0001
+    alpha: 1.0e-5                   # TTCA: forces here are tens of newtons, the paper's tenths
+    gamma_max: 0.01
+    contact_threshold_n: 1.0
+    contact_hysteresis_n: 0.5
+    force_limit_n: 100.0
+    sensor_range_n: 200.0           # the cell's full scale
+    reference.offset_n: 10.0        # f_d = 10 + 5 sin(2 pi 0.5 t) N
+    reference.amplitude_n: 5.0

@@ -1,0 +1,308 @@
+"""The law's velocity as every joint of an arm's command (pure): the ``joint_*`` interfaces.
+
+The force axis is fixed in the sensor frame, which turns with the tool; each sample the chain's
+forward kinematics (force_control.core.chain, pinocchio) carries it to the base,
+``a = R_base_sensor(q) a_sensor``, and the law's velocity ``v`` (press_direction applied, as the
+1-D velocity interface sends it) becomes a twist of the sensor frame in the base frame whose
+other five components hold the pose the loop started from (p0, R0):
+
+    linear  = v a + k_hold (e - (e . a) a),   e = p0 - p
+    angular = k_hold log(R0 R^T)
+
+``k_hold`` is ``arm.hold_gain_per_s``: a small gain (1/s), far below the joint servos'
+bandwidth, that only undoes drift off the axis. The twist becomes joint velocities by damped
+least squares, ``qd = J^T (J J^T + lambda^2 I)^-1 twist`` (``arm.damping_m``), scaled down as a
+whole if a joint would pass its velocity limit (the URDF's), which keeps the tool's direction.
+Then, by interface:
+
+* ``joint_velocities``: qd (rad/s), one per joint (ros2_control's forward velocity controller).
+* ``joint_positions``: ``q_ref_n = q_ref_n-1 + qd period`` from the measured joints when the
+  loop starts or resumes (ros2_control's forward position controller), with the 1-D position
+  interface's lead bound on the tool: when the reference's lead over the measured joints moves
+  the tool more than ``position.max_lead_m`` (to first order, ``|J_linear (q_ref - q)|``), it is
+  pulled back along itself to the bound, and the caller freezes the adaptation for the next
+  sample, as for the 1-D position interface.
+
+A command scaled down to the velocity limits is also *limited* (the arm does not do what the law
+asks: the adaptation freezes). A pose whose manipulability ``sqrt(det(J J^T))`` is below
+``arm.min_manipulability``, or a joint within ``arm.joint_limit_margin_rad`` of a position limit,
+is a *fault*: the caller latches the safe stop with its reason, which holds the measured joint
+positions (``joint_positions``) or sends zero joint velocities. At a fault the arm is not moved
+further into it: the check runs before the command is made.
+
+The per-sample maths after pinocchio's forward kinematics is one numba kernel
+(``joint_command_step``), as the 1-D interfaces' is: numpy's calls on 6-vectors cost a
+microsecond each, and a sample makes thirty of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control.core.chain import Chain, ChainError
+from force_control.core.jit import kernel
+from force_control.core.safety import StopReason
+
+FloatArray = npt.NDArray[np.float64]
+
+JOINT_INTERFACES = ('joint_positions', 'joint_velocities')
+# Six components to control (one along the axis, five held): fewer joints cannot.
+MIN_JOINTS = 6
+
+
+@dataclass(frozen=True)
+class JointSpaceParams:
+    """How the joint interfaces map the law's velocity to the joints (see the module docstring).
+
+    No defaults and no checks here: the outer_force_controller table (force_control.params)
+    holds each one's default and bounds."""
+
+    base_frame: str  # the URDF frame the chain starts from (the arm's fixed base)
+    hold_gain_per_s: float  # k_hold: how fast the other five components return to the start pose
+    damping_m: float  # lambda of the damped least squares
+    min_manipulability: float  # below it the pose is near a singularity: a safe stop
+    joint_limit_margin_rad: float  # a joint this close to a position limit is at it: a safe stop
+
+
+@dataclass(frozen=True)
+class Fault:
+    """Why the arm must stop: the safe-stop reason and what was found."""
+
+    reason: StopReason
+    detail: str
+
+
+# The parameter vector of the kernel.
+P_GAIN, P_DAMPING_SQ, P_MIN_MANIPULABILITY, P_MAX_LEAD, P_PERIOD, P_POSITIONS = range(6)
+N_PARAMS = 6
+# Its state vector.
+S_RUNNING = 0  # 1 once the position reference has started from the measured joints
+S_MANIPULABILITY = 1  # at the last step
+S_JOINT = 2  # the joint found at its limit (an index), by the last step
+N_STATE = 3
+# The kernel's answer: bits of what bounded the command, or a fault.
+LIMITED_VELOCITY, LIMITED_LEAD = 1, 2
+FAULT_JOINT_LIMIT, FAULT_SINGULAR = -1, -2
+
+
+@kernel
+def joint_command_step(
+    p: FloatArray,
+    s: FloatArray,
+    bounds: FloatArray,
+    axis: FloatArray,
+    jacobian: FloatArray,
+    rotation: FloatArray,
+    position: FloatArray,
+    start: FloatArray,
+    rotation_error: FloatArray,
+    q: FloatArray,
+    velocity: float,
+    reference: FloatArray,
+    out: FloatArray,
+) -> int:
+    """One sample's joint command into ``out`` (see the module docstring); the answer is a
+    fault (< 0: nothing written) or the LIMITED_* bits of what bounded it.
+
+    ``bounds`` rows: each joint's middle, half range less the margin, inverse velocity limit;
+    ``axis``: the force axis in the sensor frame; ``jacobian``, ``rotation``, ``position``: the
+    chain's at ``q``; ``start``: the position to hold; ``rotation_error``: the rotation vector
+    back to the start's orientation; ``reference``: the position reference (updated).
+    """
+    n = q.shape[0]
+    for i in range(n):
+        if abs(q[i] - bounds[0, i]) >= bounds[1, i]:
+            s[S_JOINT] = i
+            return FAULT_JOINT_LIMIT
+    jjt = jacobian @ jacobian.T
+    s[S_MANIPULABILITY] = math.sqrt(max(np.linalg.det(jjt), 0.0))
+    if s[S_MANIPULABILITY] < p[P_MIN_MANIPULABILITY]:
+        return FAULT_SINGULAR
+    gain = p[P_GAIN]
+    direction = rotation @ axis
+    offset = start - position
+    along = velocity - gain * (offset @ direction)
+    twist = np.empty(6)
+    for k in range(3):
+        twist[k] = along * direction[k] + gain * offset[k]
+        twist[3 + k] = gain * rotation_error[k]
+    for k in range(6):
+        jjt[k, k] += p[P_DAMPING_SQ]
+    rates = jacobian.T @ np.linalg.solve(jjt, twist)
+    answer = 0
+    over = 0.0
+    for i in range(n):
+        over = max(over, abs(rates[i]) * bounds[2, i])
+    if over > 1.0:
+        rates /= over
+        answer |= LIMITED_VELOCITY
+    if p[P_POSITIONS] < 0.5:
+        out[:] = rates
+        return answer
+    if s[S_RUNNING] < 0.5:
+        reference[:] = q
+        s[S_RUNNING] = 1.0
+    lead = reference + rates * p[P_PERIOD] - q
+    tool = jacobian[:3] @ lead
+    moved = math.sqrt(tool @ tool)
+    if moved > p[P_MAX_LEAD]:
+        lead *= p[P_MAX_LEAD] / moved
+        answer |= LIMITED_LEAD
+    reference[:] = q + lead
+    out[:] = reference
+    return answer
+
+
+class JointCommand:
+    """One arm's joint-space command with its state; :meth:`step` once per answered sample."""
+
+    def __init__(
+        self,
+        params: JointSpaceParams,
+        chain: Chain,
+        interface: str,
+        force_axis: tuple[float, float, float],
+        max_lead_m: float,
+        period_s: float,
+    ) -> None:
+        if interface not in JOINT_INTERFACES:
+            msg = f'command_interface {interface!r} is not one of {", ".join(JOINT_INTERFACES)}'
+            raise ChainError(msg)
+        if chain.joints < MIN_JOINTS:
+            msg = (
+                f'the chain from {chain.base_frame!r} to {chain.tip_frame!r} has {chain.joints} joints '
+                f'({", ".join(chain.joint_names)}); the joint interfaces hold five components of the '
+                f"tool's pose and need at least {MIN_JOINTS}: use the 1-D position or velocity interface"
+            )
+            raise ChainError(msg)
+        self.params = params
+        self.chain = chain
+        self._positions = interface == 'joint_positions'
+        n = chain.joints
+        self._p = np.zeros(N_PARAMS)
+        self._p[P_GAIN] = params.hold_gain_per_s
+        self._p[P_DAMPING_SQ] = params.damping_m**2
+        self._p[P_MIN_MANIPULABILITY] = params.min_manipulability
+        self._p[P_MAX_LEAD] = max_lead_m
+        self._p[P_PERIOD] = period_s
+        self._p[P_POSITIONS] = 1.0 if self._positions else 0.0
+        self._s = np.zeros(N_STATE)
+        # A joint is at a limit when |q - middle| >= half range less the margin (an unbounded
+        # joint's middle is 0 and its half range infinite).
+        bounded = np.isfinite(chain.lower_rad) & np.isfinite(chain.upper_rad)
+        self._bounds = np.array(
+            [
+                np.where(bounded, (chain.lower_rad + chain.upper_rad) / 2, 0.0),
+                np.where(bounded, (chain.upper_rad - chain.lower_rad) / 2 - params.joint_limit_margin_rad, math.inf),
+                1.0 / chain.velocity_limit,
+            ]
+        )
+        self._axis = np.array(force_axis, dtype=float)
+        self._start: tuple[FloatArray, FloatArray] | None = None  # p0, R0 of the running loop
+        self._reference = np.zeros(n)
+        self._out = np.zeros(n)
+        self._held = np.zeros(n)
+        self.fault: Fault | None = None  # found by the last step
+        self.limited = False  # the last command was scaled to the velocity limits or lead-bounded
+        self.lead_limited_count = 0
+        self.velocity_limited_count = 0
+
+    @property
+    def joints(self) -> int:
+        return self.chain.joints
+
+    def warm_up(self) -> None:
+        """Compile the kernel now, not on the first sample (as ControllerCore.warm_up): a spare
+        command that stops at nothing steps once from the middle of the joints' ranges."""
+        params = dataclasses.replace(self.params, min_manipulability=0.0, joint_limit_margin_rad=0.0)
+        interface = 'joint_positions' if self._positions else 'joint_velocities'
+        spare = JointCommand(params, self.chain, interface, tuple(self._axis), self._p[P_MAX_LEAD], self._p[P_PERIOD])
+        spare.step(0.0, np.where(np.isfinite(self._bounds[0]), self._bounds[0], 0.0), stopped=False)
+
+    @property
+    def manipulability(self) -> float:
+        """sqrt(det(J J^T)) at the last step that ran (NaN before one)."""
+        return float(self._s[S_MANIPULABILITY]) if self._start is not None or self.fault else math.nan
+
+    @property
+    def held(self) -> FloatArray:
+        """The safe stop's command: the joint positions measured when it latched, or zero velocities."""
+        return self._held.copy()
+
+    def restart(self) -> None:
+        """Start afresh from the next measured joints: a new pose to hold, a new position reference."""
+        self._start = None
+        self._s[S_RUNNING] = 0.0
+
+    def hold(self, joints_rad: FloatArray) -> FloatArray:
+        """Latch the safe stop's command from the measured joints (rad) and return it."""
+        self._held = np.array(joints_rad, dtype=float) if self._positions else np.zeros(self.joints)
+        self.restart()
+        self.limited = False
+        return self.held
+
+    def exit_command(self, joints_rad: FloatArray) -> FloatArray | None:
+        """The command to leave the arm with: the measured joints (positions; None if not finite), or zeros."""
+        if not self._positions:
+            return np.zeros(self.joints)
+        q = np.asarray(joints_rad, dtype=float)
+        return q.copy() if q.shape == (self.joints,) and np.isfinite(q).all() else None
+
+    def _fault(self, code: int, q: FloatArray) -> Fault:
+        chain, params = self.chain, self.params
+        if code == FAULT_JOINT_LIMIT:
+            index = int(self._s[S_JOINT])
+            limit = chain.lower_rad[index] if q[index] < self._bounds[0, index] else chain.upper_rad[index]
+            return Fault(
+                StopReason.JOINT_LIMIT,
+                f'{chain.joint_names[index]} at {q[index]:.6g} rad, within arm.joint_limit_margin_rad = '
+                f'{params.joint_limit_margin_rad:g} rad of its limit {limit:.6g} rad',
+            )
+        return Fault(
+            StopReason.SINGULAR,
+            f'manipulability {self._s[S_MANIPULABILITY]:.3g} below arm.min_manipulability = '
+            f'{params.min_manipulability:g} at joints [{", ".join(f"{v:.4g}" for v in q)}] rad',
+        )
+
+    def step(self, velocity_m_per_s: float, joints_rad: FloatArray, stopped: bool) -> FloatArray:
+        """The joints' command for the law's velocity along the force axis (m/s, +: pressing
+        harder), from the measured joints (rad, the chain's order); while ``stopped``, the held one.
+
+        Sets :attr:`fault` when the pose is one to stop at (the caller latches the stop, whose
+        :meth:`hold` makes the command), :attr:`limited` when the command was bounded."""
+        self.fault = None
+        self.limited = False
+        if stopped:
+            return self.held
+        chain = self.chain
+        chain.update(joints_rad)
+        if self._start is None:
+            self._start = (chain.position.copy(), chain.rotation.copy())
+        answer = joint_command_step(
+            self._p,
+            self._s,
+            self._bounds,
+            self._axis,
+            chain.jacobian,
+            chain.rotation,
+            chain.position,
+            self._start[0],
+            chain.rotation_error(self._start[1]),
+            joints_rad,
+            float(velocity_m_per_s),
+            self._reference,
+            self._out,
+        )
+        if answer < 0:
+            self.fault = self._fault(answer, joints_rad)
+            return self.held
+        if answer:
+            self.limited = True
+            self.velocity_limited_count += answer & LIMITED_VELOCITY
+            self.lead_limited_count += (answer & LIMITED_LEAD) // LIMITED_LEAD
+        return self._out.copy()

@@ -1,0 +1,159 @@
+"""The controller driving every joint of the simulated arm (its joint interfaces), real processes.
+
+sim_arm and outer_force_controller each in its own process in lockstep, the controller reading
+the arm's URDF from /robot_description (or a file) and its joints from /joint_states as it would
+a UR's, with config/arm_joint_*.yaml: the contact force follows the sine, the arm's ground truth
+agrees, and the stops and refusals say why in one line.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from conftest import CONFIG
+from force_control import protocol
+from force_control.core.safety import StopReason
+from force_control.protocol import STATE_FIELDS
+from force_control.ros.arm_io import SAFE_STOP_LABEL
+from force_control_msgs.msg import ArmTruth
+from rosgraph import Processes, graph, processes
+
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+F, DF, STOP, T = (STATE_FIELDS.index(name) for name in ('f_n', 'df_n', 'stop', 't_s'))
+SECONDS = 4.0  # at 500 Hz: 2000 samples, two periods of the 0.5 Hz sine
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    with processes(tmp_path) as group:
+        yield group
+
+
+def start(procs: Processes, interface: str, *controller: str, arm: tuple[str, ...] = ()) -> subprocess.Popen[bytes]:
+    procs.start(
+        'sim_arm',
+        '-p',
+        'mode:=lockstep',
+        '-p',
+        f'servo_interface:={interface}',
+        '-p',
+        'wait_for_controller_s:=60.0',
+        *arm,
+        name='arm',
+    )
+    return procs.start(
+        'outer_force_controller',
+        '--params-file', str(CONFIG / 'outer_force_controller.yaml'),
+        '--params-file', str(CONFIG / f'arm_{interface}.yaml'),
+        '-p', 'use_sim_time:=true',
+        *controller,
+        name='controller',
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize('interface', ['joint_positions', 'joint_velocities'])
+def test_the_controller_presses_the_arm_on_the_plate_through_every_joint(procs: Processes, interface: str) -> None:
+    controller = start(procs, interface, '-p', 'controller:=ttc')
+    with graph() as g:
+        states = g.collect_states()
+        truths = g.collect(ArmTruth, '/sim_arm/ground_truth', RELIABLE)
+        joints = g.collect(JointState, protocol.JOINT_STATES_TOPIC, RELIABLE)
+        commands = g.collect(Float64MultiArray, protocol.COMMAND_TOPICS[interface], RELIABLE)
+        done = g.spin_until(lambda: len(states) >= SECONDS * 500, 300.0)
+        assert done, procs.log('controller') + procs.log('arm')
+        # Its exit leaves the arm safe: the joints held where they are, or zero velocities.
+        procs.stop(controller)
+        assert g.spin_until(lambda: commands[-1].layout.dim[0].label == SAFE_STOP_LABEL, 10.0)
+    last = np.array(commands[-1].data)
+    if interface == 'joint_positions':
+        assert np.allclose(last, joints[-1].position, atol=1e-3)
+    else:
+        assert not last.any()
+    log = procs.log('controller')
+    assert f'{interface}: 6 joints from base_link to tool0' in log, log
+    rows = np.array(states)
+    assert not rows[:, STOP].any(), log
+    settled = rows[rows[:, T] > 2.0]
+    # The sine (10 +- 5 N at 0.5 Hz) through a 20 Hz joint servo and a 1e4 N/m plate, measured
+    # 0.25 N RMS offline: a loop that drives the wrong joints, signs or frames is off by newtons.
+    rms = float(np.sqrt(np.mean(settled[:, DF] ** 2)))
+    assert rms < 1.0, f'RMS force error {rms:.3f} N'
+    assert settled[:, F].min() > 4.0 and settled[:, F].max() < 16.0
+    # Every command has every joint; the plate's spring holds what the sensor reads.
+    assert {len(c.data) for c in commands} == {6}
+    assert abs(truths[-1].spring_force_n - rows[-1, F]) < 2.0
+
+
+def test_a_urdf_file_serves_as_the_description(procs: Processes) -> None:
+    start(procs, 'joint_velocities', '-p', f'arm.robot_description_file:={CONFIG / "sim_arm.urdf"}')
+    with graph() as g:
+        states = g.collect_states()
+        assert g.spin_until(lambda: len(states) >= 200, 300.0), procs.log('controller')
+    assert f'from {CONFIG / "sim_arm.urdf"}' in procs.log('controller')
+
+
+def refused_once(procs: Processes, what: str) -> None:
+    """The controller refused the loop, saying ``what`` in one line and no traceback."""
+    with graph() as g:
+        states = g.collect_states()
+        assert g.spin_until(lambda: what in procs.log('controller'), 120.0), procs.log('controller')
+        g.spin_for(1.0)
+    log = procs.log('controller')
+    assert not states, 'the loop ran without its chain'
+    assert sum(what in line for line in log.splitlines()) == 1, log
+    assert 'Traceback' not in log
+
+
+def test_a_description_without_the_base_frame_refuses_the_loop_with_one_line(procs: Processes) -> None:
+    start(procs, 'joint_positions', '-p', 'arm.base_frame:=world')
+    refused_once(procs, "the robot description has no frame 'world' (the base of the chain)")
+
+
+def test_a_missing_description_refuses_the_loop_with_one_line(procs: Processes) -> None:
+    # The arm's description on another topic: nothing on /robot_description.
+    start(
+        procs,
+        'joint_velocities',
+        '-p',
+        'arm.robot_description_timeout_s:=1.0',
+        arm=('-r', '/robot_description:=/other_description'),
+    )
+    refused_once(procs, 'no robot description on /robot_description within 1 s')
+
+
+def test_a_pose_near_a_singularity_latches_the_stop_and_holds_the_joints(procs: Processes, tmp_path: Path) -> None:
+    # A manipulability threshold above the home pose's (0.082): the first sample is "near" one.
+    start(procs, 'joint_positions', '-p', 'arm.min_manipulability:=0.1')
+    with graph() as g:
+        states = g.collect_states()
+        commands = g.collect(Float64MultiArray, protocol.POSITION_COMMAND_TOPIC, RELIABLE)
+        assert g.spin_until(lambda: len(states) >= 50, 300.0), procs.log('controller')
+    log = procs.log('controller')
+    assert all(row[STOP] == StopReason.SINGULAR for row in states)
+    assert 'safe stop: near a singularity' in log and 'manipulability 0.082' in log, log
+    # Holding the joints where they were: home.
+    home = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+    assert np.allclose(commands[-1].data, home, atol=1e-3)
+
+
+def test_a_joint_at_its_limit_latches_the_stop(procs: Processes) -> None:
+    # wrist_3 at 6.27 rad: within the 0.02 rad margin of its 2 pi limit.
+    home = [0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 6.27]
+    start(procs, 'joint_velocities', arm=('-p', f'home_rad:={home}'))
+    with graph() as g:
+        states = g.collect_states()
+        commands = g.collect(Float64MultiArray, protocol.JOINT_VELOCITIES_COMMAND_TOPIC, RELIABLE)
+        assert g.spin_until(lambda: len(states) >= 50, 300.0), procs.log('controller')
+    log = procs.log('controller')
+    assert all(row[STOP] == StopReason.JOINT_LIMIT for row in states)
+    assert 'safe stop: a joint at its position limit' in log and 'wrist_3_joint at 6.27 rad' in log, log
+    assert not np.array(commands[-1].data).any()
