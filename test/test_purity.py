@@ -62,6 +62,7 @@ PURE_MODULES = [
     'sim_stage.arm.command_input',
     'sim_stage.arm.description',
     'sim_stage.arm.model',
+    'sim_stage.arm.offline',
     'sim_stage.arm.params',
     'sim_stage.calibration',
     'sim_stage.errors',

@@ -80,7 +80,7 @@ class _Builder:
         self.data += encoded
 
 
-def _along(axis: tuple[float, float, float], value: float) -> tuple[float, float, float]:
+def along(axis: tuple[float, float, float], value: float) -> tuple[float, float, float]:
     """``value`` times the unit ``axis``; exactly 0.0 where the axis has no component (not -0.0,
     nor NaN for an infinite value)."""
     x, y, z = axis
@@ -99,7 +99,7 @@ class WrenchEncoder:
 
     def encode(self, stamp_ns: int, force_n: float) -> bytes:
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<3d', self._data, self._force, *_along(self._axis, force_n))
+        struct.pack_into('<3d', self._data, self._force, *along(self._axis, force_n))
         return bytes(self._data)
 
     def encode_wrench(self, stamp_ns: int, force_n: Iterable[float], torque_n_m: Iterable[float]) -> bytes:
@@ -121,7 +121,7 @@ class TwistEncoder:
     def encode(self, stamp_ns: int, speed_m_per_s: float) -> bytes:
         """The twist stamped ``stamp_ns`` (the sample it answers) of ``speed_m_per_s`` along the axis."""
         struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<3d', self._data, self._linear, *_along(self._axis, speed_m_per_s))
+        struct.pack_into('<3d', self._data, self._linear, *along(self._axis, speed_m_per_s))
         return bytes(self._data)
 
 

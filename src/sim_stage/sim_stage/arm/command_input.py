@@ -84,5 +84,10 @@ class ArmCommandInput:
         if not all(math.isfinite(c) for c in components):
             raise Rejected('non-finite', f'ignored a twist with a non-finite component: {list(components)}')
         if twist.frame_id == self.flange_frame:
-            components = np.concatenate([flange_rotation @ components[:3], flange_rotation @ components[3:]])
+            components = flange_to_base(components, flange_rotation)
         return ArmCommand(components, twist.stamp_ns, True)
+
+
+def flange_to_base(twist: FloatArray, flange_rotation: FloatArray) -> FloatArray:
+    """A twist of tool0 given in tool0 (linear, angular) in the base frame; ``flange_rotation``: tool0 in the base."""
+    return np.concatenate([flange_rotation @ twist[:3], flange_rotation @ twist[3:]])

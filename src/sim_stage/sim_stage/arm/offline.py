@@ -1,0 +1,137 @@
+"""The arm's offline twin (pure): the simulated arm and the controller core in one process, no ROS.
+
+``simulate_arm`` steps the same MuJoCo model (sim_stage.arm.arm.Arm) and the same
+ControllerCore, with the same joint command (force_control.core.joint_command) on the same URDF,
+as the lockstep graph of ``sim_arm`` and ``outer_force_controller`` does, sample for sample:
+
+1. sample n, stamped as the node stamps it (the arm's ticks from 0);
+2. its wrench's force projected on ``force_axis`` (the node's projection), the joints as its
+   joint state carries them, the clock the sample's stamp (lockstep's /clock);
+3. the core's answer, held by the arm over [t_n, t_n+1] - the joints' command, or the twist
+   the controller's twist interface sends (along ``twist.axis`` in ``twist.frame_id``, turned
+   into the base frame as sim_arm turns it);
+4. a sample the sensor dropped is not answered: the arm steps under the command it holds, and
+   the staleness watch runs at every sample time, as stepwise (sim_stage.stepwise) does for the axis.
+
+So a lockstep run and this one agree to the bit (src/sim_stage/test/test_arm_twin.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from force_control.core.chain import Chain
+from force_control.core.command import project
+from force_control.core.controller import ControllerConfig, ControllerCore
+from force_control.core.joint_command import JOINT_INTERFACES, JointCommand
+from force_control.protocol import STATE_FIELDS
+from force_control.ros.wire import along
+from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.command_input import flange_to_base
+from sim_stage.errors import StageError
+
+FloatArray = npt.NDArray[np.float64]
+# Which arm interface takes which controller interface's commands.
+ARM_INTERFACE = {'joint_positions': 'joint_positions', 'joint_velocities': 'joint_velocities', 'twist': 'twist'}
+BASE_FRAME, FLANGE_FRAME = 'base_link', 'tool0'  # the frames sim_arm takes a twist in
+
+
+@dataclass(frozen=True)
+class ArmRun:
+    """One offline run, a row per sample (SI units; NaN rows where the sample dropped out)."""
+
+    t_s: FloatArray
+    states: FloatArray  # the controller's state rows (force_control.protocol.STATE_FIELDS)
+    joints_rad: FloatArray  # the measured joints, (samples, joints)
+    commands: FloatArray  # what the arm held over each step: its interface's values
+    spring_force_n: FloatArray  # the plate's spring (the ground truth)
+    true_force_n: FloatArray  # the environment's force on the tool in tool0, before the sensor
+    tip_m: FloatArray  # the tool tip in the base frame
+    limited_commands: int  # clipped at a joint limit by the arm
+
+    def field(self, name: str) -> FloatArray:
+        """One column of the controller's state."""
+        column: FloatArray = self.states[:, STATE_FIELDS.index(name)]
+        return column
+
+
+def simulate_arm(
+    arm_config: ArmConfig,
+    controller: ControllerConfig,
+    duration_s: float,
+    sensor_frame: str = FLANGE_FRAME,
+    progress: Callable[[int, int], None] | None = None,
+) -> ArmRun:
+    """The closed loop for ``duration_s`` (see the module docstring); ``sensor_frame``: the
+    controller's ``sensor_frame_id``, the URDF frame its chain ends at; ``progress(n, steps)``
+    every second of simulated time."""
+    interface = controller.command.interface
+    if ARM_INTERFACE.get(interface) != arm_config.interface:
+        msg = (
+            f"the controller's command_interface {interface!r} does not drive the arm's servo_interface "
+            f'{arm_config.interface!r}; accepted pairs: {ARM_INTERFACE}'
+        )
+        raise StageError(msg)
+    arm = Arm(arm_config)
+    core = ControllerCore(controller)
+    if interface in JOINT_INTERFACES:
+        chain = Chain(arm_config.urdf, controller.arm.base_frame, sensor_frame)
+        core.attach(
+            JointCommand(
+                controller.arm,
+                chain,
+                interface,
+                controller.force_axis,
+                controller.command.max_lead_m,
+                controller.period_s,
+            )
+        )
+    twist_in_flange = controller.command.twist_frame_id == FLANGE_FRAME
+    if interface == 'twist' and controller.command.twist_frame_id not in (BASE_FRAME, FLANGE_FRAME):
+        msg = f'twist.frame_id {controller.command.twist_frame_id!r}: sim_arm takes {BASE_FRAME!r} or {FLANGE_FRAME!r}'
+        raise StageError(msg)
+    steps = round(duration_s * arm_config.rate_hz)
+    joints = len(arm.joints)
+    states = np.full((steps, len(STATE_FIELDS)), math.nan)
+    measured = np.empty((steps, joints))
+    commands = np.empty((steps, 6 if interface == 'twist' else joints))
+    spring, true_force, tip = np.empty(steps), np.empty((steps, 3)), np.empty((steps, 3))
+    held = arm.rest_command()
+    second = round(arm_config.rate_hz)
+
+    def twist(speed: float) -> FloatArray:
+        """The twist interface's command as sim_arm takes it: along twist.axis, in the base frame."""
+        linear = np.array(along(controller.command.twist_axis, speed))
+        components = np.concatenate([linear, np.zeros(3)])
+        return flange_to_base(components, arm.flange_rotation()) if twist_in_flange else components
+
+    for n in range(steps):
+        sample = arm.sample()
+        stamp = sample.stamp_ns
+        measured[n] = sample.positions_rad
+        spring[n], true_force[n], tip[n] = sample.spring_force_n, sample.true_force_n, sample.tip_m
+        if not sample.dropped:
+            reading = project(controller.force_axis, (sample.force_n[0], sample.force_n[1], sample.force_n[2]))
+            answer = core.sample(stamp, reading, stamp, True, joints_rad=sample.positions_rad)
+            if answer is not None:
+                if answer.state is not None:
+                    states[n] = answer.state
+                held = answer.joints if answer.joints is not None else twist(answer.command)
+        core.watch(stamp, found_sample=not sample.dropped)
+        if core.stop:
+            # The stop's own command, which the node publishes the moment it latches.
+            stopped = core.held_joints
+            held = stopped if stopped is not None else twist(core.held_command)
+        core.notices.clear()
+        commands[n] = held
+        arm.advance(held)
+        if progress is not None and (n + 1) % second == 0:
+            progress(n + 1, steps)
+
+    times: FloatArray = np.arange(steps, dtype=np.int64) * arm.dt_ns / 1e9
+    return ArmRun(times, states, measured, commands, spring, true_force, tip, arm.limited_commands)

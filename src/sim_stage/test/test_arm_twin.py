@@ -1,0 +1,69 @@
+"""The arm's offline twin is the lockstep graph: sim_arm and outer_force_controller in their own
+processes and sim_stage.arm.offline.simulate_arm in this one, on each arm interface, agree on
+every controlled sample to 1e-9 (bit for bit, here), and the twin alone tracks the sine."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import CONFIG
+from force_control.config import CONTROLLER
+from force_control.protocol import STATE_FIELDS
+from rosgraph import Processes, graph, processes, write_params
+from sim_stage.arm.offline import simulate_arm
+from sim_stage.arm.params import ARM
+
+SECONDS = 2.0  # 1000 samples at 500 Hz
+RATE_HZ = 500.0
+# The twist interface: along -z of tool0 (the tool's approach), which sim_arm takes in tool0.
+TWIST = {'twist.frame_id': 'tool0', 'twist.axis': [0.0, 0.0, -1.0]}
+STAMP = STATE_FIELDS.index('stamp_s')
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Processes]:
+    with processes(tmp_path) as group:
+        yield group
+
+
+def controller_values(interface: str) -> dict[str, object]:
+    """config/arm_joint_positions.yaml's values on ``interface``, with TTCA adapting."""
+    document = yaml.safe_load((CONFIG / 'arm_joint_positions.yaml').read_text(encoding='utf-8'))
+    values = dict(document['outer_force_controller']['ros__parameters'])
+    values.update({'command_interface': interface, 'controller': 'ttca', **(TWIST if interface == 'twist' else {})})
+    return values
+
+
+@pytest.mark.parametrize('interface', ['joint_positions', 'joint_velocities', 'twist'])
+def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path: Path, interface: str) -> None:
+    values = controller_values(interface)
+    params = write_params(tmp_path / 'controller.yaml', {'outer_force_controller': values})
+    with graph() as g:
+        # The controller first, matched with this reader before the arm starts: a lockstep loop
+        # runs ahead of a reader still being discovered.
+        states = g.collect_states()
+        procs.start(
+            'outer_force_controller', '--params-file', str(params), '-p', 'use_sim_time:=true', name='controller'
+        )
+        assert g.spin_until(g.collectors_matched, 60.0), procs.log('controller')
+        procs.start(
+            'sim_arm', '-p', 'mode:=lockstep', '-p', f'servo_interface:={interface}',
+            '-p', 'wait_for_controller_s:=60.0', name='arm',
+        )  # fmt: skip
+        assert g.spin_until(lambda: len(states) >= SECONDS * RATE_HZ, 300.0), procs.log('controller')
+    graph_rows = np.array(states)
+    twin = simulate_arm(ARM.build({'servo_interface': interface}), CONTROLLER.build(values), SECONDS + 0.1)
+    index = np.round(graph_rows[:, STAMP] * RATE_HZ).astype(int)
+    assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
+    offline = twin.states[index]
+    assert np.allclose(graph_rows, offline, rtol=0.0, atol=1e-9), np.abs(graph_rows - offline).max(axis=0)
+    assert np.array_equal(graph_rows, offline)
+    # Pressing: the contact force follows the sine from 10 N, TTCA's estimate moving off its start.
+    settled = twin.t_s > 1.0
+    assert np.sqrt(np.nanmean(twin.field('df_n')[settled] ** 2)) < 0.5
+    assert twin.field('gamma_hat_m_per_n')[-1] != values['gamma_hat_initial']
