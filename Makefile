@@ -17,7 +17,7 @@ MSGS_BUILD := $(VENV)/build/force_control_msgs
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 
-.PHONY: demo test test-slow bench venv clean
+.PHONY: demo demo-arm test test-slow bench venv clean
 
 venv: $(MSGS)
 
@@ -47,6 +47,11 @@ $(MSGS): $(STAMP) $(MSGS_SRC)/package.xml $(MSGS_SRC)/CMakeLists.txt $(wildcard 
 # recorded into bags/, then analysed and plotted.
 demo: $(MSGS)
 	$(BIN)/force_experiment demo
+
+# The same for arm users: the simulated 6-joint arm (sim_arm, MuJoCo) with the controller driving
+# every joint from its URDF (config/arm_graph.yaml), TTCA on a 10 +- 5 N sine, recorded and plotted.
+demo-arm: $(MSGS)
+	$(BIN)/force_experiment demo --arm
 
 test: $(MSGS)
 	$(BIN)/python -m pytest

@@ -16,6 +16,7 @@ setup(
             glob('config/jhu_stage.yaml')
             + glob('config/sine_test.yaml')
             + glob('config/graph.yaml')
+            + glob('config/arm_graph.yaml')
             + glob('config/sim_arm.urdf'),
         ),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),

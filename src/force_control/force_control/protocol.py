@@ -50,6 +50,7 @@ CLOCK_TOPIC = '/clock'
 # analysed, never subscribed to by the controller.
 GROUND_TRUTH_TOPIC = '~/ground_truth'
 STAGE_TRUTH_TYPE = 'force_control_msgs/msg/StageTruth'
+ARM_TRUTH_TYPE = 'force_control_msgs/msg/ArmTruth'  # the simulated arm's (sim_arm)
 
 # Reliable, and a writer history deep enough (about a second at 1 kHz) that a subscriber
 # which falls behind for a moment - a recorder on a loaded machine - catches up instead of

@@ -1,10 +1,10 @@
 """Which topics the bag recorder records: the graph's own topics with their types, or a list.
 
 The graph's topics (the wrench, joint states, every interface's commands, the desired wrench,
-the controller's state, /diagnostics,
-/clock, a simulated stage's ground truth and /parameter_events) are known before any publisher appears, so the recorder
-subscribes to them at start-up and misses nothing published after it is up; the ``topics``
-parameter, a comma-separated list, narrows or widens that set. Names are absolute here.
+the controller's state, /diagnostics, /clock, a simulated stage's or arm's ground truth and
+/parameter_events) are known before any publisher appears, so the recorder subscribes to them
+at start-up and misses nothing published after it is up; the ``topics`` parameter, a
+comma-separated list, narrows or widens that set. Names are absolute here.
 """
 
 from __future__ import annotations
@@ -17,12 +17,14 @@ GRAPH_TOPICS = {
     '/' + protocol.JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
     '/' + protocol.COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
     '/' + protocol.POSITION_COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+    '/' + protocol.JOINT_VELOCITIES_COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
     '/' + protocol.TWIST_COMMAND_TOPIC: 'geometry_msgs/msg/TwistStamped',
     '/outer_force_controller/desired_wrench': 'geometry_msgs/msg/WrenchStamped',
     '/outer_force_controller/state': protocol.STATE_TYPE,
     protocol.DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
     protocol.CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
     '/sim_stage/ground_truth': protocol.STAGE_TRUTH_TYPE,
+    '/sim_arm/ground_truth': protocol.ARM_TRUTH_TYPE,
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
 }
 

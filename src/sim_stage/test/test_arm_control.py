@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -24,9 +25,13 @@ from force_control import protocol
 from force_control.core.safety import StopReason
 from force_control.protocol import STATE_FIELDS
 from force_control.ros.arm_io import SAFE_STOP_LABEL
+from force_control_bags.analysis import analyse
+from force_control_bags.reader import open_bag
+from force_control_bags.run import STATE_TOPIC
 from force_control_msgs.msg import ArmTruth
 from rosgraph import Processes, graph, processes
 
+BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 F, DF, STOP, T = (STATE_FIELDS.index(name) for name in ('f_n', 'df_n', 'stop', 't_s'))
 SECONDS = 4.0  # at 500 Hz: 2000 samples, two periods of the 0.5 Hz sine
@@ -157,3 +162,22 @@ def test_a_joint_at_its_limit_latches_the_stop(procs: Processes) -> None:
     assert all(row[STOP] == StopReason.JOINT_LIMIT for row in states)
     assert 'safe stop: a joint at its position limit' in log and 'wrist_3_joint at 6.27 rad' in log, log
     assert not np.array(commands[-1].data).any()
+
+
+def test_the_arm_demo_records_the_arm_graph_and_analyses_it(tmp_path: Path) -> None:
+    """`force_experiment demo --arm` (make demo-arm): sim_arm, the controller on every joint and the
+    recorder in real time; the bag holds the arm's own topics, and the analysis its controller."""
+    out = tmp_path / 'bags'
+    result = subprocess.run(
+        [str(BIN / 'force_experiment'), 'demo', '--arm', '--duration', '4', '--out', str(out), '--name', 'arm'],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert 'command_interface               joint_positions' in result.stdout, result.stdout
+    bag = open_bag(out / 'arm')
+    # Whether the real-time loop met its deadlines depends on the machine's load: not asserted here.
+    assert bag.topics[STATE_TOPIC].count > 1000, 'about 4 s of the 500 Hz loop'
+    assert bag.topics['/sim_arm/ground_truth'].count > 1000
+    assert bag.topics['/' + protocol.POSITION_COMMAND_TOPIC].count > 1000
+    assert analyse(bag)['controller'] == 'ttca'
+    assert (out / 'arm.png').stat().st_size > 10_000

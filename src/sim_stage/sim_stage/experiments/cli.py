@@ -6,7 +6,8 @@ Sub-commands:
 * ``run NAME [--backend ros|offline]``: every case of an experiment, through the real node
   graph (one bag per case) or the vectorised simulator; a table and the claims' verdicts;
 * ``report NAME ... --out DIR``: Markdown and PNG figures from the bags of ``run --backend ros``;
-* ``demo``: the three nodes in real time, TTCA on the default sine, a bag, its analysis and plot;
+* ``demo``: the three nodes in real time, TTCA on the default sine, a bag, its analysis and plot
+  (``--arm``: the simulated 6-joint arm's graph);
 * ``sweep``: SPR/TTC/TTCA x reference frequencies on the sine test, offline, with ad-hoc axes;
 * ``calibrate``: re-derive config/jhu_stage.yaml's calibration and print the model's
   inner-loop figures beside the paper's.
@@ -169,7 +170,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from sim_stage.experiments.demo import run_demo  # starts processes through rclpy: imported only here
 
-    run_demo(args.duration, args.out, args.name)
+    run_demo(args.duration, args.out, args.name, arm=args.arm)
     return 0
 
 
@@ -289,6 +290,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--duration', type=float, default=15.0, help='seconds of recording (default 15)')
     demo.add_argument('--out', type=Path, default=Path('bags'), help='where the bag goes (default bags/)')
     demo.add_argument('--name', default='', help='bag name (default demo_<date>-<time>)')
+    demo.add_argument(
+        '--arm',
+        action='store_true',
+        help='the 6-joint simulated arm instead of the stage: sim_arm (MuJoCo, a UR5e-class URDF, a flange '
+        'sensor, a 1e4 N/m plate) with the controller driving every joint (config/arm_graph.yaml, '
+        'config/arm_joint_positions.yaml; TTCA on f_d = 10 + 5 sin(2 pi 0.5 t) N)',
+    )
     demo.set_defaults(run=_cmd_demo)
     params_help = (
         'ROS 2 params file (sim_stage and outer_force_controller sections); repeat to overlay, later files win'

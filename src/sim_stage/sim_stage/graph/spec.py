@@ -21,6 +21,7 @@ from force_control.paramspec import ParamValue
 
 MODES = ('realtime', 'lockstep')
 RECORDER, CONTROLLER, STAGE = 'bag_recorder', 'outer_force_controller', 'sim_stage'
+GRAPH_FILE = 'graph.yaml'  # the stage's graph; arm_graph.yaml the simulated arm's (force_experiment demo --arm)
 
 
 class GraphSpecError(ForceControlError):
@@ -137,6 +138,7 @@ def launch_nodes(
     extra_params_files: Sequence[Path] = (),
     nodes: Sequence[NodeSpec] | None = None,
     package_config: Callable[[str], Path] | None = None,
+    graph_file: str = GRAPH_FILE,
 ) -> list[LaunchNode]:
     """What to start for ``mode``: each node with its params files, then the run's own ones.
 
@@ -149,7 +151,7 @@ def launch_nodes(
     if mode not in MODES:
         msg = f'mode {mode!r}: expected one of {", ".join(MODES)}'
         raise GraphSpecError(msg)
-    nodes = load_graph(config_dir / 'graph.yaml') if nodes is None else nodes
+    nodes = load_graph(config_dir / graph_file) if nodes is None else nodes
     package_config = package_config or installed_package_config(config_dir)
     launched = [
         LaunchNode(

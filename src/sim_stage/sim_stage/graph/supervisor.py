@@ -42,7 +42,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from force_control.protocol import CLOCK_TOPIC, WRENCH_TOPIC
 from force_control_bags.recorder_status import wait_until_quiet
-from force_control_bags.run import JOINT_TOPIC, STATE_TOPIC, TRUTH_TOPIC
+from force_control_bags.run import JOINT_TOPIC, STATE_TOPIC
 from force_control_msgs.msg import ControllerState
 from sim_stage.graph.pacing import PACED_TOPICS, RECORDER_WINDOW, next_hold_s
 from sim_stage.graph.probe import GraphProbe
@@ -55,7 +55,15 @@ from sim_stage.graph.processes import (
     stop_processes,
     write_overlay,
 )
-from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE, LaunchNode, default_config_dir, launch_nodes
+from sim_stage.graph.spec import (
+    CONTROLLER,
+    GRAPH_FILE,
+    RECORDER,
+    STAGE,
+    LaunchNode,
+    default_config_dir,
+    launch_nodes,
+)
 
 SUPERVISOR_NODE_NAME = 'force_supervisor'
 
@@ -85,21 +93,27 @@ class Supervisor:
         record: bool = True,
         bin_dir: Path | None = None,
         composed: bool = False,
+        graph_file: str = GRAPH_FILE,
+        simulator: str = STAGE,
     ) -> None:
+        """``graph_file``: the graph's description in the config directory (config/arm_graph.yaml:
+        the simulated arm's); ``simulator``: the name of its simulated hardware's node, which
+        lockstep pauses and releases."""
         self.mode = mode
+        self.simulator = simulator
         self.log_dir = Path(log_dir)
         sections = {name: dict(values) for name, values in (overlay or {}).items()}
         if mode == 'lockstep':
-            sections.setdefault(STAGE, {})['paused'] = True  # released by start()
+            sections.setdefault(simulator, {})['paused'] = True  # released by start()
         files = list(params_files)
         if sections:
             files.append(write_overlay(self.log_dir / 'overlay.yaml', sections))
-        specs = launch_nodes(mode, config_dir or default_config_dir(), files)
+        specs = launch_nodes(mode, config_dir or default_config_dir(), files, graph_file=graph_file)
         self.specs = [s for s in specs if record or s.name != RECORDER]
         self.composed = composed
         # One process serves the recorder in the same loop as the stage: it cannot fall behind.
         self._paced = mode == 'lockstep' and record and not composed
-        self._final_hold_s = float(sections.get(STAGE, {}).get('hold_at_s', 0.0)) or math.inf
+        self._final_hold_s = float(sections.get(simulator, {}).get('hold_at_s', 0.0)) or math.inf
         self._dt_s = 0.0
         self._hold_s = 0.0
         self._composition = LaunchNode(  # the one process that runs every node when composed
@@ -148,7 +162,7 @@ class Supervisor:
                 self.wait_until(functools.partial(self.probe.in_graph, spec.name), timeout_s, f'{spec.name} to appear')
             if recording:
                 self.wait_until(self._recorder_matched, timeout_s, 'the recorder to match every publisher')
-        if self.mode == 'realtime' and any(s.name == STAGE for s in self.specs):
+        if self.mode == 'realtime' and any(s.name == self.simulator for s in self.specs):
             # A node is in the graph before its constructor is through (the stage loads its
             # compiled kernels then, seconds on a loaded machine): running is its first sample.
             self.probe.wait_for_message(WrenchStamped, WRENCH_TOPIC, timeout_s, "the stage's first sample")
@@ -172,9 +186,9 @@ class Supervisor:
                 self.wait_until(self._publishers_proven, timeout_s, "the run's publishers to match the recorder")
             release: dict[str, Any] = {'paused': False}
             if self._paced:
-                self._dt_s = 1.0 / float(self.probe.get_parameters(STAGE, ['rate_hz'], timeout_s)[0])
+                self._dt_s = 1.0 / float(self.probe.get_parameters(self.simulator, ['rate_hz'], timeout_s)[0])
                 self._hold_s = release['hold_at_s'] = min(self._final_hold_s, RECORDER_WINDOW * self._dt_s)
-            self.set_parameters(STAGE, release, timeout_s)
+            self.set_parameters(self.simulator, release, timeout_s)
             if progress:
                 progress('graph ready: stage released')
 
@@ -343,10 +357,10 @@ class Supervisor:
     def _always_published(self, timeout_s: float) -> list[str]:
         """The recorded per-sample topics the started nodes of a lockstep graph always publish."""
         topics = []
-        if any(s.name == STAGE for s in self.specs):
+        if any(s.name == self.simulator for s in self.specs):
             topics += ['/' + WRENCH_TOPIC, JOINT_TOPIC, CLOCK_TOPIC]
-            if self.probe.get_parameters(STAGE, ['publish_ground_truth'], timeout_s)[0]:
-                topics.append(TRUTH_TOPIC)
+            if self.probe.get_parameters(self.simulator, ['publish_ground_truth'], timeout_s)[0]:
+                topics.append(f'/{self.simulator}/ground_truth')
         if any(s.name == CONTROLLER for s in self.specs):
             topics.append(STATE_TOPIC)
         recorded = self.probe.recorder_status()['matched_publishers']
@@ -411,7 +425,7 @@ class Supervisor:
         written = min((int(status['messages'].get(t, 0)) for t in PACED_TOPICS if matched.get(t, 0) > 0), default=None)
         hold = next_hold_s(written, self._hold_s, self._final_hold_s, self._dt_s)
         if hold is not None:
-            self.set_parameters(STAGE, {'hold_at_s': hold})
+            self.set_parameters(self.simulator, {'hold_at_s': hold})
             self._hold_s = hold
         return written
 

@@ -1,0 +1,1 @@
+../src/sim_stage/config/arm_graph.yaml
