@@ -4,7 +4,10 @@ Event-driven: every ``force_torque_sensor_broadcaster/wrench`` sample (the force
 projection on ``force_axis``, default +z) runs one law step and publishes the arm's command on
 the ``command_interface``'s topic (force_control.ros.arm_io: a joint velocity on
 ``velocity_controller/commands``, a joint position on ``forward_position_controller/commands``
-integrated from ``/joint_states``, or a twist on ``servo_node/delta_twist_cmds``), then one
+integrated from ``/joint_states``, a twist on ``servo_node/delta_twist_cmds``, or every joint of
+an N-joint arm - ``joint_positions`` on ``forward_position_controller/commands``,
+``joint_velocities`` on ``forward_velocity_controller/commands`` - made from the URDF on
+``/robot_description`` and ``/joint_states`` by force_control.core.joint_command), then one
 state message on ``~/state`` (force_control_msgs/ControllerState). When it
 falls behind in real time, every waiting sample is safety-checked but only the newest runs the
 law (the others are counted as ``skipped_samples`` on /diagnostics); in real time the wrench
@@ -327,7 +330,8 @@ class OuterForceController(Node):
         zero velocity, a zero twist or the measured joint position - and delivered, not queued."""
         joints = None
         if self._description is not None:
-            measured_joints = self._joints.positions if self._joints is not None and self._joints.stamp_ns else None
+            heard = self._joints is not None and self._joints.stamp_ns is not None
+            measured_joints = self._joints.positions if heard and self._joints is not None else None
             joints = self._core.exit_joints(measured_joints)
             command: float | None = 0.0 if joints is not None else None
             said = '' if joints is None else '[' + ', '.join(f'{value:.6g}' for value in joints) + ']'
@@ -401,15 +405,32 @@ USAGE = NodeUsage(
     ),
     topics=(
         ('subscribes', protocol.WRENCH_TOPIC, 'geometry_msgs/WrenchStamped'),
-        ('subscribes', protocol.JOINT_STATES_TOPIC, 'sensor_msgs/JointState (command_interface position)'),
+        ('subscribes', protocol.JOINT_STATES_TOPIC, 'sensor_msgs/JointState (command_interface position, joint_*)'),
+        ('subscribes', protocol.ROBOT_DESCRIPTION_TOPIC, 'std_msgs/String, transient local (joint_*)'),
         ('subscribes', protocol.DESIRED_WRENCH_TOPIC, 'geometry_msgs/WrenchStamped (reference.type topic)'),
         ('publishes', protocol.COMMAND_TOPIC, 'std_msgs/Float64MultiArray (command_interface velocity)'),
-        ('publishes', protocol.POSITION_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (command_interface position)'),
+        (
+            'publishes',
+            protocol.POSITION_COMMAND_TOPIC,
+            'std_msgs/Float64MultiArray (command_interface position; joint_positions: every joint)',
+        ),
+        (
+            'publishes',
+            protocol.JOINT_VELOCITIES_COMMAND_TOPIC,
+            'std_msgs/Float64MultiArray (command_interface joint_velocities: every joint)',
+        ),
         ('publishes', protocol.TWIST_COMMAND_TOPIC, 'geometry_msgs/TwistStamped (command_interface twist)'),
         ('publishes', protocol.CONTROLLER_STATE_TOPIC, 'force_control_msgs/ControllerState'),
         ('publishes', protocol.DIAGNOSTICS_TOPIC, 'diagnostic_msgs/DiagnosticArray'),
     ),
-    params_files=('outer_force_controller.yaml', 'arm_velocity.yaml', 'arm_position.yaml', 'arm_moveit_servo.yaml'),
+    params_files=(
+        'outer_force_controller.yaml',
+        'arm_velocity.yaml',
+        'arm_position.yaml',
+        'arm_moveit_servo.yaml',
+        'arm_joint_positions.yaml',
+        'arm_joint_velocities.yaml',
+    ),
     example=f'{NODE_NAME} --ros-args --params-file outer_force_controller.yaml -p controller:=ttc',
 )
 
