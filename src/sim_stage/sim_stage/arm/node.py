@@ -23,6 +23,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.event_handler import (
@@ -48,7 +49,7 @@ from force_control.ros.scheduling import schedule_process
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
 from force_control_msgs.msg import ArmTruth
-from sim_stage.arm.arm import Arm, ArmConfig, ArmSample
+from sim_stage.arm.arm import Arm, ArmConfig, ArmSample, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.arm.params import ARM, NODE_NAME
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
@@ -78,6 +79,9 @@ class ArmNode(Node):
         if refused:
             self.get_logger().warn(self._scheduling)
         self.stage = Arm(config)
+        # Load the sensor's compiled kernel now, not on the first tick (0.8 s, during which the
+        # real-time pacer would fall behind and then rest the arm through its catch-up).
+        WrenchSensor(config.force_sensor, config.torque_sensor).measure(np.zeros(6))
         self._guard = ParameterGuard(self, ARM.rows, values, ARM.build, self._reconfigure)
         arm = self.stage
         self._input = ArmCommandInput(config.interface, len(arm.joints), v.text('base_frame'), v.text('frame_id'))
