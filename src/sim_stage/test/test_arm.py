@@ -4,15 +4,20 @@ interfaces, the joint limits, the flange wrench's tare, sign and sensor model, i
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from force_control import protocol
+from force_control.ros.wire import LabelledArrayEncoder
 from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.errors import StageError
 from sim_stage.models.sensor import SensorParams
+from sim_stage.servo_input import Rejected
 
 URDF = (Path(__file__).resolve().parents[1] / 'config' / 'sim_arm.urdf').read_text(encoding='utf-8')
 DOWN = np.array([0.0, 0.0, -0.005, 0.0, 0.0, 0.0])  # 5 mm/s down, in the base frame
@@ -96,3 +101,28 @@ def test_the_stamps_are_the_ticks_and_move_only_before_the_first_sample() -> Non
     arm.advance(arm.rest_command())
     with pytest.raises(StageError, match='restamp at sample 1'):
         arm.restamp(0)
+
+
+@pytest.mark.parametrize(
+    ('interface', 'values', 'says'),
+    [
+        ('joint_positions', [0.0, 0.0, 0.0, 0.0, 0.0, 7.0], 'wrist_3_joint = 7 rad is outside its limits [-6.28319, 6.28319] rad'),
+        ('joint_velocities', [0.0, -3.2, 0.0, 0.0, 0.0, 0.0], 'shoulder_lift_joint = -3.2 rad/s is above its velocity limit 3.14159 rad/s'),
+    ],
+)  # fmt: skip
+def test_a_command_past_a_joint_limit_is_refused_naming_the_joint_and_its_limit(
+    interface: str, values: list[float], says: str
+) -> None:
+    arm = Arm(ArmConfig(urdf=URDF, interface=interface))
+    command_input = ArmCommandInput(
+        interface, 6, 'base_link', 'tool0', arm.joints, tuple(arm.lower_rad), tuple(arm.upper_rad),
+        tuple(arm.velocity_limit_rad_per_s),
+    )  # fmt: skip
+    data = LabelledArrayEncoder(6).encode(protocol.sample_echo(0), values)
+    with pytest.raises(Rejected, match=re.escape(says)) as refused:
+        command_input.decode(data, arm.flange_rotation())
+    assert refused.value.kind == 'limit'
+    inside = [min(max(v, -3.0), 3.0) for v in values]
+    assert np.array_equal(
+        command_input.decode(LabelledArrayEncoder(6).encode('', inside), arm.flange_rotation()).values, inside
+    )

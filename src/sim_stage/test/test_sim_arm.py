@@ -32,13 +32,13 @@ DOWN = np.array([0.0, 0.0, -0.01, 0.0, 0.0, 0.0])  # 10 mm/s down, base frame
 
 
 class Commander(Node):
-    """Answers each wrench with ``rates`` (rad/s) on forward_velocity_controller/commands, or
-    with ``bad`` once, first, if given."""
+    """Answers each wrench with ``rates`` (rad/s) on forward_velocity_controller/commands, and
+    the first ones also with a ``bad`` command each, before it."""
 
-    def __init__(self, context: object, rates: np.ndarray, bad: list[float] | None = None) -> None:
+    def __init__(self, context: object, rates: np.ndarray, bad: list[list[float]] | None = None) -> None:
         super().__init__('commander', context=context)
         self._rates = [float(r) for r in rates]
-        self._bad = bad
+        self._bad = list(bad or [])
         self.pub = self.create_publisher(Float64MultiArray, protocol.JOINT_VELOCITIES_COMMAND_TOPIC, RELIABLE)
         self.create_subscription(WrenchStamped, protocol.WRENCH_TOPIC, self._answer, RELIABLE)
         self.answered = 0
@@ -47,9 +47,8 @@ class Commander(Node):
         stamp = wrench.header.stamp.sec * 1_000_000_000 + wrench.header.stamp.nanosec
         msg = Float64MultiArray()
         msg.layout.dim = [MultiArrayDimension(label=protocol.sample_echo(stamp), size=6, stride=6)]
-        if self._bad is not None:
-            bad, self._bad = self._bad, None
-            self.pub.publish(Float64MultiArray(layout=msg.layout, data=bad))
+        if self._bad:
+            self.pub.publish(Float64MultiArray(layout=msg.layout, data=self._bad.pop(0)))
         msg.data = self._rates
         self.pub.publish(msg)
         self.answered += 1
@@ -73,7 +72,9 @@ def test_the_arm_presses_on_the_plate_and_its_wrench_says_the_springs_force(proc
         joints = g.collect(JointState, protocol.JOINT_STATES_TOPIC, RELIABLE)
         truths = g.collect(ArmTruth, '/sim_arm/ground_truth', RELIABLE)
         diagnostics = g.collect(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC)
-        commander = g.add(Commander(g.context, rates, bad=[0.1] * 5))
+        # Too short, then shoulder_pan past its velocity limit (pi rad/s): both ignored, the
+        # good command of the same sample taken.
+        commander = g.add(Commander(g.context, rates, bad=[[0.1] * 5, [4.0, 0.0, 0.0, 0.0, 0.0, 0.0]]))
         assert g.spin_until(lambda: commander.answered >= 500, 120.0), procs.log('arm')
         # Latched: a subscriber that comes after the description was published still gets it.
         late = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -92,7 +93,9 @@ def test_the_arm_presses_on_the_plate_and_its_wrench_says_the_springs_force(proc
     # through the sensor model (noise 0.05 N, a 6 mN converter step).
     assert -true.contact_force_n.z == pytest.approx(true.spring_force_n, rel=0.1)
     assert wrench.wrench.force.z == pytest.approx(true.contact_force_n.z, abs=0.5)
-    assert 'ignored a joint_velocities command with 5 elements: expected 6' in procs.log('arm')
+    log = procs.log('arm')
+    assert 'ignored a joint_velocities command with 5 elements: expected 6' in log
+    assert 'shoulder_pan_joint = 4 rad/s is above its velocity limit 3.14159 rad/s' in log, log
 
 
 def stamp_of(header: object) -> int:

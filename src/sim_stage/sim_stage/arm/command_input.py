@@ -4,9 +4,11 @@
 per joint, in the URDF's order (rad, rad/s), as ros2_control's forward command controllers
 take; ``twist``: a geometry_msgs/TwistStamped of tool0, in the base frame or in tool0 itself
 (turned into the base frame with tool0's pose at the sample), as MoveIt Servo takes. A
-command of another size, not finite or in another frame is rejected with a reason and moves
-nothing. Which sample a command answers is said as for the stage (sim_stage.servo_input): an
-array's label carries the sample echo, a twist's stamp is the sample's.
+command of another size, not finite, in another frame, or past a joint's limit (a position
+outside the URDF's range, a velocity above its limit) is rejected with a reason and moves
+nothing: the arm keeps the command it holds. Which sample a command answers is said as for the
+stage (sim_stage.servo_input): an array's label carries the sample echo, a twist's stamp is the
+sample's.
 """
 
 from __future__ import annotations
@@ -43,6 +45,11 @@ class ArmCommandInput:
     joints: int
     base_frame: str
     flange_frame: str
+    # Each joint's name and limits (rad, rad/s), in the URDF's order; none given: not checked.
+    names: tuple[str, ...] = ()
+    lower_rad: tuple[float, ...] = ()
+    upper_rad: tuple[float, ...] = ()
+    velocity_limit_rad_per_s: tuple[float, ...] = ()
     _arrays: MessageReader = field(
         default_factory=lambda: MessageReader(layouts.FLOAT64_MULTI_ARRAY), compare=False, repr=False
     )
@@ -67,8 +74,25 @@ class ArmCommandInput:
         values = np.array(msg.values, dtype=float)
         if not np.all(np.isfinite(values)):
             raise Rejected('non-finite', f'ignored a {what} of {list(msg.values)} {unit}: expected finite values')
+        self._check_limits(what, values)
         label = msg.labels[0] if msg.labels else ''
         return ArmCommand(values, protocol.parse_sample_echo(label), bool(label))
+
+    def _check_limits(self, what: str, values: FloatArray) -> None:
+        if self.interface == 'joint_positions':
+            for name, value, low, high in zip(self.names, values, self.lower_rad, self.upper_rad, strict=False):
+                if not low <= value <= high:
+                    raise Rejected(
+                        'limit',
+                        f'ignored a {what}: {name} = {value:.6g} rad is outside its limits [{low:g}, {high:g}] rad',
+                    )
+        else:
+            for name, value, limit in zip(self.names, values, self.velocity_limit_rad_per_s, strict=False):
+                if abs(value) > limit:
+                    raise Rejected(
+                        'limit',
+                        f'ignored a {what}: {name} = {value:.6g} rad/s is above its velocity limit {limit:g} rad/s',
+                    )
 
     def _twist(self, data: bytes, flange_rotation: FloatArray) -> ArmCommand:
         try:

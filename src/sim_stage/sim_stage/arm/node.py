@@ -84,7 +84,16 @@ class ArmNode(Node):
         WrenchSensor(config.force_sensor, config.torque_sensor).measure(np.zeros(6))
         self._guard = ParameterGuard(self, ARM.rows, values, ARM.build, self._reconfigure)
         arm = self.stage
-        self._input = ArmCommandInput(config.interface, len(arm.joints), v.text('base_frame'), v.text('frame_id'))
+        self._input = ArmCommandInput(
+            config.interface,
+            len(arm.joints),
+            v.text('base_frame'),
+            v.text('frame_id'),
+            arm.joints,
+            tuple(arm.lower_rad),
+            tuple(arm.upper_rad),
+            tuple(arm.velocity_limit_rad_per_s),
+        )
 
         lockstep = self._mode == 'lockstep'
         events = PublisherEventCallbacks(matched=self._on_matched) if lockstep else None
