@@ -18,8 +18,8 @@ outer_force_controller:
     arm.base_frame: base_link       # the chain's start: the arm's fixed base in the URDF
     force_axis: [0.0, 0.0, -1.0]    # the surface pushes the tool back along -z of tool0 (z points out of the flange)
     press_direction: -1             # moving along -force_axis (out of the flange) presses harder
-    position.max_lead_m: 0.0005     # the joints' reference never leads them by more than 0.5 mm at the tool:
-                                    # a freed arm closes the lead in one servo time constant, into the surface
+    position.max_lead_m: 0.001      # the joints' reference never leads them by more than 1 mm at the tool (the
+                                    # servo's following error is less; a freed arm closes the lead into the surface)
     velocity_limit_m_per_s: 0.05
     k_f: 0.002                      # k k_f = 20 1/s on 1e4 N/m: well inside a 20 Hz joint servo's bandwidth
     gamma: 0.0001                   # the surface's compliance, 1/(1e4 N/m); TTC's feed-forward

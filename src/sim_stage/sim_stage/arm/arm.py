@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from force_control.core.jit import kernel
 from sim_stage.arm.model import ArmModelParams, Indices, build, flange_reading, spring_force_n
 from sim_stage.errors import StageError
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams, SensorStreams, sensor_measure
@@ -88,6 +89,15 @@ class ArmSample:
         return bool(np.isnan(self.force_n[0]))
 
 
+@kernel
+def measure_wrench(
+    params: FloatArray, history: FloatArray, n: int, wrench: FloatArray, normals: FloatArray, out: FloatArray
+) -> None:
+    """The stage's sensor kernel on each of six components into ``out`` (one call, not six)."""
+    for axis in range(6):  # never dropped here (uniform 1): the latency line takes every sample
+        out[axis] = sensor_measure(params[axis], history[axis], n, wrench[axis], normals[axis], 1.0)
+
+
 class WrenchSensor:
     """The stage's sensor model on each of a wrench's six components; a dropout drops all six.
 
@@ -96,11 +106,11 @@ class WrenchSensor:
     """
 
     def __init__(self, force: SensorParams, torque: SensorParams) -> None:
-        self._params = [force.to_array()] * 3 + [torque.to_array()] * 3
+        self._params = np.array([force.to_array()] * 3 + [torque.to_array()] * 3)
         self._dropout = force.dropout_probability
         self._streams = (SensorStreams(force.seed), SensorStreams(torque.seed))
         self._history = np.zeros((6, MAX_LATENCY_SAMPLES + 1))
-        self._normals = np.empty((6, 0))
+        self._normals = np.empty((0, 6))
         self._uniforms = np.empty(0)
         self.samples = 0
 
@@ -110,17 +120,12 @@ class WrenchSensor:
         if index == 0:
             forces, self._uniforms = self._streams[0].draw(3 * _BLOCK)
             torques, _ = self._streams[1].draw(3 * _BLOCK)
-            self._normals = np.concatenate([forces.reshape(3, _BLOCK), torques.reshape(3, _BLOCK)])
-        reading = np.empty(6)
-        for axis in range(6):  # never dropped here (uniform 1): the latency line takes every sample
-            reading[axis] = sensor_measure(
-                self._params[axis],
-                self._history[axis],
-                self.samples,
-                float(wrench[axis]),
-                self._normals[axis, index],
-                1.0,
+            # Sample-major: one contiguous row of six normals per sample.
+            self._normals = np.ascontiguousarray(
+                np.concatenate([forces.reshape(3, _BLOCK), torques.reshape(3, _BLOCK)]).T
             )
+        reading = np.empty(6)
+        measure_wrench(self._params, self._history, self.samples, wrench, self._normals[index], reading)
         self.samples += 1
         if self._uniforms[index] < self._dropout:
             reading[:] = math.nan
@@ -154,6 +159,11 @@ class Arm:
         self.steps = 0
         self.sensor = WrenchSensor(config.force_sensor, config.torque_sensor)
         self._jacobian = np.zeros((6, self.model.nv))
+        # The hot path's views: slices where the slots are consecutive, as they are in this model.
+        self._qpos, self._qvel = _slot(self.at.qpos), _slot(self.at.qvel)
+        self._position, self._velocity = _slot(self.at.position_actuators), _slot(self.at.velocity_actuators)
+        self._max_step = self.velocity_limit_rad_per_s * config.dt_s
+        self._fractions = np.array([k / self.substeps for k in range(1, self.substeps + 1)])
 
     @property
     def index(self) -> int:
@@ -185,12 +195,12 @@ class Arm:
         truth = self.true_wrench()
         reading = self.sensor.measure(truth)
         at, data = self.at, self.data
-        efforts = data.actuator_force[at.position_actuators] + data.actuator_force[at.velocity_actuators]
+        efforts = data.actuator_force[self._position] + data.actuator_force[self._velocity]
         return ArmSample(
             self.index,
             self.stamp_ns(self.index),
-            data.qpos[at.qpos].copy(),
-            data.qvel[at.qvel].copy(),
+            data.qpos[self._qpos].copy(),
+            data.qvel[self._qvel].copy(),
             efforts,
             reading[:3],
             reading[3:],
@@ -231,18 +241,24 @@ class Arm:
         else:
             rates = self.joint_velocities_for(values) if self.config.interface == 'twist' else values
             target = self.setpoint_rad + rates * dt
-        clipped = np.clip(target, self.lower_rad, self.upper_rad)
-        step = np.clip(
-            clipped - self.setpoint_rad, -self.velocity_limit_rad_per_s * dt, self.velocity_limit_rad_per_s * dt
-        )
-        if not np.array_equal(self.setpoint_rad + step, target):
-            self.limited_commands += 1
         start = self.setpoint_rad
-        rate = step / dt
-        at, data = self.at, self.data
-        data.ctrl[at.velocity_actuators] = rate
-        for k in range(1, self.substeps + 1):
-            data.ctrl[at.position_actuators] = start + step * (k / self.substeps)
-            mujoco.mj_step(self.model, data)
-        self.setpoint_rad = start + step
+        step = (target.clip(self.lower_rad, self.upper_rad) - start).clip(-self._max_step, self._max_step)
+        end = start + step
+        if (end != target).any():
+            self.limited_commands += 1
+        data, model, ctrl, position = self.data, self.model, self.data.ctrl, self._position
+        ctrl[self._velocity] = step / dt
+        # The driver's interpolation: the set-point moves linearly to the new one over the period.
+        for setpoint in start + np.outer(self._fractions, step):
+            ctrl[position] = setpoint
+            mujoco.mj_step(model, data)
+        self.setpoint_rad = end
         self.steps += 1
+
+
+def _slot(indices: npt.NDArray[np.int64]) -> slice | npt.NDArray[np.int64]:
+    """``indices`` as a slice where they are consecutive (a view, not a fancy-index copy)."""
+    first = int(indices[0]) if len(indices) else 0
+    if np.array_equal(indices, np.arange(first, first + len(indices))):
+        return slice(first, first + len(indices))
+    return indices

@@ -157,6 +157,7 @@ class Indices:
     position_actuators: npt.NDArray[np.int64]
     velocity_actuators: npt.NDArray[np.int64]
     plate_qpos: int
+    plate_joint: int
     force: slice
     torque: slice
     flange: int
@@ -179,6 +180,7 @@ class Indices:
             position_actuators=np.array([model.actuator(f'{j}_position').id for j in joints]),
             velocity_actuators=np.array([model.actuator(f'{j}_velocity').id for j in joints]),
             plate_qpos=int(model.joint(PLATE_JOINT).qposadr[0]),
+            plate_joint=int(model.joint(PLATE_JOINT).id),
             force=adr(FORCE_SENSOR),
             torque=adr(TORQUE_SENSOR),
             flange=int(model.body(FLANGE).id),
@@ -194,4 +196,4 @@ def flange_reading(data: mujoco.MjData, at: Indices) -> tuple[FloatArray, FloatA
 
 def spring_force_n(model: mujoco.MjModel, data: mujoco.MjData, at: Indices) -> float:
     """The plate spring's force along the plate's normal (N, positive when pushed in)."""
-    return -float(model.jnt_stiffness[model.joint(PLATE_JOINT).id]) * float(data.qpos[at.plate_qpos])
+    return -float(model.jnt_stiffness[at.plate_joint]) * float(data.qpos[at.plate_qpos])
