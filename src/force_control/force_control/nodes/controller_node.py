@@ -55,6 +55,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from std_srvs.srv import Trigger
 
 from force_control import layouts, protocol
@@ -129,9 +130,13 @@ class OuterForceController(Node):
             reliability=(ReliabilityPolicy.RELIABLE if self._sim_time else ReliabilityPolicy.BEST_EFFORT),
         )
         self._wrench_reader = MessageReader(layouts.WRENCH_STAMPED)
-        self._wrench_sub = self.create_subscription(
-            WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, wrench_qos, raw=True
-        )
+        self._wrench_qos = wrench_qos
+        # The joint interfaces subscribe once their chain is known (_on_urdf): a lockstep arm
+        # steps once it sees a controller reading its wrench, and a sample that came before the
+        # chain could not be answered - the arm would wait for that answer for ever.
+        self._wrench_sub: Subscription | None = None
+        if config.command.interface not in JOINT_INTERFACES:
+            self._subscribe_wrench()
         self._state_wire = ControllerStateEncoder(self._frame_id)
         self._arm = ArmOutput(self, config.command)
         # The joints the command is made from: one (position), or the chain's (joint interfaces).
@@ -201,6 +206,7 @@ class OuterForceController(Node):
         self._core.attach(joints)
         self._joints.expect(chain.joint_names)
         self._arm.resize(chain.joints)
+        self._subscribe_wrench()
         self.get_logger().info(
             f'{self._interface}: {chain.joints} joints from {chain.base_frame} to {chain.tip_frame} '
             f'({", ".join(chain.joint_names)}), from {self._description.source}'
@@ -208,7 +214,14 @@ class OuterForceController(Node):
 
     # -- the control cycle --------------------------------------------------------------------
 
+    def _subscribe_wrench(self) -> None:
+        self._wrench_sub = self.create_subscription(
+            WrenchStamped, protocol.WRENCH_TOPIC, self._on_wrench, self._wrench_qos, raw=True
+        )
+
     def _take_wrench(self) -> bytes | None:
+        if self._wrench_sub is None:
+            return None
         taken = take(self._wrench_sub, raw=True)
         return None if taken is None else bytes(taken[0])
 
@@ -256,8 +269,6 @@ class OuterForceController(Node):
         position = math.nan
         joints = None
         if self._joints is not None:
-            if self._description is not None and self._core.joints is None:
-                return  # no chain yet: the description refuses the loop after its timeout
             measured = self._joints.for_sample(stamp, sim_time)
             if measured is None:
                 return
