@@ -170,7 +170,7 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
     plant_p = np.stack([sc.plant.to_array() for sc in scenarios])
     plant_s = np.stack([sc.plant.initial_state() for sc in scenarios])
     sensor_p = np.stack([sc.sensor.to_array() for sc in scenarios])
-    history = np.zeros((count, sensor_model.MAX_LATENCY_SAMPLES + 1))
+    history = np.zeros((count, sensor_model.HISTORY_SIZE))
     held = np.zeros((count, 2))
     # Before the first command a position servo holds where it starts.
     held[:, 1] = [sc.plant.initial_position_m if sc.plant.servo_interface == 'position' else 0.0 for sc in scenarios]

@@ -13,7 +13,7 @@ from force_control.errors import ParamsError
 from force_control.paramspec import Fill, ParamSpec, Values
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 from sim_stage.models.plant_params import INNER_LOOPS, PlantParams, schedule_from_flat
-from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams
+from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams, lowpass_samples
 from sim_stage.servo_input import SERVO_INTERFACES
 
 NODE_NAME = 'sim_stage'
@@ -389,6 +389,17 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         MAX_LATENCY_SAMPLES,
         read_only=True,
         fills=('sensor.latency_samples',),
+    ),
+    ParamSpec(
+        'sensor.lowpass_hz',
+        float,
+        0.0,
+        "cut-off of the cell's first-order low-pass (0: none)",
+        'Hz',
+        0.0,
+        1e5,
+        read_only=True,
+        fills=(Fill('sensor.lowpass_samples', lowpass_samples, uses=('rate_hz',)),),
     ),
     ParamSpec(
         'sensor.dropout_probability',

@@ -13,10 +13,10 @@ import pytest
 
 from force_control import protocol
 from force_control.ros.wire import LabelledArrayEncoder
-from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.arm import Arm, ArmConfig, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.errors import StageError
-from sim_stage.models.sensor import SensorParams
+from sim_stage.models.sensor import SensorParams, lowpass_samples
 from sim_stage.servo_input import Rejected
 
 URDF = (Path(__file__).resolve().parents[1] / 'config' / 'sim_arm.urdf').read_text(encoding='utf-8')
@@ -126,3 +126,19 @@ def test_a_command_past_a_joint_limit_is_refused_naming_the_joint_and_its_limit(
     assert np.array_equal(
         command_input.decode(LabelledArrayEncoder(6).encode('', inside), arm.flange_rotation()).values, inside
     )
+
+
+def test_the_sensors_low_pass_follows_a_step_as_a_first_order_filter() -> None:
+    """sensor.lowpass_hz: the cell's filter, on every component (here the force's z)."""
+    cutoff, rate = 20.0, 500.0
+    params = SensorParams(noise_std_n=0.0, range_n=200.0, bits=0, lowpass_samples=lowpass_samples(cutoff, rate))
+    sensor = WrenchSensor(params, params)
+    step = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])
+    first = sensor.measure(np.zeros(6))
+    readings = [sensor.measure(step)[2] for _ in range(50)]
+    tau = rate / (2 * math.pi * cutoff)  # samples
+    expected = [10.0 * (1 - math.exp(-(n + 1) / tau)) for n in range(50)]
+    assert first[2] == 0.0 and np.allclose(readings, expected, rtol=1e-12)
+    plain = WrenchSensor(SensorParams(noise_std_n=0.0, range_n=200.0, bits=0), params)
+    plain.measure(np.zeros(6))
+    assert plain.measure(step)[2] == 10.0

@@ -30,6 +30,7 @@ from force_control_bags.reader import open_bag
 from force_control_bags.run import STATE_TOPIC
 from force_control_msgs.msg import ArmTruth
 from rosgraph import Processes, graph, processes
+from sim_stage.graph.pacing import paced_topics
 
 BIN = Path(sys.prefix) / 'bin'
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -181,3 +182,14 @@ def test_the_arm_demo_records_the_arm_graph_and_analyses_it(tmp_path: Path) -> N
     assert bag.topics['/' + protocol.POSITION_COMMAND_TOPIC].count > 1000
     assert analyse(bag)['controller'] == 'ttca'
     assert (out / 'arm.png').stat().st_size > 10_000
+
+
+def test_a_graphs_paced_topics_are_its_own_interfaces_and_simulators() -> None:
+    """The topics a lockstep run waits on: its command topic (the position and joint_positions
+    interfaces share one) and its own simulator's ground truth, not the other's."""
+    stage = set(paced_topics('position'))
+    assert '/forward_position_controller/commands' in stage and '/sim_stage/ground_truth' in stage
+    assert '/sim_arm/ground_truth' not in stage and '/velocity_controller/commands' not in stage
+    arm = set(paced_topics('joint_velocities', 'sim_arm'))
+    assert {'/forward_velocity_controller/commands', '/sim_arm/ground_truth'} <= arm
+    assert '/sim_stage/ground_truth' not in arm and '/forward_position_controller/commands' not in arm

@@ -91,3 +91,22 @@ def test_reset_replays_the_same_stream() -> None:
 def test_invalid_sensor_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
     with pytest.raises(ParamsError, match=named):
         SensorParams(**changes)  # type: ignore[arg-type]
+
+
+def test_the_low_pass_is_the_same_in_the_step_by_step_sensor_and_the_compiled_simulator() -> None:
+    """sensor.lowpass_hz on the stage: the offline simulator's compiled loop and the single-step
+    Sensor filter alike, and the filtered reading is smoother than the raw one."""
+    from dataclasses import replace
+
+    from force_control.config import DEFAULTS
+    from sim_stage.models.sensor import lowpass_samples
+    from sim_stage.offline import simulate
+    from sim_stage.scenario import Scenario
+    from sim_stage.stepwise import simulate_stepwise
+
+    raw = Scenario(law=DEFAULTS.law, reference=DEFAULTS.reference, duration_s=0.5)
+    filtered = replace(raw, sensor=replace(raw.sensor, noise_std_n=0.01, lowpass_samples=lowpass_samples(50.0, 1000.0)))
+    compiled, stepwise = simulate([filtered]), simulate_stepwise(filtered)
+    assert np.array_equal(compiled.measured_n, stepwise.measured_n, equal_nan=True)
+    noisy = simulate([replace(filtered, sensor=replace(filtered.sensor, lowpass_samples=0.0))])
+    assert np.std(np.diff(compiled.measured_n[0])) < 0.5 * np.std(np.diff(noisy.measured_n[0]))

@@ -40,7 +40,7 @@ import numpy.typing as npt
 from force_control.core.jit import kernel
 from sim_stage.arm.model import ArmModelParams, Indices, build, flange_reading, spring_force_n
 from sim_stage.errors import StageError
-from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams, SensorStreams, sensor_measure
+from sim_stage.models.sensor import HISTORY_SIZE, SensorParams, SensorStreams, sensor_measure
 from sim_stage.models.ticks import Ticks
 
 FloatArray = npt.NDArray[np.float64]
@@ -109,7 +109,7 @@ class WrenchSensor:
         self._params = np.array([force.to_array()] * 3 + [torque.to_array()] * 3)
         self._dropout = force.dropout_probability
         self._streams = (SensorStreams(force.seed), SensorStreams(torque.seed))
-        self._history = np.zeros((6, MAX_LATENCY_SAMPLES + 1))
+        self._history = np.zeros((6, HISTORY_SIZE))
         self._normals = np.empty((0, 6))
         self._uniforms = np.empty(0)
         self.samples = 0

@@ -18,7 +18,7 @@ from sim_stage.arm.arm import INTERFACES, ArmConfig
 from sim_stage.arm.description import BASE_LINK, FLANGE
 from sim_stage.arm.model import HOME_RAD, ArmModelParams
 from sim_stage.graph.spec import default_config_dir
-from sim_stage.models.sensor import MAX_LATENCY_SAMPLES
+from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, lowpass_samples
 from sim_stage.params import MODES, check_holds
 
 NODE_NAME = 'sim_arm'
@@ -100,6 +100,17 @@ def _sensor_rows(prefix: str, field: str, unit: str, noise: float, rng: float, s
             MAX_LATENCY_SAMPLES,
             read_only=True,
             fills=(f'{field}.latency_samples',),
+        ),
+        ParamSpec(
+            f'{prefix}.lowpass_hz',
+            float,
+            0.0,
+            "cut-off of the cell's first-order low-pass (0: none)",
+            'Hz',
+            0.0,
+            1e5,
+            read_only=True,
+            fills=(Fill(f'{field}.lowpass_samples', lowpass_samples, uses=('rate_hz',)),),
         ),
         ParamSpec(
             f'{prefix}.seed',

@@ -24,9 +24,16 @@ PACED_TOPICS = tuple(
 )
 
 
-def paced_topics(interface: str = 'velocity') -> tuple[str, ...]:
-    """The topics with one message per sample of a graph whose controller uses ``interface``."""
-    others = {'/' + topic for name, topic in protocol.COMMAND_TOPICS.items() if name != interface}
+# Each simulator's ground truth (a graph has one simulator).
+TRUTH_TOPICS = {'sim_stage': '/sim_stage/ground_truth', 'sim_arm': '/sim_arm/ground_truth'}
+
+
+def paced_topics(interface: str = 'velocity', simulator: str = 'sim_stage') -> tuple[str, ...]:
+    """The topics with one message per sample of a graph whose controller uses ``interface``
+    (two interfaces may share a topic) and whose simulated hardware is ``simulator``."""
+    own = '/' + protocol.COMMAND_TOPICS[interface]
+    others = {'/' + topic for topic in protocol.COMMAND_TOPICS.values()} - {own}
+    others |= {topic for name, topic in TRUTH_TOPICS.items() if name != simulator}
     return tuple(t for t in PACED_TOPICS if t not in others)
 
 

@@ -1,11 +1,15 @@
-"""The simulated force sensor: latency, bias, noise, a 16-bit converter, and dropouts.
+"""The simulated force sensor: latency, bias, noise, an optional low-pass, a 16-bit converter, and dropouts.
 
 A measurement of sample n is the true contact force of sample ``n - latency_samples`` plus the
-bias and Gaussian noise, quantised to the converter's step ``2 range / 2**bits`` (code times
-step, two's complement, clipped at the rails, so an over-range force reads as the rail), or
-NaN when the sample drops out. Noise and dropouts come from two independent streams of one
-seeded generator, drawn in blocks: the n-th measurement is the same whatever the block size,
-so the single-step ``Sensor`` and the vectorised simulator see identical numbers.
+bias and Gaussian noise, through a first-order low-pass of time constant ``lowpass_samples``
+if one is set (a cell's own filter, before its converter: ``y_n = y_n-1 + a (x_n - y_n-1)``,
+``a = 1 - exp(-1 / lowpass_samples)``, starting at the first sample's value), quantised to the
+converter's step ``2 range / 2**bits`` (code times step, two's complement, clipped at the
+rails, so an over-range force reads as the rail), or NaN when the sample drops out (the filter
+runs on through a dropout: it is the transport that loses the sample). Noise and dropouts
+come from two independent streams of one seeded generator, drawn in blocks: the n-th
+measurement is the same whatever the block size, so the single-step ``Sensor`` and the
+vectorised simulator see identical numbers.
 """
 
 from __future__ import annotations
@@ -28,9 +32,12 @@ P_RANGE = 2
 P_STEP = 3
 P_LATENCY = 4
 P_DROPOUT = 5
-N_PARAMS = 6
+P_LOWPASS = 6  # the filter's a; 1: no filter
+N_PARAMS = 7
 
 MAX_LATENCY_SAMPLES = 100
+# The history a sensor keeps: a ring of MAX_LATENCY_SAMPLES + 1 true forces, then the filter's state.
+HISTORY_SIZE = MAX_LATENCY_SAMPLES + 2
 _BLOCK = 4096
 
 
@@ -45,6 +52,7 @@ class SensorParams:
     latency_samples: int = 0
     dropout_probability: float = 0.0
     seed: int = 0
+    lowpass_samples: float = 0.0  # the low-pass's time constant in samples; 0: none
 
     def __post_init__(self) -> None:
         require_number('noise_std_n', self.noise_std_n, minimum=0.0)
@@ -54,6 +62,7 @@ class SensorParams:
         require_number('latency_samples', self.latency_samples, minimum=0, maximum=MAX_LATENCY_SAMPLES)
         require_number('dropout_probability', self.dropout_probability, minimum=0.0, maximum=1.0)
         require_number('seed', self.seed, minimum=0, maximum=2**63 - 1)
+        require_number('lowpass_samples', self.lowpass_samples, minimum=0.0)
 
     @property
     def resolution_n(self) -> float:
@@ -68,7 +77,14 @@ class SensorParams:
         p[P_STEP] = self.resolution_n
         p[P_LATENCY] = self.latency_samples
         p[P_DROPOUT] = self.dropout_probability
+        p[P_LOWPASS] = 1.0 - math.exp(-1.0 / self.lowpass_samples) if self.lowpass_samples > 0 else 1.0
         return p
+
+
+def lowpass_samples(cutoff_hz: float, rate_hz: float) -> float:
+    """The time constant in samples of a first-order low-pass of ``cutoff_hz`` sampled at
+    ``rate_hz``, rate / (2 pi cutoff); 0 (no filter) for a cut-off of 0."""
+    return rate_hz / (2.0 * math.pi * cutoff_hz) if cutoff_hz > 0 else 0.0
 
 
 class SensorStreams:
@@ -101,14 +117,17 @@ def sensor_measure(
 ) -> float:
     """Measurement of sample ``n`` (N), or NaN for a dropout.
 
-    ``history`` is a ring buffer of true forces (length > latency) owned by the caller; this
-    stores ``true_force_n`` at slot n and reads slot ``n - latency`` (the first samples see
-    the oldest force available, i.e. sample 0).
+    ``history`` (HISTORY_SIZE, owned by the caller) is a ring buffer of true forces, then the
+    low-pass's state: this stores ``true_force_n`` at slot n and reads slot ``n - latency`` (the
+    first samples see the oldest force available, i.e. sample 0).
     """
-    size = history.shape[0]
-    history[n % size] = true_force_n
+    ring = history.shape[0] - 1
+    history[n % ring] = true_force_n
     delayed = max(n - int(p[P_LATENCY]), 0)
-    value = history[delayed % size] + p[P_BIAS] + p[P_NOISE_STD] * normal
+    value = history[delayed % ring] + p[P_BIAS] + p[P_NOISE_STD] * normal
+    if p[P_LOWPASS] < 1.0:
+        history[ring] = value if n == 0 else history[ring] + p[P_LOWPASS] * (value - history[ring])
+        value = history[ring]
     if uniform < p[P_DROPOUT]:
         return math.nan
     return quantise(p, value)
@@ -125,7 +144,7 @@ class Sensor:
     def reset(self) -> None:
         """Restart the sample counter, the latency line and the random streams."""
         self._streams = SensorStreams(self.params.seed)
-        self._history = np.zeros(MAX_LATENCY_SAMPLES + 1)
+        self._history = np.zeros(HISTORY_SIZE)
         self._normals = np.empty(0)
         self._uniforms = np.empty(0)
         self.samples = 0
