@@ -13,8 +13,10 @@ import yaml
 
 from conftest import CONFIG
 from force_control.config import CONTROLLER
+from force_control.core.chain import Chain
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Processes, graph, processes, write_params
+from sim_stage.arm.arm import Arm
 from sim_stage.arm.offline import simulate_arm
 from sim_stage.arm.params import ARM
 
@@ -67,3 +69,24 @@ def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path
     settled = twin.t_s > 1.0
     assert np.sqrt(np.nanmean(twin.field('df_n')[settled] ** 2)) < 0.5
     assert twin.field('gamma_hat_m_per_n')[-1] != values['gamma_hat_initial']
+
+
+def test_ttcas_estimate_on_the_arm_is_the_compliance_in_series_not_the_plates() -> None:
+    """On an arm the law's motion reaches the surface through the joint servos, which yield under
+    the force too: TTCA estimates the plate's compliance (1e-4 m/N) plus the arm's own seen
+    at the tool, about 4.5e-5 m/N along the axis at home (J K_p^-1 J^T, each joint servo's
+    stiffness M_ii w^2) - not the plate's alone."""
+    values = controller_values('joint_positions')
+    config = ARM.build({'servo_interface': 'joint_positions'})
+    twin = simulate_arm(config, CONTROLLER.build(values), 10.0)
+    arm = Arm(config)
+    stiffness = np.array([arm.model.actuator_gainprm[i, 0] for i in arm.at.position_actuators])
+    chain = Chain(config.urdf, 'base_link', 'tool_tip')
+    chain.update(np.array(config.model.home_rad))
+    along = chain.jacobian[2]  # the tip's z (the force axis at home) per joint
+    arm_compliance = float(along @ (along / stiffness))
+    plate = 1.0 / config.model.plate_stiffness_n_per_m
+    estimate = float(twin.field('gamma_hat_m_per_n')[-1])
+    assert arm_compliance == pytest.approx(4.47e-5, rel=0.01)
+    # Measured 1.338e-4: 76 % of the arm's share on top of the plate's.
+    assert plate + 0.5 * arm_compliance < estimate < plate + arm_compliance
