@@ -4,6 +4,7 @@ every controlled sample to 1e-9 (bit for bit, here), and the twin alone tracks t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import yaml
 from conftest import CONFIG
 from force_control.config import CONTROLLER
 from force_control.core.chain import Chain
+from force_control.core.laws import FLAG_CONTACT
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Processes, graph, processes, write_params
 from sim_stage.arm.arm import Arm
@@ -90,3 +92,39 @@ def test_ttcas_estimate_on_the_arm_is_the_compliance_in_series_not_the_plates() 
     assert arm_compliance == pytest.approx(4.47e-5, rel=0.01)
     # Measured 1.338e-4: 76 % of the arm's share on top of the plate's.
     assert plate + 0.5 * arm_compliance < estimate < plate + arm_compliance
+
+
+# sim_arm pressing on a wall: the tool horizontal (along -x of the base), the plate's normal +x.
+WALL = {
+    'home_rad': [0.0, -math.pi / 2, math.pi / 2, -math.pi, -math.pi / 2, 0.0],
+    'plate.position_m': [-0.6058, -0.1333, 0.6872],
+    'plate.normal': [1.0, 0.0, 0.0],
+}
+
+
+@pytest.mark.parametrize('interface', ['joint_positions', 'joint_velocities'])
+def test_on_a_wall_the_same_parameters_press_along_the_walls_normal(interface: str) -> None:
+    """The force axis is the sensor's, carried to the base by the kinematics: the table's
+    parameters press on a wall unchanged (the axis is then -x of the base, not z)."""
+    values = {**controller_values(interface), 'controller': 'ttc'}
+    twin = simulate_arm(ARM.build({**WALL, 'servo_interface': interface}), CONTROLLER.build(values), 4.0)
+    settled = twin.t_s > 1.5
+    assert np.sqrt(np.nanmean(twin.field('df_n')[settled] ** 2)) < 0.5
+    assert not twin.field('stop').any()
+    # The plate's spring holds what the sensor reads, and the tip moved into the wall (-x), not down.
+    assert abs(twin.spring_force_n[-1] - twin.field('f_n')[-1]) < 1.0
+    assert twin.tip_m[-1, 0] < twin.tip_m[0, 0] - 5e-4 and abs(twin.tip_m[-1, 2] - twin.tip_m[0, 2]) < 2e-4
+
+
+def test_an_approach_from_free_space_switches_to_contact_without_overshoot() -> None:
+    """The plate 22 mm below the tip: the law approaches at k_f (f_d - 0), the contact flag
+    sets on the first reading over contact_threshold_n, and the force never passes the sine's
+    peak. The tool lands at 27 mm/s: the first reading is the impact's (11 N, the tool's 0.2 kg
+    stopping on a stiff contact) and it bounces twice within 40 ms (measured), the flag with it."""
+    values = controller_values('joint_positions')
+    twin = simulate_arm(ARM.build({'plate.position_m': [-0.4919, -0.1333, 0.3559]}), CONTROLLER.build(values), 3.0)
+    force, contact = twin.field('f_n'), (twin.field('flags').astype(int) & FLAG_CONTACT) > 0
+    first = int(np.argmax(force > values['contact_threshold_n']))
+    assert 0.5 < twin.t_s[first] < 1.0  # 22 mm at about 25 mm/s
+    assert not contact[:first].any() and contact[first] and contact[first + 25 :].all()
+    assert np.nanmax(force) < 15.0 + 0.5  # the sine's peak (10 + 5 N) and the noise, no impact
