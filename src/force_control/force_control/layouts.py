@@ -38,6 +38,7 @@ TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 CONTROLLER_STATE = 'force_control_msgs/msg/ControllerState'
 STAGE_TRUTH = 'force_control_msgs/msg/StageTruth'
+ARM_TRUTH = 'force_control_msgs/msg/ArmTruth'
 
 Field = tuple[str, str]  # (name, kind)
 
@@ -50,6 +51,23 @@ LAYOUTS: dict[str, tuple[Field, ...]] = {
         ('velocity_m_per_s', FLOAT64),
         ('velocity_reference_m_per_s', FLOAT64),
         ('stiffness_n_per_m', FLOAT64),
+    ),
+    ARM_TRUTH: (
+        ('stamp_ns', TIME),
+        ('frame_id', STRING),
+        ('contact_force_x', FLOAT64),
+        ('contact_force_y', FLOAT64),
+        ('contact_force_z', FLOAT64),
+        ('contact_torque_x', FLOAT64),
+        ('contact_torque_y', FLOAT64),
+        ('contact_torque_z', FLOAT64),
+        ('spring_force_n', FLOAT64),
+        ('plate_stiffness_n_per_m', FLOAT64),
+        ('tip_x', FLOAT64),
+        ('tip_y', FLOAT64),
+        ('tip_z', FLOAT64),
+        ('joint_setpoints_rad', FLOAT64S),
+        ('limited_commands', UINT32),
     ),
     WRENCH_STAMPED: (
         ('stamp_ns', TIME),

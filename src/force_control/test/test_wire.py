@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from force_control import layouts
 from force_control.protocol import STATE_FIELDS
 from force_control.ros.wire import (
+    ArmTruthEncoder,
     ClockEncoder,
     ControllerStateEncoder,
     Float64ArrayEncoder,
@@ -45,7 +46,7 @@ from force_control.ros.wire_read import (
     decode_stamped_vectors,
     read_message,
 )
-from force_control_msgs.msg import ControllerState, StageTruth
+from force_control_msgs.msg import ArmTruth, ControllerState, StageTruth
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
 FLOATS = st.floats(allow_nan=False, width=64)
@@ -119,6 +120,24 @@ def test_stage_truths_equal_rclpys(frame: str, stamp_ns: int, values: list[float
     _stamped(msg, stamp_ns)
     msg.header.frame_id = frame
     assert deserialize_message(ours, StageTruth) == msg and len(ours) == -(-len(serialize_message(msg)) // 4) * 4
+
+
+@given(frame=NAMES, stamp_ns=STAMPS, values=st.lists(FLOATS, min_size=11, max_size=11), joints=st.data())
+def test_arm_truths_equal_rclpys(frame: str, stamp_ns: int, values: list[float], joints: st.DataObject) -> None:
+    setpoints = joints.draw(st.lists(FLOATS, min_size=1, max_size=7))
+    limited = joints.draw(st.integers(0, 2**32 - 1))
+    stiffness = joints.draw(FLOATS)
+    ours = ArmTruthEncoder(frame, len(setpoints), stiffness).encode(
+        stamp_ns, values[:6], values[6], values[7:10], setpoints, limited
+    )
+    msg = ArmTruth(spring_force_n=values[6], plate_stiffness_n_per_m=stiffness, limited_commands=limited)
+    msg.contact_force_n.x, msg.contact_force_n.y, msg.contact_force_n.z = values[:3]
+    msg.contact_torque_n_m.x, msg.contact_torque_n_m.y, msg.contact_torque_n_m.z = values[3:6]
+    msg.tip_position_m.x, msg.tip_position_m.y, msg.tip_position_m.z = values[7:10]
+    msg.joint_setpoints_rad = setpoints
+    _stamped(msg, stamp_ns)
+    msg.header.frame_id = frame
+    assert deserialize_message(ours, ArmTruth) == msg and len(ours) == -(-len(serialize_message(msg)) // 4) * 4
 
 
 @given(names=st.lists(NAMES, min_size=1, max_size=4, unique=True), stamp_ns=STAMPS, values=st.data())

@@ -14,7 +14,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from force_control import layouts
 from force_control.ros.wire_read import read_message
 from force_control_bags import decode as bag_decode
-from force_control_msgs.msg import ControllerState, StageTruth
+from force_control_msgs.msg import ArmTruth, ControllerState, StageTruth
 
 STAMPS = st.integers(min_value=0, max_value=2**31 * 10**9 - 1)
 FLOATS = st.floats(allow_nan=False, width=64)
@@ -56,7 +56,13 @@ def test_the_live_codec_and_the_bag_decoder_read_one_layout_table_alike(
     truth.stiffness_n_per_m = 86.9
     _stamped(truth, stamp_ns)
     truth.header.frame_id = 'ft_sensor'
+    arm = ArmTruth(spring_force_n=8.0, plate_stiffness_n_per_m=1e4, limited_commands=3)
+    arm.contact_force_n.z, arm.contact_torque_n_m.x, arm.tip_position_m.z = -8.0, 0.01, 0.37
+    arm.joint_setpoints_rad = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
+    _stamped(arm, stamp_ns)
+    arm.header.frame_id = 'tool0'
     messages = {
+        layouts.ARM_TRUTH: arm,
         layouts.STAGE_TRUTH: truth,
         layouts.CONTROLLER_STATE: state,
         layouts.TWIST_STAMPED: twist,

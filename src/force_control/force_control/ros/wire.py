@@ -226,6 +226,44 @@ class StageTruthEncoder:
         return bytes(self._data)
 
 
+class ArmTruthEncoder:
+    """force_control_msgs/ArmTruth with a fixed frame_id, joint count and plate stiffness: a
+    simulated arm's sample of true values (rclpy's conversion of it cost a tick's tenth)."""
+
+    def __init__(self, frame_id: str, joints: int, plate_stiffness_n_per_m: float) -> None:
+        built = _Builder(layouts.ARM_TRUTH, {'frame_id': frame_id, 'joint_setpoints_rad': joints})
+        offsets = built.offsets
+        self._stamp, self._wrench, self._spring = (
+            offsets['stamp_ns'],
+            offsets['contact_force_x'],
+            offsets['spring_force_n'],
+        )
+        self._tip, self._limited = offsets['tip_x'], offsets['limited_commands']
+        self._setpoints = offsets.get('joint_setpoints_rad', 0)
+        self._format = f'<{joints}d'
+        self._data = built.data
+        struct.pack_into('<d', self._data, offsets['plate_stiffness_n_per_m'], plate_stiffness_n_per_m)
+
+    def encode(
+        self,
+        stamp_ns: int,
+        wrench: Iterable[float],
+        spring_force_n: float,
+        tip_m: Iterable[float],
+        setpoints_rad: Iterable[float],
+        limited_commands: int,
+    ) -> bytes:
+        """``wrench``: the contact force then torque (six), ``tip_m`` three, ``setpoints_rad`` one per joint."""
+        data = self._data
+        struct.pack_into('<iI', data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        struct.pack_into('<6d', data, self._wrench, *wrench)
+        struct.pack_into('<d', data, self._spring, spring_force_n)
+        struct.pack_into('<3d', data, self._tip, *tip_m)
+        struct.pack_into(self._format, data, self._setpoints, *setpoints_rad)
+        struct.pack_into('<I', data, self._limited, limited_commands)
+        return bytes(data)
+
+
 def encode_float64_array(label: str, values: Sequence[float]) -> bytes:
     """std_msgs/Float64MultiArray with one layout dimension ``label`` of len(values)."""
     return Float64ArrayEncoder(label, len(values)).encode(values)

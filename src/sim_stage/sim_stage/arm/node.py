@@ -47,7 +47,7 @@ from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
 from force_control.ros.scheduling import schedule_process
 from force_control.ros.usage import NodeUsage
-from force_control.ros.wire import ClockEncoder, JointStateEncoder, WrenchEncoder
+from force_control.ros.wire import ArmTruthEncoder, ClockEncoder, JointStateEncoder, WrenchEncoder
 from force_control_msgs.msg import ArmTruth
 from sim_stage.arm.arm import Arm, ArmConfig, ArmSample, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
@@ -117,9 +117,8 @@ class ArmNode(Node):
             if v.flag('publish_ground_truth')
             else None
         )
-        self._truth = ArmTruth()
-        self._truth.header.frame_id = v.text('frame_id')
-        self._truth.plate_stiffness_n_per_m = config.model.plate_stiffness_n_per_m
+        self._truth_wire = ArmTruthEncoder(v.text('frame_id'), len(arm.joints), config.model.plate_stiffness_n_per_m)
+        self._publish_truth = None if self.truth_pub is None else raw_publisher(self.truth_pub)
         topic = protocol.ARM_COMMAND_TOPICS[config.interface]
         self.command_sub = self.create_subscription(
             TwistStamped if config.interface == 'twist' else Float64MultiArray,
@@ -183,18 +182,17 @@ class ArmNode(Node):
             self._publish_wrench(self._wrench_wire.encode_wrench(stamp, sample.force_n, sample.torque_n_m))
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(stamp))
-        if self.truth_pub is not None:
-            truth = self._truth
-            truth.header.stamp.sec, truth.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-            force, torque = truth.contact_force_n, truth.contact_torque_n_m
-            force.x, force.y, force.z = (float(x) for x in sample.true_force_n)
-            torque.x, torque.y, torque.z = (float(x) for x in sample.true_torque_n_m)
-            truth.spring_force_n = sample.spring_force_n
-            tip = truth.tip_position_m
-            tip.x, tip.y, tip.z = (float(x) for x in sample.tip_m)
-            truth.joint_setpoints_rad = [float(x) for x in self.stage.setpoint_rad]
-            truth.limited_commands = self.stage.limited_commands
-            self.truth_pub.publish(truth)
+        if self._publish_truth is not None:
+            self._publish_truth(
+                self._truth_wire.encode(
+                    stamp,
+                    (*sample.true_force_n, *sample.true_torque_n_m),
+                    sample.spring_force_n,
+                    sample.tip_m,
+                    self.stage.setpoint_rad,
+                    self.stage.limited_commands,
+                )
+            )
 
     # -- commands -----------------------------------------------------------------------------
 
