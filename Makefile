@@ -69,6 +69,7 @@ bench: $(MSGS)
 	$(BIN)/python bench/recorder_throughput.py
 	$(BIN)/python bench/demo_runs.py --runs 20
 	$(BIN)/python bench/cli_beside_loop.py --duration 900
+	$(BIN)/python bench/arm_loop.py
 
 clean:
 	rm -rf $(VENV) ros2_ws/build ros2_ws/install ros2_ws/log
