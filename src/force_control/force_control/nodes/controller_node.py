@@ -187,12 +187,11 @@ class OuterForceController(Node):
         assert self._description is not None and self._joints is not None
         config = self._core.config
         if self._core.joints is not None:
-            if urdf == self._core.joints.chain.urdf:
-                return
-            self._description.refuse(
-                f'a new robot description on {self._description.source} while running: '
-                'the joint interfaces keep the first one (restart the controller for the new arm)'
-            )
+            if urdf != self._core.joints.chain.urdf:
+                self.get_logger().warn(
+                    f'a new robot description on {self._description.source} while running: '
+                    'the joint interfaces keep the first one (restart the controller for the new arm)'
+                )
             return
         try:
             chain = Chain(urdf, config.arm.base_frame, self._frame_id)

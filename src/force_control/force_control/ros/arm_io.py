@@ -15,8 +15,9 @@ state at all for a timeout after the first wrench, the loop refuses to start, un
 
 ``RobotDescription`` is the URDF of the joint interfaces: a file's, read at start (a file that
 cannot be read is a configuration error), or the newest ``/robot_description`` message
-(transient local, as robot_state_publisher publishes it); with none for a timeout after the
-first wrench the loop refuses to start, with one line.
+(transient local, as robot_state_publisher publishes it); with none within a timeout of start
+(wall time) the loop refuses to start, with one line. The joint interfaces read no wrench until
+the URDF is in (force_control.nodes.controller_node).
 """
 
 from __future__ import annotations
