@@ -105,7 +105,11 @@ def test_zipped_axes_of_different_lengths_are_refused(tmp_path: Path) -> None:
         (['-p', f'{KF}:=101'], "parameter 'k_f' = 101 is out of range: expected a finite number in [1e-09, 100]"),
         (['-p', f'{KF}:=-0.3'], "parameter 'k_f' = -0.3 is out of range: expected a finite number in [1e-09, 100]"),
         (['-p', f'{KF}=0.3'], 'expected node.param:=value'),
-        (['-p', 'planner.k_f:=0.3'], "'planner.k_f': expected sim_stage.<name> or outer_force_controller.<name>"),
+        (
+            ['-p', 'planner.k_f:=0.3'],
+            "'planner.k_f': expected sim_stage.<name>, sim_arm.<name> or outer_force_controller.<name>",
+        ),
+        (['-p', 'sim_arm.hold_at_s:=1.0'], "experiment 'sine_sweep' runs on sim_stage, not sim_arm"),
         (['-p', 'outer_force_controller.controller:=ttc'], 'is swept by the experiment; give --sweep'),
         (['--sweep', f'{KF}=0.3,fast'], "parameter 'k_f' = 'fast' is not a finite number in [1e-09, 100]"),
         (['--sweep', f'{KF}'], 'expected node.param=v1,v2,...'),

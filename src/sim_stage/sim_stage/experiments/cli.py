@@ -116,7 +116,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     if args.backend == 'offline':
         cases = experiment.cases()
-        progress = progress_printer(experiment.configs(cases[0])[0].dt_s, len(cases))
+        progress = progress_printer(experiment.dt_s(cases[0]), len(cases))
         cases, runs, series = run_offline(experiment, progress=progress, series=args.series is not None)
         results = [run_metrics(run) for run in runs]
     else:

@@ -2,14 +2,17 @@
 
 Each case's stage and controller configuration is built exactly as the nodes build it
 (``Experiment.configs``), the cases run in one batch of sim_stage.offline, and each run is laid
-out as the controller's state topic would carry it, so that ``run_metrics`` gives the same
-numbers from it as from a bag of the node graph. This is the one offline path: ``force_experiment
-run --backend offline``, ``force_experiment sweep``, the report's comparison column and the
-paper tests all go through :func:`run_offline`. No ROS imports.
+out as the controller's state topic would carry it (an arm experiment's cases run one by one
+through the arm's offline twin, sim_stage.arm.offline, whose rows are the state topic's), so
+that ``run_metrics`` gives the same numbers from it as from a bag of the node graph. This is
+the one offline path: ``force_experiment run --backend offline``, ``force_experiment sweep``,
+the report's comparison column and the paper tests all go through :func:`run_offline`. No ROS
+imports.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -20,6 +23,8 @@ from force_control.protocol import STATE_FIELDS
 from force_control_bags.analysis import run_metrics
 from force_control_bags.run import FIELD, RunData
 from force_control_bags.series import series_columns
+from sim_stage.arm.offline import simulate_arm
+from sim_stage.arm.params import NODE_NAME as ARM
 from sim_stage.experiments.spec import Case, Experiment
 from sim_stage.graph.spec import CONTROLLER
 from sim_stage.offline import simulate
@@ -84,6 +89,8 @@ def run_offline(
     ``progress(done_steps, total_steps, elapsed_s)`` is called as the batch advances.
     """
     cases = experiment.cases()
+    if experiment.simulator == ARM:
+        return cases, [arm_run(experiment, case, progress) for case in cases], []
     scenarios, values, axes = [], [], []
     for case in cases:
         stage, controller = experiment.configs(case)
@@ -98,6 +105,27 @@ def run_offline(
     tr = simulate(scenarios, progress=progress)
     runs = [offline_run(tr, i, v, ref) for i, (v, ref) in enumerate(values)]
     return cases, runs, [offline_series(tr, i, run, axes[i]) for i, run in enumerate(runs)] if series else []
+
+
+def arm_run(experiment: Experiment, case: Case, progress: Callable[[int, int, float], None] | None = None) -> RunData:
+    """One case of an arm experiment through the arm's offline twin, its controlled samples as
+    the state topic carries them; no truth (the stage's truth fields, a stiffness among them,
+    are not the arm's: its compliance is the plate's in series with its servos')."""
+    arm, controller = experiment.arm_configs(case)
+    began = time.monotonic()
+
+    def tell(done: int, steps: int) -> None:
+        if progress is not None:
+            progress(done, steps, time.monotonic() - began)
+
+    twin = simulate_arm(arm, controller, experiment.duration_s, progress=tell)
+    controlled = np.isfinite(twin.states[:, FIELD['stamp_s']])
+    recorded = {
+        'controller': controller.law.controller,
+        'k_f': controller.law.k_f,
+        'command_interface': controller.command.interface,
+    }
+    return RunData(twin.states[controlled], controller.reference, {CONTROLLER: recorded})
 
 
 def offline_metrics(experiment: Experiment) -> list[dict[str, Any]]:

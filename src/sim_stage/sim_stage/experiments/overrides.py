@@ -20,11 +20,13 @@ import yaml
 from force_control.errors import ParamsError
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import ParamSpec, unknown_parameter
+from sim_stage.arm.params import ARM_PARAMS
+from sim_stage.arm.params import NODE_NAME as ARM
 from sim_stage.experiments.spec import Axis, Experiment, ExperimentError, checked, parse_target, zipped_axes
 from sim_stage.graph.spec import CONTROLLER, STAGE
 from sim_stage.params import STAGE_PARAMS
 
-TABLES: dict[str, tuple[ParamSpec, ...]] = {STAGE: STAGE_PARAMS, CONTROLLER: CONTROLLER_PARAMS}
+TABLES: dict[str, tuple[ParamSpec, ...]] = {STAGE: STAGE_PARAMS, ARM: ARM_PARAMS, CONTROLLER: CONTROLLER_PARAMS}
 
 
 def _value(text: str, spec: ParamSpec, flag: str) -> Any:
@@ -104,10 +106,17 @@ def with_overrides(
         axes = [d for d in axes if not any(t in zipped for a in d for t in a.targets)]
         axes.append(zipped_axes(members, '--zip'))
     fixed = replace(experiment, axes=tuple(axes))
+    simulator = experiment.simulator
+    for node in {a.node for d in axes for a in d} - {simulator, CONTROLLER}:
+        msg = f'--sweep/--zip {node}.*: experiment {experiment.name!r} runs on {simulator}, not {node}'
+        raise ExperimentError(msg)
     for text in params:
         node, param, value = parse_assignment(text)
+        if node not in (simulator, CONTROLLER):
+            msg = f'-p {text!r}: experiment {experiment.name!r} runs on {simulator}, not {node}'
+            raise ExperimentError(msg)
         if (node, param) in fixed.swept():
             msg = f'-p {text!r}: {node}.{param} is swept by the experiment; give --sweep {node}.{param}=... instead'
             raise ExperimentError(msg)
-        (stage if node == STAGE else controller)[param] = value
+        (stage if node == simulator else controller)[param] = value
     return checked(replace(fixed, stage=stage, controller=controller))

@@ -28,9 +28,9 @@ import yaml
 from force_control_bags.analysis import analyse
 from force_control_bags.reader import open_bag
 from force_control_bags.run import STATE_TOPIC
-from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, case_record, finished
+from sim_stage.experiments.spec import CASE_FILE, GRAPH_FILES, Case, Experiment, case_dir, case_record, finished
 from sim_stage.graph.processes import StalledError, SupervisorError
-from sim_stage.graph.spec import CONTROLLER, RECORDER, STAGE
+from sim_stage.graph.spec import CONTROLLER, RECORDER
 from sim_stage.graph.supervisor import Supervisor
 
 
@@ -69,14 +69,14 @@ def run_case(
     composed: bool = False,
 ) -> dict[str, Any]:
     """Run one case through the graph and analyse its bag; returns the bag's metrics."""
-    stage_config, _ = experiment.configs(case)
-    steps = experiment.steps(stage_config.dt_s)
+    dt_s = experiment.dt_s(case)
+    steps = experiment.steps(dt_s)
     directory = case_dir(out_dir, experiment, case)
     if directory.exists():
         shutil.rmtree(directory)  # an interrupted attempt: start the case again
     directory.parent.mkdir(parents=True, exist_ok=True)
     overlay = {
-        STAGE: {**case.stage, 'hold_at_s': steps * stage_config.dt_s},
+        experiment.simulator: {**case.stage, 'hold_at_s': steps * dt_s},
         CONTROLLER: dict(case.controller),
         RECORDER: {'output_dir': str(directory.parent.resolve()), 'bag_name': case.name},
     }
@@ -89,6 +89,8 @@ def run_case(
         domain_id=domain_id,
         config_dir=experiment.config_dir,
         composed=composed,
+        graph_file=GRAPH_FILES[experiment.simulator],
+        simulator=experiment.simulator,
     ) as graph:
         graph.start()
         # Generous: even a loaded machine runs the lockstep graph at a good fraction of real time.
@@ -129,7 +131,7 @@ def run_ros(
         with progress.lock:
             slot = free.pop()
         last = [0]
-        dt_s = experiment.configs(case)[0].dt_s
+        dt_s = experiment.dt_s(case)
 
         def on_samples(samples: int) -> None:
             if cancel.is_set():

@@ -56,10 +56,16 @@ import yaml
 from force_control.config import load_controller
 from force_control.core.controller import ControllerConfig
 from force_control.errors import ForceControlError
-from sim_stage.graph.spec import CONTROLLER, STAGE, default_config_dir, launch_nodes
+from sim_stage.arm.arm import ArmConfig
+from sim_stage.arm.params import ARM as ARM_TABLE
+from sim_stage.arm.params import NODE_NAME as ARM
+from sim_stage.graph.spec import CONTROLLER, GRAPH_FILE, STAGE, default_config_dir, launch_nodes
 from sim_stage.stage_config import StageConfig, load_stage
 
-TOP_KEYS = {'description', 'notes', 'duration_s', 'params_files', STAGE, CONTROLLER, 'sweep', 'report', 'claims'}
+TOP_KEYS = {'description', 'notes', 'duration_s', 'params_files', STAGE, ARM, CONTROLLER, 'sweep', 'report', 'claims'}
+# The simulated hardware an experiment runs on, and its graph: the 1-D stage, or the 6-joint arm
+# (an experiment with a sim_arm section, or sweeping a sim_arm parameter).
+GRAPH_FILES = {STAGE: GRAPH_FILE, ARM: 'arm_graph.yaml'}
 FIGURE_KINDS = ('time_series', 'overlay', 'metric_vs', 'inner_loop', 'estimate')
 SAFE_CASE_NAME = re.compile(r'[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,200}')
 CASE_FILE = 'case.yaml'  # written beside a case's bag once the case has finished
@@ -122,6 +128,7 @@ class Experiment:
     claims: tuple[Mapping[str, Any], ...] = ()
     config_dir: Path = field(default_factory=default_config_dir)
     notes: str = ''  # Markdown the report prints under the description: what the results mean
+    simulator: str = STAGE  # the simulated hardware's node: sim_stage, or sim_arm (GRAPH_FILES)
 
     def cases(self) -> list[Case]:
         """The Cartesian product of the axes, in file order (the first axis varies slowest); the
@@ -134,7 +141,7 @@ class Experiment:
                 for axis in dimension:
                     value = axis.values[i]
                     for node, param in axis.targets:
-                        (stage if node == STAGE else controller)[param] = value
+                        (stage if node == self.simulator else controller)[param] = value
                     coords[axis.key] = value
                     parts.append(f'{axis.label}{value:g}' if isinstance(value, float) else f'{axis.label}{value}')
             cases.append(Case('_'.join(parts) or 'run', coords, stage, controller))
@@ -146,10 +153,12 @@ class Experiment:
 
     def node_params_files(self) -> dict[str, tuple[Path, ...]]:
         """Per node, the params files in the order the graph gets them (graph.yaml's, then ours)."""
-        return {node.name: node.params_files for node in launch_nodes('lockstep', self.config_dir, self.params_files)}
+        nodes = launch_nodes('lockstep', self.config_dir, self.params_files, graph_file=GRAPH_FILES[self.simulator])
+        return {node.name: node.params_files for node in nodes}
 
     def configs(self, case: Case) -> tuple[StageConfig, ControllerConfig]:
-        """The stage and controller configuration of ``case``, exactly as the nodes build them."""
+        """The stage and controller configuration of ``case``, exactly as the nodes build them
+        (a stage experiment's; an arm experiment's is :meth:`arm_configs`)."""
         files = self.node_params_files()
         try:
             return (
@@ -159,6 +168,22 @@ class Experiment:
         except ForceControlError as exc:  # a parameter error (ParamsError) or a stage error
             msg = f'{self.path}: case {case.name}: {exc}'
             raise ExperimentError(msg) from None
+
+    def arm_configs(self, case: Case) -> tuple[ArmConfig, ControllerConfig]:
+        """An arm experiment's arm and controller configuration of ``case``, as the nodes build them."""
+        files = self.node_params_files()
+        try:
+            return (
+                ARM_TABLE.load(files[ARM], overrides=case.stage),
+                load_controller(files[CONTROLLER], overrides=case.controller),
+            )
+        except ForceControlError as exc:  # a parameter error (ParamsError) or a stage error
+            msg = f'{self.path}: case {case.name}: {exc}'
+            raise ExperimentError(msg) from None
+
+    def dt_s(self, case: Case) -> float:
+        """The sample period of ``case``'s simulated hardware (s)."""
+        return (self.arm_configs(case) if self.simulator == ARM else self.configs(case))[0].dt_s
 
     def steps(self, dt_s: float) -> int:
         return round(self.duration_s / dt_s)
@@ -175,7 +200,7 @@ def case_record(experiment: Experiment, case: Case) -> dict[str, Any]:
         'experiment': experiment.name,
         'case': case.name,
         'coords': dict(case.coords),
-        'samples': experiment.steps(experiment.configs(case)[0].dt_s),
+        'samples': experiment.steps(experiment.dt_s(case)),
         'stage': dict(case.stage),
         'controller': dict(case.controller),
     }
@@ -259,10 +284,10 @@ def _claim(value: object, where: str) -> dict[str, Any]:
 
 
 def parse_target(param: object, where: str) -> tuple[str, str]:
-    """``node.param`` as (node, param); the node is sim_stage or outer_force_controller."""
+    """``node.param`` as (node, param); the node is sim_stage, sim_arm or outer_force_controller."""
     node, _, short = str(param).partition('.')
-    if node not in (STAGE, CONTROLLER) or not short:
-        msg = f'{where} = {param!r}: expected {STAGE}.<name> or {CONTROLLER}.<name>'
+    if node not in (STAGE, ARM, CONTROLLER) or not short:
+        msg = f'{where} = {param!r}: expected {STAGE}.<name>, {ARM}.<name> or {CONTROLLER}.<name>'
         raise ExperimentError(msg)
     return node, short
 
@@ -368,6 +393,11 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
             msg = f'{path}: figure kind {kind!r}: expected one of {", ".join(FIGURE_KINDS)}'
             raise ExperimentError(msg)
     claims = tuple(_claim(c, f'{path}: claims[{i}]') for i, c in enumerate(_list(doc.get('claims'), f'{path}: claims')))
+    nodes = {node for dimension in axes for axis in dimension for node, _ in axis.targets} | set(doc) & {STAGE, ARM}
+    if {STAGE, ARM} <= nodes:
+        msg = f'{path}: sets both {STAGE} and {ARM} parameters; an experiment runs on one of them'
+        raise ExperimentError(msg)
+    simulator = ARM if ARM in nodes else STAGE
     experiment = Experiment(
         name=path.stem,
         path=path,
@@ -375,12 +405,13 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
         notes=str(doc.get('notes', '')),
         duration_s=float(duration),
         params_files=tuple(files),
-        stage=_mapping(doc.get(STAGE), f'{path}: {STAGE}'),
+        stage=_mapping(doc.get(simulator), f'{path}: {simulator}'),
         controller=_mapping(doc.get(CONTROLLER), f'{path}: {CONTROLLER}'),
         axes=tuple(axes),
         report=report,
         claims=claims,
         config_dir=config_dir,
+        simulator=simulator,
     )
     return checked(experiment)
 
@@ -401,5 +432,5 @@ def checked(experiment: Experiment) -> Experiment:
         msg = f'{path}: case names repeat ({names}); give the axes distinct labels'
         raise ExperimentError(msg)
     for case in experiment.cases():
-        experiment.configs(case)
+        (experiment.arm_configs if experiment.simulator == ARM else experiment.configs)(case)
     return experiment
