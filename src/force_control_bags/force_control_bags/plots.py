@@ -151,8 +151,10 @@ def metric_vs(
     path: Path,
     title: str,
     log_x: bool = False,
+    categories: Sequence[str] = (),
 ) -> Path:
-    """A metric against a swept value, one line per series (the paper's Fig. 7 for frequencies)."""
+    """A metric against a swept value, one line per series (the paper's Fig. 7 for frequencies);
+    with ``categories``, the x values are their indices (a swept text value: an interface)."""
     plt = _pyplot()
     fig, axis = plt.subplots(figsize=(7, 4.5))
     for i, (label, points) in enumerate(series.items()):
@@ -166,6 +168,8 @@ def metric_vs(
         )
     if log_x:
         axis.set_xscale('log')
+    if categories:
+        axis.set_xticks(range(len(categories)), list(categories))
     axis.set_xlabel(xlabel)
     axis.set_ylabel(ylabel)
     axis.set_title(title)

@@ -26,7 +26,7 @@ sweep:
 report:
   figures:
     - {kind: overlay, title: 'TTCA through each interface', where: {controller: ttca}}
-    - {kind: metric_vs, metric: rms_error_pct, x: via, title: 'RMS error by command interface'}
+    - {kind: metric_vs, metric: rms_error_pct, x: via, series: controller, title: 'RMS error by command interface'}
 claims:
   - {kind: less, metric: rms_error_pct, across: via,
      lower: {controller: [ttc, ttca]}, higher: {controller: spr},

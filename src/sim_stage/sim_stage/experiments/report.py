@@ -121,13 +121,19 @@ def figures(
             )
         else:
             metric, x = str(spec['metric']), str(spec['x'])
+            # A swept text value (an interface) is a category: its place in the sweep's order.
+            order = list(dict.fromkeys(cases[i].coords[x] for i in chosen))
+            categories = [str(v) for v in order] if any(isinstance(v, str) for v in order) else []
             grouped: dict[str, list[tuple[float, float]]] = {}
             for i in chosen:
                 value = results[i].get(metric)
                 if isinstance(value, int | float) and math.isfinite(value):
                     key = str(cases[i].coords.get(series, '')).upper() if series else ''
-                    grouped.setdefault(key, []).append((float(cases[i].coords[x]), float(value)))
-            plots.metric_vs(grouped, x, LABELS.get(metric, metric), path, title, log_x=bool(spec.get('log_x', False)))
+                    at = order.index(cases[i].coords[x]) if categories else float(cases[i].coords[x])
+                    grouped.setdefault(key, []).append((float(at), float(value)))
+            plots.metric_vs(
+                grouped, x, LABELS.get(metric, metric), path, title, bool(spec.get('log_x', False)), categories
+            )
         drawn.append((title, path))
     return drawn
 
@@ -141,7 +147,7 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
         experiment.description + '.',
         '',
         f'{len(cases)} cases of {experiment.duration_s:g} s simulated, through the node graph '
-        f'(sim_stage in lockstep, outer_force_controller, bag_recorder); bags in '
+        f'({experiment.simulator} in lockstep, outer_force_controller, bag_recorder); bags in '
         f'`{bags_dir / experiment.name}`.',
         '',
     ]
