@@ -1,6 +1,7 @@
 """An arm experiment through both backends: config/experiments/arm_interfaces.yaml (TTCA alone,
 shortened) through the lockstep graph of sim_arm, the controller and the recorder (one bag per
-interface), and through the arm's offline twin - the same metrics from each."""
+interface), and through the arm's offline twin - the same metrics from each - and its report
+from the bags, figures included (a metric against the interfaces, a swept text value)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ import pytest
 from conftest import REPO
 
 BIN = Path(sys.prefix) / 'bin'
-ARGS = ('arm_interfaces', '--duration', '4', '--sweep', 'outer_force_controller.controller=ttca', '--json')
+CASES = ('arm_interfaces', '--duration', '4', '--sweep', 'outer_force_controller.controller=ttca')
+ARGS = (*CASES, '--json')
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -35,3 +37,10 @@ def test_the_arm_experiment_gives_the_same_metrics_through_the_graph_and_offline
         assert ours['case'] == theirs['case']
         for metric in ('peak_error_pct', 'rms_error_pct', 'gamma_hat_steady_mean', 'samples'):
             assert ours[metric] is not None and ours[metric] == pytest.approx(theirs[metric], rel=1e-9), (ours, theirs)
+
+    report = run('report', *CASES, '--bags', str(tmp_path / 'bags'), '--out', str(tmp_path / 'report'))
+    assert report.returncode == 0, report.stderr[-3000:]
+    text = (tmp_path / 'report' / 'report.md').read_text(encoding='utf-8')
+    assert 'sim_arm in lockstep' in text and 'TTC and TTCA beat SPR' in text
+    for figure in ('arm_interfaces_1_overlay.png', 'arm_interfaces_2_metric_vs.png'):
+        assert (tmp_path / 'report' / figure).stat().st_size > 10_000
