@@ -61,9 +61,10 @@ def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path
         )  # fmt: skip
         assert g.spin_until(lambda: len(states) >= SECONDS * RATE_HZ, 300.0), procs.log('controller')
     graph_rows = np.array(states)
-    twin = simulate_arm(ARM.build({'servo_interface': interface}), CONTROLLER.build(values), SECONDS + 0.1)
     index = np.round(graph_rows[:, STAMP] * RATE_HZ).astype(int)
     assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
+    # As long as the graph ran (the probe heard more than it waited for).
+    twin = simulate_arm(ARM.build({'servo_interface': interface}), CONTROLLER.build(values), (index[-1] + 1) / RATE_HZ)
     offline = twin.states[index]
     assert np.allclose(graph_rows, offline, rtol=0.0, atol=1e-9), np.abs(graph_rows - offline).max(axis=0)
     assert np.array_equal(graph_rows, offline)
