@@ -36,11 +36,8 @@ COMMAND_TOPICS = {
     'joint_positions': POSITION_COMMAND_TOPIC,
     'joint_velocities': JOINT_VELOCITIES_COMMAND_TOPIC,
 }
-ARM_COMMAND_TOPICS = {
-    'joint_positions': POSITION_COMMAND_TOPIC,
-    'joint_velocities': JOINT_VELOCITIES_COMMAND_TOPIC,
-    'twist': TWIST_COMMAND_TOPIC,
-}
+# What sim_arm takes, by its servo_interface: the same topics.
+ARM_COMMAND_TOPICS = {name: COMMAND_TOPICS[name] for name in ('joint_positions', 'joint_velocities', 'twist')}
 ROBOT_DESCRIPTION_TOPIC = '/robot_description'  # std_msgs/String, transient local (robot_state_publisher's)
 DESIRED_WRENCH_TOPIC = '~/desired_wrench'
 CONTROLLER_STATE_TOPIC = '~/state'

@@ -42,7 +42,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.event_handler import (
     PublisherEventCallbacks,
@@ -58,8 +58,7 @@ from std_msgs.msg import Float64MultiArray
 
 from force_control import protocol
 from force_control.paramspec import Values
-from force_control.ros.commanders import publisher_names
-from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
+from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
@@ -68,6 +67,7 @@ from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, StageTruthEncoder, WrenchEncoder
 from force_control_msgs.msg import StageTruth
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
+from sim_stage.loop_diagnostics import loop_diagnostics
 from sim_stage.models.stage import LoopStats, Sample, Stage
 from sim_stage.params import NODE_NAME, STAGE_PARAMS
 from sim_stage.realtime_pacer import RealtimePacer
@@ -264,37 +264,14 @@ class StageNode(Node):
     def _publish_diagnostics(self) -> None:
         stats, self.stats = self.stats, LoopStats()
         index = self.stage.index
-        stalled, free, paused, held = LockstepStatus() if self._lockstep is None else self._lockstep.status()
-        figures = stats.summary()
-        level = DiagnosticStatus.OK
-        message = f'{self._mode}: {figures["ticks"]} ticks'
-        if stalled:
-            level, message = DiagnosticStatus.WARN, 'stalled: waiting for the controller'
-        elif paused:
-            message += ', paused'
-        elif held:
-            message += f', holding at t = {self.stage.stamp_ns(index) / 1e9:g} s (hold_at_s)'
-        elif free:
-            message += ', free-running (no controller)'
-        elif figures['late_commands'] or figures['missing_commands']:
-            level = DiagnosticStatus.WARN
-            message += f', {figures["late_commands"]} late commands'
-        commanders = publisher_names(self, self.command_sub.topic_name)
-        if len(commanders) > 1:
-            level = DiagnosticStatus.WARN
-            message += f'; {len(commanders)} commanders on {self.command_sub.topic_name}: {", ".join(commanders)}'
-        values = {
-            **figures,
-            'sample': index,
-            'sim_time_s': self.stage.stamp_ns(index) / 1e9,
-            'mode': self._mode,
-            'paused': paused,
-            'held': held,
-            'ignored_messages': self.ignored.count,
-            'scheduling': self._scheduling,
-            'commanders': len(commanders),
-        }
-        self._diag_pub.publish(make_diagnostics(self, 'sim_stage: loop', level, message, values))
+        status = LockstepStatus() if self._lockstep is None else self._lockstep.status()
+        values = {'ignored_messages': self.ignored.count, 'scheduling': self._scheduling}
+        self._diag_pub.publish(
+            loop_diagnostics(
+                self, 'sim_stage: loop', self._mode, stats, status, index, self.stage.stamp_ns(index) / 1e9,
+                self.command_sub.topic_name, values,
+            )
+        )  # fmt: skip
 
     def close(self) -> None:
         if self._pacer is not None:

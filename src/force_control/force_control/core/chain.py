@@ -85,6 +85,7 @@ class Chain:
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         # A continuous joint has two configuration coordinates (cos, sin) and no position limits.
         self._continuous = np.array([model.joints[i].nq == 2 for i in range(1, model.njoints)])
+        self._any_continuous = bool(self._continuous.any())
         lower = np.array([self._limit(model, i, model.lowerPositionLimit, -math.inf) for i in range(1, model.njoints)])
         upper = np.array([self._limit(model, i, model.upperPositionLimit, math.inf) for i in range(1, model.njoints)])
         self.lower_rad: FloatArray = lower
@@ -114,7 +115,7 @@ class Chain:
 
     def configuration(self, joints_rad: FloatArray) -> FloatArray:
         """pinocchio's configuration vector of the joint positions (a continuous joint's as cos, sin)."""
-        if not self._continuous.any():
+        if not self._any_continuous:
             return np.asarray(joints_rad, dtype=float)
         q: list[float] = []
         for angle, continuous in zip(joints_rad, self._continuous, strict=True):

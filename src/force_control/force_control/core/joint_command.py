@@ -192,6 +192,7 @@ class JointCommand:
         self._p[P_PERIOD] = period_s
         self._p[P_POSITIONS] = 1.0 if self._positions else 0.0
         self._s = np.zeros(N_STATE)
+        self._s[S_MANIPULABILITY] = math.nan  # until a step computes it
         # A joint is at a limit when |q - middle| >= half range less the margin (an unbounded
         # joint's middle is 0 and its half range infinite).
         bounded = np.isfinite(chain.lower_rad) & np.isfinite(chain.upper_rad)
@@ -226,8 +227,8 @@ class JointCommand:
 
     @property
     def manipulability(self) -> float:
-        """sqrt(det(J J^T)) at the last step that ran (NaN before one)."""
-        return float(self._s[S_MANIPULABILITY]) if self._start is not None or self.fault else math.nan
+        """sqrt(det(J J^T)) at the last step that computed it (NaN before one)."""
+        return float(self._s[S_MANIPULABILITY])
 
     @property
     def held(self) -> FloatArray:

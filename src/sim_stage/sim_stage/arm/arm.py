@@ -41,7 +41,7 @@ from force_control.core.jit import kernel
 from sim_stage.arm.model import ArmModelParams, Indices, build, flange_reading, spring_force_n
 from sim_stage.errors import StageError
 from sim_stage.models.sensor import HISTORY_SIZE, SensorParams, SensorStreams, sensor_measure
-from sim_stage.models.ticks import Ticks
+from sim_stage.models.ticks import Ticked, Ticks
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -132,7 +132,7 @@ class WrenchSensor:
         return reading
 
 
-class Arm:
+class Arm(Ticked):
     """The arm stepped at a fixed period; stamps are ``start_ns + n dt_ns``."""
 
     def __init__(self, config: ArmConfig, start_ns: int = 0) -> None:
@@ -173,15 +173,6 @@ class Arm:
     @property
     def joints(self) -> tuple[str, ...]:
         return self.at.joints
-
-    def stamp_ns(self, index: int) -> int:
-        return self.ticks.stamp_ns(index)
-
-    def restamp(self, start_ns: int) -> None:
-        self.ticks.restamp(self.index, start_ns)
-
-    def index_of(self, stamp_ns: int) -> int | None:
-        return self.ticks.index_of(stamp_ns)
 
     # -- sampling ---------------------------------------------------------------------------
 

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.event_handler import (
     PublisherEventCallbacks,
@@ -40,8 +40,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from force_control import protocol
 from force_control.paramspec import Values
-from force_control.ros.commanders import publisher_names
-from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
+from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
@@ -53,6 +52,7 @@ from sim_stage.arm.arm import Arm, ArmConfig, ArmSample, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.arm.params import ARM, NODE_NAME
 from sim_stage.lockstep import LockstepStatus, LockstepStepper
+from sim_stage.loop_diagnostics import loop_diagnostics
 from sim_stage.models.stage import LoopStats
 from sim_stage.realtime_pacer import RealtimePacer
 from sim_stage.servo_input import Rejected
@@ -240,38 +240,18 @@ class ArmNode(Node):
     def _publish_diagnostics(self) -> None:
         stats, self.stats = self.stats, LoopStats()
         arm = self.stage
-        stalled, free, paused, held = LockstepStatus() if self._lockstep is None else self._lockstep.status()
-        figures = stats.summary()
-        level = DiagnosticStatus.OK
-        message = f'{self._mode}: {figures["ticks"]} ticks'
-        if stalled:
-            level, message = DiagnosticStatus.WARN, 'stalled: waiting for the controller'
-        elif paused:
-            message += ', paused'
-        elif held:
-            message += ', holding (hold_at_s)'
-        elif free:
-            message += ', free-running (no controller)'
-        elif figures['late_commands'] or figures['missing_commands']:
-            level = DiagnosticStatus.WARN
-            message += f', {figures["late_commands"]} late commands'
-        commanders = publisher_names(self, self.command_sub.topic_name)
-        if len(commanders) > 1:
-            level = DiagnosticStatus.WARN
-            message += f'; {len(commanders)} commanders on {self.command_sub.topic_name}: {", ".join(commanders)}'
+        status = LockstepStatus() if self._lockstep is None else self._lockstep.status()
         values = {
-            **figures,
-            'sample': arm.index,
-            'sim_time_s': arm.stamp_ns(arm.index) / 1e9,
-            'mode': self._mode,
-            'paused': paused,
-            'held': held,
             'ignored_messages': self.ignored.count,
             'limited_commands': arm.limited_commands,
             'scheduling': self._scheduling,
-            'commanders': len(commanders),
         }
-        self._diag_pub.publish(make_diagnostics(self, 'sim_arm: loop', level, message, values))
+        self._diag_pub.publish(
+            loop_diagnostics(
+                self, 'sim_arm: loop', self._mode, stats, status, arm.index, arm.stamp_ns(arm.index) / 1e9,
+                self.command_sub.topic_name, values,
+            )
+        )  # fmt: skip
 
     def close(self) -> None:
         if self._pacer is not None:

@@ -31,13 +31,11 @@ from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.joint_command import JOINT_INTERFACES, JointCommand
 from force_control.protocol import STATE_FIELDS
 from force_control.ros.wire import along
-from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.arm import INTERFACES, Arm, ArmConfig
 from sim_stage.arm.command_input import flange_to_base
 from sim_stage.errors import StageError
 
 FloatArray = npt.NDArray[np.float64]
-# Which arm interface takes which controller interface's commands.
-ARM_INTERFACE = {'joint_positions': 'joint_positions', 'joint_velocities': 'joint_velocities', 'twist': 'twist'}
 BASE_FRAME, FLANGE_FRAME = 'base_link', 'tool0'  # the frames sim_arm takes a twist in
 
 
@@ -71,10 +69,10 @@ def simulate_arm(
     controller's ``sensor_frame_id``, the URDF frame its chain ends at; ``progress(n, steps)``
     every second of simulated time."""
     interface = controller.command.interface
-    if ARM_INTERFACE.get(interface) != arm_config.interface:
+    if interface != arm_config.interface:
         msg = (
             f"the controller's command_interface {interface!r} does not drive the arm's servo_interface "
-            f'{arm_config.interface!r}; accepted pairs: {ARM_INTERFACE}'
+            f'{arm_config.interface!r}; accepted: the same interface, one of {", ".join(INTERFACES)}'
         )
         raise StageError(msg)
     arm = Arm(arm_config)

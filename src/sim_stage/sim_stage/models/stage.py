@@ -14,7 +14,7 @@ import numpy as np
 
 from sim_stage.models.plant import Plant
 from sim_stage.models.sensor import Sensor
-from sim_stage.models.ticks import Ticks
+from sim_stage.models.ticks import Ticked, Ticks
 from sim_stage.stage_config import StageConfig
 
 
@@ -37,7 +37,7 @@ class Sample:
         return math.isnan(self.reading_n)
 
 
-class Stage:
+class Stage(Ticked):
     """Plant and sensor stepped at a fixed period; stamps are ``start_ns + n dt_ns``."""
 
     def __init__(self, config: StageConfig, start_ns: int = 0) -> None:
@@ -52,17 +52,6 @@ class Stage:
     def index(self) -> int:
         """n: the index of the current state (and of the next sample)."""
         return self.plant.steps
-
-    def stamp_ns(self, index: int) -> int:
-        return self.ticks.stamp_ns(index)
-
-    def restamp(self, start_ns: int) -> None:
-        """Stamp sample n ``start_ns + n dt`` from now on; before the first sample only."""
-        self.ticks.restamp(self.index, start_ns)
-
-    def index_of(self, stamp_ns: int) -> int | None:
-        """The sample index of a stamp, or None if the stamp is not one of this stage's ticks."""
-        return self.ticks.index_of(stamp_ns)
 
     def sample(self) -> Sample:
         """Measure sample n (call once per n: it draws the sensor's random numbers)."""

@@ -36,3 +36,26 @@ class Ticks:
         if offset < 0 or offset % self.dt_ns:
             return None
         return offset // self.dt_ns
+
+
+class Ticked:
+    """A device stepped at fixed ticks (the stage, the arm): its ``ticks`` and its current
+    ``index`` answer which stamp is which sample, for the pacers and the lockstep stepper."""
+
+    ticks: Ticks
+
+    @property
+    def index(self) -> int:
+        """n: the index of the current state (and of the next sample)."""
+        raise NotImplementedError
+
+    def stamp_ns(self, index: int) -> int:
+        return self.ticks.stamp_ns(index)
+
+    def restamp(self, start_ns: int) -> None:
+        """Stamp sample n ``start_ns + n dt`` from now on; before the first sample only."""
+        self.ticks.restamp(self.index, start_ns)
+
+    def index_of(self, stamp_ns: int) -> int | None:
+        """The sample index of a stamp, or None if the stamp is not one of this device's ticks."""
+        return self.ticks.index_of(stamp_ns)
