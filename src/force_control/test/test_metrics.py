@@ -14,6 +14,7 @@ from force_control.core.metrics import (
     AnalysisError,
     estimate_metrics,
     inner_loop_metrics,
+    seen_compliance,
     steady_window,
     velocity_error,
 )
@@ -70,3 +71,19 @@ def test_an_estimate_still_outside_the_band_at_the_end_never_settled() -> None:
     g = 0.0115 * (1 + 0.2 * np.sin(2 * math.pi * 1.0 * T))  # +-20 % to the last sample
     g[-1] = 0.0115 * 1.2
     assert estimate_metrics(T, g, SINE).settle_s == math.inf
+
+
+def test_the_seen_compliance_is_the_slope_of_the_laws_travel_against_the_force() -> None:
+    """A law whose velocity is c * df/dt, from a force of 0.3 + 0.2 sin(2 pi t) plus a drift the
+    travel does not follow: the fit finds c, whatever the travel's offset; a stopped sample (no
+    velocity) adds no travel."""
+    w, c = 2 * math.pi, 0.0115
+    force = 0.3 + 0.2 * np.sin(w * T)
+    velocity = c * 0.2 * w * np.cos(w * (T + 0.5e-3))  # the midpoint rate: the travel is c * force
+    assert seen_compliance(T, velocity, force, SINE) == pytest.approx(c, rel=1e-5)
+    velocity[:100] = np.nan  # before the window: shifts the travel, not the slope
+    assert seen_compliance(T, velocity, force, SINE) == pytest.approx(c, rel=1e-5)
+    with pytest.raises(AnalysisError, match='a constant reference does not vary the force'):
+        seen_compliance(T, velocity, force, replace(SINE, type='constant'))
+    with pytest.raises(AnalysisError, match='the force does not vary over the steady window'):
+        seen_compliance(T, velocity, np.full_like(T, 0.3), SINE)

@@ -20,6 +20,7 @@ from force_control.core.metrics import (
     AnalysisError,
     estimate_metrics,
     inner_loop_metrics,
+    seen_compliance,
     steady_window,
     step_metrics,
     tracking_errors,
@@ -142,6 +143,7 @@ def run_metrics(run: RunData) -> dict[str, Any]:
                 step_metric_note=str(exc),
             )
     result.update(_estimate(run, controller))
+    result.update(_seen_compliance(run, result['gamma_hat_steady_mean'], controller))
     result.update(_inner_loop(run, result['k_f']))
     result.update(_true_force(run, result['gamma_hat_steady_mean']))
     return result
@@ -183,6 +185,19 @@ def _estimate(run: RunData, controller: str) -> dict[str, Any]:
         'gamma_hat_ripple_pct': estimate.ripple_pct,
         band: estimate.settle_s,
     }
+
+
+def _seen_compliance(run: RunData, gamma_hat_steady_mean: float | None, controller: str) -> dict[str, Any]:
+    """The compliance the law's motion met (from the run's own rows, so on any hardware), and
+    TTCA's estimate against it."""
+    try:
+        seen = seen_compliance(run.column('t_s'), run.column('xd_dot_m_per_s'), run.column('f_n'), run.reference)
+    except AnalysisError as exc:
+        return {'seen_compliance_m_per_n': None, 'seen_compliance_note': str(exc)}
+    result: dict[str, Any] = {'seen_compliance_m_per_n': seen}
+    if controller == 'ttca' and gamma_hat_steady_mean is not None:
+        result['gamma_hat_seen_error_pct'] = (gamma_hat_steady_mean - seen) / seen * 100.0
+    return result
 
 
 INNER_LOOP_KEYS = (

@@ -4,7 +4,6 @@ every controlled sample to 1e-9 (bit for bit, here), and the twin alone tracks t
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,12 +14,15 @@ import yaml
 from conftest import CONFIG
 from force_control.config import CONTROLLER
 from force_control.core.chain import Chain
+from force_control.core.controller import ControllerConfig
 from force_control.core.laws import FLAG_CONTACT
+from force_control.core.metrics import estimate_metrics, seen_compliance, steady_window
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Processes, graph, processes, write_params
-from sim_stage.arm.arm import Arm
+from sim_stage.arm.arm import Arm, ArmConfig
 from sim_stage.arm.offline import simulate_arm
 from sim_stage.arm.params import ARM
+from sim_stage.experiments.spec import load_experiment
 
 SECONDS = 2.0  # 1000 samples at 500 Hz
 RATE_HZ = 500.0
@@ -74,41 +76,46 @@ def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path
     assert twin.field('gamma_hat_m_per_n')[-1] != values['gamma_hat_initial']
 
 
+def experiment_case(name: str, case: str) -> tuple[ArmConfig, ControllerConfig]:
+    """The arm and controller of ``case`` of config/experiments/``name``.yaml."""
+    experiment = load_experiment(name, CONFIG)
+    (found,) = (c for c in experiment.cases() if c.name == case)
+    return experiment.arm_configs(found)
+
+
 def test_ttcas_estimate_on_the_arm_is_the_compliance_in_series_not_the_plates() -> None:
     """On an arm the law's motion reaches the surface through the joint servos, which yield under
-    the force too: TTCA estimates the plate's compliance (1e-4 m/N) plus the arm's own seen
-    at the tool, about 4.5e-5 m/N along the axis at home (J K_p^-1 J^T, each joint servo's
-    stiffness M_ii w^2) - not the plate's alone."""
-    values = controller_values('joint_positions')
-    config = ARM.build({'servo_interface': 'joint_positions'})
-    twin = simulate_arm(config, CONTROLLER.build(values), 10.0)
+    the force too: TTCA estimates the compliance its motion meets (the law's integrated velocity
+    against the force), the plate's (1e-4 m/N, the tip's travel against the spring's force) plus
+    a share of the arm's own - less than the servos' stiffness alone would give at the tool
+    (J K_p^-1 J^T, 4.47e-5 m/N along the axis at home), since the Cartesian hold corrects the
+    tool's off-axis deflection."""
+    config, controller = experiment_case('arm_compliance', 'hold2')
+    twin = simulate_arm(config, controller, 6.0)
     arm = Arm(config)
     stiffness = np.array([arm.model.actuator_gainprm[i, 0] for i in arm.at.position_actuators])
     chain = Chain(config.urdf, 'base_link', 'tool_tip')
     chain.update(np.array(config.model.home_rad))
     along = chain.jacobian[2]  # the tip's z (the force axis at home) per joint
-    arm_compliance = float(along @ (along / stiffness))
-    plate = 1.0 / config.model.plate_stiffness_n_per_m
-    estimate = float(twin.field('gamma_hat_m_per_n')[-1])
-    assert arm_compliance == pytest.approx(4.47e-5, rel=0.01)
-    # Measured 1.338e-4: 76 % of the arm's share on top of the plate's.
-    assert plate + 0.5 * arm_compliance < estimate < plate + arm_compliance
-
-
-# sim_arm pressing on a wall: the tool horizontal (along -x of the base), the plate's normal +x.
-WALL = {
-    'home_rad': [0.0, -math.pi / 2, math.pi / 2, -math.pi, -math.pi / 2, 0.0],
-    'plate.position_m': [-0.6058, -0.1333, 0.6872],
-    'plate.normal': [1.0, 0.0, 0.0],
-}
+    servos = float(along @ (along / stiffness))
+    assert servos == pytest.approx(4.47e-5, rel=0.01)
+    rows = np.isfinite(twin.field('stamp_s'))  # the controlled samples
+    t, ref = twin.field('t_s')[rows], controller.reference
+    window = steady_window(t, ref)
+    travel = -(twin.tip_m[:, 2] - twin.tip_m[0, 2])  # into the plate
+    plate = np.polyfit(twin.spring_force_n[rows][window], travel[rows][window], 1)[0]
+    assert plate == pytest.approx(1.0 / config.model.plate_stiffness_n_per_m, rel=0.01)
+    estimate = estimate_metrics(t, twin.field('gamma_hat_m_per_n')[rows], ref).steady_mean_m_per_n
+    seen = seen_compliance(t, twin.field('xd_dot_m_per_s')[rows], twin.field('f_n')[rows], ref)
+    assert plate + 0.5 * servos < seen < plate + servos  # measured 1.39e-4: 87 % of the servos' share
+    assert estimate == pytest.approx(seen, rel=0.05)  # measured 0.45 % apart
 
 
 @pytest.mark.parametrize('interface', ['joint_positions', 'joint_velocities'])
 def test_on_a_wall_the_same_parameters_press_along_the_walls_normal(interface: str) -> None:
     """The force axis is the sensor's, carried to the base by the kinematics: the table's
     parameters press on a wall unchanged (the axis is then -x of the base, not z)."""
-    values = {**controller_values(interface), 'controller': 'ttc'}
-    twin = simulate_arm(ARM.build({**WALL, 'servo_interface': interface}), CONTROLLER.build(values), 4.0)
+    twin = simulate_arm(*experiment_case('arm_wall', f'ttc_via_{interface}'), 4.0)
     settled = twin.t_s > 1.5
     assert np.sqrt(np.nanmean(twin.field('df_n')[settled] ** 2)) < 0.5
     assert not twin.field('stop').any()
@@ -118,14 +125,15 @@ def test_on_a_wall_the_same_parameters_press_along_the_walls_normal(interface: s
 
 
 def test_an_approach_from_free_space_switches_to_contact_without_overshoot() -> None:
-    """The plate 22 mm below the tip: the law approaches at k_f (f_d - 0), the contact flag
-    sets on the first reading over contact_threshold_n, and the force never passes the sine's
-    peak. The tool lands at 27 mm/s: the first reading is the impact's (11 N, the tool's 0.2 kg
-    stopping on a stiff contact) and it bounces twice within 40 ms (measured), the flag with it."""
-    values = controller_values('joint_positions')
-    twin = simulate_arm(ARM.build({'plate.position_m': [-0.4919, -0.1333, 0.3559]}), CONTROLLER.build(values), 3.0)
+    """config/experiments/arm_approach.yaml: the plate 22 mm below the tip. The law approaches at
+    k_f (f_d - 0), the contact flag sets on the first reading over contact_threshold_n, and the
+    force never passes the sine's peak. The tool lands at 27 mm/s: the first reading is the
+    impact's (11 N, the tool's 0.2 kg stopping on a stiff contact) and it bounces twice within
+    40 ms (measured), the flag with it."""
+    config, controller = experiment_case('arm_approach', 'ttca')
+    twin = simulate_arm(config, controller, 3.0)
     force, contact = twin.field('f_n'), (twin.field('flags').astype(int) & FLAG_CONTACT) > 0
-    first = int(np.argmax(force > values['contact_threshold_n']))
+    first = int(np.argmax(force > controller.law.contact_threshold_n))
     assert 0.5 < twin.t_s[first] < 1.0  # 22 mm at about 25 mm/s
     assert not contact[:first].any() and contact[first] and contact[first + 25 :].all()
     assert np.nanmax(force) < 15.0 + 0.5  # the sine's peak (10 + 5 N) and the noise, no impact

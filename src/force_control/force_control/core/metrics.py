@@ -222,3 +222,27 @@ def estimate_metrics(
     else:
         settle = float(time_s[outside[-1] + 1])
     return EstimateMetrics(mean, ripple, settle)
+
+
+def seen_compliance(time_s: FloatArray, xd_dot_m_per_s: FloatArray, force_n: FloatArray, ref: ReferenceParams) -> float:
+    """The compliance the law's motion meets (m/N): over the steady window, the least-squares
+    slope of the law's own velocity integrated over time (+: pressing harder) against the force
+    it measured. It is what TTC's gamma should be, and what TTCA's estimate converges to: the
+    surface's compliance in series with whatever else yields between the command and the contact
+    (an arm's joint servos), as the inner loop passes the motion on. Needs a force that varies
+    over the window (a sine or a chirp); a sample without a law's velocity (a safe stop) adds no
+    motion."""
+    if ref.type not in ('sine', 'chirp'):
+        msg = f'a {ref.type} reference does not vary the force: no compliance to fit (a sine or chirp does)'
+        raise AnalysisError(msg)
+    window = steady_window(time_s, ref)
+    # The velocity of sample n moves the axis over [t_n, t_n+1]: the travel at t_n is that of the samples before it.
+    moved = np.nan_to_num(xd_dot_m_per_s[:-1], nan=0.0) * np.diff(time_s)
+    travel = np.concatenate(([0.0], np.cumsum(moved)))[window]
+    force = force_n[window]
+    valid = np.isfinite(force)
+    if np.count_nonzero(valid) < 2 or np.ptp(force[valid]) == 0:
+        msg = 'the force does not vary over the steady window: no compliance to fit'
+        raise AnalysisError(msg)
+    slope = np.polyfit(force[valid], travel[valid], 1)[0]
+    return float(slope)

@@ -28,6 +28,8 @@ RESULT_COLUMNS = (
     'force_error_bound_ratio',
     'gamma_hat_steady_mean',
     'gamma_hat_error_pct',
+    'seen_compliance_m_per_n',
+    'gamma_hat_seen_error_pct',
     'gamma_hat_ripple_pct',
     'gamma_hat_settle_5pct_s',
     'contact_events',
