@@ -35,6 +35,22 @@ def test_a_parameter_from_the_command_line_reaches_every_case() -> None:
         assert stage.plant.stiffness_n_per_m == 120.0 and controller.law.k_f == 0.3, case.name
 
 
+def test_a_parameter_fixed_when_the_node_starts_is_set_and_swept_like_any_other() -> None:
+    """Every case starts its nodes, so sim_arm's read-only plate and sensor figures are the
+    command line's too; only the graph's own (mode, in lockstep) are refused."""
+    experiment = with_overrides(
+        load_experiment('arm_compliance', CONFIG),
+        ['sim_arm.plate.stiffness_n_per_m:=20000.0'],
+        sweeps=['sim_arm.sensor.force.lowpass_hz=0.0,200.0'],
+    )
+    for case in experiment.cases():
+        arm, _ = experiment.arm_configs(case)
+        assert arm.model.plate_stiffness_n_per_m == 20000.0, case.name
+    assert [c.name for c in experiment.cases()][:2] == ['hold0.5_lowpass_hz0', 'hold0.5_lowpass_hz200']
+    with pytest.raises(ExperimentError, match=r"sim_arm.mode is the graph's own \('lockstep' in every case\)"):
+        with_overrides(load_experiment('arm_compliance', CONFIG), ['sim_arm.mode:=realtime'])
+
+
 def test_sweep_adds_an_axis_or_replaces_the_values_of_the_experiments_own() -> None:
     base = load_experiment('sine_sweep', CONFIG)  # controller x frequency
     added = with_overrides(base, sweeps=[f'{KF}=0.2,0.5'])
@@ -114,7 +130,7 @@ def test_zipped_axes_of_different_lengths_are_refused(tmp_path: Path) -> None:
         (['--sweep', f'{KF}=0.3,fast'], "parameter 'k_f' = 'fast' is not a finite number in [1e-09, 100]"),
         (['--sweep', f'{KF}'], 'expected node.param=v1,v2,...'),
         (['--zip', f'{KF}=0.1,0.2', '--zip', 'outer_force_controller.alpha=1.0'], 'zipped axes need as many values'),
-        (['-p', 'sim_stage.mode:=realtime'], 'sim_stage.mode is read-only'),
+        (['-p', 'sim_stage.mode:=realtime'], "sim_stage.mode is the graph's own ('lockstep' in every case)"),
     ],
 )
 def test_a_bad_override_is_one_line_naming_it_and_exit_2(

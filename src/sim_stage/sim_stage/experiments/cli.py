@@ -177,7 +177,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _add_overrides(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         'parameters from the command line',
-        'NODE is sim_stage or outer_force_controller; values are typed as in a params file '
+        'NODE is sim_stage (sim_arm for an arm experiment) or outer_force_controller, and any of '
+        'its parameters but those the graph sets itself (mode): each case starts its nodes, so a '
+        'read-only one is set like the rest; values are typed as in a params file '
         '(an integer for a double is taken as that number, as the nodes take it) and checked '
         'before anything runs.',
     )

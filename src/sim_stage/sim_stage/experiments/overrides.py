@@ -44,12 +44,11 @@ def _value(text: str, spec: ParamSpec, flag: str) -> Any:
 
 
 def _spec(node: str, param: str, flag: str) -> ParamSpec:
+    """The parameter's row. A read-only one is as good as any: every case starts its nodes
+    (the graph's own parameters, such as ``mode``, are refused by :func:`checked`)."""
     specs = {spec.name: spec for spec in TABLES[node]}
     if param not in specs:
         raise ExperimentError(unknown_parameter(f'{flag}: {node}', param, specs))
-    if specs[param].read_only:
-        msg = f'{flag}: {node}.{param} is read-only: it is fixed when the node starts'
-        raise ExperimentError(msg)
     return specs[param]
 
 

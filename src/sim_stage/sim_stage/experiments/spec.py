@@ -156,6 +156,12 @@ class Experiment:
         nodes = launch_nodes('lockstep', self.config_dir, self.params_files, graph_file=GRAPH_FILES[self.simulator])
         return {node.name: node.params_files for node in nodes}
 
+    def graph_owned(self) -> dict[tuple[str, str], Any]:
+        """The (node, param)s the graph sets itself in every case (its lockstep parameters), and
+        their values: an experiment cannot set them."""
+        nodes = launch_nodes('lockstep', self.config_dir, graph_file=GRAPH_FILES[self.simulator])
+        return {(node.name, name): value for node in nodes for name, value in node.parameters}
+
     def configs(self, case: Case) -> tuple[StageConfig, ControllerConfig]:
         """The stage and controller configuration of ``case``, exactly as the nodes build them
         (a stage experiment's; an arm experiment's is :meth:`arm_configs`)."""
@@ -431,6 +437,12 @@ def checked(experiment: Experiment) -> Experiment:
     if len(set(names)) != len(names):
         msg = f'{path}: case names repeat ({names}); give the axes distinct labels'
         raise ExperimentError(msg)
+    owned = experiment.graph_owned()
     for case in experiment.cases():
+        for node, values in ((experiment.simulator, case.stage), (CONTROLLER, case.controller)):
+            for param in values:
+                if (node, param) in owned:
+                    msg = f'{path}: {node}.{param} is the graph\'s own ({owned[node, param]!r} in every case)'
+                    raise ExperimentError(msg)
         (experiment.arm_configs if experiment.simulator == ARM else experiment.configs)(case)
     return experiment
