@@ -1,6 +1,7 @@
-"""The stage's lockstep stepper: sample n out, then the step only when its answer is in.
+"""The simulated hardware's lockstep stepper: sample n out, then the step only when its answer is in.
 
-``LockstepStepper`` drives a ``StageNode`` in ``mode: lockstep``: it publishes sample n once
+``LockstepStepper`` drives a simulated device's node (sim_stage.hardware_node: the stage's or
+the arm's) in ``mode: lockstep``: it publishes sample n once
 the controller can receive it, advances when the command echoing sample n arrives (any other
 answer is stale), reports a controller that stops answering, free-runs at ``rate_hz`` with
 zero commands when there is none, and holds while ``paused`` or at ``hold_at_s``. After a
@@ -13,13 +14,12 @@ node's one thread.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from force_control.ros.matching import unmatched_writers
-from sim_stage.models.stage import Sample
 
 if TYPE_CHECKING:
-    from sim_stage.stage_node import StageNode
+    from sim_stage.hardware_node import HardwareNode, TickSample
 
 # How often the stepper looks at the graph: controller found or gone, stalls, the release wait (s).
 WATCH_PERIOD_S = 0.05
@@ -41,7 +41,7 @@ class LockstepStepper:
 
     def __init__(
         self,
-        node: StageNode,
+        node: HardwareNode,
         paused: bool,
         hold_at_ns: int,
         lockstep_timeout_s: float,
@@ -50,10 +50,10 @@ class LockstepStepper:
         self._node = node
         self._lockstep_timeout_s = lockstep_timeout_s
         self._wait_for_controller_s = wait_for_controller_s
-        # What the servo holds over a dropped sample's step (m/s, or m for a position servo).
-        self._command_m_per_s = node.stage.rest_command()
+        # What the servo holds over a dropped sample's step.
+        self._command = node.stage.rest_command()
         self._current_published = False
-        self._awaiting: Sample | None = None  # the sample awaiting its command
+        self._awaiting: TickSample | None = None  # the sample awaiting its command
         self._awaiting_since = 0.0
         self._stall_reported = False
         self._free_running = False
@@ -67,7 +67,7 @@ class LockstepStepper:
         self._release_deadline: float | None = None
         self._deferred = False  # the next sample is due but waits for the release's matches
         node.create_timer(WATCH_PERIOD_S, self._watch)
-        self._free_timer = node.create_timer(node.stage.config.dt_s, self._free_run_tick)
+        self._free_timer = node.create_timer(node.stage.dt_ns / 1e9, self._free_run_tick)
         self._free_timer.cancel()
 
     # -- what the node tells it --------------------------------------------------------------
@@ -88,13 +88,13 @@ class LockstepStepper:
             self._held = self._deferred = False
             self._emit()
 
-    def hold(self, command_m_per_s: float) -> None:
-        """A command that answers no sample (the controller's safe-stop zero, m/s): it sets what
+    def hold(self, command: Any) -> None:
+        """A command that answers no sample (the controller's safe stop): it sets what
         the servo holds but is not the answer lockstep waits for."""
-        self._command_m_per_s = command_m_per_s
+        self._command = command
 
-    def answer(self, command_m_per_s: float, index: int | None) -> None:
-        """The command (m/s) for sample ``index`` (None: whichever is awaited): step and go on."""
+    def answer(self, command: Any, index: int | None) -> None:
+        """The command for sample ``index`` (None: whichever is awaited): step and go on."""
         node = self._node
         awaiting = self._awaiting
         if awaiting is None or (index is not None and index != awaiting.index):
@@ -106,8 +106,8 @@ class LockstepStepper:
             )
             return
         self._awaiting = None
-        self._command_m_per_s = command_m_per_s
-        self._advance(command_m_per_s)
+        self._command = command
+        self._advance(command)
         self._emit()
 
     def on_matched(self) -> None:
@@ -116,11 +116,11 @@ class LockstepStepper:
 
     # -- stepping ----------------------------------------------------------------------------
 
-    def _advance(self, command_m_per_s: float) -> None:
-        self._node.stage.advance(command_m_per_s)
+    def _advance(self, command: Any) -> None:
+        self._node.stage.advance(command)
         self._current_published = False
 
-    def _publish_current(self) -> Sample:
+    def _publish_current(self) -> TickSample:
         sample = self._node.publish_current()
         self._current_published = True
         return sample
@@ -142,7 +142,7 @@ class LockstepStepper:
             sample = self._publish_current()
             if not sample.dropped:
                 break
-            self._advance(self._command_m_per_s)
+            self._advance(self._command)
         self._awaiting = sample
         self._awaiting_since = time.monotonic()
         self._stall_reported = False
@@ -257,7 +257,7 @@ class LockstepStepper:
 
     def _start_free_run(self, why: str) -> None:
         self._free_running = True
-        self._command_m_per_s = self._node.stage.rest_command()
+        self._command = self._node.stage.rest_command()
         self._node.get_logger().info(f'{why}: free-running at rate with zero commands')
         self._free_timer.reset()
 

@@ -1,6 +1,7 @@
-"""The stage's real-time pacer: ticks the stage on absolute wall-clock deadlines, from a timer.
+"""The simulated hardware's real-time pacer: ticks the stage on absolute wall-clock deadlines, from a timer.
 
-``RealtimePacer`` drives a ``StageNode`` in ``mode: realtime``. Sample n is taken and stamped
+``RealtimePacer`` drives a simulated device's node (sim_stage.hardware_node: the stage's or
+the arm's) in ``mode: realtime``. Sample n is taken and stamped
 at the wall-clock time of tick 0 plus n dt, on the timer's grid; at each tick the plant advances exactly dt under
 the newest command, and a command that has not arrived for the previous sample by then is
 counted late (it is applied at the next tick). With no command for ``command_timeout_ms`` the
@@ -18,22 +19,22 @@ exactly dt per tick), however the spin loop served the timer.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.timer import Timer
 
 if TYPE_CHECKING:
-    from sim_stage.stage_node import StageNode
+    from sim_stage.hardware_node import HardwareNode
 
 
 class RealtimePacer:
     """Paces ``node.stage`` from ``start()`` until ``close()``."""
 
-    def __init__(self, node: StageNode, command_timeout_ns: int) -> None:
+    def __init__(self, node: HardwareNode, command_timeout_ns: int) -> None:
         self._node = node
         self._command_timeout_ns = command_timeout_ns
-        self._command_m_per_s = node.stage.rest_command()  # m/s, or m for a position servo
+        self._command = node.stage.rest_command()  # the device's own kind (Ticked.rest_command)
         self._echo: int | None = None  # the sample the newest command answers
         self._arrival_ns = 0  # monotonic
         self._answerable = False  # the current sample is one a command will echo
@@ -58,15 +59,15 @@ class RealtimePacer:
 
     # -- commands -------------------------------------------------------------------------------
 
-    def hold(self, command_m_per_s: float, arrival_ns: int) -> None:
-        """A command (m/s) that answers no sample (the controller's safe-stop zero): applied
+    def hold(self, command: Any, arrival_ns: int) -> None:
+        """A command that answers no sample (the controller's safe-stop zero): applied
         from the next tick, and it keeps the servo from timing out."""
-        self._command_m_per_s = command_m_per_s
+        self._command = command
         self._arrival_ns = arrival_ns
 
-    def answer(self, command_m_per_s: float, index: int | None, arrival_ns: int) -> None:
-        """The command (m/s) for sample ``index`` (None: unknown), arrived at ``arrival_ns`` (monotonic)."""
-        self._command_m_per_s = command_m_per_s
+    def answer(self, command: Any, index: int | None, arrival_ns: int) -> None:
+        """The command for sample ``index`` (None: unknown), arrived at ``arrival_ns`` (monotonic)."""
+        self._command = command
         self._echo = index
         self._arrival_ns = arrival_ns
 
@@ -89,7 +90,7 @@ class RealtimePacer:
         while now >= self._deadline_ns:
             stats = node.stats
             stats.jitters_ns.append(now - self._deadline_ns)
-            command = self._command_m_per_s
+            command = self._command
             if self._attached and self._answerable and self._echo != stage.index:
                 stats.late += 1  # the answer to the last sample has not arrived
             if now - self._arrival_ns > self._command_timeout_ns:

@@ -46,11 +46,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.event_handler import (
     PublisherEventCallbacks,
-    QoSPublisherMatchedInfo,
-    QoSSubscriptionMatchedInfo,
     SubscriptionEventCallbacks,
 )
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -58,7 +55,6 @@ from std_msgs.msg import Float64MultiArray
 
 from force_control import protocol
 from force_control.paramspec import Values
-from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
@@ -66,23 +62,20 @@ from force_control.ros.scheduling import schedule_process
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, StageTruthEncoder, WrenchEncoder
 from force_control_msgs.msg import StageTruth
-from sim_stage.lockstep import LockstepStatus, LockstepStepper
+from sim_stage.hardware_node import HardwareNode
 from sim_stage.loop_diagnostics import loop_diagnostics
 from sim_stage.models.stage import LoopStats, Sample, Stage
 from sim_stage.params import NODE_NAME, STAGE_PARAMS
-from sim_stage.realtime_pacer import RealtimePacer
 from sim_stage.servo_input import Rejected
 from sim_stage.stage_config import StageConfig, stage_config
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
 
-class StageNode(Node):
-    """The stage node; ``close()`` stops its pacing.
+class StageNode(HardwareNode):
+    """The stage node (sim_stage.hardware_node: its pacing); ``close()`` stops it."""
 
-    The pacer (real time) or the stepper (lockstep) drives it, from the node's callbacks: one
-    thread owns ``stage``, ``stats`` and the driver's state.
-    """
+    stage: Stage
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
@@ -105,7 +98,7 @@ class StageNode(Node):
 
         lockstep = self._mode == 'lockstep'
         # Lockstep's release wait re-checks the moment a subscription matches a data publisher.
-        events = PublisherEventCallbacks(matched=self._on_matched) if lockstep else None
+        events = PublisherEventCallbacks(matched=self.on_matched) if lockstep else None
         self._wrench_wire = WrenchEncoder(self._frame_id, config.force_axis)
         self._servo = config.servo  # checked by stage_config
         self._joint_wire = JointStateEncoder(self._joint_name)
@@ -133,49 +126,22 @@ class StageNode(Node):
             self._on_command,
             DATA_QOS,
             raw=True,
-            event_callbacks=None if lockstep else SubscriptionEventCallbacks(matched=self._on_commander),
+            event_callbacks=None if lockstep else SubscriptionEventCallbacks(matched=self.on_commander),
         )
 
-        self.stats = LoopStats()
-        self._published_mono_ns: dict[int, int] = {}
-        self._unlabelled_warned = False
-        self.ignored = IgnoredInput(self)
-
         self.create_timer(1.0, self._publish_diagnostics)
-        self._pacer: RealtimePacer | None = None
-        self._lockstep: LockstepStepper | None = None
-        if lockstep:
-            self._lockstep = LockstepStepper(
-                self,
-                v.flag('paused'),
-                round(v.number('hold_at_s') * 1e9),
-                v.number('lockstep_timeout_s'),
-                v.number('wait_for_controller_s'),
-            )
-        else:
-            self._pacer = RealtimePacer(self, round(v.number('command_timeout_ms') * 1e6))
-            self._pacer.start()
+        self.start_pacing(v)
         self.get_logger().info(
             f'{self._mode} at {1.0 / config.dt_s:g} Hz, {config.plant.inner_loop} velocity loop, '
             f'{self._servo.interface} commands on {protocol.COMMAND_TOPICS[self._servo.interface]}, '
             f'k = {config.plant.stiffness_n_per_m:g} N/m; {self._scheduling}'
         )
 
-    @property
-    def commands_echo_samples(self) -> bool:
-        """Every command so far has carried a sample echo (the controller says what it answers)."""
-        return not self._unlabelled_warned
-
     # -- parameters ---------------------------------------------------------------------------
 
     def _reconfigure(self, config: StageConfig, changed: set[str]) -> None:
         self.stage.reconfigure(config)
-        if self._lockstep is not None:
-            values = self._guard.values
-            self._lockstep.configure(
-                bool(values['paused']),
-                round(float(values['hold_at_s']) * 1e9),  # type: ignore[arg-type]
-            )
+        self.reconfigure_pacing(self._guard.values)
 
     # -- publishing ---------------------------------------------------------------------------
 
@@ -195,9 +161,7 @@ class StageNode(Node):
         )
         if not sample.dropped:
             wrench = self._wrench_wire.encode(sample.stamp_ns, sample.reading_n)
-            self._published_mono_ns[sample.index] = time.monotonic_ns()
-            if len(self._published_mono_ns) > 4096:
-                self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
+            self.published(sample.index)
             self._publish_wrench(wrench)
         # /clock last: the controller wakes for the wrench and answers while the clock follows
         # (its stale check takes the newer of clock and stamp). Measured in lockstep, 5 s runs
@@ -229,42 +193,14 @@ class StageNode(Node):
         echo = command.echo
         if self._servo.interface == 'twist' and echo is not None and self.stage.index_of(echo) is None:
             echo = None  # stamped at no sample's time: the controller's safe stop
-        if echo is None and command.labelled:
-            # A command that answers no sample (the controller's safe stop): it sets what the
-            # servo holds but is not the answer lockstep waits for.
-            if self._pacer is not None:
-                self._pacer.hold(command.value, arrival)
-            elif self._lockstep is not None:
-                self._lockstep.hold(command.value)
-            return
-        if echo is None and not self._unlabelled_warned:
-            self._unlabelled_warned = True
-            self.get_logger().warn(
-                'commands carry no sample echo: lockstep takes each as the answer to the '
-                'current sample and real time cannot measure latency'
-            )
-        index = None if echo is None else self.stage.index_of(echo)
-        if index is not None and index in self._published_mono_ns:
-            self.stats.latency(arrival - self._published_mono_ns[index])
-        if self._pacer is not None:
-            self._pacer.answer(command.value, index, arrival)
-        elif self._lockstep is not None:
-            self._lockstep.answer(command.value, index)
-
-    def _on_commander(self, status: QoSSubscriptionMatchedInfo) -> None:
-        if self._pacer is not None:
-            self._pacer.matched(status.current_count)
-
-    def _on_matched(self, _status: QoSPublisherMatchedInfo) -> None:
-        if self._lockstep is not None:
-            self._lockstep.on_matched()
+        self.route_command(command.value, echo, command.labelled, arrival)
 
     # -- diagnostics --------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
         stats, self.stats = self.stats, LoopStats()
         index = self.stage.index
-        status = LockstepStatus() if self._lockstep is None else self._lockstep.status()
+        status = self.lockstep_status()
         values = {'ignored_messages': self.ignored.count, 'scheduling': self._scheduling}
         self._diag_pub.publish(
             loop_diagnostics(
@@ -272,10 +208,6 @@ class StageNode(Node):
                 self.command_sub.topic_name, values,
             )
         )  # fmt: skip
-
-    def close(self) -> None:
-        if self._pacer is not None:
-            self._pacer.close()
 
 
 USAGE = NodeUsage(

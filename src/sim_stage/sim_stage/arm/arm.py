@@ -141,7 +141,6 @@ class Arm(Ticked):
             raise StageError(msg)
         self.config = config
         self.ticks = Ticks(round(config.dt_s * 1e9), start_ns)
-        self.dt_ns = self.ticks.dt_ns
         self.model = build(config.urdf, config.model)
         self.data = mujoco.MjData(self.model)
         self.at = Indices.of(self.model)

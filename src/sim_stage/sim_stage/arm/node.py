@@ -28,11 +28,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.event_handler import (
     PublisherEventCallbacks,
-    QoSPublisherMatchedInfo,
-    QoSSubscriptionMatchedInfo,
     SubscriptionEventCallbacks,
 )
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -40,7 +37,6 @@ from std_msgs.msg import Float64MultiArray, String
 
 from force_control import protocol
 from force_control.paramspec import Values
-from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher
@@ -51,10 +47,9 @@ from force_control_msgs.msg import ArmTruth
 from sim_stage.arm.arm import Arm, ArmConfig, ArmSample, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.arm.params import ARM, NODE_NAME
-from sim_stage.lockstep import LockstepStatus, LockstepStepper
+from sim_stage.hardware_node import HardwareNode
 from sim_stage.loop_diagnostics import loop_diagnostics
 from sim_stage.models.stage import LoopStats
-from sim_stage.realtime_pacer import RealtimePacer
 from sim_stage.servo_input import Rejected
 
 DATA_QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
@@ -64,8 +59,11 @@ DESCRIPTION_QOS = QoSProfile(
 )
 
 
-class ArmNode(Node):
-    """The arm node; ``close()`` stops its pacing. ``stage`` is the arm, as the pacers call it."""
+class ArmNode(HardwareNode):
+    """The arm node (sim_stage.hardware_node: its pacing); ``close()`` stops it. ``stage`` is the
+    arm, as the pacers call it."""
+
+    stage: Arm
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
@@ -96,7 +94,7 @@ class ArmNode(Node):
         )
 
         lockstep = self._mode == 'lockstep'
-        events = PublisherEventCallbacks(matched=self._on_matched) if lockstep else None
+        events = PublisherEventCallbacks(matched=self.on_matched) if lockstep else None
         self._description_pub = self.create_publisher(String, protocol.ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS)
         self._description_pub.publish(String(data=config.urdf))
         self._wrench_wire = WrenchEncoder(v.text('frame_id'))
@@ -126,40 +124,17 @@ class ArmNode(Node):
             self._on_command,
             DATA_QOS,
             raw=True,
-            event_callbacks=None if lockstep else SubscriptionEventCallbacks(matched=self._on_commander),
+            event_callbacks=None if lockstep else SubscriptionEventCallbacks(matched=self.on_commander),
         )
-        self.stats = LoopStats()
-        self._published_mono_ns: dict[int, int] = {}
-        self._unlabelled_warned = False
-        self.ignored = IgnoredInput(self)
         self.create_timer(1.0, self._publish_diagnostics)
-        self._pacer: RealtimePacer | None = None
-        self._lockstep: LockstepStepper | None = None
-        if lockstep:
-            self._lockstep = LockstepStepper(
-                self,  # type: ignore[arg-type]
-                v.flag('paused'),
-                round(v.number('hold_at_s') * 1e9),
-                v.number('lockstep_timeout_s'),
-                v.number('wait_for_controller_s'),
-            )
-        else:
-            self._pacer = RealtimePacer(self, round(v.number('command_timeout_ms') * 1e6))  # type: ignore[arg-type]
-            self._pacer.start()
+        self.start_pacing(v)
         self.get_logger().info(
             f'{self._mode} at {config.rate_hz:g} Hz, {len(arm.joints)} joints, {config.interface} commands on '
             f'{topic}, plate k = {config.model.plate_stiffness_n_per_m:g} N/m; {self._scheduling}'
         )
 
-    @property
-    def commands_echo_samples(self) -> bool:
-        """Every command so far has carried a sample echo (the controller says what it answers)."""
-        return not self._unlabelled_warned
-
     def _reconfigure(self, config: ArmConfig, changed: set[str]) -> None:
-        if self._lockstep is not None:
-            values = self._guard.values
-            self._lockstep.configure(bool(values['paused']), round(float(values['hold_at_s']) * 1e9))  # type: ignore[arg-type]
+        self.reconfigure_pacing(self._guard.values)
 
     # -- publishing ---------------------------------------------------------------------------
 
@@ -176,9 +151,7 @@ class ArmNode(Node):
             self._joint_wire.encode_joints(stamp, sample.positions_rad, sample.velocities_rad_per_s, sample.efforts_n_m)
         )
         if not sample.dropped:
-            self._published_mono_ns[sample.index] = time.monotonic_ns()
-            if len(self._published_mono_ns) > 4096:
-                self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
+            self.published(sample.index)
             self._publish_wrench(self._wrench_wire.encode_wrench(stamp, sample.force_n, sample.torque_n_m))
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(stamp))
@@ -207,40 +180,14 @@ class ArmNode(Node):
         echo = command.echo
         if self._input.interface == 'twist' and echo is not None and arm.index_of(echo) is None:
             echo = None  # stamped at no sample's time: the controller's safe stop
-        if echo is None and command.labelled:
-            if self._pacer is not None:
-                self._pacer.hold(command.values, arrival)  # type: ignore[arg-type]
-            elif self._lockstep is not None:
-                self._lockstep.hold(command.values)  # type: ignore[arg-type]
-            return
-        if echo is None and not self._unlabelled_warned:
-            self._unlabelled_warned = True
-            self.get_logger().warn(
-                'commands carry no sample echo: lockstep takes each as the answer to the '
-                'current sample and real time cannot measure latency'
-            )
-        index = None if echo is None else arm.index_of(echo)
-        if index is not None and index in self._published_mono_ns:
-            self.stats.latency(arrival - self._published_mono_ns[index])
-        if self._pacer is not None:
-            self._pacer.answer(command.values, index, arrival)  # type: ignore[arg-type]
-        elif self._lockstep is not None:
-            self._lockstep.answer(command.values, index)  # type: ignore[arg-type]
-
-    def _on_commander(self, status: QoSSubscriptionMatchedInfo) -> None:
-        if self._pacer is not None:
-            self._pacer.matched(status.current_count)
-
-    def _on_matched(self, _status: QoSPublisherMatchedInfo) -> None:
-        if self._lockstep is not None:
-            self._lockstep.on_matched()
+        self.route_command(command.values, echo, command.labelled, arrival)
 
     # -- diagnostics --------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
         stats, self.stats = self.stats, LoopStats()
         arm = self.stage
-        status = LockstepStatus() if self._lockstep is None else self._lockstep.status()
+        status = self.lockstep_status()
         values = {
             'ignored_messages': self.ignored.count,
             'limited_commands': arm.limited_commands,
@@ -252,10 +199,6 @@ class ArmNode(Node):
                 self.command_sub.topic_name, values,
             )
         )  # fmt: skip
-
-    def close(self) -> None:
-        if self._pacer is not None:
-            self._pacer.close()
 
 
 USAGE = NodeUsage(

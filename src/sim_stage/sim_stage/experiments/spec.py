@@ -442,7 +442,7 @@ def checked(experiment: Experiment) -> Experiment:
         for node, values in ((experiment.simulator, case.stage), (CONTROLLER, case.controller)):
             for param in values:
                 if (node, param) in owned:
-                    msg = f'{path}: {node}.{param} is the graph\'s own ({owned[node, param]!r} in every case)'
+                    msg = f"{path}: {node}.{param} is the graph's own ({owned[node, param]!r} in every case)"
                     raise ExperimentError(msg)
         (experiment.arm_configs if experiment.simulator == ARM else experiment.configs)(case)
     return experiment

@@ -43,7 +43,6 @@ class Stage(Ticked):
     def __init__(self, config: StageConfig, start_ns: int = 0) -> None:
         self.config = config
         self.ticks = Ticks(round(config.dt_s * 1e9), start_ns)
-        self.dt_ns = self.ticks.dt_ns
         self.plant = Plant(config.plant, config.dt_s)
         self.sensor = Sensor(config.sensor)
         self.command = self.plant.rest_command()  # held over the last step: m/s, or m (position servo)

@@ -6,6 +6,8 @@ Shared by the 1-D stage and the arm, so that both answer the same questions the 
 
 from __future__ import annotations
 
+from typing import Any
+
 from sim_stage.errors import StageError
 
 
@@ -40,9 +42,23 @@ class Ticks:
 
 class Ticked:
     """A device stepped at fixed ticks (the stage, the arm): its ``ticks`` and its current
-    ``index`` answer which stamp is which sample, for the pacers and the lockstep stepper."""
+    ``index`` answer which stamp is which sample, for the pacers and the lockstep stepper, which
+    step it with commands of its own kind (``rest_command``'s: m/s or m for the stage, one value
+    per joint for the arm)."""
 
     ticks: Ticks
+
+    @property
+    def dt_ns(self) -> int:
+        return self.ticks.dt_ns
+
+    def rest_command(self) -> Any:
+        """The command that brings the servo to rest (or holds it where it is)."""
+        raise NotImplementedError
+
+    def advance(self, command: Any) -> None:
+        """Step one period under ``command``."""
+        raise NotImplementedError
 
     @property
     def index(self) -> int:

@@ -1,0 +1,145 @@
+"""What the simulated hardware's nodes share: the stage's (sim_stage.stage_node) and the arm's
+(sim_stage.arm.node).
+
+Each has a device that ticks (``stage``: sim_stage.models.ticks.Ticked), publishes its sample
+with ``publish_current``, and is paced by the real-time pacer or the lockstep stepper, chosen by
+its ``mode`` parameter. This base starts the pacer, keeps the loop's counters, and routes each
+decoded command to the pacer: an answer to a sample (its latency measured), or a hold that
+answers none (the controller's safe stop). The subclasses own their topics and their codecs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any, Protocol
+
+from rclpy.event_handler import QoSPublisherMatchedInfo, QoSSubscriptionMatchedInfo
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+
+from force_control.paramspec import ParamValue, Values
+from force_control.ros.diagnostics import IgnoredInput
+from sim_stage.lockstep import LockstepStatus, LockstepStepper
+from sim_stage.models.stage import LoopStats
+from sim_stage.models.ticks import Ticked
+from sim_stage.realtime_pacer import RealtimePacer
+
+LATENCY_MEMORY = 4096  # samples whose publish time is kept for the command latency
+
+
+class TickSample(Protocol):
+    """What the pacers read of a published sample (the stage's Sample, the arm's ArmSample)."""
+
+    @property
+    def index(self) -> int: ...
+
+    @property
+    def stamp_ns(self) -> int: ...
+
+    @property
+    def dropped(self) -> bool: ...
+
+
+class HardwareNode(Node):
+    """A simulated device's node; ``close()`` stops its pacing.
+
+    The pacer (real time) or the stepper (lockstep) drives it from the node's callbacks: one
+    thread owns ``stage``, ``stats`` and the driver's state.
+    """
+
+    stage: Ticked
+    wrench_pub: Publisher
+    joint_pub: Publisher
+    clock_pub: Publisher | None
+    truth_pub: Publisher | None
+    command_sub: Subscription
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.stats = LoopStats()
+        self.ignored = IgnoredInput(self)
+        self._published_mono_ns: dict[int, int] = {}
+        self._unlabelled_warned = False
+        self._pacer: RealtimePacer | None = None
+        self._lockstep: LockstepStepper | None = None
+
+    def start_pacing(self, values: Values) -> None:
+        """Pace the device as its ``mode`` says, once its topics exist."""
+        if values.text('mode') == 'lockstep':
+            self._lockstep = LockstepStepper(
+                self,
+                values.flag('paused'),
+                round(values.number('hold_at_s') * 1e9),
+                values.number('lockstep_timeout_s'),
+                values.number('wait_for_controller_s'),
+            )
+        else:
+            self._pacer = RealtimePacer(self, round(values.number('command_timeout_ms') * 1e6))
+            self._pacer.start()
+
+    def reconfigure_pacing(self, values: Mapping[str, ParamValue]) -> None:
+        """New ``paused`` and ``hold_at_s`` values (lockstep)."""
+        if self._lockstep is not None:
+            v = Values(values)
+            self._lockstep.configure(v.flag('paused'), round(v.number('hold_at_s') * 1e9))
+
+    def lockstep_status(self) -> LockstepStatus:
+        return LockstepStatus() if self._lockstep is None else self._lockstep.status()
+
+    @property
+    def commands_echo_samples(self) -> bool:
+        """Every command so far has carried a sample echo (the controller says what it answers)."""
+        return not self._unlabelled_warned
+
+    def publish_current(self) -> TickSample:
+        """Sample and publish the current state, once per index."""
+        raise NotImplementedError
+
+    def published(self, index: int) -> None:
+        """Sample ``index``'s wrench is out now: a command answering it measures its latency from here."""
+        self._published_mono_ns[index] = time.monotonic_ns()
+        if len(self._published_mono_ns) > LATENCY_MEMORY:
+            self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
+
+    def route_command(self, command: Any, echo: int | None, labelled: bool, arrival_ns: int) -> None:
+        """A decoded command to the pacer: ``echo`` is the stamp of the sample it answers (ns;
+        None: it says none), ``labelled`` whether it could have said so.
+
+        A labelled command that answers no sample (the controller's safe stop) sets what the
+        servo holds but is not the answer lockstep waits for.
+        """
+        if echo is None and labelled:
+            if self._pacer is not None:
+                self._pacer.hold(command, arrival_ns)
+            elif self._lockstep is not None:
+                self._lockstep.hold(command)
+            return
+        if echo is None and not self._unlabelled_warned:
+            self._unlabelled_warned = True
+            self.get_logger().warn(
+                'commands carry no sample echo: lockstep takes each as the answer to the '
+                'current sample and real time cannot measure latency'
+            )
+        index = None if echo is None else self.stage.index_of(echo)
+        if index is not None and index in self._published_mono_ns:
+            self.stats.latency(arrival_ns - self._published_mono_ns[index])
+        if self._pacer is not None:
+            self._pacer.answer(command, index, arrival_ns)
+        elif self._lockstep is not None:
+            self._lockstep.answer(command, index)
+
+    def on_commander(self, status: QoSSubscriptionMatchedInfo) -> None:
+        """The command subscription's matched event (real time: is a commander attached?)."""
+        if self._pacer is not None:
+            self._pacer.matched(status.current_count)
+
+    def on_matched(self, _status: QoSPublisherMatchedInfo) -> None:
+        """A data publisher's matched event (lockstep: the release wait may be over)."""
+        if self._lockstep is not None:
+            self._lockstep.on_matched()
+
+    def close(self) -> None:
+        if self._pacer is not None:
+            self._pacer.close()
