@@ -17,6 +17,7 @@ This module is pure (no rclpy); sim_stage builds its own tables with it.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import math
@@ -211,6 +212,22 @@ def _flatten(tree: Mapping[str, object], prefix: str = '') -> dict[str, object]:
     return flat
 
 
+_PARSED: dict[tuple[str, int, int], object] = {}  # parsed files by (path, mtime, size): see yaml_file
+
+
+def yaml_file(path: Path) -> object:
+    """``path`` parsed as YAML, a deep copy of the last parse while the file is unchanged (an
+    experiment reads each of its params files once per case: the parse was most of its loading).
+    OSError, UnicodeDecodeError and yaml.YAMLError as from reading and parsing it."""
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    if key not in _PARSED:
+        if len(_PARSED) > 256:
+            _PARSED.clear()
+        _PARSED[key] = yaml.safe_load(path.read_text(encoding='utf-8'))
+    return copy.deepcopy(_PARSED[key])
+
+
 def read_params_file(path: Path, node_name: str) -> dict[str, object]:
     """Read the ``ros__parameters`` of ``node_name`` from a ROS 2 params file (flattened).
 
@@ -219,7 +236,7 @@ def read_params_file(path: Path, node_name: str) -> dict[str, object]:
     file yields an empty mapping.
     """
     try:
-        tree = yaml.safe_load(path.read_text(encoding='utf-8'))
+        tree = yaml_file(path)
     except OSError as exc:
         msg = f'{path}: cannot read params file: {exc.strerror}'
         raise ParamsError(msg) from None

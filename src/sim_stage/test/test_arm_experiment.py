@@ -1,5 +1,5 @@
 """An arm experiment through both backends: config/experiments/arm_interfaces.yaml (TTCA alone,
-shortened) through the lockstep graph of sim_arm, the controller and the recorder (one bag per
+shortened, two of its interfaces) through the lockstep graph of sim_arm, the controller and the recorder (one bag per
 interface), and through the arm's offline twin - the same metrics from each - and its report
 from the bags, figures included (a metric against the interfaces, a swept text value)."""
 
@@ -15,7 +15,16 @@ import pytest
 from conftest import REPO
 
 BIN = Path(sys.prefix) / 'bin'
-CASES = ('arm_interfaces', '--duration', '4', '--sweep', 'outer_force_controller.controller=ttca')
+# joint_positions' graph is the twin's bit for bit (test_arm_twin.py) and is the arm demo's (test_arm_control.py).
+CASES = (
+    'arm_interfaces',
+    '--duration',
+    '4',
+    '--sweep',
+    'outer_force_controller.controller=ttca',
+    '--sweep',
+    'sim_arm.servo_interface=joint_velocities,twist',
+)
 ARGS = (*CASES, '--json')
 
 
@@ -31,7 +40,7 @@ def test_the_arm_experiment_gives_the_same_metrics_through_the_graph_and_offline
     offline = run('run', *ARGS, '--backend', 'offline')
     assert offline.returncode == 0, offline.stderr[-3000:]
     bags = sorted(p.name for p in (tmp_path / 'bags' / 'arm_interfaces').iterdir() if not p.name.startswith('.'))
-    assert bags == ['ttca_via_joint_positions', 'ttca_via_joint_velocities', 'ttca_via_twist']
+    assert bags == ['ttca_via_joint_velocities', 'ttca_via_twist']
     from_graph, from_twin = json.loads(graph.stdout), json.loads(offline.stdout)
     for ours, theirs in zip(from_graph['cases'], from_twin['cases'], strict=True):
         assert ours['case'] == theirs['case']

@@ -24,12 +24,15 @@ from std_msgs.msg import Float64MultiArray, Header
 from test_bad_messages import wrench
 
 from conftest import CONFIG
-from force_control.config import DEFAULTS
+from force_control.config import DEFAULTS, load_controller
 from force_control.core.metrics import tracking_errors
 from force_control.core.reference import sampled
 from force_control.ros.stamps import to_time
 from force_control_bags.run import FIELD
 from rosgraph import RELIABLE, Processes, graph, hear_each_other, write_params
+from sim_stage.experiments.offline_backend import offline_run
+from sim_stage.offline import simulate
+from sim_stage.stage_config import load_stage
 
 FILES = [CONFIG / 'jhu_stage.yaml', CONFIG / 'sine_test.yaml']
 SINE = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=0.5)
@@ -76,8 +79,17 @@ def lockstep_states(procs: Processes, tmp_path: Path, controller: dict[str, obje
     return np.array([s for s in states[:STEPS]])
 
 
+def generator_states() -> np.ndarray:
+    """The same run with the sine generator, offline: the lockstep graph is the offline
+    simulator to the last bit (test_graph_processes.py), so this is what the graph would give."""
+    stage = load_stage(FILES)
+    controller = load_controller(FILES, overrides={'controller': 'ttca'})
+    trajectories = simulate([stage.scenario(controller, STEPS / 1000, 'generator')])
+    return offline_run(trajectories, 0, {'controller': 'ttca'}, controller.reference).state
+
+
 def test_a_desired_force_from_a_second_node_is_tracked_like_the_generators(procs: Processes, tmp_path: Path) -> None:
-    generator = lockstep_states(procs, tmp_path, {'controller': 'ttca'}, 'generator')
+    generator = generator_states()
     topic = lockstep_states(
         procs, tmp_path, {'controller': 'ttca', 'reference.type': 'topic', 'reference.topic_timeout_s': 1.0}, 'topic'
     )

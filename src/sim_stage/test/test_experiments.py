@@ -14,7 +14,9 @@ from conftest import CONFIG, REPO
 from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.claims import EVALUATORS, evaluate, evaluate_claim, paper_column
 from sim_stage.experiments.offline_backend import run_offline
+from sim_stage.experiments.report import LABELS
 from sim_stage.experiments.spec import CLAIM_KINDS, Case, ExperimentError, available, load_experiment
+from sim_stage.experiments.tables import RESULT_COLUMNS
 
 SCRIPT = Path(sys.prefix) / 'bin' / 'force_experiment'
 REQUIRED = {
@@ -71,6 +73,10 @@ def test_a_claim_that_differs_from_the_paper_shows_the_papers_figure_beside_ours
 
 def test_every_claim_kind_of_the_file_format_has_a_meaning() -> None:
     assert set(EVALUATORS) == set(CLAIM_KINDS)
+
+
+def test_every_metric_a_report_may_show_has_a_label() -> None:
+    assert set(RESULT_COLUMNS) <= set(LABELS)
 
 
 def _cases(*values: float) -> list[Case]:

@@ -39,6 +39,8 @@ LABELS = {
     'force_error_bound_ratio': 'peak error / (velocity error / k_f)',
     'gamma_hat_steady_mean': 'steady mean of gamma_hat (m/N)',
     'gamma_hat_error_pct': 'gamma_hat against the true 1/k (%)',
+    'seen_compliance_m_per_n': 'compliance the law meets (m/N)',
+    'gamma_hat_seen_error_pct': 'gamma_hat against the compliance the law meets (%)',
     'gamma_hat_ripple_pct': 'gamma_hat ripple (+-% of its mean)',
     'gamma_hat_settle_5pct_s': 'gamma_hat within 5 % of its steady mean (s)',
     'contact_events': 'contact events',

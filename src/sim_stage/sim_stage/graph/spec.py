@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from force_control.errors import ForceControlError
-from force_control.paramspec import ParamValue
+from force_control.paramspec import ParamValue, yaml_file
 
 MODES = ('realtime', 'lockstep')
 RECORDER, CONTROLLER, STAGE = 'bag_recorder', 'outer_force_controller', 'sim_stage'
@@ -178,7 +178,7 @@ def check_params_file(path: Path) -> None:
     """GraphSpecError naming ``path`` unless it is a readable YAML file: refused before anything
     starts, as a node refuses it (exit status 2), not passed on for every node to skip."""
     try:
-        yaml.safe_load(Path(path).read_text(encoding='utf-8'))
+        yaml_file(Path(path))
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         msg = f'params file {path}: cannot be read ({reason}); nothing was started'
