@@ -64,7 +64,7 @@ def leftover_processes(marker: Path) -> list[str]:
 @pytest.fixture(scope='module')
 def swept(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, Path, dict[str, object]]]:
     directory = tmp_path_factory.mktemp('swept')
-    experiment = short_sweep(directory, [1.0, 3.0], 3.0)
+    experiment = short_sweep(directory, [1.0, 3.0], 2.0)
     out = directory / 'bags'
     series = directory / 'series'
     result = force_experiment(
@@ -91,7 +91,7 @@ def test_sine_sweep_through_the_graph_agrees_with_offline_and_ranks_the_controll
     assert set(ros_cases) == set(off_cases) and len(ros_cases) == 6
     for name, case in ros_cases.items():
         assert Path(case['bag']) == out / 'short_sweep' / name, 'analysed from its own bag'
-        assert case['samples'] == 3000
+        assert case['samples'] == 2000
         stage = open_bag(Path(case['bag'])).run_parameters()['sim_stage']
         assert stage['stiffness_n_per_m'] == 120.0, 'the -p value reached the stage'
         metrics = [
@@ -132,7 +132,7 @@ def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(
 ) -> None:
     _, out, _ = swept
     composed = tmp_path / 'composed'
-    only_3hz = short_sweep(tmp_path, [3.0], 3.0)
+    only_3hz = short_sweep(tmp_path, [3.0], 2.0)
     result = force_experiment(
         'run', str(only_3hz), '--backend', 'ros', '--composed', '--out', str(composed), *OVERRIDES
     )
@@ -149,7 +149,7 @@ def test_the_composed_graph_records_the_same_bytes_as_one_process_per_node(
             '/velocity_controller/commands',
         ):
             mine, reference = (payloads(read_topic_buffers(bag, [topic])[topic]) for bag in (ours, theirs))
-            assert len(mine) == len(reference) >= 3000, (case, topic)
+            assert len(mine) == len(reference) >= 2000, (case, topic)
             assert mine == reference, (case, topic)
 
 
@@ -181,7 +181,7 @@ def test_the_report_is_built_from_the_bags_alone(swept: tuple[Path, Path, dict[s
 
 
 def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path: Path) -> None:
-    experiment = short_sweep(tmp_path, [1.0], 3.0)  # spr_f1, ttc_f1, ttca_f1
+    experiment = short_sweep(tmp_path, [1.0], 2.0)  # spr_f1, ttc_f1, ttca_f1
     out = tmp_path / 'bags'
     first = out / 'short_sweep' / 'spr_f1'
     process = subprocess.Popen(
@@ -210,7 +210,7 @@ def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path
             process.wait()
     assert process.returncode == 130, stderr
     assert not leftover_processes(out), 'every node it started is stopped'
-    assert open_bag(first).topics['/outer_force_controller/state'].count == 3000
+    assert open_bag(first).topics['/outer_force_controller/state'].count == 2000
     assert not (second / 'case.yaml').exists()
     assert (second / 'metadata.yaml').exists(), 'the interrupted case still leaves a complete bag'
     open_bag(second)
@@ -219,4 +219,4 @@ def test_an_interrupted_run_keeps_finished_cases_and_a_rerun_skips_them(tmp_path
     assert '1 finished case(s) skipped' in again.stderr
     assert '2 case(s) run' in again.stderr
     for case in ('spr_f1', 'ttc_f1', 'ttca_f1'):
-        assert open_bag(out / 'short_sweep' / case).topics['/outer_force_controller/state'].count == 3000
+        assert open_bag(out / 'short_sweep' / case).topics['/outer_force_controller/state'].count == 2000
