@@ -13,7 +13,13 @@ script's own Python sleeper thread came more than sensor_timeout_ms late. Each s
 the command under way and the stage's own worst tick delay that second: at or past the timeout,
 the stage itself stalled (its publishes blocked), not the samples' way to the controller.
 
-    .venv/bin/python bench/cli_beside_loop.py [--duration 900] [--no-record] [--pause 0] [--keep DIR] [--json]
+With ``--cli-profile shipped`` the commands run as a user's shell would with
+``FASTRTPS_DEFAULT_PROFILES_FILE`` pointing at config/fastdds_udp_data.xml (their user data over
+UDP: doc/ros2_tools.md); ``--commands force_param`` runs the project's own ``force_param``
+instead of the stand-ins, as it runs (it joins over UDP by itself, force_control.ros.transport).
+
+    .venv/bin/python bench/cli_beside_loop.py [--duration 900] [--no-record] [--pause 0]
+        [--cli-profile none|shipped|FILE] [--commands cli|force_param] [--keep DIR] [--json]
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from typing import Any
 from benchlib import private_ros_environment, run_main
 from diagnostic_msgs.msg import DiagnosticArray
 
+from force_control.ros.transport import PROFILE_ENV, shipped_profile
 from sim_stage.graph.supervisor import Supervisor
 
 REPO = Path(__file__).resolve().parents[1]
@@ -50,6 +57,16 @@ COMMANDS = [
     ['param-set', '/outer_force_controller', 'controller', 'ttca'],
     ['topic-echo-once', '/outer_force_controller/state'],
     ['service-call', '/bag_recorder/status'],
+]
+# The same through the project's own tool.
+FORCE_PARAM = Path(sys.prefix) / 'bin' / 'force_param'
+FORCE_PARAM_COMMANDS = [
+    ['get', '/outer_force_controller', 'k_f'],
+    ['set', '/outer_force_controller', 'controller', 'ttc'],
+    ['describe', '/outer_force_controller', 'k_f'],
+    ['set', '/outer_force_controller', 'controller', 'ttca'],
+    ['list', '/sim_stage'],
+    ['call', '/bag_recorder/status'],
 ]
 
 
@@ -120,7 +137,9 @@ def finish_floor(kind: str, floor: Any) -> dict[str, Any]:
     return {'floor': kind, 'wakeups': floor.wakeups, 'late': floor.late}
 
 
-def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[str, Any]:
+def run(
+    duration_s: float, record: bool, pause_s: float, workdir: Path, commands_kind: str, cli_profile: Path | None
+) -> dict[str, Any]:
     stops: list[dict[str, Any]] = []
     commands = failures = 0
     overlay = {'bag_recorder': {'output_dir': str(workdir), 'bag_name': 'cli'}} if record else {}
@@ -139,6 +158,15 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
 
         graph.probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
         graph.spin_for(2.0)
+        cli_env = dict(graph.env)
+        cli_env.pop(PROFILE_ENV, None)
+        if cli_profile is not None:
+            cli_env[PROFILE_ENV] = str(cli_profile)
+        verbs, program = (
+            (FORCE_PARAM_COMMANDS, [str(FORCE_PARAM)])
+            if commands_kind == 'force_param'
+            else (COMMANDS, [sys.executable, str(CLI_LIKE)])
+        )
         kind, floor = start_floor(duration_s)
         caller: subprocess.Popen[bytes] | None = None
         try:
@@ -147,13 +175,13 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
             called = began
             while time.monotonic() - began < duration_s:
                 if caller is None:
-                    verb = COMMANDS[commands % len(COMMANDS)]
+                    verb = verbs[commands % len(verbs)]
                     if verb[-1] == '/bag_recorder/status' and not record:
-                        verb = COMMANDS[0]
+                        verb = verbs[0]
                     called = time.monotonic()
                     caller = subprocess.Popen(
-                        [sys.executable, str(CLI_LIKE), *verb],
-                        env=graph.env,
+                        [*program, *verb],
+                        env=cli_env,
                         stdout=subprocess.DEVNULL,
                         stderr=subprocess.DEVNULL,
                     )
@@ -202,6 +230,8 @@ def run(duration_s: float, record: bool, pause_s: float, workdir: Path) -> dict[
     return {
         'duration_s': duration_s,
         'record': record,
+        'commands': commands_kind,
+        'cli_profile': None if cli_profile is None else cli_profile.name,
         'cli_commands': commands,
         'cli_failures': failures,
         'stale_stops': len(stale),
@@ -225,16 +255,32 @@ def main() -> int:
         default=0.0,
         help='seconds between one command and the next (default 0: one after another)',
     )
+    parser.add_argument(
+        '--cli-profile',
+        default='none',
+        help="the commands' Fast DDS profile: none (as a stock shell), shipped (config/fastdds_udp_data.xml) "
+        'or an XML file (default none)',
+    )
+    parser.add_argument(
+        '--commands',
+        choices=('cli', 'force_param'),
+        default='cli',
+        help="the ros2 CLI stand-ins (default) or the project's force_param",
+    )
     parser.add_argument('--keep', type=Path, default=None, help="keep the run's bag and the nodes' logs in this folder")
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
     private_ros_environment()
+    profile = {'none': None, 'shipped': shipped_profile()}.get(args.cli_profile, Path(args.cli_profile))
+    if args.cli_profile != 'none' and (profile is None or not profile.is_file()):
+        parser.error(f'--cli-profile {args.cli_profile}: no such file')
+    options = (not args.no_record, args.pause)
     if args.keep is not None:
         args.keep.mkdir(parents=True, exist_ok=True)
-        result = run(args.duration, not args.no_record, args.pause, args.keep)
+        result = run(args.duration, *options, args.keep, args.commands, profile)
     else:
         with tempfile.TemporaryDirectory() as workdir:
-            result = run(args.duration, not args.no_record, args.pause, Path(workdir))
+            result = run(args.duration, *options, Path(workdir), args.commands, profile)
     print(json.dumps(result))
     if not args.json:
         print(

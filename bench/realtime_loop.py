@@ -18,9 +18,13 @@ worst second's.
 The machine's floor is measured first, in the same run: cyclictest (rt-tests) when installed,
 else a bare Python sleeper; each configuration's late share is reported against it with the
 goals of the real-time work, and each node's CPU by thread (Fast DDS names its threads by role).
+The floor of the nodes' own traffic, too (bench/traffic_floor.py: three processes making the
+graph's publishes and takes at its rate, raw bytes, no law, no model, no bag), and each node's
+CPU as a ratio to its role's (goal: 1.3x at most).
 
     .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--cpus S,C]
-                                            [--receive-priority P] [--composed] [--no-baseline] [--json]
+                                            [--receive-priority P] [--composed] [--no-baseline]
+                                            [--no-traffic-floor] [--json]
 
 --composed adds the three nodes as one process (force_graph --mode realtime; messages take
 Fast DDS's intra-process path): a legitimate configuration for the simulated stage, though
@@ -32,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import statistics
 import subprocess
 import sys
@@ -147,14 +152,54 @@ def run(
     }
 
 
+# Each node and the role of bench/traffic_floor.py that makes its traffic and nothing else.
+FLOOR_ROLES = {'sim_stage': 'stage', 'outer_force_controller': 'controller', 'bag_recorder': 'recorder'}
+FLOOR_SCRIPT = Path(__file__).with_name('traffic_floor.py')
+FLOOR_RATIO_GOAL = 1.3  # a node's CPU over its traffic's floor
+
+
+def traffic_floor(duration_s: float) -> dict[str, float]:
+    """The CPU (% of a core) of each node's traffic alone: bench/traffic_floor.py's three roles
+    side by side, the graph's publishes and takes at its rate, raw bytes, no law, no bag; from
+    /proc over ``duration_s`` after they have found each other. Keyed by the node's name."""
+    processes = {
+        node: subprocess.Popen([sys.executable, str(FLOOR_SCRIPT), role], start_new_session=True)
+        for node, role in FLOOR_ROLES.items()
+    }
+    try:
+        time.sleep(5.0)  # discovery and matching, as the graph's settle
+        for node, process in processes.items():
+            if process.poll() is not None:
+                msg = f'the traffic floor of {node} ended at once (exit status {process.returncode})'
+                raise RuntimeError(msg)
+        before = {node: cpu_seconds(process.pid) for node, process in processes.items()}
+        began = time.monotonic()
+        time.sleep(duration_s)
+        elapsed = time.monotonic() - began
+        return {node: 100.0 * (cpu_seconds(p.pid) - before[node]) / elapsed for node, p in processes.items()}
+    finally:
+        for process in processes.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        for process in processes.values():
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+
 # The goals of the real-time issue, checked against each configuration's figures.
 CPU_GOALS_PCT = {'sim_stage': 15.0, 'outer_force_controller': 15.0, 'bag_recorder': 10.0}
 LATE_GOAL_PCT = {'normal': 1.0, 'fifo': 0.5}
 LATENCY_P50_GOAL_MS = 0.3
 
 
-def goals(result: dict[str, Any], floor: dict[str, Any]) -> list[tuple[str, str, bool]]:
-    """(goal, measured, met) for one configuration, the late share against the floor of its scheduler."""
+def goals(
+    result: dict[str, Any], floor: dict[str, Any], traffic: dict[str, float] | None = None
+) -> list[tuple[str, str, bool]]:
+    """(goal, measured, met) for one configuration, the late share against the floor of its
+    scheduler, each node's CPU against its traffic's floor (``traffic``) where measured."""
     kind = 'fifo' if '+fifo' in result['spin'] else 'normal'
     late, floor_late = result['late_pct'], floor['late_over_1ms_pct']
     rows = [  # one process per node (composed: the goals are the processes')
@@ -162,11 +207,29 @@ def goals(result: dict[str, Any], floor: dict[str, Any]) -> list[tuple[str, str,
         for node, goal in CPU_GOALS_PCT.items()
         if node in result['cpu_pct']
     ]
+    traffic = traffic or {}
+    for node, ratio in floor_ratios(result, traffic).items():
+        rows.append(
+            (
+                f'cpu {node} <= {FLOOR_RATIO_GOAL:g}x its traffic ({traffic[node]:.1f} %)',
+                f'{ratio:.2f}x',
+                ratio <= FLOOR_RATIO_GOAL,
+            )
+        )
     rows.append((f'late <= {LATE_GOAL_PCT[kind]:g} %', f'{late:.2f} %', late <= LATE_GOAL_PCT[kind]))
     rows.append((f'late <= 3x floor ({floor_late:.2f} %, {floor["source"]})', f'{late:.2f} %', late <= 3 * floor_late))
     p50 = result['latency_p50_ms']
     rows.append((f'latency p50 <= {LATENCY_P50_GOAL_MS:g} ms', f'{p50:.3f} ms', p50 <= LATENCY_P50_GOAL_MS))
     return rows
+
+
+def floor_ratios(result: dict[str, Any], traffic: dict[str, float]) -> dict[str, float]:
+    """Each node's CPU in ``result`` over its traffic's floor (one process per node only)."""
+    return {
+        node: result['cpu_pct'][node] / traffic[node]
+        for node in FLOOR_ROLES
+        if node in result['cpu_pct'] and traffic.get(node, 0.0) > 0
+    }
 
 
 def main() -> int:
@@ -194,6 +257,9 @@ def main() -> int:
         '--composed', action='store_true', help='also the three nodes as one process (force_graph), in real time'
     )
     parser.add_argument('--no-baseline', action='store_true', help='skip the plain-executor baseline')
+    parser.add_argument(
+        '--no-traffic-floor', action='store_true', help="skip the floor of the nodes' traffic (bench/traffic_floor.py)"
+    )
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
     private_ros_environment()
@@ -211,6 +277,10 @@ def main() -> int:
             configurations.append(('composed', {'receive': receive, 'composed': True}))
         results: list[dict[str, Any]] = []
         failed: dict[str, str] = {}
+        traffic: dict[str, float] = {}
+        if not args.no_traffic_floor:
+            print(f"the nodes' traffic alone: {args.duration:g} s ...", file=sys.stderr, flush=True)
+            traffic = traffic_floor(args.duration)
         for label, options in configurations:
             print(f'{label}: {args.duration:g} s ...', file=sys.stderr, flush=True)
             results.append(run(args.duration, args.load, 'hot', Path(workdir), **options))
@@ -222,6 +292,11 @@ def main() -> int:
                 failed['executor'] = str(exc)
                 print(f'executor baseline did not start: {exc}', file=sys.stderr, flush=True)
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'floor': floors, 'results': results}
+    if traffic:
+        out['traffic_floor_cpu_pct'] = {node: round(v, 1) for node, v in traffic.items()}
+        for result in results:
+            if not result['spin'].startswith('composed'):
+                result['cpu_over_traffic_floor'] = {n: round(r, 2) for n, r in floor_ratios(result, traffic).items()}
     if failed:
         out['failed'] = failed
     if not args.no_baseline and not failed:  # the baseline's figure over each engineered one
@@ -254,6 +329,8 @@ def main() -> int:
             print(
                 f'{"cpu % " + node:<16}'[:16] + ''.join(f'{r["cpu_pct"].get(node, math.nan):>14.1f}' for r in results)
             )
+        if traffic:
+            print(f'{"cpu % floor":<16}' + ''.join(f'{traffic[n]:>8.1f} {n}' for n in traffic))
         for result in results:
             print(f'\n{result["spin"]}: CPU % by thread')
             for node, shares in result['thread_cpu_pct'].items():
@@ -269,7 +346,7 @@ def main() -> int:
                 continue
             floor = floors['fifo' if '+fifo' in result['spin'] else 'normal']
             print(f'\ngoals, {result["spin"]}:')
-            for goal, measured, met in goals(result, floor):
+            for goal, measured, met in goals(result, floor, None if result['spin'].startswith('composed') else traffic):
                 print(f'  {"met    " if met else "NOT met"}  {goal:<48} {measured}')
         for spin, reason in failed.items():
             print(f'\n{spin} baseline: not measured, {reason}')

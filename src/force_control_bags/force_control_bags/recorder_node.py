@@ -223,8 +223,13 @@ def record(node: BagRecorder, executor: Executor, stop: StopRequest) -> None:
     baseline = os.environ.get(SPIN_ENV) == 'executor'  # one callback per message: the benchmarks'
     while not stop.is_set() and rclpy.ok():
         if baseline:
+            # Always the same arguments: rclpy's executor keeps its list of ready entities
+            # (timers, subscriptions, ..., services last) only while spin_once is called alike;
+            # alternating with the spin_once below made it start the list afresh on every call,
+            # so at 1 kHz a subscription was always first and ~/status never answered.
             executor.spin_once(timeout_sec=0.1)
-        elif node.take_all() < TAKE_LIMIT:
+            continue
+        if node.take_all() < TAKE_LIMIT:
             # Everything waiting is written: wait a batch period before the next round instead
             # of going round again at once - at 1 kHz a round finds a message or two, and
             # going round per message (and turning the executor each time) took a third of

@@ -103,13 +103,18 @@ class HardwareNode(Node):
         if len(self._published_mono_ns) > LATENCY_MEMORY:
             self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
 
-    def route_command(self, command: Any, echo: int | None, labelled: bool, arrival_ns: int) -> None:
+    def route_command(
+        self, command: Any, echo: int | None, labelled: bool, arrival_ns: int, stamped: bool = False
+    ) -> None:
         """A decoded command to the pacer: ``echo`` is the stamp of the sample it answers (ns;
-        None: it says none), ``labelled`` whether it could have said so.
+        None: it says none), ``labelled`` whether it could have said so; ``stamped``: the echo is
+        a header stamp (a twist's), so one at no sample's time answers none.
 
         A labelled command that answers no sample (the controller's safe stop) sets what the
         servo holds but is not the answer lockstep waits for.
         """
+        if stamped and echo is not None and self.stage.index_of(echo) is None:
+            echo = None  # stamped at no sample's time: the controller's safe stop
         if echo is None and labelled:
             if self._pacer is not None:
                 self._pacer.hold(command, arrival_ns)

@@ -75,7 +75,8 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         bool,
         True,
         "publish each sample's ground truth (true contact force, position, velocity, the servo's "
-        'velocity reference, the stiffness) on ~/ground_truth, for recorders and analysis',
+        'velocity reference, the stiffness) on ~/ground_truth, for recorders and analysis (each sample '
+        'while something subscribes to it)',
         read_only=True,
     ),
     ParamSpec(

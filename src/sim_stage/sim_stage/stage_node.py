@@ -8,7 +8,8 @@ m/s), ``forward_position_controller/commands`` (one element, m: a position servo
 ``servo_node/delta_twist_cmds`` (TwistStamped along ``twist.axis`` in ``twist.frame_id``).
 Unless ``publish_ground_truth`` is false it also publishes each sample's ground truth on
 ``~/ground_truth`` (force_control_msgs/StageTruth: the true contact force, position,
-velocity, the servo's velocity reference and the stiffness), for recorders and analysis.
+velocity, the servo's velocity reference and the stiffness), for recorders and analysis,
+while something subscribes to it: nothing at the sample rate is published unread.
 
 ``mode: realtime``: the node's own thread ticks at ``rate_hz`` on absolute deadlines
 (sim_stage.realtime_pacer), and sample n is stamped with the wall-clock time of tick 0 plus
@@ -120,6 +121,8 @@ class StageNode(HardwareNode):
             else None
         )
         self._publish_truth = None if self.truth_pub is None else raw_publisher(self.truth_pub)
+        # Published only while something reads it: nothing at the sample rate goes unread.
+        self._truth_readers = None if self.truth_pub is None else self.truth_pub.get_subscription_count
         self.command_sub = self.create_subscription(  # raw: decoded by sim_stage.servo_input
             TwistStamped if self._servo.interface == 'twist' else Float64MultiArray,
             protocol.COMMAND_TOPICS[self._servo.interface],
@@ -169,7 +172,7 @@ class StageNode(HardwareNode):
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(sample.stamp_ns))
         # The ground truth last: only recorders read it, never the controller.
-        if self._publish_truth is not None:
+        if self._publish_truth is not None and self._truth_readers is not None and self._truth_readers():
             self._publish_truth(
                 self._truth_wire.encode(
                     sample.stamp_ns,
@@ -190,10 +193,9 @@ class StageNode(HardwareNode):
         except Rejected as rejected:
             self.ignored.warn(rejected.kind, rejected.reason)
             return
-        echo = command.echo
-        if self._servo.interface == 'twist' and echo is not None and self.stage.index_of(echo) is None:
-            echo = None  # stamped at no sample's time: the controller's safe stop
-        self.route_command(command.value, echo, command.labelled, arrival)
+        self.route_command(
+            command.value, command.echo, command.labelled, arrival, stamped=self._servo.interface == 'twist'
+        )
 
     # -- diagnostics --------------------------------------------------------------------------
 

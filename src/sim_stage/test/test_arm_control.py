@@ -68,12 +68,16 @@ def start(procs: Processes, interface: str, *controller: str, arm: tuple[str, ..
 
 @pytest.mark.parametrize('interface', ['joint_positions', 'joint_velocities'])
 def test_the_controller_presses_the_arm_on_the_plate_through_every_joint(procs: Processes, interface: str) -> None:
-    controller = start(procs, interface, '-p', 'controller:=ttc')
+    controller = start(procs, interface, '-p', 'controller:=ttc', arm=('-p', 'paused:=true'))
     with graph() as g:
         states = g.collect_states()
         truths = g.collect(ArmTruth, '/sim_arm/ground_truth', RELIABLE)
         joints = g.collect(JointState, protocol.JOINT_STATES_TOPIC, RELIABLE)
         commands = g.collect(Float64MultiArray, protocol.COMMAND_TOPICS[interface], RELIABLE)
+        # Released once this probe hears every topic: a lockstep run can be over before a late
+        # reader matches (once, under load, it heard the states and not one joint state).
+        assert g.spin_until(g.collectors_matched, 60.0), procs.log('arm')
+        assert all(r.successful for r in g.set_parameters('/sim_arm', {'paused': False}))
         done = g.spin_until(lambda: len(states) >= SECONDS * 500, 300.0)
         assert done, procs.log('controller') + procs.log('arm')
         # Its exit leaves the arm safe: the joints held where they are, or zero velocities.

@@ -6,6 +6,7 @@ the whole test, and short-lived processes, one after another, that each make one
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -116,3 +117,47 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
     steps = np.diff(stamps.astype(np.int64))
     # Every sample of the stage's 1 kHz from the first to the last, and at least the time beside.
     assert stamps.size > BESIDE_S * 1000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
+
+
+def domain_ports() -> dict[str, tuple[int, int]]:
+    """The Fast DDS shared-memory port segments of this test's ROS domain (its 250 ports from
+    7400 + 250 d), each with its inode and change time."""
+    base = 7400 + 250 * int(os.environ['ROS_DOMAIN_ID'])
+    found = {}
+    for port in range(base, base + 250):
+        path = Path(f'/dev/shm/fastrtps_port{port}')
+        with contextlib.suppress(FileNotFoundError):
+            stat = path.stat()
+            found[path.name] = (stat.st_ino, stat.st_mtime_ns)
+    return found
+
+
+def ports_made_by(procs: Processes, name: str, environ: dict[str, str]) -> set[str]:
+    """The shared-memory ports a ``force_param`` waiting 4 s for an absent node made or remade
+    while it ran."""
+    before = domain_ports()
+    caller = procs.spawn(
+        [str(Path(sys.prefix) / 'bin' / 'force_param'), 'get', '/nobody', 'k_f', '--timeout', '4'], name, environ
+    )
+    made: set[str] = set()
+    while caller.poll() is None:
+        made |= {port for port, identity in domain_ports().items() if before.get(port) != identity}
+        time.sleep(0.05)
+    assert caller.returncode == 2, procs.log(name)  # the node is not found, as asked
+    return made
+
+
+def test_force_param_joins_without_a_shared_memory_port_for_the_loop_to_open(procs: Processes, tmp_path: Path) -> None:
+    """force_param announces UDP locators only (config/fastdds_udp_data.xml), so no node of the
+    loop ever opens a shared-memory port for it - the open whose health check can stall every
+    publish of the opener for 333 ms (doc/ros2_tools.md). A participant on Fast DDS's defaults
+    (a user's own profile, here one without a participant profile) makes one at once; and a
+    user's choice of profile holds."""
+    assert ports_made_by(procs, 'ours', dict(os.environ)) == set()
+    defaults = tmp_path / 'defaults.xml'
+    defaults.write_text(
+        '<?xml version="1.0" encoding="UTF-8" ?>\n'
+        '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles/></dds>\n',
+        encoding='utf-8',
+    )
+    assert ports_made_by(procs, 'users', {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(defaults)})

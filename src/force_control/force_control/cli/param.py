@@ -9,6 +9,8 @@
 It goes through the node's standard parameter services, exactly as ``ros2 param`` does, so
 a rejected value prints the node's reason and exits 1; ``call`` is ``ros2 service call
 SERVICE std_srvs/srv/Trigger`` and exits 1 when the service answers success = false.
+It joins the graph with its data over UDP (force_control.ros.transport: a newcomer over
+shared memory can stall the running loop's publishes for a third of a second).
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from std_srvs.srv import Trigger
+
+from force_control.ros.transport import join_without_shared_memory
 
 
 def _wait(node: Node, future: Any, timeout_s: float) -> Any:
@@ -127,6 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if name == 'set':
             command.add_argument('value', help='new value in YAML syntax, e.g. 0.5 or ttc')
     args = parser.parse_args(argv)
+    join_without_shared_memory()  # so that no node of the loop stalls opening a port for us
     rclpy.init()
     try:
         return run(args)

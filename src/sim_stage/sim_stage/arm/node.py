@@ -3,7 +3,7 @@
 Publishes, every sample (``rate_hz``, 500 Hz by default as a UR e-series driver):
 ``joint_states`` (every joint, the URDF's order), ``force_torque_sensor_broadcaster/wrench``
 (WrenchStamped in ``frame_id`` tool0: the environment's force and torque on the tool, the tool's
-weight tared at start) and, unless ``publish_ground_truth`` is false, ``~/ground_truth``
+weight tared at start) and, unless ``publish_ground_truth`` is false and while something reads it, ``~/ground_truth``
 (force_control_msgs/ArmTruth). Once, transient local as robot_state_publisher does:
 ``/robot_description`` (std_msgs/String, the URDF MuJoCo loaded). It takes the command of its
 ``servo_interface`` (sim_stage.arm.command_input): ``forward_position_controller/commands``,
@@ -117,6 +117,8 @@ class ArmNode(HardwareNode):
         )
         self._truth_wire = ArmTruthEncoder(v.text('frame_id'), len(arm.joints), config.model.plate_stiffness_n_per_m)
         self._publish_truth = None if self.truth_pub is None else raw_publisher(self.truth_pub)
+        # Published only while something reads it: nothing at the sample rate goes unread.
+        self._truth_readers = None if self.truth_pub is None else self.truth_pub.get_subscription_count
         topic = protocol.ARM_COMMAND_TOPICS[config.interface]
         self.command_sub = self.create_subscription(
             TwistStamped if config.interface == 'twist' else Float64MultiArray,
@@ -155,7 +157,7 @@ class ArmNode(HardwareNode):
             self._publish_wrench(self._wrench_wire.encode_wrench(stamp, sample.force_n, sample.torque_n_m))
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(stamp))
-        if self._publish_truth is not None:
+        if self._publish_truth is not None and self._truth_readers is not None and self._truth_readers():
             self._publish_truth(
                 self._truth_wire.encode(
                     stamp,
@@ -177,10 +179,9 @@ class ArmNode(HardwareNode):
         except Rejected as rejected:
             self.ignored.warn(rejected.kind, rejected.reason)
             return
-        echo = command.echo
-        if self._input.interface == 'twist' and echo is not None and arm.index_of(echo) is None:
-            echo = None  # stamped at no sample's time: the controller's safe stop
-        self.route_command(command.values, echo, command.labelled, arrival)
+        self.route_command(
+            command.values, command.echo, command.labelled, arrival, stamped=self._input.interface == 'twist'
+        )
 
     # -- diagnostics --------------------------------------------------------------------------
 

@@ -184,7 +184,8 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         'publish_ground_truth',
         bool,
         True,
-        "publish each sample's ground truth on ~/ground_truth (force_control_msgs/ArmTruth)",
+        "publish each sample's ground truth on ~/ground_truth (force_control_msgs/ArmTruth), while "
+        'something subscribes to it',
         read_only=True,
     ),
     ParamSpec(
