@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -119,32 +120,22 @@ def test_the_recorder_stays_flat_beside_nodes_without_parameter_services(procs: 
     assert stamps.size > BESIDE_S * 1000 and np.all(steps == 1_000_000), (stamps.size, np.unique(steps)[:10])
 
 
-def domain_ports() -> dict[str, tuple[int, int]]:
-    """The Fast DDS shared-memory port segments of this test's ROS domain (its 250 ports from
-    7400 + 250 d), each with its inode and change time."""
-    base = 7400 + 250 * int(os.environ['ROS_DOMAIN_ID'])
-    found = {}
-    for port in range(base, base + 250):
-        path = Path(f'/dev/shm/fastrtps_port{port}')
-        with contextlib.suppress(FileNotFoundError):
-            stat = path.stat()
-            found[path.name] = (stat.st_ino, stat.st_mtime_ns)
-    return found
-
-
-def ports_made_by(procs: Processes, name: str, environ: dict[str, str]) -> set[str]:
-    """The shared-memory ports a ``force_param`` waiting 4 s for an absent node made or remade
-    while it ran."""
-    before = domain_ports()
+def ports_mapped_by(procs: Processes, name: str, environ: dict[str, str]) -> set[str]:
+    """The Fast DDS shared-memory port segments a ``force_param`` waiting 4 s for an absent node
+    had mapped while it ran (/proc/PID/maps): with no other participant to send to, its own.
+    Mapped, not merely present in /dev/shm: a segment left by an earlier participant of the
+    same port number is reused as it is."""
     caller = procs.spawn(
         [str(Path(sys.prefix) / 'bin' / 'force_param'), 'get', '/nobody', 'k_f', '--timeout', '4'], name, environ
     )
-    made: set[str] = set()
+    mapped: set[str] = set()
+    maps = Path(f'/proc/{caller.pid}/maps')
     while caller.poll() is None:
-        made |= {port for port, identity in domain_ports().items() if before.get(port) != identity}
+        with contextlib.suppress(OSError):  # it may end between the poll and the read
+            mapped |= set(re.findall(r'fastrtps_port\d+', maps.read_text(encoding='utf-8', errors='replace')))
         time.sleep(0.05)
     assert caller.returncode == 2, procs.log(name)  # the node is not found, as asked
-    return made
+    return mapped
 
 
 def test_force_param_joins_without_a_shared_memory_port_for_the_loop_to_open(procs: Processes, tmp_path: Path) -> None:
@@ -153,11 +144,11 @@ def test_force_param_joins_without_a_shared_memory_port_for_the_loop_to_open(pro
     publish of the opener for 333 ms (doc/ros2_tools.md). A participant on Fast DDS's defaults
     (a user's own profile, here one without a participant profile) makes one at once; and a
     user's choice of profile holds."""
-    assert ports_made_by(procs, 'ours', dict(os.environ)) == set()
+    assert ports_mapped_by(procs, 'ours', dict(os.environ)) == set()
     defaults = tmp_path / 'defaults.xml'
     defaults.write_text(
         '<?xml version="1.0" encoding="UTF-8" ?>\n'
         '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles/></dds>\n',
         encoding='utf-8',
     )
-    assert ports_made_by(procs, 'users', {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(defaults)})
+    assert ports_mapped_by(procs, 'users', {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(defaults)})
