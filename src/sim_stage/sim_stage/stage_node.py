@@ -120,9 +120,11 @@ class StageNode(HardwareNode):
             if v.flag('publish_ground_truth')
             else None
         )
-        self._publish_truth = None if self.truth_pub is None else raw_publisher(self.truth_pub)
-        # Published only while something reads it: nothing at the sample rate goes unread.
-        self._truth_readers = None if self.truth_pub is None else self.truth_pub.get_subscription_count
+        # Published only while something reads it (its readers, then the publish): nothing at
+        # the sample rate goes unread.
+        self._publish_truth = (
+            None if self.truth_pub is None else (self.truth_pub.get_subscription_count, raw_publisher(self.truth_pub))
+        )
         self.command_sub = self.create_subscription(  # raw: decoded by sim_stage.servo_input
             TwistStamped if self._servo.interface == 'twist' else Float64MultiArray,
             protocol.COMMAND_TOPICS[self._servo.interface],
@@ -172,8 +174,8 @@ class StageNode(HardwareNode):
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(sample.stamp_ns))
         # The ground truth last: only recorders read it, never the controller.
-        if self._publish_truth is not None and self._truth_readers is not None and self._truth_readers():
-            self._publish_truth(
+        if self._publish_truth is not None and self._publish_truth[0]():
+            self._publish_truth[1](
                 self._truth_wire.encode(
                     sample.stamp_ns,
                     sample.force_n,

@@ -116,9 +116,11 @@ class ArmNode(HardwareNode):
             else None
         )
         self._truth_wire = ArmTruthEncoder(v.text('frame_id'), len(arm.joints), config.model.plate_stiffness_n_per_m)
-        self._publish_truth = None if self.truth_pub is None else raw_publisher(self.truth_pub)
-        # Published only while something reads it: nothing at the sample rate goes unread.
-        self._truth_readers = None if self.truth_pub is None else self.truth_pub.get_subscription_count
+        # Published only while something reads it (its readers, then the publish): nothing at
+        # the sample rate goes unread.
+        self._publish_truth = (
+            None if self.truth_pub is None else (self.truth_pub.get_subscription_count, raw_publisher(self.truth_pub))
+        )
         topic = protocol.ARM_COMMAND_TOPICS[config.interface]
         self.command_sub = self.create_subscription(
             TwistStamped if config.interface == 'twist' else Float64MultiArray,
@@ -157,8 +159,8 @@ class ArmNode(HardwareNode):
             self._publish_wrench(self._wrench_wire.encode_wrench(stamp, sample.force_n, sample.torque_n_m))
         if self._publish_clock is not None:
             self._publish_clock(self._clock_wire.encode(stamp))
-        if self._publish_truth is not None and self._truth_readers is not None and self._truth_readers():
-            self._publish_truth(
+        if self._publish_truth is not None and self._publish_truth[0]():
+            self._publish_truth[1](
                 self._truth_wire.encode(
                     stamp,
                     (*sample.true_force_n, *sample.true_torque_n_m),
