@@ -196,7 +196,9 @@ def test_two_sigints_to_the_process_group_stop_every_node_cleanly(procs: Process
             join('outer_force_controller', 'controller', *FILES, *CONTROLLER_ARGS)
             join('bag_recorder', 'recorder', '-p', f'output_dir:={tmp_path}', '-p', 'bag_name:=group')
             assert g.spin_until(moving(commands), 90.0), procs.log('controller')
-            g.spin_for(1.0)
+            # The recorder starts last and, on a loaded machine, may still be discovering the graph.
+            g.recorder_status(90.0)
+            assert g.spin_until(lambda: g.recorded_samples(('/' + WRENCH_TOPIC,)) > 1000, 90.0), procs.log('recorder')
             os.killpg(stage.pid, signal.SIGINT)
             time.sleep(0.2)
             os.killpg(stage.pid, signal.SIGINT)
