@@ -17,9 +17,13 @@ With ``--cli-profile shipped`` the commands run as a user's shell would with
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` pointing at config/fastdds_udp_data.xml (their user data over
 UDP: doc/ros2_tools.md); ``--commands force_param`` runs the project's own ``force_param``
 instead of the stand-ins, as it runs (it joins over UDP by itself, force_control.ros.transport).
+With ``--stale-resume-ms`` the controller rides through stale stops that short
+(``stale_resume_ms``): those are counted apart, with each one's gap from the controller's log,
+and only the stops that stay latched are reset and counted as stops.
 
     .venv/bin/python bench/cli_beside_loop.py [--duration 900] [--no-record] [--pause 0]
-        [--cli-profile none|shipped|FILE] [--commands cli|force_param] [--keep DIR] [--json]
+        [--cli-profile none|shipped|FILE] [--commands cli|force_param] [--stale-resume-ms 0]
+        [--keep DIR] [--json]
 """
 
 from __future__ import annotations
@@ -41,14 +45,17 @@ from typing import Any
 from benchlib import private_ros_environment, run_main
 from diagnostic_msgs.msg import DiagnosticArray
 
+from force_control.core.safety import StopReason
 from force_control.ros.transport import PROFILE_ENV, shipped_profile
 from sim_stage.graph.supervisor import Supervisor
 
+RODE = re.compile(r'stale force rode through: no sample for ([0-9.]+) ms')
 REPO = Path(__file__).resolve().parents[1]
 CLI_LIKE = REPO / 'src' / 'sim_stage' / 'test' / 'cli_like.py'
 CONTROLLER = 'outer_force_controller'
 STAGE_LOOP = 'sim_stage: loop'  # the stage's per-second loop report on /diagnostics
 TIMEOUT_MS = 20.0  # the controller's default sensor_timeout_ms
+STALE = int(StopReason.STALE)  # its safe_stop code on /diagnostics
 # What a user types in the third shell, round robin.
 COMMANDS = [
     ['param-get', '/outer_force_controller', 'k_f'],
@@ -138,11 +145,21 @@ def finish_floor(kind: str, floor: Any) -> dict[str, Any]:
 
 
 def run(
-    duration_s: float, record: bool, pause_s: float, workdir: Path, commands_kind: str, cli_profile: Path | None
+    duration_s: float,
+    record: bool,
+    pause_s: float,
+    workdir: Path,
+    commands_kind: str,
+    cli_profile: Path | None,
+    stale_resume_ms: float,
 ) -> dict[str, Any]:
     stops: list[dict[str, Any]] = []
     commands = failures = 0
-    overlay = {'bag_recorder': {'output_dir': str(workdir), 'bag_name': 'cli'}} if record else {}
+    overlay: dict[str, dict[str, Any]] = (
+        {'bag_recorder': {'output_dir': str(workdir), 'bag_name': 'cli'}} if record else {}
+    )
+    if stale_resume_ms:
+        overlay[CONTROLLER] = {'stale_resume_ms': stale_resume_ms}
     with Supervisor('realtime', workdir / 'logs', overlay=overlay, record=record) as graph:
         graph.start()
         latest: dict[str, Any] = {}
@@ -191,6 +208,11 @@ def run(
                     caller = None
                     graph.spin_for(pause_s)
                 graph.spin_for(0.05)
+                if stale_resume_ms and latest.get('stop') == STALE:
+                    latest.clear()
+                    graph.spin_for(stale_resume_ms / 1000.0 + 1.2)  # a report after the ride-through's window
+                    if not latest.get('stop'):
+                        continue  # ridden through (the controller's log has it)
                 if latest.get('stop'):
                     at = time.monotonic() - began
                     # The command under way then, and how long since it started (its start-up or its call).
@@ -226,6 +248,8 @@ def run(
             stop_floor(kind, floor)
             raise
         floor_figures = finish_floor(kind, floor)
+        log = graph.log_dir / f'{CONTROLLER}.log'
+        gaps = [float(m) for m in RODE.findall(log.read_text(errors='replace'))] if log.is_file() else []
     stale = [s for s in stops if 'stale' in s['why']]
     return {
         'duration_s': duration_s,
@@ -238,6 +262,9 @@ def run(
         'stage_stalled': sum(s['stage_delay_ms'] >= TIMEOUT_MS for s in stale),  # of the stale stops
         'other_stops': len(stops) - len(stale),
         'stale_stops_per_15_min': len(stale) * 900.0 / duration_s,
+        'stale_resume_ms': stale_resume_ms,
+        'ride_throughs': len(gaps),
+        'ride_through_gaps_ms': gaps,
         'stops': stops,
         'sensor_timeout_ms': TIMEOUT_MS,
         **floor_figures,
@@ -267,6 +294,12 @@ def main() -> int:
         default='cli',
         help="the ros2 CLI stand-ins (default) or the project's force_param",
     )
+    parser.add_argument(
+        '--stale-resume-ms',
+        type=float,
+        default=0.0,
+        help="the controller's stale_resume_ms: stale stops this short ride through (default 0: every one latches)",
+    )
     parser.add_argument('--keep', type=Path, default=None, help="keep the run's bag and the nodes' logs in this folder")
     parser.add_argument('--json', action='store_true', help='print only the JSON object')
     args = parser.parse_args()
@@ -275,12 +308,13 @@ def main() -> int:
     if args.cli_profile != 'none' and (profile is None or not profile.is_file()):
         parser.error(f'--cli-profile {args.cli_profile}: no such file')
     options = (not args.no_record, args.pause)
+    after = (args.commands, profile, args.stale_resume_ms)
     if args.keep is not None:
         args.keep.mkdir(parents=True, exist_ok=True)
-        result = run(args.duration, *options, args.keep, args.commands, profile)
+        result = run(args.duration, *options, args.keep, *after)
     else:
         with tempfile.TemporaryDirectory() as workdir:
-            result = run(args.duration, *options, Path(workdir), args.commands, profile)
+            result = run(args.duration, *options, Path(workdir), *after)
     print(json.dumps(result))
     if not args.json:
         print(
@@ -289,6 +323,12 @@ def main() -> int:
             f'other stops: {result["other_stops"]}; in {result["stage_stalled"]} of the stale stops the stage '
             f'itself ticked {TIMEOUT_MS:g} ms or more late'
         )
+        if args.stale_resume_ms:
+            gaps = result['ride_through_gaps_ms']
+            print(
+                f'ridden through (stale_resume_ms {args.stale_resume_ms:g}): {len(gaps)} stale stops, '
+                f'gaps {", ".join(f"{g:.0f}" for g in gaps) or "-"} ms; the stale stops above stayed latched'
+            )
         print(
             f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
             f'{TIMEOUT_MS:g} ms late ({result["floor_late_pct"]:.4f} %)'

@@ -74,6 +74,17 @@ def check_retract_speed(config: ControllerConfig, _: Values) -> None:
         raise ParamsError(msg)
 
 
+def check_stale_resume(config: ControllerConfig, v: Values) -> None:
+    """A ride-through shorter than the timeout would never be used: a gap that short latches no stop."""
+    limits = config.limits
+    if 0 < limits.stale_resume_ns <= limits.sensor_timeout_ns:
+        _refuse(
+            f'stale_resume_ms = {v.number("stale_resume_ms")!r} is not above sensor_timeout_ms = '
+            f'{v.number("sensor_timeout_ms")!r}, so no stale stop could ride through; accepted: 0 (off) '
+            'or stale_resume_ms > sensor_timeout_ms'
+        )
+
+
 def check_force_gain(config: ControllerConfig, v: Values) -> None:
     """Refuse a k_f the configured PI servo cannot be stable with (Routh-Hurwitz).
 
@@ -111,7 +122,7 @@ CONTROLLER: Table[ControllerConfig] = Table(
     NODE_NAME,
     CONTROLLER_PARAMS,
     ControllerConfig,
-    (check_law, check_reference, check_command, check_force_gain, check_retract_speed),
+    (check_law, check_reference, check_command, check_force_gain, check_retract_speed, check_stale_resume),
 )
 DEFAULTS = CONTROLLER.defaults()
 

@@ -162,6 +162,19 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         fills=(Fill('limits.sensor_timeout_ns', _ms_ns), Fill('law.adapt_max_interval_s', lambda ms: ms / 1000.0)),
     ),
     ParamSpec(
+        'stale_resume_ms',
+        float,
+        0.0,
+        'ride-through: a stale stop whose samples come back within this long of the last one holds the arm '
+        'meanwhile and then resumes by itself (the reference where it stopped, the feed-forward blended in); '
+        'a longer gap latches until ~/reset. 0: every stale stop latches (node clock)',
+        'ms',
+        0.0,
+        1e5,
+        read_only=True,
+        fills=(Fill('limits.stale_resume_ns', _ms_ns),),
+    ),
+    ParamSpec(
         'retract_speed_m_per_s',
         float,
         0.005,

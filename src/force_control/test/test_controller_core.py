@@ -9,6 +9,7 @@ import pytest
 
 from force_control.config import DEFAULTS
 from force_control.core.controller import ControllerConfig, ControllerCore
+from force_control.core.laws import FLAG_BLENDING
 from force_control.core.outputs import Answer
 from force_control.core.safety import FLAG_RETRACTING, StopReason, stop_description
 from force_control.protocol import STATE_FIELDS
@@ -109,6 +110,69 @@ def test_no_sample_for_longer_than_the_timeout_latches_the_stale_stop() -> None:
     answer = axis.send(0.25, advance_ns=31 * MS)
     assert (answer.command, stop_of(answer)) == (0.0, StopReason.STALE)
     assert core.reset(axis.stamp)[0] is True
+
+
+RIDE = replace(
+    CONFIG,
+    law=replace(CONFIG.law, controller='ttca'),
+    reference=replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0),
+    limits=replace(LIMITS, stale_resume_ns=500 * MS),
+)
+
+
+def stall(axis: Axis, gap_ms: int) -> None:
+    """No sample for ``gap_ms``, the watch running every period meanwhile (it latches the stale stop)."""
+    period = axis.core.watch_period_ns
+    for now in range(axis.stamp + period, axis.stamp + gap_ms * MS, period):
+        axis.core.watch(now, found_sample=False)
+    assert axis.core.stop == StopReason.STALE
+
+
+def test_with_stale_resume_a_short_stale_stop_rides_through_where_the_reference_stopped() -> None:
+    axis = Axis(RIDE)
+    core = axis.core
+    for _ in range(400):
+        before = axis.send(0.3 + 0.2 * math.sin(2 * math.pi * (axis.stamp + MS) / 1e9))
+    assert before.state is not None
+    gamma_hat = core.law.gamma_hat
+    axis.levels()
+    stall(axis, 333)
+    latched = core.notices[-1]
+    assert latched.level == 'stop' and 'until samples return within stale_resume_ms = 500 ms' in latched.text
+    assert 'rides through if samples return within 500 ms' in core.status().message
+    resumed = axis.send(0.45, advance_ns=333 * MS)
+    assert resumed.state is not None and stop_of(resumed) == 0 and resumed.command != 0.0
+    rode = core.notices[-1]
+    assert axis.levels() == ['stop', 'warn'] and rode.text.startswith(
+        'stale force rode through: no sample for 333.0 ms'
+    )
+    # The reference goes on one period after it stopped; the law keeps its estimate and blends the feed-forward in.
+    assert resumed.state[FIELD['t_s']] == pytest.approx(before.state[FIELD['t_s']] + 0.001, abs=1e-12)
+    assert core.law.gamma_hat == gamma_hat and int(resumed.state[FIELD['flags']]) & FLAG_BLENDING
+    assert core.status().values['stale_ride_throughs'] == 1 and core.status().level == 'ok'
+    after = axis.send(0.45)
+    assert after.state is not None and after.state[FIELD['t_s']] == pytest.approx(before.state[FIELD['t_s']] + 0.002)
+
+
+def test_with_stale_resume_a_longer_gap_or_a_bad_reading_on_return_stays_latched() -> None:
+    long = Axis(RIDE)
+    long.send(0.3)
+    stall(long, 600)
+    texts = [n.text for n in long.core.notices if n.level == 'stop']
+    assert (
+        texts[-1].startswith('safe stop stays: no sample for 50')
+        and 'longer than stale_resume_ms = 500 ms' in texts[-1]
+    )
+    answer = long.send(0.3, advance_ns=600 * MS)
+    assert (answer.command, stop_of(answer)) == (0.0, StopReason.STALE) and long.core.ride_throughs == 0
+    assert long.core.reset(long.stamp)[0] is True
+    # Samples back within the ride-through, but the first one is not finite: that stop replaces the stale one.
+    bad = Axis(RIDE)
+    bad.send(0.3)
+    stall(bad, 100)
+    answer = bad.send(math.nan, advance_ns=100 * MS)
+    assert (answer.command, stop_of(answer)) == (0.0, StopReason.NON_FINITE)
+    assert stop_of(bad.send(0.3)) == StopReason.NON_FINITE and bad.core.ride_throughs == 0
 
 
 def test_a_watch_that_itself_comes_late_is_let_off_once() -> None:

@@ -71,6 +71,11 @@ def test_the_packages_params_files_are_valid() -> None:
             'outer_force_controller:\n  ros__parameters:\n    gamma_min: 0.5\n    gamma_max: 0.1\n',
             'gamma_max = 0.1 must be finite and >= gamma_min = 0.5',
         ),
+        (
+            'outer_force_controller:\n  ros__parameters:\n    sensor_timeout_ms: 20.0\n    stale_resume_ms: 20.0\n',
+            r'stale_resume_ms = 20.0 is not above sensor_timeout_ms = 20.0, so no stale stop could ride through; '
+            r'accepted: 0 \(off\) or stale_resume_ms > sensor_timeout_ms',
+        ),
         ('outer_force_controller:\n  k_f: 0.5\n', 'must hold exactly one key, ros__parameters'),
         ('- 1\n- 2\n', 'expected a mapping of node names'),
         ('outer_force_controller: {ros__parameters: [1, 2}\n', 'not valid YAML'),

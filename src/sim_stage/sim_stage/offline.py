@@ -8,7 +8,9 @@ each scenario runs exactly what the node graph runs::
     u_n   = law step on m_n, f_d(t_n), rate(t_n)             (a dropped sample holds u_{n-1})
             behind the controller core's safety watchdog: a reading that is over-range or
             over-force, or no sample for longer than the sensor timeout, latches the safe stop
-            and u is zero from then on (there is no reset offline)
+            and u is zero from then on (there is no reset offline) - unless the stop is stale
+            and the samples come back within the ride-through (stale_resume_ns): then the law
+            goes on from there, its reference shifted by the gap (f_d(t_n - gap))
     c_n   = the arm's command for u_n (force_control.core.command: a joint velocity, a position
             integrated from the measured x_n, or a twist's speed, times the servo's gain)
     plant advances over [t_n, t_n+1] with c_n held
@@ -32,7 +34,7 @@ import numpy.typing as npt
 from force_control.core import command as arm
 from force_control.core import laws
 from force_control.core.jit import kernel
-from force_control.core.laws import law_flags, law_step
+from force_control.core.laws import law_flags, law_step, resume_after_hold
 from force_control.core.reference import sampled
 from force_control.core.safety import StopReason, is_stale, reading_stop
 from force_control.core.timebase import sample_times_s
@@ -67,6 +69,8 @@ def _run(
     last_sample: npt.NDArray[np.int64],
     limits: FloatArray,
     stop: npt.NDArray[np.int64],
+    resumable: npt.NDArray[np.int64],
+    shift: npt.NDArray[np.int64],
     dt_s: float,
     dt_ns: int,
     first: int,
@@ -83,6 +87,7 @@ def _run(
     out_stiffness: FloatArray,
     out_flags: npt.NDArray[np.int64],
     out_stop: npt.NDArray[np.int64],
+    out_shift: npt.NDArray[np.int64],
 ) -> None:
     """Samples first .. last - 1 of every scenario (rows), in place."""
     for i in range(law_p.shape[0]):
@@ -95,12 +100,25 @@ def _run(
             force = contact_force(pp, ps[plant_params.S_POSITION], k)
             reading = sensor_measure(sp, hist, n, force, normals[i, n], uniforms[i, n])
             if not math.isnan(reading):
+                verdict = reading_stop(limits[i, 0], limits[i, 1], 0.0, reading)
+                # The law is told how long its previous command was held: longer after a drop.
+                since = (n - last_sample[i]) * dt_s if last_sample[i] >= 0 else dt_s
+                if resumable[i]:
+                    resumable[i] = 0
+                    if verdict:
+                        stop[i] = 0  # this reading's stop replaces the stale one
+                    elif not is_stale(last_sample[i] * dt_ns, n * dt_ns, int(limits[i, 3])):
+                        stop[i] = 0  # ridden through: the gap is taken out of the reference's time
+                        shift[i] += n - last_sample[i] - 1
+                        resume_after_hold(ls)
+                        since = dt_s
+                elif last_sample[i] < 0:
+                    shift[i] = n  # the reference starts at the first sample served, as the node's
                 if stop[i] == 0:
-                    stop[i] = reading_stop(limits[i, 0], limits[i, 1], 0.0, reading)
+                    stop[i] = verdict
                 if stop[i] == 0:
-                    # The law is told how long its previous command was held: longer after a drop.
-                    since = (n - last_sample[i]) * dt_s if last_sample[i] >= 0 else dt_s
-                    command = law_step(lp, ls, reading, desired[i, n], rate[i, n], since)
+                    m = n - shift[i]
+                    command = law_step(lp, ls, reading, desired[i, m], rate[i, m], since)
                 else:
                     command = 0.0
                 sent = arm.command_step(ap, as_, command, ps[plant_params.S_POSITION], stop[i] != 0)
@@ -109,6 +127,7 @@ def _run(
             elif stop[i] == 0 and last_sample[i] >= 0:
                 if is_stale(last_sample[i] * dt_ns, n * dt_ns, int(limits[i, 2])):
                     stop[i] = _STALE
+                    resumable[i] = 1 if limits[i, 3] > 0 else 0
                     command = 0.0
                     # The node holds the position of the last sample it served.
                     sent = arm.command_step(ap, as_, 0.0, as_[arm.S_MEASURED], True)
@@ -124,6 +143,7 @@ def _run(
             out_stiffness[i, n] = k
             out_flags[i, n] = law_flags(ls)
             out_stop[i, n] = stop[i]
+            out_shift[i, n] = shift[i]
             plant_step(pp, ps, sent * servo_gain[i], k, dt_s)
         held[i, 0] = command
         held[i, 1] = sent
@@ -176,9 +196,20 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
     held[:, 1] = [sc.plant.initial_position_m if sc.plant.servo_interface == 'position' else 0.0 for sc in scenarios]
     last_sample = np.full(count, -1, dtype=np.int64)
     limits = np.array(
-        [[s.limits.force_limit_n, s.limits.sensor_range_n, float(s.limits.sensor_timeout_ns)] for s in scenarios]
+        [
+            [
+                s.limits.force_limit_n,
+                s.limits.sensor_range_n,
+                float(s.limits.sensor_timeout_ns),
+                s.limits.stale_resume_ns,
+            ]
+            for s in scenarios
+        ]
     )
     stop = np.zeros(count, dtype=np.int64)
+    resumable = np.zeros(count, dtype=np.int64)
+    shift = np.zeros(count, dtype=np.int64)
+    out_shift = np.empty((count, steps), dtype=np.int64)
     out = empty_records(count, steps)
     flags = np.empty((count, steps), dtype=np.int64)
     out_stop = np.empty((count, steps), dtype=np.int64)
@@ -205,6 +236,8 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
             last_sample,
             limits,
             stop,
+            resumable,
+            shift,
             dt,
             scenarios[0].dt_ns,
             first,
@@ -221,7 +254,11 @@ def simulate(scenarios: Sequence[Scenario], progress: Progress | None = None, ch
             out['stiffness'],
             flags,
             out_stop,
+            out_shift,
         )
         if progress is not None:
             progress(last, steps, time.perf_counter() - started)
+    # What each sample's law was given: after a ride-through, the reference of an earlier time.
+    used = np.arange(steps) - out_shift
+    desired, rate = np.take_along_axis(desired, used, axis=1), np.take_along_axis(rate, used, axis=1)
     return Trajectories.from_records(tuple(scenarios), t, out, desired, rate, flags, out_stop)

@@ -52,14 +52,23 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     velocity_field = STATE_FIELDS.index('xd_dot_m_per_s')
     command = 0.0
     sent = plant.rest_command()
+    # The reference each sample's law was given: a stale stop ridden through takes its gap out.
+    used = np.arange(steps)
+    served = -1
     for n in range(steps):
         force = plant.contact_force_n()
         reading = sensor.measure(force)
         dropped = math.isnan(reading)
         if not dropped:
+            rides = core.ride_throughs
             answer = core.sample(n * dt_ns, reading, n * dt_ns, position_m=plant.position_m)
             assert answer is not None and answer.state is not None  # stamps rise: every sample is controlled
             command, sent = answer.state[velocity_field], answer.command
+            if served < 0:
+                used[n:] -= n  # the time base starts at the first sample
+            elif core.ride_throughs > rides:
+                used[n:] -= n - served - 1
+            served = n
         core.watch(n * dt_ns, found_sample=not dropped)
         if core.stop:
             command, sent = 0.0, core.held_command  # latched, and there is no reset offline
@@ -77,4 +86,4 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         flags[0, n] = core.law.flags
         stop[0, n] = core.stop
         plant.step(sent * scenario.servo_gain)
-    return Trajectories.from_records((scenario,), t, rows, desired[None, :], rate[None, :], flags, stop)
+    return Trajectories.from_records((scenario,), t, rows, desired[None, used], rate[None, used], flags, stop)

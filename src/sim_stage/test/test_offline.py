@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from force_control.config import DEFAULTS
+from force_control.core.laws import FLAG_BLENDING
 from force_control.core.safety import StopReason
 from sim_stage.models.plant_params import PlantParams
 from sim_stage.models.sensor import SensorParams
@@ -26,6 +27,7 @@ STAGE = PlantParams(
 )
 SINE = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, frequency_hz=1.0)
 
+RIDE_THROUGH = 'ttca, dropouts: stale stops shorter than stale_resume ride through, a longer one latches'
 SCENARIOS = [
     Scenario(
         law=replace(DEFAULTS.law, controller='ttca', gamma_hat_initial=0.02),
@@ -76,6 +78,25 @@ SCENARIOS = [
         duration_s=3.0,
         label='spr, dropouts longer than the sensor timeout: stale stop',
     ),
+    Scenario(
+        law=replace(DEFAULTS.law, controller='ttca', gamma_hat_initial=0.02),
+        reference=SINE,
+        plant=STAGE,
+        sensor=SensorParams(dropout_probability=0.3, seed=2),
+        limits=replace(DEFAULTS.limits, sensor_timeout_ns=3_000_000, stale_resume_ns=6_000_000),
+        duration_s=3.0,
+        label=RIDE_THROUGH,
+    ),
+    Scenario(
+        law=replace(DEFAULTS.law, controller='ttc'),
+        reference=SINE,
+        plant=replace(STAGE, servo_interface='position'),
+        command=replace(DEFAULTS.command, interface='position'),
+        sensor=SensorParams(dropout_probability=0.3, seed=5),
+        limits=replace(DEFAULTS.limits, sensor_timeout_ns=3_000_000, stale_resume_ns=1_000_000_000),
+        duration_s=3.0,
+        label='ttc on a position servo, every stale stop ridden through',
+    ),
 ]
 
 
@@ -118,6 +139,35 @@ def test_offline_runs_latch_the_safe_stop_where_the_controller_core_would(label:
     assert np.all(stop[:first] == 0) and np.any(tr.command_m_per_s[0, :first] != 0.0)
     if reason == StopReason.OVER_FORCE:
         assert abs(tr.measured_n[0, first]) > DEFAULTS.limits.force_limit_n >= abs(tr.measured_n[0, first - 1])
+
+
+def test_a_short_stale_stop_rides_through_with_the_gap_taken_out_of_the_reference() -> None:
+    scenario = next(s for s in SCENARIOS if s.label == RIDE_THROUGH)
+    tr = simulate([scenario])
+    stop, measured = tr.stop[0], tr.measured_n[0]
+    dt_ns, timeout, resume = scenario.dt_ns, scenario.limits.sensor_timeout_ns, scenario.limits.stale_resume_ns
+    served = np.flatnonzero(~np.isnan(measured))
+    gaps = np.diff(served) * dt_ns  # from a served sample to the next
+    latching = gaps - dt_ns > timeout  # a dropped sample saw the timeout pass
+    assert latching.sum() >= 3, 'the seed gives stale stops to ride through'
+    ends = served[1:][latching]  # the sample that ends each stale stop
+    ridden = gaps[latching] <= resume
+    assert ridden[0] and not ridden.all(), 'both kinds, a short one first'
+    latched = ends[int(np.argmin(ridden))]
+    for end, ride in zip(ends, ridden, strict=True):
+        if end > latched:
+            break
+        assert stop[end - 1] == StopReason.STALE
+        assert (stop[end] == 0) == bool(ride)
+    assert np.all(stop[latched:] == StopReason.STALE), 'a gap longer than stale_resume latches for good'
+    # Each ride-through delays the reference by its gap less one period: f_d(t - gap) from then on.
+    plain = simulate([replace(scenario, limits=replace(scenario.limits, stale_resume_ns=0))])
+    first, upto = ends[0], ends[1]  # until the next stop
+    lag = (gaps[latching][0] // dt_ns) - 1
+    np.testing.assert_array_equal(tr.desired_n[0, first:upto], plain.desired_n[0, first - lag : upto - lag])
+    # The estimate is kept across it, and the feed-forward starts from the rest the arm was held at.
+    assert tr.gamma_hat[0, first] == tr.gamma_hat[0, first - 1] != scenario.law.gamma_hat_initial
+    assert tr.flags[0, first] & FLAG_BLENDING
 
 
 def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:

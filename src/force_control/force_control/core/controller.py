@@ -14,7 +14,9 @@ and the retraction alike.
 
 Time base (force_control.core.timebase): the reference runs on the samples' stamps; a repeated
 stamp is ignored, one stamped before the last is answered with the command already held, and a
-new time base restarts the law and the reference.
+new time base restarts the law and the reference. A stale stop that rides through
+(``stale_resume_ms``) goes on with the reference where it stopped, the law's estimate and
+contact mode kept, and the feed-forward blended in from the rest the arm was held at.
 
 What the node must say or do is left in :attr:`ControllerCore.notices` (no logging here).
 """
@@ -100,6 +102,11 @@ class ControllerCore:
     @property
     def stop(self) -> StopReason:
         return self._latch.reason
+
+    @property
+    def ride_throughs(self) -> int:
+        """Stale stops that rode through (``stale_resume_ms``) so far."""
+        return self._latch.ride_throughs
 
     @property
     def topic(self) -> TopicReference:
@@ -248,7 +255,11 @@ class ControllerCore:
             )
             self._restart()
         self.samples += 1
-        latch.arrived(max(clock_ns, stamp_ns) if sim_time else clock_ns, reading_n)
+        if latch.arrived(max(clock_ns, stamp_ns) if sim_time else clock_ns, reading_n):
+            # A stale stop rode through: on from where the reference stopped, the arm at rest.
+            if arrival is Arrival.NEXT and last is not None:
+                time_base.bridge(last)
+            self._law.resume_after_hold()
         if verdict != StopReason.NON_FINITE and not self._law.in_contact:
             self._tare_window.append(reading_n)
         t = time_base.time_s
@@ -373,6 +384,8 @@ class ControllerCore:
             )
         elif latch.reason:
             level, message = 'error', f'safe stop: {latch.reason.description} ({latch.detail})'
+            if latch.resumable:
+                message += f'; rides through if samples return within {self._limits.stale_resume_ns / 1e6:g} ms'
         elif self.samples == 0:
             level, message = 'warn', 'no force samples yet'
         elif self._config.use_topic and self._topic.is_stale(latch.last_sample_clock_ns or 0):
@@ -406,6 +419,7 @@ class ControllerCore:
             'force_error_n': self._last_error_n,
             'bias_n': latch.bias_n,
             'safe_stop': int(latch.reason),
+            'stale_ride_throughs': self.ride_throughs,
             'command_interface': self._config.command.interface,
             'lead_limited_commands': self._arm.lead_limited_count
             + (0 if self._joints is None else self._joints.lead_limited_count),

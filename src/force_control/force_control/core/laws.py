@@ -147,6 +147,16 @@ def begin_blend(s: FloatArray) -> None:
 
 
 @kernel
+def resume_after_hold(s: FloatArray) -> None:
+    """The arm was held at rest (a stale stop rode through): the feed-forward blends in from
+    zero, what the arm was given, and the sample that ends the hold does not adapt (the error it
+    shows is the hold's, not the law's previous command's); the estimate and the contact mode stay."""
+    s[S_FEEDFORWARD] = 0.0
+    begin_blend(s)
+    s[S_LEAD_LIMITED] = 1.0
+
+
+@kernel
 def law_step(
     p: FloatArray,
     s: FloatArray,
@@ -265,6 +275,10 @@ class ForceLaw:
     def set_lead_limited(self, limited: bool) -> None:
         """Whether the arm was given something other than the last command (freezes the next adaptation)."""
         self._s[S_LEAD_LIMITED] = 1.0 if limited else 0.0
+
+    def resume_after_hold(self) -> None:
+        """Go on after the arm was held at rest (see :func:`resume_after_hold`); call before :meth:`step`."""
+        resume_after_hold(self._s)
 
     def restart_blend(self) -> None:
         """Blend the feed-forward in afresh, e.g. because the reference trajectory changed."""

@@ -105,6 +105,9 @@ class SafetyLimits:
     force_limit_n: float
     sensor_range_n: float
     sensor_timeout_ns: int
+    # A stale stop whose gap (last sample to the next) is at most this long rides through:
+    # control resumes by itself. 0: every stale stop latches until reset.
+    stale_resume_ns: int
     retract_speed_m_per_s: float
     retract_timeout_ns: int
     tare_samples: int

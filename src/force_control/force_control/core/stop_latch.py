@@ -6,6 +6,11 @@ holds its safe command until :meth:`StopLatch.reset`. A reset while the force is
 the limit retracts the axis at ``retract_speed_m_per_s`` until the reading is inside the
 limits (then control restarts); still over after ``retract_timeout_ns``, the stop latches again.
 
+A ride-through (``stale_resume_ns`` > 0): a stale stop holds the arm as any stop does, but when
+the samples come back within ``stale_resume_ns`` of the last one, with a reading inside the
+limits, it clears by itself and the controller goes on (:meth:`StopLatch.arrived` says so);
+a longer gap, or a bad reading first, leaves it latched until reset.
+
 The controller core owns one and acts on it through two callbacks: ``hold()`` commands the
 arm's safe stop and says in words what it holds; ``restart()`` starts the law and the
 reference afresh. What the node must say goes into the core's notices.
@@ -38,6 +43,8 @@ class StopLatch:
         self.last_reading_n = math.nan
         self._last_watch_ns: int | None = None
         self._graced = False  # the last watch was let off (see watch)
+        self.resumable = False  # a stale stop that may still ride through
+        self.ride_throughs = 0  # stale stops that did
 
     @property
     def latched(self) -> bool:
@@ -48,10 +55,42 @@ class StopLatch:
     def retracting(self) -> bool:
         return self.retract_since_ns is not None
 
-    def arrived(self, clock_ns: int, reading_n: float) -> None:
-        """A sample to be controlled came at ``clock_ns`` (ns) with ``reading_n`` (N)."""
+    def arrived(self, clock_ns: int, reading_n: float) -> bool:
+        """A sample to be controlled came at ``clock_ns`` (ns) with ``reading_n`` (N), judged
+        already (:meth:`judge`). True: it ends a stale stop that rode through, and is controlled."""
+        last = self.last_sample_clock_ns
         self.last_sample_clock_ns = clock_ns
         self.last_reading_n = reading_n
+        if not self.resumable or last is None:
+            return False
+        gap_ms = (clock_ns - last) / 1e6
+        if is_stale(last, clock_ns, self._limits.stale_resume_ns):
+            self._stays(gap_ms)
+            return False
+        self.resumable = False
+        self.reason = StopReason.RUNNING
+        self.detail = ''
+        self.ride_throughs += 1
+        self._notices.append(
+            Notice(
+                'warn',
+                f'stale force rode through: no sample for {gap_ms:.1f} ms, within stale_resume_ms = '
+                f'{self._limits.stale_resume_ns / 1e6:g} ms; control resumes where the reference stopped '
+                f'({self.ride_throughs} so far)',
+            )
+        )
+        return True
+
+    def _stays(self, gap_ms: float) -> None:
+        """The stale stop is past riding through: it stays latched until reset."""
+        self.resumable = False
+        self._notices.append(
+            Notice(
+                'stop',
+                f'safe stop stays: no sample for {gap_ms:.1f} ms, longer than stale_resume_ms = '
+                f'{self._limits.stale_resume_ns / 1e6:g} ms; held until ~/reset',
+            )
+        )
 
     def verdict(self, reading_n: float) -> int:
         """The stop ``reading_n`` (N) calls for, a StopReason code (0: none)."""
@@ -61,6 +100,10 @@ class StopLatch:
     def judge(self, reading_n: float) -> int:
         """The sample's one verdict on ``reading_n`` (N): latched here unless moot, returned for the rest."""
         verdict = self.verdict(reading_n)
+        if verdict and self.resumable:
+            # The samples are back, but bad: this stop replaces the stale one, and stays.
+            self.resumable = False
+            self.reason = StopReason.RUNNING
         # While retracting, an over-limit reading is what is being left; a non-finite one ends it.
         if verdict and not self.latched and (verdict == StopReason.NON_FINITE or self.retract_since_ns is None):
             self.latch(StopReason(verdict), reading_stop_detail(verdict, reading_n, self.bias_n, self._limits))
@@ -73,7 +116,15 @@ class StopLatch:
         self.reason = reason
         self.detail = detail
         holding = self._hold()
-        self._notices.append(Notice('stop', f'safe stop: {reason.description} ({detail}); {holding} until ~/reset'))
+        resume_ms = self._limits.stale_resume_ns / 1e6
+        self.resumable = reason is StopReason.STALE and resume_ms > 0
+        until = (
+            f'until samples return within stale_resume_ms = {resume_ms:g} ms of the last (then control '
+            'resumes by itself), else until ~/reset'
+            if self.resumable
+            else 'until ~/reset'
+        )
+        self._notices.append(Notice('stop', f'safe stop: {reason.description} ({detail}); {holding} {until}'))
 
     def watch(self, now_ns: int, found_sample: bool, period_ns: int) -> bool:
         """The staleness check, every ``period_ns`` of the node clock (see ControllerCore.watch).
@@ -91,9 +142,11 @@ class StopLatch:
             late = self._last_watch_ns is not None and now_ns - self._last_watch_ns > 2 * period_ns
             stalled = self._graced = late and not self._graced
         self._last_watch_ns = now_ns
+        last = self.last_sample_clock_ns
+        if self.resumable and last is not None and is_stale(last, now_ns, self._limits.stale_resume_ns):
+            self._stays((now_ns - last) / 1e6)
         if self.latched:
             return True
-        last = self.last_sample_clock_ns
         if not found_sample and last is not None and not stalled:
             if is_stale(last, now_ns, self._limits.sensor_timeout_ns):
                 self.latch(StopReason.STALE, f'last sample {(now_ns - last) / 1e6:.1f} ms ago')

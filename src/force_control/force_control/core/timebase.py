@@ -5,7 +5,8 @@ after start or :meth:`TimeBase.restart` (a reset, a reference change, a retracti
 repeated stamp is ignored; one stamped before the last is answered with the command already
 held; a second one that follows it, more than the sensor timeout back, is a new time base (a
 restarted lockstep stage, a looped bag), on which the controller restarts the law and the
-reference. The controller core (force_control.core.controller) keeps one :class:`TimeBase`.
+reference. After a stale stop that rode through, :meth:`TimeBase.bridge` takes the gap out of
+the reference's time. The controller core (force_control.core.controller) keeps one :class:`TimeBase`.
 """
 
 from __future__ import annotations
@@ -64,6 +65,15 @@ class TimeBase:
             self._origin_ns = stamp_ns
         self.time_s = (stamp_ns - self._origin_ns) / 1e9
         return arrival
+
+    def bridge(self, previous_ns: int) -> None:
+        """The sample just placed ends a gap the reference is not to see (a stale stop ridden
+        through): its time is one nominal period after that of the sample before the gap,
+        stamped ``previous_ns``, and so is its interval - as if the gap had not been."""
+        assert self._origin_ns is not None and self.last_ns is not None
+        self._origin_ns += self.last_ns - previous_ns - round(self.period_s * 1e9)
+        self.time_s = (self.last_ns - self._origin_ns) / 1e9
+        self.since_s = self.period_s
 
 
 def sample_times_s(steps: int, dt_ns: int) -> npt.NDArray[np.float64]:

@@ -255,6 +255,16 @@ class Supervisor:
         except subprocess.TimeoutExpired:
             return stop_process(started.process, timeout_s=5.0)
 
+    def freeze(self, name: str, seconds: float) -> None:
+        """Stop node ``name``'s process (SIGSTOP) for ``seconds`` of spinning, then let it go on
+        (SIGCONT, whatever happens meanwhile): a process stalled on purpose, as a blocked send stalls one."""
+        pid = self._started(name).process.pid
+        os.killpg(pid, signal.SIGSTOP)
+        try:
+            self.spin_for(seconds)
+        finally:
+            os.killpg(pid, signal.SIGCONT)
+
     def restart(self, name: str, timeout_s: float = 10.0) -> None:
         """Start node ``name`` again with the same arguments: after :meth:`kill`, or stopping
         the running one first."""
