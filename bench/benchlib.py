@@ -21,10 +21,21 @@ from sim_stage.graph.processes import stop_on_sigterm
 TICKS_PER_S = os.sysconf('SC_CLK_TCK')
 
 
+# Set by bench/in_netns.py inside a network namespace of its own: SUBNET discovery may stay.
+ONLY_LO_ENV = 'FORCE_CONTROL_BENCH_ONLY_LO'
+
+
+def only_loopback() -> bool:
+    """This process's network namespace has no interface but lo."""
+    return sorted(os.listdir('/sys/class/net')) == ['lo']
+
+
 def private_ros_environment() -> None:
     """DDS stays on this machine, whatever the caller's shell says, on a domain of this run's
-    own (unless the caller chose one)."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    own (unless the caller chose one). Inside bench/in_netns.py's namespace, which has nothing
+    but lo, its SUBNET discovery is kept (checked here, not trusted)."""
+    if not (os.environ.get(ONLY_LO_ENV) == '1' and only_loopback()):
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 

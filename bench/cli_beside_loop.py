@@ -42,7 +42,7 @@ from collections import deque
 from pathlib import Path
 from typing import Any
 
-from benchlib import private_ros_environment, run_main
+from benchlib import cpu_seconds, private_ros_environment, run_main
 from diagnostic_msgs.msg import DiagnosticArray
 
 from force_control.core.safety import StopReason
@@ -185,6 +185,9 @@ def run(
             else (COMMANDS, [sys.executable, str(CLI_LIKE)])
         )
         kind, floor = start_floor(duration_s)
+        pids = {started.spec.name: started.process.pid for started in graph.started}
+        cpu_before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        cpu_began = time.monotonic()
         caller: subprocess.Popen[bytes] | None = None
         try:
             began = time.monotonic()
@@ -248,6 +251,8 @@ def run(
             stop_floor(kind, floor)
             raise
         floor_figures = finish_floor(kind, floor)
+        elapsed = time.monotonic() - cpu_began
+        cpu = {name: round(100.0 * (cpu_seconds(pid) - cpu_before[name]) / elapsed, 1) for name, pid in pids.items()}
         log = graph.log_dir / f'{CONTROLLER}.log'
         gaps = [float(m) for m in RODE.findall(log.read_text(errors='replace'))] if log.is_file() else []
     stale = [s for s in stops if 'stale' in s['why']]
@@ -262,6 +267,7 @@ def run(
         'stage_stalled': sum(s['stage_delay_ms'] >= TIMEOUT_MS for s in stale),  # of the stale stops
         'other_stops': len(stops) - len(stale),
         'stale_stops_per_15_min': len(stale) * 900.0 / duration_s,
+        'node_cpu_pct': cpu,  # of one core, over the run (the commands' own processes not included)
         'stale_resume_ms': stale_resume_ms,
         'ride_throughs': len(gaps),
         'ride_through_gaps_ms': gaps,
@@ -307,14 +313,12 @@ def main() -> int:
     profile = {'none': None, 'shipped': shipped_profile()}.get(args.cli_profile, Path(args.cli_profile))
     if args.cli_profile != 'none' and (profile is None or not profile.is_file()):
         parser.error(f'--cli-profile {args.cli_profile}: no such file')
-    options = (not args.no_record, args.pause)
-    after = (args.commands, profile, args.stale_resume_ms)
-    if args.keep is not None:
-        args.keep.mkdir(parents=True, exist_ok=True)
-        result = run(args.duration, *options, args.keep, *after)
-    else:
-        with tempfile.TemporaryDirectory() as workdir:
-            result = run(args.duration, *options, Path(workdir), *after)
+    with tempfile.TemporaryDirectory() as scratch:
+        workdir = Path(scratch) if args.keep is None else args.keep
+        workdir.mkdir(parents=True, exist_ok=True)
+        result = run(
+            args.duration, not args.no_record, args.pause, workdir, args.commands, profile, args.stale_resume_ms
+        )
     print(json.dumps(result))
     if not args.json:
         print(
@@ -329,6 +333,7 @@ def main() -> int:
                 f'ridden through (stale_resume_ms {args.stale_resume_ms:g}): {len(gaps)} stale stops, '
                 f'gaps {", ".join(f"{g:.0f}" for g in gaps) or "-"} ms; the stale stops above stayed latched'
             )
+        print("nodes' CPU (% of a core): " + ', '.join(f'{n} {c:.1f}' for n, c in result['node_cpu_pct'].items()))
         print(
             f'floor ({result["floor"]}): {result["late"]} of {result["wakeups"]} wake-ups more than '
             f'{TIMEOUT_MS:g} ms late ({result["floor_late_pct"]:.4f} %)'
