@@ -116,11 +116,7 @@ def run(
             graph.spin_for(duration_s)
             elapsed = time.monotonic() - began
             cpu = {n: 100.0 * (cpu_seconds(p) - before[n]) / elapsed for n, p in pids.items()}
-            threads = {}
-            for n, p in pids.items():
-                now = thread_cpu_seconds(p)
-                shares = {t: 100.0 * (c - threads_before[n].get(t, 0.0)) / elapsed for t, c in now.items()}
-                threads[n] = {t: round(v, 1) for t, v in sorted(shares.items(), key=lambda kv: -kv[1]) if v >= 0.5}
+            threads = {n: thread_shares(threads_before[n], p, elapsed) for n, p in pids.items()}
     finally:
         for hog in hogs:
             hog.kill()
@@ -152,16 +148,23 @@ def run(
     }
 
 
+def thread_shares(before: dict[str, float], pid: int, elapsed_s: float) -> dict[str, float]:
+    """Each thread's CPU (% of a core, by name, 0.5 and over) of process ``pid`` since ``before``."""
+    shares = {t: 100.0 * (c - before.get(t, 0.0)) / elapsed_s for t, c in thread_cpu_seconds(pid).items()}
+    return {t: round(v, 1) for t, v in sorted(shares.items(), key=lambda kv: -kv[1]) if v >= 0.5}
+
+
 # Each node and the role of bench/traffic_floor.py that makes its traffic and nothing else.
 FLOOR_ROLES = {'sim_stage': 'stage', 'outer_force_controller': 'controller', 'bag_recorder': 'recorder'}
 FLOOR_SCRIPT = Path(__file__).with_name('traffic_floor.py')
 FLOOR_RATIO_GOAL = 1.3  # a node's CPU over its traffic's floor
 
 
-def traffic_floor(duration_s: float) -> dict[str, float]:
+def traffic_floor(duration_s: float) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
     """The CPU (% of a core) of each node's traffic alone: bench/traffic_floor.py's three roles
     side by side, the graph's publishes and takes at its rate, raw bytes, no law, no bag; from
-    /proc over ``duration_s`` after they have found each other. Keyed by the node's name."""
+    /proc over ``duration_s`` after they have found each other. Keyed by the node's name; and
+    the same by thread, as the nodes' (``thread_cpu_pct``)."""
     processes = {
         node: subprocess.Popen([sys.executable, str(FLOOR_SCRIPT), role], start_new_session=True)
         for node, role in FLOOR_ROLES.items()
@@ -173,10 +176,12 @@ def traffic_floor(duration_s: float) -> dict[str, float]:
                 msg = f'the traffic floor of {node} ended at once (exit status {process.returncode})'
                 raise RuntimeError(msg)
         before = {node: cpu_seconds(process.pid) for node, process in processes.items()}
+        threads_before = {node: thread_cpu_seconds(process.pid) for node, process in processes.items()}
         began = time.monotonic()
         time.sleep(duration_s)
         elapsed = time.monotonic() - began
-        return {node: 100.0 * (cpu_seconds(p.pid) - before[node]) / elapsed for node, p in processes.items()}
+        cpu = {node: 100.0 * (cpu_seconds(p.pid) - before[node]) / elapsed for node, p in processes.items()}
+        return cpu, {node: thread_shares(threads_before[node], p.pid, elapsed) for node, p in processes.items()}
     finally:
         for process in processes.values():
             if process.poll() is None:
@@ -278,9 +283,10 @@ def main() -> int:
         results: list[dict[str, Any]] = []
         failed: dict[str, str] = {}
         traffic: dict[str, float] = {}
+        traffic_threads: dict[str, dict[str, float]] = {}
         if not args.no_traffic_floor:
             print(f"the nodes' traffic alone: {args.duration:g} s ...", file=sys.stderr, flush=True)
-            traffic = traffic_floor(args.duration)
+            traffic, traffic_threads = traffic_floor(args.duration)
         for label, options in configurations:
             print(f'{label}: {args.duration:g} s ...', file=sys.stderr, flush=True)
             results.append(run(args.duration, args.load, 'hot', Path(workdir), **options))
@@ -294,6 +300,7 @@ def main() -> int:
     out: dict[str, Any] = {'duration_s': args.duration, 'load': args.load, 'floor': floors, 'results': results}
     if traffic:
         out['traffic_floor_cpu_pct'] = {node: round(v, 1) for node, v in traffic.items()}
+        out['traffic_floor_thread_cpu_pct'] = traffic_threads
         for result in results:
             if not result['spin'].startswith('composed'):
                 result['cpu_over_traffic_floor'] = {n: round(r, 2) for n, r in floor_ratios(result, traffic).items()}
