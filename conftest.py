@@ -10,7 +10,8 @@ import signal
 import subprocess
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,27 @@ def generated_section(text: str, opening: str, closing: str, body: str, where: s
     text, count = pattern.subn(lambda m: m[1] + body + '\n' + m[2], text)
     assert count == 1, f'{where} has no <!-- {opening} --> section'
     return text
+
+
+@dataclass(frozen=True)
+class GeneratedDoc:
+    """A document whose marked sections ``render`` makes from the code: a test checks them
+    (:meth:`check`), and ``script`` - the test file - run by hand rewrites them (:meth:`write`)."""
+
+    path: Path
+    render: Callable[[str], str]
+    script: str  # repository-relative
+
+    def check(self) -> None:
+        text = self.path.read_text(encoding='utf-8')
+        assert self.render(text) == text, (
+            f'{self.path.relative_to(REPO)}: generated sections are stale: run '
+            f'PYTHONPATH=.:src/sim_stage/test .venv/bin/python {self.script}'
+        )
+
+    def write(self) -> None:
+        self.path.write_text(self.render(self.path.read_text(encoding='utf-8')), encoding='utf-8')
+        print(f'updated {self.path}')
 
 
 # Property tests explore new examples on every local run; CI replays a fixed set so that a

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from conftest import REPO, generated_section
+from conftest import REPO, GeneratedDoc, generated_section
 from force_control.params import CONTROLLER_PARAMS
 from force_control.paramspec import markdown_table
 from sim_stage.arm.params import ARM_PARAMS
@@ -26,11 +26,11 @@ def render(text: str) -> str:
     return text
 
 
+DOC = GeneratedDoc(PARAMETERS, render, 'test/test_readme.py')
+
+
 def test_the_parameter_tables_match_the_specs() -> None:
-    text = PARAMETERS.read_text(encoding='utf-8')
-    assert render(text) == text, (
-        'doc/parameters.md tables are stale: run PYTHONPATH=. .venv/bin/python test/test_readme.py'
-    )
+    DOC.check()
 
 
 def quick_start_commands() -> list[str]:
@@ -95,5 +95,4 @@ def test_every_relative_link_of_the_readme_and_the_manual_resolves() -> None:
 
 
 if __name__ == '__main__':
-    PARAMETERS.write_text(render(PARAMETERS.read_text(encoding='utf-8')), encoding='utf-8')
-    print(f'updated {PARAMETERS}')
+    DOC.write()

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from conftest import CONFIG, REPO, generated_section
+from conftest import CONFIG, REPO, GeneratedDoc, generated_section
 from force_control_bags.analysis import run_metrics
 from sim_stage.arm.params import NODE_NAME as ARM
 from sim_stage.experiments.claims import Verdict, evaluate
@@ -91,14 +91,12 @@ def render(text: str) -> str:
     return generated_section(text, 'arm_beside_stage', '/arm_beside_stage', beside_the_stage(), 'doc/experiments.md')
 
 
+DOC = GeneratedDoc(EXPERIMENTS_DOC, render, 'src/sim_stage/test/test_arm_results.py')
+
+
 def test_the_documented_arm_tables_are_what_the_code_computes() -> None:
-    text = EXPERIMENTS_DOC.read_text(encoding='utf-8')
-    assert render(text) == text, (
-        'doc/experiments.md arm tables are stale: run '
-        'PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_arm_results.py'
-    )
+    DOC.check()
 
 
 if __name__ == '__main__':
-    EXPERIMENTS_DOC.write_text(render(EXPERIMENTS_DOC.read_text(encoding='utf-8')), encoding='utf-8')
-    print(f'updated {EXPERIMENTS_DOC}')
+    DOC.write()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import CONFIG, REPO, generated_section
+from conftest import CONFIG, REPO, GeneratedDoc, generated_section
 from sim_stage.calibration import calibration_figures, derived_mass_kg
 from sim_stage.experiments.tables import format_calibration
 from sim_stage.stage_config import load_stage
@@ -51,14 +51,12 @@ def render(text: str) -> str:
     return generated_section(text, 'calibrate', '/calibrate', f'```\n{table}\n```', 'doc/design.md')
 
 
+DOC = GeneratedDoc(DESIGN, render, 'src/sim_stage/test/test_calibration.py')
+
+
 def test_the_documented_calibration_table_is_what_calibrate_prints() -> None:
-    text = DESIGN.read_text(encoding='utf-8')
-    assert render(text) == text, (
-        'doc/design.md calibration table is stale: run '
-        'PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_calibration.py'
-    )
+    DOC.check()
 
 
 if __name__ == '__main__':
-    DESIGN.write_text(render(DESIGN.read_text(encoding='utf-8')), encoding='utf-8')
-    print(f'updated {DESIGN}')
+    DOC.write()

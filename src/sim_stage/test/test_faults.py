@@ -4,6 +4,8 @@
   there until a controller is back, which then takes over;
 - the stage killed: the controller latches the stale-force stop, refuses ~/reset while the
   force stays stale, and is reset once a stage is back;
+- the stage stopped for a moment, with stale_resume_ms: 0.1 s is ridden through by itself,
+  1 s stays latched until a reset;
 - sensor dropout bursts and spikes: shorter than sensor_timeout_ms and below force_limit_n
   they are ridden through, longer or larger they latch the stop, as does a sensor stuck
   repeating one sample (the test is the sensor);
@@ -172,14 +174,11 @@ def ride_throughs(reports: list[DiagnosticArray]) -> int:
     return 0
 
 
-@pytest.mark.parametrize(('frozen_s', 'rides'), [(0.1, True), (1.0, False)], ids=['100ms', '1s'])
-def test_with_stale_resume_a_stage_stopped_briefly_is_ridden_through_and_a_long_stop_latches(
-    tmp_path: Path, frozen_s: float, rides: bool
-) -> None:
+def test_with_stale_resume_a_stage_stopped_briefly_is_ridden_through_and_a_long_stop_latches(tmp_path: Path) -> None:
     """stale_resume_ms 750 with sensor_timeout_ms 50: the stage's process stopped (SIGSTOP) for
-    0.1 s latches the stale stop and the controller resumes by itself when samples return; stopped
-    for 1 s it stays latched until a reset. (On a loaded machine a 0.1 s stop lasts longer; it
-    rides through unless it outlasts 750 ms.)"""
+    0.1 s latches the stale stop and the controller resumes by itself when samples return; then
+    stopped for 1 s, the stop stays latched until a reset. (On a loaded machine a 0.1 s stop
+    lasts longer; it rides through unless it outlasts 750 ms.)"""
     overlay = {CONTROLLER: {'sensor_timeout_ms': 50.0, 'stale_resume_ms': 750.0}}
     with Supervisor(
         'realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay=overlay, record=False
@@ -188,30 +187,30 @@ def test_with_stale_resume_a_stage_stopped_briefly_is_ridden_through_and_a_long_
         commands: list[Float64MultiArray] = []
         reports = diagnostics(g)
         g.probe.node.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
+        log = g.log_dir / f'{CONTROLLER}.log'
         g.wait_until(lambda: says(reports, CONTROLLER, 'in contact'), 30.0, 'the controller in contact')
         before = ride_throughs(reports)  # a process stalled by the machine itself rides through as well
-        g.freeze(STAGE, frozen_s)
-        log = g.log_dir / f'{CONTROLLER}.log'
-        if rides:
-            g.wait_until(
-                lambda: ride_throughs(reports) > before and says(reports, CONTROLLER, 'in contact'),
-                30.0,
-                'the stop ridden through',
-            )
-            assert 'stale force rode through: no sample for' in log.read_text()
-            held = [c for c in commands if c.layout.dim and c.layout.dim[0].label == 'safe_stop']
-            assert held and list(held[-1].data) == [0.0], 'the arm was held meanwhile'
-        else:
-            g.wait_until(
-                lambda: 'safe stop stays: no sample for' in log.read_text(), 30.0, 'the stop past riding through'
-            )
-            g.spin_for(1.0)
-            assert says(reports, CONTROLLER, 'safe stop: stale'), 'latched though samples flow again'
-            assert all(list(c.data) == [0.0] for c in commands[-100:]), 'each sample answered with the held zero'
-            reset, why = g.trigger(f'/{CONTROLLER}/reset')
-            assert reset, why
-            reports.clear()
-            back_in_contact(g, reports)
+        g.freeze(STAGE, 0.1)
+        g.wait_until(
+            lambda: ride_throughs(reports) > before and says(reports, CONTROLLER, 'in contact'),
+            30.0,
+            'the short stop ridden through',
+        )
+        assert 'stale force rode through: no sample for' in log.read_text()
+        held = [c for c in commands if c.layout.dim and c.layout.dim[0].label == 'safe_stop']
+        assert held and list(held[-1].data) == [0.0], 'the arm was held meanwhile'
+
+        g.freeze(STAGE, 1.0)
+        g.wait_until(
+            lambda: 'safe stop stays: no sample for' in log.read_text(), 30.0, 'the long stop past riding through'
+        )
+        g.spin_for(1.0)
+        assert says(reports, CONTROLLER, 'safe stop: stale'), 'latched though samples flow again'
+        assert all(list(c.data) == [0.0] for c in commands[-100:]), 'each sample answered with the held zero'
+        reset, why = g.trigger(f'/{CONTROLLER}/reset')
+        assert reset, why
+        reports.clear()
+        back_in_contact(g, reports)
         codes = g.stop()
     assert codes and all(code == 0 for code in codes), codes
 

@@ -19,7 +19,7 @@ from functools import cache
 
 import pytest
 
-from conftest import CONFIG, REPO, generated_section
+from conftest import CONFIG, REPO, GeneratedDoc, generated_section
 from force_control_bags.analysis import run_metrics
 from sim_stage.experiments.claims import Verdict, evaluate
 from sim_stage.experiments.offline_backend import run_offline
@@ -61,12 +61,11 @@ def render(text: str) -> str:
     return text
 
 
+DOC = GeneratedDoc(EXPERIMENTS_DOC, render, 'src/sim_stage/test/test_paper_results.py')
+
+
 def test_the_documented_claims_tables_are_what_the_code_computes() -> None:
-    text = EXPERIMENTS_DOC.read_text(encoding='utf-8')
-    assert render(text) == text, (
-        'doc/experiments.md claims tables are stale: run '
-        'PYTHONPATH=.:src/sim_stage/test .venv/bin/python src/sim_stage/test/test_paper_results.py'
-    )
+    DOC.check()
 
 
 def test_a_figure_the_model_misses_is_not_reproduced_even_inside_the_models_band() -> None:
@@ -78,5 +77,4 @@ def test_a_figure_the_model_misses_is_not_reproduced_even_inside_the_models_band
 
 
 if __name__ == '__main__':
-    EXPERIMENTS_DOC.write_text(render(EXPERIMENTS_DOC.read_text(encoding='utf-8')), encoding='utf-8')
-    print(f'updated {EXPERIMENTS_DOC}')
+    DOC.write()
