@@ -4,7 +4,8 @@ bag_recorder, outer_force_controller (TTCA on the paper's sine test) and sim_sta
 real processes in real time (sim_stage.graph.supervisor); after ``duration_s`` seconds of
 recording they are stopped, and the bag is analysed and plotted as ``force_bag analyse`` would.
 With ``arm``, the graph is config/arm_graph.yaml's: sim_arm, the 6-joint arm, in place of the
-stage, the controller driving every joint (config/arm_joint_positions.yaml).
+stage, the controller driving every joint (config/arm_joint_positions.yaml). The controller rides
+through stale stops of up to DEMO_STALE_RESUME_MS (``stale_resume_ms``).
 Imports rclpy (through the supervisor): the CLI imports this module only for ``demo``.
 """
 
@@ -25,6 +26,8 @@ from sim_stage.graph.processes import stop_on_sigterm
 from sim_stage.graph.spec import CONTROLLER, GRAPH_FILE, RECORDER, STAGE, default_config_dir
 from sim_stage.graph.supervisor import Supervisor
 
+DEMO_STALE_RESUME_MS = 500.0
+
 
 def run_demo(duration_s: float, out: Path, name: str = '', arm: bool = False) -> None:
     """Record ``duration_s`` seconds (1 ... 3600) of the graph (``arm``: the simulated arm's)
@@ -38,7 +41,10 @@ def run_demo(duration_s: float, out: Path, name: str = '', arm: bool = False) ->
         msg = f'{bag_dir} exists already: pick another --name'
         raise UsageError(msg)
     config = default_config_dir()
-    overlay = {RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name}, CONTROLLER: {'controller': 'ttca'}}
+    # A graph's participants are new to each other as it starts, and Fast DDS can then hold a
+    # process's publishes for 333 ms (doc/ros2_tools.md): the demo rides through such a stop.
+    controller = {'controller': 'ttca', 'stale_resume_ms': DEMO_STALE_RESUME_MS}
+    overlay = {RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name}, CONTROLLER: controller}
     what = (
         'sim_arm (6 joints, joint_positions; TTCA, f_d = 10 + 5 sin(2 pi 0.5 t) N)'
         if arm
