@@ -43,8 +43,10 @@ def run_demo(duration_s: float, out: Path, name: str = '', arm: bool = False) ->
     config = default_config_dir()
     # A graph's participants are new to each other as it starts, and Fast DDS can then hold a
     # process's publishes for 333 ms (doc/ros2_tools.md): the demo rides through such a stop.
-    controller = {'controller': 'ttca', 'stale_resume_ms': DEMO_STALE_RESUME_MS}
-    overlay = {RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name}, CONTROLLER: controller}
+    overlay: dict[str, dict[str, object]] = {
+        RECORDER: {'output_dir': str(out.resolve()), 'bag_name': name},
+        CONTROLLER: {'controller': 'ttca', 'stale_resume_ms': DEMO_STALE_RESUME_MS},
+    }
     what = (
         'sim_arm (6 joints, joint_positions; TTCA, f_d = 10 + 5 sin(2 pi 0.5 t) N)'
         if arm
