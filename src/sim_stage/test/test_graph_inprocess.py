@@ -204,7 +204,10 @@ def test_a_realtime_stage_keeps_its_deadlines_on_its_timer_s_grid() -> None:
         stage = g.add(StageNode(context=g.context, parameter_overrides=overrides(STAGE_PARAMS, 'sim_stage', {})))
         pacer = stage._pacer
         assert g.spin_until(lambda: pacer._deadline_ns != 0, 30.0), 'tick 0'
-        next_due_ns = time.monotonic_ns() + pacer._timer.time_until_next_call()
+        # The time to the call first, the clock after it: the sum is at or past the due time, as
+        # the pacer's (clock first) is at or before it; the other order lost a few microseconds.
+        until_ns = pacer._timer.time_until_next_call()
+        next_due_ns = time.monotonic_ns() + until_ns
         assert pacer._deadline_ns <= next_due_ns
 
 
