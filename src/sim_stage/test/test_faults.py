@@ -56,6 +56,13 @@ def diagnostics(graph: Supervisor) -> list[DiagnosticArray]:
     return reports
 
 
+def velocity_commands(graph: Supervisor) -> list[Float64MultiArray]:
+    """Every command on /velocity_controller/commands from now on."""
+    commands: list[Float64MultiArray] = []
+    graph.probe.node.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
+    return commands
+
+
 def says(reports: list[DiagnosticArray], node: str, text: str) -> bool:
     """One of ``node``'s last reports has ``text`` in its message."""
     return any(s.name == node and text in s.message for r in reports[-3:] for s in r.status)
@@ -142,9 +149,8 @@ def test_a_killed_stage_latches_the_stale_stop_until_a_stage_is_back_and_reset(t
         'realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay=REALTIME, record=False
     ) as g:
         g.start()
-        commands: list[Float64MultiArray] = []
+        commands = velocity_commands(g)
         reports = diagnostics(g)
-        g.probe.node.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
 
         def controller_says(text: str) -> bool:
             return says(reports, CONTROLLER, text)
@@ -184,9 +190,8 @@ def test_with_stale_resume_a_stage_stopped_briefly_is_ridden_through_and_a_long_
         'realtime', tmp_path / 'logs', params_files=[CONFIG / 'sine_test.yaml'], overlay=overlay, record=False
     ) as g:
         g.start()
-        commands: list[Float64MultiArray] = []
+        commands = velocity_commands(g)
         reports = diagnostics(g)
-        g.probe.node.create_subscription(Float64MultiArray, '/velocity_controller/commands', commands.append, RELIABLE)
         log = g.log_dir / f'{CONTROLLER}.log'
         g.wait_until(lambda: says(reports, CONTROLLER, 'in contact'), 30.0, 'the controller in contact')
         before = ride_throughs(reports)  # a process stalled by the machine itself rides through as well
