@@ -2,10 +2,11 @@
 
 Four figures, measured in the same run beside the machine's floor (cyclictest):
 
-* ``arm_tick``: the arm node's own work per tick, in-process (sim_stage.arm.arm.Arm and the
-  node's encoders): MuJoCo's step (``physics``, C), the sample and the flange sensor, the
-  joint-state and wrench CDR encoders, the ground truth's rclpy message fill; percentiles (us)
-  and ``python`` = the tick less the physics. Goal: the Python under 100 us.
+* ``arm_tick``: the arm node's own work per tick, in-process (sim_stage.arm.arm.Arm, the node's
+  command decode and its encoders): a joint_positions command checked and decoded, MuJoCo's
+  step (``physics``, C), the sample and the flange sensor, the joint-state, wrench and ground
+  truth CDR encoders; percentiles (us) and ``python`` = the tick less the physics (what the
+  pacer and the publishes add is in ``realtime``'s CPU). Goal: the Python under 100 us.
 * ``joint_command``: the controller's kinematics per sample (force_control.core.joint_command:
   pinocchio's forward kinematics and Jacobian, one kernel), and the whole core's sample with
   it; percentiles (us). Goal: the kinematics under 50 us.
@@ -30,6 +31,7 @@ import mujoco
 import numpy as np
 from benchlib import cpu_seconds, machine_floor, private_ros_environment, run_main
 
+from force_control import protocol
 from force_control.config import CONTROLLER
 from force_control.core.chain import Chain
 from force_control.core.command import project
@@ -37,10 +39,10 @@ from force_control.core.controller import ControllerCore
 from force_control.core.joint_command import JointCommand
 from force_control.params import CONTROLLER_PARAMS, NODE_NAME
 from force_control.paramspec import load
-from force_control.ros.wire import JointStateEncoder, WrenchEncoder
+from force_control.ros.wire import ArmTruthEncoder, JointStateEncoder, LabelledArrayEncoder, WrenchEncoder
 from force_control_bags.run import STATE_TOPIC
-from force_control_msgs.msg import ArmTruth
 from sim_stage.arm.arm import Arm
+from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.arm.params import ARM
 from sim_stage.graph.supervisor import Supervisor
 
@@ -56,26 +58,38 @@ def percentiles(samples_ns: list[int]) -> dict[str, float]:
 
 
 def arm_tick(ticks: int) -> dict[str, Any]:
-    """The arm node's per-tick work, stage by stage (us)."""
+    """The arm node's per-tick work, stage by stage (us): a joint_positions command decoded, the
+    sample, the three messages encoded (joints, wrench, ground truth: the node's own raw
+    encoders), the physics."""
     arm = Arm(ARM.build({}))
     joints, wrench = JointStateEncoder(arm.joints), WrenchEncoder('tool0')
-    truth = ArmTruth()
-    parts: dict[str, list[int]] = {name: [] for name in ('physics', 'sample', 'encode', 'truth', 'tick')}
-    rest = arm.rest_command()
+    truth = ArmTruthEncoder('tool0', len(arm.joints), arm.config.model.plate_stiffness_n_per_m)
+    command_input = ArmCommandInput.of(arm, 'base_link', 'tool0')
+    parts: dict[str, list[int]] = {name: [] for name in ('physics', 'decode', 'sample', 'encode', 'truth', 'tick')}
+    command = LabelledArrayEncoder(len(arm.joints))
     for _ in range(ticks):
+        data = command.encode(protocol.sample_echo(arm.stamp_ns(arm.index)), arm.rest_command())
         begin = time.perf_counter_ns()
+        setpoint = command_input.decode(data, arm.flange_rotation).values
+        decoded = time.perf_counter_ns()
         sample = arm.sample()
         sampled = time.perf_counter_ns()
         joints.encode_joints(sample.stamp_ns, sample.positions_rad, sample.velocities_rad_per_s, sample.efforts_n_m)
         wrench.encode_wrench(sample.stamp_ns, sample.force_n, sample.torque_n_m)
         encoded = time.perf_counter_ns()
-        force = truth.contact_force_n
-        force.x, force.y, force.z = (float(x) for x in sample.true_force_n)
-        truth.joint_setpoints_rad = [float(x) for x in arm.setpoint_rad]
+        truth.encode(
+            sample.stamp_ns,
+            (*sample.true_force_n, *sample.true_torque_n_m),
+            sample.spring_force_n,
+            sample.tip_m,
+            arm.setpoint_rad,
+            arm.limited_commands,
+        )
         filled = time.perf_counter_ns()
-        arm.advance(rest)
+        arm.advance(setpoint)
         advanced = time.perf_counter_ns()
-        parts['sample'].append(sampled - begin)
+        parts['decode'].append(decoded - begin)
+        parts['sample'].append(sampled - decoded)
         parts['encode'].append(encoded - sampled)
         parts['truth'].append(filled - encoded)
         parts['tick'].append(advanced - begin)
@@ -188,7 +202,7 @@ def main() -> int:
     if args.json:
         return 0
     tick, kin = out['arm_tick_us'], out['joint_command_us']
-    for name in ('tick', 'physics', 'python', 'sample', 'encode', 'truth'):
+    for name in ('tick', 'physics', 'python', 'decode', 'sample', 'encode', 'truth'):
         figures = tick[name]
         print(f'arm {name:<8} p50 {figures["p50"]:6.1f} us  p90 {figures["p90"]:6.1f}  p99 {figures["p99"]:6.1f}')
     for name, figures in kin.items():

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from force_control import protocol
-from force_control.ros.wire import LabelledArrayEncoder
+from force_control.ros.wire import LabelledArrayEncoder, TwistEncoder
 from sim_stage.arm.arm import Arm, ArmConfig, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
 from sim_stage.errors import StageError
@@ -114,18 +114,70 @@ def test_a_command_past_a_joint_limit_is_refused_naming_the_joint_and_its_limit(
     interface: str, values: list[float], says: str
 ) -> None:
     arm = Arm(ArmConfig(urdf=URDF, interface=interface))
-    command_input = ArmCommandInput(
-        interface, 6, 'base_link', 'tool0', arm.joints, tuple(arm.lower_rad), tuple(arm.upper_rad),
-        tuple(arm.velocity_limit_rad_per_s),
-    )  # fmt: skip
+    command_input = ArmCommandInput.of(arm, 'base_link', 'tool0')
     data = LabelledArrayEncoder(6).encode(protocol.sample_echo(0), values)
     with pytest.raises(Rejected, match=re.escape(says)) as refused:
-        command_input.decode(data, arm.flange_rotation())
+        command_input.decode(data, arm.flange_rotation)
     assert refused.value.kind == 'limit'
     inside = [min(max(v, -3.0), 3.0) for v in values]
     assert np.array_equal(
-        command_input.decode(LabelledArrayEncoder(6).encode('', inside), arm.flange_rotation()).values, inside
+        command_input.decode(LabelledArrayEncoder(6).encode('', inside), arm.flange_rotation).values, inside
     )
+
+
+@pytest.mark.parametrize(
+    ('interface', 'data', 'kind', 'says'),
+    [
+        ('joint_velocities', LabelledArrayEncoder(6).encode('', [0.0, math.nan, 0.0, 0.0, 0.0, 0.0]), 'non-finite',
+         'ignored a joint_velocities command of [0.0, nan, 0.0, 0.0, 0.0, 0.0] rad/s: expected finite values'),
+        ('joint_positions', LabelledArrayEncoder(7).encode('', [0.0] * 7), 'size',
+         'ignored a joint_positions command with 7 elements: expected 6, one per joint (rad)'),
+        ('twist', TwistEncoder('world', (0.0, 0.0, 1.0)).encode(0, 0.01), 'frame',
+         "ignored a twist in frame 'world': expected 'base_link' or 'tool0'"),
+        ('twist', TwistEncoder('tool0', (0.0, 0.0, 1.0)).encode(0, math.inf), 'non-finite',
+         'ignored a twist with a non-finite component'),
+    ],
+    ids=['nan-velocity', 'seven-positions', 'twist-unknown-frame', 'twist-inf'],
+)  # fmt: skip
+def test_a_non_finite_command_a_wrong_size_or_a_twist_in_an_unknown_frame_is_refused_with_its_reason(
+    interface: str, data: bytes, kind: str, says: str
+) -> None:
+    arm = Arm(ArmConfig(urdf=URDF, interface=interface))
+    with pytest.raises(Rejected, match=re.escape(says)) as refused:
+        ArmCommandInput.of(arm, 'base_link', 'tool0').decode(data, arm.flange_rotation)
+    assert refused.value.kind == kind
+
+
+def test_the_joint_velocity_limits_are_the_urdfs() -> None:
+    slower = URDF.replace('velocity="3.141592653589793"', 'velocity="1.5"')
+    arm = Arm(ArmConfig(urdf=slower, interface='joint_velocities'))
+    assert np.array_equal(arm.velocity_limit_rad_per_s, np.full(6, 1.5))
+    arm.advance(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 10.0]))
+    assert arm.setpoint_rad[5] - arm.config.model.home_rad[5] == pytest.approx(1.5 / arm.config.rate_hz)
+    with pytest.raises(Rejected, match=re.escape('above its velocity limit 1.5 rad/s')):
+        ArmCommandInput.of(arm, 'base_link', 'tool0').decode(
+            LabelledArrayEncoder(6).encode('', [0.0, 1.6, 0.0, 0.0, 0.0, 0.0]), arm.flange_rotation()
+        )
+
+
+KEEP_BODIES = '<mujoco><compiler fusestatic="false" discardvisual="true" balanceinertia="true"/></mujoco>'
+
+
+@pytest.mark.parametrize(
+    ('urdf', 'says'),
+    [
+        ('not a URDF', 'is not one sim_arm simulates: the robot description is not a URDF pinocchio can read'),
+        (URDF.replace('"tool0"', '"flange"'), "gives MuJoCo no body 'tool0'"),
+        (URDF.replace(KEEP_BODIES, ''), "gives MuJoCo no body 'tool_tip'"),
+        (URDF.replace('tool_tip', 'tip'), "has no frame 'tool_tip' (the tip of the chain)"),
+        # The wrist's last joint fixed: five joints from base_link to tool_tip.
+        (re.sub(r'(<joint name="wrist_3_joint" type=)"revolute"', r'\1"fixed"', URDF), 'has 5 joints'),
+    ],
+    ids=['not-urdf', 'no-tool0', 'tool0-fused', 'no-tool-tip', 'five-joints'],
+)
+def test_a_urdf_that_is_not_the_simulated_arm_is_refused_with_its_reason(urdf: str, says: str) -> None:
+    with pytest.raises(StageError, match=re.escape(says)):
+        Arm(ArmConfig(urdf=urdf))
 
 
 def test_the_sensors_low_pass_follows_a_step_as_a_first_order_filter() -> None:

@@ -16,13 +16,16 @@ from force_control.config import CONTROLLER
 from force_control.core.chain import Chain, ChainError
 from force_control.core.controller import ControllerCore
 from force_control.core.joint_command import JointCommand
+from force_control.core.laws import FLAG_ADAPTING, FLAG_LEAD_LIMITED
 from force_control.core.safety import StopReason
+from force_control.protocol import STATE_FIELDS
 
 URDF = (Path(__file__).resolve().parents[1] / 'config' / 'sim_arm.urdf').read_text(encoding='utf-8')
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 AXIS = (0.0, 0.0, -1.0)  # the force axis in tool0: the plate pushes the tool back along -z
 CONFIG = CONTROLLER.build({'command_interface': 'joint_positions', 'sensor_frame_id': 'tool0'})
 PERIOD = 0.002
+FIELD = {name: i for i, name in enumerate(STATE_FIELDS)}
 
 
 def chain() -> Chain:
@@ -163,6 +166,36 @@ def test_the_core_latches_a_fault_and_holds_the_measured_joints() -> None:
     assert np.array_equal(answer.joints, HOME)
     assert np.array_equal(core.exit_joints(HOME + 0.1), HOME + 0.1)
     assert any('holding the joints at their positions' in notice.text for notice in core.notices)
+
+
+def test_the_core_freezes_the_adaptation_while_the_joints_hold_the_reference_back() -> None:
+    config = CONTROLLER.build(
+        {
+            'command_interface': 'joint_positions',
+            'sensor_frame_id': 'tool0',
+            'controller': 'ttca',
+            'k_f': 0.5,
+            'alpha': 1.0,
+            'contact_threshold_n': 0.02,
+            'position.max_lead_m': 1e-5,
+        }
+    )
+    core = ControllerCore(config)
+    core.attach(JointCommand(config.arm, chain(), 'joint_positions', AXIS, 1e-5, PERIOD))
+    states = []
+    for n in range(1, 400):  # the arm never moves: at home pressing 0.1 N
+        answer = core.sample(n * 2_000_000, 0.1, n * 2_000_000, joints_rad=HOME)
+        assert answer is not None and answer.state is not None and core.stop == 0
+        states.append(answer.state)
+    limited = [int(s[FIELD['flags']]) & FLAG_LEAD_LIMITED for s in states]
+    assert all(limited[5:])
+    assert not any(int(s[FIELD['flags']]) & FLAG_ADAPTING for s in states[5:])
+    assert states[-1][FIELD['gamma_hat_m_per_n']] == states[5][FIELD['gamma_hat_m_per_n']]
+    status = core.status()
+    assert (
+        status.level == 'warn' and 'joint command bounded' in status.message and 'adaptation frozen' in status.message
+    )
+    assert status.values['lead_limited_commands'] > 0
 
 
 def test_the_1d_interfaces_never_load_pinocchio() -> None:

@@ -7,13 +7,14 @@ tool down onto the plate; the arm's topics are read as a user's tools read them.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -72,9 +73,10 @@ def test_the_arm_presses_on_the_plate_and_its_wrench_says_the_springs_force(proc
         joints = g.collect(JointState, protocol.JOINT_STATES_TOPIC, RELIABLE)
         truths = g.collect(ArmTruth, '/sim_arm/ground_truth', RELIABLE)
         diagnostics = g.collect(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC)
-        # Too short, then shoulder_pan past its velocity limit (pi rad/s): both ignored, the
+        # Too short, shoulder_pan past its velocity limit (pi rad/s), a NaN: each ignored, the
         # good command of the same sample taken.
-        commander = g.add(Commander(g.context, rates, bad=[[0.1] * 5, [4.0, 0.0, 0.0, 0.0, 0.0, 0.0]]))
+        bad = [[0.1] * 5, [4.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, float('nan'), 0.0, 0.0, 0.0, 0.0]]
+        commander = g.add(Commander(g.context, rates, bad=bad))
         assert g.spin_until(lambda: commander.answered >= 500, 120.0), procs.log('arm')
         # Latched: a subscriber that comes after the description was published still gets it.
         late = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -96,6 +98,54 @@ def test_the_arm_presses_on_the_plate_and_its_wrench_says_the_springs_force(proc
     log = procs.log('arm')
     assert 'ignored a joint_velocities command with 5 elements: expected 6' in log
     assert 'shoulder_pan_joint = 4 rad/s is above its velocity limit 3.14159 rad/s' in log, log
+    assert 'ignored a joint_velocities command of [0.0, nan, 0.0, 0.0, 0.0, 0.0] rad/s: expected finite values' in log
+    assert max(status_value(d, 'ignored_messages') for d in diagnostics) == 3
+
+
+def test_in_real_time_a_refused_twist_moves_nothing_and_with_no_command_the_arm_holds(procs: Processes) -> None:
+    """Through the twist stand-in, as MoveIt Servo is driven: twists in an unknown frame or not
+    finite are counted and move nothing; a good one moves the arm; when they stop, the command
+    timeout (50 ms) holds it where it is."""
+    procs.start('sim_arm', '-p', 'servo_interface:=twist', '-p', 'command_timeout_ms:=50.0', name='arm')
+    with graph() as g:
+        joints = g.collect(JointState, protocol.JOINT_STATES_TOPIC, RELIABLE)
+        diagnostics = g.collect(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC)
+        pub = g.add(Node('servo_client', context=g.context)).create_publisher(
+            TwistStamped, protocol.TWIST_COMMAND_TOPIC, RELIABLE
+        )
+        assert g.spin_until(lambda: bool(joints) and pub.get_subscription_count() > 0, 60.0), procs.log('arm')
+
+        def send(frame: str, up_m_per_s: float, count: int) -> None:
+            for _ in range(count):
+                twist = TwistStamped()
+                twist.header.frame_id = frame
+                twist.twist.linear.z = up_m_per_s
+                pub.publish(twist)
+                g.spin_for(0.004)
+
+        def heard_after(stamp_ns: int) -> bool:
+            return bool(joints) and stamp_of(joints[-1].header) > stamp_ns
+
+        start = np.array(joints[-1].position)
+        send('world', 0.01, 50)
+        send('base_link', float('nan'), 50)
+        assert g.spin_until(
+            lambda: max((status_value(d, 'ignored_messages') for d in diagnostics), default=0) >= 100, 10.0
+        )
+        assert max(np.abs(np.array(j.position) - start).max() for j in joints) < 1e-6, 'a refused twist moved the arm'
+        send('base_link', 0.01, 100)  # 10 mm/s up, for a while
+        stopped_ns = time.time_ns()
+        # 0.5 s of the arm's own time after the last twist: long past its command timeout.
+        assert g.spin_until(lambda: heard_after(stopped_ns + 500_000_000), 30.0), procs.log('arm')
+    moved = np.array(joints[-1].position) - start
+    assert np.abs(moved).max() > 1e-3, 'the good twist did not move the arm'
+    held = [np.array(j.position) for j in joints if stamp_of(j.header) > stopped_ns + 300_000_000]
+    assert len(held) > 10
+    assert np.abs(held[-1] - held[0]).max() < 1e-5, 'the arm did not hold after its command timeout'
+    assert np.abs(np.array(joints[-1].velocity)).max() < 1e-3
+    log = procs.log('arm')
+    assert "ignored a twist in frame 'world': expected 'base_link' or 'tool0'" in log
+    assert 'ignored a twist with a non-finite component' in log
 
 
 def stamp_of(header: object) -> int:
@@ -111,8 +161,18 @@ def status_value(array: DiagnosticArray, key: str) -> float:
     return 0.0
 
 
-def test_a_missing_urdf_refuses_to_start_with_one_line(procs: Processes, tmp_path: Path) -> None:
-    process = procs.start('sim_arm', '-p', f'robot_description_file:={tmp_path / "none.urdf"}', name='arm')
+@pytest.mark.parametrize(
+    ('urdf', 'says'),
+    [(None, 'cannot be read'), (URDF.replace('"tool0"', '"flange"'), "gives MuJoCo no body 'tool0'")],
+    ids=['missing', 'without-tool0'],
+)
+def test_a_urdf_missing_or_not_the_arms_refuses_to_start_with_one_line(
+    procs: Processes, tmp_path: Path, urdf: str | None, says: str
+) -> None:
+    path = tmp_path / 'arm.urdf'
+    if urdf is not None:
+        path.write_text(urdf, encoding='utf-8')
+    process = procs.start('sim_arm', '-p', f'robot_description_file:={path}', name='arm')
     assert process.wait(timeout=60) == 2
     log = procs.log('arm')
-    assert 'robot_description_file' in log and 'cannot be read' in log and 'Traceback' not in log
+    assert 'robot_description_file' in log and says in log and 'Traceback' not in log, log

@@ -21,6 +21,11 @@ velocity limits (the URDF's): a command past one is clipped there and counted
 (``limited_commands``), as a driver refuses to move a joint past its limits. A command that is
 not finite, or of the wrong length, is refused by the node before it gets here.
 
+The URDF must be an arm this simulates: a chain of as many joints as ``home_rad`` gives from
+base_link through tool0 to tool_tip, read by pinocchio as the controller reads it (the velocity
+limits come from there: MuJoCo does not keep them), no other moving joint, and tool0 and
+tool_tip kept as MuJoCo bodies; anything else is a StageError saying what is missing.
+
 The flange sensor publishes what the environment exerts on the tool in tool0: MuJoCo's sensor
 gives what the flange exerts on the tool (the tool's weight and inertia and the contact), so the
 published wrench is minus that, less the reading at the start pose, which holds only the tool's
@@ -37,7 +42,9 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from force_control.core.chain import Chain, ChainError
 from force_control.core.jit import kernel
+from sim_stage.arm.description import BASE_LINK, TOOL_TIP
 from sim_stage.arm.model import ArmModelParams, Indices, build, flange_reading, spring_force_n
 from sim_stage.errors import StageError
 from sim_stage.models.sensor import HISTORY_SIZE, SensorParams, SensorStreams, sensor_measure
@@ -132,6 +139,24 @@ class WrenchSensor:
         return reading
 
 
+def _chain_of(config: ArmConfig) -> Chain:
+    """The URDF's chain from base_link to tool_tip, read as the controller reads it (pinocchio),
+    or StageError saying why it is not an arm this simulates."""
+    try:
+        chain = Chain(config.urdf, BASE_LINK, TOOL_TIP)
+    except ChainError as exc:
+        msg = f"the arm's URDF (robot_description_file) is not one sim_arm simulates: {exc}"
+        raise StageError(msg) from None
+    if len(chain.joint_names) != len(config.model.home_rad):
+        msg = (
+            f"the arm's URDF (robot_description_file) has {len(chain.joint_names)} joints from "
+            f'{BASE_LINK!r} to {TOOL_TIP!r} ({", ".join(chain.joint_names)}); accepted: '
+            f'{len(config.model.home_rad)}, one per home_rad'
+        )
+        raise StageError(msg)
+    return chain
+
+
 class Arm(Ticked):
     """The arm stepped at a fixed period; stamps are ``start_ns + n dt_ns``."""
 
@@ -141,9 +166,16 @@ class Arm(Ticked):
             raise StageError(msg)
         self.config = config
         self.ticks = Ticks(round(config.dt_s * 1e9), start_ns)
+        chain = _chain_of(config)
         self.model = build(config.urdf, config.model)
         self.data = mujoco.MjData(self.model)
         self.at = Indices.of(self.model)
+        if self.at.joints != chain.joint_names:
+            msg = (
+                f"the arm's URDF moves joints {', '.join(self.at.joints)}, not only its chain's "
+                f'({", ".join(chain.joint_names)}); accepted: a URDF of the arm alone'
+            )
+            raise StageError(msg)
         self.substeps = max(1, round(config.dt_s / config.model.timestep_s))
         home = np.array(config.model.home_rad, dtype=float)
         self.data.qpos[self.at.qpos] = home
@@ -152,7 +184,7 @@ class Arm(Ticked):
         self._tare = flange_reading(self.data, self.at)
         limits = self.model.jnt_range[[self.model.joint(j).id for j in self.at.joints]]
         self.lower_rad, self.upper_rad = limits[:, 0].copy(), limits[:, 1].copy()
-        self.velocity_limit_rad_per_s = np.full(len(self.at.joints), math.pi)
+        self.velocity_limit_rad_per_s: FloatArray = chain.velocity_limit  # inf where the URDF gives none
         self.setpoint_rad = home.copy()
         self.limited_commands = 0
         self.steps = 0

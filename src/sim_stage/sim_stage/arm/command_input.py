@@ -14,7 +14,9 @@ sample's.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -24,12 +26,14 @@ from force_control.ros.wire import WireError
 from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_stamped_vectors
 from sim_stage.servo_input import Rejected
 
+if TYPE_CHECKING:
+    from sim_stage.arm.arm import Arm
+
 FloatArray = npt.NDArray[np.float64]
 UNITS = {'joint_positions': 'rad', 'joint_velocities': 'rad/s'}
 
 
-@dataclass(frozen=True)
-class ArmCommand:
+class ArmCommand(NamedTuple):  # one per command message: a tuple's construction, not a dataclass's
     """A command the arm takes: one value per joint (or the twist's six, base frame), and the sample it answers."""
 
     values: FloatArray
@@ -57,28 +61,47 @@ class ArmCommandInput:
         default_factory=lambda: MessageReader(layouts.TWIST_STAMPED), compare=False, repr=False
     )
 
-    def decode(self, data: bytes, flange_rotation: FloatArray) -> ArmCommand:
-        """The command in ``data`` (CDR bytes), or :class:`Rejected`; ``flange_rotation``: tool0 in the base."""
+    @classmethod
+    def of(cls, arm: Arm, base_frame: str, flange_frame: str) -> ArmCommandInput:
+        """What ``arm`` takes: its interface, its joints and their limits."""
+        return cls(
+            arm.config.interface,
+            len(arm.joints),
+            base_frame,
+            flange_frame,
+            arm.joints,
+            tuple(arm.lower_rad),
+            tuple(arm.upper_rad),
+            tuple(arm.velocity_limit_rad_per_s),
+        )
+
+    def decode(self, data: bytes, flange_rotation: Callable[[], FloatArray]) -> ArmCommand:
+        """The command in ``data`` (CDR bytes), or :class:`Rejected`; ``flange_rotation()``: tool0
+        in the base now (called only for a twist in tool0)."""
         if self.interface == 'twist':
             return self._twist(data, flange_rotation)
-        what, unit = f'{self.interface} command', UNITS[self.interface]
         try:
             msg = decode_float64_array(data, self._arrays)
         except WireError as exc:
-            raise Rejected('malformed', f'ignored a {what}: {exc}') from None
-        if len(msg.values) != self.joints:
+            raise Rejected('malformed', f'ignored a {self.interface} command: {exc}') from None
+        values = msg.values
+        if len(values) != self.joints:
             raise Rejected(
                 'size',
-                f'ignored a {what} with {len(msg.values)} elements: expected {self.joints}, one per joint ({unit})',
+                f'ignored a {self.interface} command with {len(values)} elements: expected {self.joints}, '
+                f'one per joint ({UNITS[self.interface]})',
             )
-        values = np.array(msg.values, dtype=float)
-        if not np.all(np.isfinite(values)):
-            raise Rejected('non-finite', f'ignored a {what} of {list(msg.values)} {unit}: expected finite values')
-        self._check_limits(what, values)
+        if not all(map(math.isfinite, values)):
+            raise Rejected(
+                'non-finite',
+                f'ignored a {self.interface} command of {list(values)} {UNITS[self.interface]}: expected finite values',
+            )
+        self._check_limits(values)
         label = msg.labels[0] if msg.labels else ''
-        return ArmCommand(values, protocol.parse_sample_echo(label), bool(label))
+        return ArmCommand(np.array(values), protocol.parse_sample_echo(label), bool(label))
 
-    def _check_limits(self, what: str, values: FloatArray) -> None:
+    def _check_limits(self, values: tuple[float, ...]) -> None:
+        what = f'{self.interface} command'
         if self.interface == 'joint_positions':
             for name, value, low, high in zip(self.names, values, self.lower_rad, self.upper_rad, strict=False):
                 if not low <= value <= high:
@@ -94,7 +117,7 @@ class ArmCommandInput:
                         f'ignored a {what}: {name} = {value:.6g} rad/s is above its velocity limit {limit:g} rad/s',
                     )
 
-    def _twist(self, data: bytes, flange_rotation: FloatArray) -> ArmCommand:
+    def _twist(self, data: bytes, flange_rotation: Callable[[], FloatArray]) -> ArmCommand:
         try:
             twist = decode_stamped_vectors(layouts.TWIST_STAMPED, data, self._twists)
         except WireError as exc:
@@ -108,7 +131,7 @@ class ArmCommandInput:
         if not all(math.isfinite(c) for c in components):
             raise Rejected('non-finite', f'ignored a twist with a non-finite component: {list(components)}')
         if twist.frame_id == self.flange_frame:
-            components = flange_to_base(components, flange_rotation)
+            components = flange_to_base(components, flange_rotation())
         return ArmCommand(components, twist.stamp_ns, True)
 
 

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_stage.arm.description import FLANGE, TOOL_TIP
+from sim_stage.errors import StageError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -79,7 +80,13 @@ def _quat_z_to(normal: FloatArray) -> FloatArray:
 
 def build(urdf_text: str, params: ArmModelParams) -> mujoco.MjModel:
     """The arm's MuJoCo model (see the module docstring)."""
-    spec = mujoco.MjSpec.from_string(urdf_text)
+    try:
+        spec = mujoco.MjSpec.from_string(urdf_text)
+    except ValueError as exc:
+        msg = f"the arm's URDF (robot_description_file) does not load in MuJoCo: {str(exc).strip()}"
+        raise StageError(msg) from None
+    if spec.body(FLANGE) is None:
+        raise StageError(_no_body(FLANGE))
     spec.option.timestep = params.timestep_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     joints = [joint.name for joint in spec.joints]
@@ -123,8 +130,18 @@ def build(urdf_text: str, params: ArmModelParams) -> mujoco.MjModel:
         spec.add_actuator(name=f'{name}_position', target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         spec.add_actuator(name=f'{name}_velocity', target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     model = spec.compile()
+    for name in (FLANGE, TOOL_TIP):  # a fixed link MuJoCo fused into its parent is gone
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) < 0:
+            raise StageError(_no_body(name))
     _tune_servos(model, joints, params)
     return model
+
+
+def _no_body(name: str) -> str:
+    return (
+        f"the arm's URDF (robot_description_file) gives MuJoCo no body {name!r}: it needs links "
+        f'{FLANGE!r} and {TOOL_TIP!r}, kept as bodies by <mujoco><compiler fusestatic="false"/></mujoco>'
+    )
 
 
 def _tune_servos(model: mujoco.MjModel, joints: list[str], params: ArmModelParams) -> None:

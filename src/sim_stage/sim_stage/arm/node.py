@@ -82,16 +82,7 @@ class ArmNode(HardwareNode):
         WrenchSensor(config.force_sensor, config.torque_sensor).measure(np.zeros(6))
         self._guard = ParameterGuard(self, ARM.rows, values, ARM.build, self._reconfigure)
         arm = self.stage
-        self._input = ArmCommandInput(
-            config.interface,
-            len(arm.joints),
-            v.text('base_frame'),
-            v.text('frame_id'),
-            arm.joints,
-            tuple(arm.lower_rad),
-            tuple(arm.upper_rad),
-            tuple(arm.velocity_limit_rad_per_s),
-        )
+        self._input = ArmCommandInput.of(arm, v.text('base_frame'), v.text('frame_id'))
 
         lockstep = self._mode == 'lockstep'
         events = PublisherEventCallbacks(matched=self.on_matched) if lockstep else None
@@ -177,7 +168,7 @@ class ArmNode(HardwareNode):
         arrival = time.monotonic_ns()
         arm = self.stage
         try:
-            command = self._input.decode(data, arm.flange_rotation())
+            command = self._input.decode(data, arm.flange_rotation)
         except Rejected as rejected:
             self.ignored.warn(rejected.kind, rejected.reason)
             return
@@ -219,9 +210,13 @@ USAGE = NodeUsage(
         ('publishes', protocol.GROUND_TRUTH_TOPIC, 'force_control_msgs/ArmTruth (publish_ground_truth)'),
         ('publishes', protocol.CLOCK_TOPIC, 'rosgraph_msgs/Clock (mode lockstep)'),
         ('publishes', protocol.DIAGNOSTICS_TOPIC, 'diagnostic_msgs/DiagnosticArray'),
-        ('subscribes', protocol.POSITION_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (joint_positions)'),
-        ('subscribes', protocol.JOINT_VELOCITIES_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (joint_velocities)'),
-        ('subscribes', protocol.TWIST_COMMAND_TOPIC, 'geometry_msgs/TwistStamped (twist)'),
+        ('subscribes', protocol.POSITION_COMMAND_TOPIC, 'std_msgs/Float64MultiArray (servo_interface joint_positions)'),
+        (
+            'subscribes',
+            protocol.JOINT_VELOCITIES_COMMAND_TOPIC,
+            'std_msgs/Float64MultiArray (servo_interface joint_velocities)',
+        ),
+        ('subscribes', protocol.TWIST_COMMAND_TOPIC, 'geometry_msgs/TwistStamped (servo_interface twist)'),
     ),
     params_files=(),
     example=f'{NODE_NAME} --ros-args -p mode:=lockstep -p servo_interface:=joint_velocities',
