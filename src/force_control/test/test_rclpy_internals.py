@@ -24,11 +24,12 @@ from std_msgs.msg import Float64MultiArray
 from force_control.ros.rclpy_internals import (
     RCLError,
     WaitSet,
-    fire_timer,
+    fire_timer_entered,
     parameter_overrides,
     raw_publisher,
     take,
     take_entered,
+    timer_wait_entered,
     wants_message_info,
 )
 
@@ -126,15 +127,20 @@ def test_wants_message_info_follows_the_callbacks_signature() -> None:
         assert (wants_message_info(plain), wants_message_info(with_info)) == (False, True)
 
 
-def test_fire_timer_marks_a_due_timer_called() -> None:
+def test_an_entered_timer_says_when_it_is_due_and_firing_marks_it_called() -> None:
     with graph() as g:
         timer = g.probe.create_timer(0.05, lambda: None)
-        deadline = time.monotonic() + 10.0
-        while timer.time_until_next_call() > 0 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert timer.time_until_next_call() <= 0, 'the timer never came due'
-        fire_timer(timer)
-        assert timer.time_until_next_call() > 0, 'fired: its next call is a period on'
+        with timer.handle:
+            first = timer_wait_entered(timer.handle)
+            assert first is not None and 0 < first <= 50_000_000
+            deadline = time.monotonic() + 10.0
+            while (timer_wait_entered(timer.handle) or 0) > 0 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert (timer_wait_entered(timer.handle) or 1) <= 0, 'the timer never came due'
+            fire_timer_entered(timer.handle)
+            assert (timer_wait_entered(timer.handle) or 0) > 0, 'fired: its next call is a period on'
+            timer.cancel()
+            assert timer_wait_entered(timer.handle) is None, 'canceled: never due'
 
 
 def test_parameter_overrides_hold_names_nobody_declared() -> None:

@@ -60,7 +60,10 @@ class HardwareNode(Node):
         super().__init__(name, **kwargs)
         self.stats = LoopStats()
         self.ignored = IgnoredInput(self)
-        self._published_mono_ns: dict[int, int] = {}
+        # Ring of the last LATENCY_MEMORY samples' (index, publish time): a dict popped from its
+        # front scans its dead slots on each pop (0.4 % of a core at 1 kHz, perf).
+        self._published_index = [-1] * LATENCY_MEMORY
+        self._published_mono_ns = [0] * LATENCY_MEMORY
         self._unlabelled_warned = False
         self._pacer: RealtimePacer | None = None
         self._lockstep: LockstepStepper | None = None
@@ -99,9 +102,9 @@ class HardwareNode(Node):
 
     def published(self, index: int) -> None:
         """Sample ``index``'s wrench is out now: a command answering it measures its latency from here."""
-        self._published_mono_ns[index] = time.monotonic_ns()
-        if len(self._published_mono_ns) > LATENCY_MEMORY:
-            self._published_mono_ns.pop(next(iter(self._published_mono_ns)))
+        slot = index % LATENCY_MEMORY
+        self._published_index[slot] = index
+        self._published_mono_ns[slot] = time.monotonic_ns()
 
     def route_command(
         self, command: Any, echo: int | None, labelled: bool, arrival_ns: int, stamped: bool = False
@@ -128,8 +131,8 @@ class HardwareNode(Node):
                 'current sample and real time cannot measure latency'
             )
         index = None if echo is None else self.stage.index_of(echo)
-        if index is not None and index in self._published_mono_ns:
-            self.stats.latency(arrival_ns - self._published_mono_ns[index])
+        if index is not None and self._published_index[slot := index % LATENCY_MEMORY] == index:
+            self.stats.latency(arrival_ns - self._published_mono_ns[slot])
         if self._pacer is not None:
             self._pacer.answer(command, index, arrival_ns)
         elif self._lockstep is not None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from force_control import layouts, protocol
 from force_control.core.command import project
@@ -40,8 +41,7 @@ class Rejected(Exception):  # noqa: N818 - a verdict, not a failure of this modu
         self.reason = reason
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):  # one per command message: a tuple, not a frozen dataclass
     """A command the servo takes: its value (m/s or m), and the sample it answers.
 
     ``echo``: the answered sample's stamp (ns). None with ``labelled`` true: it answers no
@@ -75,21 +75,24 @@ class ServoInput:
         return self._array(data)
 
     def _array(self, data: bytes) -> Command:
-        what = f'{self.interface} command'
-        unit = UNITS[self.interface]
         try:
             msg = decode_float64_array(data, self._arrays)
         except WireError as exc:
-            raise Rejected('malformed', f'ignored a {what}: {exc}') from None
-        if len(msg.values) != 1:
+            raise Rejected('malformed', f'ignored a {self.interface} command: {exc}') from None
+        values = msg.values
+        if len(values) != 1:
             raise Rejected(
                 'size',
-                f'ignored a {what} with {len(msg.values)} elements {list(msg.values)[:3]}: expected one ({unit})',
+                f'ignored a {self.interface} command with {len(values)} elements {list(values)[:3]}: '
+                f'expected one ({UNITS[self.interface]})',
             )
-        if not math.isfinite(msg.values[0]):
-            raise Rejected('non-finite', f'ignored a {what} of {msg.values[0]} {unit}: expected a finite value')
+        if not math.isfinite(values[0]):
+            raise Rejected(
+                'non-finite',
+                f'ignored a {self.interface} command of {values[0]} {UNITS[self.interface]}: expected a finite value',
+            )
         label = msg.labels[0] if msg.labels else ''
-        return Command(msg.values[0], protocol.parse_sample_echo(label), bool(label))
+        return Command(values[0], protocol.parse_sample_echo(label), bool(label))
 
     def _twist(self, data: bytes) -> Command:
         try:

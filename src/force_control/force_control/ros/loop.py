@@ -31,7 +31,14 @@ from rclpy.timer import Timer
 from force_control.errors import ForceControlError
 from force_control.ros.network import ipv4_addresses, unreachable_warning
 from force_control.ros.params_files import misspelt_sections
-from force_control.ros.rclpy_internals import RCLError, WaitSet, fire_timer, take_entered, wants_message_info
+from force_control.ros.rclpy_internals import (
+    RCLError,
+    WaitSet,
+    fire_timer_entered,
+    take_entered,
+    timer_wait_entered,
+    wants_message_info,
+)
 from force_control.ros.usage import NodeUsage, help_text, wants_help
 
 # The hot loop looks for parameter and service requests (and client responses) this often (s),
@@ -71,7 +78,7 @@ class HotLoop:
             entities = self._entities()
             with ExitStack() as handles:  # open for as long as this set of entities lasts
                 handles.enter_context(context.handle)
-                for entity in (*entities[0], *entities[1], *entities[2]):
+                for entity in (*entities[0], *entities[1], *entities[2], *entities[3]):
                     handles.enter_context(entity.handle)
                 self._serve(entities)
 
@@ -98,14 +105,17 @@ class HotLoop:
         handles = [s.handle for s in subscriptions]
         client_handles = [c.handle for c in clients]
         service_handles = [s.handle for s in services]
+        timed = [(t, t.handle) for t in timers]
+        stop = self._stop
         now = time.monotonic()
         poll = now + SERVICE_POLL_S
         housekeeping = now + HOUSEKEEPING_S
         timer_check = now
-        while context.ok() and not self._stop():
+        # The context is looked at with the services, not on every wake (its lock, twice a tick).
+        while not stop():
             now = time.monotonic()
             if now >= timer_check:
-                timer_check = now + min(TIMER_POLL_S, _serve_timers(timers))
+                timer_check = now + min(TIMER_POLL_S, _serve_timers(timed))
             timeout_s = max(0.0, min(timer_check, poll) - now)
             if handles:
                 data.wait(round(timeout_s * 1e9), subscriptions=handles)
@@ -122,6 +132,8 @@ class HotLoop:
             if now < poll:
                 continue
             poll = now + SERVICE_POLL_S
+            if not context.ok():
+                return
             asked = False
             if services or clients:
                 requests.wait(0, clients=client_handles, services=service_handles)
@@ -133,17 +145,16 @@ class HotLoop:
                     return  # a subscription, service, client or timer came or went
 
 
-def _serve_timers(timers: Sequence[Timer]) -> float:
-    """Call every due timer; the time until the next one is due (s, in its clock)."""
+def _serve_timers(timers: Sequence[tuple[Timer, Any]]) -> float:
+    """Call every due timer of (timer, its handle held entered); the time until the next one is
+    due (s, in its clock)."""
     next_s = math.inf
-    for timer in timers:
-        if timer.is_canceled():
-            continue
-        wait = timer.time_until_next_call()
+    for timer, handle in timers:
+        wait = timer_wait_entered(handle)
         if wait is not None and wait <= 0:
-            fire_timer(timer)
+            fire_timer_entered(handle)
             timer.callback()
-            wait = timer.time_until_next_call()
+            wait = timer_wait_entered(handle)
         if wait is not None:
             next_s = min(next_s, wait / 1e9)
     return next_s

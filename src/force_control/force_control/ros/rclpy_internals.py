@@ -14,8 +14,11 @@ first, by name, instead of somewhere in the hot loop.
   each) and is rebuilt on every spin.
 - :func:`wants_message_info`: whether a subscription's callback takes (message, info) - what
   the executor decides from the same attribute before calling it.
-- :func:`fire_timer`: mark a due timer as called, as the executor does before its callback,
-  so the hot loop can run timers without spinning the executor.
+- :func:`timer_wait_entered`, :func:`fire_timer_entered`: how long until a timer is due, and
+  mark a due timer as called, as the executor does before its callback, so the hot loop can
+  run timers without spinning the executor - through the timer's handle the loop holds
+  entered, without ``Timer``'s handle guard per call (each a context manager's enter and exit,
+  several calls a tick).
 - :func:`raw_publisher`: a publisher's CDR publish without ``Publisher.publish``'s type check
   and handle guard per message (half the call's cost: about 10 us a message under load, at
   two messages a millisecond per node). The nodes publish only from their one thread and
@@ -35,7 +38,6 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
-from rclpy.timer import Timer
 
 RCLError: type[Exception] = _rclpy.RCLError
 
@@ -65,10 +67,19 @@ def raw_publisher(publisher: Publisher) -> Callable[[bytes], None]:
     return publish
 
 
-def fire_timer(timer: Timer) -> None:
-    """Mark ``timer`` as called now (its next call is one period on); the caller runs its callback."""
-    with timer.handle:
-        timer.handle.call_timer()
+def timer_wait_entered(handle: Any) -> int | None:
+    """ns until the timer of ``handle`` (held entered by the caller) is due, negative if overdue;
+    None if it is canceled (or has no next call)."""
+    if handle.is_timer_canceled():
+        return None
+    wait: int | None = handle.time_until_next_call()
+    return wait
+
+
+def fire_timer_entered(handle: Any) -> None:
+    """Mark the due timer of ``handle`` (held entered) as called now: its next call is one period
+    on; the caller runs its callback."""
+    handle.call_timer()
 
 
 def parameter_overrides(node: Node) -> dict[str, Any]:

@@ -13,6 +13,7 @@ orders. No ROS imports: tests compare with rclpy's serializer and deserializer.
 
 from __future__ import annotations
 
+import operator
 import struct
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -192,19 +193,23 @@ class ControllerStateEncoder:
         self._stamp = built.offsets['stamp_ns']
         self._floats = built.offsets['t_s']  # the eight doubles are contiguous
         self._mode, self._flags, self._stop = (built.offsets[n] for n in ('mode', 'flags', 'stop'))
-        self._columns = [protocol.STATE_FIELDS.index(n) for n in self._FLOATS]
-        self._codes = [protocol.STATE_FIELDS.index(n) for n in ('mode', 'flags', 'stop')]
+        # One state a sample: the columns picked and the fields packed by objects built once.
+        self._pick_floats = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in self._FLOATS))
+        self._pick_codes = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in ('mode', 'flags', 'stop')))
+        self._stamp_struct, self._floats_struct = struct.Struct('<iI'), struct.Struct('<8d')
+        self._byte, self._uint = struct.Struct('<B'), struct.Struct('<I')
         self._data = built.data
 
     def encode(self, stamp_ns: int, row: Sequence[float]) -> bytes:
         """The message of one state ``row`` (protocol.STATE_FIELDS) for the sample stamped ``stamp_ns``."""
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<8d', self._data, self._floats, *(row[i] for i in self._columns))
-        mode, flags, stop = (int(row[i]) for i in self._codes)
-        struct.pack_into('<B', self._data, self._mode, mode)
-        struct.pack_into('<I', self._data, self._flags, flags)
-        struct.pack_into('<B', self._data, self._stop, stop)
-        return bytes(self._data)
+        data = self._data
+        self._stamp_struct.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        self._floats_struct.pack_into(data, self._floats, *self._pick_floats(row))
+        mode, flags, stop = self._pick_codes(row)
+        self._byte.pack_into(data, self._mode, int(mode))
+        self._uint.pack_into(data, self._flags, int(flags))
+        self._byte.pack_into(data, self._stop, int(stop))
+        return bytes(data)
 
 
 class StageTruthEncoder:

@@ -11,10 +11,11 @@ read. No ROS imports: tests compare with rclpy's deserializer.
 
 from __future__ import annotations
 
+import operator
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NoReturn
+from typing import Any, NamedTuple, NoReturn
 
 from force_control import layouts, protocol
 from force_control.ros.wire import WireError
@@ -213,6 +214,24 @@ def _getter(kind: str, start: int, stop: int, what: str) -> Getter:
             return text
 
         return string
+    if kind == layouts.DIMS:
+
+        def dims(values: tuple[Any, ...], data: bytes) -> tuple[tuple[str, int, int], ...]:
+            out = []
+            at = start + 1  # after the count: each dimension's label (length, bytes), size, stride
+            for _ in range(values[start]):
+                raw = values[at + 1]
+                if raw[-1] != 0:
+                    _fail(what, data, f'a string of {len(raw)} bytes that does not fit or is not terminated')
+                try:
+                    label = raw[:-1].decode()
+                except UnicodeDecodeError:
+                    _fail(what, data, 'a string that is not UTF-8')
+                out.append((label, int(values[at + 2]), int(values[at + 3])))
+                at += 4
+            return tuple(out)
+
+        return dims
 
     def replayed(values: tuple[Any, ...], data: bytes) -> Any:
         replay = _Replay(values, data, what)
@@ -266,7 +285,11 @@ class MessageReader:
             pos = offset + struct.calcsize(code)
         self._struct = struct.Struct(''.join(formats))
         values = self._struct.unpack_from(data)
-        self._lengths = lambda values: tuple(values[i] for i in lengths)
+        # The lengths and counts out of the unpacked values: an itemgetter, not a generator, per message.
+        if len(lengths) > 1:
+            self._lengths = operator.itemgetter(*lengths)
+        else:
+            self._lengths = (lambda values: (values[lengths[0]],)) if lengths else (lambda values: ())
         self._learned = self._lengths(values)
         self._header, self._size = bytes(data[:4]), len(data)
         # Where each field lies in the unpacked values: the walk over them says.
@@ -285,8 +308,7 @@ def decode_controller_state(data: bytes) -> tuple[float, ...]:
     return tuple(float(f[name]) for name in protocol.STATE_FIELDS)
 
 
-@dataclass(frozen=True)
-class StampedVectors:
+class StampedVectors(NamedTuple):  # one per sample: a tuple, not a frozen dataclass
     """A stamped six-vector: geometry_msgs/WrenchStamped (``linear`` the force, ``angular`` the
     torque) or TwistStamped (the linear and the angular velocity), as the nodes read them."""
 
@@ -298,18 +320,18 @@ class StampedVectors:
 
 # Each stamped six-vector type's two vector fields, linear part first (force_control.layouts).
 SIX_VECTOR_FIELDS = {layouts.WRENCH_STAMPED: ('force', 'torque'), layouts.TWIST_STAMPED: ('linear', 'angular')}
+# ... and the getters of their x, y and z fields (each sample's, so built once here).
+_SIX_VECTOR_PICKS = {
+    type_name: tuple(operator.itemgetter(f'{v}_x', f'{v}_y', f'{v}_z') for v in vectors)
+    for type_name, vectors in SIX_VECTOR_FIELDS.items()
+}
 
 
 def decode_stamped_vectors(type_name: str, data: bytes, reader: MessageReader | None = None) -> StampedVectors:
     """``data`` as a ``type_name`` of SIX_VECTOR_FIELDS; through ``reader`` (of that type) when given."""
     f = read_message(type_name, data) if reader is None else reader.read(data)
-    linear, angular = SIX_VECTOR_FIELDS[type_name]
-    return StampedVectors(
-        f['stamp_ns'],
-        f['frame_id'],
-        (f[f'{linear}_x'], f[f'{linear}_y'], f[f'{linear}_z']),
-        (f[f'{angular}_x'], f[f'{angular}_y'], f[f'{angular}_z']),
-    )
+    linear, angular = _SIX_VECTOR_PICKS[type_name]
+    return StampedVectors(f['stamp_ns'], f['frame_id'], linear(f), angular(f))
 
 
 @dataclass(frozen=True)
@@ -327,8 +349,7 @@ def decode_joint_states(data: bytes, reader: MessageReader | None = None) -> Joi
     return JointStates(f['stamp_ns'], f['name'], f['position'])
 
 
-@dataclass(frozen=True)
-class Float64Array:
+class Float64Array(NamedTuple):  # one per message: a tuple, not a frozen dataclass
     """std_msgs/Float64MultiArray: its dimensions' labels and its values."""
 
     labels: tuple[str, ...]

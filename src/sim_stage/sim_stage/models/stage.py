@@ -18,7 +18,7 @@ from sim_stage.models.ticks import Ticked, Ticks
 from sim_stage.stage_config import StageConfig
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # one per tick: plain slots, not a frozen dataclass's setattr per field
 class Sample:
     """One sample of the stage (SI units; ``reading_n`` is NaN when the sample dropped out)."""
 
