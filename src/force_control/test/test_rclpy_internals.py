@@ -27,6 +27,7 @@ from force_control.ros.rclpy_internals import (
     fire_timer_entered,
     parameter_overrides,
     raw_publisher,
+    raw_subscription_count,
     take,
     take_entered,
     timer_wait_entered,
@@ -100,6 +101,16 @@ def test_raw_publisher_publishes_the_bytes_as_publish_does() -> None:
         while (taken := take(subscription, raw=False)) is None and time.monotonic() < deadline:
             pass
         assert taken is not None and list(taken[0].data) == [3.5]
+
+
+def test_raw_subscription_count_counts_as_get_subscription_count_does() -> None:
+    with graph() as g:
+        publisher = g.probe.create_publisher(Float64MultiArray, 'pinned_count', QOS)
+        count = raw_subscription_count(publisher)
+        assert count() == 0
+        g.probe.create_subscription(Float64MultiArray, 'pinned_count', lambda m: None, QOS)
+        assert g.spin_until(lambda: count() == 1, 10.0)
+        assert publisher.get_subscription_count() == 1
 
 
 def test_a_wait_set_over_one_subscription_wakes_when_it_has_a_message() -> None:

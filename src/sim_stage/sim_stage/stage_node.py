@@ -58,7 +58,7 @@ from force_control import protocol
 from force_control.paramspec import Values
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
-from force_control.ros.rclpy_internals import raw_publisher
+from force_control.ros.rclpy_internals import raw_publisher, raw_subscription_count
 from force_control.ros.scheduling import schedule_process
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ClockEncoder, JointStateEncoder, StageTruthEncoder, WrenchEncoder
@@ -123,7 +123,7 @@ class StageNode(HardwareNode):
         # Published only while something reads it (its readers, then the publish): nothing at
         # the sample rate goes unread.
         self._publish_truth = (
-            None if self.truth_pub is None else (self.truth_pub.get_subscription_count, raw_publisher(self.truth_pub))
+            None if self.truth_pub is None else (raw_subscription_count(self.truth_pub), raw_publisher(self.truth_pub))
         )
         self.command_sub = self.create_subscription(  # raw: decoded by sim_stage.servo_input
             TwistStamped if self._servo.interface == 'twist' else Float64MultiArray,

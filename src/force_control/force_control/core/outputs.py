@@ -7,13 +7,13 @@ ones per kind) and turns a :class:`Status` into /diagnostics; the core itself ne
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 
-@dataclass(frozen=True)
-class Answer:
+class Answer(NamedTuple):  # one per sample: a tuple, not a frozen dataclass
     """What one sample is answered with: the arm's command, and the state row if it was controlled.
 
     ``command``: in the command interface's unit (force_control.core.command): m/s for a

@@ -75,7 +75,7 @@ from force_control.ros.diagnostics import IgnoredInput, make_diagnostics
 from force_control.ros.loop import run_node
 from force_control.ros.matching import wait_for_writers
 from force_control.ros.parameters import ParameterGuard, declare
-from force_control.ros.rclpy_internals import raw_publisher, take
+from force_control.ros.rclpy_internals import raw_publisher, take_entered
 from force_control.ros.scheduling import schedule_process
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ControllerStateEncoder
@@ -221,7 +221,8 @@ class OuterForceController(Node):
     def _take_wrench(self) -> bytes | None:
         if self._wrench_sub is None:
             return None
-        taken = take(self._wrench_sub, raw=True)
+        # Without the handle's guard per call (twice a sample): the subscription lives as long as the node.
+        taken = take_entered(self._wrench_sub.handle, WrenchStamped, True)
         return None if taken is None else bytes(taken[0])
 
     def _decode(self, data: bytes) -> tuple[int, float] | None:

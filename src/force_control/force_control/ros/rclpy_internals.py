@@ -23,6 +23,7 @@ first, by name, instead of somewhere in the hot loop.
   and handle guard per message (half the call's cost: about 10 us a message under load, at
   two messages a millisecond per node). The nodes publish only from their one thread and
   destroy their publishers only with the node.
+- :func:`raw_subscription_count`: a publisher's matched count, likewise without the guard.
 - :func:`parameter_overrides`: the overrides (params files, ``-p``) a node was started with.
   rclpy keeps an override for a name that no one declares and says nothing; the nodes refuse
   such a name (a typo would otherwise run on the default), which needs the list.
@@ -50,8 +51,9 @@ def take(subscription: Subscription, raw: bool) -> tuple[Any, Any] | None:
 
 
 def take_entered(handle: Any, msg_type: Any, raw: bool) -> tuple[Any, Any] | None:
-    """:func:`take` from a subscription handle the caller holds entered (the hot loop: no
-    enter and exit per message)."""
+    """:func:`take` from a subscription handle the caller holds entered (the hot loop), or of a
+    subscription that lives as long as its node (the controller's wrench): no enter and exit
+    per message."""
     taken: tuple[Any, Any] | None = handle.take_message(msg_type, raw)
     return taken
 
@@ -74,6 +76,14 @@ def timer_wait_entered(handle: Any) -> int | None:
         return None
     wait: int | None = handle.time_until_next_call()
     return wait
+
+
+def raw_subscription_count(publisher: Publisher) -> Callable[[], int]:
+    """How many subscriptions ``publisher`` has matched, without ``get_subscription_count``'s
+    handle guard per call (the ground truth asks before each of its 1 kHz publishes); as
+    :func:`raw_publisher`, for publishers destroyed only with their node."""
+    count: Callable[[], int] = publisher.handle.get_subscription_count
+    return count
 
 
 def fire_timer_entered(handle: Any) -> None:

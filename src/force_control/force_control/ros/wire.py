@@ -24,6 +24,11 @@ from force_control.errors import ForceControlError
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
 
 
+# Built once: each message's stamp and single doubles packed without struct's format cache lookup.
+_STAMP = struct.Struct('<iI')
+_DOUBLE, _BYTE, _UINT = struct.Struct('<d'), struct.Struct('<B'), struct.Struct('<I')
+
+
 class WireError(ForceControlError):
     """Bytes that are not the expected CDR message."""
 
@@ -99,13 +104,13 @@ class WrenchEncoder:
         self._data = built.data
 
     def encode(self, stamp_ns: int, force_n: float) -> bytes:
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         struct.pack_into('<3d', self._data, self._force, *along(self._axis, force_n))
         return bytes(self._data)
 
     def encode_wrench(self, stamp_ns: int, force_n: Iterable[float], torque_n_m: Iterable[float]) -> bytes:
         """A whole wrench (a flange sensor's): force then torque, each three components of the frame."""
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         struct.pack_into('<6d', self._data, self._force, *force_n, *torque_n_m)  # torque follows force
         return bytes(self._data)
 
@@ -121,7 +126,7 @@ class TwistEncoder:
 
     def encode(self, stamp_ns: int, speed_m_per_s: float) -> bytes:
         """The twist stamped ``stamp_ns`` (the sample it answers) of ``speed_m_per_s`` along the axis."""
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         struct.pack_into('<3d', self._data, self._linear, *along(self._axis, speed_m_per_s))
         return bytes(self._data)
 
@@ -141,16 +146,19 @@ class JointStateEncoder:
 
     def encode(self, stamp_ns: int, position_m: float, velocity_m_per_s: float, effort_n: float) -> bytes:
         """One joint's state."""
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        for offset, value in zip(self._values, (position_m, velocity_m_per_s, effort_n), strict=True):
-            struct.pack_into('<d', self._data, offset, value)
-        return bytes(self._data)
+        data = self._data
+        _STAMP.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        position, velocity, effort = self._values
+        _DOUBLE.pack_into(data, position, position_m)
+        _DOUBLE.pack_into(data, velocity, velocity_m_per_s)
+        _DOUBLE.pack_into(data, effort, effort_n)
+        return bytes(data)
 
     def encode_joints(
         self, stamp_ns: int, positions: Iterable[float], velocities: Iterable[float], efforts: Iterable[float]
     ) -> bytes:
         """Every joint's state, in the names' order."""
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         for offset, values in zip(self._values, (positions, velocities, efforts), strict=True):
             struct.pack_into(self._format, self._data, offset, *values)
         return bytes(self._data)
@@ -165,7 +173,7 @@ class ClockEncoder:
         self._data = built.data
 
     def encode(self, stamp_ns: int) -> bytes:
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         return bytes(self._data)
 
 
@@ -196,19 +204,18 @@ class ControllerStateEncoder:
         # One state a sample: the columns picked and the fields packed by objects built once.
         self._pick_floats = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in self._FLOATS))
         self._pick_codes = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in ('mode', 'flags', 'stop')))
-        self._stamp_struct, self._floats_struct = struct.Struct('<iI'), struct.Struct('<8d')
-        self._byte, self._uint = struct.Struct('<B'), struct.Struct('<I')
+        self._floats_struct = struct.Struct('<8d')
         self._data = built.data
 
     def encode(self, stamp_ns: int, row: Sequence[float]) -> bytes:
         """The message of one state ``row`` (protocol.STATE_FIELDS) for the sample stamped ``stamp_ns``."""
         data = self._data
-        self._stamp_struct.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         self._floats_struct.pack_into(data, self._floats, *self._pick_floats(row))
         mode, flags, stop = self._pick_codes(row)
-        self._byte.pack_into(data, self._mode, int(mode))
-        self._uint.pack_into(data, self._flags, int(flags))
-        self._byte.pack_into(data, self._stop, int(stop))
+        _BYTE.pack_into(data, self._mode, int(mode))
+        _UINT.pack_into(data, self._flags, int(flags))
+        _BYTE.pack_into(data, self._stop, int(stop))
         return bytes(data)
 
 
@@ -226,7 +233,7 @@ class StageTruthEncoder:
     def encode(
         self, stamp_ns: int, force_n: float, position_m: float, velocity: float, reference: float, stiffness: float
     ) -> bytes:
-        struct.pack_into('<iI', self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         struct.pack_into('<5d', self._data, self._values, force_n, position_m, velocity, reference, stiffness)
         return bytes(self._data)
 
@@ -260,7 +267,7 @@ class ArmTruthEncoder:
     ) -> bytes:
         """``wrench``: the contact force then torque (six), ``tip_m`` three, ``setpoints_rad`` one per joint."""
         data = self._data
-        struct.pack_into('<iI', data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
+        _STAMP.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
         struct.pack_into('<6d', data, self._wrench, *wrench)
         struct.pack_into('<d', data, self._spring, spring_force_n)
         struct.pack_into('<3d', data, self._tip, *tip_m)

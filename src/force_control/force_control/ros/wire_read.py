@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import operator
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, NoReturn
 
@@ -184,10 +184,6 @@ Getter = Callable[[tuple[Any, ...], bytes], Any]
 def _getter(kind: str, start: int, stop: int, what: str) -> Getter:
     """The field of kind ``kind`` that lies in the unpacked values [start, stop) of a learned
     layout, checked as ``_read_field`` checks it; the common kinds without a reader object."""
-    if kind == layouts.FLOAT64:
-        return lambda values, data: float(values[start])
-    if kind in (layouts.UINT32, layouts.UINT8):
-        return lambda values, data: int(values[start])
     if kind == layouts.FLOAT64S:
         return lambda values, data: tuple(values[start + 1 : stop])  # unpacked as floats already
     if kind == layouts.TIME:
@@ -259,13 +255,20 @@ class MessageReader:
         self._struct = struct.Struct('')
         self._lengths: Callable[[tuple[Any, ...]], tuple[int, ...]] = lambda values: ()  # its lengths and counts
         self._learned: tuple[int, ...] = ()  # ... and what they are
-        self._plan: list[tuple[str, Getter]] = []  # each field from the unpacked values
+        # Each field from the unpacked values: the numbers as they are, by one itemgetter; the
+        # rest (stamps, strings, sequences) by a getter each.
+        self._numbers: tuple[str, ...] = ()
+        self._pick_numbers: Callable[[tuple[Any, ...]], tuple[Any, ...]] = lambda values: ()
+        self._plan: list[tuple[str, Getter]] = []
 
     def read(self, data: bytes) -> dict[str, Any]:
         if len(data) == self._size and data[:4] == self._header:
             values = self._struct.unpack_from(data)
             if self._lengths(values) == self._learned:
-                return {name: get(values, data) for name, get in self._plan}
+                fields = dict(zip(self._numbers, self._pick_numbers(values)))  # noqa: B905 - one length, by construction
+                for name, get in self._plan:
+                    fields[name] = get(values, data)
+                return fields
         reads: list[Read] = []
         reader = _Reader(data, self._what, reads)
         fields = _walk(self.type_name, reader)
@@ -285,20 +288,36 @@ class MessageReader:
             pos = offset + struct.calcsize(code)
         self._struct = struct.Struct(''.join(formats))
         values = self._struct.unpack_from(data)
-        # The lengths and counts out of the unpacked values: an itemgetter, not a generator, per message.
-        if len(lengths) > 1:
-            self._lengths = operator.itemgetter(*lengths)
-        else:
-            self._lengths = (lambda values: (values[lengths[0]],)) if lengths else (lambda values: ())
+        self._lengths = _picker(lengths)  # the lengths and counts out of the unpacked values
         self._learned = self._lengths(values)
         self._header, self._size = bytes(data[:4]), len(data)
         # Where each field lies in the unpacked values: the walk over them says.
         replay = _Replay(values, data, self._what)
+        numbers: list[tuple[str, int]] = []
         self._plan = []
         for name, kind in layouts.LAYOUTS[self.type_name]:
             start = replay.next
             _read_field(kind, replay)
-            self._plan.append((name, _getter(kind, start, replay.next, self._what)))
+            if kind in _NUMBERS:  # unpacked as the field's own float or int already
+                numbers.append((name, start))
+            else:
+                self._plan.append((name, _getter(kind, start, replay.next, self._what)))
+        self._numbers = tuple(name for name, _ in numbers)
+        self._pick_numbers = _picker([start for _, start in numbers])
+
+
+# The kinds a learned layout reads as they were unpacked (struct's 'd' gives floats, 'I' and 'B' ints).
+_NUMBERS = (layouts.FLOAT64, layouts.UINT32, layouts.UINT8)
+
+
+def _picker(indices: Sequence[int]) -> Callable[[tuple[Any, ...]], tuple[Any, ...]]:
+    """The values at ``indices`` of a tuple, as a tuple: one C call (an itemgetter) per message."""
+    if len(indices) > 1:
+        return operator.itemgetter(*indices)
+    if indices:
+        index = indices[0]
+        return lambda values: (values[index],)
+    return lambda values: ()
 
 
 def decode_controller_state(data: bytes) -> tuple[float, ...]:
@@ -359,4 +378,4 @@ class Float64Array(NamedTuple):  # one per message: a tuple, not a frozen datacl
 def decode_float64_array(data: bytes, reader: MessageReader | None = None) -> Float64Array:
     """``data`` as a Float64MultiArray; through ``reader`` (of that type) when given."""
     f = read_message(layouts.FLOAT64_MULTI_ARRAY, data) if reader is None else reader.read(data)
-    return Float64Array(tuple(label for label, _, _ in f['dims']), f['data'])
+    return Float64Array(tuple([dim[0] for dim in f['dims']]), f['data'])

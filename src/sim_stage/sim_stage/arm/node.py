@@ -39,7 +39,7 @@ from force_control import protocol
 from force_control.paramspec import Values
 from force_control.ros.loop import run_node
 from force_control.ros.parameters import ParameterGuard, declare
-from force_control.ros.rclpy_internals import raw_publisher
+from force_control.ros.rclpy_internals import raw_publisher, raw_subscription_count
 from force_control.ros.scheduling import schedule_process
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ArmTruthEncoder, ClockEncoder, JointStateEncoder, WrenchEncoder
@@ -110,7 +110,7 @@ class ArmNode(HardwareNode):
         # Published only while something reads it (its readers, then the publish): nothing at
         # the sample rate goes unread.
         self._publish_truth = (
-            None if self.truth_pub is None else (self.truth_pub.get_subscription_count, raw_publisher(self.truth_pub))
+            None if self.truth_pub is None else (raw_subscription_count(self.truth_pub), raw_publisher(self.truth_pub))
         )
         topic = protocol.ARM_COMMAND_TOPICS[config.interface]
         self.command_sub = self.create_subscription(

@@ -186,6 +186,19 @@ def motor_force_now(p: FloatArray, s: FloatArray) -> float:
 
 
 @kernel
+def plant_observe(p: FloatArray, s: FloatArray, stiffness_n_per_m: float) -> tuple[float, float, float, float, float]:
+    """What a sample shows of state ``s``: the true contact force (N), the position (m), the
+    velocity (m/s), the servo's force (N) and its velocity reference (m/s): one call a sample."""
+    return (
+        contact_force(p, s[S_POSITION], stiffness_n_per_m),
+        s[S_POSITION],
+        s[S_VELOCITY],
+        motor_force_now(p, s),
+        servo_reference_now(p, s),
+    )
+
+
+@kernel
 def plant_step(p: FloatArray, s: FloatArray, command: float, stiffness_n_per_m: float, dt_s: float) -> None:
     """Advance the state ``s`` in place by ``dt_s`` under a held command.
 
@@ -298,6 +311,10 @@ class Plant:
     def velocity_reference_m_per_s(self) -> float:
         """What the servo asks of its velocity loop now (m/s), under the last command."""
         return servo_reference_now(self._p, self._s)
+
+    def observe(self) -> tuple[float, float, float, float, float]:
+        """The true contact force, position, velocity, servo force and velocity reference now (plant_observe)."""
+        return plant_observe(self._p, self._s, self.stiffness_n_per_m())
 
     def motor_force_n(self) -> float:
         """The servo's force (N) now under the last command (0 for the exact loop)."""

@@ -145,8 +145,8 @@ class Sensor:
         """Restart the sample counter, the latency line and the random streams."""
         self._streams = SensorStreams(self.params.seed)
         self._history = np.zeros(HISTORY_SIZE)
-        self._normals = np.empty(0)
-        self._uniforms = np.empty(0)
+        self._normals: list[float] = []
+        self._uniforms: list[float] = []
         self.samples = 0
 
     def set_params(self, params: SensorParams) -> None:
@@ -158,7 +158,10 @@ class Sensor:
         """The reading (N) for this sample's true force, NaN if the sample dropped out."""
         index = self.samples % _BLOCK
         if index == 0:
-            self._normals, self._uniforms = self._streams.draw(_BLOCK)
+            # As lists: a sample takes Python floats from them, not NumPy scalars (cheaper to
+            # index, and to hand to the compiled kernel).
+            normals, uniforms = self._streams.draw(_BLOCK)
+            self._normals, self._uniforms = normals.tolist(), uniforms.tolist()
         value = sensor_measure(
             self._p,
             self._history,

@@ -54,18 +54,19 @@ class Stage(Ticked):
 
     def sample(self) -> Sample:
         """Measure sample n (call once per n: it draws the sensor's random numbers)."""
-        force = self.plant.contact_force_n()
-        reading = self.sensor.measure(force)
+        plant = self.plant
+        force, position, velocity, effort, reference = plant.observe()
+        index = plant.steps
         return Sample(
-            self.index,
-            self.stamp_ns(self.index),
-            reading,
+            index,
+            self.stamp_ns(index),
+            self.sensor.measure(force),
             force,
-            self.plant.position_m,
-            self.plant.velocity_m_per_s,
-            self.plant.motor_force_n(),
-            self.plant.velocity_reference_m_per_s(),
-            self.plant.stiffness_n_per_m(),
+            position,
+            velocity,
+            effort,
+            reference,
+            plant.stiffness_n_per_m(),
         )
 
     def rest_command(self) -> float:
