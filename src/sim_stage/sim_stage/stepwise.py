@@ -56,12 +56,12 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
     used = np.arange(steps)
     served = -1
     for n in range(steps):
-        force = plant.contact_force_n()
+        force, position, velocity, effort, reference, stiffness = plant.observe()
         reading = sensor.measure(force)
         dropped = math.isnan(reading)
         if not dropped:
             rides = core.ride_throughs
-            answer = core.sample(n * dt_ns, reading, n * dt_ns, position_m=plant.position_m)
+            answer = core.sample(n * dt_ns, reading, n * dt_ns, position_m=position)
             assert answer is not None and answer.state is not None  # stamps rise: every sample is controlled
             command, sent = answer.state[velocity_field], answer.command
             if served < 0:
@@ -78,11 +78,11 @@ def simulate_stepwise(scenario: Scenario) -> Trajectories:
         rows['command'][0, n] = command
         rows['arm'][0, n] = sent
         rows['gamma_hat'][0, n] = core.law.gamma_hat
-        rows['position'][0, n] = plant.position_m
-        rows['velocity'][0, n] = plant.velocity_m_per_s
-        rows['effort'][0, n] = plant.motor_force_n()
-        rows['reference'][0, n] = plant.velocity_reference_m_per_s()
-        rows['stiffness'][0, n] = plant.stiffness_n_per_m()
+        rows['position'][0, n] = position
+        rows['velocity'][0, n] = velocity
+        rows['effort'][0, n] = effort
+        rows['reference'][0, n] = reference
+        rows['stiffness'][0, n] = stiffness
         flags[0, n] = core.law.flags
         stop[0, n] = core.stop
         plant.step(sent * scenario.servo_gain)

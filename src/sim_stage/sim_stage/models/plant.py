@@ -308,17 +308,11 @@ class Plant:
         """The command that brings the servo to rest: zero velocity, or hold the set-point (m)."""
         return self.setpoint_m if self.params.servo_interface == 'position' else 0.0
 
-    def velocity_reference_m_per_s(self) -> float:
-        """What the servo asks of its velocity loop now (m/s), under the last command."""
-        return servo_reference_now(self._p, self._s)
-
-    def observe(self) -> tuple[float, float, float, float, float]:
-        """The true contact force, position, velocity, servo force and velocity reference now (plant_observe)."""
-        return plant_observe(self._p, self._s, self.stiffness_n_per_m())
-
-    def motor_force_n(self) -> float:
-        """The servo's force (N) now under the last command (0 for the exact loop)."""
-        return motor_force_now(self._p, self._s)
+    def observe(self) -> tuple[float, float, float, float, float, float]:
+        """What a sample shows now: the true contact force, position, velocity, servo force and
+        velocity reference (plant_observe, one call), and the stiffness."""
+        stiffness = self.stiffness_n_per_m()
+        return (*plant_observe(self._p, self._s, stiffness), stiffness)
 
     def step(self, command: float) -> None:
         """Hold ``command`` (m/s, or m for a position servo) for one period and advance to t + dt."""

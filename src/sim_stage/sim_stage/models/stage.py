@@ -55,7 +55,7 @@ class Stage(Ticked):
     def sample(self) -> Sample:
         """Measure sample n (call once per n: it draws the sensor's random numbers)."""
         plant = self.plant
-        force, position, velocity, effort, reference = plant.observe()
+        force, position, velocity, effort, reference, stiffness = plant.observe()
         index = plant.steps
         return Sample(
             index,
@@ -66,7 +66,7 @@ class Stage(Ticked):
             velocity,
             effort,
             reference,
-            plant.stiffness_n_per_m(),
+            stiffness,
         )
 
     def rest_command(self) -> float:
