@@ -19,8 +19,8 @@ The machine's floor is measured first, in the same run: cyclictest (rt-tests) wh
 else a bare Python sleeper; each configuration's late share is reported against it with the
 goals of the real-time work, and each node's CPU by thread (Fast DDS names its threads by role).
 The floor of the nodes' own traffic, too (bench/traffic_floor.py: three processes making the
-graph's publishes and takes at its rate, raw bytes, no law, no model, no bag), and each node's
-CPU as a ratio to its role's (goal: 1.3x at most).
+graph's publishes and takes at its rate, raw bytes, no law, no model, no bag, their receive
+threads scheduled as the nodes'), and each node's CPU as a ratio to its role's (goal: 1.3x at most).
 
     .venv/bin/python bench/realtime_loop.py [--duration 60] [--load 0] [--fifo 0] [--cpus S,C]
                                             [--receive-priority P] [--composed] [--no-baseline]
@@ -160,13 +160,17 @@ FLOOR_SCRIPT = Path(__file__).with_name('traffic_floor.py')
 FLOOR_RATIO_GOAL = 1.3  # a node's CPU over its traffic's floor
 
 
-def traffic_floor(duration_s: float) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+def traffic_floor(
+    duration_s: float, receive: int | None = None
+) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
     """The CPU (% of a core) of each node's traffic alone: bench/traffic_floor.py's three roles
-    side by side, the graph's publishes and takes at its rate, raw bytes, no law, no bag; from
-    /proc over ``duration_s`` after they have found each other. Keyed by the node's name; and
-    the same by thread, as the nodes' (``thread_cpu_pct``)."""
+    side by side, the graph's publishes and takes at its rate, raw bytes, no law, no bag, the
+    receive threads scheduled as the nodes' (``receive``: their receive_priority; None: their
+    default); from /proc over ``duration_s`` after they have found each other. Keyed by the
+    node's name; and the same by thread, as the nodes' (``thread_cpu_pct``)."""
+    options = [] if receive is None else ['--receive-priority', str(receive)]
     processes = {
-        node: subprocess.Popen([sys.executable, str(FLOOR_SCRIPT), role], start_new_session=True)
+        node: subprocess.Popen([sys.executable, str(FLOOR_SCRIPT), role, *options], start_new_session=True)
         for node, role in FLOOR_ROLES.items()
     }
     try:
@@ -286,7 +290,7 @@ def main() -> int:
         traffic_threads: dict[str, dict[str, float]] = {}
         if not args.no_traffic_floor:
             print(f"the nodes' traffic alone: {args.duration:g} s ...", file=sys.stderr, flush=True)
-            traffic, traffic_threads = traffic_floor(args.duration)
+            traffic, traffic_threads = traffic_floor(args.duration, receive)
         for label, options in configurations:
             print(f'{label}: {args.duration:g} s ...', file=sys.stderr, flush=True)
             results.append(run(args.duration, args.load, 'hot', Path(workdir), **options))

@@ -1,6 +1,6 @@
 """One process of the loop's traffic floor: a node's publishes and takes, and nothing else.
 
-    .venv/bin/python bench/traffic_floor.py stage|controller|recorder
+    .venv/bin/python bench/traffic_floor.py stage|controller|recorder [--no-truth] [--receive-priority P]
 
 ``stage`` publishes, every millisecond of a steady timer, the bytes of a one-joint
 /joint_states, a wrench and (unless --no-truth) a ground-truth message, and takes the commands;
@@ -14,6 +14,7 @@ the model, the bag and the bookkeeping add to the middleware's floor
 
 from __future__ import annotations
 
+import argparse
 import sys
 from typing import Any
 
@@ -27,6 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from force_control import protocol
 from force_control.ros.loop import run_node
 from force_control.ros.rclpy_internals import raw_publisher
+from force_control.ros.scheduling import SCHEDULING_PARAMS, schedule_process
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import (
     ControllerStateEncoder,
@@ -41,14 +43,18 @@ QOS = QoSProfile(depth=protocol.DATA_HISTORY_DEPTH, reliability=ReliabilityPolic
 TRUTH_TOPIC = '/sim_stage/ground_truth'
 STATE_TOPIC = '/outer_force_controller/state'
 ROLES = ('stage', 'controller', 'recorder')
+SCHEDULED = ('stage', 'controller')  # the roles whose nodes raise their receive threads (the recorder does not)
+RECEIVE_PRIORITY = next(p.default for p in SCHEDULING_PARAMS if p.name == 'receive_priority')
 
 
 class FloorNode(Node):
     """The traffic of one node of the loop (see the module docstring)."""
 
-    def __init__(self, role: str, truth: bool) -> None:
+    def __init__(self, role: str, truth: bool, receive_priority: int = RECEIVE_PRIORITY) -> None:
         super().__init__(f'floor_{role}')
         self.taken = 0
+        if role in SCHEDULED:
+            schedule_process(0, -1, receive_priority)
         stamp = 1_000_000_000
         wrench = WrenchEncoder('ft_sensor').encode(stamp, 0.3)
         joints = JointStateEncoder('stage_joint').encode(stamp, 0.001, 0.0, 0.0)
@@ -95,13 +101,19 @@ class FloorNode(Node):
 
 
 def main() -> None:
-    args = [a for a in sys.argv[1:] if not a.startswith('--')]
-    if len(args) != 1 or args[0] not in ROLES:
-        print(f'usage: traffic_floor.py {"|".join(ROLES)} [--no-truth]', file=sys.stderr)
-        raise SystemExit(2)
-    role = args[0]
-    usage = NodeUsage(f'floor_{role}', 'bench', f"the loop's traffic floor: {role}", ())
-    run_node(lambda: FloorNode(role, '--no-truth' not in sys.argv), usage, [sys.argv[0]])
+    parser = argparse.ArgumentParser(description="One process of the loop's traffic floor (see the module docstring).")
+    parser.add_argument('role', choices=ROLES)
+    parser.add_argument('--no-truth', action='store_true', help='the stage publishes no ground truth')
+    parser.add_argument(
+        '--receive-priority',
+        type=int,
+        default=RECEIVE_PRIORITY,
+        help=f"SCHED_FIFO priority of the stage's and the controller's receive threads, as the nodes' "
+        f'receive_priority (default {RECEIVE_PRIORITY}; 0: the normal scheduler)',
+    )
+    args = parser.parse_args()
+    usage = NodeUsage(f'floor_{args.role}', 'bench', f"the loop's traffic floor: {args.role}", ())
+    run_node(lambda: FloorNode(args.role, not args.no_truth, args.receive_priority), usage, [sys.argv[0]])
 
 
 if __name__ == '__main__':

@@ -23,7 +23,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from force_control import layouts
-from force_control.protocol import STATE_FIELDS
+from force_control.protocol import STATE_FIELDS, parse_sample_echo
+from force_control.ros.stream_read import CommandReader, StampedVectorsReader
 from force_control.ros.wire import (
     ArmTruthEncoder,
     ClockEncoder,
@@ -337,3 +338,83 @@ def test_a_labelled_array_encoder_writes_what_a_new_layout_for_each_label_writes
     encoder = LabelledArrayEncoder(1)
     for i, label in enumerate(labels):
         assert encoder.encode(label, [i * 0.5]) == encode_float64_array(label, [i * 0.5])
+
+
+class _Counting:
+    """A stream's MessageReader that counts the messages handed to it (the fast path's misses)."""
+
+    def __init__(self, reader: MessageReader) -> None:
+        self.reader, self.reads = reader, 0
+
+    def read(self, data: bytes) -> dict[str, Any]:
+        self.reads += 1
+        return self.reader.read(data)
+
+
+LABELS = st.sampled_from(['sample_ns=', 'sample_ns=12', 'sample_ns=\u0663\u0664', 'safe_stop', ''])
+
+
+@given(
+    stream=st.lists(st.tuples(STAMPS, LABELS, ANY_FLOATS, st.sampled_from([1, 2, 6])), min_size=1, max_size=6),
+    edits=st.lists(st.tuples(st.integers(min_value=0), st.integers(min_value=0, max_value=255)), max_size=4),
+    cut=st.integers(min_value=0),
+)
+def test_a_command_reader_reads_each_command_as_the_field_by_field_reading_and_the_echo_parser(
+    stream: list[tuple[int, str, float, int]], edits: list[tuple[int, int]], cut: int
+) -> None:
+    def expected(data: bytes) -> dict[str, Any]:
+        msg = decode_float64_array(data)
+        label = msg.labels[0] if msg.labels else ''
+        return {'values': msg.values, 'echo': parse_sample_echo(label), 'labelled': bool(label)}
+
+    reader = CommandReader()
+    for stamp_ns, label, value, count in stream:
+        data = encode_float64_array(label or f'sample_ns={stamp_ns}', [value] * count)
+        for variant in _mutations(data, edits, cut):
+            got = _outcome(lambda d: dict(zip(('values', 'echo', 'labelled'), reader.read(d), strict=True)), variant)
+            assert got == _outcome(expected, variant)
+
+
+def test_a_command_stream_of_sample_echoes_takes_the_fast_path_and_another_label_the_reader() -> None:
+    reader = CommandReader()
+    counting = reader._reader = _Counting(reader._reader)  # type: ignore[assignment]
+    encoder = LabelledArrayEncoder(6)
+    for n in range(5):
+        stamp = 1_700_000_000_000_000_000 + n * 1_000_000
+        assert reader.read(encoder.encode(f'sample_ns={stamp}', [n * 0.1] * 6)) == ((n * 0.1,) * 6, stamp, True)
+    assert counting.reads == 0
+    assert reader.read(encoder.encode('safe_stop', [0.0] * 6)) == ((0.0,) * 6, None, True)
+    assert reader.read(encode_float64_array('', [1.0])) == ((1.0,), None, False)
+    assert counting.reads == 2
+
+
+@given(
+    stream=st.lists(
+        st.tuples(st.sampled_from(['ft_sensor', 'tool0', '', 'base_link']), STAMPS, ANY_FLOATS), min_size=1, max_size=6
+    ),
+    twist=st.booleans(),
+    edits=st.lists(st.tuples(st.integers(min_value=0), st.integers(min_value=0, max_value=255)), max_size=4),
+    cut=st.integers(min_value=0),
+)
+def test_a_stamped_vectors_reader_reads_each_message_as_the_field_by_field_reading(
+    stream: list[tuple[str, int, float]], twist: bool, edits: list[tuple[int, int]], cut: int
+) -> None:
+    type_name = layouts.TWIST_STAMPED if twist else layouts.WRENCH_STAMPED
+    reader = StampedVectorsReader(type_name)
+    for frame, stamp_ns, value in stream:
+        encoder = TwistEncoder(frame, (0.6, -0.8, 0.0)) if twist else WrenchEncoder(frame, (0.6, -0.8, 0.0))
+        for variant in _mutations(encoder.encode(stamp_ns, value), edits, cut):
+            expected = _outcome(lambda d: decode_stamped_vectors(type_name, d)._asdict(), variant)
+            assert _outcome(lambda d: reader.read(d)._asdict(), variant) == expected
+
+
+def test_a_wrench_stream_reads_its_frame_once_and_every_later_sample_on_the_fast_path() -> None:
+    reader = StampedVectorsReader(layouts.WRENCH_STAMPED)
+    counting = reader._reader = _Counting(reader._reader)  # type: ignore[assignment]
+    encoder = WrenchEncoder('ft_sensor')
+    for n in range(5):
+        wrench = reader.read(encoder.encode(1_000_000_000 + n, 0.25 * n))
+        assert wrench == StampedVectors(1_000_000_000 + n, 'ft_sensor', (0.0, 0.0, 0.25 * n), (0.0, 0.0, 0.0))
+    assert counting.reads == 1
+    assert reader.read(WrenchEncoder('tool0').encode(7, 1.0)).frame_id == 'tool0'  # another frame: read in full
+    assert counting.reads == 2

@@ -130,7 +130,7 @@ class HardwareNode(Node):
                 'commands carry no sample echo: lockstep takes each as the answer to the '
                 'current sample and real time cannot measure latency'
             )
-        index = None if echo is None else self.stage.index_of(echo)
+        index = None if echo is None else self.stage.ticks.index_of(echo)
         if index is not None and self._published_index[slot := index % LATENCY_MEMORY] == index:
             self.stats.latency(arrival_ns - self._published_mono_ns[slot])
         if self._pacer is not None:

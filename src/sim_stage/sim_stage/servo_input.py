@@ -20,10 +20,10 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from force_control import layouts, protocol
+from force_control import layouts
 from force_control.core.command import project
+from force_control.ros.stream_read import CommandReader, StampedVectorsReader
 from force_control.ros.wire import WireError
-from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_stamped_vectors
 
 SERVO_INTERFACES = ('velocity', 'position', 'twist')
 UNITS = {'velocity': 'm/s', 'position': 'm', 'twist': 'm/s'}
@@ -60,12 +60,10 @@ class ServoInput:
     interface: str = 'velocity'
     twist_frame_id: str = 'ft_sensor'
     twist_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    # The command stream's readers (force_control.ros.wire_read): fast while its layout holds.
-    _arrays: MessageReader = field(
-        default_factory=lambda: MessageReader(layouts.FLOAT64_MULTI_ARRAY), compare=False, repr=False
-    )
-    _twists: MessageReader = field(
-        default_factory=lambda: MessageReader(layouts.TWIST_STAMPED), compare=False, repr=False
+    # The command stream's readers (force_control.ros.stream_read): fast while its layout holds.
+    _arrays: CommandReader = field(default_factory=CommandReader, compare=False, repr=False)
+    _twists: StampedVectorsReader = field(
+        default_factory=lambda: StampedVectorsReader(layouts.TWIST_STAMPED), compare=False, repr=False
     )
 
     def decode(self, data: bytes) -> Command:
@@ -76,10 +74,9 @@ class ServoInput:
 
     def _array(self, data: bytes) -> Command:
         try:
-            msg = decode_float64_array(data, self._arrays)
+            values, echo, labelled = self._arrays.read(data)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a {self.interface} command: {exc}') from None
-        values = msg.values
         if len(values) != 1:
             raise Rejected(
                 'size',
@@ -91,12 +88,11 @@ class ServoInput:
                 'non-finite',
                 f'ignored a {self.interface} command of {values[0]} {UNITS[self.interface]}: expected a finite value',
             )
-        label = msg.labels[0] if msg.labels else ''
-        return Command(values[0], protocol.parse_sample_echo(label), bool(label))
+        return Command(values[0], echo, labelled)
 
     def _twist(self, data: bytes) -> Command:
         try:
-            twist = decode_stamped_vectors(layouts.TWIST_STAMPED, data, self._twists)
+            twist = self._twists.read(data)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a twist: {exc}') from None
         if twist.frame_id != self.twist_frame_id:

@@ -77,9 +77,9 @@ from force_control.ros.matching import wait_for_writers
 from force_control.ros.parameters import ParameterGuard, declare
 from force_control.ros.rclpy_internals import raw_publisher, take_entered
 from force_control.ros.scheduling import schedule_process
+from force_control.ros.stream_read import StampedVectorsReader
 from force_control.ros.usage import NodeUsage
 from force_control.ros.wire import ControllerStateEncoder
-from force_control.ros.wire_read import MessageReader
 from force_control_msgs.msg import ControllerState
 
 # At exit, how long to wait for every subscriber to acknowledge the safe command (wall s). The
@@ -129,7 +129,7 @@ class OuterForceController(Node):
             depth=protocol.DATA_HISTORY_DEPTH,
             reliability=(ReliabilityPolicy.RELIABLE if self._sim_time else ReliabilityPolicy.BEST_EFFORT),
         )
-        self._wrench_reader = MessageReader(layouts.WRENCH_STAMPED)
+        self._wrench_reader = StampedVectorsReader(layouts.WRENCH_STAMPED)
         self._wrench_qos = wrench_qos
         # The joint interfaces subscribe once their chain is known (_on_urdf): a lockstep arm
         # steps once it sees a controller reading its wrench, and a sample that came before the

@@ -27,20 +27,21 @@ from force_control.core.controller import ControllerCore
 from force_control.ros.arm_io import SAMPLE_INPUT_WAIT_S
 from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.rclpy_internals import take
+from force_control.ros.stream_read import StampedVectorsReader
 from force_control.ros.wire import WireError
-from force_control.ros.wire_read import MessageReader, StampedVectors, decode_stamped_vectors
+from force_control.ros.wire_read import StampedVectors
 
 # The "desired force live again" line at most this often (s).
 LIVE_LOG_PERIOD_S = 10.0
 
 
 def read_wrench(
-    data: bytes, frame_id: str, ignored: IgnoredInput, reader: MessageReader, what: str = 'wrench'
+    data: bytes, frame_id: str, ignored: IgnoredInput, reader: StampedVectorsReader, what: str = 'wrench'
 ) -> StampedVectors | None:
     """``data`` as a WrenchStamped in ``frame_id`` (any if empty), or None (logged, counted);
     ``reader`` is the stream's (one per subscription)."""
     try:
-        wrench = decode_stamped_vectors(layouts.WRENCH_STAMPED, data, reader)
+        wrench = reader.read(data)
     except WireError as exc:
         ignored.warn(f'{what} malformed', f'ignored a {what}: {exc}')
         return None
@@ -68,7 +69,7 @@ class DesiredWrench:
         self._frame_id = frame_id
         self._force_axis = force_axis
         self._ignored = ignored
-        self._reader = MessageReader(layouts.WRENCH_STAMPED)
+        self._reader = StampedVectorsReader(layouts.WRENCH_STAMPED)
         # The accepted count when a wait for the desired force last timed out: no more waits
         # until it moves.
         self._timed_out_at: int | None = None

@@ -24,13 +24,26 @@ from force_control.errors import ForceControlError
 ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little-endian
 
 
-# Built once: each message's stamp and single doubles packed without struct's format cache lookup.
+# Built once: a message's stamp packed without struct's format cache lookup.
 _STAMP = struct.Struct('<iI')
-_DOUBLE, _BYTE, _UINT = struct.Struct('<d'), struct.Struct('<B'), struct.Struct('<I')
 
 
 class WireError(ForceControlError):
     """Bytes that are not the expected CDR message."""
+
+
+def _span(data: bytes | bytearray, fields: Sequence[tuple[int, str]]) -> tuple[struct.Struct, tuple[bytes, ...]]:
+    """One struct writing the fields (offset, struct format, in order) of a message's ``data`` in
+    one pack from the first field's offset, and the bytes between each field and the next (a
+    string's, a count's, padding; none if they touch) as ``data`` has them: an encoder passes
+    each before the field it precedes. A message one pack_into a sample, not one per field."""
+    formats, gaps = ['<', fields[0][1]], []
+    end = fields[0][0] + struct.calcsize(f'<{fields[0][1]}')
+    for offset, fmt in fields[1:]:
+        formats.append(f'{offset - end}s{fmt}')
+        gaps.append(bytes(data[end:offset]))
+        end = offset + struct.calcsize(f'<{fmt}')
+    return struct.Struct(''.join(formats)), tuple(gaps)
 
 
 class _Builder:
@@ -102,10 +115,11 @@ class WrenchEncoder:
         self._stamp, self._force = built.offsets['stamp_ns'], built.offsets['force_x']
         self._axis = axis
         self._data = built.data
+        self._sample, (self._frame,) = _span(built.data, ((self._stamp, 'iI'), (self._force, '3d')))
 
     def encode(self, stamp_ns: int, force_n: float) -> bytes:
-        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<3d', self._data, self._force, *along(self._axis, force_n))
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._sample.pack_into(self._data, self._stamp, sec, nanosec, self._frame, *along(self._axis, force_n))
         return bytes(self._data)
 
     def encode_wrench(self, stamp_ns: int, force_n: Iterable[float], torque_n_m: Iterable[float]) -> bytes:
@@ -143,16 +157,18 @@ class JointStateEncoder:
         self._values = [built.offsets[name] for name in ('position', 'velocity', 'effort')]
         self._format = f'<{count}d'
         self._data = built.data
+        # One joint's state: the stamp, the names and each value's count between its values.
+        self._one, self._gaps = _span(built.data, [(self._stamp, 'iI')] + [(offset, 'd') for offset in self._values])
 
     def encode(self, stamp_ns: int, position_m: float, velocity_m_per_s: float, effort_n: float) -> bytes:
         """One joint's state."""
-        data = self._data
-        _STAMP.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        position, velocity, effort = self._values
-        _DOUBLE.pack_into(data, position, position_m)
-        _DOUBLE.pack_into(data, velocity, velocity_m_per_s)
-        _DOUBLE.pack_into(data, effort, effort_n)
-        return bytes(data)
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        names, before_velocity, before_effort = self._gaps
+        self._one.pack_into(
+            self._data, self._stamp, sec, nanosec, names, position_m, before_velocity, velocity_m_per_s,
+            before_effort, effort_n,
+        )  # fmt: skip
+        return bytes(self._data)
 
     def encode_joints(
         self, stamp_ns: int, positions: Iterable[float], velocities: Iterable[float], efforts: Iterable[float]
@@ -204,19 +220,22 @@ class ControllerStateEncoder:
         # One state a sample: the columns picked and the fields packed by objects built once.
         self._pick_floats = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in self._FLOATS))
         self._pick_codes = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in ('mode', 'flags', 'stop')))
-        self._floats_struct = struct.Struct('<8d')
         self._data = built.data
+        self._state, self._gaps = _span(
+            built.data,
+            ((self._stamp, 'iI'), (self._floats, '8d'), (self._mode, 'B'), (self._flags, 'I'), (self._stop, 'B')),
+        )
 
     def encode(self, stamp_ns: int, row: Sequence[float]) -> bytes:
         """The message of one state ``row`` (protocol.STATE_FIELDS) for the sample stamped ``stamp_ns``."""
-        data = self._data
-        _STAMP.pack_into(data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        self._floats_struct.pack_into(data, self._floats, *self._pick_floats(row))
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
         mode, flags, stop = self._pick_codes(row)
-        _BYTE.pack_into(data, self._mode, int(mode))
-        _UINT.pack_into(data, self._flags, int(flags))
-        _BYTE.pack_into(data, self._stop, int(stop))
-        return bytes(data)
+        frame, before_mode, before_flags, before_stop = self._gaps
+        self._state.pack_into(
+            self._data, self._stamp, sec, nanosec, frame, *self._pick_floats(row), before_mode, int(mode),
+            before_flags, int(flags), before_stop, int(stop),
+        )  # fmt: skip
+        return bytes(self._data)
 
 
 class StageTruthEncoder:
@@ -224,17 +243,20 @@ class StageTruthEncoder:
 
     def __init__(self, frame_id: str) -> None:
         built = _Builder(layouts.STAGE_TRUTH, {'frame_id': frame_id})
-        self._stamp, self._values = (
-            built.offsets['stamp_ns'],
-            built.offsets['contact_force_n'],
-        )  # five contiguous doubles
+        self._stamp = built.offsets['stamp_ns']
         self._data = built.data
+        # The stamp, the frame, then five contiguous doubles.
+        self._sample, (self._frame,) = _span(
+            built.data, ((self._stamp, 'iI'), (built.offsets['contact_force_n'], '5d'))
+        )
 
     def encode(
         self, stamp_ns: int, force_n: float, position_m: float, velocity: float, reference: float, stiffness: float
     ) -> bytes:
-        _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<5d', self._data, self._values, force_n, position_m, velocity, reference, stiffness)
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._sample.pack_into(
+            self._data, self._stamp, sec, nanosec, self._frame, force_n, position_m, velocity, reference, stiffness
+        )
         return bytes(self._data)
 
 

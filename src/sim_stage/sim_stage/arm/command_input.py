@@ -21,9 +21,9 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from force_control import layouts, protocol
+from force_control import layouts
+from force_control.ros.stream_read import CommandReader, StampedVectorsReader
 from force_control.ros.wire import WireError
-from force_control.ros.wire_read import MessageReader, decode_float64_array, decode_stamped_vectors
 from sim_stage.servo_input import Rejected
 
 if TYPE_CHECKING:
@@ -54,11 +54,9 @@ class ArmCommandInput:
     lower_rad: tuple[float, ...] = ()
     upper_rad: tuple[float, ...] = ()
     velocity_limit_rad_per_s: tuple[float, ...] = ()
-    _arrays: MessageReader = field(
-        default_factory=lambda: MessageReader(layouts.FLOAT64_MULTI_ARRAY), compare=False, repr=False
-    )
-    _twists: MessageReader = field(
-        default_factory=lambda: MessageReader(layouts.TWIST_STAMPED), compare=False, repr=False
+    _arrays: CommandReader = field(default_factory=CommandReader, compare=False, repr=False)
+    _twists: StampedVectorsReader = field(
+        default_factory=lambda: StampedVectorsReader(layouts.TWIST_STAMPED), compare=False, repr=False
     )
 
     @classmethod
@@ -81,10 +79,9 @@ class ArmCommandInput:
         if self.interface == 'twist':
             return self._twist(data, flange_rotation)
         try:
-            msg = decode_float64_array(data, self._arrays)
+            values, echo, labelled = self._arrays.read(data)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a {self.interface} command: {exc}') from None
-        values = msg.values
         if len(values) != self.joints:
             raise Rejected(
                 'size',
@@ -97,8 +94,7 @@ class ArmCommandInput:
                 f'ignored a {self.interface} command of {list(values)} {UNITS[self.interface]}: expected finite values',
             )
         self._check_limits(values)
-        label = msg.labels[0] if msg.labels else ''
-        return ArmCommand(np.array(values), protocol.parse_sample_echo(label), bool(label))
+        return ArmCommand(np.array(values), echo, labelled)
 
     def _check_limits(self, values: tuple[float, ...]) -> None:
         what = f'{self.interface} command'
@@ -119,7 +115,7 @@ class ArmCommandInput:
 
     def _twist(self, data: bytes, flange_rotation: Callable[[], FloatArray]) -> ArmCommand:
         try:
-            twist = decode_stamped_vectors(layouts.TWIST_STAMPED, data, self._twists)
+            twist = self._twists.read(data)
         except WireError as exc:
             raise Rejected('malformed', f'ignored a twist: {exc}') from None
         if twist.frame_id not in (self.base_frame, self.flange_frame):

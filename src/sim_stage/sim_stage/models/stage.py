@@ -31,10 +31,7 @@ class Sample:
     effort_n: float
     velocity_reference_m_per_s: float  # what the servo asks of its velocity loop (ground truth)
     stiffness_n_per_m: float
-
-    @property
-    def dropped(self) -> bool:
-        return math.isnan(self.reading_n)
+    dropped: bool  # the sample dropped out (its reading is NaN): read twice a tick, so kept
 
 
 class Stage(Ticked):
@@ -57,16 +54,18 @@ class Stage(Ticked):
         plant = self.plant
         force, position, velocity, effort, reference, stiffness = plant.observe()
         index = plant.steps
+        reading = self.sensor.measure(force)
         return Sample(
             index,
-            self.stamp_ns(index),
-            self.sensor.measure(force),
+            self.ticks.stamp_ns(index),
+            reading,
             force,
             position,
             velocity,
             effort,
             reference,
             stiffness,
+            math.isnan(reading),
         )
 
     def rest_command(self) -> float:
