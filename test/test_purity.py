@@ -59,6 +59,7 @@ PURE_MODULES = [
     'force_control.ros.usage',
     'force_control.ros.wire',
     'force_control.ros.wire_read',
+    'force_control.ros.stream_read',
     'sim_stage.arm.arm',
     'sim_stage.arm.command_input',
     'sim_stage.arm.description',

@@ -48,8 +48,11 @@ def test_kernels_get_the_projects_locator_and_other_numba_functions_numbas_own(t
     assert list((tmp_path / 'cache' / 'force_control' / 'numba').iterdir()), 'the kernel was cached there'
 
 
-def test_an_edit_of_an_imported_kernel_source_changes_the_stamp(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_edit_of_an_imported_kernel_source_changes_the_stamp(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     before = jit.kernel_digest()
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path))  # no stamp kept there yet
     sources = jit.kernel_sources()
     copies = {p: p.read_bytes() for p in sources}
     edited = next(p for p in sources if p.name == 'safety.py')
@@ -61,3 +64,27 @@ def test_an_edit_of_an_imported_kernel_source_changes_the_stamp(monkeypatch: pyt
         monkeypatch.undo()
         jit.kernel_digest.cache_clear()
     assert jit.kernel_digest() == before
+
+
+def test_the_stamp_is_kept_while_no_module_changes_and_made_again_when_one_does(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.setenv('NUMBA_CACHE_DIR', str(tmp_path))
+    jit.kernel_digest.cache_clear()
+    stamp = jit.kernel_digest()
+    assert (tmp_path / 'kernel_digest').read_text().split()[1] == stamp
+    edited = next(p for p in jit.kernel_sources() if p.name == 'safety.py')
+    copies = {p: p.read_bytes() for p in jit.kernel_sources()}
+    monkeypatch.setattr(Path, 'read_bytes', lambda self: copies[self] + (b'#' if self == edited else b''))
+    jit.kernel_digest.cache_clear()
+    assert jit.kernel_digest() == stamp, 'the same sizes and times: the kept stamp, the sources not read'
+    times = edited.stat()
+    os.utime(edited, ns=(times.st_atime_ns, times.st_mtime_ns + 1_000_000_000))  # as an edit leaves it
+    try:
+        jit.kernel_digest.cache_clear()
+        assert jit.kernel_digest() != stamp, 'a module changed: the sources read and hashed again'
+    finally:
+        os.utime(edited, ns=(times.st_atime_ns, times.st_mtime_ns))
+        monkeypatch.undo()
+        jit.kernel_digest.cache_clear()
+    assert jit.kernel_digest() == stamp

@@ -12,6 +12,9 @@ kernels - and only they: numba's settings for anything else in the process are l
 get a cache locator of their own (:class:`KernelCacheLocator`), whose source stamp is a hash
 of every kernel source file (the files that define kernels and the project modules they
 import), made once, when the first kernel is compiled: any edit of one of them recompiles.
+Finding those files parses every module of the packages (a third of a second, in every process
+that starts); so the hash is kept beside the cache under a key of the modules' sizes and
+modification times, as Python keeps its bytecode, and found again while no module changed.
 The packages with kernels are this one and every installed package that registers itself
 under the entry-point group ``force_control.kernels`` (the simulator's kernels call the
 laws'), so this module names none of the packages that depend on it. The cache is
@@ -63,10 +66,11 @@ def _package_files() -> dict[str, Path]:
     return files
 
 
-def kernel_sources() -> list[Path]:
+def kernel_sources(files: dict[str, Path] | None = None) -> list[Path]:
     """The files that define kernels (they use this module) and the project modules they
-    import, transitively: what a kernel's machine code can depend on."""
-    files = _package_files()
+    import, transitively: what a kernel's machine code can depend on (of ``files``, the kernel
+    packages' modules by name; None: found now)."""
+    files = _package_files() if files is None else files
     trees = {name: ast.parse(path.read_text(encoding='utf-8')) for name, path in files.items()}
     todo = [
         name
@@ -106,12 +110,33 @@ def _parents(name: str) -> list[str]:
 
 @functools.cache
 def kernel_digest() -> str:
-    """A hash of every kernel source (:func:`kernel_sources`): the kernels' cache stamp."""
+    """A hash of every kernel source (:func:`kernel_sources`): the kernels' cache stamp; the
+    one kept in the cache (``kernel_digest`` there) while the packages' modules are unchanged."""
+    files = _package_files()
+    key = hashlib.sha256()
+    for name, path in sorted(files.items()):
+        stat = path.stat()
+        key.update(f'{name} {stat.st_size} {stat.st_mtime_ns}\n'.encode())
+    memo = Path(cache_base()) / 'kernel_digest'
+    try:
+        known_key, known = memo.read_text(encoding='ascii').split()
+    except (OSError, ValueError, UnicodeDecodeError):  # none kept yet, or not one of ours
+        known_key, known = '', ''
+    if known_key == key.hexdigest():
+        return known
     digest = hashlib.sha256()
-    for path in kernel_sources():
+    for path in kernel_sources(files):
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    stamp = digest.hexdigest()[:16]
+    try:  # whole or not at all: processes starting together may write it at once
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        partial = memo.with_name(f'{memo.name}.{os.getpid()}')
+        partial.write_text(f'{key.hexdigest()} {stamp}\n', encoding='ascii')
+        os.replace(partial, memo)
+    except OSError:  # a read-only cache: found again next time
+        pass
+    return stamp
 
 
 def cache_base() -> str:
