@@ -115,7 +115,7 @@ class HotLoop:
         while not stop():
             now = time.monotonic()
             if now >= timer_check:
-                timer_check = now + min(TIMER_POLL_S, _serve_timers(timed))
+                timer_check = min(now + TIMER_POLL_S, _serve_timers(timed))
             timeout_s = max(0.0, min(timer_check, poll) - now)
             if handles:
                 data.wait(round(timeout_s * 1e9), subscriptions=handles)
@@ -146,9 +146,13 @@ class HotLoop:
 
 
 def _serve_timers(timers: Sequence[tuple[Timer, Any]]) -> float:
-    """Call every due timer of (timer, its handle held entered); the time until the next one is
-    due (s, in its clock)."""
-    next_s = math.inf
+    """Call every due timer of (timer, its handle held entered); when the next one is due (s,
+    on time.monotonic's clock, the steady timers' own).
+
+    Each timer's wait counts from when it is read, after any callback before it: counted from
+    before the callbacks, the next look came early by their length - by the stage's whole tick
+    - and found nothing due, a wake-up wasted on most ticks."""
+    next_due = math.inf
     for timer, handle in timers:
         wait = timer_wait_entered(handle)
         if wait is not None and wait <= 0:
@@ -156,8 +160,8 @@ def _serve_timers(timers: Sequence[tuple[Timer, Any]]) -> float:
             timer.callback()
             wait = timer_wait_entered(handle)
         if wait is not None:
-            next_s = min(next_s, wait / 1e9)
-    return next_s
+            next_due = min(next_due, time.monotonic() + wait / 1e9)
+    return next_due
 
 
 # rcl's errors end in where they were raised in its C sources: ", at /path/file.c:123, at ...".
