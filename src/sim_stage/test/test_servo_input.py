@@ -55,6 +55,8 @@ def _twist(frame: str, linear: tuple[float, float, float], angular: tuple[float,
         (_twist('tool0', (0.0, 0.0, math.inf)), 'non-finite', 'non-finite'),
         (b'\x00\x01\x00\x00\x05', 'malformed', 'malformed'),
     ],
+    # Named, not by their bytes: rclpy's serializer leaves CDR's padding as the memory had it.
+    ids=['another-frame', 'off-axis-linear', 'off-axis-angular', 'non-finite', 'malformed'],
 )
 def test_a_twist_in_another_frame_off_the_axis_or_not_finite_is_refused(data: bytes, kind: str, says: str) -> None:
     with pytest.raises(Rejected, match=says) as rejected:
