@@ -53,8 +53,11 @@ demo: $(MSGS)
 demo-arm: $(MSGS)
 	$(BIN)/force_experiment demo --arm
 
+# In TEST_WORKERS pytest-xdist workers (0: in this process), each test file on one worker: the
+# tests mostly wait on their nodes' processes, so two halve the suite's time on two cores.
+TEST_WORKERS ?= 2
 test: $(MSGS)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --numprocesses $(TEST_WORKERS) --dist loadfile
 
 # The opt-in long tests (the hour-long soak, src/sim_stage/test/test_soak.py; SOAK_S=60 tries it in a minute),
 # with their progress lines.

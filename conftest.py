@@ -18,9 +18,25 @@ from typing import Any
 import pytest
 from hypothesis import settings
 
-# Set before anything imports rclpy, and inherited by every process a test starts.
+# Set before anything imports rclpy, and inherited by every process a test starts. A domain of
+# the run's own; under pytest-xdist (`make test`), one for each worker, three apart: a test's
+# `force_experiment --jobs 2` runs its cases on the two domains after its own.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+DOMAINS_A_WORKER = 3
+_worker = os.environ.get('PYTEST_XDIST_WORKER', '')  # gw0, gw1, ... ; '' without xdist
+if _worker:
+    _workers = int(os.environ['PYTEST_XDIST_WORKER_COUNT'])
+    _runs = 100 // (DOMAINS_A_WORKER * _workers)  # the runs' choices of 1-100
+    if _runs < 1:
+        raise pytest.UsageError(
+            f'--numprocesses {_workers}: each worker takes {DOMAINS_A_WORKER} of the ROS domains 1-100,'
+            f' so at most {100 // DOMAINS_A_WORKER} workers'
+        )
+    _run = os.getppid()  # xdist's workers are the children of the run's own process
+    _domain = 1 + (_run % _runs) * DOMAINS_A_WORKER * _workers + DOMAINS_A_WORKER * int(_worker.removeprefix('gw'))
+    os.environ['ROS_DOMAIN_ID'] = str(_domain)
+else:
+    os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 
 # The tests press Ctrl-C on the tools they start, as a user does. A suite started in the
