@@ -116,7 +116,8 @@ class HardwareNode(Node):
         A labelled command that answers no sample (the controller's safe stop) sets what the
         servo holds but is not the answer lockstep waits for.
         """
-        if stamped and echo is not None and self.stage.index_of(echo) is None:
+        index = None if echo is None else self.stage.index_of(echo)
+        if stamped and index is None:
             echo = None  # stamped at no sample's time: the controller's safe stop
         if echo is None and labelled:
             if self._pacer is not None:
@@ -130,7 +131,6 @@ class HardwareNode(Node):
                 'commands carry no sample echo: lockstep takes each as the answer to the '
                 'current sample and real time cannot measure latency'
             )
-        index = None if echo is None else self.stage.ticks.index_of(echo)
         if index is not None and self._published_index[slot := index % LATENCY_MEMORY] == index:
             self.stats.latency(arrival_ns - self._published_mono_ns[slot])
         if self._pacer is not None:

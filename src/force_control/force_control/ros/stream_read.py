@@ -86,6 +86,7 @@ class StampedVectorsReader:
         if unpacked is not None and data[:2] == _LITTLE:
             sec, nanosec, frame_length, frame, x, y, z, a, b, c = unpacked.unpack_from(data)
             name = self._frames.get(frame)
+            # A frame one byte shorter with a byte more padding is as long: its length says which.
             if name is not None and frame_length == len(frame) and nanosec < 1_000_000_000:
                 return StampedVectors(sec * 1_000_000_000 + nanosec, name, (x, y, z), (a, b, c))
         vectors = decode_stamped_vectors(self.type_name, data, self._reader)

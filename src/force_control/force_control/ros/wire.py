@@ -215,15 +215,15 @@ class ControllerStateEncoder:
     def __init__(self, frame_id: str) -> None:
         built = _Builder(layouts.CONTROLLER_STATE, {'frame_id': frame_id})
         self._stamp = built.offsets['stamp_ns']
-        self._floats = built.offsets['t_s']  # the eight doubles are contiguous
-        self._mode, self._flags, self._stop = (built.offsets[n] for n in ('mode', 'flags', 'stop'))
+        floats = built.offsets['t_s']  # the eight doubles are contiguous
+        mode, flags, stop = (built.offsets[n] for n in ('mode', 'flags', 'stop'))
         # One state a sample: the columns picked and the fields packed by objects built once.
         self._pick_floats = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in self._FLOATS))
         self._pick_codes = operator.itemgetter(*(protocol.STATE_FIELDS.index(n) for n in ('mode', 'flags', 'stop')))
         self._data = built.data
         self._state, self._gaps = _span(
             built.data,
-            ((self._stamp, 'iI'), (self._floats, '8d'), (self._mode, 'B'), (self._flags, 'I'), (self._stop, 'B')),
+            ((self._stamp, 'iI'), (floats, '8d'), (mode, 'B'), (flags, 'I'), (stop, 'B')),
         )
 
     def encode(self, stamp_ns: int, row: Sequence[float]) -> bytes:
