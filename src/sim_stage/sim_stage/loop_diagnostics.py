@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 
-from force_control.ros.commanders import publisher_names
+from force_control.ros.commanders import describe, publisher_names
 from force_control.ros.diagnostics import make_diagnostics
 from sim_stage.lockstep import LockstepStatus
 from sim_stage.models.stage import LoopStats
@@ -49,7 +49,7 @@ def loop_diagnostics(
     commanders = publisher_names(node, command_topic)
     if len(commanders) > 1:
         level = DiagnosticStatus.WARN
-        message += f'; {len(commanders)} commanders on {command_topic}: {", ".join(commanders)}'
+        message += f'; {len(commanders)} commanders on {command_topic}: {describe(commanders)}'
     report = {
         **figures,
         'sample': index,

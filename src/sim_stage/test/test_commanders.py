@@ -43,10 +43,13 @@ def test_a_second_controller_stops_both_and_the_stage_reports_two_commanders(pro
         assert g.spin_until(lambda: any(s[STOP] == StopReason.OTHER_COMMANDER for s in states[-10:]), 30.0)
 
         def two_commanders() -> DiagnosticStatus | None:
+            # Both named: the graph knows a publisher a moment before its node's name (on a busy
+            # machine, for a second or more), and the stage says so meanwhile.
             for array in diagnostics:
                 for status in array.status:
                     values = {kv.key: kv.value for kv in status.values}
-                    if status.name == 'sim_stage: loop' and values.get('commanders') == '2':
+                    named = 'not yet named' not in status.message
+                    if status.name == 'sim_stage: loop' and values.get('commanders') == '2' and named:
                         return status
             return None
 
