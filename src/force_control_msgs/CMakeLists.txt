@@ -3,6 +3,7 @@ project(force_control_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 
@@ -10,7 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ArmTruth.msg"
   "msg/ControllerState.msg"
   "msg/StageTruth.msg"
-  DEPENDENCIES std_msgs geometry_msgs
+  "msg/TaskSync.msg"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 
 # The ROS 2 PyPI wheels (which the Makefile's venv uses instead of a ROS install) export their

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from force_control.core.command import unit_axis
-from force_control.core.paths import SHAPES, PathParams
+from force_control.core.paths import SHAPES, PathParams, PathStream
 from force_control.errors import ParamsError
 from force_control.paramspec import Fill, ParamSpec, Table, Values
 
@@ -28,6 +28,12 @@ class PosePathConfig:
     settle_ns: int  # the controller in contact this long, unbroken, before the path begins
     workspace_m: tuple[float, ...]  # x, y, z min then max in base_frame; empty: anywhere
     joint_limit_margin_rad: float  # a path that takes a joint this close to its limit is refused
+
+    def stream(self) -> PathStream:
+        """What the node streams (the node, and the arm's offline twin, run it)."""
+        return PathStream(
+            self.path, self.force_axis, self.settle_ns, self.rate_hz, self.workspace_m, self.joint_limit_margin_rad
+        )
 
 
 POSE_PATH_PARAMS: tuple[ParamSpec, ...] = (

@@ -42,6 +42,8 @@ ROBOT_DESCRIPTION_TOPIC = '/robot_description'  # std_msgs/String, transient loc
 DESIRED_WRENCH_TOPIC = '~/desired_wrench'
 TARGET_POSE_TOPIC = '~/target_pose'  # geometry_msgs/PoseStamped of the sensor frame, in the base frame
 TARGET_TWIST_TOPIC = '~/target_twist'  # geometry_msgs/TwistStamped: the target's velocity, fed forward
+# Under sim time only: a task node's word that it has sent every target for a sample (force_control_msgs/TaskSync).
+TARGET_SYNC_TOPIC = '~/target_sync'
 CONTROLLER_STATE_TOPIC = '~/state'
 # normal.tracking's estimate of the surface's normal (geometry_msgs/Vector3Stamped, the arm's base frame).
 SURFACE_NORMAL_TOPIC = '~/surface_normal'

@@ -17,6 +17,7 @@ from force_control.core.chain import Chain
 from force_control.core.controller import ControllerConfig
 from force_control.core.laws import FLAG_CONTACT
 from force_control.core.metrics import estimate_metrics, seen_compliance, steady_window
+from force_control.pose_path_params import POSE_PATH
 from force_control.protocol import STATE_FIELDS
 from rosgraph import Processes, graph, processes, write_params
 from sim_stage.arm.arm import Arm, ArmConfig
@@ -74,6 +75,50 @@ def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path
     settled = twin.t_s > 1.0
     assert np.sqrt(np.nanmean(twin.field('df_n')[settled] ** 2)) < 0.5
     assert twin.field('gamma_hat_m_per_n')[-1] != values['gamma_hat_initial']
+
+
+def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path: Path) -> None:
+    """With the task node pose_path as a third process, streaming a line at its own 100 Hz: the
+    twin runs the same PathStream, and the two agree on every sample, before, while and after
+    the tool slides (pose_path ticks on the samples under sim time and says so on
+    ~/target_sync, which the controller waits for)."""
+    values = controller_values('joint_positions')
+    task = {'path.length_m': 0.01, 'settle_s': 0.2, 'rate_hz': 100.0}
+    params = write_params(tmp_path / 'graph.yaml', {'outer_force_controller': values, 'pose_path': task})
+    with graph() as g:
+        states = g.collect_states()
+        procs.start(
+            'outer_force_controller', '--params-file', str(params), '-p', 'use_sim_time:=true', name='controller'
+        )
+        procs.start('pose_path', '--params-file', str(params), '-p', 'use_sim_time:=true', name='path')
+
+        def listening() -> bool:
+            readers = g.probe.get_subscriptions_info_by_topic('/outer_force_controller/state')
+            return g.collectors_matched() and 'pose_path' in {r.node_name for r in readers}
+
+        assert g.spin_until(listening, 60.0), procs.log('path')
+        procs.start(
+            'sim_arm', '-p', 'mode:=lockstep', '-p', 'servo_interface:=joint_positions',
+            '-p', 'wait_for_controller_s:=60.0', name='arm',
+        )  # fmt: skip
+        assert g.spin_until(lambda: 'the path is done' in procs.log('path'), 300.0), procs.log('path')
+        g.spin_for(0.5)
+    graph_rows = np.array(states)
+    index = np.round(graph_rows[:, STAMP] * RATE_HZ).astype(int)
+    assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
+    stream = POSE_PATH.build(task).stream()
+    twin = simulate_arm(
+        ARM.build({'servo_interface': 'joint_positions'}), CONTROLLER.build(values), (index[-1] + 1) / RATE_HZ,
+        stream=stream,
+    )  # fmt: skip
+    assert stream.began_ns is not None and stream.done_ns is not None  # the whole line, within the run
+    offline = twin.states[index]
+    assert np.allclose(graph_rows, offline, rtol=0.0, atol=1e-9), np.abs(graph_rows - offline).max(axis=0)
+    assert np.array_equal(graph_rows, offline)
+    # It slid: the tip went the line's length out along x and came back.
+    travel = twin.tip_m[:, 0] - twin.tip_m[stream.began_ns // round(1e9 / RATE_HZ), 0]
+    assert travel.max() == pytest.approx(0.01, abs=1e-3)
+    assert 'target sync' not in procs.log('controller')
 
 
 def experiment_case(name: str, case: str) -> tuple[ArmConfig, ControllerConfig]:

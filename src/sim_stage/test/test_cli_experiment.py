@@ -166,11 +166,28 @@ def test_help_explains_the_sub_commands() -> None:
     assert '--params-file' in sweep_help and 'steady window' in sweep_help
 
 
-def test_a_task_experiment_through_the_graph_is_refused_at_once_saying_why(tmp_path: Path) -> None:
-    result = run('run', 'arm_sliding', '--backend', 'ros', '--out', str(tmp_path))
-    assert result.returncode == 2, result.stderr
-    assert 'arm_sliding: an experiment with a pose_path task runs offline only for now' in result.stderr, result.stderr
-    assert not any(tmp_path.iterdir())
+def test_a_task_experiment_through_the_graph_gives_the_twins_figures_and_draws_them(tmp_path: Path) -> None:
+    """arm_tilt's tracking TTCA case, a 20 mm line: sim_arm, the controller, pose_path and the
+    recorder as processes in lockstep, the figures along the path from the bag (the path
+    replayed on its samples, the normal estimate from its topic), are the offline twin's to the
+    digit, and --plots draws the case from the bag."""
+    case = (
+        'arm_tilt', '--duration', '3.5', '--sweep', 'outer_force_controller.normal.tracking=true',
+        '--sweep', 'outer_force_controller.controller=ttca', '--sweep', 'pose_path.path.length_m=0.02',
+    )  # fmt: skip
+    offline = run('run', *case, '--json', timeout=600)
+    assert offline.returncode == 0, offline.stderr[-3000:]
+    graph = run('run', *case, '--json', '--backend', 'ros', '--out', str(tmp_path / 'bags'),
+                '--plots', str(tmp_path / 'plots'), timeout=900)  # fmt: skip
+    assert graph.returncode == 0, graph.stderr[-3000:]
+    (twin,) = json.loads(offline.stdout)['cases']
+    (bag,) = json.loads(graph.stdout)['cases']
+    moving = [k for k in twin if k.startswith(('moving_', 'cruise_', 'cross_track_', 'normal_angle_', 'contacts_'))]
+    assert {'moving_rms_pct', 'cross_track_max_mm', 'normal_angle_rms_deg', 'contacts_lost'} <= set(moving), twin
+    assert twin['moving_samples'] > 500, twin
+    assert {k: bag[k] for k in moving} == {k: twin[k] for k in moving}
+    drawn = sorted((tmp_path / 'plots').iterdir())
+    assert len(drawn) == 1 and drawn[0].stat().st_size > 10_000, drawn
 
 
 def test_plots_draw_each_task_cases_path_and_an_experiment_without_a_task_is_refused(tmp_path: Path) -> None:

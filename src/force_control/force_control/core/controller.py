@@ -304,7 +304,9 @@ class ControllerCore:
         limited = self._arm.lead_limited
         joint_command = None
         if self._joints is not None:
-            joint_command = self._joint_step(command, time_base.since_s, clock_ns)
+            # Under sim time the targets are stamped in the samples' time, and /clock can lag a sample.
+            motion_ns = max(clock_ns, stamp_ns) if sim_time else clock_ns
+            joint_command = self._joint_step(command, time_base.since_s, motion_ns)
             limited = limited or self._joints.limited
             if normal is not None:
                 assert force_n is not None

@@ -296,9 +296,20 @@ class PathStream:
         self.began_ns: int | None = None  # when the path began, and when it was done (the caller's clock)
         self.done_ns: int | None = None
         self.notices: list[tuple[str, str]] = []
+        self._next_ns = 0  # when the next tick is due, on samples' clocks (:meth:`due`)
+
+    def due(self, sample_ns: int) -> bool:
+        """Whether a tick is due at the sample stamped ``sample_ns``, for a caller that ticks on
+        samples (sim time, the offline twin): the first sample at or past each multiple of the
+        period, so the schedule is the same wherever the caller began."""
+        if sample_ns < self._next_ns:
+            return False
+        self._next_ns = (sample_ns // self.period_ns + 1) * self.period_ns
+        return True
 
     def controller_state(self, now_ns: int, in_contact: bool, stopped: bool) -> None:
-        """The controller's state, as it arrives (``now_ns``: the node's clock then)."""
+        """The controller's state, as it arrives (``now_ns``: the node's clock then; under sim
+        time, the state's stamp)."""
         self.running = in_contact and not stopped
         if not self.running:
             self._running_since_ns = None

@@ -181,8 +181,9 @@ class OuterForceController(Node):
         self._outputs_matched = False  # the first sample's wait for them is over
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self._desired = DesiredWrench(self, self._core, self._frame_id, self._force_axis, self._ignored)
+        self._motion: MotionInput | None = None
         if self._interface in JOINT_INTERFACES:
-            MotionInput(self, lambda: self._core.motion, self._ignored.warn)
+            self._motion = MotionInput(self, lambda: self._core.motion, self._ignored.warn, self._sim_time)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/tare', self._on_tare)
         self.create_timer(self._core.watch_period_ns / 1e9, self._watch_sensor)
@@ -313,6 +314,8 @@ class OuterForceController(Node):
                 joints = measured
         if sim_time and self._core.config.use_topic:
             self._desired.wait_for(stamp, now)
+        if sim_time and self._motion is not None:
+            self._motion.wait_for(stamp)
         tracking = self._core.normal
         force_n = None if tracking is None else np.array(force)
         answer = self._core.sample(stamp, reading, now, sim_time, position, joints, force_n)

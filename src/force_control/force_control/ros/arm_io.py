@@ -142,6 +142,8 @@ class JointStates(_Awaited):
         self.positions: FloatArray = np.full(len(names), math.nan)
         self.stamp_ns: int | None = None
         self._reader = MessageReader(layouts.JOINT_STATE)
+        # Called with the stamp of each newer joint state of ``names`` taken (a task node on sim time).
+        self.on_sample: Callable[[int], None] | None = None
         # Under sim time a lockstep stage publishes sample n's joint state before its wrench, and
         # the wrench must be controlled from that state: reliable, like the wrench.
         self._sub = node.create_subscription(
@@ -208,7 +210,10 @@ class JointStates(_Awaited):
         if self.stamp_ns is not None and state.stamp_ns < self.stamp_ns:
             return  # an older one, behind a newer
         self.positions = np.array([positions[index] for index in found])
+        newer = state.stamp_ns != self.stamp_ns
         self.stamp_ns = state.stamp_ns
+        if newer and self.on_sample is not None:
+            self.on_sample(state.stamp_ns)
 
 
 class RobotDescription(_Awaited):

@@ -134,7 +134,6 @@ def simulate_arm(
     held = arm.rest_command()
     second = round(arm_config.rate_hz)
     start: tuple[FloatArray, FloatArray] | None = None  # the sensor frame's pose at the first sample
-    next_tick_ns = 0  # the stream's
     # The task node's own chain (it reads the URDF itself), from the base to the sensor frame.
     task_chain = Chain(arm_config.urdf, controller.arm.base_frame, sensor_frame) if stream is not None else None
 
@@ -159,8 +158,7 @@ def simulate_arm(
             position, rotation, linear, angular = path(stamp / 1e9, *start)
             core.motion.take_pose(stamp, BASE_FRAME, tuple(position), quaternion_of(rotation))
             core.motion.take_twist(stamp, BASE_FRAME, tuple(linear), tuple(angular))
-        if stream is not None and task_chain is not None and core.motion is not None and stamp >= next_tick_ns:
-            next_tick_ns += stream.period_ns
+        if stream is not None and task_chain is not None and core.motion is not None and stream.due(stamp):
             target = stream.tick(stamp, task_chain, sample.positions_rad)
             stream.notices.clear()
             if target is not None:

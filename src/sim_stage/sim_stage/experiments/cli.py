@@ -128,14 +128,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from sim_stage.experiments.ros_backend import run_ros
         from sim_stage.graph.processes import stop_on_sigterm
 
-        if experiment.task is not None:
-            msg = (
-                f'{experiment.name}: an experiment with a pose_path task runs offline only for now (its figures '
-                'along the path - the force while moving, the tool across its path, the normal - come from the '
-                "arm's offline twin, not yet from a bag); run it without --backend ros"
-            )
-            raise UsageError(msg)
-
         with stop_on_sigterm():
             ran = run_ros(
                 experiment,
@@ -146,7 +138,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 report=lambda line: print(line, file=sys.stderr),
             )
         cases, results, _ = load_bags(args.out, experiment)
-        if args.series is not None:
+        if args.series is not None or args.plots is not None:
             series = [bag_series(open_bag(case_dir(args.out, experiment, case))) for case in cases]
         simulated = len(ran) * experiment.duration_s
         wall = time.monotonic() - started
@@ -291,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
         '--plots',
         type=Path,
         metavar='DIR',
-        help='an experiment with a pose_path task (offline): draw each case to DIR/EXPERIMENT_CASE.png - '
+        help='an experiment with a pose_path task: draw each case to DIR/EXPERIMENT_CASE.png - '
         "the tool's path on the surface coloured by the force error, beside the force against time",
     )
     run.add_argument(

@@ -17,11 +17,13 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from force_control.core.chain import Chain
 from force_control.core.controller import ControllerConfig
-from force_control.core.laws import CONTROLLERS
+from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
 from force_control.core.paths import PathStream
+from force_control.pose_path_params import PosePathConfig
 from force_control.protocol import STATE_FIELDS
 from force_control_bags.analysis import run_metrics
 from force_control_bags.moving import moving_metrics
@@ -34,6 +36,8 @@ from sim_stage.experiments.spec import Case, Experiment
 from sim_stage.graph.spec import CONTROLLER
 from sim_stage.offline import simulate
 from sim_stage.scenario import Trajectories
+
+FloatArray = npt.NDArray[np.float64]
 
 
 def offline_run(tr: Trajectories, i: int, controller: Mapping[str, Any], reference: Any) -> RunData:
@@ -131,9 +135,7 @@ def arm_run(
     stream = None
     if experiment.task is not None:
         task = experiment.task_config(case)
-        stream = PathStream(
-            task.path, task.force_axis, task.settle_ns, task.rate_hz, task.workspace_m, task.joint_limit_margin_rad
-        )
+        stream = task.stream()
     twin = simulate_arm(arm, controller, experiment.duration_s, progress=tell, stream=stream)
     controlled = np.isfinite(twin.states[:, FIELD['stamp_s']])
     recorded = {
@@ -147,33 +149,69 @@ def arm_run(
 
 
 def moved(twin: ArmRun, stream: PathStream, arm: ArmConfig, controller: ControllerConfig) -> dict[str, Any]:
+    """The moving figures of a twin's run along the stream's path (:func:`path_figures`)."""
+    controlled = np.isfinite(twin.states[:, FIELD['stamp_s']])
+    stamps = (np.arange(twin.t_s.size, dtype=np.int64) * round(arm.dt_s * 1e9))[controlled]
+    return path_figures(
+        stream, stamps, twin.states[controlled], twin.contact[controlled], twin.joints_rad[controlled],
+        twin.normal_estimate[controlled], arm, controller,
+    )  # fmt: skip
+
+
+def path_figures(
+    stream: PathStream,
+    stamps_ns: npt.NDArray[np.int64],
+    states: FloatArray,
+    contact: FloatArray,
+    joints_rad: FloatArray,
+    normal_estimate: FloatArray,
+    arm: ArmConfig,
+    controller: ControllerConfig,
+) -> dict[str, Any]:
     """The moving figures (force_control_bags.moving) of a run along the stream's path, from the
-    sample the path began at to the one it was done at (or the run's end): none if it never began."""
+    sample the path began at to the one it was done at (or the run's end): none if it never
+    began. The rows are the controlled samples, stamped ``stamps_ns``: the controller's
+    ``states``, the arm's true ``contact`` (ArmSample.contact's columns), the measured joints
+    and normal.tracking's estimate after each."""
     if stream.start is None or stream.began_ns is None:
         return {'moving_samples': 0}
-    dt_ns = round(arm.dt_s * 1e9)
-    first = stream.began_ns // dt_ns
-    last = len(twin.t_s) if stream.done_ns is None else stream.done_ns // dt_ns
-    rows = np.arange(first, last)
-    rows = rows[np.isfinite(twin.states[rows, FIELD['stamp_s']])]
+    end = np.iinfo(np.int64).max if stream.done_ns is None else stream.done_ns
+    rows = (stamps_ns >= stream.began_ns) & (stamps_ns < end)
     chain = Chain(arm.urdf, controller.arm.base_frame, FLANGE_FRAME)
-    tool = np.empty((len(rows), 3))
-    for i, q in enumerate(twin.joints_rad[rows]):
+    tool = np.empty((int(rows.sum()), 3))
+    for i, q in enumerate(joints_rad[rows]):
         chain.update(q)
         tool[i] = chain.position
     p0, _, u, w = stream.start
     tracking = controller.normal.tracking
     return moving_metrics(
-        twin.states[rows, FIELD['df_n']],
-        twin.states[rows, FIELD['f_d_n']],
-        twin.contact[rows, 3],
+        states[rows, FIELD['df_n']],
+        states[rows, FIELD['f_d_n']],
+        contact[rows, 3],
         tool,
         arm.dt_s,
         stream.params,
         (p0, u, w),
-        twin.contact[rows, :3] if tracking else None,
-        twin.normal_estimate[rows] if tracking else None,
+        contact[rows, :3] if tracking else None,
+        normal_estimate[rows] if tracking else None,
     )
+
+
+def replayed_stream(
+    task: PosePathConfig, urdf: str, stamps_ns: npt.NDArray[np.int64], states: FloatArray, joints_rad: FloatArray
+) -> PathStream:
+    """The stream ``pose_path`` ran, again, from what it was told: at each sample (stamped
+    ``stamps_ns``, the controlled ones) the tick if one was due, from the sample's joints, then
+    the controller's state - the order the node and the twin run it in (under sim time). A
+    sample the sensor dropped is not in the rows: its tick, if one was due there, is missed."""
+    stream = task.stream()
+    chain = Chain(urdf, task.base_frame, task.tool_frame)
+    for stamp, state, q in zip(stamps_ns.tolist(), states, joints_rad, strict=True):
+        if stream.due(stamp):
+            stream.tick(stamp, chain, q)
+            stream.notices.clear()
+        stream.controller_state(stamp, bool(int(state[FIELD['flags']]) & FLAG_CONTACT), state[FIELD['stop']] != 0)
+    return stream
 
 
 def arm_series(twin: ArmRun, dt_ns: int, interface: str) -> dict[str, Any]:

@@ -18,9 +18,9 @@ from typing import Any
 
 from force_control.cli.common import format_value
 from force_control_bags import plots
-from force_control_bags.analysis import analyse
 from force_control_bags.reader import open_bag
 from force_control_bags.run import RunData, load_run
+from sim_stage.experiments.bag_figures import analyse_case
 from sim_stage.experiments.claims import evaluate, paper_column
 from sim_stage.experiments.offline_backend import offline_metrics
 from sim_stage.experiments.spec import Case, Experiment, ExperimentError, case_dir, finished
@@ -63,7 +63,8 @@ def load_bags(bags_dir: Path, experiment: Experiment) -> tuple[list[Case], list[
         raise ExperimentError(msg)
     bags = [open_bag(case_dir(bags_dir, experiment, c)) for c in cases]
     runs = [load_run(b) for b in bags]
-    return cases, [analyse(b, run) for b, run in zip(bags, runs, strict=True)], runs
+    results = [analyse_case(b, experiment, c, run) for b, c, run in zip(bags, cases, runs, strict=True)]
+    return cases, results, runs
 
 
 def _select(cases: Sequence[Case], where: Mapping[str, Any]) -> list[int]:

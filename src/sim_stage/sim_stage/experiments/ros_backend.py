@@ -31,9 +31,9 @@ from typing import Any
 import yaml
 
 from force_control.pose_path_params import POSE_PATH_NODE
-from force_control_bags.analysis import analyse
 from force_control_bags.reader import open_bag
 from force_control_bags.run import STATE_TOPIC
+from sim_stage.experiments.bag_figures import analyse_case
 from sim_stage.experiments.spec import CASE_FILE, Case, Experiment, case_dir, case_record, finished
 from sim_stage.graph.processes import StalledError, SupervisorError, terminated
 from sim_stage.graph.spec import CONTROLLER, RECORDER
@@ -105,7 +105,7 @@ def run_case(
     if any(code not in (0, None) for code in codes):
         msg = f'{case.name}: a node exited with status {codes} (logs in {logs})'
         raise SupervisorError(msg)
-    result = analyse(open_bag(directory))
+    result = analyse_case(open_bag(directory), experiment, case)
     record = {**case_record(experiment, case), 'metrics': result}
     temporary = directory / f'.{CASE_FILE}'
     temporary.write_text(yaml.safe_dump(record, sort_keys=False))
