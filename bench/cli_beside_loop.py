@@ -59,7 +59,8 @@ from force_control.config import load_controller
 from force_control.core.safety import StopReason
 from force_control.ros.transport import PROFILE_ENV, shipped_profile
 from sim_stage.arm.params import NODE_NAME as ARM
-from sim_stage.graph.spec import CONTROLLER, GRAPH_FILE, STAGE, default_config_dir, launch_nodes
+from sim_stage.config_dir import default_config_dir
+from sim_stage.graph.spec import CONTROLLER, GRAPH_FILE, STAGE, launch_nodes
 from sim_stage.graph.supervisor import Supervisor
 
 # The controller's log: each stale stop as it latched, and with a ride-through how it ended.

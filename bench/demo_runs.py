@@ -85,8 +85,9 @@ def arm_twin(duration_s: float) -> dict[str, Any]:
     from sim_stage.arm.offline import simulate_arm
     from sim_stage.arm.params import ARM as ARM_TABLE
     from sim_stage.arm.params import NODE_NAME as ARM
+    from sim_stage.config_dir import default_config_dir
     from sim_stage.experiments.demo import demo_controller_overlay
-    from sim_stage.graph.spec import CONTROLLER, default_config_dir, launch_nodes
+    from sim_stage.graph.spec import CONTROLLER, launch_nodes
 
     files = {
         node.name: node.params_files

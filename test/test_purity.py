@@ -73,8 +73,10 @@ PURE_MODULES = [
     'sim_stage.arm.offline',
     'sim_stage.arm.params',
     'sim_stage.calibration',
+    'sim_stage.config_dir',
     'sim_stage.command_gate',
     'sim_stage.errors',
+    'sim_stage.experiments.bag_figures',
     'sim_stage.experiments.claims',
     'sim_stage.experiments.overrides',
     'sim_stage.experiments.offline_backend',
@@ -122,7 +124,9 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
         from force_control.config import DEFAULTS
         from sim_stage.offline import simulate
         from sim_stage.scenario import Scenario
-        tr = simulate([Scenario(law=DEFAULTS.law, reference=DEFAULTS.reference, duration_s=0.5)])
+        from sim_stage.stage_config import STAGE
+        stage = STAGE.build({{}})
+        tr = simulate([Scenario(DEFAULTS.law, DEFAULTS.reference, stage.plant, stage.sensor, duration_s=0.5)])
         assert tr.force_n.shape == (1, 500)
         leaked = sorted(m for m in sys.modules if m.split('.')[0] in {BLOCKED!r} and sys.modules[m] is not None)
         assert not leaked, leaked
@@ -131,6 +135,19 @@ def test_pure_modules_import_and_simulate_without_rclpy() -> None:
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == 'ok'
+
+
+def test_the_simulators_rows_need_nothing_of_the_experiment_harness() -> None:
+    """sim_stage's and sim_arm's parameter tables load no module of the graph's or the
+    experiments' tools (sim_stage.graph, sim_stage.experiments)."""
+    code = textwrap.dedent("""
+        import sys
+        import sim_stage.arm.params, sim_stage.params, sim_stage.stage_config
+        print(sorted(m for m in sys.modules if m.startswith(('sim_stage.graph', 'sim_stage.experiments'))))
+    """)
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == '[]'
 
 
 def test_the_list_of_pure_modules_is_every_module_without_ros_imports() -> None:

@@ -1,7 +1,10 @@
 """The sim_stage parameter table: one row per ROS parameter of the ``sim_stage`` node.
 
-The defaults are the calibrated JHU stage (config/jhu_stage.yaml names the source of each
-value); physical properties may change while the stage runs, structural ones are read-only.
+Each row holds its default, bounds and unit and the field it fills; the models' dataclasses
+(sim_stage.models.plant_params.PlantParams, sim_stage.models.sensor.SensorParams) have none.
+The defaults are a realistic axis (friction, a motor that saturates, the paper's 20 Hz position
+loop); config/jhu_stage.yaml sets the calibrated JHU stage, each value with the figure it came
+from. Physical properties may change while the stage runs, structural ones are read-only.
 sim_stage.stage_config turns a parameter set checked against this table into the plant and
 sensor models.
 """
@@ -12,18 +15,11 @@ from force_control.core.command import unit_axis
 from force_control.errors import ParamsError
 from force_control.paramspec import Fill, ParamSpec, Values
 from force_control.ros.scheduling import SCHEDULING_PARAMS
-from sim_stage.models.plant_params import INNER_LOOPS, PlantParams, schedule_from_flat
-from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, SensorParams, lowpass_samples
+from sim_stage.models.plant_params import INNER_LOOPS, schedule_from_flat
+from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, lowpass_samples
 from sim_stage.servo_input import SERVO_INTERFACES
 
 NODE_NAME = 'sim_stage'
-
-# The defaults are the models' own, defined once in PlantParams and SensorParams, except where
-# the node starts as a realistic axis rather than the models' ideal one (friction, a motor
-# that saturates): those rows say their value here. config/jhu_stage.yaml sets the calibrated
-# values, each with the figure it came from.
-PLANT = PlantParams()
-SENSOR = SensorParams()
 
 MODES = ('realtime', 'lockstep')
 
@@ -168,11 +164,11 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
         fills=(Fill('servo.twist_axis', lambda values: unit_axis('twist.axis', values)),),
     ),
-    ParamSpec('mass_kg', float, PLANT.mass_kg, 'moving mass of the axis', 'kg', 1e-3, 1e5, fills=('plant.mass_kg',)),
+    ParamSpec('mass_kg', float, 412.0, 'moving mass of the axis', 'kg', 1e-3, 1e5, fills=('plant.mass_kg',)),
     ParamSpec(
         'inner_loop',
         str,
-        PLANT.inner_loop,
+        'p',
         'inner velocity servo: P, PI, or exact tracking',
         choices=INNER_LOOPS,
         read_only=True,
@@ -181,7 +177,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'k_v_ns_per_m',
         float,
-        PLANT.k_v_ns_per_m,
+        30000.0,
         'velocity loop gain',
         'N s/m',
         0.0,
@@ -191,7 +187,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'k_i_n_per_m',
         float,
-        PLANT.k_i_n_per_m,
+        0.0,
         'velocity loop integral gain (PI only)',
         'N/m',
         0.0,
@@ -242,7 +238,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'stribeck_velocity_m_per_s',
         float,
-        PLANT.stribeck_velocity_m_per_s,
+        1e-3,
         'speed over which friction falls from stiction to Coulomb',
         'm/s',
         1e-9,
@@ -255,7 +251,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'stick_velocity_m_per_s',
         float,
-        PLANT.stick_velocity_m_per_s,
+        1e-6,
         'speed below which the axis may stick (Karnopp band)',
         'm/s',
         1e-12,
@@ -265,7 +261,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'surface_position_m',
         float,
-        PLANT.surface_position_m,
+        0.0,
         'position of the undeformed surface',
         'm',
         -10.0,
@@ -276,7 +272,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'stiffness_n_per_m',
         float,
-        PLANT.stiffness_n_per_m,
+        86.9,
         'environment stiffness (live: change it to emulate a compliance change)',
         'N/m',
         0.0,
@@ -295,7 +291,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'backdrivable',
         bool,
-        PLANT.backdrivable,
+        True,
         "whether the contact force acts on the axis (false: the paper's assumption B1)",
         read_only=True,
         fills=('plant.backdrivable',),
@@ -303,7 +299,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'substeps',
         int,
-        PLANT.substeps,
+        1,
         'Runge-Kutta substeps per servo period',
         '',
         1,
@@ -349,20 +345,18 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor.noise_std_n',
         float,
-        SENSOR.noise_std_n,
+        1e-4,
         'sensor noise standard deviation',
         'N',
         0.0,
         10.0,
         fills=('sensor.noise_std_n',),
     ),
-    ParamSpec(
-        'sensor.bias_n', float, SENSOR.bias_n, 'sensor bias (tare it out)', 'N', -100.0, 100.0, fills=('sensor.bias_n',)
-    ),
+    ParamSpec('sensor.bias_n', float, 0.0, 'sensor bias (tare it out)', 'N', -100.0, 100.0, fills=('sensor.bias_n',)),
     ParamSpec(
         'sensor.range_n',
         float,
-        SENSOR.range_n,
+        2.0,
         'sensor full scale, +-',
         'N',
         1e-6,
@@ -373,7 +367,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor.bits',
         int,
-        SENSOR.bits,
+        16,
         'converter resolution over the range (0: none)',
         'bit',
         0,
@@ -384,7 +378,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor.latency_samples',
         int,
-        SENSOR.latency_samples,
+        0,
         'samples between force and its reading',
         '',
         0,
@@ -406,7 +400,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor.dropout_probability',
         float,
-        SENSOR.dropout_probability,
+        0.0,
         'chance that a sample is lost',
         '',
         0.0,
@@ -416,7 +410,7 @@ STAGE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'sensor.seed',
         int,
-        SENSOR.seed,
+        0,
         'seed of the noise and dropout streams',
         '',
         0,

@@ -11,7 +11,7 @@ scenario set they cannot run.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -38,8 +38,8 @@ class Scenario:
 
     law: LawParams
     reference: ReferenceParams
-    plant: PlantParams = field(default_factory=PlantParams)
-    sensor: SensorParams = field(default_factory=SensorParams)
+    plant: PlantParams
+    sensor: SensorParams
     duration_s: float = 20.0
     dt_s: float = 1e-3
     feedforward: str = 'secant'

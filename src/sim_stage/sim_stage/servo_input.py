@@ -57,9 +57,9 @@ class Command(NamedTuple):  # one per command message: a tuple, not a frozen dat
 class ServoInput:
     """The stage's command interface: which message, and for a twist, its frame and axis."""
 
-    interface: str = 'velocity'
-    twist_frame_id: str = 'ft_sensor'
-    twist_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    interface: str  # the three from sim_stage's rows (servo_interface, twist.frame_id, twist.axis)
+    twist_frame_id: str
+    twist_axis: tuple[float, float, float]
     # The command stream's readers (force_control.ros.stream_read): fast while its layout holds.
     _arrays: CommandReader = field(default_factory=CommandReader, compare=False, repr=False)
     _twists: StampedVectorsReader = field(

@@ -11,14 +11,14 @@ stage and a controller runs, for the offline simulator.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig
 from force_control.errors import ParamsError
 from force_control.paramspec import Table, Values
-from sim_stage.models.plant_params import PlantParams
+from sim_stage.models.plant_params import PlantParams, check_plant
 from sim_stage.models.sensor import SensorParams
 from sim_stage.params import NODE_NAME, STAGE_PARAMS, check_holds
 from sim_stage.scenario import Scenario
@@ -32,8 +32,8 @@ class StageConfig:
     plant: PlantParams
     sensor: SensorParams
     dt_s: float
-    servo: ServoInput = field(default_factory=ServoInput)
-    force_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # the sensor-frame axis of the force (unit)
+    servo: ServoInput
+    force_axis: tuple[float, float, float]  # the sensor-frame axis of the force (unit)
 
     def servo_gain(self, controller: ControllerConfig) -> float:
         """What the servo makes of one unit of the controller's command: 1 (m/s or m), or for a
@@ -78,6 +78,11 @@ class StageConfig:
         )
 
 
+def check_models(config: StageConfig, _: Values) -> None:
+    """The plant's cross checks (sim_stage.models.plant_params.check_plant)."""
+    check_plant(config.plant)
+
+
 def check_start(config: StageConfig, v: Values) -> None:
     """The stage starts either pressing or off the surface, and pressing needs a stiffness."""
     initial_force, initial_gap = v.number('initial_force_n'), v.number('initial_gap_m')
@@ -92,7 +97,7 @@ def check_start(config: StageConfig, v: Values) -> None:
         raise ParamsError(msg)
 
 
-STAGE: Table[StageConfig] = Table(NODE_NAME, STAGE_PARAMS, StageConfig, (check_start, check_holds))
+STAGE: Table[StageConfig] = Table(NODE_NAME, STAGE_PARAMS, StageConfig, (check_models, check_start, check_holds))
 
 
 def stage_config(values: Mapping[str, object]) -> StageConfig:

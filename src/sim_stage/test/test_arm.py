@@ -10,13 +10,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from axis_models import node_sensor
 
 from force_control import protocol
 from force_control.ros.wire import LabelledArrayEncoder, TwistEncoder
-from sim_stage.arm.arm import Arm, ArmConfig, WrenchSensor
+from sim_stage.arm.arm import Arm, WrenchSensor
 from sim_stage.arm.command_input import ArmCommandInput
+from sim_stage.arm.params import ARM
 from sim_stage.errors import StageError
-from sim_stage.models.sensor import SensorParams, lowpass_samples
+from sim_stage.models.sensor import lowpass_samples
 from sim_stage.servo_input import Rejected
 
 URDF = (Path(__file__).resolve().parents[1] / 'config' / 'sim_arm.urdf').read_text(encoding='utf-8')
@@ -25,7 +27,7 @@ DOWN = np.array([0.0, 0.0, -0.005, 0.0, 0.0, 0.0])  # 5 mm/s down, in the base f
 
 def press(interface: str, seconds: float = 2.0) -> tuple[Arm, object]:
     """Move the tool down onto the plate (2 mm below the tip) through ``interface``."""
-    arm = Arm(ArmConfig(urdf=URDF, interface=interface))
+    arm = Arm(ARM.build({'servo_interface': interface}))
     sample = arm.sample()
     for _ in range(round(seconds * arm.config.rate_hz)):
         if interface == 'twist':
@@ -39,7 +41,7 @@ def press(interface: str, seconds: float = 2.0) -> tuple[Arm, object]:
 
 
 def test_at_the_start_the_tool_is_tared_and_out_of_contact() -> None:
-    arm = Arm(ArmConfig(urdf=URDF))
+    arm = Arm(ARM.build({}))
     assert np.abs(arm.true_wrench()).max() < 1e-9
     sample = arm.sample()
     assert np.abs(sample.force_n).max() < 0.5 and sample.spring_force_n == 0.0
@@ -63,7 +65,7 @@ def test_the_three_interfaces_move_the_arm_alike_for_the_same_joint_rates() -> N
 
 
 def test_a_command_past_a_joint_limit_is_clipped_there_and_counted() -> None:
-    arm = Arm(ArmConfig(urdf=URDF))
+    arm = Arm(ARM.build({}))
     past = arm.rest_command()
     past[5] = arm.upper_rad[5] + 1.0
     for _ in range(3):
@@ -71,15 +73,14 @@ def test_a_command_past_a_joint_limit_is_clipped_there_and_counted() -> None:
     # Each step moves at most the velocity limit's worth, and never past the limit.
     assert arm.setpoint_rad[5] == pytest.approx(arm.config.model.home_rad[5] + 3 * math.pi / arm.config.rate_hz)
     assert arm.limited_commands == 3
-    fast = Arm(ArmConfig(urdf=URDF, interface='joint_velocities'))
+    fast = Arm(ARM.build({'servo_interface': 'joint_velocities'}))
     fast.advance(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 10.0]))
     assert fast.setpoint_rad[5] - fast.config.model.home_rad[5] == pytest.approx(math.pi / fast.config.rate_hz)
     assert fast.limited_commands == 1
 
 
 def test_the_same_configuration_gives_the_same_run_and_a_dropout_drops_the_whole_wrench() -> None:
-    lossy = SensorParams(noise_std_n=0.05, range_n=200.0, bits=16, dropout_probability=0.2, seed=4)
-    config = ArmConfig(urdf=URDF, force_sensor=lossy)
+    config = ARM.build({'sensor.dropout_probability': 0.2, 'sensor.force.seed': 4})
     runs = []
     for _ in range(2):
         arm = Arm(config)
@@ -95,7 +96,7 @@ def test_the_same_configuration_gives_the_same_run_and_a_dropout_drops_the_whole
 
 
 def test_the_stamps_are_the_ticks_and_move_only_before_the_first_sample() -> None:
-    arm = Arm(replace(ArmConfig(urdf=URDF), rate_hz=1000.0), start_ns=5_000)
+    arm = Arm(ARM.build({'rate_hz': 1000.0}), start_ns=5_000)
     assert arm.stamp_ns(3) == 3_005_000 and arm.index_of(3_005_000) == 3 and arm.index_of(3_005_001) is None
     arm.restamp(7_000)
     arm.advance(arm.rest_command())
@@ -113,7 +114,7 @@ def test_the_stamps_are_the_ticks_and_move_only_before_the_first_sample() -> Non
 def test_a_command_past_a_joint_limit_is_refused_naming_the_joint_and_its_limit(
     interface: str, values: list[float], says: str
 ) -> None:
-    arm = Arm(ArmConfig(urdf=URDF, interface=interface))
+    arm = Arm(ARM.build({'servo_interface': interface}))
     command_input = ArmCommandInput.of(arm, 'base_link', 'tool0')
     data = LabelledArrayEncoder(6).encode(protocol.sample_echo(0), values)
     with pytest.raises(Rejected, match=re.escape(says)) as refused:
@@ -142,7 +143,7 @@ def test_a_command_past_a_joint_limit_is_refused_naming_the_joint_and_its_limit(
 def test_a_non_finite_command_a_wrong_size_or_a_twist_in_an_unknown_frame_is_refused_with_its_reason(
     interface: str, data: bytes, kind: str, says: str
 ) -> None:
-    arm = Arm(ArmConfig(urdf=URDF, interface=interface))
+    arm = Arm(ARM.build({'servo_interface': interface}))
     with pytest.raises(Rejected, match=re.escape(says)) as refused:
         ArmCommandInput.of(arm, 'base_link', 'tool0').decode(data, arm.flange_rotation)
     assert refused.value.kind == kind
@@ -150,7 +151,7 @@ def test_a_non_finite_command_a_wrong_size_or_a_twist_in_an_unknown_frame_is_ref
 
 def test_the_joint_velocity_limits_are_the_urdfs() -> None:
     slower = URDF.replace('velocity="3.141592653589793"', 'velocity="1.5"')
-    arm = Arm(ArmConfig(urdf=slower, interface='joint_velocities'))
+    arm = Arm(replace(ARM.build({'servo_interface': 'joint_velocities'}), urdf=slower))
     assert np.array_equal(arm.velocity_limit_rad_per_s, np.full(6, 1.5))
     arm.advance(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 10.0]))
     assert arm.setpoint_rad[5] - arm.config.model.home_rad[5] == pytest.approx(1.5 / arm.config.rate_hz)
@@ -177,13 +178,13 @@ KEEP_BODIES = '<mujoco><compiler fusestatic="false" discardvisual="true" balance
 )
 def test_a_urdf_that_is_not_the_simulated_arm_is_refused_with_its_reason(urdf: str, says: str) -> None:
     with pytest.raises(StageError, match=re.escape(says)):
-        Arm(ArmConfig(urdf=urdf))
+        Arm(replace(ARM.build({}), urdf=urdf))
 
 
 def test_the_sensors_low_pass_follows_a_step_as_a_first_order_filter() -> None:
     """sensor.lowpass_hz: the cell's filter, on every component (here the force's z)."""
     cutoff, rate = 20.0, 500.0
-    params = SensorParams(noise_std_n=0.0, range_n=200.0, bits=0, lowpass_samples=lowpass_samples(cutoff, rate))
+    params = node_sensor(noise_std_n=0.0, range_n=200.0, bits=0, lowpass_samples=lowpass_samples(cutoff, rate))
     sensor = WrenchSensor(params, params)
     step = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])
     first = sensor.measure(np.zeros(6))
@@ -191,6 +192,6 @@ def test_the_sensors_low_pass_follows_a_step_as_a_first_order_filter() -> None:
     tau = rate / (2 * math.pi * cutoff)  # samples
     expected = [10.0 * (1 - math.exp(-(n + 1) / tau)) for n in range(50)]
     assert first[2] == 0.0 and np.allclose(readings, expected, rtol=1e-12)
-    plain = WrenchSensor(SensorParams(noise_std_n=0.0, range_n=200.0, bits=0), params)
+    plain = WrenchSensor(node_sensor(noise_std_n=0.0, range_n=200.0, bits=0), params)
     plain.measure(np.zeros(6))
     assert plain.measure(step)[2] == 10.0

@@ -13,12 +13,14 @@ import pinocchio as pin
 import pytest
 
 from force_control.core.chain import Chain
-from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.arm import Arm
 from sim_stage.arm.description import FLANGE, TOOL_MASS_KG, TOOL_TIP, UR5E, dh_transform, joint_names, urdf
 from sim_stage.arm.model import HOME_RAD, ArmModelParams, Indices, build, flange_reading, spring_force_n
+from sim_stage.arm.params import ARM
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 URDF = (CONFIG / 'sim_arm.urdf').read_text(encoding='utf-8')
+MODEL = ARM.build({}).model  # sim_arm's defaults
 G = 9.81
 
 
@@ -75,7 +77,7 @@ def test_each_link_carries_urs_mass_at_urs_centre_of_mass() -> None:
 
 @pytest.fixture(scope='module')
 def home() -> tuple[mujoco.MjModel, mujoco.MjData, Indices]:
-    model = build(URDF, ArmModelParams())
+    model = build(URDF, MODEL)
     data = mujoco.MjData(model)
     at = Indices.of(model)
     data.qpos[at.qpos] = HOME_RAD
@@ -123,7 +125,7 @@ def press(
 
 
 def test_pressing_on_a_table_the_tared_sensor_reads_the_springs_force_pushing_the_tool_back() -> None:
-    environment, spring, normal = press(ArmModelParams(), np.array([0.0, 0.0, -0.006]))
+    environment, spring, normal = press(MODEL, np.array([0.0, 0.0, -0.006]))
     assert spring > 10.0  # the tip went 6 mm down onto a plate 2 mm below it
     assert float(environment @ normal) == pytest.approx(spring, rel=0.01)  # static: the spring's force, up
 
@@ -131,9 +133,7 @@ def test_pressing_on_a_table_the_tared_sensor_reads_the_springs_force_pushing_th
 def test_pressing_on_a_wall_the_force_is_along_the_walls_normal() -> None:
     """A wall facing -x of the base, 2 mm in front of the tip: the tool pushed along +x."""
     tip = np.array([-0.4919, -0.1333, 0.3759])
-    wall = replace(
-        ArmModelParams(), plate_position_m=tuple(tip + np.array([0.014, 0.0, 0.0])), plate_normal=(-1.0, 0.0, 0.0)
-    )
+    wall = replace(MODEL, plate_position_m=tuple(tip + np.array([0.014, 0.0, 0.0])), plate_normal=(-1.0, 0.0, 0.0))
     environment, spring, normal = press(wall, np.array([0.006, 0.0, 0.0]))
     assert spring > 10.0
     assert float(environment @ normal) == pytest.approx(spring, rel=0.01)
@@ -155,7 +155,7 @@ def test_the_joint_servos_hold_the_arm_against_gravity(home: tuple[mujoco.MjMode
 def test_pinocchios_chain_of_the_urdf_is_mujocos_arm() -> None:
     """The controller's kinematics (pinocchio) and the simulation's (MuJoCo) read the same URDF
     alike: tool0's pose at home and at random poses, to 1e-9."""
-    arm = Arm(ArmConfig(urdf=URDF))
+    arm = Arm(ARM.build({}))
     chain = Chain(URDF, 'base_link', 'tool0')
     assert chain.joint_names == arm.joints
     rng = np.random.default_rng(3)

@@ -33,8 +33,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from force_control import protocol
 from force_control_msgs.msg import ArmTruth
 from rosgraph import RELIABLE, Processes, graph, processes
-from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.arm import Arm
 from sim_stage.arm.model import HOME_RAD
+from sim_stage.arm.params import ARM
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 URDF = (CONFIG / 'sim_arm.urdf').read_text(encoding='utf-8')
@@ -101,7 +102,7 @@ def procs(tmp_path: Path) -> Iterator[Processes]:
 def test_a_joint_command_late_by_one_or_three_ticks_moves_the_force_only_as_its_set_point_path(
     procs: Processes,
 ) -> None:
-    rates = Arm(ArmConfig(urdf=URDF)).joint_velocities_for(SPEED)
+    rates = Arm(ARM.build({})).joint_velocities_for(SPEED)
     procs.start(
         'sim_arm', '-p', f'rate_hz:={RATE_HZ:.1f}', '-p', 'command_timeout_ms:=1000.0', '-p', 'extrapolate_ticks:=100',
         name='arm',

@@ -6,18 +6,17 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from axis_models import ideal_plant, node_sensor, scenario_of
 
 from force_control.config import DEFAULTS
 from force_control.core.laws import FLAG_BLENDING
 from force_control.core.safety import StopReason
-from sim_stage.models.plant_params import PlantParams
-from sim_stage.models.sensor import SensorParams
 from sim_stage.offline import simulate
-from sim_stage.scenario import Scenario, SimulationError
+from sim_stage.scenario import SimulationError
 from sim_stage.stepwise import simulate_stepwise
 
 K = 86.9
-STAGE = PlantParams(
+STAGE = ideal_plant(
     coulomb_n=8.0,
     stiction_n=12.0,
     viscous_ns_per_m=50.0,
@@ -29,30 +28,30 @@ SINE = replace(DEFAULTS.reference, type='sine', offset_n=0.3, amplitude_n=0.2, f
 
 RIDE_THROUGH = 'ttca, dropouts: stale stops shorter than stale_resume ride through, a longer one latches'
 SCENARIOS = [
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='ttca', gamma_hat_initial=0.02),
         reference=SINE,
         plant=STAGE,
         duration_s=3.0,
         label='ttca, friction, noise',
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='spr'),
         reference=replace(SINE, frequency_hz=3.0),
         plant=replace(STAGE, inner_loop='pi', k_i_n_per_m=2e5),
-        sensor=SensorParams(latency_samples=3, dropout_probability=0.05, seed=9),
+        sensor=node_sensor(latency_samples=3, dropout_probability=0.05, seed=9),
         duration_s=3.0,
         label='spr, PI loop, latency, dropouts',
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='ttc'),
         reference=replace(DEFAULTS.reference, type='step', offset_n=0.0, amplitude_n=0.5, start_time_s=0.2),
         plant=replace(STAGE, initial_position_m=-0.001, stiffness_schedule=((1.5, 300.0),)),
-        sensor=SensorParams(bias_n=0.01, seed=4),
+        sensor=node_sensor(bias_n=0.01, seed=4),
         duration_s=3.0,
         label='ttc, off the surface, stiffness step, bias',
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='ttca'),
         reference=replace(DEFAULTS.reference, type='chirp', duration_s=2.0),
         plant=replace(STAGE, inner_loop='exact'),
@@ -60,7 +59,7 @@ SCENARIOS = [
         feedforward='analytic',
         label='ttca, exact loop, chirp, analytic feed-forward',
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='ttc'),
         reference=replace(
             DEFAULTS.reference, type='ramp', offset_n=0.3, amplitude_n=1.5, start_time_s=0.5, duration_s=1.0
@@ -69,30 +68,30 @@ SCENARIOS = [
         duration_s=3.0,
         label='ttc, ramp past the force limit: over-force stop',
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='spr'),
         reference=SINE,
         plant=STAGE,
-        sensor=SensorParams(dropout_probability=0.3, seed=2),
+        sensor=node_sensor(dropout_probability=0.3, seed=2),
         limits=replace(DEFAULTS.limits, sensor_timeout_ns=3_000_000),
         duration_s=3.0,
         label='spr, dropouts longer than the sensor timeout: stale stop',
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='ttca', gamma_hat_initial=0.02),
         reference=SINE,
         plant=STAGE,
-        sensor=SensorParams(dropout_probability=0.3, seed=2),
+        sensor=node_sensor(dropout_probability=0.3, seed=2),
         limits=replace(DEFAULTS.limits, sensor_timeout_ns=3_000_000, stale_resume_ns=6_000_000),
         duration_s=3.0,
         label=RIDE_THROUGH,
     ),
-    Scenario(
+    scenario_of(
         law=replace(DEFAULTS.law, controller='ttc'),
         reference=SINE,
         plant=replace(STAGE, servo_interface='position'),
         command=replace(DEFAULTS.command, interface='position'),
-        sensor=SensorParams(dropout_probability=0.3, seed=5),
+        sensor=node_sensor(dropout_probability=0.3, seed=5),
         limits=replace(DEFAULTS.limits, sensor_timeout_ns=3_000_000, stale_resume_ns=1_000_000_000),
         duration_s=3.0,
         label='ttc on a position servo, every stale stop ridden through',
@@ -177,11 +176,11 @@ def test_scenarios_in_one_batch_do_not_influence_each_other() -> None:
 
 
 def test_command_computed_from_sample_n_is_applied_over_n_to_n_plus_1() -> None:
-    scenario = Scenario(
+    scenario = scenario_of(
         law=replace(DEFAULTS.law, controller='spr', k_f=0.5),
         reference=SINE,
-        plant=PlantParams(inner_loop='exact', initial_position_m=0.3 / K),
-        sensor=SensorParams(noise_std_n=0.0, bits=0),
+        plant=ideal_plant(inner_loop='exact', initial_position_m=0.3 / K),
+        sensor=node_sensor(noise_std_n=0.0, bits=0),
         duration_s=0.5,
     )
     tr = simulate([scenario])

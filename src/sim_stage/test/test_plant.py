@@ -8,18 +8,18 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from axis_models import ideal_plant, node_sensor
 
 from force_control.errors import ParamsError
 from sim_stage.calibration import position_response, position_servo_gain
 from sim_stage.models.plant import Plant
 from sim_stage.models.plant_params import PlantParams, schedule_from_flat
-from sim_stage.models.sensor import SensorParams
-from sim_stage.stage_config import load_stage
+from sim_stage.stage_config import STAGE, load_stage
 
 K = 86.9
 M = 412.0
 KV = 30000.0
-FRICTION = PlantParams(
+FRICTION = ideal_plant(
     coulomb_n=8.0,
     stiction_n=12.0,
     viscous_ns_per_m=50.0,
@@ -48,7 +48,7 @@ def run_constant(params: PlantParams, command: float, time_s: float, dt: float) 
 
 
 def test_rk4_is_fourth_order_and_exact_to_1e_12_at_1_ms_without_friction() -> None:
-    params = PlantParams(initial_position_m=0.0)  # in contact from the start: linear dynamics
+    params = ideal_plant(initial_position_m=0.0)  # in contact from the start: linear dynamics
     exact_x, exact_v = exact_p_loop(0.01, 0.2)
     errors = []
     for dt in (8e-3, 4e-3, 2e-3):
@@ -74,7 +74,7 @@ def test_with_stick_slip_friction_1_ms_steps_are_within_the_sensor_resolution_an
     reference = sine_run(replace(FRICTION, substeps=512))
     error_1 = np.abs(sine_run(FRICTION) - reference).max()
     error_64 = np.abs(sine_run(replace(FRICTION, substeps=64)) - reference).max()
-    assert error_1 < SensorParams().resolution_n
+    assert error_1 < node_sensor().resolution_n
     assert error_64 < error_1 / 10
 
 
@@ -94,7 +94,7 @@ def test_sliding_friction_leaves_a_velocity_error_of_coulomb_over_kv() -> None:
 
 
 def test_torque_speed_line_limits_acceleration_and_top_speed() -> None:
-    params = PlantParams(force_limit_n=1000.0, no_load_speed_m_per_s=0.5, stiffness_n_per_m=0.0)
+    params = ideal_plant(force_limit_n=1000.0, no_load_speed_m_per_s=0.5, stiffness_n_per_m=0.0)
     plant = run_constant(params, 10.0, 1e-3, 1e-3)  # huge demand: saturated from rest
     assert plant.velocity_m_per_s == pytest.approx(1000.0 / M * 1e-3, rel=0.01)
     plant = run_constant(params, 10.0, 20.0, 1e-3)
@@ -102,25 +102,25 @@ def test_torque_speed_line_limits_acceleration_and_top_speed() -> None:
 
 
 def test_command_limit_clips_the_velocity_reference() -> None:
-    params = PlantParams(command_limit_m_per_s=0.1, stiffness_n_per_m=0.0, inner_loop='exact')
+    params = ideal_plant(command_limit_m_per_s=0.1, stiffness_n_per_m=0.0, inner_loop='exact')
     plant = run_constant(params, 3.0, 0.1, 1e-3)
     assert plant.velocity_m_per_s == 0.1
 
 
 def test_exact_loop_moves_by_command_times_dt() -> None:
-    plant = run_constant(PlantParams(inner_loop='exact'), 0.02, 0.5, 1e-3)
+    plant = run_constant(ideal_plant(inner_loop='exact'), 0.02, 0.5, 1e-3)
     assert plant.position_m == pytest.approx(0.01, abs=1e-15)
 
 
 def test_contact_is_a_unilateral_linear_spring() -> None:
     for position, force in ((-0.01, 0.0), (0.0, 0.0), (0.01, 0.869)):
-        plant = Plant(PlantParams(initial_position_m=position))
+        plant = Plant(ideal_plant(initial_position_m=position))
         assert plant.contact_force_n() == pytest.approx(force)
 
 
 def test_non_backdrivable_axis_ignores_the_contact_force() -> None:
-    stiff = replace(PlantParams(stiffness_n_per_m=1e6, initial_position_m=0.0), backdrivable=False)
-    free = PlantParams(stiffness_n_per_m=0.0, initial_position_m=0.0)
+    stiff = replace(ideal_plant(stiffness_n_per_m=1e6, initial_position_m=0.0), backdrivable=False)
+    free = ideal_plant(stiffness_n_per_m=0.0, initial_position_m=0.0)
     a = run_constant(stiff, 0.01, 0.1, 1e-3)
     b = run_constant(free, 0.01, 0.1, 1e-3)
     assert a.position_m == b.position_m
@@ -129,7 +129,7 @@ def test_non_backdrivable_axis_ignores_the_contact_force() -> None:
 
 
 def test_stiffness_schedule_steps_in_time() -> None:
-    params = PlantParams(stiffness_n_per_m=100.0, stiffness_schedule=((1.0, 200.0), (2.0, 50.0)))
+    params = ideal_plant(stiffness_n_per_m=100.0, stiffness_schedule=((1.0, 200.0), (2.0, 50.0)))
     np.testing.assert_array_equal(params.stiffness_at([0.0, 0.999, 1.0, 1.5, 2.0, 9.0]), [100, 100, 200, 200, 50, 50])
     plant = Plant(replace(params, initial_position_m=0.001, inner_loop='exact'))
     for _ in range(1000):
@@ -151,13 +151,15 @@ def test_pi_loop_removes_the_coulomb_velocity_error() -> None:
         ({'mass_kg': 0.0}, 'mass_kg'),
         ({'coulomb_n': 5.0, 'stiction_n': 4.0}, 'stiction_n'),
         ({'substeps': 0}, 'substeps'),
-        ({'stiffness_schedule': ((2.0, 1.0), (1.0, 1.0))}, 'stiffness_schedule'),
+        ({'stiffness_schedule': [2.0, 1.0, 1.0, 1.0]}, 'stiffness_schedule'),
+        ({'stiffness_schedule': [1.0, -1.0]}, 'stiffness_schedule'),
         ({'k_v_ns_per_m': math.nan}, 'k_v_ns_per_m'),
     ],
 )
 def test_invalid_plant_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
+    """The table's rows (bounds, choices) and its cross checks (check_plant) refuse them."""
     with pytest.raises(ParamsError, match=named):
-        replace(PlantParams(), **changes)  # type: ignore[arg-type]
+        STAGE.build(changes)
 
 
 def test_odd_length_flat_schedule_is_rejected() -> None:
@@ -166,7 +168,7 @@ def test_odd_length_flat_schedule_is_rejected() -> None:
 
 
 def test_an_exact_position_servo_on_its_ramp_follows_the_set_points_exactly() -> None:
-    plant = Plant(PlantParams(inner_loop='exact', servo_interface='position', k_p_per_s=62.9), 1e-3)
+    plant = Plant(ideal_plant(inner_loop='exact', servo_interface='position', k_p_per_s=62.9), 1e-3)
     for n in range(1, 200):
         setpoint = 1e-3 * math.sin(0.05 * n)
         plant.step(setpoint)
@@ -184,6 +186,6 @@ def test_the_position_servo_has_the_closed_loop_response_of_its_model(frequency_
 
 
 def test_a_velocity_servo_is_unchanged_by_a_position_gain() -> None:
-    velocity = run_constant(PlantParams(), 0.01, 0.2, 1e-3)
-    with_gain = run_constant(PlantParams(k_p_per_s=62.9), 0.01, 0.2, 1e-3)
+    velocity = run_constant(ideal_plant(), 0.01, 0.2, 1e-3)
+    with_gain = run_constant(ideal_plant(k_p_per_s=62.9), 0.01, 0.2, 1e-3)
     assert (velocity.position_m, velocity.velocity_m_per_s) == (with_gain.position_m, with_gain.velocity_m_per_s)

@@ -7,11 +7,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from axis_models import node_sensor, scenario_of
 
 from force_control.errors import ParamsError
 from sim_stage.models.sensor import Sensor, SensorParams, SensorStreams
+from sim_stage.stage_config import STAGE
 
-QUIET = SensorParams(noise_std_n=0.0)
+QUIET = node_sensor(noise_std_n=0.0)
 
 
 def readings(params: SensorParams, forces: list[float] | np.ndarray) -> np.ndarray:
@@ -36,7 +38,7 @@ def test_over_range_reads_as_the_rail() -> None:
 def test_bias_adds_and_noise_has_the_configured_deviation() -> None:
     biased = readings(replace(QUIET, bias_n=0.01, bits=0), [0.3])
     assert biased[0] == pytest.approx(0.31)
-    noisy = readings(SensorParams(noise_std_n=1e-3, bits=0, seed=3), np.zeros(20000))
+    noisy = readings(node_sensor(noise_std_n=1e-3, bits=0, seed=3), np.zeros(20000))
     assert noisy.std() == pytest.approx(1e-3, rel=0.03)
     assert abs(noisy.mean()) < 5e-5
 
@@ -54,7 +56,7 @@ def test_dropouts_are_nan_at_the_configured_rate() -> None:
 
 
 def test_same_seed_same_readings_and_other_seed_other_readings() -> None:
-    params = SensorParams(noise_std_n=1e-3, dropout_probability=0.1, seed=11)
+    params = node_sensor(noise_std_n=1e-3, dropout_probability=0.1, seed=11)
     forces = np.full(5000, 0.3)
     a, b = readings(params, forces), readings(params, forces)
     np.testing.assert_array_equal(a, b)
@@ -72,7 +74,7 @@ def test_streams_do_not_depend_on_the_block_size() -> None:
 
 
 def test_reset_replays_the_same_stream() -> None:
-    sensor = Sensor(SensorParams(noise_std_n=1e-3, seed=2))
+    sensor = Sensor(node_sensor(noise_std_n=1e-3, seed=2))
     first = [sensor.measure(0.3) for _ in range(10)]
     sensor.reset()
     assert [sensor.measure(0.3) for _ in range(10)] == first
@@ -81,16 +83,17 @@ def test_reset_replays_the_same_stream() -> None:
 @pytest.mark.parametrize(
     ('changes', 'named'),
     [
-        ({'noise_std_n': -1.0}, 'noise_std_n'),
-        ({'bits': 40}, 'bits'),
-        ({'latency_samples': 1000}, 'latency'),
-        ({'dropout_probability': 1.5}, 'dropout'),
-        ({'range_n': math.nan}, 'range_n'),
+        ({'sensor.noise_std_n': -1.0}, 'noise_std_n'),
+        ({'sensor.bits': 40}, 'bits'),
+        ({'sensor.latency_samples': 1000}, 'latency'),
+        ({'sensor.dropout_probability': 1.5}, 'dropout'),
+        ({'sensor.range_n': math.nan}, 'range_n'),
     ],
 )
 def test_invalid_sensor_params_are_rejected_with_the_name(changes: dict[str, object], named: str) -> None:
+    """The table's rows refuse them (the model's dataclass has no checks of its own)."""
     with pytest.raises(ParamsError, match=named):
-        SensorParams(**changes)  # type: ignore[arg-type]
+        STAGE.build(changes)
 
 
 def test_the_low_pass_is_the_same_in_the_step_by_step_sensor_and_the_compiled_simulator() -> None:
@@ -101,10 +104,9 @@ def test_the_low_pass_is_the_same_in_the_step_by_step_sensor_and_the_compiled_si
     from force_control.config import DEFAULTS
     from sim_stage.models.sensor import lowpass_samples
     from sim_stage.offline import simulate
-    from sim_stage.scenario import Scenario
     from sim_stage.stepwise import simulate_stepwise
 
-    raw = Scenario(law=DEFAULTS.law, reference=DEFAULTS.reference, duration_s=0.5)
+    raw = scenario_of(law=DEFAULTS.law, reference=DEFAULTS.reference, duration_s=0.5)
     filtered = replace(raw, sensor=replace(raw.sensor, noise_std_n=0.01, lowpass_samples=lowpass_samples(50.0, 1000.0)))
     compiled, stepwise = simulate([filtered]), simulate_stepwise(filtered)
     assert np.array_equal(compiled.measured_n, stepwise.measured_n, equal_nan=True)

@@ -17,7 +17,7 @@ TWIST = ServoInput('twist', 'tool0', (0.0, 0.0, -1.0))
 
 @pytest.mark.parametrize('interface', ['velocity', 'position'])
 def test_an_array_of_one_element_is_taken_with_its_sample_echo(interface: str) -> None:
-    servo = ServoInput(interface)
+    servo = ServoInput(interface, 'ft_sensor', (0.0, 0.0, 1.0))
     assert servo.decode(encode_float64_array(sample_echo(7_000_000), [0.25])) == Command(0.25, 7_000_000, True)
     assert servo.decode(encode_float64_array('safe_stop', [0.0])) == Command(0.0, None, True)
     assert servo.decode(encode_float64_array('', [0.0])) == Command(0.0, None, False)
@@ -29,7 +29,7 @@ def test_an_array_of_one_element_is_taken_with_its_sample_echo(interface: str) -
 )
 def test_an_array_of_another_size_or_not_finite_is_refused(values: list[float], kind: str, says: str) -> None:
     with pytest.raises(Rejected, match=says) as rejected:
-        ServoInput('position').decode(encode_float64_array(sample_echo(1), values))
+        ServoInput('position', 'ft_sensor', (0.0, 0.0, 1.0)).decode(encode_float64_array(sample_echo(1), values))
     assert rejected.value.kind == kind and 'position command' in rejected.value.reason
 
 

@@ -24,8 +24,9 @@ from force_control import protocol
 from force_control.core.chain import Chain
 from force_control_msgs.msg import ArmTruth
 from rosgraph import Processes, graph, processes
-from sim_stage.arm.arm import Arm, ArmConfig
+from sim_stage.arm.arm import Arm
 from sim_stage.arm.description import joint_names
+from sim_stage.arm.params import ARM
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 URDF = (CONFIG / 'sim_arm.urdf').read_text(encoding='utf-8')
@@ -67,7 +68,7 @@ def start_arm(procs: Processes, *args: str) -> None:
 
 
 def test_the_arm_presses_on_the_plate_and_its_wrench_says_the_springs_force(procs: Processes) -> None:
-    rates = Arm(ArmConfig(urdf=URDF)).joint_velocities_for(DOWN)  # at home: straight down, for a while
+    rates = Arm(ARM.build({})).joint_velocities_for(DOWN)  # at home: straight down, for a while
     start_arm(procs, '-p', 'wait_for_controller_s:=30.0')
     with graph() as g:
         wrenches = g.collect(WrenchStamped, protocol.WRENCH_TOPIC, RELIABLE)

@@ -11,6 +11,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from axis_models import ideal_plant, node_sensor, scenario_of
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -20,13 +21,11 @@ from force_control.core.reference import ReferenceParams, evaluate, feedforward_
 from force_control.core.servo import pi_force_gain_limit
 from sim_stage.models.plant import Plant
 from sim_stage.models.plant_params import PlantParams
-from sim_stage.models.sensor import SensorParams
 from sim_stage.offline import simulate
-from sim_stage.scenario import Scenario
 
-IDEAL_SENSOR = SensorParams(noise_std_n=0.0, bits=0)
+IDEAL_SENSOR = node_sensor(noise_std_n=0.0, bits=0)
 K = 86.9
-EXACT_LOOP = PlantParams(inner_loop='exact', stiffness_n_per_m=K)
+EXACT_LOOP = ideal_plant(inner_loop='exact', stiffness_n_per_m=K)
 FAST = settings(max_examples=25, deadline=None)
 
 
@@ -66,7 +65,7 @@ def test_exact_tracking_ttc_and_ttca_drive_df_below_1e_6_within_20_s_and_spr_doe
     )
     plant = preloaded(EXACT_LOOP, 0.3)
     runs = [
-        Scenario(law=replace(base, controller=c), reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=20.0)
+        scenario_of(law=replace(base, controller=c), reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=20.0)
         for c in ('spr', 'ttc', 'ttca')
     ]
     tr = simulate(runs)
@@ -137,7 +136,7 @@ def test_ttca_lyapunov_function_never_increases_and_gamma_hat_stays_bounded(
     )
     tr = simulate(
         [
-            Scenario(
+            scenario_of(
                 law=law,
                 reference=sine(0.3, amplitude, frequency),
                 plant=preloaded(EXACT_LOOP, 0.3),
@@ -179,10 +178,10 @@ def test_every_k_f_is_stable_under_a_p_velocity_loop(k_f: float, backdrivable: b
     assert rate > 0
     dt = whole_ns(min(1e-3, 0.2 / (K * k_f), 0.2 * m / kv))
     duration = min(60.0, 12.0 / rate)
-    plant = preloaded(PlantParams(mass_kg=m, k_v_ns_per_m=kv, backdrivable=backdrivable), 0.3)
+    plant = preloaded(ideal_plant(mass_kg=m, k_v_ns_per_m=kv, backdrivable=backdrivable), 0.3)
     law = replace(DEFAULTS.law, controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
     ref = replace(DEFAULTS.reference, type='constant', offset_n=0.35)
-    tr = simulate([Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)])
+    tr = simulate([scenario_of(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)])
     # A backdrivable P servo holds the contact force with a velocity error, so the loop settles
     # at df* = -f_d / (1 + k_v k_f) rather than 0: stability means converging to it.
     settled = -0.35 / (1 + kv * k_f) if backdrivable else 0.0
@@ -206,7 +205,7 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
     assert math.isfinite(limit) and limit > 0
     kb = K if backdrivable else 0.0
     plant = preloaded(
-        PlantParams(mass_kg=mass, k_v_ns_per_m=kv, inner_loop='pi', k_i_n_per_m=ki, backdrivable=backdrivable), 0.3
+        ideal_plant(mass_kg=mass, k_v_ns_per_m=kv, inner_loop='pi', k_i_n_per_m=ki, backdrivable=backdrivable), 0.3
     )
     ref = replace(DEFAULTS.reference, type='constant', offset_n=0.35)
     scenarios, spans = [], []
@@ -224,7 +223,7 @@ def test_pi_velocity_loop_is_stable_just_below_the_computed_k_f_limit_and_unstab
     for k_f, dt in scenarios:
         law = replace(DEFAULTS.law, controller='spr', k_f=k_f, velocity_limit_m_per_s=1e3)
         tr = simulate(
-            [Scenario(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)]
+            [scenario_of(law=law, reference=ref, plant=plant, sensor=IDEAL_SENSOR, duration_s=duration, dt_s=dt)]
         )
         df = np.abs(tr.force_error_n[0])
         quarter = df.size // 4

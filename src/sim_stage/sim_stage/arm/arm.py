@@ -50,7 +50,7 @@ the stage's sensor model (bias, seeded noise, range, converter, dropouts).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -80,18 +80,18 @@ _BLOCK = 4096
 
 @dataclass(frozen=True)
 class ArmConfig:
-    """The simulated arm: its URDF, physics, sample rate, command interface and flange sensor."""
+    """The simulated arm: its URDF, physics, sample rate, command interface and flange sensor.
+
+    No defaults here: the sim_arm table (sim_stage.arm.params) holds them."""
 
     urdf: str
-    model: ArmModelParams = field(default_factory=ArmModelParams)
-    rate_hz: float = 500.0
-    interface: str = 'joint_positions'
-    twist_damping: float = 0.05  # lambda of the damped least squares (m, rad)
-    extrapolate_ticks: int = 5  # joint_positions: how far behind (ticks) a late command's path is continued
-    force_sensor: SensorParams = field(default_factory=lambda: SensorParams(noise_std_n=0.05, range_n=200.0, bits=16))
-    torque_sensor: SensorParams = field(
-        default_factory=lambda: SensorParams(noise_std_n=0.002, range_n=10.0, bits=16, seed=1)
-    )
+    model: ArmModelParams
+    rate_hz: float
+    interface: str
+    twist_damping: float  # lambda of the damped least squares (m, rad)
+    extrapolate_ticks: int  # joint_positions: how far behind (ticks) a late command's path is continued
+    force_sensor: SensorParams
+    torque_sensor: SensorParams
 
     @property
     def dt_s(self) -> float:

@@ -68,33 +68,28 @@ HOME_RAD = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 
 @dataclass(frozen=True)
 class ArmModelParams:
-    """The physics of the simulated arm and its plate (SI units)."""
+    """The physics of the simulated arm and its plate (SI units).
 
-    timestep_s: float = 0.0005
-    servo_bandwidth_hz: float = 20.0
-    servo_damping_ratio: float = 1.0
-    plate_stiffness_n_per_m: float = 1e4
-    # A damping elastomer's mount (loss factor about 0.5, damping ratio about half that), as a
-    # ratio so that a stiffness sweep keeps the surface's kind: plain rubber rings longer (0.02-0.07).
-    plate_damping_ratio: float = 0.25
-    plate_mass_kg: float = 1.0
+    No defaults and no checks here: the sim_arm table (sim_stage.arm.params) holds each one's
+    default, bounds and unit, and the reasons for the defaults."""
+
+    timestep_s: float
+    servo_bandwidth_hz: float
+    servo_damping_ratio: float
+    plate_stiffness_n_per_m: float
+    plate_damping_ratio: float
+    plate_mass_kg: float
     # The plate's surface: a point on it (the centre) and its outward normal (unit), in the base frame.
-    plate_position_m: tuple[float, float, float] = (-0.4919, -0.1333, 0.3739)
-    plate_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    plate_shape: str = 'flat'
-    cylinder_radius_m: float = 0.2
-    cylinder_axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
-    friction: float = 0.3
-    # Eight timesteps: at two (1 ms) the tool's contact chattered while it slid (a 0.5 mm slip
-    # threw the contact force between 0.4 and 20 N in consecutive samples, the spring's steady at
-    # 8 N); at eight it is still far stiffer than the plate's spring.
-    contact_time_constant_s: float = 0.004
-    # The friction's reference (see the module docstring): slower than the normal's, so that a
-    # slide's friction does not push the contact open; its impedance ratio, so that the friction
-    # is Coulomb's down to a slow creep.
-    friction_time_constant_s: float = 0.1
-    impratio: float = 100.0
-    home_rad: tuple[float, ...] = HOME_RAD
+    plate_position_m: tuple[float, float, float]
+    plate_normal: tuple[float, float, float]
+    plate_shape: str
+    cylinder_radius_m: float
+    cylinder_axis: tuple[float, float, float]
+    friction: float
+    contact_time_constant_s: float
+    friction_time_constant_s: float
+    impratio: float
+    home_rad: tuple[float, ...]
 
 
 def _quat_z_to(normal: FloatArray) -> FloatArray:

@@ -1,8 +1,9 @@
 """The sim_arm parameter table: one row per ROS parameter of the ``sim_arm`` node, and the
 ArmConfig the rows build (force_control.paramspec.Table).
 
-The physics defaults are the model's own (sim_stage.arm.model.ArmModelParams) and the sensor's
-a 6-axis cell of +-200 N and +-10 N m; every row but ``paused`` and ``hold_at_s`` is read-only
+Each row holds its default, bounds and unit and the field it fills; the dataclasses
+(sim_stage.arm.model.ArmModelParams, sim_stage.arm.arm.ArmConfig) have none. The sensor is a
+6-axis cell of +-200 N and +-10 N m; every row but ``paused`` and ``hold_at_s`` is read-only
 (the model is compiled once, at start).
 """
 
@@ -16,15 +17,13 @@ from force_control.paramspec import Fill, ParamSpec, Table, Values
 from force_control.ros.scheduling import SCHEDULING_PARAMS
 from sim_stage.arm.arm import INTERFACES, ArmConfig
 from sim_stage.arm.description import BASE_LINK, FLANGE
-from sim_stage.arm.model import HOME_RAD, PLATE_SHAPES, ArmModelParams
-from sim_stage.graph.spec import default_config_dir
+from sim_stage.arm.model import HOME_RAD, PLATE_SHAPES
+from sim_stage.config_dir import default_config_dir
 from sim_stage.models.sensor import MAX_LATENCY_SAMPLES, lowpass_samples
 from sim_stage.params import MODES, check_holds
 
 NODE_NAME = 'sim_arm'
 URDF_FILE = 'sim_arm.urdf'
-MODEL = ArmModelParams()
-FORCE, TORQUE = ArmConfig(urdf='').force_sensor, ArmConfig(urdf='').torque_sensor
 
 
 def read_urdf(path: str) -> str:
@@ -249,7 +248,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'servo.bandwidth_hz',
         float,
-        MODEL.servo_bandwidth_hz,
+        20.0,
         "each joint servo's bandwidth at the home pose",
         'Hz',
         0.1,
@@ -260,7 +259,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'servo.damping_ratio',
         float,
-        MODEL.servo_damping_ratio,
+        1.0,
         "each joint servo's damping ratio",
         '',
         0.05,
@@ -271,7 +270,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'physics.timestep_s',
         float,
-        MODEL.timestep_s,
+        0.0005,
         "MuJoCo's step (a sample period is a whole number of them)",
         's',
         1e-5,
@@ -282,7 +281,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.position_m',
         list,
-        list(MODEL.plate_position_m),
+        [-0.4919, -0.1333, 0.3739],
         "a point of the plate's surface, in the base frame",
         'm',
         read_only=True,
@@ -291,7 +290,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.normal',
         list,
-        list(MODEL.plate_normal),
+        [0.0, 0.0, 1.0],
         "the plate surface's outward normal, in the base frame (+z: a table; horizontal: a wall)",
         '1',
         read_only=True,
@@ -300,7 +299,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.shape',
         str,
-        MODEL.plate_shape,
+        'flat',
         'the surface: flat (a 400 x 400 mm plate) or cylinder (the top of one, under plate.position_m)',
         choices=PLATE_SHAPES,
         read_only=True,
@@ -309,7 +308,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.cylinder_radius_m',
         float,
-        MODEL.cylinder_radius_m,
+        0.2,
         "the cylinder's radius (plate.shape cylinder)",
         'm',
         0.01,
@@ -320,7 +319,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.cylinder_axis',
         list,
-        list(MODEL.cylinder_axis),
+        [0.0, 1.0, 0.0],
         "the cylinder's axis, in the base frame, perpendicular to plate.normal (plate.shape cylinder)",
         '1',
         read_only=True,
@@ -329,7 +328,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.stiffness_n_per_m',
         float,
-        MODEL.plate_stiffness_n_per_m,
+        1e4,
         "the plate's spring",
         'N/m',
         1.0,
@@ -337,10 +336,12 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
         fills=('model.plate_stiffness_n_per_m',),
     ),
+    # A damping elastomer's mount (loss factor about 0.5, damping ratio about half that), as a ratio
+    # so that a stiffness sweep keeps the surface's kind.
     ParamSpec(
         'plate.damping_ratio',
         float,
-        MODEL.plate_damping_ratio,
+        0.25,
         "the plate's damping, of critical (0.25: a fixture's damping elastomer mount; plain rubber 0.02-0.07)",
         '',
         0.0,
@@ -351,7 +352,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.mass_kg',
         float,
-        MODEL.plate_mass_kg,
+        1.0,
         "the plate's mass (its weight compensated)",
         'kg',
         1e-3,
@@ -362,7 +363,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'plate.friction',
         float,
-        MODEL.friction,
+        0.3,
         'sliding friction coefficient of the tool on the plate',
         '',
         0.0,
@@ -370,10 +371,13 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
         fills=('model.friction',),
     ),
+    # Eight timesteps: at two (1 ms) the tool's contact chattered while it slid (a 0.5 mm slip threw
+    # the contact force between 0.4 and 20 N in consecutive samples); at eight it is still far stiffer
+    # than the plate's spring.
     ParamSpec(
         'contact.time_constant_s',
         float,
-        MODEL.contact_time_constant_s,
+        0.004,
         "the tool's contact: MuJoCo's time constant (stiff against the spring; below about 4 timesteps it chatters)",
         's',
         1e-4,
@@ -381,10 +385,12 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
         fills=('model.contact_time_constant_s',),
     ),
+    # Slower than the normal's, so that a slide's friction does not push the contact open
+    # (sim_stage.arm.model).
     ParamSpec(
         'contact.friction_time_constant_s',
         float,
-        MODEL.friction_time_constant_s,
+        0.1,
         "the contact's friction: MuJoCo's solreffriction time constant (faster pushes a sliding contact open)",
         's',
         1e-3,
@@ -392,10 +398,11 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
         fills=('model.friction_time_constant_s',),
     ),
+    # Its impedance ratio: the friction is Coulomb's down to a slow creep.
     ParamSpec(
         'contact.impratio',
         float,
-        MODEL.impratio,
+        100.0,
         "MuJoCo's friction-to-normal impedance ratio (elliptic cones; lower lets the friction creep)",
         '',
         1.0,
@@ -403,7 +410,7 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
         fills=('model.impratio',),
     ),
-    *_sensor_rows('sensor.force', 'force_sensor', 'N', FORCE.noise_std_n, FORCE.range_n, FORCE.seed),
+    *_sensor_rows('sensor.force', 'force_sensor', 'N', 0.05, 200.0, 0),  # a 6-axis cell of +-200 N
     ParamSpec(
         'sensor.dropout_probability',
         float,
@@ -413,9 +420,10 @@ ARM_PARAMS: tuple[ParamSpec, ...] = (
         0.0,
         1.0,
         read_only=True,
-        fills=('force_sensor.dropout_probability',),
+        # The whole wrench: the torque cell's is the force cell's (sim_stage.arm.arm.WrenchSensor).
+        fills=('force_sensor.dropout_probability', 'torque_sensor.dropout_probability'),
     ),
-    *_sensor_rows('sensor.torque', 'torque_sensor', 'N m', TORQUE.noise_std_n, TORQUE.range_n, TORQUE.seed),
+    *_sensor_rows('sensor.torque', 'torque_sensor', 'N m', 0.002, 10.0, 1),  # and +-10 N m
     *SCHEDULING_PARAMS,
 )
 

@@ -14,7 +14,8 @@ from force_control import layouts
 from force_control_bags import decode
 from force_control_bags.analysis import analyse
 from force_control_bags.chunks import read_topic_buffers
-from force_control_bags.reader import Bag, BagError
+from force_control_bags.format import BagError
+from force_control_bags.reader import Bag
 from force_control_bags.run import JOINT_TOPIC, RunData, at_stamps, load_run
 from force_control_bags.series import ARM_TRUTH_TOPIC
 from force_control_bags.topics import SURFACE_NORMAL_TOPIC, TARGET_TOPICS

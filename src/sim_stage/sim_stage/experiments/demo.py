@@ -28,10 +28,12 @@ from force_control_bags.plots import path_on_surface
 from force_control_bags.reader import Bag, open_bag
 from force_control_bags.run import STATE_TOPIC
 from force_control_bags.series import bag_series
-from sim_stage.arm.model import PLATE_HALF_SIZE_M, ArmModelParams
+from sim_stage.arm.model import PLATE_HALF_SIZE_M
+from sim_stage.arm.params import ARM as ARM_TABLE
 from sim_stage.arm.params import NODE_NAME as ARM
+from sim_stage.config_dir import default_config_dir
 from sim_stage.graph.processes import stop_on_sigterm
-from sim_stage.graph.spec import CONTROLLER, DEMO_PARAMS_FILE, GRAPH_FILE, RECORDER, STAGE, default_config_dir
+from sim_stage.graph.spec import CONTROLLER, DEMO_PARAMS_FILE, GRAPH_FILE, RECORDER, STAGE
 from sim_stage.graph.supervisor import Supervisor
 
 POSE_PATH = 'pose_path'
@@ -83,7 +85,7 @@ def run_demo(duration_s: float, out: Path, name: str = '', arm: bool = False, pa
         overlay[CONTROLLER] = {**demo_controller_overlay(), 'reference.amplitude_n': 0.0}
         # Where the streamed frame (tool0) may go: over the plate (a table, 400 x 400 mm about its
         # point), from the surface up the tool's length and more.
-        (x, y, z), (hx, hy, _) = ArmModelParams().plate_position_m, PLATE_HALF_SIZE_M
+        (x, y, z), (hx, hy, _) = ARM_TABLE.build({}).model.plate_position_m, PLATE_HALF_SIZE_M
         workspace = [x - hx, y - hy, z, x + hx, y + hy, z + 0.3]
         overlay[POSE_PATH] = {'path.shape': path, **POLISH_PATH, 'path.workspace_m': workspace}
         what = (

@@ -61,7 +61,8 @@ from force_control.pose_path_params import POSE_PATH, POSE_PATH_NODE, PosePathCo
 from sim_stage.arm.arm import ArmConfig
 from sim_stage.arm.params import ARM as ARM_TABLE
 from sim_stage.arm.params import NODE_NAME as ARM
-from sim_stage.graph.spec import CONTROLLER, GRAPH_FILE, STAGE, default_config_dir, launch_nodes
+from sim_stage.config_dir import default_config_dir
+from sim_stage.graph.spec import CONTROLLER, GRAPH_FILE, STAGE, launch_nodes
 from sim_stage.stage_config import StageConfig, load_stage
 
 TOP_KEYS = {

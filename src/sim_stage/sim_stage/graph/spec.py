@@ -18,6 +18,7 @@ import yaml
 
 from force_control.errors import ForceControlError
 from force_control.paramspec import ParamValue, yaml_file
+from sim_stage.config_dir import default_config_dir
 
 MODES = ('realtime', 'lockstep')
 RECORDER, CONTROLLER, STAGE = 'bag_recorder', 'outer_force_controller', 'sim_stage'
@@ -59,18 +60,6 @@ class LaunchNode:
             text = yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()
             args += ['-p', f'{name}:={text}']
         return args
-
-
-def default_config_dir() -> Path:
-    """config/ of the source tree, else the installed share/sim_stage/config."""
-    source = Path(__file__).resolve().parents[2] / 'config'  # src/sim_stage/config
-    if (source / 'graph.yaml').is_file():
-        return source
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        return source
-    return Path(get_package_share_directory('sim_stage')) / 'config'
 
 
 def installed_package_config(config_dir: Path) -> Callable[[str], Path] | None:

@@ -1,9 +1,10 @@
 """The simulated axis's parameters and the float64 layouts its kernels read and write.
 
-``PlantParams`` holds the physical and structural parameters of the axis (SI units), checks
-them and packs them into the flat parameter vector the numba kernels of sim_stage.models.plant
-take; the ``P_*`` and ``S_*`` constants name the slots of that vector and of the state vector,
-and ``schedule_from_flat`` turns the ROS parameter form of a stiffness schedule into pairs.
+``PlantParams`` holds the physical and structural parameters of the axis (SI units) and packs
+them into the flat parameter vector the numba kernels of sim_stage.models.plant take; the
+``P_*`` and ``S_*`` constants name the slots of that vector and of the state vector,
+``check_plant`` holds the cross checks of the values, and ``schedule_from_flat`` turns the ROS
+parameter form of a stiffness schedule into pairs.
 """
 
 from __future__ import annotations
@@ -11,13 +12,12 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from force_control.errors import ParamsError
-from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -58,58 +58,32 @@ N_STATE = 5
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Physical and structural parameters of the axis (SI units)."""
+    """Physical and structural parameters of the axis (SI units).
 
-    mass_kg: float = 412.0
-    inner_loop: str = 'p'
-    k_v_ns_per_m: float = 30000.0
-    k_i_n_per_m: float = 0.0
-    force_limit_n: float = math.inf
-    no_load_speed_m_per_s: float = math.inf
-    command_limit_m_per_s: float = math.inf
-    coulomb_n: float = 0.0
-    stiction_n: float = 0.0
-    stribeck_velocity_m_per_s: float = 1e-3
-    viscous_ns_per_m: float = 0.0
-    stick_velocity_m_per_s: float = 1e-6
-    surface_position_m: float = 0.0
-    stiffness_n_per_m: float = 86.9
-    stiffness_schedule: tuple[tuple[float, float], ...] = field(default=())
-    backdrivable: bool = True
-    substeps: int = 1
-    initial_position_m: float = 0.0
-    initial_velocity_m_per_s: float = 0.0
-    servo_interface: str = 'velocity'
-    k_p_per_s: float = 0.0  # position loop gain (position servo), 1/s
+    No defaults and no checks here: the sim_stage table (sim_stage.params) holds each one's
+    default, bounds and unit, and sim_stage.stage_config its cross checks (:func:`check_plant`)."""
 
-    def __post_init__(self) -> None:
-        if self.inner_loop not in INNER_LOOPS:
-            msg = f'inner_loop {self.inner_loop!r} is not one of {", ".join(INNER_LOOPS)}'
-            raise ParamsError(msg)
-        if self.servo_interface not in SERVO_INTERFACES:
-            msg = f'servo_interface {self.servo_interface!r} is not one of {", ".join(SERVO_INTERFACES)}'
-            raise ParamsError(msg)
-        require_number('k_p_per_s', self.k_p_per_s, minimum=0.0)
-        require_number('mass_kg', self.mass_kg, minimum=0.0, exclusive_minimum=True)
-        for name in ('force_limit_n', 'no_load_speed_m_per_s', 'command_limit_m_per_s'):
-            require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True, finite=False)
-        for name in ('stribeck_velocity_m_per_s', 'stick_velocity_m_per_s'):
-            require_number(name, getattr(self, name), minimum=0.0, exclusive_minimum=True)
-        for name in ('k_v_ns_per_m', 'k_i_n_per_m', 'coulomb_n', 'stiction_n', 'viscous_ns_per_m', 'stiffness_n_per_m'):
-            require_number(name, getattr(self, name), minimum=0.0)
-        for name in ('surface_position_m', 'initial_position_m', 'initial_velocity_m_per_s'):
-            require_number(name, getattr(self, name))
-        if self.stiction_n < self.coulomb_n:
-            msg = f'stiction_n = {self.stiction_n!r} must be >= coulomb_n = {self.coulomb_n!r}'
-            raise ParamsError(msg)
-        require_number('substeps', self.substeps, minimum=1, maximum=1000)
-        times = [t for t, _ in self.stiffness_schedule]
-        if any(b <= a for a, b in itertools.pairwise(times)):
-            msg = f'stiffness_schedule times {times} must be strictly increasing'
-            raise ParamsError(msg)
-        if any(not (k >= 0 and math.isfinite(k)) for _, k in self.stiffness_schedule):
-            msg = f'stiffness_schedule {self.stiffness_schedule} has a stiffness that is not >= 0'
-            raise ParamsError(msg)
+    mass_kg: float
+    inner_loop: str
+    k_v_ns_per_m: float
+    k_i_n_per_m: float
+    force_limit_n: float
+    no_load_speed_m_per_s: float
+    command_limit_m_per_s: float
+    coulomb_n: float
+    stiction_n: float
+    stribeck_velocity_m_per_s: float
+    viscous_ns_per_m: float
+    stick_velocity_m_per_s: float
+    surface_position_m: float
+    stiffness_n_per_m: float
+    stiffness_schedule: tuple[tuple[float, float], ...]
+    backdrivable: bool
+    substeps: int
+    initial_position_m: float
+    servo_interface: str
+    k_p_per_s: float  # position loop gain (position servo), 1/s
+    initial_velocity_m_per_s: float = 0.0  # no row sets it: the stage starts at rest
 
     def to_array(self) -> FloatArray:
         """The parameter vector in the kernels' layout."""
@@ -148,6 +122,20 @@ class PlantParams:
         for start_s, stiffness in self.stiffness_schedule:
             k = np.where(t >= start_s, stiffness, k)
         return k
+
+
+def check_plant(plant: PlantParams) -> None:
+    """The plant's cross checks (each value's own bounds are its row's): ParamsError naming the value."""
+    if plant.stiction_n < plant.coulomb_n:
+        msg = f'stiction_n = {plant.stiction_n!r} must be >= coulomb_n = {plant.coulomb_n!r}'
+        raise ParamsError(msg)
+    times = [t for t, _ in plant.stiffness_schedule]
+    if any(b <= a for a, b in itertools.pairwise(times)):
+        msg = f'stiffness_schedule times {times} must be strictly increasing'
+        raise ParamsError(msg)
+    if any(not (k >= 0 and math.isfinite(k)) for _, k in plant.stiffness_schedule):
+        msg = f'stiffness_schedule {plant.stiffness_schedule} has a stiffness that is not >= 0'
+        raise ParamsError(msg)
 
 
 def schedule_from_flat(flat: Sequence[float]) -> tuple[tuple[float, float], ...]:

@@ -21,7 +21,6 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.core.jit import kernel
-from force_control.paramspec import require_number
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -43,26 +42,19 @@ _BLOCK = 4096
 
 @dataclass(frozen=True)
 class SensorParams:
-    """Force sensor model (SI units)."""
+    """Force sensor model (SI units).
 
-    noise_std_n: float = 1e-4
-    bias_n: float = 0.0
-    range_n: float = 2.0
-    bits: int = 16
-    latency_samples: int = 0
-    dropout_probability: float = 0.0
-    seed: int = 0
-    lowpass_samples: float = 0.0  # the low-pass's time constant in samples; 0: none
+    No defaults and no checks here: the simulators' tables (sim_stage.params, sim_stage.arm.params)
+    hold each one's default, bounds and unit."""
 
-    def __post_init__(self) -> None:
-        require_number('noise_std_n', self.noise_std_n, minimum=0.0)
-        require_number('bias_n', self.bias_n)
-        require_number('range_n', self.range_n, minimum=0.0, exclusive_minimum=True)
-        require_number('bits', self.bits, minimum=0, maximum=32)
-        require_number('latency_samples', self.latency_samples, minimum=0, maximum=MAX_LATENCY_SAMPLES)
-        require_number('dropout_probability', self.dropout_probability, minimum=0.0, maximum=1.0)
-        require_number('seed', self.seed, minimum=0, maximum=2**63 - 1)
-        require_number('lowpass_samples', self.lowpass_samples, minimum=0.0)
+    noise_std_n: float
+    bias_n: float
+    range_n: float
+    bits: int
+    latency_samples: int
+    dropout_probability: float
+    seed: int
+    lowpass_samples: float  # the low-pass's time constant in samples; 0: none
 
     @property
     def resolution_n(self) -> float:
