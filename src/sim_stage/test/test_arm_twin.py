@@ -191,3 +191,48 @@ def test_an_approach_from_free_space_switches_to_contact_without_overshoot() -> 
     assert not contact[:first].any() and contact[first] and contact[first + 50 :].all()
     assert (~contact[first:]).sum() <= 1
     assert np.nanmax(force) < 15.0 + 0.5  # the sine's peak (10 + 5 N) and the noise, no impact
+
+
+def test_the_turns_force_peak_is_the_servos_compliance_coupling_the_frictions_reversal() -> None:
+    """arm_sliding's TTCA at 20 mm/s, where the line turns back: the friction on the tip swings
+    by 2 mu f_d = 6 N along the path while the tip stands (stuck), and the joint servos'
+    compliance at the tip (J K^-1 J^T, its normal-tangential term) turns that into a push along
+    the normal, uncorrected k C_nt / (1 + k C_nn) of it (k: the plate and the contact in series).
+    The force loop takes it up with the time constant c / k_f (c: the compliance the law's
+    motion meets: at least the plate's, at most the plate's and the servos' in series) while the
+    friction turns over. Driven by the friction as it turned, that loop predicts the peak the
+    twin gives: 1.03 to 1.24 N against 1.08 N measured (10.8 % of f_d)."""
+    experiment = load_experiment('arm_sliding', CONFIG)
+    (case,) = (c for c in experiment.cases() if c.name == 'controllerttca_v0.02')
+    config, controller = experiment.arm_configs(case)
+    stream = experiment.task_config(case).stream()
+    twin = simulate_arm(config, controller, 6.4, stream=stream)
+    assert stream.began_ns is not None
+    dt = config.dt_s
+    friction = twin.contact[:, 4]  # along x, the line's direction, on the tool
+    after = np.arange(len(friction)) * dt > stream.began_ns / 1e9 + 1.0
+    turn = int(np.argmax(after & (friction > 0)))  # the friction reverses where the line turns back
+    rows = slice(turn - round(0.2 / dt), turn + round(0.3 / dt))
+    swing = friction[rows] - friction[rows][0]
+    assert swing[-1] == pytest.approx(2 * config.model.friction * 10.0, rel=0.05)
+    arm = Arm(config)
+    stiffness = np.array([arm.model.actuator_gainprm[i, 0] for i in arm.at.position_actuators])
+    chain = Chain(config.urdf, 'base_link', 'tool_tip')
+    chain.update(twin.joints_rad[turn])
+    compliance = chain.jacobian[:3] @ np.diag(1 / stiffness) @ chain.jacobian[:3].T
+    tangential, normal = compliance[2, 0], compliance[2, 2]  # the plate's normal is the base's z
+    plate = 1 / config.model.plate_stiffness_n_per_m + 2.2e-6  # the ball's contact (test above)
+    coupling = -tangential / plate / (1 + normal / plate)
+    assert coupling == pytest.approx(0.35, abs=0.02)  # 2.07 N of normal force for the 6 N
+
+    def predicted(seen: float) -> float:
+        tau, error, peak = seen / controller.law.k_f, 0.0, 0.0
+        for step in np.diff(coupling * swing):
+            error += step - error * dt / tau
+            peak = max(peak, error)
+        return peak
+
+    measured = float(np.nanmax(twin.field('df_n')[rows]))
+    assert predicted(plate) < measured < predicted(plate + normal), (predicted(plate), measured)
+    assert measured == pytest.approx(1.08, abs=0.05)
+
