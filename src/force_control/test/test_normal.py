@@ -31,13 +31,14 @@ def tilted(degrees: float) -> tuple[np.ndarray, np.ndarray]:
 def slide(estimate: NormalEstimate, normal: np.ndarray, tangent: np.ndarray, samples: int, speed: float = 0.02,
           friction: float = 0.3, bias: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """Slide along ``tangent`` at ``speed`` pressing 10 N, Coulomb friction against the motion."""
-    position = np.zeros(3)
+    position, axis = np.zeros(3), np.zeros(3)
     for _ in range(samples):
         position = position + tangent * speed * DT
         force = 10.0 * normal - friction * 10.0 * tangent * (1.0 if speed > 0 else 0.0)
         sensed = DOWN.T @ force + (np.zeros(3) if bias is None else bias)
-        estimate.update(sensed, DOWN, position, DT, True)
+        estimate.update(sensed, DOWN, position, DT, True, axis)
     assert estimate.normal is not None
+    assert np.allclose(axis, DOWN.T @ estimate.normal, rtol=0.0, atol=1e-15)  # the force axis, in the sensor frame
     return estimate.normal
 
 
@@ -58,7 +59,7 @@ def test_it_starts_on_the_configured_axis_and_holds_at_rest_and_out_of_contact()
     estimate = NormalEstimate(PARAMS, AXIS)
     at_rest = slide(estimate, normal, tangent, 500, speed=0.0)
     assert np.allclose(at_rest, [0.0, 0.0, 1.0]) and estimate.updates == 0
-    estimate.update(DOWN.T @ (3.0 * tangent), DOWN, np.ones(3), DT, False)  # lifted off, moved
+    estimate.update(DOWN.T @ (3.0 * tangent), DOWN, np.ones(3), DT, False, np.zeros(3))  # lifted off, moved
     assert np.allclose(estimate.normal, [0.0, 0.0, 1.0])
 
 
@@ -83,7 +84,7 @@ def test_the_tare_takes_the_tools_weight_out_of_the_force_vector() -> None:
     estimate = NormalEstimate(PARAMS, AXIS)
     assert estimate.tare() is None  # no samples out of contact yet
     for _ in range(PARAMS.tare_samples):
-        estimate.update(weight, DOWN, np.zeros(3), DT, False)
+        estimate.update(weight, DOWN, np.zeros(3), DT, False, np.zeros(3))
     assert np.allclose(estimate.tare(), weight)
     assert angle(slide(estimate, normal, tangent, 1000, bias=weight), normal) < 0.01
 

@@ -235,4 +235,3 @@ def test_the_turns_force_peak_is_the_servos_compliance_coupling_the_frictions_re
     measured = float(np.nanmax(twin.field('df_n')[rows]))
     assert predicted(plate) < measured < predicted(plate + normal), (predicted(plate), measured)
     assert measured == pytest.approx(1.08, abs=0.05)
-

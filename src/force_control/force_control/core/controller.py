@@ -242,7 +242,7 @@ class ControllerCore:
         normal = self.normal if force_n is not None and self._joints is not None else None
         if normal is not None:
             assert force_n is not None and self._joints is not None
-            reading_n = float(normal.force_in_sensor(force_n) @ self._joints.axis)
+            reading_n = normal.reading(force_n, self._joints.axis)
         if math.isfinite(position_m):
             self._last_position_m = position_m
         if joints_rad is not None:
@@ -312,8 +312,7 @@ class ControllerCore:
                 assert force_n is not None
                 chain = self._joints.chain
                 touching = self._law.in_contact and not latch.latched
-                estimate = normal.update(force_n, chain.rotation, chain.position, time_base.since_s, touching)
-                self._joints.axis = chain.rotation.T @ estimate
+                normal.update(force_n, chain.rotation, chain.position, time_base.since_s, touching, self._joints.axis)
             command = self._last_command if latch.latched else command
         self._law.set_lead_limited(limited)
         self._last_command = command

@@ -254,7 +254,6 @@ class JointCommand:
         self._start: tuple[FloatArray, FloatArray] | None = None
         self._following = False  # the last step went toward a target
         self._no_feedforward = np.zeros(6)
-        self._feedforward = np.zeros(6)
         self._reference = np.zeros(n)
         self._previous_rates = np.zeros(n)
         self._out = np.zeros(n)
@@ -359,8 +358,7 @@ class JointCommand:
             gain, feedforward = self.params.hold_gain_per_s, self._no_feedforward
         else:
             goal, orientation, gain = target.position_m, target.rotation, self.params.motion_gain_per_s
-            feedforward = self._feedforward
-            feedforward[:3], feedforward[3:] = target.linear_m_per_s, target.angular_rad_per_s
+            feedforward = target.twist
         answer = joint_command_step(
             self._p,
             self._s,

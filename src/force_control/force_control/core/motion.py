@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -35,6 +35,8 @@ WRONG_FRAME = 'wrong_frame'
 NO_ROTATION = 'zero_quaternion'
 OUT_OF_REACH = 'out_of_reach'
 TOO_FAST = 'too_fast'
+_ZERO = np.zeros(3)
+_ZERO.flags.writeable = False  # the still target's twist, shared
 
 
 @dataclass(frozen=True)
@@ -45,19 +47,25 @@ class Target:
     rotation: FloatArray  # 3 x 3, the frame's axes in the base frame
     linear_m_per_s: FloatArray
     angular_rad_per_s: FloatArray
+    # Both, as the joint command's kernel takes them fed forward: made once, not per sample.
+    twist: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'twist', np.concatenate((self.linear_m_per_s, self.angular_rad_per_s)))
 
 
 def rotation_of(x: float, y: float, z: float, w: float) -> FloatArray:
     """The rotation matrix of the quaternion (x, y, z, w) (normalised: a ROS quaternion need not be unit)."""
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / n, y / n, z / n, w / n
+    # One flat list, reshaped: a nested one costs numpy three times as long (a target per message).
     return np.array(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
         ]
-    )
+    ).reshape(3, 3)  # fmt: skip
 
 
 def quaternion_of(r: FloatArray) -> tuple[float, float, float, float]:
@@ -83,6 +91,7 @@ class MotionTarget:
         self.base_frame = base_frame
         self.max_speed_m_per_s = max_speed_m_per_s  # a target twist faster than this is refused
         self.reach = reach  # the arm's first joint (base frame) and its reach from there (m); None: unchecked
+        self._centre = None if reach is None else tuple(float(v) for v in reach[0])  # math.dist's fast form
         self.refused: Counter[str] = Counter()
         self.accepted = 0
         self._pose: tuple[int, FloatArray, FloatArray] | None = None  # arrival (ns), position, rotation
@@ -118,13 +127,13 @@ class MotionTarget:
         if refused is not None:
             return refused
         values = (*position, *quaternion)
-        if not all(math.isfinite(v) for v in values):
+        if not all(map(math.isfinite, values)):
             return self._refuse(NOT_FINITE, f'refused a target pose that is not finite: {list(values)!r}')
-        if math.sqrt(sum(q * q for q in quaternion)) < 1e-6:
+        if math.hypot(*quaternion) < 1e-6:
             return self._refuse(NO_ROTATION, 'refused a target pose whose quaternion is zero: it is no orientation')
-        if self.reach is not None:
-            centre, reach = self.reach
-            distance = math.dist(position, centre)
+        if self.reach is not None and self._centre is not None:
+            reach = self.reach[1]
+            distance = math.dist(position, self._centre)
             if distance > reach:
                 return self._refuse(
                     OUT_OF_REACH,
@@ -143,9 +152,9 @@ class MotionTarget:
         refused = self._frame('target twist', frame)
         if refused is not None:
             return refused
-        if not all(math.isfinite(v) for v in (*linear, *angular)):
+        if not all(map(math.isfinite, (*linear, *angular))):
             return self._refuse(NOT_FINITE, f'refused a target twist that is not finite: {[*linear, *angular]!r}')
-        speed = math.sqrt(sum(v * v for v in linear))
+        speed = math.hypot(*linear)
         if speed > self.max_speed_m_per_s:
             return self._refuse(
                 TOO_FAST,
@@ -153,15 +162,16 @@ class MotionTarget:
                 f'{self.max_speed_m_per_s:g} m/s',
             )
         self._twist = (now_ns, np.array(linear, dtype=float), np.array(angular, dtype=float))
-        self._made()
+        self._made(pose=False)
         return None
 
-    def _made(self) -> None:
+    def _made(self, pose: bool = True) -> None:
+        """The targets current() gives, after a new pose (both) or a new twist (the moving one)."""
         if self._pose is None:
             return
         _, position, rotation = self._pose
-        zero = np.zeros(3)
-        self._still = Target(position, rotation, zero, zero)
+        if pose or self._still is None:
+            self._still = Target(position, rotation, _ZERO, _ZERO)
         self._moving = self._still if self._twist is None else Target(position, rotation, *self._twist[1:])
 
     def current(self, now_ns: int) -> Target | None:

@@ -73,16 +73,18 @@ class NormalEstimate:
         """Compile the estimate's kernel now, not on the first slide (as ControllerCore.warm_up)."""
         spare = np.array([0.0, 0.0, 1.0])
         normal_step(spare, np.array([0.0, 0.0, 1.0]), np.zeros(3), np.eye(3), np.array([1e-3, 0.0, 0.0]),
-                    np.zeros(3), 1e-3, 0.0, 1.0, 1.0)  # fmt: skip
+                    np.zeros(3), 1e-3, 0.0, 1.0, 1.0, np.zeros(3))  # fmt: skip
+        tared_along(spare, spare, spare)
+        in_sensor_frame(np.eye(3), spare, np.zeros(3))
 
     def reset(self) -> None:
         """Back to the configured axis (a restart of the loop): the tare is kept."""
         self.normal = None
         self._last_position = None
 
-    def force_in_sensor(self, force_n: FloatArray) -> FloatArray:
-        """The sensor's force less the tare (sensor frame)."""
-        return np.asarray(force_n, dtype=float) - self._tare
+    def reading(self, force_n: FloatArray, axis: FloatArray) -> float:
+        """The sensor's force (its frame) less the tare, along ``axis`` (the sensor frame's)."""
+        return float(tared_along(force_n, self._tare, axis))
 
     def tare(self) -> FloatArray | None:
         """Take the force's bias from the samples out of contact (None if too few yet); returns it."""
@@ -98,22 +100,24 @@ class NormalEstimate:
         position_m: FloatArray,
         interval_s: float,
         in_contact: bool,
+        axis_out: FloatArray,
     ) -> FloatArray:
         """One sample: the sensor's force (its frame, untared), the sensor frame's rotation and
         position in the base frame (the chain's at the measured joints), the time since the
-        sample before; returns the estimate."""
+        sample before; returns the estimate, and writes it into ``axis_out`` in the sensor frame
+        (the joint command's force axis for the next sample)."""
         p = self.params
         if self.normal is None:
             self.normal = rotation @ self._axis
         last, self._last_position = self._last_position, np.array(position_m, dtype=float)
         if not in_contact:
             self._window.append(np.array(force_sensor_n, dtype=float))
-            return self.normal
-        if last is None or interval_s <= 0.0:
+        if not in_contact or last is None or interval_s <= 0.0:
+            in_sensor_frame(rotation, self.normal, axis_out)
             return self.normal
         self.updates += normal_step(
             self.normal,
-            np.asarray(force_sensor_n, dtype=float),
+            force_sensor_n,
             self._tare,
             rotation,
             self._last_position,
@@ -122,8 +126,23 @@ class NormalEstimate:
             p.min_speed_m_per_s,
             p.time_constant_s,
             p.max_rate_rad_per_s,
+            axis_out,
         )
         return self.normal
+
+
+@kernel
+def tared_along(force_sensor: FloatArray, tare: FloatArray, axis: FloatArray) -> float:
+    """(force - tare) . axis, all in the sensor frame."""
+    return float((force_sensor[0] - tare[0]) * axis[0] + (force_sensor[1] - tare[1]) * axis[1]
+                 + (force_sensor[2] - tare[2]) * axis[2])  # fmt: skip
+
+
+@kernel
+def in_sensor_frame(rotation: FloatArray, normal: FloatArray, out: FloatArray) -> None:
+    """``out`` = R^T normal: the base frame's ``normal`` in the sensor frame of rotation R."""
+    for i in range(3):
+        out[i] = rotation[0, i] * normal[0] + rotation[1, i] * normal[1] + rotation[2, i] * normal[2]
 
 
 @kernel
@@ -138,9 +157,30 @@ def normal_step(
     min_speed: float,
     time_constant_s: float,
     max_rate: float,
+    axis_out: FloatArray,
 ) -> int:
-    """One sample's estimate in contact, into ``normal`` (the module docstring's maths): 1 if it
-    moved, 0 if it held (no slide across it, or no push against the surface along it)."""
+    """One sample's estimate in contact, into ``normal`` (the module docstring's maths), and
+    into ``axis_out`` in the sensor frame: 1 if it moved, 0 if it held (no slide across it, or
+    no push against the surface along it)."""
+    moved = _learn(normal, force_sensor, tare, rotation, position, last, interval_s, min_speed, time_constant_s,
+                   max_rate)  # fmt: skip
+    in_sensor_frame(rotation, normal, axis_out)
+    return moved
+
+
+@kernel
+def _learn(
+    normal: FloatArray,
+    force_sensor: FloatArray,
+    tare: FloatArray,
+    rotation: FloatArray,
+    position: FloatArray,
+    last: FloatArray,
+    interval_s: float,
+    min_speed: float,
+    time_constant_s: float,
+    max_rate: float,
+) -> int:
     # Learning needs a slide across the surface, not a press into it: the motion across the
     # estimate fast enough. The friction is along the whole motion, which lies on the surface.
     velocity = (position - last) / interval_s
