@@ -170,7 +170,7 @@ def test_a_task_experiment_through_the_graph_gives_the_twins_figures_and_draws_t
     """arm_tilt's tracking TTCA case, a 20 mm line: sim_arm, the controller, pose_path and the
     recorder as processes in lockstep, the figures along the path from the bag (the path
     replayed on its samples, the normal estimate from its topic), are the offline twin's to the
-    digit, and --plots draws the case from the bag."""
+    digit, --plots draws the case from the bag, and the report takes the figures from it too."""
     case = (
         'arm_tilt', '--duration', '3.5', '--sweep', 'outer_force_controller.normal.tracking=true',
         '--sweep', 'outer_force_controller.controller=ttca', '--sweep', 'pose_path.path.length_m=0.02',
@@ -188,6 +188,13 @@ def test_a_task_experiment_through_the_graph_gives_the_twins_figures_and_draws_t
     assert {k: bag[k] for k in moving} == {k: twin[k] for k in moving}
     drawn = sorted((tmp_path / 'plots').iterdir())
     assert len(drawn) == 1 and drawn[0].stat().st_size > 10_000, drawn
+    # The report takes the same figures from the bag, afresh.
+    report = run('report', *case, '--bags', str(tmp_path / 'bags'), '--out', str(tmp_path / 'report'), timeout=600)
+    assert report.returncode == 0, report.stderr[-3000:]
+    text = (tmp_path / 'report' / 'report.md').read_text(encoding='utf-8')
+    assert 'outer_force_controller, pose_path, bag_recorder' in text
+    rms = f'moving_rms_pct {bag["case"]} {bag["moving_rms_pct"]:.3g};'
+    assert rms in text, text
 
 
 def test_plots_draw_each_task_cases_path_and_an_experiment_without_a_task_is_refused(tmp_path: Path) -> None:

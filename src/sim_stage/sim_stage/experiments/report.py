@@ -150,7 +150,8 @@ def experiment_section(experiment: Experiment, bags_dir: Path, out_dir: Path) ->
         experiment.description + '.',
         '',
         f'{len(cases)} cases of {experiment.duration_s:g} s simulated, through the node graph '
-        f'({experiment.simulator} in lockstep, outer_force_controller, bag_recorder); bags in '
+        f'({experiment.simulator} in lockstep, outer_force_controller, '
+        f'{"pose_path, " if experiment.task is not None else ""}bag_recorder); bags in '
         f'`{bags_dir / experiment.name}`.',
         '',
     ]
