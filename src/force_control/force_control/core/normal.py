@@ -112,22 +112,22 @@ class NormalEstimate:
         last, self._last_position = self._last_position, np.array(position_m, dtype=float)
         if not in_contact:
             self._window.append(np.array(force_sensor_n, dtype=float))
-        if not in_contact or last is None or interval_s <= 0.0:
+        if in_contact and last is not None and interval_s > 0.0:
+            self.updates += normal_step(
+                self.normal,
+                force_sensor_n,
+                self._tare,
+                rotation,
+                self._last_position,
+                last,
+                float(interval_s),
+                p.min_speed_m_per_s,
+                p.time_constant_s,
+                p.max_rate_rad_per_s,
+                axis_out,
+            )
+        else:
             in_sensor_frame(rotation, self.normal, axis_out)
-            return self.normal
-        self.updates += normal_step(
-            self.normal,
-            force_sensor_n,
-            self._tare,
-            rotation,
-            self._last_position,
-            last,
-            float(interval_s),
-            p.min_speed_m_per_s,
-            p.time_constant_s,
-            p.max_rate_rad_per_s,
-            axis_out,
-        )
         return self.normal
 
 
@@ -160,38 +160,21 @@ def normal_step(
     axis_out: FloatArray,
 ) -> int:
     """One sample's estimate in contact, into ``normal`` (the module docstring's maths), and
-    into ``axis_out`` in the sensor frame: 1 if it moved, 0 if it held (no slide across it, or
-    no push against the surface along it)."""
-    moved = _learn(normal, force_sensor, tare, rotation, position, last, interval_s, min_speed, time_constant_s,
-                   max_rate)  # fmt: skip
-    in_sensor_frame(rotation, normal, axis_out)
-    return moved
-
-
-@kernel
-def _learn(
-    normal: FloatArray,
-    force_sensor: FloatArray,
-    tare: FloatArray,
-    rotation: FloatArray,
-    position: FloatArray,
-    last: FloatArray,
-    interval_s: float,
-    min_speed: float,
-    time_constant_s: float,
-    max_rate: float,
-) -> int:
+    into ``axis_out`` in the sensor frame (:func:`in_sensor_frame`, compiled in): 1 if it
+    moved, 0 if it held (no slide across it, or no push against the surface along it)."""
     # Learning needs a slide across the surface, not a press into it: the motion across the
     # estimate fast enough. The friction is along the whole motion, which lies on the surface.
     velocity = (position - last) / interval_s
     across = velocity - (velocity @ normal) * normal
     if math.sqrt(across @ across) < min_speed:
+        in_sensor_frame(rotation, normal, axis_out)
         return 0
     force = rotation @ (force_sensor - tare)
     along = velocity / math.sqrt(velocity @ velocity)
     normal_force = force - (force @ along) * along
     size = math.sqrt(normal_force @ normal_force)
     if size <= 0.0 or normal_force @ normal <= 0.0:
+        in_sensor_frame(rotation, normal, axis_out)
         return 0  # no push against the surface along this estimate: nothing to learn
     blended = normal + min(interval_s / time_constant_s, 1.0) * (normal_force / size - normal)
     blended /= math.sqrt(blended @ blended)
@@ -203,4 +186,5 @@ def _learn(
         away /= math.sqrt(away @ away)
         blended = math.cos(limit) * normal + math.sin(limit) * away
     normal[:] = blended
+    in_sensor_frame(rotation, normal, axis_out)
     return 1
