@@ -8,10 +8,10 @@ logged, throttled per reason, and counted by reason on /diagnostics; a message b
 arm's description is known is ignored the same way (there is nothing to follow it with yet).
 
 Under sim time a target is taken at its header stamp (the sample it was made for), not at its
-arrival (unless it is zero: no stamp), and a sample waits (bounded) for the task node's word on ``~/target_sync``
-(force_control_msgs/TaskSync) once that stream is live: the task node has handled the sample
-and sent every target for it, the newest stamped ``target_stamp``, which the sample then waits
-for too. So a lockstep run with a task node (force_control's pose_path) is the same every time,
+arrival (unless it is zero: no stamp), and a sample waits (bounded) for the task node's word
+on ``~/target_sync`` (force_control_msgs/TaskSync) once that stream is live: the task node has
+handled the sample and sent every target for it, the newest stamped ``target_stamp``, which
+the sample then waits for too. So a lockstep run with a task node (force_control's pose_path) is the same every time,
 and the arm's offline twin (sim_stage.arm.offline) is that run to the bit. A wait that times
 out is not repeated until the task node's next word: a dead one costs one wait.
 """
