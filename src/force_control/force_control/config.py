@@ -60,15 +60,31 @@ def check_command(config: ControllerConfig, v: Values) -> None:
     """The press direction is a sign; the joint interfaces' chain ends at a named sensor frame."""
     if config.command.press_direction not in (1, -1):
         _refuse(f'press_direction = {config.command.press_direction!r}; accepted: 1 or -1')
-    if config.command.interface in JOINT_INTERFACES and not v.text('sensor_frame_id'):
+    command = config.command
+    if command.twist_follows and command.interface != 'twist':
         _refuse(
-            f"command_interface = {config.command.interface!r} needs sensor_frame_id, the sensor's frame in the "
+            f'twist.follow_targets = true is for the twist interface, not command_interface = '
+            f'{command.interface!r} (the joint interfaces follow targets anyway); accepted: false'
+        )
+    needs = (
+        'twist.follow_targets = true' if command.interface == 'twist' else f'command_interface = {command.interface!r}'
+    )
+    if command.kinematic and not v.text('sensor_frame_id'):
+        _refuse(
+            f"{needs} needs sensor_frame_id, the sensor's frame in the "
             "arm's URDF (the force axis turns with it); accepted: a frame name, not ''"
         )
-    if config.normal.tracking and config.command.interface not in JOINT_INTERFACES:
+    frames = (config.arm.base_frame, v.text('sensor_frame_id'))
+    if command.interface == 'twist' and command.twist_follows and command.twist_frame_id not in frames:
+        _refuse(
+            f'twist.follow_targets = true sends the twist in arm.base_frame or sensor_frame_id, not twist.frame_id = '
+            f'{command.twist_frame_id!r}; accepted: {frames[0]!r} or {frames[1]!r}'
+        )
+    if config.normal.tracking and not command.kinematic:
         _refuse(
             f"normal.tracking = true needs the arm's kinematics: command_interface = "
-            f'{config.command.interface!r}; accepted: one of {", ".join(JOINT_INTERFACES)}, or normal.tracking false'
+            f'{command.interface!r}; accepted: one of {", ".join(JOINT_INTERFACES)}, twist with '
+            'twist.follow_targets true, or normal.tracking false'
         )
 
 

@@ -477,6 +477,18 @@ CONTROLLER_PARAMS: tuple[ParamSpec, ...] = (
         fills=(Fill('command.twist_axis', _unit('twist.axis')),),
     ),
     ParamSpec(
+        'twist.follow_targets',
+        bool,
+        False,
+        "twist interface: send the whole twist of sensor_frame_id - the law's velocity along the force axis "
+        'and the other five components after ~/target_pose, as the joint interfaces do, from the URDF '
+        '(arm.robot_description_file or /robot_description) and /joint_states; twist.frame_id is then '
+        "arm.base_frame or sensor_frame_id (MoveIt Servo with its robot); false: the law's velocity along "
+        'twist.axis only',
+        read_only=True,
+        fills=('command.twist_follows',),
+    ),
+    ParamSpec(
         'sample_rate_hz',
         float,
         1000.0,

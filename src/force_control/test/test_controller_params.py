@@ -213,3 +213,22 @@ def test_the_rows_written_as_generate_parameter_librarys_yaml_keep_every_row() -
             assert validation == {'one_of<>': [list(spec.choices)]}
         elif spec.minimum is not None and spec.maximum is not None:
             assert validation == {'bounds<>': [spec.minimum, spec.maximum]}
+
+
+def test_following_targets_on_the_twist_interface_is_checked_naming_the_accepted() -> None:
+    """twist.follow_targets: the twist interface only, a sensor frame to carry the axis with,
+    and the twist in the base frame or the sensor's (the frames the kinematics can say it in)."""
+    arm = {'command_interface': 'twist', 'twist.follow_targets': True, 'sensor_frame_id': 'tool0'}
+    for frame in ('base_link', 'tool0'):
+        config = load_controller(overrides={**arm, 'twist.frame_id': frame})
+        assert config.command.kinematic and config.command.twist_frame_id == frame
+    with pytest.raises(ParamsError) as refused:
+        load_controller(overrides={**arm, 'twist.frame_id': 'ft_sensor'})
+    assert "not twist.frame_id = 'ft_sensor'; accepted: 'base_link' or 'tool0'" in str(refused.value)
+    with pytest.raises(ParamsError) as refused:
+        load_controller(overrides={'command_interface': 'joint_velocities', 'twist.follow_targets': True,
+                                   'sensor_frame_id': 'tool0'})  # fmt: skip
+    assert "twist.follow_targets = true is for the twist interface, not command_interface = 'joint_velocities'" in str(
+        refused.value
+    )
+    assert not load_controller(overrides={'command_interface': 'twist'}).command.kinematic  # the 1-D twist

@@ -94,5 +94,6 @@ def test_tracking_on_an_interface_without_kinematics_is_refused_naming_it() -> N
         load_controller(overrides={'normal.tracking': True, 'command_interface': 'velocity'})
     assert str(refused.value) == (
         "outer_force_controller parameters: normal.tracking = true needs the arm's kinematics: "
-        "command_interface = 'velocity'; accepted: one of joint_positions, joint_velocities, or normal.tracking false"
+        "command_interface = 'velocity'; accepted: one of joint_positions, joint_velocities, twist with "
+        'twist.follow_targets true, or normal.tracking false'
     )

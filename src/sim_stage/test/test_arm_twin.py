@@ -77,12 +77,20 @@ def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path
     assert twin.field('gamma_hat_m_per_n')[-1] != values['gamma_hat_initial']
 
 
-def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path: Path) -> None:
+# MoveIt Servo's case: the whole twist of tool0, in tool0, from the kinematics.
+FOLLOWING_TWIST = {'twist.frame_id': 'tool0', 'twist.follow_targets': True}
+
+
+@pytest.mark.parametrize('interface', ['joint_positions', 'twist'])
+def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(
+    procs: Processes, tmp_path: Path, interface: str
+) -> None:
     """With the task node pose_path as a third process, streaming a line at its own 100 Hz: the
     twin runs the same PathStream, and the two agree on every sample, before, while and after
     the tool slides (pose_path ticks on the samples under sim time and says so on
-    ~/target_sync, which the controller waits for)."""
-    values = controller_values('joint_positions')
+    ~/target_sync, which the controller waits for). On the joint interfaces, and on the twist
+    interface following the target (twist.follow_targets: the whole twist, as MoveIt Servo takes it)."""
+    values = {**controller_values(interface), **(FOLLOWING_TWIST if interface == 'twist' else {})}
     task = {'path.length_m': 0.01, 'settle_s': 0.2, 'rate_hz': 100.0}
     params = write_params(tmp_path / 'graph.yaml', {'outer_force_controller': values, 'pose_path': task})
     with graph() as g:
@@ -98,7 +106,7 @@ def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(procs: Proc
 
         assert g.spin_until(listening, 60.0), procs.log('path')
         procs.start(
-            'sim_arm', '-p', 'mode:=lockstep', '-p', 'servo_interface:=joint_positions',
+            'sim_arm', '-p', 'mode:=lockstep', '-p', f'servo_interface:={interface}',
             '-p', 'wait_for_controller_s:=60.0', name='arm',
         )  # fmt: skip
         assert g.spin_until(lambda: 'the path is done' in procs.log('path'), 300.0), procs.log('path')
@@ -108,7 +116,7 @@ def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(procs: Proc
     assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
     stream = POSE_PATH.build(task).stream()
     twin = simulate_arm(
-        ARM.build({'servo_interface': 'joint_positions'}), CONTROLLER.build(values), (index[-1] + 1) / RATE_HZ,
+        ARM.build({'servo_interface': interface}), CONTROLLER.build(values), (index[-1] + 1) / RATE_HZ,
         stream=stream,
     )  # fmt: skip
     assert stream.began_ns is not None and stream.done_ns is not None  # the whole line, within the run
@@ -119,6 +127,7 @@ def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(procs: Proc
     travel = twin.tip_m[:, 0] - twin.tip_m[stream.began_ns // round(1e9 / RATE_HZ), 0]
     assert travel.max() == pytest.approx(0.01, abs=1e-3)
     assert 'target sync' not in procs.log('controller')
+    assert not twin.field('stop').any()
 
 
 def experiment_case(name: str, case: str) -> tuple[ArmConfig, ControllerConfig]:

@@ -111,6 +111,15 @@ class CommandParams:
     max_lead_m: float
     twist_axis: tuple[float, float, float]
     twist_frame_id: str  # the frame the twist is in (its header's frame_id)
+    twist_follows: bool  # twist: the whole twist from the arm's kinematics (twist.follow_targets)
+
+    @property
+    def kinematic(self) -> bool:
+        """The command is made from the arm's kinematics (URDF, joint states): a joint interface,
+        or the twist interface following targets."""
+        return self.interface in ('joint_positions', 'joint_velocities') or (
+            self.interface == 'twist' and self.twist_follows
+        )
 
     def to_array(self, period_s: float) -> FloatArray:
         """The parameter vector in the kernel's layout; ``period_s`` the nominal sample period (s)."""

@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.core.command import ArmCommand, CommandParams
-from force_control.core.joint_command import JOINT_INTERFACES, JointCommand, JointSpaceParams
+from force_control.core.joint_command import JointCommand, JointSpaceParams
 from force_control.core.laws import CONTROLLERS, ForceLaw, LawParams
 from force_control.core.motion import ContactGate, MotionTarget
 from force_control.core.normal import NormalEstimate, NormalParams
@@ -133,7 +133,7 @@ class ControllerCore:
 
     def attach(self, joints: JointCommand) -> None:
         """The joint interfaces' kinematics, once the arm's description is known: samples need it."""
-        if self._config.command.interface not in JOINT_INTERFACES:
+        if not self._config.command.kinematic:
             msg = f'command_interface {self._config.command.interface!r} takes no joint command'
             raise ValueError(msg)
         self._joints = joints

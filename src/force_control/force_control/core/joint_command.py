@@ -28,6 +28,9 @@ The twist becomes joint velocities by damped least squares,
 joint would pass its velocity limit (the URDF's), which keeps the tool's direction.
 Then, by interface:
 
+* ``twist`` with ``twist.follow_targets`` (MoveIt Servo): the twist itself, before the damped
+  least squares (Servo does the inverse kinematics), in the base frame or turned into the
+  sensor frame (``twist.frame_id``); the faults and the off-axis speed bound as below.
 * ``joint_velocities``: qd (rad/s), one per joint (ros2_control's forward velocity controller).
 * ``joint_positions``: ``q_ref_n = q_ref_n-1 + qd_n-1 (t_n - t_n-1 - T) + qd_n T`` from the
   measured joints when the loop starts or resumes (ros2_control's forward position controller),
@@ -66,6 +69,8 @@ from force_control.core.safety import StopReason
 FloatArray = npt.NDArray[np.float64]
 
 JOINT_INTERFACES = ('joint_positions', 'joint_velocities')
+# What the kinematics can command: the joints, or (twist.follow_targets) the sensor frame's twist.
+KINEMATIC_INTERFACES = (*JOINT_INTERFACES, 'twist')
 # Six components to control (one along the axis, five held): fewer joints cannot.
 MIN_JOINTS = 6
 
@@ -98,8 +103,9 @@ class Fault:
 
 
 # The parameter vector of the kernel.
-P_DAMPING_SQ, P_MIN_MANIPULABILITY, P_MAX_LEAD, P_PERIOD, P_POSITIONS, P_MAX_SPEED = range(6)
-N_PARAMS = 6
+P_DAMPING_SQ, P_MIN_MANIPULABILITY, P_MAX_LEAD, P_PERIOD, P_POSITIONS, P_MAX_SPEED, P_TWIST = range(7)
+N_PARAMS = 7
+TWIST_NONE, TWIST_BASE, TWIST_SENSOR = 0.0, 1.0, 2.0  # P_TWIST: joints, or the twist in that frame
 # Its state vector.
 S_RUNNING = 0  # 1 once the position reference has started from the measured joints
 S_MANIPULABILITY = 1  # at the last step
@@ -171,6 +177,15 @@ def joint_command_step(
     for k in range(3):
         twist[k] = velocity * direction[k] + off_axis[k]
         twist[3 + k] = gain * rotation_error[k] + feedforward[3 + k]
+    if p[P_TWIST] > 0.5:
+        # The twist itself (MoveIt Servo): in the base frame, or turned into the sensor frame.
+        if p[P_TWIST] > 1.5:
+            for k in range(3):
+                out[k] = rotation[0, k] * twist[0] + rotation[1, k] * twist[1] + rotation[2, k] * twist[2]
+                out[3 + k] = rotation[0, k] * twist[3] + rotation[1, k] * twist[4] + rotation[2, k] * twist[5]
+        else:
+            out[:] = twist
+        return 0
     for k in range(6):
         jjt[k, k] += p[P_DAMPING_SQ]
     rates = jacobian.T @ np.linalg.solve(jjt, twist)
@@ -211,9 +226,10 @@ class JointCommand:
         force_axis: tuple[float, float, float],
         max_lead_m: float,
         period_s: float,
+        twist_in_sensor_frame: bool = False,
     ) -> None:
-        if interface not in JOINT_INTERFACES:
-            msg = f'command_interface {interface!r} is not one of {", ".join(JOINT_INTERFACES)}'
+        if interface not in KINEMATIC_INTERFACES:
+            msg = f'command_interface {interface!r} is not one of {", ".join(KINEMATIC_INTERFACES)}'
             raise ChainError(msg)
         if chain.joints < MIN_JOINTS:
             msg = (
@@ -224,8 +240,11 @@ class JointCommand:
             raise ChainError(msg)
         self.params = params
         self.chain = chain
+        self.interface = interface
         self._positions = interface == 'joint_positions'
-        n = chain.joints
+        self._twist = interface == 'twist'
+        self._twist_in_sensor_frame = twist_in_sensor_frame
+        n = 6 if self._twist else chain.joints  # the command's size
         self._p = np.zeros(N_PARAMS)
         self._p[P_DAMPING_SQ] = params.damping_m**2
         self._p[P_MIN_MANIPULABILITY] = params.min_manipulability
@@ -234,6 +253,8 @@ class JointCommand:
         self.period_s = period_s  # the nominal sample period: the interval when none is given
         self._p[P_POSITIONS] = 1.0 if self._positions else 0.0
         self._p[P_MAX_SPEED] = params.max_speed_m_per_s
+        if self._twist:
+            self._p[P_TWIST] = TWIST_SENSOR if twist_in_sensor_frame else TWIST_BASE
         self._s = np.zeros(N_STATE)
         self._s[S_MANIPULABILITY] = math.nan  # until a step computes it
         # A joint is at a limit when |q - middle| >= half range less the margin (an unbounded
@@ -254,8 +275,8 @@ class JointCommand:
         self._start: tuple[FloatArray, FloatArray] | None = None
         self._following = False  # the last step went toward a target
         self._no_feedforward = np.zeros(6)
-        self._reference = np.zeros(n)
-        self._previous_rates = np.zeros(n)
+        self._reference = np.zeros(chain.joints)
+        self._previous_rates = np.zeros(chain.joints)
         self._out = np.zeros(n)
         self._held = np.zeros(n)
         self.fault: Fault | None = None  # found by the last step
@@ -265,14 +286,15 @@ class JointCommand:
 
     @property
     def joints(self) -> int:
-        return self.chain.joints
+        """The command's size: the chain's joints, or a twist's six components."""
+        return self._out.size
 
     def warm_up(self) -> None:
         """Compile the kernel now, not on the first sample (as ControllerCore.warm_up): a spare
         command that stops at nothing steps once from the middle of the joints' ranges."""
         params = dataclasses.replace(self.params, min_manipulability=0.0, joint_limit_margin_rad=0.0)
-        interface = 'joint_positions' if self._positions else 'joint_velocities'
-        spare = JointCommand(params, self.chain, interface, tuple(self.axis), self._p[P_MAX_LEAD], self.period_s)
+        spare = JointCommand(params, self.chain, self.interface, tuple(self.axis), self._p[P_MAX_LEAD], self.period_s,
+                             self._twist_in_sensor_frame)  # fmt: skip
         spare.step(0.0, np.where(np.isfinite(self._bounds[0]), self._bounds[0], 0.0), stopped=False)
 
     @property

@@ -68,7 +68,7 @@ from force_control.config import CONTROLLER, config_warnings, resting_bound_text
 from force_control.core.chain import Chain, ChainError
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
-from force_control.core.joint_command import JOINT_INTERFACES, JointCommand
+from force_control.core.joint_command import JointCommand
 from force_control.core.safety import StopReason
 from force_control.errors import ForceControlError
 from force_control.params import NODE_NAME
@@ -148,7 +148,7 @@ class OuterForceController(Node):
         # steps once it sees a controller reading its wrench, and a sample that came before the
         # chain could not be answered - the arm would wait for that answer for ever.
         self._wrench_sub: Subscription | None = None
-        if config.command.interface not in JOINT_INTERFACES:
+        if not config.command.kinematic:
             self._subscribe_wrench()
         self._state_wire = ControllerStateEncoder(self._frame_id)
         self._arm = ArmOutput(self, config.command)
@@ -161,7 +161,7 @@ class OuterForceController(Node):
         if self._interface == 'position':
             name = v.text('position.joint_name')
             self._joints = JointStates(self, (name,), 'position.joint_name', timeout_ns, self._ignored.warn)
-        elif self._interface in JOINT_INTERFACES:
+        elif config.command.kinematic:
             source = f'the chain from arm.base_frame to sensor_frame_id = {self._frame_id!r}'
             self._joints = JointStates(self, (), source, timeout_ns, self._ignored.warn)
             self._description = RobotDescription(
@@ -182,7 +182,7 @@ class OuterForceController(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, protocol.DIAGNOSTICS_TOPIC, 10)
         self._desired = DesiredWrench(self, self._core, self._frame_id, self._force_axis, self._ignored)
         self._motion: MotionInput | None = None
-        if self._interface in JOINT_INTERFACES:
+        if config.command.kinematic:
             self._motion = MotionInput(self, lambda: self._core.motion, self._ignored.warn, self._sim_time)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/tare', self._on_tare)
@@ -229,9 +229,11 @@ class OuterForceController(Node):
             return
         try:
             chain = Chain(urdf, config.arm.base_frame, self._frame_id)
+            in_sensor_frame = config.command.twist_frame_id == self._frame_id
             joints = JointCommand(
-                config.arm, chain, self._interface, config.force_axis, config.command.max_lead_m, config.period_s
-            )
+                config.arm, chain, self._interface, config.force_axis, config.command.max_lead_m, config.period_s,
+                in_sensor_frame,
+            )  # fmt: skip
         except ChainError as exc:
             self._description.refuse(f'{exc} ({self._description.source}): the loop is not running')
             return

@@ -75,7 +75,11 @@ class ArmOutput:
         """The answer to the sample stamped ``stamp_ns`` (ns): m/s, or m for a position; or the
         joint interfaces' ``joints``."""
         if self._twist is not None:
-            self._publish(self._twist.encode(stamp_ns, command))
+            # With the kinematics (twist.follow_targets): the whole twist; else the speed along the axis.
+            twist = self._twist
+            self._publish(
+                twist.encode(stamp_ns, command) if joints is None else twist.encode_twist(stamp_ns, joints.tolist())
+            )
         else:
             self._publish(self._array.encode(protocol.sample_echo(stamp_ns), [command] if joints is None else joints))
 

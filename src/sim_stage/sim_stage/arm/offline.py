@@ -32,7 +32,7 @@ import numpy.typing as npt
 from force_control.core.chain import Chain
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
-from force_control.core.joint_command import JOINT_INTERFACES, JointCommand
+from force_control.core.joint_command import JointCommand
 from force_control.core.laws import FLAG_CONTACT
 from force_control.core.motion import quaternion_of
 from force_control.core.paths import PathStream
@@ -102,10 +102,15 @@ def simulate_arm(
         raise StageError(msg)
     arm = Arm(arm_config)
     core = ControllerCore(controller)
-    if (path is not None or stream is not None) and interface not in JOINT_INTERFACES:
-        msg = f'a path needs a joint interface (joint_positions, joint_velocities), not {interface!r}'
+    kinematic = controller.command.kinematic
+    if (path is not None or stream is not None) and not kinematic:
+        msg = (
+            f"a path needs the arm's kinematics: a joint interface (joint_positions, joint_velocities) or "
+            f'twist with twist.follow_targets, not {interface!r}'
+        )
         raise StageError(msg)
-    if interface in JOINT_INTERFACES:
+    twist_in_flange = controller.command.twist_frame_id == FLANGE_FRAME
+    if kinematic:
         chain = Chain(arm_config.urdf, controller.arm.base_frame, sensor_frame)
         core.attach(
             JointCommand(
@@ -115,9 +120,9 @@ def simulate_arm(
                 controller.force_axis,
                 controller.command.max_lead_m,
                 controller.period_s,
+                controller.command.twist_frame_id == sensor_frame,
             )
         )
-    twist_in_flange = controller.command.twist_frame_id == FLANGE_FRAME
     if interface == 'twist' and controller.command.twist_frame_id not in (BASE_FRAME, FLANGE_FRAME):
         msg = f'twist.frame_id {controller.command.twist_frame_id!r}: sim_arm takes {BASE_FRAME!r} or {FLANGE_FRAME!r}'
         raise StageError(msg)
@@ -141,6 +146,10 @@ def simulate_arm(
         """The twist interface's command as sim_arm takes it: along twist.axis, in the base frame."""
         linear = np.array(along(controller.command.twist_axis, speed))
         components = np.concatenate([linear, np.zeros(3)])
+        return as_sent(components)
+
+    def as_sent(components: FloatArray) -> FloatArray:
+        """A twist as sim_arm takes it: turned into the base frame if it came in tool0's."""
         return flange_to_base(components, arm.flange_rotation()) if twist_in_flange else components
 
     for n in range(steps):
@@ -177,7 +186,10 @@ def simulate_arm(
                     if stream is not None:
                         flags, stop = int(answer.state[FLAGS]), answer.state[STOP]
                         stream.controller_state(stamp, bool(flags & FLAG_CONTACT), stop != 0)
-                held = answer.joints if answer.joints is not None else twist(answer.command)
+                if answer.joints is None:
+                    held = twist(answer.command)
+                else:  # the joints', or (twist.follow_targets) the whole twist
+                    held = as_sent(answer.joints) if interface == 'twist' else answer.joints
         core.watch(stamp, found_sample=not sample.dropped)
         if core.stop:
             # The stop's own command, which the node publishes the moment it latches.
