@@ -68,9 +68,9 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     assert codes == [0, 0, 0]
     bag = open_bag(tmp_path / 'stall')
     loop = analyse(bag)['loop']
-    # Visible: the stage counted the ticks whose command did not come, and the servo's timeout;
-    # the controller, the samples it skipped behind newer ones (each still safety-checked).
-    assert loop['late_commands'] >= 0.05 / 0.001 and loop['missing_commands'] >= 1
+    # Visible: the stage counted the ticks whose command did not come; the controller, the
+    # samples it skipped behind newer ones (each still safety-checked).
+    assert loop['late_commands'] >= 0.05 / 0.001
     assert loop['controller_skipped_samples'] >= 1
 
     # The stall: the longest time without a state, by the controller's own write times (the
@@ -87,6 +87,10 @@ def test_a_stalled_controller_shows_in_the_bag_the_servo_rests_and_the_loop_reco
     # through them afterwards and the checks below on every command and force are what holds.
     answered = np.round(run.column('stamp_s') * 1e9).astype(np.int64)
     if (answered[gap + 1] - answered[gap]) / 1e9 >= 0.25:
+        # The stage ran on: its servo's timeout fired (in the second outcome it did not tick
+        # through the stall, and no timeout is due: seen once in a fresh clone's suite, 1535
+        # commands late and none missing).
+        assert loop['missing_commands'] >= 1
         joints = cdr.joint_state(read_topic_buffers(bag, ['/joint_states'])['/joint_states'])
         unanswered = (joints['stamp_ns'] > answered[gap]) & (joints['stamp_ns'] < answered[gap + 1])
         # At rest for at least a third of the stall, not merely at its end: the command the
