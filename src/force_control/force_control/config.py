@@ -15,8 +15,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
+from force_control.core.command import JOINT_INTERFACES
 from force_control.core.controller import ControllerConfig
-from force_control.core.joint_command import JOINT_INTERFACES
 from force_control.core.laws import LOOP_GAIN_DIVERGES, LOOP_GAIN_RINGS, loop_gain
 from force_control.core.servo import pi_force_gain_limit
 from force_control.errors import ParamsError
@@ -66,16 +66,14 @@ def check_command(config: ControllerConfig, v: Values) -> None:
             f'twist.follow_targets = true is for the twist interface, not command_interface = '
             f'{command.interface!r} (the joint interfaces follow targets anyway); accepted: false'
         )
-    needs = (
-        'twist.follow_targets = true' if command.interface == 'twist' else f'command_interface = {command.interface!r}'
-    )
     if command.kinematic and not v.text('sensor_frame_id'):
+        needs = 'twist.follow_targets = true' if command.twist_follows else f'command_interface = {command.interface!r}'
         _refuse(
             f"{needs} needs sensor_frame_id, the sensor's frame in the "
             "arm's URDF (the force axis turns with it); accepted: a frame name, not ''"
         )
     frames = (config.arm.base_frame, v.text('sensor_frame_id'))
-    if command.interface == 'twist' and command.twist_follows and command.twist_frame_id not in frames:
+    if command.twist_follows and command.twist_frame_id not in frames:
         _refuse(
             f'twist.follow_targets = true sends the twist in arm.base_frame or sensor_frame_id, not twist.frame_id = '
             f'{command.twist_frame_id!r}; accepted: {frames[0]!r} or {frames[1]!r}'

@@ -116,7 +116,6 @@ def test_a_path_the_arm_can_run_is_accepted_and_one_out_of_reach_refused_naming_
 
 def test_a_path_that_leaves_the_workspace_is_refused_before_it_begins() -> None:
     chain, u, w = start()
-    chain.update(HOME)
     x, y, z = chain.position
     plate = (x - 0.05, y - 0.05, z - 0.1, x + 0.05, y + 0.05, z + 0.1)  # 100 mm square about the tool
     assert path_problem(replace(BASE, length_m=0.04), chain, HOME, u, w, plate) is None

@@ -117,15 +117,19 @@ def loop_statistics(
     return totals
 
 
+def single_run(bag: Bag) -> RunData:
+    """The run of a bag of one; BagError for a bag of several, which :func:`analyse_runs` analyses."""
+    runs = load_runs(bag)
+    if len(runs) > 1:
+        msg = f'{bag.directory}: it holds {len(runs)} runs (the controller started again while recording)'
+        raise BagError(msg)
+    return runs[0]
+
+
 def analyse(bag: Bag, run: RunData | None = None) -> dict[str, Any]:
     """Every metric of a bag of one run as a JSON-ready dict (``run``: its state, if loaded
     already); BagError for a bag of several runs, which :func:`analyse_runs` analyses."""
-    if run is None:
-        runs = load_runs(bag)
-        if len(runs) > 1:
-            msg = f'{bag.directory}: it holds {len(runs)} runs (the controller started again while recording)'
-            raise BagError(msg)
-        run = runs[0]
+    run = run or single_run(bag)
     until_s = float(run.column('stamp_s')[-1])
     return {'bag': str(bag.directory), **run_metrics(run), 'loop': loop_statistics(bag, until_s)}
 

@@ -43,7 +43,11 @@ def force_while_moving(error_n: FloatArray, normal_force_n: FloatArray) -> tuple
     """The force error's RMS and peak (N) over the samples while the tool moved, and the
     contacts lost there (the true normal force going to 0)."""
     lost = int(np.sum(np.diff((normal_force_n > 0.0).astype(int)) < 0))
-    return math.sqrt(float(np.mean(error_n**2))), float(np.max(np.abs(error_n))), lost
+    return _rms(error_n), float(np.max(np.abs(error_n))), lost
+
+
+def _rms(values: FloatArray) -> float:
+    return math.sqrt(float(np.mean(values**2)))
 
 
 def moving_metrics(
@@ -75,18 +79,18 @@ def moving_metrics(
         'moving_samples': len(error_n),
         'moving_rms_pct': 100.0 * rms / scale,
         'moving_peak_pct': 100.0 * peak / scale,
-        'cross_track_rms_mm': 1e3 * math.sqrt(float(np.mean(across**2))),
+        'cross_track_rms_mm': 1e3 * _rms(across),
         'cross_track_max_mm': 1e3 * float(np.max(across)),
         'contacts_lost': lost,
         'cruise_samples': len(cruise),
-        'cruise_rms_pct': 100.0 * math.sqrt(float(np.mean(cruise**2))) / scale if len(cruise) else None,
+        'cruise_rms_pct': 100.0 * _rms(cruise) / scale if len(cruise) else None,
         'cruise_peak_pct': 100.0 * float(np.max(np.abs(cruise))) / scale if len(cruise) else None,
     }
     if true_normal is not None and estimate is not None:
         cosine = np.clip(np.sum(true_normal * estimate, axis=1), -1.0, 1.0)
         angle = np.degrees(np.arccos(cosine))
         known = np.isfinite(angle)
-        result['normal_angle_rms_deg'] = math.sqrt(float(np.mean(angle[known] ** 2)))
+        result['normal_angle_rms_deg'] = _rms(angle[known])
         result['normal_angle_max_deg'] = float(np.max(angle[known]))
         # Once learned: from half a second of motion on (normal.time_constant_s 0.2 s: a start
         # 5 degrees off is 0.4 off by then), the first slide's learning left out.

@@ -99,6 +99,23 @@ def series_columns(
     return columns
 
 
+def joined_at(
+    stamps_s: npt.NDArray[np.float64], fields: Mapping[str, Column], names: Iterable[str]
+) -> dict[str, Column]:
+    """The ``names`` of a decoded topic (``fields``, with its ``stamp_ns``) at each of
+    ``stamps_s`` (the state's rows), NaN where it has no message stamped so."""
+    other = fields['stamp_ns'].astype(np.int64) / 1e9
+    result = {}
+    for name in names:
+        values = fields[name].astype(np.float64)
+        flat = values.reshape(values.shape[0], -1)  # (messages, joints), or one column
+        out = np.full((stamps_s.size, flat.shape[1]), np.nan)
+        for j in range(flat.shape[1]):
+            out[:, j] = at_stamps(stamps_s, other, flat[:, j])
+        result[name] = out.reshape((stamps_s.size, *values.shape[1:]))
+    return result
+
+
 def bag_series(bag: Bag, topics: Iterable[str] = SERIES_TOPICS) -> dict[str, Column]:
     """The run's columns, in order (the state's, then each of ``topics`` that the bag has)."""
     topics = list(topics)
@@ -113,29 +130,19 @@ def bag_series(bag: Bag, topics: Iterable[str] = SERIES_TOPICS) -> dict[str, Col
     wanted = [t for t in topics if t != TRUTH_TOPIC and t in bag.topics and bag.topics[t].count]
     buffers = read_topic_buffers(bag, wanted)
 
-    def joined(fields: Mapping[str, Column], names: Iterable[str]) -> dict[str, Column]:
-        other = fields['stamp_ns'].astype(np.int64) / 1e9
-        result = {}
-        for name in names:
-            values = fields[name].astype(np.float64)
-            flat = values.reshape(values.shape[0], -1)  # (messages, joints), or one column
-            out = np.full((stamps.size, flat.shape[1]), np.nan)
-            for j in range(flat.shape[1]):
-                out[:, j] = at_stamps(stamps_s, other, flat[:, j])
-            result[name] = out.reshape((stamps.size, *values.shape[1:]))
-        return result
-
     wrench = None
     if WRENCH_TOPIC in buffers:
         names = [f'{k}_{a}' for k in ('force', 'torque') for a in 'xyz']
-        wrench = joined(cdr.wrench_stamped(buffers[WRENCH_TOPIC]), names)
+        wrench = joined_at(stamps_s, cdr.wrench_stamped(buffers[WRENCH_TOPIC]), names)
     joints = None
     if JOINT_TOPIC in buffers:
-        joints = joined(cdr.joint_state(buffers[JOINT_TOPIC]), ('position', 'velocity', 'effort'))
+        joints = joined_at(stamps_s, cdr.joint_state(buffers[JOINT_TOPIC]), ('position', 'velocity', 'effort'))
     truth = run.truth if TRUTH_TOPIC in topics else None  # load_run joined it on the same stamps
     arm_truth = None
     if ARM_TRUTH_TOPIC in buffers:
-        arm_truth = joined(cdr.arm_truth(buffers[ARM_TRUTH_TOPIC]), [field for field, _ in ARM_TRUTH_COLUMNS])
+        arm_truth = joined_at(
+            stamps_s, cdr.arm_truth(buffers[ARM_TRUTH_TOPIC]), [field for field, _ in ARM_TRUTH_COLUMNS]
+        )
     interface = str(bag.run_parameters().get('outer_force_controller', {}).get('command_interface', 'velocity'))
     return series_columns(stamps, run.state, interface, wrench, joints, truth, arm_truth)
 

@@ -32,6 +32,20 @@ TWIST = {'twist.frame_id': 'tool0', 'twist.axis': [0.0, 0.0, -1.0]}
 STAMP = STATE_FIELDS.index('stamp_s')
 
 
+def consecutive(states: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The graph's state rows and their sample indices, checked to run from sample 0 with none missed."""
+    rows = np.array(states)
+    index = np.round(rows[:, STAMP] * RATE_HZ).astype(int)
+    assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
+    return rows, index
+
+
+def assert_the_twin(graph_rows: np.ndarray, offline: np.ndarray) -> None:
+    """The graph's rows are the twin's on every sample: within 1e-9, then to the bit."""
+    assert np.allclose(graph_rows, offline, rtol=0.0, atol=1e-9), np.abs(graph_rows - offline).max(axis=0)
+    assert np.array_equal(graph_rows, offline)
+
+
 @pytest.fixture
 def procs(tmp_path: Path) -> Iterator[Processes]:
     with processes(tmp_path) as group:
@@ -63,14 +77,10 @@ def test_lockstep_is_the_offline_twin_on_every_sample(procs: Processes, tmp_path
             '-p', 'wait_for_controller_s:=60.0', name='arm',
         )  # fmt: skip
         assert g.spin_until(lambda: len(states) >= SECONDS * RATE_HZ, 300.0), procs.log('controller')
-    graph_rows = np.array(states)
-    index = np.round(graph_rows[:, STAMP] * RATE_HZ).astype(int)
-    assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
+    graph_rows, index = consecutive(states)
     # As long as the graph ran (the probe heard more than it waited for).
     twin = simulate_arm(ARM.build({'servo_interface': interface}), CONTROLLER.build(values), (index[-1] + 1) / RATE_HZ)
-    offline = twin.states[index]
-    assert np.allclose(graph_rows, offline, rtol=0.0, atol=1e-9), np.abs(graph_rows - offline).max(axis=0)
-    assert np.array_equal(graph_rows, offline)
+    assert_the_twin(graph_rows, twin.states[index])
     # Pressing: the contact force follows the sine from 10 N, TTCA's estimate moving off its start.
     settled = twin.t_s > 1.0
     assert np.sqrt(np.nanmean(twin.field('df_n')[settled] ** 2)) < 0.5
@@ -111,18 +121,14 @@ def test_lockstep_with_pose_path_is_the_offline_twin_on_every_sample(
         )  # fmt: skip
         assert g.spin_until(lambda: 'the path is done' in procs.log('path'), 300.0), procs.log('path')
         g.spin_for(0.5)
-    graph_rows = np.array(states)
-    index = np.round(graph_rows[:, STAMP] * RATE_HZ).astype(int)
-    assert index[0] == 0 and np.array_equal(np.diff(index), np.ones(len(index) - 1, dtype=int))
+    graph_rows, index = consecutive(states)
     stream = POSE_PATH.build(task).stream()
     twin = simulate_arm(
         ARM.build({'servo_interface': interface}), CONTROLLER.build(values), (index[-1] + 1) / RATE_HZ,
         stream=stream,
     )  # fmt: skip
     assert stream.began_ns is not None and stream.done_ns is not None  # the whole line, within the run
-    offline = twin.states[index]
-    assert np.allclose(graph_rows, offline, rtol=0.0, atol=1e-9), np.abs(graph_rows - offline).max(axis=0)
-    assert np.array_equal(graph_rows, offline)
+    assert_the_twin(graph_rows, twin.states[index])
     # It slid: the tip went the line's length out along x and came back.
     travel = twin.tip_m[:, 0] - twin.tip_m[stream.began_ns // round(1e9 / RATE_HZ), 0]
     assert travel.max() == pytest.approx(0.01, abs=1e-3)

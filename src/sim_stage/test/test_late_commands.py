@@ -37,8 +37,6 @@ from sim_stage.arm.arm import Arm
 from sim_stage.arm.model import HOME_RAD
 from sim_stage.arm.params import ARM
 
-CONFIG = Path(__file__).resolve().parents[1] / 'config'
-URDF = (CONFIG / 'sim_arm.urdf').read_text(encoding='utf-8')
 # 100 Hz, not the arm's 500: the commander is Python in the test's process, beside the other
 # tests, and must keep up for the run to show only the delays it makes (coasting is per tick, at
 # any rate).

@@ -48,6 +48,8 @@ FloatArray = npt.NDArray[np.float64]
 # The 1-D interfaces, then the joint interfaces of an N-joint arm (force_control.core.joint_command),
 # for which this module makes the velocity along the force axis (as for ``velocity``).
 COMMAND_INTERFACES = ('velocity', 'position', 'twist', 'joint_positions', 'joint_velocities')
+# The interfaces that command every joint (force_control.core.joint_command).
+JOINT_INTERFACES = ('joint_positions', 'joint_velocities')
 VELOCITY, POSITION, TWIST = 0, 1, 2
 
 # Layout of the float64 state vector (position interface).
@@ -117,9 +119,7 @@ class CommandParams:
     def kinematic(self) -> bool:
         """The command is made from the arm's kinematics (URDF, joint states): a joint interface,
         or the twist interface following targets."""
-        return self.interface in ('joint_positions', 'joint_velocities') or (
-            self.interface == 'twist' and self.twist_follows
-        )
+        return self.interface in JOINT_INTERFACES or (self.interface == 'twist' and self.twist_follows)
 
     def to_array(self, period_s: float) -> FloatArray:
         """The parameter vector in the kernel's layout; ``period_s`` the nominal sample period (s)."""

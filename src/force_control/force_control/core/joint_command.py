@@ -62,13 +62,14 @@ import numpy as np
 import numpy.typing as npt
 
 from force_control.core.chain import Chain, ChainError
+from force_control.core.command import JOINT_INTERFACES
 from force_control.core.jit import kernel
 from force_control.core.motion import Target
+from force_control.core.normal import in_sensor_frame
 from force_control.core.safety import StopReason
 
 FloatArray = npt.NDArray[np.float64]
 
-JOINT_INTERFACES = ('joint_positions', 'joint_velocities')
 # What the kinematics can command: the joints, or (twist.follow_targets) the sensor frame's twist.
 KINEMATIC_INTERFACES = (*JOINT_INTERFACES, 'twist')
 # Six components to control (one along the axis, five held): fewer joints cannot.
@@ -180,9 +181,8 @@ def joint_command_step(
     if p[P_TWIST] > 0.5:
         # The twist itself (MoveIt Servo): in the base frame, or turned into the sensor frame.
         if p[P_TWIST] > 1.5:
-            for k in range(3):
-                out[k] = rotation[0, k] * twist[0] + rotation[1, k] * twist[1] + rotation[2, k] * twist[2]
-                out[3 + k] = rotation[0, k] * twist[3] + rotation[1, k] * twist[4] + rotation[2, k] * twist[5]
+            in_sensor_frame(rotation, twist[:3], out[:3])
+            in_sensor_frame(rotation, twist[3:], out[3:])
         else:
             out[:] = twist
         return 0

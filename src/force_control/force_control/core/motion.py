@@ -90,8 +90,9 @@ class MotionTarget:
         self.timeout_ns = timeout_ns  # a target older than this is no target: the tool holds where it is
         self.base_frame = base_frame
         self.max_speed_m_per_s = max_speed_m_per_s  # a target twist faster than this is refused
-        self.reach = reach  # the arm's first joint (base frame) and its reach from there (m); None: unchecked
-        self._centre = None if reach is None else tuple(float(v) for v in reach[0])  # math.dist's fast form
+        # The arm's first joint (base frame, as math.dist takes it fast) and its reach from there
+        # (m); None: unchecked.
+        self._reach = None if reach is None else (tuple(float(v) for v in reach[0]), float(reach[1]))
         self.refused: Counter[str] = Counter()
         self.accepted = 0
         self._pose: tuple[int, FloatArray, FloatArray] | None = None  # arrival (ns), position, rotation
@@ -131,9 +132,9 @@ class MotionTarget:
             return self._refuse(NOT_FINITE, f'refused a target pose that is not finite: {list(values)!r}')
         if math.hypot(*quaternion) < 1e-6:
             return self._refuse(NO_ROTATION, 'refused a target pose whose quaternion is zero: it is no orientation')
-        if self.reach is not None and self._centre is not None:
-            reach = self.reach[1]
-            distance = math.dist(position, self._centre)
+        if self._reach is not None:
+            centre, reach = self._reach
+            distance = math.dist(position, centre)
             if distance > reach:
                 return self._refuse(
                     OUT_OF_REACH,
@@ -170,7 +171,7 @@ class MotionTarget:
         if self._pose is None:
             return
         _, position, rotation = self._pose
-        if pose or self._still is None:
+        if pose:
             self._still = Target(position, rotation, _ZERO, _ZERO)
         self._moving = self._still if self._twist is None else Target(position, rotation, *self._twist[1:])
 

@@ -166,25 +166,24 @@ def normal_step(
     # estimate fast enough. The friction is along the whole motion, which lies on the surface.
     velocity = (position - last) / interval_s
     across = velocity - (velocity @ normal) * normal
-    if math.sqrt(across @ across) < min_speed:
-        in_sensor_frame(rotation, normal, axis_out)
-        return 0
-    force = rotation @ (force_sensor - tare)
-    along = velocity / math.sqrt(velocity @ velocity)
-    normal_force = force - (force @ along) * along
-    size = math.sqrt(normal_force @ normal_force)
-    if size <= 0.0 or normal_force @ normal <= 0.0:
-        in_sensor_frame(rotation, normal, axis_out)
-        return 0  # no push against the surface along this estimate: nothing to learn
-    blended = normal + min(interval_s / time_constant_s, 1.0) * (normal_force / size - normal)
-    blended /= math.sqrt(blended @ blended)
-    turn = math.acos(max(-1.0, min(1.0, float(blended @ normal))))
-    limit = max_rate * interval_s
-    if turn > limit:
-        # Along the great circle toward the blend, by the limit.
-        away = blended - (blended @ normal) * normal
-        away /= math.sqrt(away @ away)
-        blended = math.cos(limit) * normal + math.sin(limit) * away
-    normal[:] = blended
+    moved = 0
+    if not math.sqrt(across @ across) < min_speed:
+        force = rotation @ (force_sensor - tare)
+        along = velocity / math.sqrt(velocity @ velocity)
+        normal_force = force - (force @ along) * along
+        size = math.sqrt(normal_force @ normal_force)
+        # Only a push against the surface along this estimate teaches it anything.
+        if not (size <= 0.0 or normal_force @ normal <= 0.0):
+            blended = normal + min(interval_s / time_constant_s, 1.0) * (normal_force / size - normal)
+            blended /= math.sqrt(blended @ blended)
+            turn = math.acos(max(-1.0, min(1.0, float(blended @ normal))))
+            limit = max_rate * interval_s
+            if turn > limit:
+                # Along the great circle toward the blend, by the limit.
+                away = blended - (blended @ normal) * normal
+                away /= math.sqrt(away @ away)
+                blended = math.cos(limit) * normal + math.sin(limit) * away
+            normal[:] = blended
+            moved = 1
     in_sensor_frame(rotation, normal, axis_out)
-    return 1
+    return moved

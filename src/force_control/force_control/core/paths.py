@@ -26,13 +26,16 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from force_control.core.chain import Chain
+from force_control.core.laws import FLAG_CONTACT
 from force_control.errors import ParamsError
+from force_control.protocol import STATE_FIELDS
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -99,12 +102,10 @@ def cycle_length_m(params: PathParams) -> float:
 
 
 def _legs(params: PathParams) -> list[float]:
-    """The lengths of one cycle's legs, each run from rest to rest (the circle's: one, its cycles'
-    whole run, ramped by :func:`travel_at` itself)."""
+    """The lengths of a line's or raster's legs of one cycle, each run from rest to rest (a
+    circle runs on without stopping: :func:`_timed_legs`)."""
     if params.shape == 'line':
         return [params.length_m, params.length_m]
-    if params.shape == 'circle':
-        return [cycle_length_m(params)]
     return [leg for a, b in itertools.pairwise(_corners(params)) if (leg := math.dist(a, b)) > 0.0]
 
 
@@ -194,10 +195,16 @@ def _place(params: PathParams, s: float) -> tuple[tuple[float, float], tuple[flo
     return corners[-1], (0.0, 0.0)  # pragma: no cover - a raster always has a leg
 
 
+def _marks(length: float, step_m: float) -> list[float]:
+    """Even marks from 0 to ``length`` at most ``step_m`` apart, both ends included."""
+    steps = max(1, math.ceil(length / step_m))
+    return [length * k / steps for k in range(steps + 1)]
+
+
 def polyline(params: PathParams, step_m: float = 1e-3) -> FloatArray:
     """One cycle of the path as points (along u, along w) at most ``step_m`` apart, its corners among them."""
     length = cycle_length_m(params)
-    marks = {length * k / max(1, math.ceil(length / step_m)) for k in range(math.ceil(length / step_m) + 1)}
+    marks = set(_marks(length, step_m))
     if params.shape != 'circle':
         marks |= set(itertools.accumulate(_legs(params), initial=0.0))
     return np.array([_place(params, min(s, length))[0] for s in sorted(marks)])
@@ -234,10 +241,7 @@ def path_problem(
     joints = np.array(joints_rad, dtype=float)
     chain.update(joints)
     p0, r0 = chain.position.copy(), chain.rotation.copy()
-    length = cycle_length_m(params)
-    steps = max(1, math.ceil(length / step_m))
-    for k in range(steps + 1):
-        s = length * k / steps
+    for s in _marks(cycle_length_m(params), step_m):
         (along, across), _ = _place(params, s)
         goal = p0 + along * u + across * w
         where = f'{s * 1e3:.4g} mm along the path, at [{", ".join(f"{v:.4g}" for v in goal)}] m'
@@ -262,6 +266,9 @@ def path_problem(
                 f'{limit:.4g} rad, {where}'
             )
     return None
+
+
+_FLAGS, _STOP = STATE_FIELDS.index('flags'), STATE_FIELDS.index('stop')
 
 
 class PathStream:
@@ -315,6 +322,12 @@ class PathStream:
             self._running_since_ns = None
         elif self._running_since_ns is None:
             self._running_since_ns = now_ns
+
+    def controller_row(self, stamp_ns: int, state: Sequence[float] | FloatArray) -> None:
+        """:meth:`controller_state` from one of the controller's state rows
+        (force_control.protocol.STATE_FIELDS) of the sample stamped ``stamp_ns``."""
+        flags, stop = int(state[_FLAGS]), state[_STOP]
+        self.controller_state(stamp_ns, bool(flags & FLAG_CONTACT), stop != 0)
 
     def tick(
         self, now_ns: int, chain: Chain, joints_rad: FloatArray

@@ -39,9 +39,10 @@ from force_control.pose_path_params import POSE_PATH, POSE_PATH_NODE, POSE_PATH_
 from force_control.ros.arm_io import DATA_QOS, DESCRIPTION_QOS, SAMPLE_INPUT_WAIT_S, JointStates
 from force_control.ros.diagnostics import IgnoredInput
 from force_control.ros.loop import run_node
-from force_control.ros.motion_input import SYNC_QOS, TARGET_QOS, stamp_ns
+from force_control.ros.motion_input import SYNC_QOS, TARGET_QOS
 from force_control.ros.parameters import declare
 from force_control.ros.rclpy_internals import take
+from force_control.ros.stamps import ns_of, to_time
 from force_control.ros.usage import NodeUsage
 from force_control_msgs.msg import ControllerState, TaskSync
 
@@ -115,7 +116,7 @@ class PosePath(Node):
         self._joints.expect(self._chain.joint_names)
 
     def _on_state(self, state: ControllerState) -> None:
-        stamp = stamp_ns(state.header.stamp)
+        stamp = ns_of(state.header.stamp)
         now_ns = stamp if self._sim_time else self.get_clock().now().nanoseconds
         self._state_ns = max(self._state_ns, stamp)
         self._states += 1
@@ -139,8 +140,7 @@ class PosePath(Node):
                 self._await_state(before)
             self._stream_at(sample_ns)
         sync = self._sync
-        sync.header.stamp.sec, sync.header.stamp.nanosec = divmod(sample_ns, 1_000_000_000)
-        sync.target_stamp.sec, sync.target_stamp.nanosec = divmod(self._target_ns, 1_000_000_000)
+        sync.header.stamp, sync.target_stamp = to_time(sample_ns), to_time(self._target_ns)
         assert self._sync_pub is not None
         self._sync_pub.publish(sync)
 
@@ -150,7 +150,7 @@ class PosePath(Node):
         if not self._states or self._timed_out_at == self._states:
             return
         deadline = time.monotonic() + SAMPLE_INPUT_WAIT_S
-        while self._state_ns < stamp:
+        while True:
             while (taken := take(self._state_sub, False)) is not None:
                 self._on_state(taken[0])
             if self._state_ns >= stamp:
@@ -174,7 +174,7 @@ class PosePath(Node):
         position, rotation, velocity = target
         config = self._config
         pose = PoseStamped()
-        pose.header.stamp.sec, pose.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        pose.header.stamp = to_time(now_ns)
         pose.header.frame_id = config.base_frame
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in position)
         o = pose.pose.orientation

@@ -77,9 +77,7 @@ class ArmOutput:
         if self._twist is not None:
             # With the kinematics (twist.follow_targets): the whole twist; else the speed along the axis.
             twist = self._twist
-            self._publish(
-                twist.encode(stamp_ns, command) if joints is None else twist.encode_twist(stamp_ns, joints.tolist())
-            )
+            self._publish(twist.encode(stamp_ns, command) if joints is None else twist.encode_twist(stamp_ns, joints))
         else:
             self._publish(self._array.encode(protocol.sample_echo(stamp_ns), [command] if joints is None else joints))
 

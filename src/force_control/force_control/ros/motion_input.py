@@ -21,7 +21,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -30,6 +29,7 @@ from force_control import protocol
 from force_control.core.motion import MotionTarget
 from force_control.ros.arm_io import DATA_QOS, SAMPLE_INPUT_WAIT_S
 from force_control.ros.rclpy_internals import take
+from force_control.ros.stamps import ns_of
 from force_control_msgs.msg import TaskSync
 
 # A stream: only the newest matters, and a reliable reader held back by a lost sample would
@@ -37,10 +37,6 @@ from force_control_msgs.msg import TaskSync
 TARGET_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 # The task node's word under sim time: every one is waited for (reliable, as the samples are).
 SYNC_QOS = DATA_QOS
-
-
-def stamp_ns(stamp: Time) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class MotionInput:
@@ -74,11 +70,10 @@ class MotionInput:
             else None
         )
 
-    def _now(self, stamp: Time) -> int:
-        """When a message counts as taken: its stamp under sim time, its arrival in real time or
-        when it has none (a stamp of zero: `ros2 topic pub` without a header)."""
-        ns = stamp_ns(stamp)
-        return ns if self._sim_time and ns else self._node.get_clock().now().nanoseconds
+    def _now(self, stamp_ns: int) -> int:
+        """When a message stamped ``stamp_ns`` counts as taken: at its stamp under sim time, at its
+        arrival in real time or when it has none (zero: `ros2 topic pub` without a header)."""
+        return stamp_ns if self._sim_time and stamp_ns else self._node.get_clock().now().nanoseconds
 
     def _motion(self, what: str) -> MotionTarget | None:
         motion = self._target()
@@ -87,29 +82,31 @@ class MotionInput:
         return motion
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        self._pose_ns = max(self._pose_ns, stamp_ns(msg.header.stamp))
+        stamp = ns_of(msg.header.stamp)
+        self._pose_ns = max(self._pose_ns, stamp)
         motion = self._motion('target pose')
         if motion is None:
             return
         p, q = msg.pose.position, msg.pose.orientation
-        now = self._now(msg.header.stamp)
+        now = self._now(stamp)
         refused = motion.take_pose(now, msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
         if refused is not None:
             self._ignored(f'target pose {motion.last_reason}', refused)
 
     def _on_twist(self, msg: TwistStamped) -> None:
-        self._twist_ns = max(self._twist_ns, stamp_ns(msg.header.stamp))
+        stamp = ns_of(msg.header.stamp)
+        self._twist_ns = max(self._twist_ns, stamp)
         motion = self._motion('target twist')
         if motion is None:
             return
         v, w = msg.twist.linear, msg.twist.angular
-        now = self._now(msg.header.stamp)
+        now = self._now(stamp)
         refused = motion.take_twist(now, msg.header.frame_id, (v.x, v.y, v.z), (w.x, w.y, w.z))
         if refused is not None:
             self._ignored(f'target twist {motion.last_reason}', refused)
 
     def _on_sync(self, msg: TaskSync) -> None:
-        self._word = (stamp_ns(msg.header.stamp), stamp_ns(msg.target_stamp))
+        self._word = (ns_of(msg.header.stamp), ns_of(msg.target_stamp))
         self._words += 1
 
     def _drain(self) -> None:

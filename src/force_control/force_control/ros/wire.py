@@ -149,7 +149,6 @@ class TwistEncoder:
     def __init__(self, frame_id: str, axis: tuple[float, float, float]) -> None:
         built = _Builder(layouts.TWIST_STAMPED, {'frame_id': frame_id})
         self._stamp, self._linear = built.offsets['stamp_ns'], built.offsets['linear_x']
-        self._angular = built.offsets['angular_x']
         self._axis = axis
         self._data = built.data
 
@@ -159,11 +158,11 @@ class TwistEncoder:
         struct.pack_into('<3d', self._data, self._linear, *along(self._axis, speed_m_per_s))
         return bytes(self._data)
 
-    def encode_twist(self, stamp_ns: int, twist: Sequence[float]) -> bytes:
-        """The whole twist stamped ``stamp_ns``: linear (m/s) then angular (rad/s), in the frame."""
+    def encode_twist(self, stamp_ns: int, twist: Iterable[float]) -> bytes:
+        """The whole twist stamped ``stamp_ns``: linear (m/s) then angular (rad/s), in the frame
+        (the six are adjacent in TwistStamped)."""
         _STAMP.pack_into(self._data, self._stamp, *divmod(stamp_ns, 1_000_000_000))
-        struct.pack_into('<3d', self._data, self._linear, *twist[:3])
-        struct.pack_into('<3d', self._data, self._angular, *twist[3:])
+        struct.pack_into('<6d', self._data, self._linear, *twist)
         return bytes(self._data)
 
 

@@ -33,7 +33,6 @@ from force_control.core.chain import Chain
 from force_control.core.command import project
 from force_control.core.controller import ControllerConfig, ControllerCore
 from force_control.core.joint_command import JointCommand
-from force_control.core.laws import FLAG_CONTACT
 from force_control.core.motion import quaternion_of
 from force_control.core.paths import PathStream
 from force_control.protocol import STATE_FIELDS
@@ -44,7 +43,6 @@ from sim_stage.errors import StageError
 
 FloatArray = npt.NDArray[np.float64]
 BASE_FRAME, FLANGE_FRAME = 'base_link', 'tool0'  # the frames sim_arm takes a twist in
-FLAGS, STOP = STATE_FIELDS.index('flags'), STATE_FIELDS.index('stop')
 # A task's path: (t since the first sample s, the sensor frame's start position and rotation) ->
 # the target's position, rotation, linear and angular velocity, all in the base frame.
 Path = Callable[[float, FloatArray, FloatArray], tuple[FloatArray, FloatArray, FloatArray, FloatArray]]
@@ -184,8 +182,7 @@ def simulate_arm(
                 if answer.state is not None:
                     states[n] = answer.state
                     if stream is not None:
-                        flags, stop = int(answer.state[FLAGS]), answer.state[STOP]
-                        stream.controller_state(stamp, bool(flags & FLAG_CONTACT), stop != 0)
+                        stream.controller_row(stamp, answer.state)
                 if answer.joints is None:
                     held = twist(answer.command)
                 else:  # the joints', or (twist.follow_targets) the whole twist

@@ -12,12 +12,12 @@ import numpy as np
 
 from force_control import layouts
 from force_control_bags import decode
-from force_control_bags.analysis import analyse
+from force_control_bags.analysis import analyse, single_run
 from force_control_bags.chunks import read_topic_buffers
 from force_control_bags.format import BagError
 from force_control_bags.reader import Bag
-from force_control_bags.run import JOINT_TOPIC, RunData, at_stamps, load_run
-from force_control_bags.series import ARM_TRUTH_TOPIC
+from force_control_bags.run import JOINT_TOPIC, RunData, load_run
+from force_control_bags.series import ARM_TRUTH_TOPIC, joined_at
 from force_control_bags.topics import SURFACE_NORMAL_TOPIC, TARGET_TOPICS
 from sim_stage.experiments.offline_backend import FloatArray, path_figures, replayed_stream
 from sim_stage.experiments.spec import Case, Experiment
@@ -26,6 +26,7 @@ from sim_stage.experiments.spec import Case, Experiment
 def analyse_case(bag: Bag, experiment: Experiment, case: Case, run: RunData | None = None) -> dict[str, Any]:
     """The bag's metrics (``run``: its state, if loaded already), with the figures along the
     path for a case with a task."""
+    run = run or single_run(bag)
     result = analyse(bag, run)
     if experiment.task is not None:
         result.update(bag_moved(bag, experiment, case, run))
@@ -47,10 +48,8 @@ def bag_moved(bag: Bag, experiment: Experiment, case: Case, run: RunData | None 
     buffers = {t: b for t, b in read_topic_buffers(bag, topics).items() if len(b)}
 
     def joined(fields: dict[str, Any], names: list[str]) -> FloatArray:
-        other = fields['stamp_ns'].astype(np.int64) / 1e9
-        flat = [np.asarray(fields[n], dtype=np.float64).reshape(len(other), -1) for n in names]
-        values = np.concatenate(flat, axis=1)
-        return np.column_stack([at_stamps(stamps_s, other, values[:, j]) for j in range(values.shape[1])])
+        columns = joined_at(stamps_s, fields, names)
+        return np.column_stack([columns[name] for name in names])
 
     missing = [t for t in (JOINT_TOPIC, ARM_TRUTH_TOPIC) if t not in buffers]
     if missing:

@@ -85,7 +85,7 @@ def run_demo(duration_s: float, out: Path, name: str = '', arm: bool = False, pa
         overlay[CONTROLLER] = {**demo_controller_overlay(), 'reference.amplitude_n': 0.0}
         # Where the streamed frame (tool0) may go: over the plate (a table, 400 x 400 mm about its
         # point), from the surface up the tool's length and more.
-        (x, y, z), (hx, hy, _) = ARM_TABLE.build({}).model.plate_position_m, PLATE_HALF_SIZE_M
+        (x, y, z), (hx, hy, _) = ARM_TABLE.defaults().model.plate_position_m, PLATE_HALF_SIZE_M
         workspace = [x - hx, y - hy, z, x + hx, y + hy, z + 0.3]
         overlay[POSE_PATH] = {'path.shape': path, **POLISH_PATH, 'path.workspace_m': workspace}
         what = (

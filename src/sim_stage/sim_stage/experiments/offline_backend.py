@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from force_control.core.chain import Chain
 from force_control.core.controller import ControllerConfig
-from force_control.core.laws import CONTROLLERS, FLAG_CONTACT
+from force_control.core.laws import CONTROLLERS
 from force_control.core.paths import PathStream
 from force_control.pose_path_params import PosePathConfig
 from force_control.protocol import STATE_FIELDS
@@ -210,7 +210,7 @@ def replayed_stream(
         if stream.due(stamp):
             stream.tick(stamp, chain, q)
             stream.notices.clear()
-        stream.controller_state(stamp, bool(int(state[FIELD['flags']]) & FLAG_CONTACT), state[FIELD['stop']] != 0)
+        stream.controller_row(stamp, state)
     return stream
 
 

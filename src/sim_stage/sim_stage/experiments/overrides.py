@@ -114,18 +114,18 @@ def with_overrides(
     simulator = experiment.simulator
     nodes = {simulator, CONTROLLER} | ({POSE_PATH_NODE} if experiment.task is not None else set())
     task = dict(experiment.task or {})
+
+    def foreign(what: str, node: str) -> ExperimentError:
+        """``what`` names ``node``, which the experiment does not run."""
+        lacks = f'has no {node} task' if node == POSE_PATH_NODE else f'runs on {simulator}, not {node}'
+        return ExperimentError(f'{what}: experiment {experiment.name!r} {lacks}')
+
     for node in {a.node for d in axes for a in d} - nodes:
-        msg = f'--sweep/--zip {node}.*: experiment {experiment.name!r} runs on {simulator}, not {node}'
-        if node == POSE_PATH_NODE:
-            msg = f'--sweep/--zip {node}.*: experiment {experiment.name!r} has no {node} task'
-        raise ExperimentError(msg)
+        raise foreign(f'--sweep/--zip {node}.*', node)
     for text in params:
         node, param, value = parse_assignment(text)
         if node not in nodes:
-            msg = f'-p {text!r}: experiment {experiment.name!r} runs on {simulator}, not {node}'
-            if node == POSE_PATH_NODE:
-                msg = f'-p {text!r}: experiment {experiment.name!r} has no {node} task'
-            raise ExperimentError(msg)
+            raise foreign(f'-p {text!r}', node)
         if (node, param) in fixed.swept():
             msg = f'-p {text!r}: {node}.{param} is swept by the experiment; give --sweep {node}.{param}=... instead'
             raise ExperimentError(msg)

@@ -413,13 +413,13 @@ def load_experiment(name: str, config_dir: Path | None = None) -> Experiment:
             msg = f'{path}: figure kind {kind!r}: expected one of {", ".join(FIGURE_KINDS)}'
             raise ExperimentError(msg)
     claims = tuple(_claim(c, f'{path}: claims[{i}]') for i, c in enumerate(_list(doc.get('claims'), f'{path}: claims')))
-    nodes = {node for dimension in axes for axis in dimension for node, _ in axis.targets} | set(doc) & {STAGE, ARM}
-    nodes |= set(doc) & {POSE_PATH_NODE}
+    nodes = {node for dimension in axes for axis in dimension for node, _ in axis.targets}
+    nodes |= set(doc) & {STAGE, ARM, POSE_PATH_NODE}
     if {STAGE, ARM} <= nodes:
         msg = f'{path}: sets both {STAGE} and {ARM} parameters; an experiment runs on one of them'
         raise ExperimentError(msg)
     simulator = ARM if ARM in nodes else STAGE
-    task = POSE_PATH_NODE in nodes or POSE_PATH_NODE in doc
+    task = POSE_PATH_NODE in nodes
     if task and simulator != ARM:
         msg = f'{path}: a {POSE_PATH_NODE} task needs the arm: give the experiment a {ARM} section'
         raise ExperimentError(msg)

@@ -61,7 +61,8 @@ class PlantParams:
     """Physical and structural parameters of the axis (SI units).
 
     No defaults and no checks here: the sim_stage table (sim_stage.params) holds each one's
-    default, bounds and unit, and sim_stage.stage_config its cross checks (:func:`check_plant`)."""
+    default, bounds and unit; its cross checks are :func:`check_plant`, which the table
+    (sim_stage.stage_config) runs."""
 
     mass_kg: float
     inner_loop: str
